@@ -1,0 +1,136 @@
+"""The Driver contract every vehicle integration implements.
+
+A driver owns one vehicle. All methods are coroutines that run on the GCS's
+asyncio loop; threads a protocol library owns hand data to the loop with
+``loop.call_soon_threadsafe``. Units are in the names; vectors are world
+frame ENU (x east, y north, z up), metres and metres per second.
+
+Telemetry is pushed, never polled: whenever a driver learns something new of
+its vehicle it publishes a fresh :class:`VehicleState` through
+``DriverContext.on_state``, and every link change, vehicle message or
+failsafe through ``DriverContext.on_event``. The GCS's bus fans both out to
+the mission loop, the flight log and the UI.
+
+Setpoint keepalive: ``set_velocity`` sets the target the driver keeps
+streaming to the vehicle at its own rate (``stream_rate_hz``), whatever rate
+the mission loop calls it at; protocols whose firmware levels out or fails
+safe without a steady stream (Crazyflie: 0.5 s, PX4 offboard: 0.5 s) are fed
+by the driver. If the GCS stops calling ``set_velocity`` for longer than
+``setpoint_timeout_s`` the driver holds the vehicle by itself and says so with
+a :class:`~drivers.events.FailsafeTriggered` event.
+
+Errors are typed (:mod:`drivers.errors`) and raised, never swallowed.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass, field
+from typing import Any, Callable, ClassVar, Mapping
+
+import numpy as np
+
+from drivers.events import Event, LinkChanged
+from drivers.state import LinkState, Pose, VehicleState
+from sim.clock import Clock
+
+StateSink = Callable[[VehicleState], None]
+EventSink = Callable[[Event], None]
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    """One vehicle of a mission: its name, driver kind, address and options."""
+
+    vehicle_id: str
+    kind: str
+    address: str = ""
+    options: Mapping[str, Any] = field(default_factory=dict)
+    radius_m: float = 0.05
+
+
+@dataclass
+class DriverContext:
+    """What the GCS hands every driver: a clock, the sinks, shared resources.
+
+    ``resources`` carries objects several drivers share, such as the
+    in-process simulated world (key ``"sim_world"``).
+    """
+
+    clock: Clock
+    on_state: StateSink = lambda state: None
+    on_event: EventSink = lambda event: None
+    resources: dict[str, Any] = field(default_factory=dict)
+
+
+class Driver(abc.ABC):
+    """One vehicle behind one protocol. See the module docstring for the rules."""
+
+    kind: ClassVar[str]
+    stream_rate_hz: float = 20.0
+    setpoint_timeout_s: float = 1.0
+
+    def __init__(self, spec: VehicleSpec, context: DriverContext) -> None:
+        self.spec = spec
+        self.context = context
+        self._state = VehicleState(vehicle_id=spec.vehicle_id, time_s=context.clock.now_s())
+
+    @property
+    def vehicle_id(self) -> str:
+        return self.spec.vehicle_id
+
+    @property
+    def state(self) -> VehicleState:
+        """The latest telemetry (also pushed through ``context.on_state``)."""
+        return self._state
+
+    def _publish_state(self, state: VehicleState) -> None:
+        old_link = self._state.link_state
+        self._state = state
+        self.context.on_state(state)
+        if state.link_state is not old_link:
+            self._emit(LinkChanged(state.time_s, self.vehicle_id, f"link {old_link.value} -> {state.link_state.value}", old_link, state.link_state))
+
+    def _emit(self, event: Event) -> None:
+        self.context.on_event(event)
+
+    def _set_link(self, link_state: LinkState) -> None:
+        self._publish_state(self._state.updated(link_state=link_state, time_s=self.context.clock.now_s()))
+
+    @abc.abstractmethod
+    async def connect(self, timeout_s: float = 10.0) -> None:
+        """Open the link and wait for the vehicle; raises CommandTimeout / LinkLost."""
+
+    @abc.abstractmethod
+    async def arm(self) -> None:
+        """Arm the motors on the ground."""
+
+    @abc.abstractmethod
+    async def takeoff(self, height_m: float, duration_s: float) -> None:
+        """Climb to ``height_m`` above the floor in about ``duration_s``; returns when there."""
+
+    @abc.abstractmethod
+    async def set_velocity(self, v_world_mps: np.ndarray) -> None:
+        """Track a world-frame ENU velocity; kept alive by the driver (module docstring)."""
+
+    @abc.abstractmethod
+    async def hold(self) -> None:
+        """Stop and hover where the vehicle is."""
+
+    @abc.abstractmethod
+    async def land(self) -> None:
+        """Descend and land where the vehicle is; returns when the command is accepted."""
+
+    @abc.abstractmethod
+    async def emergency_stop(self) -> None:
+        """Cut the motors at once. The vehicle falls."""
+
+    async def send_external_pose(self, pose: Pose) -> None:
+        """Forward an external (motion-capture) pose to the vehicle's estimator.
+
+        Drivers whose vehicle has no use for it keep this default (no-op).
+        """
+
+    @abc.abstractmethod
+    async def close(self) -> None:
+        """Stop streaming and release the link. Safe to call twice."""

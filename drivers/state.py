@@ -1,0 +1,97 @@
+"""Telemetry types: what a driver knows about its vehicle.
+
+Frames and units: SI, world frame ENU (x east, y north, z up). Quaternions are
+(w, x, y, z), rotating body to world.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+
+def _vector3(values: object, name: str) -> np.ndarray:
+    array = np.array(values, dtype=float).reshape(-1)
+    if array.shape != (3,):
+        raise ValueError(f"{name} must have 3 components, got {array.shape[0]}")
+    array.flags.writeable = False
+    return array
+
+
+IDENTITY_QUATERNION = (1.0, 0.0, 0.0, 0.0)
+
+
+class FlightState(enum.Enum):
+    """Where a vehicle is in its flight, as its driver sees it."""
+
+    UNKNOWN = "unknown"
+    LANDED = "landed"  # on the ground, disarmed
+    ARMED = "armed"  # on the ground, motors armed
+    TAKING_OFF = "taking_off"
+    FLYING = "flying"  # tracking velocity setpoints
+    HOLDING = "holding"  # hovering in place
+    LANDING = "landing"
+    FAILSAFE = "failsafe"  # the vehicle's own failsafe has taken over
+    STOPPED = "stopped"  # emergency stop: motors off
+
+    @property
+    def airborne(self) -> bool:
+        return self in (FlightState.TAKING_OFF, FlightState.FLYING, FlightState.HOLDING, FlightState.LANDING, FlightState.FAILSAFE)
+
+
+class LinkState(enum.Enum):
+    DISCONNECTED = "disconnected"
+    CONNECTING = "connecting"
+    CONNECTED = "connected"
+    LOST = "lost"
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A rigid-body pose in the world frame at ``time_s`` (GCS clock)."""
+
+    position_m: np.ndarray
+    orientation_wxyz: tuple[float, float, float, float] = IDENTITY_QUATERNION
+    time_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "position_m", _vector3(self.position_m, "position_m"))
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    """The latest telemetry of one vehicle.
+
+    ``time_s`` is when the state was measured, on the GCS clock; ``age_s``
+    tells how old it is now.
+    """
+
+    vehicle_id: str
+    time_s: float
+    position_m: np.ndarray = field(default_factory=lambda: _vector3((math.nan,) * 3, "position_m"))
+    velocity_mps: np.ndarray = field(default_factory=lambda: _vector3((0.0,) * 3, "velocity_mps"))
+    orientation_wxyz: tuple[float, float, float, float] = IDENTITY_QUATERNION
+    battery_v: float = math.nan
+    battery_fraction: float = math.nan
+    flight_state: FlightState = FlightState.UNKNOWN
+    link_state: LinkState = LinkState.DISCONNECTED
+    armed: bool = False
+    mode: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "position_m", _vector3(self.position_m, "position_m"))
+        object.__setattr__(self, "velocity_mps", _vector3(self.velocity_mps, "velocity_mps"))
+
+    def age_s(self, now_s: float) -> float:
+        return now_s - self.time_s
+
+    @property
+    def has_position(self) -> bool:
+        return bool(np.all(np.isfinite(self.position_m)))
+
+    def updated(self, **changes: object) -> "VehicleState":
+        """A copy with ``changes`` applied."""
+        return replace(self, **changes)

@@ -1,0 +1,1 @@
+"""FlySafe GCS: swarm algorithms, safety supervisor, mission loop, config, flight log, CLI, TUI."""

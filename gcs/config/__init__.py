@@ -1,0 +1,31 @@
+"""Mission configuration: YAML -> typed, validated objects."""
+
+from gcs.config.models import (
+    AlgorithmConfig,
+    ArenaConfig,
+    BreachAction,
+    DowndraftConfig,
+    GoalsConfig,
+    LogConfig,
+    LoopConfig,
+    MissionConfig,
+    SafetyConfig,
+    SimConfig,
+    TakeoffConfig,
+    VehicleConfig,
+)
+
+__all__ = [
+    "AlgorithmConfig",
+    "ArenaConfig",
+    "BreachAction",
+    "DowndraftConfig",
+    "GoalsConfig",
+    "LogConfig",
+    "LoopConfig",
+    "MissionConfig",
+    "SafetyConfig",
+    "SimConfig",
+    "TakeoffConfig",
+    "VehicleConfig",
+]

@@ -1,0 +1,194 @@
+"""Typed, validated mission configuration.
+
+A mission YAML file maps one-to-one onto :class:`MissionConfig`. Unknown keys
+are errors, every value is checked for type and range, and cross-field rules
+(goals inside the arena, unique vehicle ids) are checked before anything
+starts. :mod:`gcs.config.loader` turns validation failures into messages that
+name the key path.
+"""
+
+from __future__ import annotations
+
+import enum
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from gcs.swarm.params import PRESETS, AlgorithmName, SwarmParams
+
+PositiveFloat = Annotated[float, Field(gt=0)]
+NonNegativeFloat = Annotated[float, Field(ge=0)]
+Vector3 = tuple[float, float, float]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+
+
+class ArenaConfig(_Strict):
+    """The flight volume, an axis-aligned box in world ENU metres."""
+
+    min_m: Vector3 = (0.0, 0.0, 0.0)
+    max_m: Vector3
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "ArenaConfig":
+        for axis, (low, high) in enumerate(zip(self.min_m, self.max_m)):
+            if not high > low:
+                raise ValueError(f"max_m[{axis}] ({high}) must be greater than min_m[{axis}] ({low})")
+        return self
+
+    def contains(self, point: Vector3) -> bool:
+        return all(low <= value <= high for low, value, high in zip(self.min_m, point, self.max_m))
+
+
+class VehicleConfig(_Strict):
+    """One vehicle: its name, driver kind, address and driver options."""
+
+    id: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")]
+    driver: Annotated[str, Field(min_length=1)]
+    address: str = ""
+    radius_m: PositiveFloat = 0.05
+    initial_position_m: Vector3 | None = None
+    mocap_body: str | None = None
+    options: dict[str, Any] = Field(default_factory=dict)
+
+
+class GoalsConfig(_Strict):
+    """The goals, searched for one after another (each resets the bests)."""
+
+    positions_m: Annotated[list[Vector3], Field(min_length=1)]
+    detection_radius_m: PositiveFloat = 0.25
+
+
+class AlgorithmConfig(_Strict):
+    """Which algorithm, from which preset, with which overrides."""
+
+    name: AlgorithmName = AlgorithmName.FFPSO_GRAV
+    preset: Literal["simulation", "lab"] = "simulation"
+    omega: float | None = None
+    theta1: NonNegativeFloat | None = None
+    theta2: NonNegativeFloat | None = None
+    theta3: NonNegativeFloat | None = None
+    safety_distance_m: PositiveFloat | None = None
+    p: PositiveFloat | None = None
+    contact_distance_m: NonNegativeFloat | None = None
+    grav_min_gap_m: PositiveFloat | None = None
+    speed_limit_mps: PositiveFloat | None = None
+    avoidance_speed_mps: PositiveFloat | None = None
+
+    def to_params(self) -> SwarmParams:
+        overrides = {
+            key: value
+            for key, value in self.model_dump(exclude={"name", "preset"}).items()
+            if value is not None
+        }
+        return PRESETS[self.preset].with_changes(**overrides)
+
+
+class BreachAction(str, enum.Enum):
+    """What the supervisor does with a vehicle found outside the geofence."""
+
+    HOLD = "hold"
+    RETURN = "return"
+    LAND = "land"
+
+
+class DowndraftConfig(_Strict):
+    """The exclusion column below every vehicle (the paper's motor-thrust distance)."""
+
+    enabled: bool = True
+    vertical_m: PositiveFloat = 1.0
+    radius_m: PositiveFloat = 0.3
+
+
+class SafetyConfig(_Strict):
+    """Settings of the safety supervisor (:mod:`gcs.safety`)."""
+
+    geofence_margin_m: NonNegativeFloat = 0.2
+    breach_action: BreachAction = BreachAction.RETURN
+    return_speed_mps: PositiveFloat = 0.3
+    max_speed_mps: PositiveFloat = 1.0
+    max_accel_mps2: PositiveFloat = 4.0
+    floor_m: NonNegativeFloat = 0.3
+    ceiling_m: PositiveFloat | None = None
+    separation_m: PositiveFloat | None = None  # defaults to the algorithm's safety distance
+    downdraft: DowndraftConfig = Field(default_factory=DowndraftConfig)
+    pose_timeout_s: PositiveFloat = 0.5
+    pose_loss_land_s: PositiveFloat = 2.0
+
+
+class LoopConfig(_Strict):
+    """The centralised server loop."""
+
+    rate_hz: PositiveFloat = 10.0
+    max_steps: Annotated[int, Field(gt=0)] = 1200
+
+
+class TakeoffConfig(_Strict):
+    height_m: PositiveFloat = 1.0
+    duration_s: PositiveFloat = 2.0
+
+
+class SimConfig(_Strict):
+    """The in-process simulator behind ``driver: sim`` vehicles."""
+
+    physics_rate_hz: Annotated[float, Field(ge=100)] = 100.0
+    telemetry_rate_hz: PositiveFloat = 20.0
+    pose_noise_m: NonNegativeFloat = 0.0
+    max_speed_mps: PositiveFloat = 2.0
+    max_accel_mps2: PositiveFloat = 5.0
+    battery_capacity_s: PositiveFloat = 420.0
+
+
+class LogConfig(_Strict):
+    """Where the flight log goes; ``{name}`` and ``{time}`` are filled in."""
+
+    path: str = "logs/{name}-{time}.mcap"
+    enabled: bool = True
+
+
+class MissionConfig(_Strict):
+    """A whole mission file."""
+
+    name: Annotated[str, Field(min_length=1)] = "mission"
+    seed: Annotated[int, Field(ge=0)] = 0
+    arena: ArenaConfig
+    vehicles: Annotated[list[VehicleConfig], Field(min_length=1)]
+    goals: GoalsConfig
+    algorithm: AlgorithmConfig = Field(default_factory=AlgorithmConfig)
+    safety: SafetyConfig = Field(default_factory=SafetyConfig)
+    loop: LoopConfig = Field(default_factory=LoopConfig)
+    takeoff: TakeoffConfig = Field(default_factory=TakeoffConfig)
+    sim: SimConfig = Field(default_factory=SimConfig)
+    pose_source: Literal["telemetry", "mocap"] = "telemetry"
+    log: LogConfig = Field(default_factory=LogConfig)
+
+    @model_validator(mode="after")
+    def _cross_checks(self) -> "MissionConfig":
+        seen: set[str] = set()
+        for vehicle in self.vehicles:
+            if vehicle.id in seen:
+                raise ValueError(f"vehicle id {vehicle.id!r} is used twice")
+            seen.add(vehicle.id)
+        for index, goal in enumerate(self.goals.positions_m):
+            if not self.arena.contains(goal):
+                raise ValueError(f"goals.positions_m[{index}] {list(goal)} is outside the arena {list(self.arena.min_m)}..{list(self.arena.max_m)}")
+        if self.takeoff.height_m > self.arena.max_m[2] - self.arena.min_m[2]:
+            raise ValueError(f"takeoff.height_m ({self.takeoff.height_m}) is above the arena ceiling")
+        for vehicle in self.vehicles:
+            if vehicle.initial_position_m is not None and not self.arena.contains(vehicle.initial_position_m):
+                raise ValueError(f"vehicle {vehicle.id!r}: initial_position_m {list(vehicle.initial_position_m)} is outside the arena")
+        return self
+
+    @property
+    def params(self) -> SwarmParams:
+        return self.algorithm.to_params()
+
+    @property
+    def separation_m(self) -> float:
+        return self.safety.separation_m if self.safety.separation_m is not None else self.params.safety_distance_m
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.loop.rate_hz
