@@ -1,0 +1,64 @@
+"""Personal and global bests, and the sequence of goals that resets them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Bests:
+    """Personal bests ``(..., N)`` / ``(..., N, 3)`` and the global best ``(...)`` / ``(..., 3)``.
+
+    An agent with no measurement yet has fitness ``-inf``.
+    """
+
+    personal_fitness: np.ndarray
+    personal_position_m: np.ndarray
+    global_fitness: np.ndarray
+    global_position_m: np.ndarray
+
+    @classmethod
+    def empty(cls, position_m: np.ndarray) -> "Bests":
+        """No best yet; positions start at the agents' own positions."""
+        position = np.array(position_m, dtype=float)
+        shape = position.shape[:-1]
+        return cls(
+            personal_fitness=np.full(shape, -np.inf),
+            personal_position_m=position.copy(),
+            global_fitness=np.full(shape[:-1], -np.inf),
+            global_position_m=position.mean(axis=-2),
+        )
+
+
+def update_bests(bests: Bests, fitness: np.ndarray, position_m: np.ndarray, valid: np.ndarray | None = None) -> Bests:
+    """Keep each agent's best and the swarm's best.
+
+    ``valid`` ``(..., N)`` masks out agents whose fitness cannot be trusted
+    this tick (no fresh pose); they keep their old bests.
+    """
+    improved = fitness > bests.personal_fitness
+    if valid is not None:
+        improved &= valid
+    personal_fitness = np.where(improved, fitness, bests.personal_fitness)
+    personal_position = np.where(improved[..., None], position_m, bests.personal_position_m)
+    best_agent = np.argmax(personal_fitness, axis=-1)
+    candidate_fitness = np.take_along_axis(personal_fitness, best_agent[..., None], axis=-1)[..., 0]
+    candidate_position = np.take_along_axis(personal_position, best_agent[..., None, None], axis=-2)[..., 0, :]
+    better = candidate_fitness > bests.global_fitness
+    return Bests(
+        personal_fitness=personal_fitness,
+        personal_position_m=personal_position,
+        global_fitness=np.where(better, candidate_fitness, bests.global_fitness),
+        global_position_m=np.where(better[..., None], candidate_position, bests.global_position_m),
+    )
+
+
+def goal_found(position_m: np.ndarray, goal_m: np.ndarray, detection_radius_m: float, valid: np.ndarray | None = None) -> np.ndarray:
+    """True (per swarm, ``(...)``) when any agent is within the detection radius of the goal."""
+    offset = position_m - np.asarray(goal_m, dtype=float)[..., None, :]
+    within = np.einsum("...i,...i->...", offset, offset) <= detection_radius_m**2
+    if valid is not None:
+        within &= valid
+    return within.any(axis=-1)

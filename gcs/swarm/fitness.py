@@ -1,0 +1,34 @@
+"""Fitness fields: what the swarm maximises.
+
+A field maps positions ``(..., N, 3)`` to fitness ``(..., N)``; higher is
+better. The paper's field (equation 8) is the negative distance to the goal;
+any other field (a sensor reading, a gas-plume model) plugs in by
+implementing :class:`FitnessField`.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+
+@runtime_checkable
+class FitnessField(Protocol):
+    def evaluate(self, positions_m: np.ndarray) -> np.ndarray:
+        """Fitness of each position: ``(..., N, 3) -> (..., N)``."""
+
+
+class NegativeDistance:
+    """Equation 8: ``f = -||g - x||``.
+
+    ``goal_m`` is ``(3,)`` for one swarm, or ``(..., 3)`` for a batch of
+    runs with one goal each (broadcast against ``(..., N, 3)``).
+    """
+
+    def __init__(self, goal_m: np.ndarray) -> None:
+        self.goal_m = np.asarray(goal_m, dtype=float)
+
+    def evaluate(self, positions_m: np.ndarray) -> np.ndarray:
+        offset = self.goal_m[..., None, :] - positions_m
+        return -np.sqrt(np.einsum("...i,...i->...", offset, offset))

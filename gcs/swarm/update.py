@@ -1,0 +1,125 @@
+"""The velocity updates of PSO, PSO-CA, FFPSO-LIN and FFPSO-GRAV (equations 1-7).
+
+Pure functions: arrays in, arrays out, randomness from an explicit
+``numpy.random.Generator``. Shapes are ``(..., N, 3)``: the same code serves
+one live swarm ``(N, 3)`` and a batch of runs ``(R, N, 3)``. There is exactly
+one implementation of each equation, here.
+
+Velocities are metres per second and the update runs once per control period
+``dt_s``, so equation 2 is ``x(t+1) = x(t) + v(t+1) * dt_s``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gcs.swarm.fields import (
+    field_from_magnitudes,
+    grav_field_magnitude,
+    linear_field_magnitude,
+    pair_geometry,
+)
+from gcs.swarm.params import AlgorithmName, SwarmParams
+
+
+def draw_coefficients(rng: np.random.Generator, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """``r1`` and ``r2`` of equation 1: uniform on [0, 1), per agent and component."""
+    return rng.random(shape), rng.random(shape)
+
+
+def pso_velocity(
+    velocity_mps: np.ndarray,
+    position_m: np.ndarray,
+    personal_best_m: np.ndarray,
+    global_best_m: np.ndarray,
+    r1: np.ndarray,
+    r2: np.ndarray,
+    params: SwarmParams,
+) -> np.ndarray:
+    """Equation 1: ``w v + theta1 r1 (p - x) + theta2 r2 (g - x)``.
+
+    ``global_best_m`` is ``(..., 3)`` (one per swarm) and broadcasts over agents.
+    """
+    global_best = np.asarray(global_best_m, dtype=float)[..., None, :]
+    return (
+        params.omega * velocity_mps
+        + params.theta1 * r1 * (personal_best_m - position_m)
+        + params.theta2 * r2 * (global_best - position_m)
+    )
+
+
+def integrate_position(position_m: np.ndarray, velocity_mps: np.ndarray, dt_s: float) -> np.ndarray:
+    """Equation 2 for an ideal point mass: ``x(t+1) = x(t) + v(t+1) dt``."""
+    return position_m + velocity_mps * dt_s
+
+
+def force_field(algorithm: AlgorithmName, position_m: np.ndarray, params: SwarmParams) -> np.ndarray:
+    """``ff_i`` of equation 4 with the field of equation 5 (LIN) or 7 (GRAV)."""
+    geometry = pair_geometry(position_m)
+    if algorithm is AlgorithmName.FFPSO_LIN:
+        magnitude = linear_field_magnitude(geometry.distance_m, params.safety_distance_m)
+    elif algorithm is AlgorithmName.FFPSO_GRAV:
+        magnitude = grav_field_magnitude(
+            geometry.distance_m, params.safety_distance_m, params.p, params.contact_distance_m, params.grav_min_gap_m
+        )
+    else:
+        raise ValueError(f"{algorithm.value} has no force field")
+    return field_from_magnitudes(geometry, magnitude)
+
+
+def collision_avoidance(position_m: np.ndarray, params: SwarmParams) -> tuple[np.ndarray, np.ndarray]:
+    """PSO-CA's move-apart rule.
+
+    An agent with any other agent within the safety distance suspends the
+    PSO update and moves straight away from its close neighbours at
+    ``avoidance_speed_mps``: along the sum of the unit vectors from each
+    close neighbour to it (the nearest neighbour's alone if that sum
+    cancels). It keeps doing so, tick by tick, until no neighbour is within
+    the safety distance.
+
+    Returns ``(avoiding, velocity_mps)``: a ``(..., N)`` mask and the
+    move-apart velocity ``(..., N, 3)`` (zero where not avoiding).
+    """
+    geometry = pair_geometry(position_m)
+    close = geometry.distance_m < params.safety_distance_m
+    avoiding = close.any(axis=-1)
+    direction = np.einsum("...ik,...ikj->...ij", close.astype(float), geometry.unit)
+    norm = np.linalg.norm(direction, axis=-1, keepdims=True)
+    nearest = np.argmin(geometry.distance_m, axis=-1)
+    nearest_unit = np.take_along_axis(geometry.unit, nearest[..., None, None], axis=-2)[..., 0, :]
+    cancelled = norm < 1e-9
+    direction = np.where(cancelled, nearest_unit, direction / np.where(cancelled, 1.0, norm))
+    velocity = np.where(avoiding[..., None], params.avoidance_speed_mps * direction, 0.0)
+    return avoiding, velocity
+
+
+def clip_speed(velocity_mps: np.ndarray, speed_limit_mps: float) -> np.ndarray:
+    """Scale each velocity down to at most ``speed_limit_mps``, keeping its direction."""
+    speed = np.linalg.norm(velocity_mps, axis=-1, keepdims=True)
+    scale = np.minimum(1.0, speed_limit_mps / np.maximum(speed, 1e-12))
+    return velocity_mps * scale
+
+
+def next_velocity(
+    algorithm: AlgorithmName,
+    velocity_mps: np.ndarray,
+    position_m: np.ndarray,
+    personal_best_m: np.ndarray,
+    global_best_m: np.ndarray,
+    params: SwarmParams,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """One velocity update of ``algorithm`` for every agent, speed-limited.
+
+    PSO: equation 1. FFPSO-LIN / FFPSO-GRAV: equation 3 (equation 1 plus
+    ``theta3 * ff_i``). PSO-CA: equation 1, replaced by the move-apart
+    velocity for agents within the safety distance of another.
+    """
+    r1, r2 = draw_coefficients(rng, np.shape(position_m))
+    velocity = pso_velocity(velocity_mps, position_m, personal_best_m, global_best_m, r1, r2, params)
+    if algorithm in (AlgorithmName.FFPSO_LIN, AlgorithmName.FFPSO_GRAV):
+        velocity = velocity + params.theta3 * force_field(algorithm, position_m, params)
+    elif algorithm is AlgorithmName.PSO_CA:
+        avoiding, avoid_velocity = collision_avoidance(position_m, params)
+        velocity = np.where(avoiding[..., None], avoid_velocity, velocity)
+    return clip_speed(velocity, params.speed_limit_mps)

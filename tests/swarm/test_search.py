@@ -1,0 +1,63 @@
+"""Bests, goal sequence and goal detection."""
+
+import numpy as np
+
+from gcs.swarm import SIMULATION_PRESET, AlgorithmName, Bests, SwarmSearch, goal_found, update_bests
+
+
+def test_personal_and_global_bests_keep_the_maximum():
+    x0 = np.array([[0.0, 0, 0], [1.0, 0, 0]])
+    bests = update_bests(Bests.empty(x0), np.array([-3.0, -1.0]), x0)
+    x1 = np.array([[0.5, 0, 0], [2.0, 0, 0]])
+    bests = update_bests(bests, np.array([-2.0, -4.0]), x1)
+    np.testing.assert_allclose(bests.personal_fitness, [-2.0, -1.0])
+    np.testing.assert_allclose(bests.personal_position_m, [[0.5, 0, 0], [1.0, 0, 0]])
+    assert bests.global_fitness == -1.0
+    np.testing.assert_allclose(bests.global_position_m, [1.0, 0, 0])
+
+
+def test_invalid_agents_keep_their_bests():
+    x = np.array([[0.0, 0, 0], [1.0, 0, 0]])
+    bests = update_bests(Bests.empty(x), np.array([-1.0, 0.0]), x, valid=np.array([True, False]))
+    assert bests.personal_fitness[1] == -np.inf
+    assert bests.global_fitness == -1.0
+
+
+def test_goal_found_within_detection_radius_only():
+    x = np.array([[3.0, 5.0, 2.7], [0.0, 0.0, 0.0]])
+    assert goal_found(x, np.array([3.0, 5.0, 2.5]), 0.25)
+    assert not goal_found(x, np.array([3.0, 5.0, 2.5]), 0.1)
+    assert not goal_found(x, np.array([3.0, 5.0, 2.5]), 0.25, valid=np.array([False, True]))
+
+
+def test_new_goal_resets_bests_and_records_the_step():
+    goals = np.array([[1.0, 0.0, 0.0], [5.0, 0.0, 0.0]])
+    search = SwarmSearch(AlgorithmName.PSO, SIMULATION_PRESET, goals, 0.25, np.random.default_rng(0))
+    far = np.array([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    search.observe(0, far)
+    assert search.progress.current_index == 0
+    at_goal = np.array([[1.0, 0.1, 0.0], [0.0, 1.0, 0.0]])
+    observation = search.observe(7, at_goal)
+    assert observation.found_goal_index == 0
+    assert search.progress.found_at_step == [7]
+    assert observation.goal_index == 1
+    # Bests were rebuilt for goal 2: the fitness is the distance to (5, 0, 0).
+    np.testing.assert_allclose(observation.fitness, -np.linalg.norm(at_goal - goals[1], axis=1))
+    np.testing.assert_allclose(observation.bests.global_position_m, at_goal[0])
+    observation = search.observe(8, np.array([[5.0, 0.0, 0.0], [0.0, 1.0, 0.0]]))
+    assert search.progress.finished and search.progress.found_at_step == [7, 8]
+
+
+def test_search_converges_on_a_point_mass_swarm():
+    rng = np.random.default_rng(2)
+    x = rng.uniform(0, 10, (5, 3))
+    v = np.zeros_like(x)
+    goals = np.array([[3.0, 5.0, 2.5], [7.0, 5.0, 2.5]])
+    search = SwarmSearch(AlgorithmName.FFPSO_GRAV, SIMULATION_PRESET, goals, 0.25, rng)
+    for step in range(1200):
+        search.observe(step, x)
+        if search.progress.finished:
+            break
+        v = search.desired_velocity(x, v)
+        x = x + v * 0.1
+    assert search.progress.finished
