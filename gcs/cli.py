@@ -1,0 +1,146 @@
+"""The ``flysafe`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import logging
+import signal
+import sys
+from pathlib import Path
+from typing import Sequence
+
+log = logging.getLogger("flysafe")
+
+EXIT_OK = 0
+EXIT_MISSION_UNSUCCESSFUL = 1
+EXIT_BAD_INPUT = 2
+
+
+def _configure_logging(verbosity: int) -> None:
+    level = logging.WARNING - 10 * verbosity
+    logging.basicConfig(level=max(logging.DEBUG, level), format="%(asctime)s %(levelname)-7s %(name)s: %(message)s")
+
+
+def _load(path: str):
+    from gcs.config.loader import MissionFileError, load_mission
+
+    try:
+        return load_mission(path)
+    except MissionFileError as error:
+        print(f"error: {error}", file=sys.stderr)
+        for problem in error.problems:
+            print(f"  {problem}", file=sys.stderr)
+        return None
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    config = _load(args.mission)
+    if config is None:
+        return EXIT_BAD_INPUT
+    print(f"{args.mission}: ok ({len(config.vehicles)} vehicles, {len(config.goals.positions_m)} goals, {config.algorithm.name.value})")
+    return EXIT_OK
+
+
+def _install_operator_signals(mission) -> None:
+    """Ctrl-C once: abort and land everything. Twice: emergency stop."""
+    loop = asyncio.get_running_loop()
+    presses = {"count": 0}
+
+    def on_interrupt() -> None:
+        presses["count"] += 1
+        if presses["count"] == 1:
+            print("\nlanding all vehicles (Ctrl-C again for EMERGENCY STOP)", file=sys.stderr)
+            mission.request_abort("operator interrupt")
+        else:
+            print("\nEMERGENCY STOP", file=sys.stderr)
+            mission.request_emergency_stop()
+
+    try:
+        loop.add_signal_handler(signal.SIGINT, on_interrupt)
+    except (NotImplementedError, RuntimeError):  # not the main thread, or no signals here
+        pass
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from gcs.mission import Mission, MissionSetupError
+
+    config = _load(args.mission)
+    if config is None:
+        return EXIT_BAD_INPUT
+    log_path: str | bool | None = False if args.no_log else args.log
+    try:
+        mission = Mission(config, fast=args.fast, log_path=log_path)
+    except (MissionSetupError, ValueError, LookupError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+    async def fly():
+        _install_operator_signals(mission)
+        return await mission.run()
+
+    summary = asyncio.run(fly())
+    if args.json:
+        print(json.dumps(summary.to_record(), indent=2, default=str))
+    else:
+        print(summary.format())
+    return EXIT_OK if summary.outcome == "success" else EXIT_MISSION_UNSUCCESSFUL
+
+
+def _cmd_log(args: argparse.Namespace) -> int:
+    from gcs.log.reader import FlightLogError, read_flight_log
+
+    try:
+        flight_log = read_flight_log(Path(args.path))
+    except (FlightLogError, OSError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"{args.path}: {len(flight_log.ticks)} ticks, {len(flight_log.events)} events")
+    if flight_log.summary:
+        print(json.dumps(flight_log.summary, indent=2, default=str))
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="flysafe", description="Ground-control station for aerial swarms (FFPSO).")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging (-v info, -vv debug)")
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    run = commands.add_parser("run", help="fly a mission file")
+    run.add_argument("mission", help="mission YAML file")
+    run.add_argument("--fast", action="store_true", help="simulated vehicles only: as fast as the machine allows")
+    run.add_argument("--log", help="flight log path (overrides the mission file)")
+    run.add_argument("--no-log", action="store_true", help="write no flight log")
+    run.add_argument("--json", action="store_true", help="print the summary as JSON")
+    run.set_defaults(func=_cmd_run)
+
+    validate = commands.add_parser("validate", help="check a mission file and exit")
+    validate.add_argument("mission")
+    validate.set_defaults(func=_cmd_validate)
+
+    log_command = commands.add_parser("log", help="show a flight log's summary")
+    log_command.add_argument("path")
+    log_command.set_defaults(func=_cmd_log)
+
+    _add_optional_commands(commands)
+    return parser
+
+
+def _add_optional_commands(commands) -> None:
+    """Sub-commands that live in their own modules."""
+    try:
+        from gcs.cli_mocap import add_mocap_commands
+    except ImportError:
+        return
+    add_mocap_commands(commands)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    _configure_logging(args.verbose)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,55 @@
+"""Mission-level events, on the same base as the drivers' and the supervisor's."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from drivers.events import Event
+
+
+@dataclass(frozen=True)
+class PhaseChanged(Event):
+    phase: str = ""
+
+    kind: ClassVar[str] = "phase"
+
+
+@dataclass(frozen=True)
+class GoalFound(Event):
+    """``vehicle_id`` found goal ``goal_index`` at ``step``."""
+
+    goal_index: int = 0
+    step: int = 0
+    goal_m: np.ndarray | None = None
+
+    kind: ClassVar[str] = "goal_found"
+
+
+@dataclass(frozen=True)
+class Collision(Event):
+    """Two bodies touched (simulated ground truth). Counted once per contact onset."""
+
+    other_id: str = ""
+    distance_m: float = 0.0
+
+    kind: ClassVar[str] = "collision"
+
+
+@dataclass(frozen=True)
+class DriverFault(Event):
+    """A driver call failed; the vehicle's failsafe follows."""
+
+    command: str = ""
+    error: str = ""
+
+    kind: ClassVar[str] = "driver_fault"
+
+
+@dataclass(frozen=True)
+class MissionEnded(Event):
+    outcome: str = ""
+
+    kind: ClassVar[str] = "mission_ended"

@@ -1,0 +1,65 @@
+"""The run summary printed at the end of a mission and written to its log."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from gcs.mission.timing import TickStats
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What a mission achieved and how safely.
+
+    ``crashes`` counts contact onsets between vehicles (simulated ground
+    truth); it is ``None`` when no vehicle is simulated, since a real swarm
+    has no ground truth to count them from.
+    """
+
+    mission: str
+    algorithm: str
+    vehicles: int
+    outcome: str  # "success" | "timeout" | "aborted" | "failed"
+    steps: int
+    mission_time_s: float
+    goals_total: int
+    steps_to_goal: list[int]
+    crashes: int | None
+    min_separation_m: float
+    interventions_by_rule: dict[str, int]
+    events_by_kind: dict[str, int]
+    tick: TickStats
+    log_path: str | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def goals_found(self) -> int:
+        return len(self.steps_to_goal)
+
+    def to_record(self) -> dict[str, Any]:
+        record = asdict(self)
+        record["goals_found"] = self.goals_found
+        return record
+
+    def format(self) -> str:
+        """A human-readable block for the terminal."""
+        goals = ", ".join(f"goal {index + 1} at step {step}" for index, step in enumerate(self.steps_to_goal)) or "none"
+        interventions = ", ".join(f"{rule} {count}" for rule, count in sorted(self.interventions_by_rule.items())) or "none"
+        crashes = "n/a (no ground truth)" if self.crashes is None else str(self.crashes)
+        lines = [
+            f"mission      {self.mission} ({self.algorithm}, {self.vehicles} vehicles)",
+            f"outcome      {self.outcome} after {self.steps} steps, {self.mission_time_s:.1f} s of mission time",
+            f"goals found  {self.goals_found}/{self.goals_total}: {goals}",
+            f"crashes      {crashes}",
+            f"min sep.     {self.min_separation_m:.3f} m",
+            f"safety       {interventions}",
+            (
+                f"tick time    mean {self.tick.mean_ms:.2f} ms, p50 {self.tick.p50_ms:.2f}, p95 {self.tick.p95_ms:.2f}, "
+                f"p99 {self.tick.p99_ms:.2f}, max {self.tick.max_ms:.2f} ms; {self.tick.overruns} of {self.tick.ticks} ticks overran"
+            ),
+        ]
+        if self.log_path:
+            lines.append(f"flight log   {self.log_path}")
+        lines.extend(f"note         {note}" for note in self.notes)
+        return "\n".join(lines)
