@@ -1,16 +1,19 @@
 """Force fields between agents: equations 4-7 of the paper, vectorised.
 
-Every function takes positions of shape ``(..., N, 3)`` and works on all
-pairs at once through ``(..., N, N)`` arrays, with no Python loop over agents
-or pairs.
+Fields act only within the safety distance S, so the work is done on the
+list of *close pairs* (``|r_ik| <= S``), found either from all pairs at once
+(small swarms, and batches of runs of shape ``(R, N, 3)``) or from a
+neighbour search (one large swarm), and summed back per agent with
+``numpy.bincount``. Both searches give the same pairs, so the fields are the
+same whichever is used. No Python loop runs over agents or pairs.
 
 Conventions:
 - ``r_ik = x_i - x_k`` points from agent k to agent i, so a field along
   ``r_hat_ik`` pushes i away from k (equation 6).
-- Coincident agents (``|r_ik| == 0``) have no direction of their own; they get
-  the fixed horizontal direction ``sign(k - i) * e_x``, which is
-  antisymmetric (``r_hat_ik == -r_hat_ki``) so the pair is pushed apart and
-  no NaN appears.
+- Coincident agents (``|r_ik| < COINCIDENT_DISTANCE_M``) have no direction of
+  their own; they get the fixed horizontal direction ``sign(k - i) * e_x``,
+  which is antisymmetric (``r_hat_ik == -r_hat_ki``), so the pair is pushed
+  apart and no NaN appears.
 - The GRAV field (equation 7) diverges at contact. Here the gap
   ``|r_ik| - D_ik`` is taken as at least ``grav_min_gap_m``, so at and inside
   contact distance the field is finite, at most ``grav_min_gap_m ** -p``, and
@@ -26,38 +29,90 @@ import numpy as np
 COINCIDENT_DISTANCE_M = 1e-9
 """Pairs closer than this are treated as coincident."""
 
+NEIGHBOUR_SEARCH_MIN_AGENTS = 256
+"""From this many agents in one swarm, close pairs come from a neighbour search."""
+
 
 @dataclass(frozen=True)
-class PairGeometry:
-    """Offsets, distances and unit vectors of all pairs.
+class ClosePairs:
+    """Ordered pairs (i, k), i != k, of agents within some radius of each other.
+
+    Agents are numbered by their flat index in the ``(..., N)`` agent shape,
+    so pairs of a batch of runs never mix runs. Each unordered pair appears
+    twice, once as (i, k) and once as (k, i).
 
     Attributes:
-        unit: ``(..., N, N, 3)`` r_hat_ik (equation 6), zero on the diagonal.
-        distance_m: ``(..., N, N)`` |r_ik|, ``inf`` on the diagonal.
+        agent_shape: the ``(..., N)`` shape the flat indices refer to.
+        first: flat index of agent i, shape ``(P,)``.
+        second: flat index of agent k, shape ``(P,)``.
+        distance_m: ``|r_ik|``, shape ``(P,)``.
+        unit: ``r_hat_ik`` (equation 6), shape ``(P, 3)``.
     """
 
-    unit: np.ndarray
+    agent_shape: tuple[int, ...]
+    first: np.ndarray
+    second: np.ndarray
     distance_m: np.ndarray
+    unit: np.ndarray
+
+    def select(self, mask: np.ndarray) -> "ClosePairs":
+        return ClosePairs(self.agent_shape, self.first[mask], self.second[mask], self.distance_m[mask], self.unit[mask])
+
+    def sum_per_agent(self, magnitude: np.ndarray) -> np.ndarray:
+        """Equation 4: ``sum_k magnitude_ik * r_hat_ik`` for every agent -> ``(..., N, 3)``."""
+        size = int(np.prod(self.agent_shape))
+        columns = [np.bincount(self.first, weights=magnitude * self.unit[:, axis], minlength=size) for axis in range(3)]
+        return np.stack(columns, axis=-1).reshape(self.agent_shape + (3,))
 
 
-def pair_geometry(positions_m: np.ndarray) -> PairGeometry:
-    """All-pairs geometry of ``positions_m`` ``(..., N, 3)``."""
+def _upper_pairs_all(x: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Flat indices (i < k within each swarm) of pairs within ``radius_m``, from all pairs."""
+    n = x.shape[-2]
+    squared = np.zeros(x.shape[:-1] + (n,))
+    for axis in range(3):  # three coordinates, not agents
+        coordinate = x[..., axis]
+        difference = coordinate[..., :, None] - coordinate[..., None, :]
+        squared += difference * difference
+    upper = np.triu(np.ones((n, n), dtype=bool), k=1)
+    found = np.nonzero((squared <= radius_m * radius_m) & upper)
+    swarm = np.ravel_multi_index(found[:-2], x.shape[:-2]) if x.ndim > 2 else np.zeros(len(found[0]), dtype=np.intp)
+    return swarm * n + found[-2], swarm * n + found[-1]
+
+
+def _upper_pairs_neighbour_search(x: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs of one swarm ``(N, 3)`` within ``radius_m``, from a sweep-and-prune search."""
+    from sim.collisions import neighbour_pairs
+
+    first, second, _ = neighbour_pairs(x, radius_m)
+    return first.astype(np.intp), second.astype(np.intp)
+
+
+def close_pairs(positions_m: np.ndarray, radius_m: float, *, neighbour_search: bool | None = None) -> ClosePairs:
+    """Every ordered pair of agents at most ``radius_m`` apart.
+
+    ``neighbour_search`` forces the search method (``None`` chooses: a
+    neighbour search for one swarm of at least
+    :data:`NEIGHBOUR_SEARCH_MIN_AGENTS`, all pairs otherwise).
+    """
     x = np.asarray(positions_m, dtype=float)
     n = x.shape[-2]
-    offset = x[..., :, None, :] - x[..., None, :, :]
-    distance = np.sqrt(np.einsum("...i,...i->...", offset, offset))
-    index = np.arange(n)
-    diagonal = index[:, None] == index[None, :]
-    coincident = (distance < COINCIDENT_DISTANCE_M) & ~diagonal
-    safe_distance = np.where(coincident | diagonal, 1.0, distance)
-    unit = offset / safe_distance[..., None]
+    if neighbour_search is None:
+        neighbour_search = x.ndim == 2 and n >= NEIGHBOUR_SEARCH_MIN_AGENTS
+    if neighbour_search and x.ndim != 2:
+        raise ValueError("the neighbour search takes one swarm of shape (N, 3)")
+    upper_first, upper_second = (_upper_pairs_neighbour_search if neighbour_search else _upper_pairs_all)(x, radius_m)
+    first = np.concatenate([upper_first, upper_second])
+    second = np.concatenate([upper_second, upper_first])
+    flat = x.reshape(-1, 3)
+    offset = flat[first] - flat[second]
+    distance = np.sqrt(np.einsum("pi,pi->p", offset, offset))
+    coincident = distance < COINCIDENT_DISTANCE_M
+    unit = offset / np.where(coincident, 1.0, distance)[:, None]
     if np.any(coincident):
-        fallback = np.sign(index[None, :] - index[:, None]).astype(float)
-        unit[..., 0] = np.where(coincident, fallback, unit[..., 0])
-        unit[..., 1:] = np.where(coincident[..., None], 0.0, unit[..., 1:])
-    unit = np.where(diagonal[..., None], 0.0, unit)
-    distance = np.where(diagonal, np.inf, distance)
-    return PairGeometry(unit=unit, distance_m=distance)
+        fallback = np.zeros((int(coincident.sum()), 3))
+        fallback[:, 0] = np.sign((second[coincident] % n) - (first[coincident] % n))
+        unit[coincident] = fallback
+    return ClosePairs(x.shape[:-1], first, second, distance, unit)
 
 
 def linear_field_magnitude(distance_m: np.ndarray, safety_distance_m: float) -> np.ndarray:
@@ -68,28 +123,27 @@ def linear_field_magnitude(distance_m: np.ndarray, safety_distance_m: float) -> 
 def grav_field_magnitude(
     distance_m: np.ndarray, safety_distance_m: float, p: float, contact_distance_m: float, min_gap_m: float
 ) -> np.ndarray:
-    """Equation 7's strength: ``1 / (|r| - D)^p`` within S, capped at the minimum gap."""
-    gap = np.maximum(distance_m - contact_distance_m, min_gap_m)
-    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-        strength = gap ** (-p)
-    return np.where(distance_m <= safety_distance_m, strength, 0.0)
+    """Equation 7's strength: ``1 / (|r| - D)^p`` within S, with the gap at least ``min_gap_m``."""
+    gap = np.maximum(np.asarray(distance_m, dtype=float) - contact_distance_m, min_gap_m)
+    return np.where(distance_m <= safety_distance_m, gap ** (-p), 0.0)
 
 
-def field_from_magnitudes(geometry: PairGeometry, magnitude: np.ndarray) -> np.ndarray:
-    """Equation 4: ``ff_i = sum_k magnitude_ik * r_hat_ik`` -> ``(..., N, 3)``."""
-    return np.einsum("...ik,...ikj->...ij", magnitude, geometry.unit)
-
-
-def linear_field(positions_m: np.ndarray, safety_distance_m: float) -> np.ndarray:
-    """FFPSO-LIN force field per agent (equations 4-6)."""
-    geometry = pair_geometry(positions_m)
-    return field_from_magnitudes(geometry, linear_field_magnitude(geometry.distance_m, safety_distance_m))
+def linear_field(positions_m: np.ndarray, safety_distance_m: float, *, neighbour_search: bool | None = None) -> np.ndarray:
+    """FFPSO-LIN force field per agent (equations 4-6) -> ``(..., N, 3)``."""
+    pairs = close_pairs(positions_m, safety_distance_m, neighbour_search=neighbour_search)
+    return pairs.sum_per_agent(linear_field_magnitude(pairs.distance_m, safety_distance_m))
 
 
 def grav_field(
-    positions_m: np.ndarray, safety_distance_m: float, p: float, contact_distance_m: float, min_gap_m: float
+    positions_m: np.ndarray,
+    safety_distance_m: float,
+    p: float,
+    contact_distance_m: float,
+    min_gap_m: float,
+    *,
+    neighbour_search: bool | None = None,
 ) -> np.ndarray:
-    """FFPSO-GRAV force field per agent (equations 4, 6, 7)."""
-    geometry = pair_geometry(positions_m)
-    magnitude = grav_field_magnitude(geometry.distance_m, safety_distance_m, p, contact_distance_m, min_gap_m)
-    return field_from_magnitudes(geometry, magnitude)
+    """FFPSO-GRAV force field per agent (equations 4, 6, 7) -> ``(..., N, 3)``."""
+    pairs = close_pairs(positions_m, safety_distance_m, neighbour_search=neighbour_search)
+    magnitude = grav_field_magnitude(pairs.distance_m, safety_distance_m, p, contact_distance_m, min_gap_m)
+    return pairs.sum_per_agent(magnitude)

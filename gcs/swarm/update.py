@@ -13,12 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcs.swarm.fields import (
-    field_from_magnitudes,
-    grav_field_magnitude,
-    linear_field_magnitude,
-    pair_geometry,
-)
+from gcs.swarm.fields import close_pairs, grav_field_magnitude, linear_field_magnitude
 from gcs.swarm.params import AlgorithmName, SwarmParams
 
 
@@ -55,16 +50,16 @@ def integrate_position(position_m: np.ndarray, velocity_mps: np.ndarray, dt_s: f
 
 def force_field(algorithm: AlgorithmName, position_m: np.ndarray, params: SwarmParams) -> np.ndarray:
     """``ff_i`` of equation 4 with the field of equation 5 (LIN) or 7 (GRAV)."""
-    geometry = pair_geometry(position_m)
+    pairs = close_pairs(position_m, params.safety_distance_m)
     if algorithm is AlgorithmName.FFPSO_LIN:
-        magnitude = linear_field_magnitude(geometry.distance_m, params.safety_distance_m)
+        magnitude = linear_field_magnitude(pairs.distance_m, params.safety_distance_m)
     elif algorithm is AlgorithmName.FFPSO_GRAV:
         magnitude = grav_field_magnitude(
-            geometry.distance_m, params.safety_distance_m, params.p, params.contact_distance_m, params.grav_min_gap_m
+            pairs.distance_m, params.safety_distance_m, params.p, params.contact_distance_m, params.grav_min_gap_m
         )
     else:
         raise ValueError(f"{algorithm.value} has no force field")
-    return field_from_magnitudes(geometry, magnitude)
+    return pairs.sum_per_agent(magnitude)
 
 
 def collision_avoidance(position_m: np.ndarray, params: SwarmParams) -> tuple[np.ndarray, np.ndarray]:
@@ -80,17 +75,20 @@ def collision_avoidance(position_m: np.ndarray, params: SwarmParams) -> tuple[np
     Returns ``(avoiding, velocity_mps)``: a ``(..., N)`` mask and the
     move-apart velocity ``(..., N, 3)`` (zero where not avoiding).
     """
-    geometry = pair_geometry(position_m)
-    close = geometry.distance_m < params.safety_distance_m
-    avoiding = close.any(axis=-1)
-    direction = np.einsum("...ik,...ikj->...ij", close.astype(float), geometry.unit)
+    pairs = close_pairs(position_m, params.safety_distance_m)
+    pairs = pairs.select(pairs.distance_m < params.safety_distance_m)
+    size = int(np.prod(pairs.agent_shape))
+    avoiding = (np.bincount(pairs.first, minlength=size) > 0).reshape(pairs.agent_shape)
+    direction = pairs.sum_per_agent(np.ones_like(pairs.distance_m)).reshape(-1, 3)
+    order = np.lexsort((pairs.distance_m, pairs.first))
+    agents, first_of_agent = np.unique(pairs.first[order], return_index=True)
+    nearest_unit = np.zeros((size, 3))
+    nearest_unit[agents] = pairs.unit[order][first_of_agent]
     norm = np.linalg.norm(direction, axis=-1, keepdims=True)
-    nearest = np.argmin(geometry.distance_m, axis=-1)
-    nearest_unit = np.take_along_axis(geometry.unit, nearest[..., None, None], axis=-2)[..., 0, :]
     cancelled = norm < 1e-9
     direction = np.where(cancelled, nearest_unit, direction / np.where(cancelled, 1.0, norm))
-    velocity = np.where(avoiding[..., None], params.avoidance_speed_mps * direction, 0.0)
-    return avoiding, velocity
+    velocity = params.avoidance_speed_mps * direction.reshape(pairs.agent_shape + (3,))
+    return avoiding, np.where(avoiding[..., None], velocity, 0.0)
 
 
 def clip_speed(velocity_mps: np.ndarray, speed_limit_mps: float) -> np.ndarray:

@@ -14,7 +14,7 @@ from gcs.swarm import (
     next_velocity,
     pso_velocity,
 )
-from gcs.swarm.fields import grav_field, grav_field_magnitude, linear_field, pair_geometry
+from gcs.swarm.fields import close_pairs, grav_field, grav_field_magnitude, linear_field
 
 
 def test_equation_1_pso_velocity_by_hand():
@@ -56,10 +56,11 @@ def test_equation_4_field_sums_over_neighbours():
 
 def test_equation_6_unit_vector_points_from_k_to_i():
     x = np.array([[3.0, 4.0, 0.0], [0.0, 0.0, 0.0]])
-    geometry = pair_geometry(x)
-    np.testing.assert_allclose(geometry.unit[0, 1], [0.6, 0.8, 0.0])
-    np.testing.assert_allclose(geometry.unit[1, 0], [-0.6, -0.8, 0.0])
-    assert geometry.distance_m[0, 1] == pytest.approx(5.0)
+    pairs = close_pairs(x, 10.0)
+    by_pair = {(int(i), int(k)): (unit, distance) for i, k, unit, distance in zip(pairs.first, pairs.second, pairs.unit, pairs.distance_m)}
+    np.testing.assert_allclose(by_pair[0, 1][0], [0.6, 0.8, 0.0])
+    np.testing.assert_allclose(by_pair[1, 0][0], [-0.6, -0.8, 0.0])
+    assert by_pair[0, 1][1] == pytest.approx(5.0)
 
 
 def test_equation_7_grav_field_by_hand():
@@ -147,3 +148,14 @@ def test_batch_and_single_swarm_agree():
     for run in range(2):
         single = pso_velocity(x[run], x[run], x[run, ::-1], g[run], r1[run], r2[run], SIMULATION_PRESET)
         np.testing.assert_allclose(batch[run], single)
+
+
+@pytest.mark.parametrize("count", [300, 1200])
+def test_neighbour_search_gives_the_all_pairs_fields(count):
+    x = np.random.default_rng(count).uniform(0, 6, (count, 3))
+    x[1] = x[0]  # a coincident pair too
+    for field in (
+        lambda search: linear_field(x, 0.4, neighbour_search=search),
+        lambda search: grav_field(x, 0.4, 1.5, 0.0, 0.01, neighbour_search=search),
+    ):
+        np.testing.assert_allclose(field(True), field(False), rtol=1e-12, atol=1e-12)
