@@ -1,0 +1,206 @@
+"""Read a flight log back: the mission, every tick, every event, the summary.
+
+The file is read front to back, so a log cut short by a crash (no footer, a
+half-written last chunk) still gives everything up to its last whole chunk;
+:attr:`FlightLog.complete` tells the two apart. A message that cannot be
+decoded is counted in :attr:`FlightLog.dropped_messages` and skipped.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
+
+from gcs.config.models import MissionConfig
+from gcs.log.errors import FlightLogError
+from gcs.log.records import TickRecord, TickRecordFormatError
+from gcs.log.schemas import EVENT_TOPIC, FORMAT_VERSION, METADATA_NAME, MISSION_TOPIC, SUMMARY_TOPIC, TICK_TOPIC
+
+log = logging.getLogger(__name__)
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+@dataclass
+class FlightLog:
+    """The content of one flight log file."""
+
+    path: Path
+    mission: dict[str, Any]
+    ticks: list[TickRecord]
+    events: list[dict[str, Any]]
+    summary: dict[str, Any] | None
+    complete: bool = True
+    """False when the file ends early (the writer never closed it)."""
+    dropped_messages: int = 0
+    """Messages that could not be decoded and were skipped."""
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def vehicle_ids(self) -> tuple[str, ...]:
+        if self.ticks:
+            return self.ticks[0].vehicle_ids
+        return tuple(str(vehicle.get("id", "")) for vehicle in self.mission.get("vehicles", []))
+
+    def times_s(self) -> np.ndarray:
+        """(T,) the time of every tick."""
+        return np.array([tick.time_s for tick in self.ticks], dtype=float)
+
+    def positions_array(self) -> np.ndarray:
+        """(T, N, 3) every tick's vehicle positions; (0, N, 3) for a log without ticks."""
+        return self._stacked("positions_m")
+
+    def velocities_array(self) -> np.ndarray:
+        """(T, N, 3) every tick's vehicle velocities."""
+        return self._stacked("velocities_mps")
+
+    def mission_config(self) -> MissionConfig:
+        """The mission as a :class:`MissionConfig` again."""
+        try:
+            return MissionConfig.model_validate(self.mission)
+        except ValueError as error:
+            raise FlightLogError(f"{self.path}: the logged mission is not a valid mission config: {error}") from error
+
+    def _stacked(self, name: str) -> np.ndarray:
+        if not self.ticks:
+            return np.empty((0, len(self.vehicle_ids), 3))
+        counts = {tick.vehicle_count for tick in self.ticks}
+        if len(counts) != 1:
+            raise FlightLogError(f"{self.path}: the vehicle count changes between ticks ({sorted(counts)}); cannot stack")
+        return np.stack([getattr(tick, name) for tick in self.ticks])
+
+
+class _Collector:
+    """Sorts the records of one file into a :class:`FlightLog`."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+        self.metadata: dict[str, dict[str, str]] = {}
+        self.mission: dict[str, Any] | None = None
+        self.ticks: list[TickRecord] = []
+        self.events: list[dict[str, Any]] = []
+        self.summary: dict[str, Any] | None = None
+        self.complete = False
+        self.dropped = 0
+        self.warnings: list[str] = []
+
+    def take(self, record: object) -> None:
+        if isinstance(record, Chunk):
+            try:
+                inner = breakup_chunk(record, validate_crc=True)
+            except Exception as error:  # a damaged chunk: drop it, keep reading
+                self._drop(f"a damaged chunk was skipped ({type(error).__name__}: {error})")
+                return
+            for item in inner:
+                self.take(item)
+        elif isinstance(record, Schema):
+            self.schemas[record.id] = record
+        elif isinstance(record, Channel):
+            self.channels[record.id] = record
+        elif isinstance(record, Metadata):
+            self.metadata[record.name] = dict(record.metadata)
+        elif isinstance(record, Message):
+            self._message(record)
+        elif isinstance(record, Footer):
+            self.complete = True
+
+    def _drop(self, reason: str) -> None:
+        self.dropped += 1
+        if len(self.warnings) < 20:
+            self.warnings.append(reason)
+        log.warning("%s: %s", self.path, reason)
+
+    def _message(self, message: Message) -> None:
+        channel = self.channels.get(message.channel_id)
+        if channel is None:
+            self._drop(f"a message on unknown channel {message.channel_id} was skipped")
+            return
+        if channel.topic not in (MISSION_TOPIC, TICK_TOPIC, EVENT_TOPIC, SUMMARY_TOPIC):
+            return  # a topic this reader does not know; other tools may add their own
+        try:
+            payload = json.loads(message.data)
+        except (UnicodeDecodeError, ValueError) as error:
+            self._drop(f"{channel.topic} message at {message.log_time} ns is not JSON ({error})")
+            return
+        if channel.topic == TICK_TOPIC:
+            if not isinstance(payload, dict):
+                self._drop(f"{channel.topic} message at {message.log_time} ns is not a JSON object")
+                return
+            try:
+                self.ticks.append(TickRecord.from_json_dict(payload))
+            except (TickRecordFormatError, ValueError) as error:
+                self._drop(f"{channel.topic} message at {message.log_time} ns: {error}")
+            return
+        if not isinstance(payload, dict):
+            self._drop(f"{channel.topic} message at {message.log_time} ns is not a JSON object")
+        elif channel.topic == MISSION_TOPIC:
+            self.mission = payload
+        elif channel.topic == EVENT_TOPIC:
+            self.events.append(payload)
+        else:
+            self.summary = payload
+
+    def result(self) -> FlightLog:
+        topics = sorted({channel.topic for channel in self.channels.values()})
+        if MISSION_TOPIC not in topics:
+            shown = ", ".join(topics) if topics else "none"
+            raise FlightLogError(f"{self.path}: not a FlySafe flight log (no {MISSION_TOPIC} topic; topics found: {shown})")
+        if self.mission is None:
+            raise FlightLogError(f"{self.path}: the flight log has no mission message")
+        identity = self.metadata.get(METADATA_NAME, {})
+        version = identity.get("format_version", "")
+        if version.isdigit() and int(version) > FORMAT_VERSION:
+            self.warnings.append(f"written by a newer format version ({version} > {FORMAT_VERSION}); some fields may be missed")
+        if not self.complete:
+            self.warnings.append("the file ends early (the writer did not close it); read up to the last whole chunk")
+        return FlightLog(
+            path=self.path,
+            mission=self.mission,
+            ticks=self.ticks,
+            events=self.events,
+            summary=self.summary,
+            complete=self.complete,
+            dropped_messages=self.dropped,
+            warnings=self.warnings,
+        )
+
+
+def _open(path: Path) -> IO[bytes]:
+    try:
+        return open(path, "rb")
+    except FileNotFoundError as error:
+        raise FlightLogError(f"{path}: file not found") from error
+    except IsADirectoryError as error:
+        raise FlightLogError(f"{path}: is a directory, expected a flight log file") from error
+    except OSError as error:
+        raise FlightLogError(f"{path}: cannot read: {error.strerror or error}") from error
+
+
+def read_flight_log(path: str | Path) -> FlightLog:
+    """Read a flight log written by :class:`gcs.log.writer.FlightLogWriter`.
+
+    Raises :class:`FlightLogError` for a missing file, a file that is not
+    MCAP, or an MCAP file that is not a FlySafe flight log.
+    """
+    log_path = Path(path)
+    with _open(log_path) as stream:
+        if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise FlightLogError(f"{log_path}: not an MCAP file (it does not begin with the MCAP magic bytes)")
+        stream.seek(0)
+        collector = _Collector(log_path)
+        try:
+            for record in StreamReader(stream, emit_chunks=True).records:
+                collector.take(record)
+        except Exception as error:  # a cut-off or damaged file: keep what was read
+            log.info("%s: stopped reading at a damaged or cut-off record (%s: %s)", log_path, type(error).__name__, error)
+            collector.complete = False
+    return collector.result()
