@@ -299,7 +299,7 @@ class Mission:
             observation = search.observe(step, last_position, fresh)
             if observation.found_goal_index is not None:
                 self._goal_found_event(observation.found_goal_index, step, last_position, now_s)
-            if search.progress.finished:
+            if search.finished:
                 return "success"
             desired = search.desired_velocity(last_position, previous_velocity)
             snapshot = SwarmSnapshot(
@@ -414,9 +414,9 @@ class Mission:
 
     def _summary(self, outcome: str) -> RunSummary:
         state = self._supervisor_state
-        progress = self._search.progress if self._search else None
+        found_steps = self._search.found_steps() if self._search else []
         world = self.world
-        steps = (progress.found_at_step[-1] if outcome == "success" and progress and progress.found_at_step else self._step)
+        steps = found_steps[-1] if outcome == "success" and found_steps else self._step
         return RunSummary(
             mission=self.config.name,
             algorithm=self.config.algorithm.name.value,
@@ -425,7 +425,7 @@ class Mission:
             steps=int(steps),
             mission_time_s=float(self.clock.now_s()),
             goals_total=len(self.config.goals.positions_m),
-            steps_to_goal=list(progress.found_at_step) if progress else [],
+            steps_to_goal=found_steps,
             crashes=None if world is None else int(world.collision_count),
             min_separation_m=float(state.min_separation_m),
             interventions_by_rule=dict(state.intervention_counts),

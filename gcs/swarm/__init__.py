@@ -6,7 +6,7 @@ Pure numpy over arrays of shape ``(..., N, 3)``.
 from gcs.swarm.bests import Bests, goal_found, update_bests
 from gcs.swarm.fitness import FitnessField, NegativeDistance
 from gcs.swarm.params import LAB_PRESET, PRESETS, SIMULATION_PRESET, AlgorithmName, SwarmParams
-from gcs.swarm.search import GoalProgress, Observation, SwarmSearch
+from gcs.swarm.search import Observation, SwarmSearch
 from gcs.swarm.update import clip_speed, collision_avoidance, force_field, integrate_position, next_velocity, pso_velocity
 
 __all__ = [
@@ -16,7 +16,6 @@ __all__ = [
     "AlgorithmName",
     "Bests",
     "FitnessField",
-    "GoalProgress",
     "NegativeDistance",
     "Observation",
     "SwarmParams",

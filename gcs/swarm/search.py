@@ -1,12 +1,15 @@
-"""The search state of one swarm: goals in turn, bests, and the next velocities.
+"""The search state: goals in turn, bests, and the next velocities.
 
-:class:`SwarmSearch` is what the mission loop calls each tick. It holds no
-I/O and no clock: positions in, desired velocities out.
+:class:`SwarmSearch` is what the mission loop calls each tick for one live
+swarm, and what the batched experiment engine calls for many simulated runs
+at once: the agent arrays are ``(..., N, 3)`` with a batch shape ``(...)`` of
+independent runs (``()`` for one swarm). It holds no I/O and no clock:
+positions in, desired velocities out.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -17,37 +20,35 @@ from gcs.swarm.params import AlgorithmName, SwarmParams
 from gcs.swarm.update import next_velocity
 
 FitnessFactory = Callable[[np.ndarray], FitnessField]
-"""Builds the fitness field of a goal position."""
+"""Builds the fitness field of goal positions ``(..., 3)`` (one goal per run)."""
 
-
-@dataclass
-class GoalProgress:
-    """Which goal is being searched for, and at which step each was found."""
-
-    goal_count: int
-    current_index: int = 0
-    found_at_step: list[int] = field(default_factory=list)
-
-    @property
-    def finished(self) -> bool:
-        return self.current_index >= self.goal_count
+NOT_FOUND = -1
 
 
 @dataclass(frozen=True)
 class Observation:
-    """What one tick's positions told the search."""
+    """What one tick's positions told the search.
+
+    ``found`` is True (per run) where the goal searched for until this tick
+    was found at this tick; ``goal_index`` is the goal searched for from now on.
+    """
 
     fitness: np.ndarray
     bests: Bests
-    goal_index: int
-    found_goal_index: int | None
+    goal_index: np.ndarray
+    found: np.ndarray
+
+    @property
+    def found_goal_index(self) -> int | None:
+        """For one swarm: the index of the goal found this tick, if any."""
+        return int(self.goal_index) - 1 if bool(self.found) else None
 
 
 class SwarmSearch:
     """Personal and global bests over a sequence of goals, and the velocity update.
 
-    Each new goal resets the bests: fitness values of an old goal mean
-    nothing for the next. A goal counts as found when any agent (with a
+    Each new goal resets the bests of that run: fitness values of an old goal
+    mean nothing for the next. A goal counts as found when any agent (with a
     valid pose) is within ``detection_radius_m`` of it.
     """
 
@@ -59,6 +60,7 @@ class SwarmSearch:
         detection_radius_m: float,
         rng: np.random.Generator,
         fitness_factory: FitnessFactory = NegativeDistance,
+        batch_shape: tuple[int, ...] = (),
     ) -> None:
         self.algorithm = algorithm
         self.params = params
@@ -66,8 +68,8 @@ class SwarmSearch:
         self.detection_radius_m = detection_radius_m
         self.rng = rng
         self._fitness_factory = fitness_factory
-        self.progress = GoalProgress(goal_count=len(self.goals_m))
-        self._fitness: FitnessField | None = fitness_factory(self.goals_m[0])
+        self.goal_index = np.zeros(batch_shape, dtype=int)
+        self.found_at_step = np.full(batch_shape + (len(self.goals_m),), NOT_FOUND, dtype=int)
         self._bests: Bests | None = None
 
     @property
@@ -75,28 +77,45 @@ class SwarmSearch:
         return self._bests
 
     @property
-    def current_goal_m(self) -> np.ndarray | None:
-        return None if self.progress.finished else self.goals_m[self.progress.current_index]
+    def goal_count(self) -> int:
+        return len(self.goals_m)
+
+    @property
+    def finished(self) -> np.ndarray:
+        """Per run: every goal found."""
+        return self.goal_index >= self.goal_count
+
+    def found_steps(self) -> list[int]:
+        """For one swarm: the step at which each goal found so far was found."""
+        return [int(step) for step in np.ravel(self.found_at_step) if step != NOT_FOUND]
+
+    def current_goal_m(self) -> np.ndarray:
+        """Per run, the goal searched for (the last goal once all are found)."""
+        return self.goals_m[np.minimum(self.goal_index, self.goal_count - 1)]
+
+    def select(self, runs: np.ndarray) -> None:
+        """Keep only the runs ``runs`` (an index or mask over a 1-D batch)."""
+        self.goal_index = self.goal_index[runs]
+        self.found_at_step = self.found_at_step[runs]
+        if self._bests is not None:
+            bests = self._bests
+            self._bests = Bests(bests.personal_fitness[runs], bests.personal_position_m[runs], bests.global_fitness[runs], bests.global_position_m[runs])
 
     def observe(self, step: int, position_m: np.ndarray, valid: np.ndarray | None = None) -> Observation:
-        """Evaluate fitness, keep the bests and move on to the next goal if this one is found."""
+        """Evaluate fitness, keep the bests, and move each run that found its goal to the next."""
         if self._bests is None:
             self._bests = Bests.empty(position_m)
-        found_index: int | None = None
-        goal = self.current_goal_m
-        if goal is not None and bool(goal_found(position_m, goal, self.detection_radius_m, valid)):
-            found_index = self.progress.current_index
-            self.progress.found_at_step.append(step)
-            self.progress.current_index += 1
-            self._bests = Bests.empty(position_m)
-            goal = self.current_goal_m
-            self._fitness = None if goal is None else self._fitness_factory(goal)
-        if self._fitness is None:
-            fitness = np.full(np.shape(position_m)[:-1], np.nan)
-        else:
-            fitness = self._fitness.evaluate(position_m)
-            self._bests = update_bests(self._bests, fitness, position_m, valid)
-        return Observation(fitness=fitness, bests=self._bests, goal_index=self.progress.current_index, found_goal_index=found_index)
+        searching = ~self.finished
+        found = searching & goal_found(position_m, self.current_goal_m(), self.detection_radius_m, valid)
+        if np.any(found):
+            slot = np.minimum(self.goal_index, self.goal_count - 1)[..., None]
+            recorded = np.take_along_axis(self.found_at_step, slot, axis=-1)[..., 0]
+            np.put_along_axis(self.found_at_step, slot, np.where(found, step, recorded)[..., None], axis=-1)
+            self.goal_index = self.goal_index + found
+            self._bests = _reset_where(self._bests, found, position_m)
+        fitness = self._fitness_factory(self.current_goal_m()).evaluate(position_m)
+        self._bests = update_bests(self._bests, fitness, position_m, valid)
+        return Observation(fitness=fitness, bests=self._bests, goal_index=self.goal_index.copy(), found=found)
 
     def desired_velocity(self, position_m: np.ndarray, velocity_mps: np.ndarray) -> np.ndarray:
         """The algorithm's next velocities (call after :meth:`observe`)."""
@@ -111,3 +130,14 @@ class SwarmSearch:
             self.params,
             self.rng,
         )
+
+
+def _reset_where(bests: Bests, runs: np.ndarray, position_m: np.ndarray) -> Bests:
+    """Forget the bests of the runs ``runs`` (a mask over the batch shape)."""
+    fresh = Bests.empty(position_m)
+    return Bests(
+        personal_fitness=np.where(runs[..., None], fresh.personal_fitness, bests.personal_fitness),
+        personal_position_m=np.where(runs[..., None, None], fresh.personal_position_m, bests.personal_position_m),
+        global_fitness=np.where(runs, fresh.global_fitness, bests.global_fitness),
+        global_position_m=np.where(runs[..., None], fresh.global_position_m, bests.global_position_m),
+    )

@@ -35,17 +35,17 @@ def test_new_goal_resets_bests_and_records_the_step():
     search = SwarmSearch(AlgorithmName.PSO, SIMULATION_PRESET, goals, 0.25, np.random.default_rng(0))
     far = np.array([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     search.observe(0, far)
-    assert search.progress.current_index == 0
+    assert search.goal_index == 0
     at_goal = np.array([[1.0, 0.1, 0.0], [0.0, 1.0, 0.0]])
     observation = search.observe(7, at_goal)
     assert observation.found_goal_index == 0
-    assert search.progress.found_at_step == [7]
+    assert search.found_steps() == [7]
     assert observation.goal_index == 1
     # Bests were rebuilt for goal 2: the fitness is the distance to (5, 0, 0).
     np.testing.assert_allclose(observation.fitness, -np.linalg.norm(at_goal - goals[1], axis=1))
     np.testing.assert_allclose(observation.bests.global_position_m, at_goal[0])
     observation = search.observe(8, np.array([[5.0, 0.0, 0.0], [0.0, 1.0, 0.0]]))
-    assert search.progress.finished and search.progress.found_at_step == [7, 8]
+    assert search.finished and search.found_steps() == [7, 8]
 
 
 def test_search_converges_on_a_point_mass_swarm():
@@ -56,8 +56,25 @@ def test_search_converges_on_a_point_mass_swarm():
     search = SwarmSearch(AlgorithmName.FFPSO_GRAV, SIMULATION_PRESET, goals, 0.25, rng)
     for step in range(1200):
         search.observe(step, x)
-        if search.progress.finished:
+        if search.finished:
             break
         v = search.desired_velocity(x, v)
         x = x + v * 0.1
-    assert search.progress.finished
+    assert search.finished
+
+
+def test_batch_of_runs_tracks_goals_per_run():
+    goals = np.array([[1.0, 0.0, 0.0], [5.0, 0.0, 0.0]])
+    search = SwarmSearch(AlgorithmName.PSO, SIMULATION_PRESET, goals, 0.25, np.random.default_rng(0), batch_shape=(3,))
+    x = np.zeros((3, 2, 3))
+    x[1, 0] = [1.0, 0.0, 0.0]  # run 1 is at goal 1
+    observation = search.observe(4, x)
+    assert observation.found.tolist() == [False, True, False]
+    assert search.goal_index.tolist() == [0, 1, 0]
+    assert search.found_at_step.tolist() == [[-1, -1], [4, -1], [-1, -1]]
+    # Run 1's fitness is now for goal 2, the others' still for goal 1.
+    np.testing.assert_allclose(observation.fitness[1], [-4.0, -5.0])
+    np.testing.assert_allclose(observation.fitness[0], [-1.0, -1.0])
+    search.select(np.array([True, True, False]))
+    assert search.goal_index.tolist() == [0, 1]
+    assert search.bests.personal_fitness.shape == (2, 2)
