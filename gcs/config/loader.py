@@ -45,17 +45,29 @@ _VECTOR = TypeAdapter(Vector3)
 
 
 class MissionFileError(Exception):
-    """A mission file that cannot be flown; ``problems`` has one line per problem."""
+    """A mission file that cannot be flown.
+
+    ``problems`` has one line per problem, each starting with the key path;
+    ``str(error)`` is the one-line heading (file and problem count) and
+    :meth:`report` the heading followed by every problem.
+    """
 
     def __init__(self, problems: Iterable[str], source: str = "<string>") -> None:
         self.problems: list[str] = list(problems)
         self.source = source
-        super().__init__(str(self))
+        super().__init__(self.heading)
+
+    @property
+    def heading(self) -> str:
+        count = len(self.problems)
+        return f"{self.source}: {count} problem{'s' if count != 1 else ''} in the mission file"
 
     def __str__(self) -> str:
-        count = len(self.problems)
-        heading = f"{self.source}: {count} problem{'s' if count != 1 else ''} in the mission file"
-        return "\n  ".join([heading, *self.problems])
+        return self.heading
+
+    def report(self) -> str:
+        """The heading and every problem, one per indented line."""
+        return "\n  ".join([self.heading + ":", *self.problems])
 
 
 # --------------------------------------------------------------------------- YAML
