@@ -15,6 +15,7 @@ from typing import Callable
 import numpy as np
 
 from gcs.swarm.bests import Bests, goal_found, update_bests
+from gcs.swarm.fields import ClosePairs
 from gcs.swarm.fitness import FitnessField, NegativeDistance
 from gcs.swarm.params import AlgorithmName, SwarmParams
 from gcs.swarm.update import next_velocity
@@ -117,8 +118,8 @@ class SwarmSearch:
         self._bests = update_bests(self._bests, fitness, position_m, valid)
         return Observation(fitness=fitness, bests=self._bests, goal_index=self.goal_index.copy(), found=found)
 
-    def desired_velocity(self, position_m: np.ndarray, velocity_mps: np.ndarray) -> np.ndarray:
-        """The algorithm's next velocities (call after :meth:`observe`)."""
+    def desired_velocity(self, position_m: np.ndarray, velocity_mps: np.ndarray, pairs: ClosePairs | None = None) -> np.ndarray:
+        """The algorithm's next velocities (call after :meth:`observe`); ``pairs`` as for :func:`next_velocity`."""
         if self._bests is None:
             raise RuntimeError("observe() must run before desired_velocity()")
         return next_velocity(
@@ -129,6 +130,7 @@ class SwarmSearch:
             self._bests.global_position_m,
             self.params,
             self.rng,
+            pairs,
         )
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcs.swarm.fields import close_pairs, grav_field_magnitude, linear_field_magnitude
+from gcs.swarm.fields import ClosePairs, close_pairs, grav_field_magnitude, linear_field_magnitude
 from gcs.swarm.params import AlgorithmName, SwarmParams
 
 
@@ -48,9 +48,22 @@ def integrate_position(position_m: np.ndarray, velocity_mps: np.ndarray, dt_s: f
     return position_m + velocity_mps * dt_s
 
 
-def force_field(algorithm: AlgorithmName, position_m: np.ndarray, params: SwarmParams) -> np.ndarray:
-    """``ff_i`` of equation 4 with the field of equation 5 (LIN) or 7 (GRAV)."""
-    pairs = close_pairs(position_m, params.safety_distance_m)
+def _pairs_within_safety_distance(position_m: np.ndarray, params: SwarmParams, pairs: ClosePairs | None) -> ClosePairs:
+    """The close pairs within S, from ``pairs`` (found with a radius >= S) when given."""
+    if pairs is None:
+        return close_pairs(position_m, params.safety_distance_m)
+    return pairs.select(pairs.distance_m <= params.safety_distance_m)
+
+
+def force_field(
+    algorithm: AlgorithmName, position_m: np.ndarray, params: SwarmParams, pairs: ClosePairs | None = None
+) -> np.ndarray:
+    """``ff_i`` of equation 4 with the field of equation 5 (LIN) or 7 (GRAV).
+
+    ``pairs``: close pairs of ``position_m`` already found with a radius of
+    at least the safety distance, to save finding them again.
+    """
+    pairs = _pairs_within_safety_distance(position_m, params, pairs)
     if algorithm is AlgorithmName.FFPSO_LIN:
         magnitude = linear_field_magnitude(pairs.distance_m, params.safety_distance_m)
     elif algorithm is AlgorithmName.FFPSO_GRAV:
@@ -62,7 +75,9 @@ def force_field(algorithm: AlgorithmName, position_m: np.ndarray, params: SwarmP
     return pairs.sum_per_agent(magnitude)
 
 
-def collision_avoidance(position_m: np.ndarray, params: SwarmParams) -> tuple[np.ndarray, np.ndarray]:
+def collision_avoidance(
+    position_m: np.ndarray, params: SwarmParams, pairs: ClosePairs | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """PSO-CA's move-apart rule.
 
     An agent with any other agent within the safety distance suspends the
@@ -75,7 +90,7 @@ def collision_avoidance(position_m: np.ndarray, params: SwarmParams) -> tuple[np
     Returns ``(avoiding, velocity_mps)``: a ``(..., N)`` mask and the
     move-apart velocity ``(..., N, 3)`` (zero where not avoiding).
     """
-    pairs = close_pairs(position_m, params.safety_distance_m)
+    pairs = _pairs_within_safety_distance(position_m, params, pairs)
     pairs = pairs.select(pairs.distance_m < params.safety_distance_m)
     size = int(np.prod(pairs.agent_shape))
     avoiding = (np.bincount(pairs.first, minlength=size) > 0).reshape(pairs.agent_shape)
@@ -106,18 +121,20 @@ def next_velocity(
     global_best_m: np.ndarray,
     params: SwarmParams,
     rng: np.random.Generator,
+    pairs: ClosePairs | None = None,
 ) -> np.ndarray:
     """One velocity update of ``algorithm`` for every agent, speed-limited.
 
     PSO: equation 1. FFPSO-LIN / FFPSO-GRAV: equation 3 (equation 1 plus
     ``theta3 * ff_i``). PSO-CA: equation 1, replaced by the move-apart
-    velocity for agents within the safety distance of another.
+    velocity for agents within the safety distance of another. ``pairs``
+    as for :func:`force_field`.
     """
     r1, r2 = draw_coefficients(rng, np.shape(position_m))
     velocity = pso_velocity(velocity_mps, position_m, personal_best_m, global_best_m, r1, r2, params)
     if algorithm in (AlgorithmName.FFPSO_LIN, AlgorithmName.FFPSO_GRAV):
-        velocity = velocity + params.theta3 * force_field(algorithm, position_m, params)
+        velocity = velocity + params.theta3 * force_field(algorithm, position_m, params, pairs)
     elif algorithm is AlgorithmName.PSO_CA:
-        avoiding, avoid_velocity = collision_avoidance(position_m, params)
+        avoiding, avoid_velocity = collision_avoidance(position_m, params, pairs)
         velocity = np.where(avoiding[..., None], avoid_velocity, velocity)
     return clip_speed(velocity, params.speed_limit_mps)

@@ -1,0 +1,159 @@
+"""The batched engine: many independent simulated runs stepped together as arrays.
+
+Arrays are ``(runs, agents, 3)``. Each step calls the same functions as the
+live mission loop (:class:`gcs.swarm.search.SwarmSearch`: fitness, bests,
+goals and the velocity update of :mod:`gcs.swarm.update`) and flies the
+commands through a velocity model of :mod:`sim.vehicle_model`, the one the
+simulator uses, selected by name. Runs that have found both goals leave the
+arrays at once, so they stop costing work. The protocol's choices are in
+:mod:`gcs.experiments.protocol`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from gcs.experiments.protocol import StudyProtocol
+from gcs.swarm.fields import close_pairs
+from gcs.swarm.params import AlgorithmName
+from gcs.swarm.search import NOT_FOUND, SwarmSearch
+from sim.swept import closest_approach_m
+from sim.vehicle_model import MultirotorParams, velocity_model
+
+StepCallback = Callable[[int], None]
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Per-run outcomes of one (algorithm, swarm size) batch.
+
+    ``steps_to_goal[:, g]`` is the step at which goal ``g`` was found, or -1;
+    ``min_separation_m`` is capped at the pair search radius ``watch_radius_m``.
+    """
+
+    algorithm: AlgorithmName
+    swarm_size: int
+    seed: int
+    steps_to_goal: np.ndarray  # (R, G) int
+    crashes: np.ndarray  # (R,) int
+    min_separation_m: np.ndarray  # (R,) float
+    steps_run: np.ndarray  # (R,) int
+    watch_radius_m: float
+
+    @property
+    def runs(self) -> int:
+        return len(self.crashes)
+
+    @property
+    def found_all(self) -> np.ndarray:
+        return np.all(self.steps_to_goal != NOT_FOUND, axis=-1)
+
+    def steps_to_all(self, max_steps: int) -> np.ndarray:
+        """Steps to find every goal; runs that did not count as ``max_steps`` (censored)."""
+        return np.where(self.found_all, self.steps_to_goal[:, -1], max_steps)
+
+
+def _initial_state(protocol: StudyProtocol, runs: int, agents: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    low = np.asarray(protocol.arena_min_m) + protocol.collision_radius_m
+    high = np.asarray(protocol.arena_max_m) - protocol.collision_radius_m
+    position = rng.uniform(low, high, size=(runs, agents, 3))
+    direction = rng.normal(size=(runs, agents, 3))
+    direction /= np.maximum(np.linalg.norm(direction, axis=-1, keepdims=True), 1e-12)
+    speed = rng.uniform(0.0, protocol.params.speed_limit_mps, size=(runs, agents, 1))
+    return position, direction * speed
+
+
+def run_batch(
+    protocol: StudyProtocol,
+    algorithm: AlgorithmName,
+    swarm_size: int,
+    runs: int,
+    seed: int,
+    on_step: StepCallback | None = None,
+) -> BatchResult:
+    """Simulate ``runs`` independent runs of ``algorithm`` with ``swarm_size`` vehicles."""
+    rng = np.random.default_rng(seed)
+    params = protocol.params
+    dt_s = protocol.dt_s
+    position, command = _initial_state(protocol, runs, swarm_size, rng)
+    velocity = command.copy()
+    model = velocity_model(protocol.vehicle_model)
+    model_params = MultirotorParams(model=protocol.vehicle_model, max_speed_mps=params.speed_limit_mps)
+    substeps = 1 if protocol.vehicle_model == "kinematic" else max(1, round(protocol.physics_rate_hz / protocol.rate_hz))
+    substep_s = dt_s / substeps
+    low = np.asarray(protocol.arena_min_m) + protocol.collision_radius_m
+    high = np.asarray(protocol.arena_max_m) - protocol.collision_radius_m
+    contact_m = 2.0 * protocol.collision_radius_m
+    watch_m = max(params.safety_distance_m, contact_m + 2.0 * params.speed_limit_mps * dt_s)
+
+    search = SwarmSearch(algorithm, params, np.array(protocol.goals_m), protocol.detection_radius_m, rng, batch_shape=(runs,))
+    steps_to_goal = np.full((runs, len(protocol.goals_m)), NOT_FOUND)
+    steps_run = np.full(runs, protocol.max_steps)
+    crashes = np.zeros(runs, dtype=np.int64)
+    min_separation = np.full(runs, watch_m)
+    active = np.arange(runs)
+    contact_keys = np.empty(0, dtype=np.int64)
+
+    for step in range(protocol.max_steps):
+        search.observe(step, position)
+        finished = search.finished
+        if finished.any():
+            done = active[finished]
+            steps_to_goal[done] = search.found_at_step[finished]
+            steps_run[done] = step
+            keep = ~finished
+            active, position, velocity, command = active[keep], position[keep], velocity[keep], command[keep]
+            search.select(keep)
+            if len(active) == 0:
+                break
+        pairs = close_pairs(position, watch_m)
+        command = search.desired_velocity(position, command, pairs)
+        start = position
+        for _ in range(substeps):
+            velocity = model(velocity, command, substep_s, model_params)
+            moved = position + velocity * substep_s
+            position = np.clip(moved, low, high)
+            velocity = np.where(position != moved, 0.0, velocity)
+        contact_keys = _count_contacts(
+            pairs.first, pairs.second, start, position, active, swarm_size, contact_m, contact_keys, crashes, min_separation
+        )
+        if on_step is not None:
+            on_step(step)
+    if len(active):
+        steps_to_goal[active] = search.found_at_step
+    return BatchResult(algorithm, swarm_size, seed, steps_to_goal, crashes, min_separation, steps_run, watch_m)
+
+
+def _count_contacts(
+    first: np.ndarray,
+    second: np.ndarray,
+    start_m: np.ndarray,
+    end_m: np.ndarray,
+    active: np.ndarray,
+    agents: int,
+    contact_m: float,
+    contact_keys: np.ndarray,
+    crashes: np.ndarray,
+    min_separation: np.ndarray,
+) -> np.ndarray:
+    """Count contact onsets over one step (in place) and return the pairs in contact at its end.
+
+    Pairs are those found within the watch radius at the start of the step,
+    which every pair that can touch within the step is.
+    """
+    upper = first < second
+    first, second = first[upper], second[upper]
+    start = start_m.reshape(-1, 3)
+    end = end_m.reshape(-1, 3)
+    closest = closest_approach_m(start[first] - start[second], end[first] - end[second])
+    end_offset = end[first] - end[second]
+    end_distance = np.sqrt(np.einsum("pi,pi->p", end_offset, end_offset))
+    run = active[first // agents]
+    keys = (run * agents + first % agents) * agents + second % agents
+    onset = (closest < contact_m) & ~np.isin(keys, contact_keys)
+    crashes += np.bincount(run[onset], minlength=len(crashes))
+    np.minimum.at(min_separation, run, closest)
+    return keys[end_distance < contact_m]
