@@ -129,11 +129,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _add_optional_commands(commands) -> None:
     """Sub-commands that live in their own modules."""
-    try:
-        from gcs.cli_mocap import add_mocap_commands
-    except ImportError:
-        return
-    add_mocap_commands(commands)
+    from gcs.cli_experiment import add_experiment_commands
+
+    add_experiment_commands(commands)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
