@@ -10,7 +10,7 @@ arena:                        # the flight volume, an axis-aligned box, world EN
   max_m: [10.0, 10.0, 5.0]    # highest corner: 10 m x 10 m, 5 m tall
 
 vehicles:                     # one entry per vehicle; no initial_position_m, so the mission
-                              # places them at random inside the arena from the seed
+                              # places them at random (from the seed) on the arena floor, spaced apart
   - {id: sim1, driver: sim}   # id: unique name; driver: sim = the in-process simulator
   - {id: sim2, driver: sim}
   - {id: sim3, driver: sim}
