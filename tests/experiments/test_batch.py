@@ -1,0 +1,80 @@
+"""The batched engine: determinism, masking of finished runs, crash counting."""
+
+import numpy as np
+import pytest
+
+from gcs.experiments.batch import _count_contacts, run_batch
+from gcs.experiments.protocol import StudyProtocol
+from gcs.swarm.params import AlgorithmName
+from sim.swept import closest_approach_m
+
+PROTOCOL = StudyProtocol()
+
+
+def test_same_seed_same_results_and_different_seed_differs():
+    a = run_batch(PROTOCOL, AlgorithmName.FFPSO_GRAV, 4, 20, seed=5)
+    b = run_batch(PROTOCOL, AlgorithmName.FFPSO_GRAV, 4, 20, seed=5)
+    c = run_batch(PROTOCOL, AlgorithmName.FFPSO_GRAV, 4, 20, seed=6)
+    np.testing.assert_array_equal(a.steps_to_goal, b.steps_to_goal)
+    np.testing.assert_array_equal(a.crashes, b.crashes)
+    assert not np.array_equal(a.steps_to_goal, c.steps_to_goal)
+
+
+def test_finished_runs_stop_and_record_their_steps():
+    result = run_batch(PROTOCOL, AlgorithmName.FFPSO_LIN, 6, 30, seed=2)
+    found = result.found_all
+    assert found.mean() > 0.9
+    # A finished run stopped at the step it found the last goal; the others ran to the limit.
+    np.testing.assert_array_equal(result.steps_run[found], result.steps_to_goal[found, -1])
+    assert np.all(result.steps_run[~found] == PROTOCOL.max_steps)
+    assert np.all(result.steps_to_goal[found, 0] <= result.steps_to_goal[found, 1])
+
+
+def test_unfinished_runs_keep_partial_progress():
+    short = PROTOCOL.with_changes(max_steps=40)
+    result = run_batch(short, AlgorithmName.PSO, 3, 20, seed=1)
+    assert np.all(result.steps_run[~result.found_all] == 40)
+    assert np.all(result.steps_to_goal < 40)
+
+
+def test_pso_crashes_and_the_safe_algorithms_do_not():
+    pso = run_batch(PROTOCOL, AlgorithmName.PSO, 5, 40, seed=3)
+    grav = run_batch(PROTOCOL, AlgorithmName.FFPSO_GRAV, 5, 40, seed=3)
+    ca = run_batch(PROTOCOL, AlgorithmName.PSO_CA, 5, 40, seed=3)
+    assert pso.crashes.mean() > 5
+    assert grav.crashes.sum() == 0 and ca.crashes.sum() == 0
+    assert grav.min_separation_m.min() > 2 * PROTOCOL.collision_radius_m
+
+
+def test_first_order_model_runs_through_the_same_engine():
+    protocol = PROTOCOL.with_changes(vehicle_model="first_order")
+    result = run_batch(protocol, AlgorithmName.FFPSO_GRAV, 5, 10, seed=4)
+    assert result.found_all.mean() > 0.5
+
+
+def test_closest_approach_catches_a_pass_through():
+    # Two agents swap places within one step: the end distances are large, the pass is not.
+    start = np.array([[-0.3, 0.0, 0.0]])
+    end = np.array([[0.3, 0.01, 0.0]])
+    assert closest_approach_m(start, end)[0] == pytest.approx(0.005, abs=1e-6)
+    # Moving apart: the closest point is the start.
+    assert closest_approach_m(np.array([[0.2, 0, 0]]), np.array([[0.5, 0, 0]]))[0] == pytest.approx(0.2)
+
+
+def test_a_contact_counts_once_per_onset():
+    agents, contact_m = 2, 0.1
+    crashes = np.zeros(1, dtype=np.int64)
+    separation = np.full(1, 1.0)
+    first, second = np.array([0, 1]), np.array([1, 0])
+    active = np.array([0])
+    keys = np.empty(0, dtype=np.int64)
+    apart = np.array([[[0.0, 0, 0], [0.5, 0, 0]]])
+    touching = np.array([[[0.0, 0, 0], [0.05, 0, 0]]])
+    keys = _count_contacts(first, second, apart, touching, active, agents, contact_m, keys, crashes, separation)
+    assert crashes[0] == 1
+    keys = _count_contacts(first, second, touching, touching, active, agents, contact_m, keys, crashes, separation)
+    assert crashes[0] == 1  # still touching: not a new crash
+    keys = _count_contacts(first, second, touching, apart, active, agents, contact_m, keys, crashes, separation)
+    keys = _count_contacts(first, second, apart, touching, active, agents, contact_m, keys, crashes, separation)
+    assert crashes[0] == 2
+    assert separation[0] == pytest.approx(0.05)

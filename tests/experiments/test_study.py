@@ -1,0 +1,76 @@
+"""Study cells, outputs, sweeps and the Dask path."""
+
+import json
+
+import numpy as np
+import pytest
+
+from gcs.cli import main
+from gcs.experiments.protocol import StudyProtocol
+from gcs.experiments.study import cell_seed, make_cells, run_cells
+from gcs.experiments.sweep import SweepSpecError, apply_point, parse_param, run_sweep, sweep_points
+from gcs.swarm.params import AlgorithmName
+
+SMALL = StudyProtocol(max_steps=300)
+
+
+def test_cell_seeds_depend_only_on_identity():
+    assert cell_seed(1, AlgorithmName.PSO, 3) == cell_seed(1, AlgorithmName.PSO, 3)
+    assert len({cell_seed(1, algorithm, size) for algorithm in AlgorithmName for size in range(2, 11)}) == 36
+
+
+def test_results_do_not_depend_on_workers_or_order():
+    cells = make_cells(SMALL, [AlgorithmName.PSO, AlgorithmName.FFPSO_GRAV], [2, 4], 8, seed=3)
+    serial = run_cells(cells, workers=1)
+    parallel = run_cells(list(reversed(cells)), workers=2)[::-1]
+    for (cell_a, a), (cell_b, b) in zip(serial, parallel):
+        assert cell_a == cell_b
+        np.testing.assert_array_equal(a.steps_to_goal, b.steps_to_goal)
+        np.testing.assert_array_equal(a.crashes, b.crashes)
+
+
+def test_paper_command_writes_every_output(tmp_path):
+    out = tmp_path / "paper"
+    code = main(["experiment", "paper", "--runs", "6", "--sizes", "2-4", "--algorithms", "pso,ffpso-grav", "--seed", "7", "--out", str(out), "--workers", "1"])
+    assert code == 0
+    for name in ("runs.csv", "summary.json", "table1.md", "fig4.png", "REPORT.md"):
+        assert (out / name).stat().st_size > 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(summary) == 6
+    record = summary[0]
+    for key in ("algorithm", "swarm_size", "runs", "mean_crashes", "mean_steps", "success_rate", "crashes_ci95", "steps_ci95", "success_ci95"):
+        assert key in record
+    assert record["runs"] == 6
+    assert (out / "fig4.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert len((out / "runs.csv").read_text().splitlines()) == 1 + 6 * 6
+    assert "| claim | verdict | evidence |" in (out / "REPORT.md").read_text()
+
+
+def test_param_specs_parse_ranges_and_lists():
+    assert parse_param("safety_distance=0.2:0.8:0.2") == ("safety_distance", [0.2, 0.4, 0.6, 0.8])
+    assert parse_param("theta3=0.5,1,2") == ("theta3", [0.5, 1.0, 2.0])
+    assert len(sweep_points([("theta3", [1.0, 2.0]), ("p", [1.0, 1.5, 2.0])])) == 6
+    protocol = apply_point(StudyProtocol(), {"safety_distance": 0.6, "detection_radius": 0.3})
+    assert protocol.params.safety_distance_m == 0.6 and protocol.detection_radius_m == 0.3
+    for bad in ("theta3", "nosuch=1,2", "theta3=a,b", "p=2:1:0.5"):
+        with pytest.raises(SweepSpecError):
+            parse_param(bad)
+
+
+def test_sweep_on_a_local_dask_cluster_matches_the_local_run():
+    from distributed import Client, LocalCluster
+
+    points = sweep_points([parse_param("theta3=0.5,2")])
+    local = run_sweep(SMALL, points, [AlgorithmName.FFPSO_LIN], [3], 6, seed=9, workers=1)
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, protocol="tcp", host="127.0.0.1", dashboard_address=None) as cluster:
+        with Client(cluster.scheduler_address) as client:
+            remote = run_sweep(SMALL, points, [AlgorithmName.FFPSO_LIN], [3], 6, seed=9, executor=client.get_executor())
+    assert [row.summary for row in remote] == [row.summary for row in local]
+    assert [row.point for row in remote] == [{"theta3": 0.5}, {"theta3": 2.0}]
+
+
+def test_sweep_command(tmp_path):
+    code = main(["experiment", "sweep", "--param", "theta3=0.5,1", "--runs", "4", "--sizes", "3", "--algorithms", "ffpso-lin", "--out", str(tmp_path), "--workers", "1"])
+    assert code == 0
+    assert len((tmp_path / "sweep.csv").read_text().splitlines()) == 3
+    assert main(["experiment", "sweep", "--param", "bogus=1", "--out", str(tmp_path)]) == 2
