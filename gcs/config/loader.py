@@ -289,7 +289,7 @@ def _expected(annotation: Any) -> str | None:
         item = _unwrap(typing.get_args(annotation)[0])
         item_length = _vector_length(item)
         if item_length is not None:
-            return f"a list of [x, y, z] points" if item_length == 3 else f"a list of {item_length}-number lists"
+            return "a list of [x, y, z] points" if item_length == 3 else f"a list of {item_length}-number lists"
         return "a list of mappings" if _is_model(item) else "a list"
     if origin is dict or _is_model(annotation):
         return "a mapping"

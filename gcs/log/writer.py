@@ -64,9 +64,13 @@ def _best_compression() -> CompressionType:
     return CompressionType.ZSTD
 
 
+def _strict_json_bytes(value: Any) -> bytes:
+    return json.dumps(value, separators=(",", ":"), allow_nan=False, ensure_ascii=False, check_circular=False).encode("utf-8")
+
+
 def encode_message(value: Any) -> bytes:
     """``value`` as compact strict-JSON UTF-8 bytes (non-finite floats as null)."""
-    return json.dumps(json_value(value), separators=(",", ":"), allow_nan=False, ensure_ascii=False).encode("utf-8")
+    return _strict_json_bytes(json_value(value))
 
 
 class FlightLogWriter:
@@ -147,7 +151,7 @@ class FlightLogWriter:
         """Log one loop tick at ``record.time_s``."""
         if not isinstance(record, TickRecord):
             raise TypeError(f"write_tick expects a TickRecord, got {type(record).__name__}")
-        self._write(TICK_TOPIC, record.to_json_dict(), record.time_s)
+        self._write_bytes(TICK_TOPIC, _strict_json_bytes(record.to_json_dict()), record.time_s)
         self.tick_count += 1
 
     def write_event(self, event: LoggableEvent) -> None:
@@ -201,6 +205,9 @@ class FlightLogWriter:
         return min(int(round(seconds * 1e9)), _MAX_LOG_TIME_NS)
 
     def _write(self, topic: str, payload: Any, time_s: float) -> None:
+        self._write_bytes(topic, encode_message(payload), time_s)
+
+    def _write_bytes(self, topic: str, data: bytes, time_s: float) -> None:
         self._check_open()
         channel_id = self._channels[topic]
         time_ns = self._log_time_ns(time_s)
@@ -208,7 +215,7 @@ class FlightLogWriter:
         self._sequence[channel_id] = sequence + 1
         try:
             self._writer.add_message(
-                channel_id=channel_id, log_time=time_ns, publish_time=time_ns, data=encode_message(payload), sequence=sequence & 0xFFFFFFFF
+                channel_id=channel_id, log_time=time_ns, publish_time=time_ns, data=data, sequence=sequence & 0xFFFFFFFF
             )
         except OSError as error:
             raise FlightLogError(f"{self.path}: cannot write the flight log: {error.strerror or error}") from error

@@ -217,3 +217,24 @@ def test_events_with_numpy_and_odd_values_are_written(tmp_path: Path, mission: M
     with FlightLogWriter(path, mission) as writer:
         writer.write_event(OddEvent())
     assert read_flight_log(path).events == [{"kind": "odd", "where_m": [1.0, None, None], "count": 3, "path": str(tmp_path), "4": "four"}]
+
+
+def test_the_documented_snippet_reads_a_log_in_a_fresh_interpreter(tmp_path: Path, mission: MissionConfig) -> None:
+    import re
+    import subprocess
+    import sys
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "flight-log.md").read_text(encoding="utf-8")
+    section = doc[doc.index("**Python with only the `mcap` package**"):]
+    snippet = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    imports = re.findall(r"^(?:from|import) (\w+)", snippet, re.M)
+    assert set(imports) == {"json", "sys", "mcap"}
+    path = tmp_path / "f.mcap"
+    written = write_log(path, mission, ticks=5)
+    result = subprocess.run(
+        [sys.executable, "-I", "-c", snippet, str(path)], capture_output=True, text=True, cwd=tmp_path, timeout=60, check=True
+    )
+    lines = result.stdout.splitlines()
+    assert len(lines) == 5
+    assert lines[2].split()[1:3] == ["2", "sim1"]
+    assert str(written[2].positions_m[0, 2]) in lines[2]
