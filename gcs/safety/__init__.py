@@ -1,0 +1,45 @@
+"""The safety supervisor: between the swarm algorithm and the drivers.
+
+See :mod:`gcs.safety.supervisor` for the rules and their order.
+"""
+
+from gcs.safety.commands import Command, OperatorMode
+from gcs.safety.errors import SafetyError, SafetyInputError, SafetySetupError
+from gcs.safety.events import (
+    GeofenceBreach,
+    LinkLostEvent,
+    LinkRestored,
+    MalformedInput,
+    OperatorAction,
+    PoseRecovered,
+    PoseStale,
+    SafetyIntervention,
+    SeparationWarning,
+)
+from gcs.safety.geofence import Geofence
+from gcs.safety.snapshot import SwarmSnapshot
+from gcs.safety.state import RULES, SupervisorState
+from gcs.safety.supervisor import Decision, Supervisor
+
+__all__ = [
+    "Command",
+    "Decision",
+    "Geofence",
+    "GeofenceBreach",
+    "LinkLostEvent",
+    "LinkRestored",
+    "MalformedInput",
+    "OperatorAction",
+    "OperatorMode",
+    "PoseRecovered",
+    "PoseStale",
+    "RULES",
+    "SafetyError",
+    "SafetyInputError",
+    "SafetyIntervention",
+    "SafetySetupError",
+    "SeparationWarning",
+    "Supervisor",
+    "SupervisorState",
+    "SwarmSnapshot",
+]

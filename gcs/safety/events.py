@@ -1,0 +1,115 @@
+"""Typed events of the safety supervisor, on the shared :class:`drivers.events.Event` base.
+
+Vectors are stored as plain ``(x, y, z)`` tuples of floats so events compare by
+value, hash, and serialise to JSON through ``to_record()`` unchanged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from drivers.events import Event
+from gcs.config.models import BreachAction
+
+Vector3 = tuple[float, float, float]
+
+
+def as_vector3(values: np.ndarray) -> Vector3:
+    """A length-3 array as a tuple of Python floats."""
+    x, y, z = (float(value) for value in np.asarray(values, dtype=float).reshape(3))
+    return (x, y, z)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SafetyIntervention(Event):
+    """A rule changed a vehicle's setpoint this tick (one event per vehicle, rule and tick)."""
+
+    rule: str
+    setpoint_before: Vector3
+    setpoint_after: Vector3
+
+    kind: ClassVar[str] = "safety_intervention"
+
+
+@dataclass(frozen=True, kw_only=True)
+class GeofenceBreach(Event):
+    """A vehicle was found outside the geofence (emitted when the breach starts)."""
+
+    position_m: Vector3
+    action: BreachAction
+
+    kind: ClassVar[str] = "geofence_breach"
+
+
+@dataclass(frozen=True, kw_only=True)
+class SeparationWarning(Event):
+    """Two vehicles came closer than the separation distance (emitted on entry)."""
+
+    other_id: str
+    distance_m: float
+
+    kind: ClassVar[str] = "separation_warning"
+
+
+@dataclass(frozen=True, kw_only=True)
+class PoseStale(Event):
+    """A vehicle's pose is too old: it is held (``action="hold"``) or landed (``"land"``).
+
+    ``age_s`` is ``None`` when no valid pose of the vehicle was ever seen.
+    """
+
+    age_s: float | None
+    action: str
+
+    kind: ClassVar[str] = "pose_stale"
+
+
+@dataclass(frozen=True, kw_only=True)
+class PoseRecovered(Event):
+    """A held vehicle's pose is fresh again and it flies on."""
+
+    age_s: float
+
+    kind: ClassVar[str] = "pose_recovered"
+
+
+@dataclass(frozen=True)
+class LinkLostEvent(Event):
+    """The link to a vehicle went down; it is now only an obstacle to the others."""
+
+    kind: ClassVar[str] = "link_lost"
+
+
+@dataclass(frozen=True)
+class LinkRestored(Event):
+    """The link to a vehicle came back."""
+
+    kind: ClassVar[str] = "link_restored"
+
+
+@dataclass(frozen=True, kw_only=True)
+class OperatorAction(Event):
+    """The operator landed or stopped the whole swarm (swarm-wide, latched)."""
+
+    action: str
+    vehicle_ids: tuple[str, ...]
+
+    kind: ClassVar[str] = "operator_action"
+
+
+@dataclass(frozen=True, kw_only=True)
+class MalformedInput(Event):
+    """A vehicle's input row held non-finite or negative numbers; they were dropped.
+
+    Emitted when a vehicle's input turns malformed, not on every tick it stays
+    so (``SupervisorState.dropped_inputs`` counts every dropped row).
+    ``fields`` names the bad inputs: ``position``, ``pose_age``, ``velocity``,
+    ``desired``.
+    """
+
+    fields: tuple[str, ...]
+
+    kind: ClassVar[str] = "malformed_input"

@@ -1,0 +1,68 @@
+"""Input hygiene: malformed numbers are counted and dropped, never trusted.
+
+* a non-finite position is replaced by the vehicle's last known one (NaN if
+  none: the vehicle then takes part in no pairwise rule);
+* a NaN or negative pose age, or a non-finite position, makes the age count
+  from the last valid pose the supervisor saw (``+inf`` if it never saw one);
+  an age of ``+inf`` is a valid way to say "no pose yet";
+* a non-finite measured velocity is taken as zero;
+* a non-finite desired velocity is taken as zero (hover).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.safety.events import MalformedInput
+from gcs.safety.snapshot import SwarmSnapshot
+
+
+@dataclass(frozen=True)
+class CleanInputs:
+    positions_m: np.ndarray  # (N, 3), NaN where never known
+    velocities_mps: np.ndarray  # (N, 3)
+    pose_age_s: np.ndarray  # (N,), >= 0, +inf where never known
+    desired_mps: np.ndarray  # (N, 3)
+    last_pose_time_s: np.ndarray  # (N,)
+    malformed: np.ndarray  # (N,) bool: some input of the vehicle was dropped
+    events: tuple[MalformedInput, ...]
+
+
+def clean_inputs(
+    snapshot: SwarmSnapshot,
+    desired_mps: np.ndarray,
+    last_positions_m: np.ndarray,
+    last_pose_time_s: np.ndarray,
+    previous_malformed: np.ndarray,
+) -> CleanInputs:
+    time_s = snapshot.time_s
+    position_ok = np.all(np.isfinite(snapshot.positions_m), axis=1)
+    age = snapshot.pose_age_s
+    age_ok = ~np.isnan(age) & (age >= 0.0)
+    velocity_ok = np.all(np.isfinite(snapshot.velocities_mps), axis=1)
+    desired_ok = np.all(np.isfinite(desired_mps), axis=1)
+    pose_ok = position_ok & age_ok
+
+    pose_time = np.where(pose_ok, time_s - np.where(age_ok, age, 0.0), last_pose_time_s)
+    with np.errstate(invalid="ignore"):
+        age_from_memory = time_s - last_pose_time_s
+    clean_age = np.where(pose_ok, age, np.where(np.isnan(age_from_memory), np.inf, age_from_memory))
+    clean_age = np.maximum(clean_age, 0.0)
+    positions = np.where(position_ok[:, None], snapshot.positions_m, last_positions_m)
+    velocities = np.where(velocity_ok[:, None], snapshot.velocities_mps, 0.0)
+    desired = np.where(desired_ok[:, None], desired_mps, 0.0)
+
+    checks = (("position", position_ok), ("pose_age", age_ok), ("velocity", velocity_ok), ("desired", desired_ok))
+    malformed = ~(position_ok & age_ok & velocity_ok & desired_ok)
+    events = tuple(
+        MalformedInput(
+            time_s,
+            snapshot.vehicle_ids[index],
+            "malformed input dropped: " + ", ".join(name for name, ok in checks if not ok[index]),
+            fields=tuple(name for name, ok in checks if not ok[index]),
+        )
+        for index in np.flatnonzero(malformed & ~previous_malformed).tolist()
+    )
+    return CleanInputs(positions, velocities, clean_age, desired, pose_time, malformed, events)

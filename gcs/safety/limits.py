@@ -1,0 +1,31 @@
+"""Speed and acceleration limits on velocity setpoints, shapes ``(..., N, 3)``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def clip_norm(vectors: np.ndarray, limit: float | np.ndarray) -> np.ndarray:
+    """Scale every vector (last axis) whose norm exceeds ``limit`` down to ``limit``."""
+    norms = np.linalg.norm(vectors, axis=-1, keepdims=True)
+    limit = np.asarray(limit, dtype=float)
+    if limit.ndim:
+        limit = limit[..., None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(norms > limit, limit / norms, 1.0)
+    return vectors * scale
+
+
+def limit_speed(v_mps: np.ndarray, max_speed_mps: float) -> np.ndarray:
+    """The setpoints with their speed (norm) clipped to ``max_speed_mps``."""
+    return clip_norm(v_mps, max_speed_mps)
+
+
+def limit_acceleration(v_mps: np.ndarray, previous_mps: np.ndarray, max_accel_mps2: float, period_s: float) -> np.ndarray:
+    """The setpoints moved at most ``max_accel_mps2 * period_s`` away from the previous ones.
+
+    The step is a norm clip of the change, so the result lies on the segment
+    between the previous and the requested setpoint: when both are within a
+    speed limit, so is the result.
+    """
+    return previous_mps + clip_norm(v_mps - previous_mps, max_accel_mps2 * period_s)

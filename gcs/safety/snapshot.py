@@ -1,0 +1,60 @@
+"""What the supervisor sees of the swarm at one instant."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.safety.errors import SafetyInputError
+
+
+def frozen_array(values: object, name: str, shape: tuple[int, ...], dtype: type = float) -> np.ndarray:
+    """``values`` as a read-only array of ``shape``; a clear error when the shape differs."""
+    try:
+        array = np.array(values, dtype=dtype)
+    except (TypeError, ValueError) as error:
+        raise SafetyInputError(f"{name} cannot be read as {dtype.__name__} values: {error}") from error
+    if array.shape != shape:
+        raise SafetyInputError(f"{name} must have shape {shape}, got {array.shape}")
+    array.flags.writeable = False
+    return array
+
+
+@dataclass(frozen=True)
+class SwarmSnapshot:
+    """The latest known state of every vehicle, in world ENU, at ``time_s`` (GCS clock).
+
+    Shapes: ``positions_m`` and ``velocities_mps`` ``(N, 3)``; ``pose_age_s``,
+    ``link_ok`` and ``airborne`` ``(N,)``. Non-finite numbers are allowed here:
+    the supervisor counts and drops them. A vehicle without a fresh pose keeps
+    its last known position in ``positions_m`` (it still counts as an obstacle).
+    """
+
+    time_s: float
+    vehicle_ids: tuple[str, ...]
+    positions_m: np.ndarray
+    velocities_mps: np.ndarray
+    pose_age_s: np.ndarray
+    link_ok: np.ndarray
+    airborne: np.ndarray
+
+    def __post_init__(self) -> None:
+        ids = tuple(str(vehicle_id) for vehicle_id in self.vehicle_ids)
+        if len(set(ids)) != len(ids):
+            raise SafetyInputError(f"vehicle_ids must be unique, got {list(ids)}")
+        count = len(ids)
+        time_s = float(self.time_s)
+        if not np.isfinite(time_s):
+            raise SafetyInputError(f"time_s must be finite, got {self.time_s}")
+        object.__setattr__(self, "time_s", time_s)
+        object.__setattr__(self, "vehicle_ids", ids)
+        object.__setattr__(self, "positions_m", frozen_array(self.positions_m, "positions_m", (count, 3)))
+        object.__setattr__(self, "velocities_mps", frozen_array(self.velocities_mps, "velocities_mps", (count, 3)))
+        object.__setattr__(self, "pose_age_s", frozen_array(self.pose_age_s, "pose_age_s", (count,)))
+        object.__setattr__(self, "link_ok", frozen_array(self.link_ok, "link_ok", (count,), bool))
+        object.__setattr__(self, "airborne", frozen_array(self.airborne, "airborne", (count,), bool))
+
+    @property
+    def vehicle_count(self) -> int:
+        return len(self.vehicle_ids)
