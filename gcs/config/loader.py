@@ -23,7 +23,7 @@ from typing import Any, Iterable, Literal
 import yaml
 from pydantic import BaseModel, TypeAdapter, ValidationError
 
-from gcs.config.models import MissionConfig, TakeoffConfig, Vector3
+from gcs.config.models import ArenaConfig, GoalsConfig, MissionConfig, TakeoffConfig, Vector3, VehicleConfig, rule_problems
 from gcs.log.path import template_problems
 
 Loc = tuple[str | int, ...]
@@ -404,85 +404,41 @@ def _describe(error: dict[str, Any]) -> str | None:
     return f"{path}: {message[:1].lower()}{message[1:]}, got {_show(value)}"
 
 
-def _rule_fallback(error: dict[str, Any]) -> str:
-    message = str(error["msg"]).removeprefix("Value error, ")
-    return f"{_format_path(tuple(error['loc']))}: {message}"
+def _rule_lines(error: dict[str, Any]) -> list[str]:
+    """A model's cross-field rule failure: one problem per line, each already naming its key path."""
+    return str(error["msg"]).removeprefix("Value error, ").splitlines()
 
 
 # --------------------------------------------------------------------------- cross-field rules
 
 
-def _valid_vector(value: Any) -> Vector3 | None:
+def _valid_or_none(model: type[BaseModel], value: Any) -> Any:
     try:
-        return _VECTOR.validate_python(value)
+        return model.model_validate(value)
     except ValidationError:
         return None
 
 
-def _section(raw: dict[str, Any], key: str) -> dict[str, Any]:
-    value = raw.get(key)
-    return value if isinstance(value, dict) else {}
+def _section_rule_problems(raw: dict[str, Any]) -> list[str]:
+    """The mission's cross-field rules on whichever sections validate on their own."""
+    arena = _valid_or_none(ArenaConfig, raw.get("arena"))
+    if arena is None:
+        return []
+    vehicles_raw = raw.get("vehicles")
+    vehicles = [(index, _valid_or_none(VehicleConfig, item)) for index, item in enumerate(vehicles_raw if isinstance(vehicles_raw, list) else [])]
+    return rule_problems(
+        arena,
+        _valid_or_none(GoalsConfig, raw.get("goals")),
+        [(index, vehicle) for index, vehicle in vehicles if vehicle is not None],
+        _valid_or_none(TakeoffConfig, raw.get("takeoff", {})),
+    )
 
 
-def _arena_problems(raw: dict[str, Any]) -> tuple[list[str], tuple[Vector3, Vector3] | None]:
-    arena = _section(raw, "arena")
-    low = _valid_vector(arena.get("min_m", (0.0, 0.0, 0.0)))
-    high = _valid_vector(arena.get("max_m"))
-    if low is None or high is None:
-        return [], None
-    problems = [
-        f"arena.max_m[{axis}]: must be greater than arena.min_m[{axis}] ({_num(low[axis])}), got {_num(high[axis])}"
-        for axis in range(3)
-        if not high[axis] > low[axis]
-    ]
-    return problems, (None if problems else (low, high))
-
-
-def _inside(point: Vector3, box: tuple[Vector3, Vector3]) -> bool:
-    low, high = box
-    return all(a <= value <= b for a, value, b in zip(low, point, high))
-
-
-def _rule_problems(raw: dict[str, Any]) -> list[str]:
-    """The cross-field rules of :class:`MissionConfig`, each with its exact key path."""
-    problems, box = _arena_problems(raw)
-
-    positions = _section(raw, "goals").get("positions_m")
-    if box is not None and isinstance(positions, list):
-        for index, goal in enumerate(positions):
-            point = _valid_vector(goal)
-            if point is not None and not _inside(point, box):
-                problems.append(f"goals.positions_m[{index}]: {_point(point)} is outside the arena {_box(*box)}")
-
-    vehicles = raw.get("vehicles")
-    first_index: dict[str, int] = {}
-    for index, vehicle in enumerate(vehicles if isinstance(vehicles, list) else []):
-        if not isinstance(vehicle, dict):
-            continue
-        vehicle_id = vehicle.get("id")
-        if isinstance(vehicle_id, str):
-            if vehicle_id in first_index:
-                problems.append(f"vehicles[{index}].id: {vehicle_id!r} is used twice (first by vehicles[{first_index[vehicle_id]}])")
-            else:
-                first_index[vehicle_id] = index
-        start = vehicle.get("initial_position_m")
-        point = _valid_vector(start) if start is not None else None
-        if box is not None and point is not None and not _inside(point, box):
-            problems.append(f"vehicles[{index}].initial_position_m: {_point(point)} is outside the arena {_box(*box)}")
-
-    if box is not None:
-        try:
-            takeoff = TakeoffConfig.model_validate(raw.get("takeoff", {}))
-        except ValidationError:
-            takeoff = None
-        arena_height_m = box[1][2] - box[0][2]
-        if takeoff is not None and takeoff.height_m > arena_height_m:
-            problems.append(f"takeoff.height_m: must be at most the arena height ({_num(arena_height_m)} m), got {_num(takeoff.height_m)}")
-
-    log_path = _section(raw, "log").get("path")
-    if isinstance(log_path, str):
-        problems.extend(f"log.path: {problem}" for problem in template_problems(log_path))
-    return problems
+def _template_problems(raw: dict[str, Any]) -> list[str]:
+    """``log.path`` placeholders, checked before validation so they join the other problems."""
+    log_section = raw.get("log")
+    log_path = log_section.get("path") if isinstance(log_section, dict) else None
+    return [f"log.path: {problem}" for problem in template_problems(log_path)] if isinstance(log_path, str) else []
 
 
 # --------------------------------------------------------------------------- public API
@@ -498,17 +454,19 @@ def parse_mission(text: str, source: str = "<string>") -> MissionConfig:
     Raises :class:`MissionFileError` listing every problem found.
     """
     raw = _read_yaml(text, source)
-    rule_problems = _rule_problems(raw)
+    template_problems_found = _template_problems(raw)
     try:
         mission = MissionConfig.model_validate(raw)
     except ValidationError as error:
         errors = error.errors(include_url=False)
         problems = [line for line in map(_describe, errors) if line is not None]
-        if not rule_problems:
-            problems += [_rule_fallback(item) for item in errors if item["type"] == "value_error"]
-        raise MissionFileError(_unique(problems + rule_problems), source) from None
-    if rule_problems:
-        raise MissionFileError(_unique(rule_problems), source)
+        for item in errors:
+            if item["type"] == "value_error":
+                problems += _rule_lines(item)
+        problems += _section_rule_problems(raw)
+        raise MissionFileError(_unique(problems + template_problems_found), source) from None
+    if template_problems_found:
+        raise MissionFileError(template_problems_found, source)
     return mission
 
 

@@ -10,7 +10,7 @@ name the key path.
 from __future__ import annotations
 
 import enum
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, Sequence
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -22,7 +22,7 @@ Vector3 = tuple[float, float, float]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=False, allow_inf_nan=False)
 
 
 class ArenaConfig(_Strict):
@@ -33,9 +33,13 @@ class ArenaConfig(_Strict):
 
     @model_validator(mode="after")
     def _ordered(self) -> "ArenaConfig":
-        for axis, (low, high) in enumerate(zip(self.min_m, self.max_m)):
-            if not high > low:
-                raise ValueError(f"max_m[{axis}] ({high}) must be greater than min_m[{axis}] ({low})")
+        problems = [
+            f"arena.max_m[{axis}]: must be greater than arena.min_m[{axis}] ({_number(low)}), got {_number(high)}"
+            for axis, (low, high) in enumerate(zip(self.min_m, self.max_m))
+            if not high > low
+        ]
+        if problems:
+            raise ValueError("\n".join(problems))
         return self
 
     def contains(self, point: Vector3) -> bool:
@@ -166,19 +170,9 @@ class MissionConfig(_Strict):
 
     @model_validator(mode="after")
     def _cross_checks(self) -> "MissionConfig":
-        seen: set[str] = set()
-        for vehicle in self.vehicles:
-            if vehicle.id in seen:
-                raise ValueError(f"vehicle id {vehicle.id!r} is used twice")
-            seen.add(vehicle.id)
-        for index, goal in enumerate(self.goals.positions_m):
-            if not self.arena.contains(goal):
-                raise ValueError(f"goals.positions_m[{index}] {list(goal)} is outside the arena {list(self.arena.min_m)}..{list(self.arena.max_m)}")
-        if self.takeoff.height_m > self.arena.max_m[2] - self.arena.min_m[2]:
-            raise ValueError(f"takeoff.height_m ({self.takeoff.height_m}) is above the arena ceiling")
-        for vehicle in self.vehicles:
-            if vehicle.initial_position_m is not None and not self.arena.contains(vehicle.initial_position_m):
-                raise ValueError(f"vehicle {vehicle.id!r}: initial_position_m {list(vehicle.initial_position_m)} is outside the arena")
+        problems = rule_problems(self.arena, self.goals, list(enumerate(self.vehicles)), self.takeoff)
+        if problems:
+            raise ValueError("\n".join(problems))
         return self
 
     @property
@@ -192,3 +186,41 @@ class MissionConfig(_Strict):
     @property
     def period_s(self) -> float:
         return 1.0 / self.loop.rate_hz
+
+
+def _number(value: float) -> str:
+    return f"{value:g}"
+
+
+def _point(point: Vector3, separator: str = ", ") -> str:
+    return "[" + separator.join(_number(value) for value in point) + "]"
+
+
+def rule_problems(
+    arena: ArenaConfig,
+    goals: GoalsConfig | None,
+    vehicles: Sequence[tuple[int, VehicleConfig]],
+    takeoff: TakeoffConfig | None,
+) -> list[str]:
+    """The cross-field rules of a mission, each problem prefixed with its key path.
+
+    Takes the sections separately (vehicles with their index in the file) so
+    the loader can check what did validate even when other keys did not.
+    """
+    box = f"{_point(arena.min_m, ',')}..{_point(arena.max_m, ',')}"
+    problems = [
+        f"goals.positions_m[{index}]: {_point(goal)} is outside the arena {box}"
+        for index, goal in enumerate(goals.positions_m if goals else [])
+        if not arena.contains(goal)
+    ]
+    first_index: dict[str, int] = {}
+    for index, vehicle in vehicles:
+        if vehicle.id in first_index:
+            problems.append(f"vehicles[{index}].id: {vehicle.id!r} is used twice (first by vehicles[{first_index[vehicle.id]}])")
+        first_index.setdefault(vehicle.id, index)
+        if vehicle.initial_position_m is not None and not arena.contains(vehicle.initial_position_m):
+            problems.append(f"vehicles[{index}].initial_position_m: {_point(vehicle.initial_position_m)} is outside the arena {box}")
+    arena_height_m = arena.max_m[2] - arena.min_m[2]
+    if takeoff is not None and takeoff.height_m > arena_height_m:
+        problems.append(f"takeoff.height_m: must be at most the arena height ({_number(arena_height_m)} m), got {_number(takeoff.height_m)}")
+    return problems
