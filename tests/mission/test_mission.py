@@ -1,0 +1,137 @@
+"""End-to-end missions on the simulated clock."""
+
+import asyncio
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drivers.errors import LinkLost
+from drivers.state import FlightState
+from gcs.cli import main
+from gcs.config.loader import load_mission
+from gcs.events import DriverFault, GoalFound, PhaseChanged
+from gcs.log import read_flight_log
+from gcs.mission import Mission, MissionSetupError
+from gcs.mission.placement import PlacementError, floor_positions
+from gcs.mission.timing import TickTimer
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-search.yaml"
+
+
+def _config(**changes):
+    config = load_mission(EXAMPLE)
+    return config.model_copy(update=changes) if changes else config
+
+
+async def test_the_paper_search_finds_both_goals_with_no_crash(tmp_path):
+    log_path = tmp_path / "flight.mcap"
+    mission = Mission(_config(), fast=True, log_path=log_path)
+    goals = []
+    mission.bus.subscribe_events(lambda event: goals.append(event) if isinstance(event, GoalFound) else None)
+    summary = await mission.run()
+    assert summary.outcome == "success"
+    assert summary.goals_found == 2 and len(goals) == 2
+    assert summary.steps_to_goal[0] < summary.steps_to_goal[1]
+    assert summary.crashes == 0
+    assert summary.min_separation_m > 0.1
+    assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)
+    flight_log = read_flight_log(log_path)
+    assert flight_log.complete
+    assert len(flight_log.ticks) == summary.steps
+    assert flight_log.summary["outcome"] == "success"
+    kinds = {event["kind"] for event in flight_log.events}
+    assert {"phase", "goal_found", "mission_ended"} <= kinds
+    tick = flight_log.ticks[-1]
+    assert tick.positions_m.shape == (5, 3) and np.all(np.isfinite(tick.positions_m))
+    assert tick.goal_index == 1
+
+
+async def test_same_seed_flies_the_same_mission():
+    first = await Mission(_config(), fast=True, log_path=False).run()
+    second = await Mission(_config(), fast=True, log_path=False).run()
+    assert first.steps_to_goal == second.steps_to_goal
+    assert first.min_separation_m == second.min_separation_m
+
+
+async def test_operator_abort_lands_everything():
+    mission = Mission(_config(), fast=True, log_path=False)
+
+    def abort_when_searching(event):
+        if isinstance(event, PhaseChanged) and event.phase == "search":
+            asyncio.get_running_loop().call_soon(mission.request_abort, "test abort")
+
+    mission.bus.subscribe_events(abort_when_searching)
+    summary = await mission.run()
+    assert summary.outcome == "aborted"
+    assert summary.steps < 5
+    assert all(not driver.state.flight_state.airborne for driver in mission.drivers)
+    assert mission.bus.event_counts["operator_action"] >= 1
+
+
+async def test_step_limit_ends_in_timeout_and_lands():
+    config = _config()
+    config = config.model_copy(update={"loop": config.loop.model_copy(update={"max_steps": 20})})
+    mission = Mission(config, fast=True, log_path=False)
+    summary = await mission.run()
+    assert summary.outcome == "timeout" and summary.steps == 20
+    assert summary.tick.ticks == 20
+    assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)
+
+
+async def test_a_failing_driver_is_landed_and_the_rest_fly_on():
+    mission = Mission(_config(), fast=True, log_path=False)
+    faulty = mission.drivers[0]
+    calls = {"count": 0}
+    original = faulty.set_velocity
+
+    async def failing_set_velocity(v_world_mps):
+        calls["count"] += 1
+        if calls["count"] > 10:
+            raise LinkLost(faulty.vehicle_id, "radio silent")
+        await original(v_world_mps)
+
+    faulty.set_velocity = failing_set_velocity
+    faults = []
+    mission.bus.subscribe_events(lambda event: faults.append(event) if isinstance(event, DriverFault) else None)
+    summary = await mission.run()
+    assert faults and faults[0].vehicle_id == faulty.vehicle_id and faults[0].error == "LinkLost"
+    assert calls["count"] == 11  # never commanded again after the fault
+    assert faulty.state.flight_state is FlightState.LANDED
+    assert summary.outcome in ("success", "timeout")
+
+
+def test_fast_needs_simulated_vehicles():
+    config = load_mission(Path(__file__).resolve().parents[2] / "examples" / "lab-crazyflie.yaml")
+    with pytest.raises(MissionSetupError, match="--fast"):
+        Mission(config, fast=True)
+
+
+def test_cli_runs_the_example_and_refuses_a_bad_file(tmp_path, capsys):
+    assert main(["run", str(EXAMPLE), "--fast", "--no-log"]) == 0
+    assert "goals found  2/2" in capsys.readouterr().out
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(EXAMPLE.read_text().replace("rate_hz:", "rate_hz_typo:"))
+    log_dir = tmp_path / "logs"
+    assert main(["run", str(bad), "--fast", "--log", str(log_dir / "x.mcap")]) == 2
+    assert "loop.rate_hz_typo: unknown key" in capsys.readouterr().err
+    assert not log_dir.exists()  # nothing started
+
+
+def test_floor_positions_are_spaced_and_inside():
+    rng = np.random.default_rng(0)
+    positions = floor_positions(50, np.zeros(3), np.array([10.0, 10.0, 5.0]), 0.6, 0.4, rng)
+    gaps = np.linalg.norm(positions[:, None] - positions[None], axis=-1) + np.eye(50) * 99
+    assert gaps.min() >= 0.6
+    assert np.all(positions[:, :2] >= 0.4) and np.all(positions[:, :2] <= 9.6) and np.all(positions[:, 2] == 0)
+    with pytest.raises(PlacementError, match="do not fit"):
+        floor_positions(500, np.zeros(3), np.array([10.0, 10.0, 5.0]), 0.6, 0.4, rng)
+
+
+def test_tick_timer_counts_overruns():
+    timer = TickTimer(period_s=0.1)
+    for duration_s in (0.01, 0.02, 0.15, 0.03):
+        timer.record(duration_s)
+    stats = timer.stats()
+    assert stats.ticks == 4 and stats.overruns == 1
+    assert stats.max_ms == pytest.approx(150.0)
