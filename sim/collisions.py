@@ -100,7 +100,7 @@ class ContactTracker:
             minimum-separation record (contacts are always measured).
     """
 
-    def __init__(self, watch_distance_m: float = 1.0) -> None:
+    def __init__(self, watch_distance_m: float = 0.5) -> None:
         self.watch_distance_m = float(watch_distance_m)
         self.collision_count = 0
         self.min_separation_m = float("inf")

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -40,7 +40,7 @@ class TelemetryFrame:
     battery_fraction: np.ndarray
     battery_voltage_v: np.ndarray
 
-    def vehicle(self, index: int) -> "VehicleSnapshot":
+    def vehicle(self, index: int) -> VehicleSnapshot:
         """The row of the vehicle at world index ``index``."""
         return VehicleSnapshot(
             time_s=self.time_s,
@@ -90,7 +90,7 @@ class _Group:
 class TelemetrySubscription:
     """A listener's place in a schedule; :meth:`cancel` removes it (idempotent)."""
 
-    def __init__(self, schedule: "TelemetrySchedule", rate_hz: float, listener: FrameListener) -> None:
+    def __init__(self, schedule: TelemetrySchedule, rate_hz: float, listener: FrameListener) -> None:
         self._schedule = schedule
         self.rate_hz = rate_hz
         self.listener = listener

@@ -9,7 +9,13 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from sim.errors import SimConfigError
-from sim.vehicle_model import VEHICLE_MODELS, MultirotorParams, step_velocity, step_velocity_first_order, velocity_model
+from sim.vehicle_model import (
+    VEHICLE_MODELS,
+    MultirotorParams,
+    step_velocity,
+    step_velocity_first_order,
+    velocity_model,
+)
 
 PARAMS = MultirotorParams(max_speed_mps=2.0, max_accel_mps2=5.0, tau_s=0.2)
 finite_vectors = arrays(float, (4, 3), elements=st.floats(-10.0, 10.0, allow_nan=False))

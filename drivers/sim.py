@@ -1,0 +1,327 @@
+"""The simulator as just another driver: one vehicle of the shared SimWorld.
+
+Every ``SimDriver`` of a mission flies one vehicle of the world found in
+``context.resources["sim_world"]``. Telemetry and the setpoint watchdog run
+from the world's own telemetry ticks (one shared frame per tick for all
+drivers), so a thousand simulated vehicles need no task or timer each.
+Waiting (takeoff) goes through ``context.clock``.
+
+Commands map onto the world's modes; a command the vehicle's mode does not
+allow raises :class:`~drivers.errors.NotReady`. ``set_velocity`` emits a
+:class:`~drivers.events.CommandEvent` when velocity tracking starts, not on
+every setpoint; every other command emits one each time.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import numbers
+from collections.abc import Callable
+from typing import NoReturn
+
+import numpy as np
+
+from drivers.base import Driver, DriverContext, VehicleSpec
+from drivers.errors import CommandRejected, CommandTimeout, DriverError, NotReady
+from drivers.events import CommandEvent, FailsafeTriggered
+from drivers.state import FlightState, LinkState, VehicleState
+from sim.errors import SimCommandError, SimError
+from sim.modes import VehicleMode
+from sim.telemetry import TelemetryFrame, TelemetrySubscription, VehicleSnapshot
+from sim.world import FailsafeRecord, SimWorld
+
+log = logging.getLogger(__name__)
+
+WORLD_RESOURCE = "sim_world"
+"""The key of the shared :class:`SimWorld` in ``DriverContext.resources``."""
+
+FLIGHT_STATES: dict[VehicleMode, FlightState] = {
+    VehicleMode.IDLE: FlightState.LANDED,
+    VehicleMode.ARMED: FlightState.ARMED,
+    VehicleMode.TAKING_OFF: FlightState.TAKING_OFF,
+    VehicleMode.VELOCITY: FlightState.FLYING,
+    VehicleMode.HOLD: FlightState.HOLDING,
+    VehicleMode.LANDING: FlightState.LANDING,
+    VehicleMode.FALLING: FlightState.STOPPED,
+    VehicleMode.STOPPED: FlightState.STOPPED,
+}
+
+_MODES = tuple(VehicleMode)
+_MODE_NAMES = {mode: mode.name.lower() for mode in VehicleMode}
+_TAKEOFF_MODES = (VehicleMode.TAKING_OFF, VehicleMode.HOLD)
+
+
+class SimDriverConfigError(DriverError, ValueError):
+    """The driver's set-up is wrong: no shared world, or a bad initial position."""
+
+
+class SimDriver(Driver):
+    """A simulated multirotor. Options: ``initial_position_m`` (3 numbers, world ENU).
+
+    A vehicle already in the world under the same id is taken over as it is
+    (a new driver after ``close``), and then no initial position is needed.
+    """
+
+    kind = "sim"
+    takeoff_tolerance_m: float = 0.1
+
+    def __init__(self, spec: VehicleSpec, context: DriverContext) -> None:
+        super().__init__(spec, context)
+        self._world: SimWorld | None = None
+        self._index: int | None = None
+        self._subscription: TelemetrySubscription | None = None
+        self._closed = False
+        self._last_setpoint_s = -math.inf
+
+    # ------------------------------------------------------------------ link
+
+    @property
+    def world(self) -> SimWorld:
+        if self._world is None:
+            raise NotReady(self.vehicle_id, "not connected")
+        return self._world
+
+    async def connect(self, timeout_s: float = 10.0) -> None:
+        """Place the vehicle in the world (or take it over) and start its telemetry."""
+        if self._closed:
+            raise NotReady(self.vehicle_id, "connect after close: create a new driver")
+        if self._index is not None:
+            return
+        world = self.context.resources.get(WORLD_RESOURCE)
+        if not isinstance(world, SimWorld):
+            raise SimDriverConfigError(self.vehicle_id, f"context.resources[{WORLD_RESOURCE!r}] must hold the shared SimWorld, found {type(world).__name__}")
+        self._set_link(LinkState.CONNECTING)
+        try:
+            index = self._place(world)
+        except BaseException:
+            self._set_link(LinkState.DISCONNECTED)
+            raise
+        self._world, self._index = world, index
+        world.ensure_running()
+        self._subscription = world.add_telemetry_listener(self._on_frame)
+        world.on_failsafe(self._on_world_failsafe)
+        self._publish_snapshot(world.snapshot(index))
+
+    def _place(self, world: SimWorld) -> int:
+        if self.vehicle_id in world.vehicle_ids:
+            return world.index_of(self.vehicle_id)
+        position = self.spec.options.get("initial_position_m")
+        if position is None:
+            raise SimDriverConfigError(self.vehicle_id, "options.initial_position_m is required (3 numbers, world ENU metres)")
+        try:
+            return world.add_vehicle(self.vehicle_id, position, self.spec.radius_m)
+        except SimError as error:
+            raise SimDriverConfigError(self.vehicle_id, f"cannot place the vehicle: {error}") from error
+
+    async def close(self) -> None:
+        """Stop telemetry and release the vehicle; one tracking a velocity holds."""
+        if self._closed:
+            return
+        self._closed = True
+        world, index = self._world, self._index
+        if world is None or index is None:
+            return
+        if self._subscription is not None:
+            self._subscription.cancel()
+            self._subscription = None
+        world.remove_failsafe_listener(self._on_world_failsafe)
+        if world.mode(index) is VehicleMode.VELOCITY:
+            world.hold(index)
+            self._emit(FailsafeTriggered(world.time_s, self.vehicle_id, "driver closed while tracking a velocity", action="hold"))
+        self._publish_snapshot(world.snapshot(index), LinkState.DISCONNECTED)
+        self._world = self._index = None
+
+    def _connected(self, command: str) -> tuple[SimWorld, int]:
+        if self._closed:
+            raise NotReady(self.vehicle_id, f"{command}: the driver is closed")
+        if self._world is None or self._index is None:
+            raise NotReady(self.vehicle_id, f"{command}: not connected")
+        return self._world, self._index
+
+    # -------------------------------------------------------------- commands
+
+    async def arm(self) -> None:
+        world, index = self._connected("arm")
+        mode = world.mode(index)
+        if mode.armed:
+            return
+        if mode is not VehicleMode.IDLE:
+            self._refuse("arm", mode, "the vehicle is stopped (emergency stop or crash)")
+        try:
+            world.arm(index)
+        except SimCommandError as error:
+            self._command_event("arm", "rejected", str(error))
+            raise CommandRejected(self.vehicle_id, "arm", mode.name.lower(), str(error)) from error
+        self._command_event("arm", "ok", "armed")
+        self._publish_snapshot(world.snapshot(index))
+
+    async def takeoff(self, height_m: float, duration_s: float) -> None:
+        """Climb to ``height_m`` above the floor; returns within ``takeoff_tolerance_m`` of it."""
+        _require_positive(height_m, "height_m")
+        _require_positive(duration_s, "duration_s")
+        world, index = self._connected("takeoff")
+        mode = world.mode(index)
+        if mode is not VehicleMode.ARMED:
+            self._refuse("takeoff", mode, "already in the air" if mode.airborne else "arm the vehicle on the floor first")
+        try:
+            world.takeoff(index, height_m, duration_s)
+        except SimError as error:
+            self._command_event("takeoff", "rejected", str(error))
+            raise CommandRejected(self.vehicle_id, "takeoff", "invalid", str(error)) from error
+        self._command_event("takeoff", "accepted", f"to {height_m:g} m in {duration_s:g} s")
+        self._publish_snapshot(world.snapshot(index))
+        target_z_m = world.floor_z_m + height_m
+        timeout_s = max(2.0 * duration_s, duration_s + 5.0)
+        try:
+            await self._wait_until(
+                lambda: abs(world.position_m(index)[2] - target_z_m) <= self.takeoff_tolerance_m,
+                lambda: world.mode(index) not in _TAKEOFF_MODES,
+                timeout_s,
+                "takeoff",
+            )
+        except DriverError as error:
+            self._command_event("takeoff", type(error).__name__, error.reason)
+            raise
+        if world.mode(index) is VehicleMode.TAKING_OFF:
+            position_m = world.position_m(index)
+            world.hold(index, (position_m[0], position_m[1], target_z_m))
+        self._command_event("takeoff", "reached", f"at {world.position_m(index)[2]:.2f} m")
+        self._publish_snapshot(world.snapshot(index))
+
+    async def set_velocity(self, v_world_mps: np.ndarray) -> None:
+        velocity = _velocity3(v_world_mps)
+        world, index = self._connected("set_velocity")
+        mode = world.mode(index)
+        if mode not in (VehicleMode.HOLD, VehicleMode.VELOCITY):
+            self._refuse("set_velocity", mode, "only in the air after takeoff")
+        world.set_velocity(index, velocity)
+        self._last_setpoint_s = world.time_s
+        if mode is VehicleMode.HOLD:
+            self._command_event("set_velocity", "ok", "velocity tracking started")
+
+    async def hold(self) -> None:
+        world, index = self._connected("hold")
+        mode = world.mode(index)
+        if not mode.controlled:
+            self._refuse("hold", mode, "only in the air with the motors on")
+        world.hold(index)
+        self._command_event("hold", "ok", "holding position")
+        self._publish_snapshot(world.snapshot(index))
+
+    async def land(self) -> None:
+        world, index = self._connected("land")
+        mode = world.mode(index)
+        if mode in (VehicleMode.FALLING, VehicleMode.STOPPED):
+            self._refuse("land", mode, "the motors are off")
+        world.land(index)
+        self._command_event("land", "ok", "landing" if mode.airborne else "disarmed on the floor")
+        self._publish_snapshot(world.snapshot(index))
+
+    async def emergency_stop(self) -> None:
+        world, index = self._connected("emergency_stop")
+        world.emergency_stop(index)
+        self._command_event("emergency_stop", "ok", "motors off")
+        self._publish_snapshot(world.snapshot(index))
+
+    # ------------------------------------------------------------ telemetry
+
+    def _on_frame(self, frame: TelemetryFrame) -> None:
+        world, index = self._world, self._index
+        if world is None or index is None:
+            return
+        mode = _MODES[frame.modes[index]]
+        if mode is VehicleMode.VELOCITY and frame.time_s - self._last_setpoint_s > self.setpoint_timeout_s:
+            self._setpoint_timeout(world, index, frame.time_s)
+            self._publish_snapshot(world.snapshot(index))
+            return
+        self._publish_state(
+            VehicleState(
+                vehicle_id=self.vehicle_id,
+                time_s=frame.time_s,
+                position_m=frame.positions_m[index],
+                velocity_mps=frame.velocities_mps[index],
+                battery_v=float(frame.battery_voltage_v[index]),
+                battery_fraction=float(frame.battery_fraction[index]),
+                flight_state=FLIGHT_STATES[mode],
+                link_state=LinkState.CONNECTED,
+                armed=bool(frame.armed[index]),
+                mode=_MODE_NAMES[mode],
+            )
+        )
+
+    def _setpoint_timeout(self, world: SimWorld, index: int, time_s: float) -> None:
+        """The watchdog: no setpoint for ``setpoint_timeout_s``; hold and say so."""
+        silence_s = time_s - self._last_setpoint_s
+        if world.mode(index) is not VehicleMode.VELOCITY:
+            return
+        world.hold(index)
+        reason = f"no velocity setpoint for {silence_s:.2f} s (limit {self.setpoint_timeout_s:g} s)"
+        log.warning("%s: %s; holding", self.vehicle_id, reason)
+        self._emit(FailsafeTriggered(time_s, self.vehicle_id, reason, action="hold"))
+
+    def _on_world_failsafe(self, record: FailsafeRecord) -> None:
+        if record.vehicle_id == self.vehicle_id:
+            log.warning("%s: vehicle failsafe: %s (%s)", self.vehicle_id, record.reason, record.action)
+            self._emit(FailsafeTriggered(record.time_s, self.vehicle_id, record.reason, action=record.action))
+
+    def _publish_snapshot(self, snapshot: VehicleSnapshot, link_state: LinkState = LinkState.CONNECTED) -> None:
+        self._publish_state(
+            VehicleState(
+                vehicle_id=self.vehicle_id,
+                time_s=snapshot.time_s,
+                position_m=snapshot.position_m,
+                velocity_mps=snapshot.velocity_mps,
+                battery_v=snapshot.battery_voltage_v,
+                battery_fraction=snapshot.battery_fraction,
+                flight_state=FLIGHT_STATES[snapshot.mode],
+                link_state=link_state,
+                armed=snapshot.armed,
+                mode=_MODE_NAMES[snapshot.mode],
+            )
+        )
+
+    # -------------------------------------------------------------- helpers
+
+    def _command_event(self, command: str, outcome: str, reason: str) -> None:
+        time_s = self._world.time_s if self._world is not None else self.context.clock.now_s()
+        self._emit(CommandEvent(time_s, self.vehicle_id, reason, command=command, outcome=outcome))
+
+    def _refuse(self, command: str, mode: VehicleMode, why: str) -> NoReturn:
+        flight_state = FLIGHT_STATES[mode].value
+        self._command_event(command, "not_ready", f"{flight_state}: {why}")
+        raise NotReady(self.vehicle_id, f"{command} refused while {flight_state}: {why}")
+
+    async def _wait_until(self, reached: Callable[[], bool], aborted: Callable[[], bool], timeout_s: float, command: str) -> None:
+        """Poll ``reached`` on the clock at the stream rate; typed errors on abort or timeout."""
+        clock = self.context.clock
+        deadline_s = clock.now_s() + timeout_s
+        poll_s = 1.0 / self.stream_rate_hz
+        while True:
+            if self._closed:
+                raise NotReady(self.vehicle_id, f"{command}: the driver was closed")
+            if reached():
+                return
+            world, index = self._connected(command)
+            if aborted():
+                mode = world.mode(index)
+                raise CommandRejected(self.vehicle_id, command, mode.name.lower(), "interrupted")
+            remaining_s = deadline_s - clock.now_s()
+            if remaining_s <= 0:
+                raise CommandTimeout(self.vehicle_id, command, timeout_s)
+            await clock.sleep(min(poll_s, remaining_s))
+
+
+def _require_positive(value: float, name: str) -> None:
+    if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+def _velocity3(value: object) -> np.ndarray:
+    try:
+        velocity = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"v_world_mps must be 3 numbers, got {value!r}") from None
+    if velocity.shape != (3,) or not np.all(np.isfinite(velocity)):
+        raise ValueError(f"v_world_mps must be 3 finite numbers, got {value!r}")
+    return velocity
