@@ -22,6 +22,7 @@ from gcs.safety.state import RULES, SupervisorState
 from gcs.safety.supervisor import Decision, Supervisor
 
 __all__ = [
+    "RULES",
     "Command",
     "Decision",
     "Geofence",
@@ -33,7 +34,6 @@ __all__ = [
     "OperatorMode",
     "PoseRecovered",
     "PoseStale",
-    "RULES",
     "SafetyError",
     "SafetyInputError",
     "SafetyIntervention",

@@ -5,7 +5,7 @@ A pair (a, b) is *in violation* when b is in a's column: horizontal distance
 ``(N, N)`` arrays indexed ``[a, b]``; a constraint in row ``a`` restricts
 vehicle ``a`` because of vehicle ``b``.
 
-What :func:`apply_downdraft` guarantees, predicting every vehicle with
+What :meth:`DowndraftFilter.apply` guarantees, predicting every vehicle with
 constant velocity over one period (``x + v * period``): a pair not in
 violation now is not in violation at the prediction, as far as the steered
 vehicles' setpoints decide it (obstacles are predicted with their measured

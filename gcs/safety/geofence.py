@@ -30,7 +30,7 @@ class Geofence:
     high_m: np.ndarray  # (3,)
 
     @classmethod
-    def from_config(cls, arena: ArenaConfig, safety: SafetyConfig) -> "Geofence":
+    def from_config(cls, arena: ArenaConfig, safety: SafetyConfig) -> Geofence:
         arena_low = np.array(arena.min_m, dtype=float)
         arena_high = np.array(arena.max_m, dtype=float)
         low = arena_low + safety.geofence_margin_m

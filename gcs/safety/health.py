@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.safety.commands import Command
 from drivers.events import Event
+from gcs.safety.commands import Command
 from gcs.safety.events import LinkLostEvent, LinkRestored, PoseRecovered, PoseStale
 
 

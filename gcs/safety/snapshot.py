@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from drivers.state import LinkState, VehicleState
 from gcs.safety.errors import SafetyInputError
 
 
@@ -58,3 +60,30 @@ class SwarmSnapshot:
     @property
     def vehicle_count(self) -> int:
         return len(self.vehicle_ids)
+
+    @classmethod
+    def from_vehicle_states(
+        cls,
+        time_s: float,
+        states: Sequence[VehicleState],
+        pose_time_s: Sequence[float] | None = None,
+    ) -> SwarmSnapshot:
+        """A snapshot of drivers' latest states at ``time_s``.
+
+        The pose age is ``time_s - state.time_s``, or ``time_s - pose_time_s[i]``
+        when the poses come from elsewhere (motion capture); the link is up when
+        the link state is CONNECTED; airborne follows the flight state.
+        """
+        pose_times = np.array([state.time_s for state in states] if pose_time_s is None else pose_time_s, dtype=float)
+        if pose_times.shape != (len(states),):
+            raise SafetyInputError(f"pose_time_s must have one time per vehicle ({len(states)}), got shape {pose_times.shape}")
+        count = len(states)
+        return cls(
+            time_s=time_s,
+            vehicle_ids=tuple(state.vehicle_id for state in states),
+            positions_m=np.array([state.position_m for state in states], dtype=float).reshape(count, 3),
+            velocities_mps=np.array([state.velocity_mps for state in states], dtype=float).reshape(count, 3),
+            pose_age_s=float(time_s) - pose_times,
+            link_ok=np.array([state.link_state is LinkState.CONNECTED for state in states], dtype=bool),
+            airborne=np.array([state.flight_state.airborne for state in states], dtype=bool),
+        )

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import types
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import Mapping
 
 import numpy as np
 
@@ -59,7 +59,7 @@ class SupervisorState:
         object.__setattr__(self, "operator_mode", OperatorMode(self.operator_mode))
 
     @classmethod
-    def initial(cls, vehicle_count: int) -> "SupervisorState":
+    def initial(cls, vehicle_count: int) -> SupervisorState:
         """The state before the first tick: nothing latched, nothing seen."""
         count = int(vehicle_count)
         if count < 0:
@@ -83,6 +83,6 @@ class SupervisorState:
     def vehicle_count(self) -> int:
         return int(self.latched_commands.shape[0])
 
-    def with_changes(self, **changes: object) -> "SupervisorState":
+    def with_changes(self, **changes: object) -> SupervisorState:
         """A copy with some fields replaced."""
         return replace(self, **changes)

@@ -40,8 +40,8 @@ state's ``latched_commands`` hold the command to send every vehicle right away.
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Iterable, Mapping
 
 import numpy as np
 
@@ -50,7 +50,12 @@ from gcs.config.models import ArenaConfig, BreachAction, SafetyConfig
 from gcs.safety.commands import Command, OperatorMode
 from gcs.safety.downdraft import Column, DowndraftFilter
 from gcs.safety.errors import SafetyInputError, SafetySetupError
-from gcs.safety.events import GeofenceBreach, OperatorAction, SafetyIntervention, as_vector3
+from gcs.safety.events import (
+    GeofenceBreach,
+    OperatorAction,
+    SafetyIntervention,
+    as_vector3,
+)
 from gcs.safety.geofence import Geofence
 from gcs.safety.health import HealthMonitor
 from gcs.safety.inputs import clean_inputs

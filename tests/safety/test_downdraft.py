@@ -2,7 +2,13 @@ import numpy as np
 import pytest
 
 from gcs.safety import Command
-from gcs.safety.downdraft import Column, PairConstraints, outward_directions, pair_geometry, violations_of
+from gcs.safety.downdraft import (
+    Column,
+    PairConstraints,
+    outward_directions,
+    pair_geometry,
+    violations_of,
+)
 
 from .builders import PERIOD_S, events_of, exact_violations, make_supervisor, snapshot
 

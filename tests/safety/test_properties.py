@@ -11,9 +11,16 @@ from gcs.config.models import BreachAction
 from gcs.safety import Command
 from gcs.safety.limits import clip_norm
 
-from .builders import ARENA, ROUNDING_M, exact_violations, make_supervisor, snapshot, violations_with_margin
+from .builders import (
+    ARENA,
+    ROUNDING_M,
+    exact_violations,
+    make_supervisor,
+    snapshot,
+    violations_with_margin,
+)
 
-PROPERTY_SETTINGS = settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+PROPERTY_SETTINGS = settings(max_examples=120, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 
 unit_floats = st.floats(0.0, 1.0, allow_nan=False)
 speeds = st.floats(-5.0, 5.0, allow_nan=False)
@@ -153,7 +160,7 @@ def test_outputs_are_always_finite_and_events_json_ready(supervisor, arrays):
     st.lists(hnp.arrays(float, (5, 3), elements=st.floats(-10.0, 10.0)), min_size=5, max_size=5),
 )
 def test_operator_actions_latch(swarm, action, action_tick, later_desired):
-    supervisor, positions, velocities, desired, previous, airborne = swarm
+    supervisor, positions, velocities, _, _, airborne = swarm
     count = len(positions)
     state = supervisor.initial_state(count)
     ids = tuple(f"v{index}" for index in range(count))
@@ -172,7 +179,7 @@ def test_operator_actions_latch(swarm, action, action_tick, later_desired):
             assert np.all(decision.setpoints_mps == 0.0)
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(swarms(min_count=2, max_count=6), st.lists(hnp.arrays(float, (6, 3), elements=st.floats(-5.0, 5.0)), min_size=6, max_size=6))
 def test_closed_loop_flight_keeps_the_fence_and_creates_no_column_violation(swarm, desired_per_tick):
     """Vehicles that track their setpoints exactly, tick after tick."""

@@ -1,0 +1,33 @@
+import numpy as np
+
+from gcs.config.models import ArenaConfig
+from gcs.safety import Command
+
+from .builders import (
+    exact_violations,
+    make_supervisor,
+    snapshot,
+    violations_with_margin,
+)
+
+
+def test_a_thousand_vehicles_in_one_tick():
+    supervisor = make_supervisor(arena=ArenaConfig(max_m=(40.0, 40.0, 10.0)))
+    rng = np.random.default_rng(7)
+    count = 1000
+    fence = supervisor.fence
+    positions = fence.low_m + rng.random((count, 3)) * (fence.high_m - fence.low_m)
+    desired = rng.normal(0.0, 2.0, (count, 3))
+    link_ok = rng.random(count) > 0.01
+    decision = supervisor.filter(snapshot(positions, link_ok=link_ok), desired, supervisor.initial_state(count))
+
+    assert decision.setpoints_mps.shape == (count, 3)
+    assert np.all(np.isfinite(decision.setpoints_mps))
+    assert np.all(np.linalg.norm(decision.setpoints_mps, axis=1) <= supervisor.safety.max_speed_mps + 1e-9)
+    assert np.all(decision.commands[~link_ok] == Command.HOLD)
+    after = positions + decision.setpoints_mps * supervisor.period_s
+    assert np.all((after >= fence.low_m - 1e-9) & (after <= fence.high_m + 1e-9))
+    column = supervisor.safety.downdraft
+    created = violations_with_margin(after, column.radius_m, column.vertical_m) & ~exact_violations(positions, column.radius_m, column.vertical_m)
+    assert not created.any()
+    assert decision.state.close_pairs.shape == (count, count)
