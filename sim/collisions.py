@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.swept import contact_onsets
+
 _PAIR_KEY_BASE = np.int64(1) << np.int64(32)
 
 
@@ -105,6 +107,7 @@ class ContactTracker:
         self.collision_count = 0
         self.min_separation_m = float("inf")
         self._contact_keys = np.empty(0, dtype=np.int64)
+        self._previous_positions_m: np.ndarray | None = None
 
     @property
     def contact_pairs(self) -> tuple[np.ndarray, np.ndarray]:
@@ -120,18 +123,30 @@ class ContactTracker:
         return matrix
 
     def update(self, positions_m: np.ndarray, radii_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Measure the bodies now; return the onsets ``(a, b, distance_m)`` since the last update."""
+        """Measure the bodies now; return the onsets ``(a, b, closest_m)`` since the last update.
+
+        Motion since the last update is taken as straight, and a pair counts
+        when its closest approach along it is a contact
+        (:func:`sim.swept.contact_onsets`, the definition used everywhere), so
+        a pair that passes through contact between two updates is not missed.
+        """
+        positions_m = np.asarray(positions_m, dtype=float)
         radii_m = np.asarray(radii_m, dtype=float)
-        reach_m = max(self.watch_distance_m, 2.0 * float(radii_m.max(initial=0.0)))
-        index_a, index_b, distances_m = neighbour_pairs(positions_m, reach_m)
-        if distances_m.size:
-            self.min_separation_m = min(self.min_separation_m, float(distances_m.min()))
-        touching = distances_m < radii_m[index_a] + radii_m[index_b]
-        index_a, index_b, distances_m = index_a[touching], index_b[touching], distances_m[touching]
+        previous = self._previous_positions_m if self._previous_positions_m is not None and len(self._previous_positions_m) == len(positions_m) else positions_m
+        moved_m = float(np.max(np.linalg.norm(positions_m - previous, axis=-1), initial=0.0))
+        reach_m = max(self.watch_distance_m, 2.0 * float(radii_m.max(initial=0.0))) + 2.0 * moved_m
+        index_a, index_b, _ = neighbour_pairs(positions_m, reach_m)
         keys = index_a * _PAIR_KEY_BASE + index_b
-        order = np.argsort(keys)
-        keys, index_a, index_b, distances_m = keys[order], index_a[order], index_b[order], distances_m[order]
-        onset = ~np.isin(keys, self._contact_keys, assume_unique=True)
-        self._contact_keys = keys
+        onset, closest_m, self._contact_keys = contact_onsets(
+            previous[index_a] - previous[index_b],
+            positions_m[index_a] - positions_m[index_b],
+            radii_m[index_a] + radii_m[index_b],
+            keys,
+            self._contact_keys,
+        )
+        self._previous_positions_m = positions_m.copy()
+        if closest_m.size:
+            self.min_separation_m = min(self.min_separation_m, float(closest_m.min()))
         self.collision_count += int(onset.sum())
-        return index_a[onset], index_b[onset], distances_m[onset]
+        order = np.argsort(keys[onset])
+        return index_a[onset][order], index_b[onset][order], closest_m[onset][order]

@@ -17,9 +17,34 @@ def closest_approach_m(offset_start_m: np.ndarray, offset_end_m: np.ndarray) -> 
     the start and end of the step; returns ``(...)``.
     """
     d0 = np.asarray(offset_start_m, dtype=float)
-    change = np.asarray(offset_end_m, dtype=float) - d0
+    d1 = np.asarray(offset_end_m, dtype=float)
+    change = d1 - d0
     change_sq = np.einsum("...i,...i->...", change, change)
     along = np.einsum("...i,...i->...", d0, change)
     s = np.clip(-along / np.where(change_sq > 0, change_sq, 1.0), 0.0, 1.0)
-    closest = d0 + s[..., None] * change
+    closest = np.where((s >= 1.0)[..., None], d1, d0 + s[..., None] * change)
     return np.sqrt(np.einsum("...i,...i->...", closest, closest))
+
+
+def contact_onsets(
+    offset_start_m: np.ndarray,
+    offset_end_m: np.ndarray,
+    contact_distance_m: np.ndarray | float,
+    pair_keys: np.ndarray,
+    previous_contact_keys: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One step of crash counting for pairs ``(P,)``: the definition used everywhere.
+
+    A crash is a *contact onset*: over the step the pair's centres come
+    closer than ``contact_distance_m`` (the sum of the radii), checked along
+    straight-line motion, and the pair was not in contact at the start.
+
+    Returns ``(onset, closest_m, contact_keys)``: which pairs crashed this
+    step, each pair's closest approach, and the sorted keys of the pairs in
+    contact at the end of the step (the next call's ``previous_contact_keys``).
+    """
+    closest = closest_approach_m(offset_start_m, offset_end_m)
+    end = np.asarray(offset_end_m, dtype=float)
+    end_distance = np.sqrt(np.einsum("...i,...i->...", end, end))
+    onset = (closest < contact_distance_m) & ~np.isin(pair_keys, previous_contact_keys)
+    return onset, closest, np.sort(pair_keys[end_distance < contact_distance_m])

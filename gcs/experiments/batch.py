@@ -20,7 +20,7 @@ from gcs.experiments.protocol import StudyProtocol
 from gcs.swarm.fields import close_pairs
 from gcs.swarm.params import AlgorithmName
 from gcs.swarm.search import NOT_FOUND, SwarmSearch
-from sim.swept import closest_approach_m
+from sim.swept import contact_onsets
 from sim.vehicle_model import MultirotorParams, velocity_model
 
 StepCallback = Callable[[int], None]
@@ -148,12 +148,9 @@ def _count_contacts(
     first, second = first[upper], second[upper]
     start = start_m.reshape(-1, 3)
     end = end_m.reshape(-1, 3)
-    closest = closest_approach_m(start[first] - start[second], end[first] - end[second])
-    end_offset = end[first] - end[second]
-    end_distance = np.sqrt(np.einsum("pi,pi->p", end_offset, end_offset))
     run = active[first // agents]
     keys = (run * agents + first % agents) * agents + second % agents
-    onset = (closest < contact_m) & ~np.isin(keys, contact_keys)
+    onset, closest, in_contact = contact_onsets(start[first] - start[second], end[first] - end[second], contact_m, keys, contact_keys)
     crashes += np.bincount(run[onset], minlength=len(crashes))
     np.minimum.at(min_separation, run, closest)
-    return keys[end_distance < contact_m]
+    return in_contact

@@ -71,3 +71,13 @@ def test_min_separation_is_infinite_until_a_pair_comes_within_watch() -> None:
     assert tracker.min_separation_m == float("inf")
     tracker.update(np.array([[0.0, 0, 0], [0.3, 0, 0]]), np.array([0.05, 0.05]))
     assert tracker.min_separation_m == np.float64(0.3)
+
+
+def test_a_pass_through_between_updates_is_a_crash() -> None:
+    # The bodies swap places between two updates: neither sample touches, the motion does.
+    tracker = ContactTracker(watch_distance_m=0.5)
+    radii = np.array([0.05, 0.05])
+    tracker.update(np.array([[0.0, 0, 0], [0.3, 0.0, 0]]), radii)
+    onset_a, _, closest = tracker.update(np.array([[0.3, 0, 0], [0.0, 0.01, 0]]), radii)
+    assert onset_a.tolist() == [0] and closest[0] < 0.1
+    assert tracker.collision_count == 1
