@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import logging
 import math
-import numbers
 from collections.abc import Callable
 from typing import NoReturn
 
@@ -27,6 +26,7 @@ from drivers.errors import CommandRejected, CommandTimeout, DriverError, NotRead
 from drivers.events import CommandEvent, FailsafeTriggered
 from drivers.state import FlightState, LinkState, VehicleState
 from sim.errors import SimCommandError, SimError
+from sim.validation import finite_vector3, positive
 from sim.modes import VehicleMode
 from sim.telemetry import TelemetryFrame, TelemetrySubscription, VehicleSnapshot
 from sim.world import FailsafeRecord, SimWorld
@@ -158,8 +158,8 @@ class SimDriver(Driver):
 
     async def takeoff(self, height_m: float, duration_s: float) -> None:
         """Climb to ``height_m`` above the floor; returns within ``takeoff_tolerance_m`` of it."""
-        _require_positive(height_m, "height_m")
-        _require_positive(duration_s, "duration_s")
+        positive(height_m, "height_m")
+        positive(duration_s, "duration_s")
         world, index = self._connected("takeoff")
         mode = world.mode(index)
         if mode is not VehicleMode.ARMED:
@@ -190,7 +190,7 @@ class SimDriver(Driver):
         self._publish_snapshot(world.snapshot(index))
 
     async def set_velocity(self, v_world_mps: np.ndarray) -> None:
-        velocity = _velocity3(v_world_mps)
+        velocity = finite_vector3(v_world_mps, "v_world_mps")
         world, index = self._connected("set_velocity")
         mode = world.mode(index)
         if mode not in (VehicleMode.HOLD, VehicleMode.VELOCITY):
@@ -310,18 +310,3 @@ class SimDriver(Driver):
             if remaining_s <= 0:
                 raise CommandTimeout(self.vehicle_id, command, timeout_s)
             await clock.sleep(min(poll_s, remaining_s))
-
-
-def _require_positive(value: float, name: str) -> None:
-    if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-
-
-def _velocity3(value: object) -> np.ndarray:
-    try:
-        velocity = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ValueError(f"v_world_mps must be 3 numbers, got {value!r}") from None
-    if velocity.shape != (3,) or not np.all(np.isfinite(velocity)):
-        raise ValueError(f"v_world_mps must be 3 finite numbers, got {value!r}")
-    return velocity

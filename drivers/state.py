@@ -12,13 +12,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from sim.validation import frozen_array
+
 
 def _vector3(values: object, name: str) -> np.ndarray:
-    array = np.array(values, dtype=float).reshape(-1)
-    if array.shape != (3,):
-        raise ValueError(f"{name} must have 3 components, got {array.shape[0]}")
-    array.flags.writeable = False
-    return array
+    """3 numbers (NaN allowed: unknown) as a read-only array."""
+    return frozen_array(values, name, (3,))
 
 
 IDENTITY_QUATERNION = (1.0, 0.0, 0.0, 0.0)

@@ -48,6 +48,7 @@ from sim.telemetry import (
     TelemetrySubscription,
     VehicleSnapshot,
 )
+from sim.validation import finite_vector3, positive
 from sim.vehicle_model import MultirotorParams, velocity_model
 
 log = logging.getLogger(__name__)
@@ -75,19 +76,11 @@ FailsafeListener = Callable[[FailsafeRecord], None]
 
 
 def _vector3(value: object, name: str) -> np.ndarray:
-    try:
-        array = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise SimConfigError(f"{name} must be 3 numbers, got {value!r}") from None
-    if array.shape != (3,) or not np.all(np.isfinite(array)):
-        raise SimConfigError(f"{name} must be 3 finite numbers, got {value!r}")
-    return array
+    return finite_vector3(value, name, SimConfigError)
 
 
-def _positive(value: float, name: str) -> float:
-    if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
-        raise SimConfigError(f"{name} must be a finite number > 0, got {value!r}")
-    return float(value)
+def _positive(value: object, name: str) -> float:
+    return positive(value, name, SimConfigError)
 
 
 class SimWorld:

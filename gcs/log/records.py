@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from sim.validation import frozen_array
+
 from gcs.log.jsonvalue import finite_or_none
 
 _AXES = ("x", "y", "z")
@@ -38,14 +40,7 @@ class TickRecordFormatError(ValueError):
 
 
 def _frozen_array(values: Any, shape: tuple[int, ...], name: str, dtype: type = float) -> np.ndarray:
-    try:
-        array = np.array(values, dtype=dtype)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"{name}: expected numbers of shape {shape}, got {values!r:.80}") from error
-    if array.shape != shape:
-        raise ValueError(f"{name}: expected shape {shape}, got {array.shape}")
-    array.flags.writeable = False
-    return array
+    return frozen_array(values, name, shape, dtype)
 
 
 def _float_or_nan(value: Any) -> float:
