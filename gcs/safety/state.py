@@ -9,6 +9,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from gcs.safety.commands import Command, OperatorMode
+from gcs.safety.pairs import pairs_of_keys
 
 RULES = (
     "speed_limit",
@@ -31,8 +32,11 @@ class SupervisorState:
 
     Array shapes for N vehicles: ``setpoints_mps`` and ``last_positions_m``
     ``(N, 3)``; ``latched_commands``, ``breached``, ``pose_stale``,
-    ``link_lost``, ``malformed`` and ``last_pose_time_s`` ``(N,)``; ``close_pairs`` ``(N, N)``
-    (symmetric). ``last_pose_time_s`` and ``last_positions_m`` are NaN until a
+    ``link_lost``, ``malformed`` and ``last_pose_time_s`` ``(N,)``.
+    ``close_pairs`` lists the pairs in the separation monitor's close state as
+    sorted int64 pair keys ``a * N + b`` with ``a < b`` (see
+    :meth:`close_pair_indices`): its size follows the number of close pairs,
+    not N squared. ``last_pose_time_s`` and ``last_positions_m`` are NaN until a
     vehicle's first valid pose. ``intervention_counts`` counts, by rule, the
     vehicle-ticks the rule changed a setpoint; ``dropped_inputs`` counts
     vehicle rows with malformed (non-finite or negative-age) input.
@@ -67,7 +71,7 @@ class SupervisorState:
         return cls(
             setpoints_mps=np.zeros((count, 3)),
             latched_commands=np.full(count, Command.FLY, dtype=np.int8),
-            close_pairs=np.zeros((count, count), dtype=bool),
+            close_pairs=np.empty(0, dtype=np.int64),
             min_separation_m=float("inf"),
             breached=np.zeros(count, dtype=bool),
             pose_stale=np.zeros(count, dtype=bool),
@@ -82,6 +86,10 @@ class SupervisorState:
     @property
     def vehicle_count(self) -> int:
         return int(self.latched_commands.shape[0])
+
+    def close_pair_indices(self) -> tuple[np.ndarray, np.ndarray]:
+        """The close pairs as index arrays ``(a, b)``, ``a < b``, in key order."""
+        return pairs_of_keys(self.close_pairs, self.vehicle_count)
 
     def with_changes(self, **changes: object) -> SupervisorState:
         """A copy with some fields replaced."""

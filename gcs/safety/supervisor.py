@@ -28,6 +28,16 @@ Order of the rules in :meth:`Supervisor.filter`, and why:
    limit (safety before smoothness) but never the speed limit.
 5. Separation monitor: watches positions and reports; it changes nothing.
 
+Pairwise work: once per tick the supervisor finds the *near pairs*, every pair
+of known positions within the larger of the separation monitor's reach
+(``separation_m`` plus hysteresis) and, when the downdraft rule runs, the
+downdraft filter's near radius (the column's diagonal plus both vehicles'
+largest motion in one period), with :func:`gcs.safety.pairs.pairs_within`.
+Both rules read their pairs from that list (the downdraft filter searches
+again around the predictions of obstacles faster than the speed bound, if
+any). Each rule's module says why no pair it cares about can be missing. No
+``(N, N)`` array is built, so a tick costs about ``O(N log N + pairs)``.
+
 Commands combine by severity (``FLY < HOLD < LAND < STOP``): a latched LAND
 or STOP is never weakened. Vehicles on the ground get ``HOLD`` (stay put);
 the mission loop sends nothing to vehicles that are not airborne.
@@ -60,6 +70,7 @@ from gcs.safety.geofence import Geofence
 from gcs.safety.health import HealthMonitor
 from gcs.safety.inputs import clean_inputs
 from gcs.safety.limits import limit_acceleration, limit_speed
+from gcs.safety.pairs import Pairs, pairs_within
 from gcs.safety.separation import SeparationMonitor
 from gcs.safety.snapshot import SwarmSnapshot, frozen_array
 from gcs.safety.state import RULES, SupervisorState
@@ -72,6 +83,14 @@ _RULE_REASONS = {
     "geofence": "setpoint kept inside the geofence",
     "downdraft": "setpoint kept out of the downdraft columns",
 }
+
+
+@dataclass(frozen=True)
+class SetpointStages:
+    """A tick's setpoints after each rule ([request, speed, accel, geofence, downdraft]) and its near pairs."""
+
+    setpoints_mps: tuple[np.ndarray, ...]
+    near_pairs: Pairs
 
 
 @dataclass(frozen=True)
@@ -184,14 +203,14 @@ class Supervisor:
         commands = np.maximum(np.where(steered, Command.FLY, Command.HOLD), latched).astype(np.int8)
 
         stages = self._setpoint_stages(inputs.desired_mps, state.setpoints_mps, positions, known, inputs.velocities_mps, steered, returning)
-        setpoints = np.where(steered[:, None], stages[-1], 0.0)
+        setpoints = np.where(steered[:, None], stages.setpoints_mps[-1], 0.0)
         counts = dict(state.intervention_counts)
-        for rule, before, after in zip(RULES, stages[:-1], stages[1:]):
+        for rule, before, after in zip(RULES, stages.setpoints_mps[:-1], stages.setpoints_mps[1:]):
             changed = steered & np.any(before != after, axis=1)
             counts[rule] = counts.get(rule, 0) + int(changed.sum())
             events.extend(self._intervention_events(rule, changed, before, after, ids, time_s))
 
-        separation = self.separation.update(positions, airborne, state.close_pairs, state.min_separation_m, ids, time_s)
+        separation = self.separation.update(positions, airborne, stages.near_pairs, state.close_pairs, state.min_separation_m, ids, time_s)
         events.extend(separation.events)
 
         dropped = int(inputs.malformed.sum())
@@ -224,8 +243,8 @@ class Supervisor:
         velocities: np.ndarray,
         steered: np.ndarray,
         returning: np.ndarray,
-    ) -> list[np.ndarray]:
-        """The setpoints after each rule: [request, speed, accel, geofence, downdraft]."""
+    ) -> SetpointStages:
+        """The setpoints after each rule, and the tick's near pairs."""
         safety = self.safety
         requested = np.where(steered[:, None], desired, 0.0)
         speed_limited = limit_speed(requested, safety.max_speed_mps)
@@ -237,11 +256,15 @@ class Supervisor:
         returned = self.fence.return_velocity(filled, self.return_speed_mps, self.period_s)
         fenced = np.clip(np.where(returning[:, None], returned, accel_limited), box_low, box_high)
 
+        radius_m = self.separation.reach_m
+        if self.downdraft is not None and steered.any():
+            radius_m = max(radius_m, self.downdraft.near_radius_m(fenced, positions, velocities, steered))
+        near = pairs_within(positions, radius_m)
         if self.downdraft is None:
             cleared = fenced
         else:
-            cleared = self.downdraft.apply(fenced, positions, velocities, steered, box_low, box_high, self.fence.centre_m[:2])
-        return [requested, speed_limited, accel_limited, fenced, cleared]
+            cleared = self.downdraft.apply(fenced, positions, velocities, steered, box_low, box_high, self.fence.centre_m[:2], near)
+        return SetpointStages((requested, speed_limited, accel_limited, fenced, cleared), near)
 
     def _breach_events(self, starting: np.ndarray, positions: np.ndarray, ids: tuple[str, ...], time_s: float) -> list[Event]:
         action = self.safety.breach_action
@@ -258,12 +281,16 @@ class Supervisor:
     def _intervention_events(
         rule: str, changed: np.ndarray, before: np.ndarray, after: np.ndarray, ids: tuple[str, ...], time_s: float,
     ) -> list[Event]:
+        indices = np.flatnonzero(changed)
+        befores, afters = before[indices].tolist(), after[indices].tolist()
+        reason = _RULE_REASONS[rule]
         return [
             SafetyIntervention(
-                time_s, ids[index], _RULE_REASONS[rule], rule=rule,
-                setpoint_before=as_vector3(before[index]), setpoint_after=as_vector3(after[index]),
+                time_s, ids[index], reason, rule=rule,
+                setpoint_before=(setpoint_before[0], setpoint_before[1], setpoint_before[2]),
+                setpoint_after=(setpoint_after[0], setpoint_after[1], setpoint_after[2]),
             )
-            for index in np.flatnonzero(changed).tolist()
+            for index, setpoint_before, setpoint_after in zip(indices.tolist(), befores, afters)
         ]
 
     # ------------------------------------------------------- operator actions

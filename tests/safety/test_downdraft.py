@@ -5,9 +5,10 @@ from gcs.safety import Command
 from gcs.safety.downdraft import (
     Column,
     PairConstraints,
+    centre_directions,
+    entry_geometry,
     outward_directions,
-    pair_geometry,
-    violations_of,
+    violating_pairs,
 )
 
 from .builders import PERIOD_S, events_of, exact_violations, make_supervisor, snapshot
@@ -25,17 +26,28 @@ def predicted(decision, positions):
     return np.asarray(positions, dtype=float) + decision.setpoints_mps * PERIOD_S
 
 
+def violating_set(positions, column):
+    pairs = violating_pairs(np.asarray(positions, dtype=float), column)
+    return set(zip(pairs.first.tolist(), pairs.second.tolist()))
+
+
 def test_violation_means_inside_the_column_below():
     positions = np.array([[1.0, 1.0, 1.5], [1.1, 1.0, 1.0], [1.0, 1.0, 0.4], [1.5, 1.0, 1.2]])
-    violating = violations_of(positions, Column(0.3, 1.0))
-    assert violating[0, 1] and violating[1, 0]  # 0.1 m apart, 0.5 m below
-    assert not violating[0, 2]  # 1.1 m below: under the column
-    assert not violating[0, 3]  # 0.5 m aside: outside the radius
-    assert violating[1, 2]  # 0.1 m aside, 0.6 m below
+    violating = violating_set(positions, Column(0.3, 1.0))
+    assert (0, 1) in violating  # 0.1 m apart, 0.5 m below
+    assert (0, 2) not in violating  # 1.1 m below: under the column
+    assert (0, 3) not in violating  # 0.5 m aside: outside the radius
+    assert (1, 2) in violating  # 0.1 m aside, 0.6 m below
+    assert violating == {(0, 1), (1, 2)}
+
+
+def test_violation_either_way_round_and_unknown_positions_take_no_part():
+    positions = [[1.1, 1.0, 1.0], [1.0, 1.0, 1.5], [np.nan, np.nan, np.nan], [1.0, 1.05, 0.4]]
+    assert violating_set(positions, Column(0.3, 1.0)) == {(0, 1), (0, 3)}
 
 
 def test_equal_heights_are_not_a_violation():
-    assert not violations_of(np.array([[1.0, 1.0, 1.0], [1.0, 1.1, 1.0]]), Column(0.3, 1.0)).any()
+    assert violating_set([[1.0, 1.0, 1.0], [1.0, 1.1, 1.0]], Column(0.3, 1.0)) == set()
 
 
 def test_flying_over_a_lower_vehicle_is_stopped_at_the_column_edge():
@@ -132,20 +144,46 @@ def test_disabled_downdraft_changes_nothing():
 
 
 def test_outward_directions_are_antisymmetric_unit_vectors():
-    positions = np.array([[1.0, 1.0, 1.0], [1.0, 1.0, 0.5], [1.2, 1.3, 0.2]])
-    normals = outward_directions(pair_geometry(positions), positions, np.array([2.0, 2.0]))
-    np.testing.assert_allclose(normals, -normals.transpose(1, 0, 2))
-    off_diagonal = ~np.eye(3, dtype=bool)
-    np.testing.assert_allclose(np.linalg.norm(normals, axis=-1)[off_diagonal], 1.0)
+    positions = np.array([[1.0, 1.0, 1.0], [1.0, 1.0, 0.5], [1.2, 1.3, 0.2], [1.2, 1.3, 0.2]])
+    row, other = np.nonzero(~np.eye(4, dtype=bool))
+    normals = outward_directions(entry_geometry(positions, row, other), centre_directions(positions, np.array([2.0, 2.0])))
+    by_entry = {(a, b): normal for a, b, normal in zip(row.tolist(), other.tolist(), normals)}
+    for (a, b), normal in by_entry.items():
+        np.testing.assert_allclose(normal, -by_entry[(b, a)])
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0)
+    # 0 above 1 on one axis: the lower one (1) heads for the fence centre, the upper one away from it
+    np.testing.assert_allclose(by_entry[(1, 0)], np.array([1.0, 1.0]) / np.sqrt(2.0))
+    # 2 and 3 coincide: the one with the smaller index counts as the lower
+    np.testing.assert_allclose(by_entry[(2, 3)], centre_directions(positions, np.array([2.0, 2.0]))[2])
 
 
 def test_enforce_scales_toward_zero_when_projection_cannot_satisfy_everything():
-    normals = np.array([[[0.0, 0.0], [1.0, 0.0]], [[-1.0, 0.0], [0.0, 0.0]]])
-    constraints = PairConstraints(normals)
-    constraints.half_plane[0, 1] = True  # vehicle 0 may not fly west at all
+    constraints = PairConstraints(2)
+    # vehicle 0 may not fly west at all
+    constraints.add(np.array([0]), np.array([1]), np.array([[1.0, 0.0]]), np.array([True]), np.array([0.0]), np.array([-np.inf]), np.array([np.inf]))
     v = np.array([[-1.0, 0.5, 0.0], [0.0, 0.0, 0.0]])
     low = np.array([[0.0, -1.0, -1.0], [-1.0, -1.0, -1.0]])  # and not east either
     high = np.array([[0.0, 1.0, 1.0], [1.0, 1.0, 1.0]])
     result = constraints.enforce(v, low, high, iterations=2)
     assert result[0, 0] == 0.0
     assert result[0, 1] == pytest.approx(0.5)
+
+
+def test_constraint_entries_stay_sorted_by_vehicle_then_partner():
+    constraints = PairConstraints(4)
+    none = np.full(3, np.inf)
+    constraints.add(np.array([3, 0, 1]), np.array([0, 2, 3]), np.zeros((3, 2)), np.zeros(3, bool), np.zeros(3), -none, none)
+    constraints.add(np.array([0, 3]), np.array([1, 1]), np.zeros((2, 2)), np.zeros(2, bool), np.zeros(2), -none[:2], none[:2])
+    assert list(zip(constraints.row.tolist(), constraints.other.tolist())) == [(0, 1), (0, 2), (1, 3), (3, 0), (3, 1)]
+
+
+def test_vertical_constraints_tighten_the_velocity_box_per_vehicle():
+    constraints = PairConstraints(3)
+    constraints.add(
+        np.array([0, 0, 2]), np.array([1, 2, 0]), np.zeros((3, 2)), np.zeros(3, bool), np.zeros(3),
+        np.array([-0.5, -0.2, -np.inf]), np.array([np.inf, 0.4, 0.0]),
+    )
+    low, high = constraints.velocity_box(np.full((3, 3), -1.0), np.full((3, 3), 1.0))
+    np.testing.assert_array_equal(low[:, 2], [-0.2, -1.0, -1.0])
+    np.testing.assert_array_equal(high[:, 2], [0.4, 1.0, 0.0])
+    np.testing.assert_array_equal(low[:, :2], -1.0)

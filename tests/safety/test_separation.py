@@ -24,7 +24,9 @@ def test_warning_on_entry_only_with_distance_and_pair():
     assert (warning.vehicle_id, warning.other_id) == ("v0", "v1")
     assert warning.distance_m == pytest.approx(0.4)
     assert decisions[-1].state.min_separation_m == pytest.approx(0.3)
-    assert decisions[-1].state.close_pairs[0, 1] and decisions[-1].state.close_pairs[1, 0]
+    first, second = decisions[-1].state.close_pair_indices()
+    assert (first.tolist(), second.tolist()) == ([0], [1])
+    assert decisions[-1].state.close_pairs.tolist() == [0 * 2 + 1]
 
 
 def test_hysteresis_stops_flicker_and_a_real_exit_rearms():

@@ -30,4 +30,10 @@ def test_a_thousand_vehicles_in_one_tick():
     column = supervisor.safety.downdraft
     created = violations_with_margin(after, column.radius_m, column.vertical_m) & ~exact_violations(positions, column.radius_m, column.vertical_m)
     assert not created.any()
-    assert decision.state.close_pairs.shape == (count, count)
+    close = decision.state.close_pairs
+    assert close.ndim == 1 and close.dtype == np.int64 and np.all(np.diff(close) > 0)
+    first, second = decision.state.close_pair_indices()
+    distances = np.linalg.norm(positions[first] - positions[second], axis=1)
+    assert np.all(first < second) and np.all(distances < supervisor.separation_m)
+    all_distances = np.linalg.norm(positions[:, None] - positions[None, :], axis=-1)
+    assert close.size == int(np.sum(np.triu(all_distances < supervisor.separation_m, k=1)))

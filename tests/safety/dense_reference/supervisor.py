@@ -50,7 +50,6 @@ import numpy as np
 from drivers.events import Event
 from gcs.config.models import ArenaConfig, BreachAction, SafetyConfig
 from gcs.safety.commands import Command, OperatorMode
-from .downdraft import Column, DowndraftFilter
 from gcs.safety.errors import SafetyInputError, SafetySetupError
 from gcs.safety.events import (
     GeofenceBreach,
@@ -62,8 +61,10 @@ from gcs.safety.geofence import Geofence
 from gcs.safety.health import HealthMonitor
 from gcs.safety.inputs import clean_inputs
 from gcs.safety.limits import limit_acceleration, limit_speed
-from .separation import SeparationMonitor
 from gcs.safety.snapshot import SwarmSnapshot, frozen_array
+
+from .downdraft import Column, DowndraftFilter
+from .separation import SeparationMonitor
 from .state import RULES, SupervisorState
 
 log = logging.getLogger(__name__)
