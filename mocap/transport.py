@@ -1,0 +1,304 @@
+"""Poses over Zenoh: session settings, a pose publisher and a pose subscriber.
+
+``zenoh`` is imported lazily, so :class:`ZenohSettings` can be built and
+checked (by the CLI, by config code) on a machine without it.
+
+Defaults keep traffic on the loopback interface: peer mode, listening on
+``tcp/127.0.0.1`` with an ephemeral port, multicast scouting off. Peers find
+each other only through explicit ``connect`` endpoints (or a router).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import re
+import time
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Callable, Iterable
+
+from mocap.errors import SettingsError, TransportError
+from mocap.schema import DEFAULT_PREFIX, MocapPose, encode_pose, pose_key, subscription_key, validate_prefix
+
+if TYPE_CHECKING:  # pragma: no cover
+    import zenoh
+
+log = logging.getLogger(__name__)
+
+MODES = ("peer", "client")
+DEFAULT_LISTEN = ("tcp/127.0.0.1:0",)
+_ENDPOINT_RE = re.compile(r"[a-z][a-z0-9-]*/\S+")
+
+PayloadCallback = Callable[[str, bytes], None]
+"""Called on a Zenoh thread with (key expression, payload bytes)."""
+
+
+def import_zenoh() -> Any:
+    """The ``zenoh`` module, or a TransportError saying how to get it."""
+    try:
+        import zenoh
+    except ImportError as error:  # pragma: no cover - zenoh is a dependency
+        raise TransportError("the 'eclipse-zenoh' package is required for mocap transport: pip install eclipse-zenoh") from error
+    return zenoh
+
+
+def _check_endpoints(name: str, endpoints: Iterable[str]) -> tuple[str, ...]:
+    checked = tuple(endpoints)
+    for endpoint in checked:
+        if not isinstance(endpoint, str) or _ENDPOINT_RE.fullmatch(endpoint) is None:
+            raise SettingsError(f"{name}: {endpoint!r} is not a Zenoh endpoint like 'tcp/127.0.0.1:7447'")
+    return checked
+
+
+def _check_file(name: str, path: str | None) -> None:
+    if path is not None and not os.path.isfile(path):
+        raise SettingsError(f"{name}: file not found: {path}")
+
+
+@dataclass(frozen=True)
+class ZenohSettings:
+    """How a mocap process joins the Zenoh network.
+
+    - ``mode``: ``peer`` (default) or ``client`` (a client only connects, to
+      ``connect`` endpoints or ``router``; ``listen`` is not used).
+    - ``listen`` / ``connect``: endpoints such as ``tcp/127.0.0.1:7447``.
+    - ``router``: a router endpoint, added to the connect endpoints.
+    - ``multicast_scouting``: discover peers by UDP multicast (off: only
+      explicit endpoints are used, nothing leaves the configured interfaces).
+    - ``tls_root_ca`` / ``tls_cert`` / ``tls_key``: PEM paths for ``tls/``
+      endpoints; ``tls_mutual`` makes both sides present certificates.
+    - ``user`` / ``password``: Zenoh user-password authentication.
+    - ``adminspace``: answer admin-space queries (read only), which lets
+      :func:`listening_endpoints` report the ports actually bound.
+    """
+
+    mode: str = "peer"
+    listen: tuple[str, ...] = DEFAULT_LISTEN
+    connect: tuple[str, ...] = ()
+    router: str | None = None
+    multicast_scouting: bool = False
+    tls_root_ca: str | None = None
+    tls_cert: str | None = None
+    tls_key: str | None = None
+    tls_mutual: bool = False
+    user: str | None = None
+    password: str | None = field(default=None, repr=False)
+    adminspace: bool = False
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise SettingsError(f"mode: {self.mode!r} is not one of {', '.join(MODES)}")
+        object.__setattr__(self, "listen", _check_endpoints("listen", self.listen))
+        object.__setattr__(self, "connect", _check_endpoints("connect", self.connect))
+        if self.router is not None:
+            _check_endpoints("router", (self.router,))
+        if self.mode == "client" and not self.connect_endpoints:
+            raise SettingsError("connect: client mode needs at least one connect endpoint or a router")
+        if (self.tls_cert is None) != (self.tls_key is None):
+            raise SettingsError("tls_cert/tls_key: give both the certificate and its private key, or neither")
+        if self.tls_mutual and (self.tls_cert is None or self.tls_root_ca is None):
+            raise SettingsError("tls_mutual: needs tls_root_ca, tls_cert and tls_key")
+        for name in ("tls_root_ca", "tls_cert", "tls_key"):
+            _check_file(name, getattr(self, name))
+        if (self.user is None) != (self.password is None):
+            raise SettingsError("user/password: give both, or neither")
+
+    @property
+    def connect_endpoints(self) -> tuple[str, ...]:
+        return self.connect + ((self.router,) if self.router else ())
+
+    def json5_entries(self) -> dict[str, Any]:
+        """The Zenoh configuration keys this maps to, as plain values."""
+        entries: dict[str, Any] = {
+            "mode": self.mode,
+            "connect/endpoints": list(self.connect_endpoints),
+            "scouting/multicast/enabled": self.multicast_scouting,
+            "adminspace/enabled": self.adminspace,
+        }
+        if self.mode == "peer":
+            entries["listen/endpoints"] = list(self.listen)
+        else:
+            entries["listen/endpoints"] = []
+        tls = "transport/link/tls/"
+        if self.tls_root_ca is not None:
+            entries[tls + "root_ca_certificate"] = self.tls_root_ca
+        if self.tls_cert is not None:
+            entries[tls + "listen_certificate"] = self.tls_cert
+            entries[tls + "listen_private_key"] = self.tls_key
+            entries[tls + "connect_certificate"] = self.tls_cert
+            entries[tls + "connect_private_key"] = self.tls_key
+        if self.tls_mutual:
+            entries[tls + "enable_mtls"] = True
+        if self.user is not None:
+            entries["transport/auth/usrpwd/user"] = self.user
+            entries["transport/auth/usrpwd/password"] = self.password
+        return entries
+
+    def to_zenoh_config(self) -> "zenoh.Config":
+        zenoh = import_zenoh()
+        config = zenoh.Config()
+        for key, value in self.json5_entries().items():
+            try:
+                config.insert_json5(key, json.dumps(value))
+            except Exception as error:
+                raise TransportError(f"zenoh config {key}={value!r} rejected: {error}") from error
+        return config
+
+
+def open_session(settings: ZenohSettings) -> "zenoh.Session":
+    """Open a Zenoh session (close it, or use it as a context manager)."""
+    zenoh = import_zenoh()
+    config = settings.to_zenoh_config()
+    try:
+        return zenoh.open(config)
+    except Exception as error:
+        raise TransportError(f"could not open a Zenoh session ({settings.mode}, listen={list(settings.listen)}): {error}") from error
+
+
+def listening_endpoints(session: "zenoh.Session", timeout_s: float = 2.0) -> list[str]:
+    """The endpoints ``session`` actually listens on (needs ``adminspace``).
+
+    Useful with an ephemeral port (``tcp/127.0.0.1:0``) to tell a peer
+    where to connect.
+    """
+    zid = str(session.zid())
+    for reply in session.get(f"@/{zid}/*", timeout=timeout_s):
+        sample = reply.ok
+        if sample is None:
+            continue
+        try:
+            info = json.loads(sample.payload.to_bytes())
+        except ValueError:
+            continue
+        if isinstance(info, dict) and isinstance(info.get("locators"), list):
+            return [str(locator) for locator in info["locators"]]
+    raise TransportError("listening endpoints unknown: open the session with adminspace=True")
+
+
+class PosePublisher:
+    """Publishes MocapPose samples, one Zenoh publisher per body key.
+
+    Samples go at real-time priority and, when a transmit queue is full,
+    wait for it rather than being dropped: on a healthy link nothing is lost.
+    They are not marked express: Zenoh then batches samples only under
+    back-pressure, which measured the same latency as express samples at a
+    fraction of the CPU for bursts of 100 bodies per frame.
+    """
+
+    def __init__(self, session: "zenoh.Session", prefix: str = DEFAULT_PREFIX) -> None:
+        self._zenoh = import_zenoh()
+        self._session = session
+        self._prefix = validate_prefix(prefix)
+        self._publishers: dict[str, Any] = {}
+        self.published_count = 0
+        self._closed = False
+
+    @property
+    def prefix(self) -> str:
+        return self._prefix
+
+    def declare(self, bodies: Iterable[str]) -> None:
+        """Declare the bodies' publishers up front (before waiting for subscribers)."""
+        for body in bodies:
+            self._publisher(body)
+
+    def _publisher(self, body: str) -> Any:
+        publisher = self._publishers.get(body)
+        if publisher is None:
+            if self._closed:
+                raise TransportError("publisher is closed")
+            zenoh = self._zenoh
+            publisher = self._session.declare_publisher(
+                pose_key(self._prefix, body),
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                priority=zenoh.Priority.REAL_TIME,
+                express=False,
+            )
+            self._publishers[body] = publisher
+        return publisher
+
+    def publish(self, pose: MocapPose) -> None:
+        self.publish_payload(pose.body, encode_pose(pose))
+
+    def publish_payload(self, body: str, payload: bytes) -> None:
+        """Publish already encoded bytes on the body's key (any bytes: also for tests)."""
+        self._publisher(body).put(payload)
+        self.published_count += 1
+
+    def all_matched(self) -> bool:
+        """True once every declared body key has at least one subscriber."""
+        return bool(self._publishers) and all(p.matching_status for p in self._publishers.values())
+
+    def wait_for_subscribers(self, timeout_s: float, poll_s: float = 0.01) -> bool:
+        """Block (wall clock) until :meth:`all_matched`, at most ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        while not self.all_matched():
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(poll_s)
+        return True
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        for publisher in self._publishers.values():
+            try:
+                publisher.undeclare()
+            except Exception as error:  # session already closed
+                log.debug("undeclare publisher: %s", error)
+        self._publishers.clear()
+
+    def __enter__(self) -> "PosePublisher":
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+
+class PoseSubscriber:
+    """Calls ``on_payload(key, payload)`` for every sample under ``<prefix>/**``.
+
+    The callback runs on a Zenoh thread: keep it short and hand data over
+    (the mocap hub's ``on_payload`` does). Exceptions raised by the callback
+    are logged and counted, never propagated into Zenoh.
+    """
+
+    def __init__(self, session: "zenoh.Session", on_payload: PayloadCallback, prefix: str = DEFAULT_PREFIX) -> None:
+        zenoh = import_zenoh()
+        self._put_kind = zenoh.SampleKind.PUT
+        self._on_payload = on_payload
+        self._prefix = validate_prefix(prefix)
+        self.callback_errors = 0
+        self.deletes_ignored = 0
+        self._subscriber = session.declare_subscriber(subscription_key(self._prefix), self._on_sample)
+
+    @property
+    def prefix(self) -> str:
+        return self._prefix
+
+    def _on_sample(self, sample: Any) -> None:
+        if sample.kind != self._put_kind:
+            self.deletes_ignored += 1
+            return
+        try:
+            self._on_payload(str(sample.key_expr), sample.payload.to_bytes())
+        except Exception:
+            self.callback_errors += 1
+            log.exception("mocap subscriber callback failed")
+
+    def close(self) -> None:
+        if self._subscriber is None:
+            return
+        try:
+            self._subscriber.undeclare()
+        except Exception as error:  # session already closed
+            log.debug("undeclare subscriber: %s", error)
+        self._subscriber = None
+
+    def __enter__(self) -> "PoseSubscriber":
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
