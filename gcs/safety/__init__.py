@@ -1,6 +1,8 @@
 """The safety supervisor: between the swarm algorithm and the drivers.
 
-See :mod:`gcs.safety.supervisor` for the rules and their order.
+See :mod:`gcs.safety.supervisor` for the rules and their order, and
+:mod:`gcs.safety.pairs` for how the pairwise rules find the pairs they look at
+(a neighbour search, never ``(N, N)`` arrays).
 """
 
 from gcs.safety.commands import Command, OperatorMode

@@ -125,7 +125,7 @@ def _below(horizontal_m: np.ndarray, height_m: np.ndarray, column: Column) -> np
 
 
 def violating(positions_m: np.ndarray, pairs: Pairs, column: Column) -> np.ndarray:
-    """``(P,)`` bool: the pairs in violation, either way round (positions must be known or NaN)."""
+    """``(P,)`` bool: the pairs in violation, either way round; non-finite positions are in none."""
     first_positions = positions_m[pairs.first]
     second_positions = positions_m[pairs.second]
     known = np.all(np.isfinite(first_positions), axis=1) & np.all(np.isfinite(second_positions), axis=1)
