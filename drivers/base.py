@@ -25,8 +25,9 @@ Errors are typed (:mod:`drivers.errors`) and raised, never swallowed.
 from __future__ import annotations
 
 import abc
+import asyncio
 from dataclasses import dataclass, field
-from typing import Any, Callable, ClassVar, Mapping
+from typing import Any, Callable, ClassVar, Mapping, Sequence
 
 import numpy as np
 
@@ -112,6 +113,20 @@ class Driver(abc.ABC):
     @abc.abstractmethod
     async def set_velocity(self, v_world_mps: np.ndarray) -> None:
         """Track a world-frame ENU velocity; kept alive by the driver (module docstring)."""
+
+    @classmethod
+    async def set_velocities(cls, drivers: Sequence["Driver"], v_world_mps: np.ndarray) -> list[BaseException | None]:
+        """Send one setpoint (row of ``v_world_mps``, shape (K, 3)) to each of ``drivers``.
+
+        Every driver is of this class. Returns, per driver, the error its
+        :meth:`set_velocity` raised, or ``None``. The default calls them all
+        concurrently; drivers that share a link or a world override it with
+        one call for all.
+        """
+        results = await asyncio.gather(
+            *(driver.set_velocity(velocity) for driver, velocity in zip(drivers, v_world_mps)), return_exceptions=True
+        )
+        return [result if isinstance(result, BaseException) else None for result in results]
 
     @abc.abstractmethod
     async def hold(self) -> None:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
-from typing import NoReturn
+from typing import NoReturn, Sequence
 
 import numpy as np
 
@@ -200,6 +200,46 @@ class SimDriver(Driver):
         if mode is VehicleMode.HOLD:
             self._command_event("set_velocity", "ok", "velocity tracking started")
 
+    @classmethod
+    async def set_velocities(cls, drivers: Sequence[Driver], v_world_mps: np.ndarray) -> list[BaseException | None]:
+        """One world call for every driver that can take its setpoint now.
+
+        Drivers of another world, closed or not connected ones, non-finite
+        setpoints, vehicles not in the air and subclasses with their own
+        ``set_velocity`` go through ``set_velocity`` one by one, so they
+        behave exactly as it does.
+        """
+        velocities = np.asarray(v_world_mps, dtype=float).reshape(len(drivers), 3)
+        world = getattr(drivers[0], "_world", None) if drivers else None
+        ready = np.array(
+            [
+                type(driver).set_velocity is SimDriver.set_velocity
+                and driver._world is world
+                and driver._index is not None
+                and not driver._closed
+                for driver in drivers
+            ],
+            dtype=bool,
+        )
+        errors: list[BaseException | None] = [None] * len(drivers)
+        if world is not None and ready.any():
+            indices = np.fromiter((driver._index if ok else 0 for driver, ok in zip(drivers, ready)), dtype=np.intp, count=len(drivers))
+            modes = world.modes[indices]
+            ready &= np.all(np.isfinite(velocities), axis=1) & ((modes == VehicleMode.VELOCITY) | (modes == VehicleMode.HOLD))
+            world.set_velocities(indices[ready], velocities[ready])
+            now_s = world.time_s
+            for position in np.flatnonzero(ready):
+                driver = drivers[position]
+                driver._last_setpoint_s = now_s
+                if modes[position] == VehicleMode.HOLD:
+                    driver._command_event("set_velocity", "ok", "velocity tracking started")
+        for position in np.flatnonzero(~ready):
+            try:
+                await drivers[position].set_velocity(velocities[position])
+            except Exception as error:  # noqa: BLE001 - returned to the caller, per the contract
+                errors[position] = error
+        return errors
+
     async def hold(self) -> None:
         world, index = self._connected("hold")
         mode = world.mode(index)
@@ -235,20 +275,7 @@ class SimDriver(Driver):
             self._setpoint_timeout(world, index, frame.time_s)
             self._publish_snapshot(world.snapshot(index))
             return
-        self._publish_state(
-            VehicleState(
-                vehicle_id=self.vehicle_id,
-                time_s=frame.time_s,
-                position_m=frame.positions_m[index],
-                velocity_mps=frame.velocities_mps[index],
-                battery_v=float(frame.battery_voltage_v[index]),
-                battery_fraction=float(frame.battery_fraction[index]),
-                flight_state=FLIGHT_STATES[mode],
-                link_state=LinkState.CONNECTED,
-                armed=bool(frame.armed[index]),
-                mode=_MODE_NAMES[mode],
-            )
-        )
+        self._publish_snapshot(frame.vehicle(index))
 
     def _setpoint_timeout(self, world: SimWorld, index: int, time_s: float) -> None:
         """The watchdog: no setpoint for ``setpoint_timeout_s``; hold and say so."""

@@ -287,11 +287,15 @@ class Mission:
         last_position = self.bus.arrays(self.vehicle_ids).positions_m.copy()
         previous_velocity = np.zeros((count, 3))
         start_s = self.clock.now_s()
+        wall_start = time.perf_counter()
+        paced = self._paced_by_wall_clock
         for step in range(self.config.loop.max_steps):
             self._check_abort()
             self._step = step
             tick_start = time.perf_counter()
             now_s = self.clock.now_s()
+            if paced:
+                self._timer.record_lag((tick_start - wall_start) - (now_s - start_s))
             telemetry = self.bus.arrays(self.vehicle_ids)
             known = np.all(np.isfinite(telemetry.positions_m), axis=-1)
             last_position = np.where(known[:, None], telemetry.positions_m, last_position)
@@ -344,6 +348,10 @@ class Mission:
         self._step = self.config.loop.max_steps
         return "timeout"
 
+    @property
+    def _paced_by_wall_clock(self) -> bool:
+        return not isinstance(self.clock, SimClock) or self.clock.realtime
+
     def _goal_found_event(self, goal_index: int, step: int, positions_m: np.ndarray, now_s: float) -> None:
         goal_m = np.array(self.config.goals.positions_m[goal_index])
         finder = int(np.argmin(np.linalg.norm(positions_m - goal_m, axis=-1)))
@@ -351,25 +359,34 @@ class Mission:
         self.bus.publish_event(GoalFound(now_s, vehicle_id, f"{vehicle_id} found goal {goal_index + 1} at step {step}", goal_index, step, goal_m))
 
     async def _dispatch(self, commands: np.ndarray, setpoints_mps: np.ndarray) -> None:
-        """One driver call per vehicle, all at once: setpoints every tick, mode changes once."""
+        """Driver calls for one tick, all at once: setpoints every tick (one batch per
+        driver class), mode changes once."""
+        flying: dict[type[Driver], list[int]] = {}
         calls, callers, names = [], [], []
         for index, driver in enumerate(self.drivers):
             command = int(commands[index])
             if self._faulted[index]:
                 continue
             if command == Command.FLY:
-                calls.append(driver.set_velocity(setpoints_mps[index]))
-                names.append("set_velocity")
+                flying.setdefault(type(driver), []).append(index)
             elif command != self._applied[index]:
                 action = {Command.HOLD: driver.hold, Command.LAND: driver.land, Command.STOP: driver.emergency_stop}[Command(command)]
                 calls.append(action())
+                callers.append(index)
                 names.append(action.__name__)
-            else:
-                continue
-            callers.append(index)
             self._applied[index] = command
-        results = await asyncio.gather(*calls, return_exceptions=True)
-        for index, name, result in zip(callers, names, results):
+        batches = [
+            driver_class.set_velocities([self.drivers[index] for index in members], setpoints_mps[members])
+            for driver_class, members in flying.items()
+        ]
+        results = await asyncio.gather(*batches, *calls, return_exceptions=True)
+        batch_results, call_results = results[: len(batches)], results[len(batches) :]
+        for members, errors in zip(flying.values(), batch_results):
+            per_vehicle = errors if isinstance(errors, list) else [errors] * len(members)
+            for index, error in zip(members, per_vehicle):
+                if error is not None:
+                    await self._fail_safe(index, "set_velocity", error)
+        for index, name, result in zip(callers, names, call_results):
             if isinstance(result, BaseException):
                 await self._fail_safe(index, name, result)
 

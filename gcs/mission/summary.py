@@ -59,6 +59,8 @@ class RunSummary:
                 f"p99 {self.tick.p99_ms:.2f}, max {self.tick.max_ms:.2f} ms; {self.tick.overruns} of {self.tick.ticks} ticks overran"
             ),
         ]
+        if self.tick.late_ticks or self.tick.max_lag_ms > 0:
+            lines.append(f"real time    {self.tick.late_ticks} ticks started late, at most {self.tick.max_lag_ms:.1f} ms behind schedule")
         if self.log_path:
             lines.append(f"flight log   {self.log_path}")
         lines.extend(f"note         {note}" for note in self.notes)

@@ -9,6 +9,13 @@ import numpy as np
 
 @dataclass(frozen=True)
 class TickStats:
+    """Tick compute times, and how far ticks started behind the wall clock.
+
+    ``late_ticks`` / ``max_lag_ms`` count only where the loop is paced by the
+    wall clock (real vehicles, or a simulation in real time): a tick that
+    starts more than one period behind its schedule is late.
+    """
+
     ticks: int
     overruns: int
     mean_ms: float
@@ -16,6 +23,8 @@ class TickStats:
     p95_ms: float
     p99_ms: float
     max_ms: float
+    late_ticks: int = 0
+    max_lag_ms: float = 0.0
 
     def to_record(self) -> dict[str, float | int]:
         return dict(self.__dict__)
@@ -29,6 +38,8 @@ class TickTimer:
         self._durations_s = np.zeros(capacity)
         self._count = 0
         self.overruns = 0
+        self.late_ticks = 0
+        self.max_lag_s = 0.0
 
     def record(self, duration_s: float) -> None:
         if self._count == len(self._durations_s):
@@ -38,9 +49,25 @@ class TickTimer:
         if duration_s > self.period_s:
             self.overruns += 1
 
+    def record_lag(self, lag_s: float) -> None:
+        """How far behind its wall-clock schedule a tick started."""
+        self.max_lag_s = max(self.max_lag_s, lag_s)
+        if lag_s > self.period_s:
+            self.late_ticks += 1
+
     def stats(self) -> TickStats:
         durations_ms = self._durations_s[: self._count] * 1e3
         if self._count == 0:
             return TickStats(0, 0, 0.0, 0.0, 0.0, 0.0, 0.0)
         p50, p95, p99 = np.percentile(durations_ms, [50, 95, 99])
-        return TickStats(self._count, self.overruns, float(durations_ms.mean()), float(p50), float(p95), float(p99), float(durations_ms.max()))
+        return TickStats(
+            self._count,
+            self.overruns,
+            float(durations_ms.mean()),
+            float(p50),
+            float(p95),
+            float(p99),
+            float(durations_ms.max()),
+            self.late_ticks,
+            self.max_lag_s * 1e3,
+        )

@@ -273,3 +273,30 @@ async def test_a_thousand_drivers_share_the_worlds_telemetry(clock: SimClock) ->
     for driver in drivers:
         await driver.close()
     assert world.telemetry_listener_count == 0
+
+
+async def test_set_velocities_batches_ready_drivers_and_reports_the_rest() -> None:
+    clock = SimClock()
+    world = make_world(clock)
+    recorder = Recorder()
+    drivers = [make_driver(world, recorder, f"sim{k}", (1.0 + k, 2.0, 0.0)) for k in range(4)]
+    for driver in drivers:
+        await driver.connect()
+        await driver.arm()
+    await asyncio.gather(*(driver.takeoff(1.0, 1.0) for driver in drivers[:3]))  # sim3 stays on the ground
+    await drivers[2].close()
+    velocities = np.array([[0.5, 0, 0], [0, 0.5, 0], [0.1, 0, 0], [0, 0, 0.5]])
+    velocities[1, 1] = np.nan
+    errors = await SimDriver.set_velocities(drivers, velocities)
+    assert errors[0] is None
+    assert isinstance(errors[1], ValueError)  # not finite: refused as set_velocity refuses it
+    assert isinstance(errors[2], NotReady) and isinstance(errors[3], NotReady)
+    assert world.mode(world.index_of("sim0")) is VehicleMode.VELOCITY
+    assert world.mode(world.index_of("sim1")) is VehicleMode.HOLD
+    await clock.sleep(0.8)
+    assert drivers[0].state.velocity_mps[0] == pytest.approx(0.5, abs=0.05)
+    starts = [e for e in recorder.events if isinstance(e, CommandEvent) and e.command == "set_velocity" and e.vehicle_id == "sim0"]
+    assert len(starts) == 1
+    for driver in drivers:
+        await driver.close()
+    world.close()

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from drivers.errors import LinkLost
+from drivers.sim import SimDriver
 from drivers.state import FlightState
 from gcs.cli import main
 from gcs.config.loader import load_mission
@@ -79,24 +80,27 @@ async def test_step_limit_ends_in_timeout_and_lands():
     assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)
 
 
+class RadioSilentAfter(SimDriver):
+    """A simulated vehicle whose link dies after ten setpoints."""
+
+    calls = 0
+
+    async def set_velocity(self, v_world_mps):
+        type(self).calls += 1
+        if type(self).calls > 10:
+            raise LinkLost(self.vehicle_id, "radio silent")
+        await super().set_velocity(v_world_mps)
+
+
 async def test_a_failing_driver_is_landed_and_the_rest_fly_on():
     mission = Mission(_config(), fast=True, log_path=False)
-    faulty = mission.drivers[0]
-    calls = {"count": 0}
-    original = faulty.set_velocity
-
-    async def failing_set_velocity(v_world_mps):
-        calls["count"] += 1
-        if calls["count"] > 10:
-            raise LinkLost(faulty.vehicle_id, "radio silent")
-        await original(v_world_mps)
-
-    faulty.set_velocity = failing_set_velocity
+    healthy = mission.drivers[0]
+    mission.drivers[0] = faulty = RadioSilentAfter(healthy.spec, healthy.context)
     faults = []
     mission.bus.subscribe_events(lambda event: faults.append(event) if isinstance(event, DriverFault) else None)
     summary = await mission.run()
     assert faults and faults[0].vehicle_id == faulty.vehicle_id and faults[0].error == "LinkLost"
-    assert calls["count"] == 11  # never commanded again after the fault
+    assert RadioSilentAfter.calls == 11  # never commanded again after the fault
     assert faulty.state.flight_state is FlightState.LANDED
     assert summary.outcome in ("success", "timeout")
 
