@@ -70,7 +70,10 @@ def parse_bodies(text: str | None) -> list[str]:
         return []
     bodies = [part.strip() for part in text.split(",") if part.strip()]
     for body in bodies:
-        validate_body_name(body)
+        try:
+            validate_body_name(body)
+        except ValueError as error:
+            raise SettingsError(f"--bodies: {error}") from None
     if len(set(bodies)) != len(bodies):
         raise SettingsError(f"--bodies: names must be unique, got {text!r}")
     return bodies
@@ -163,6 +166,9 @@ def run_bridge_command(args: argparse.Namespace) -> int:
                 json.dump(record, handle)
         publisher.close()
         return 0
+    except SettingsError as error:
+        print(f"mocap bridge: {error}", file=sys.stderr)
+        return 2
     except MocapError as error:
         print(f"mocap bridge: {error}", file=sys.stderr)
         return 1

@@ -1,0 +1,140 @@
+"""``flysafe mocap``: publish motion-capture poses over Zenoh, and watch them.
+
+- ``flysafe mocap bridge --system vicon --host 10.0.0.2 --bodies cf1,cf2``
+  reads a motion-capture system (or the built-in ``mock``) and publishes
+  every rigid body on ``<prefix>/<body>``.
+- ``flysafe mocap echo --count 10`` prints poses as they arrive and exits
+  after N; refused samples are reported on stderr with their reason.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import queue
+import sys
+import time
+from typing import Any
+
+from mocap.cli_options import add_bridge_arguments, add_zenoh_arguments, run_bridge_command, zenoh_settings_from_args
+from mocap.errors import MocapError, PoseDecodeError, SettingsError
+from mocap.schema import DEFAULT_PREFIX, MocapPose, body_from_key, decode_pose, validate_prefix
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_BAD_INPUT = 2
+
+ECHO_FUTURE_TOLERANCE_S = 0.1
+
+
+def add_mocap_commands(subparsers: Any) -> None:
+    """Add ``mocap bridge`` and ``mocap echo`` to an argparse subparsers object."""
+    mocap = subparsers.add_parser("mocap", help="motion capture over Zenoh", description=__doc__.split("\n\n")[0])
+    commands = mocap.add_subparsers(dest="mocap_command", metavar="{bridge,echo}")
+    mocap.set_defaults(func=lambda args: _missing_subcommand(mocap))
+
+    bridge = commands.add_parser(
+        "bridge",
+        help="publish a motion-capture system's rigid bodies over Zenoh",
+        description="Publish every rigid body of a motion-capture system (or the built-in mock) on <prefix>/<body>.",
+    )
+    add_bridge_arguments(bridge)
+    bridge.set_defaults(func=cmd_bridge)
+
+    echo = commands.add_parser(
+        "echo", help="print mocap poses as they arrive", description="Print poses arriving under <prefix>/** ."
+    )
+    echo.add_argument("--count", type=int, default=0, help="exit after this many poses (0: until Ctrl-C)")
+    echo.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"key-expression prefix (default: {DEFAULT_PREFIX})")
+    echo.add_argument("--timeout-s", type=float, help="give up (exit 1) if --count poses have not arrived by then")
+    echo.add_argument("--print-endpoints", action="store_true", help="print the endpoints this listens on first")
+    add_zenoh_arguments(echo)
+    echo.set_defaults(func=cmd_echo)
+
+
+def _missing_subcommand(parser: argparse.ArgumentParser) -> int:
+    parser.print_help(sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def cmd_bridge(args: argparse.Namespace) -> int:
+    return run_bridge_command(args)
+
+
+def format_pose(pose: MocapPose) -> str:
+    """One line per pose, fixed-width numbers (metres, unit quaternion)."""
+    x, y, z = pose.position_m
+    w, qx, qy, qz = pose.orientation_wxyz
+    line = (
+        f"{pose.body:<16} t={pose.stamp_s:.6f}s seq={pose.seq:<8d} "
+        f"pos_m=({x:+9.4f}, {y:+9.4f}, {z:+9.4f}) q_wxyz=({w:+.4f}, {qx:+.4f}, {qy:+.4f}, {qz:+.4f})"
+    )
+    if pose.quality is not None:
+        line += f" quality={pose.quality:.3f}"
+    return line
+
+
+def cmd_echo(args: argparse.Namespace) -> int:
+    """Handler of ``mocap echo``: 0 after --count poses, 1 on timeout or error, 2 on bad options."""
+    from mocap.transport import PoseSubscriber, listening_endpoints, open_session
+
+    try:
+        prefix = validate_prefix(args.prefix)
+        if args.count < 0:
+            raise SettingsError(f"--count: must be >= 0, got {args.count}")
+        if args.timeout_s is not None and args.timeout_s <= 0:
+            raise SettingsError(f"--timeout-s: must be positive, got {args.timeout_s}")
+        settings = zenoh_settings_from_args(args, adminspace=args.print_endpoints)
+    except SettingsError as error:
+        print(f"mocap echo: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+    arrivals: queue.SimpleQueue[tuple[str, bytes, int]] = queue.SimpleQueue()
+
+    def on_payload(key: str, payload: bytes) -> None:
+        arrivals.put((key, payload, time.time_ns()))
+
+    session = None
+    subscriber = None
+    try:
+        session = open_session(settings)
+        if args.print_endpoints:
+            print(json.dumps({"endpoints": listening_endpoints(session)}), flush=True)
+        subscriber = PoseSubscriber(session, on_payload, prefix)
+        return _echo_loop(arrivals, prefix, args.count, args.timeout_s)
+    except KeyboardInterrupt:
+        return EXIT_OK
+    except MocapError as error:
+        print(f"mocap echo: {error}", file=sys.stderr)
+        return EXIT_FAILED
+    finally:
+        if subscriber is not None:
+            subscriber.close()
+        if session is not None:
+            session.close()
+
+
+def _echo_loop(arrivals: "queue.SimpleQueue[tuple[str, bytes, int]]", prefix: str, count: int, timeout_s: float | None) -> int:
+    deadline_s = None if timeout_s is None else time.monotonic() + timeout_s
+    shown = 0
+    tolerance_ns = int(ECHO_FUTURE_TOLERANCE_S * 1e9)
+    while count == 0 or shown < count:
+        wait_s = 0.5 if deadline_s is None else min(0.5, deadline_s - time.monotonic())
+        if wait_s <= 0:
+            print(f"mocap echo: timed out after {timeout_s:g} s with {shown} of {count} poses", file=sys.stderr)
+            return EXIT_FAILED
+        try:
+            key, payload, now_ns = arrivals.get(timeout=wait_s)
+        except queue.Empty:
+            continue
+        try:
+            pose = decode_pose(payload, now_ns=now_ns, future_tolerance_ns=tolerance_ns)
+        except PoseDecodeError as error:
+            print(f"rejected {key}: {error}", file=sys.stderr)
+            continue
+        if body_from_key(prefix, key) != pose.body:
+            print(f"rejected {key}: key_mismatch: payload names body {pose.body!r}", file=sys.stderr)
+            continue
+        print(format_pose(pose), flush=True)
+        shown += 1
+    return EXIT_OK

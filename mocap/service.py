@@ -1,0 +1,67 @@
+"""A mocap hub fed over Zenoh: what a mission opens to get live poses.
+
+    async with MocapLink(hub, ZenohSettings(connect=("tcp/10.0.0.5:7447",))) as link:
+        await hub.wait_for_update()
+        positions_m, ages_s = hub.snapshot(vehicle_ids)
+"""
+
+from __future__ import annotations
+
+import asyncio
+from typing import Any
+
+from mocap.hub import MocapHub
+from mocap.transport import PoseSubscriber, ZenohSettings, listening_endpoints, open_session
+
+
+class MocapLink:
+    """Owns a Zenoh session and a subscriber that hands samples to ``hub``.
+
+    Open inside the running asyncio loop (``async with`` or :meth:`open`);
+    the hub is attached to that loop.
+    """
+
+    def __init__(self, hub: MocapHub, settings: ZenohSettings | None = None) -> None:
+        self.hub = hub
+        self.settings = settings or ZenohSettings()
+        self._session: Any = None
+        self._subscriber: PoseSubscriber | None = None
+
+    @property
+    def is_open(self) -> bool:
+        return self._session is not None
+
+    def open(self, loop: asyncio.AbstractEventLoop | None = None) -> None:
+        if self._session is not None:
+            return
+        self.hub.attach_loop(loop)
+        self._session = open_session(self.settings)
+        try:
+            self._subscriber = PoseSubscriber(self._session, self.hub.on_payload, self.hub.prefix)
+        except BaseException:
+            self._session.close()
+            self._session = None
+            raise
+
+    def endpoints(self, timeout_s: float = 2.0) -> list[str]:
+        """Endpoints the session listens on (needs ``settings.adminspace``)."""
+        if self._session is None:
+            raise RuntimeError("MocapLink is not open")
+        return listening_endpoints(self._session, timeout_s)
+
+    def close(self) -> None:
+        if self._subscriber is not None:
+            self._subscriber.close()
+            self._subscriber = None
+        if self._session is not None:
+            self._session.close()
+            self._session = None
+        self.hub.detach_loop()
+        self.hub.drain()
+
+    async def __aenter__(self) -> "MocapLink":
+        self.open(asyncio.get_running_loop())
+        return self
+
+    async def __aexit__(self, *_exc: object) -> None:
+        self.close()
