@@ -18,7 +18,7 @@ from typing import Any
 
 from mocap.cli_options import add_bridge_arguments, add_zenoh_arguments, run_bridge_command, zenoh_settings_from_args
 from mocap.errors import MocapError, PoseDecodeError, SettingsError
-from mocap.schema import DEFAULT_PREFIX, MocapPose, body_from_key, decode_pose, validate_prefix
+from mocap.schema import DEFAULT_PREFIX, MocapPose, body_from_key, decode_pose, is_frame_key, split_frame, validate_prefix
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -127,14 +127,31 @@ def _echo_loop(arrivals: "queue.SimpleQueue[tuple[str, bytes, int]]", prefix: st
             key, payload, now_ns = arrivals.get(timeout=wait_s)
         except queue.Empty:
             continue
+        for pose in _poses_of(prefix, key, payload, now_ns, tolerance_ns):
+            print(format_pose(pose), flush=True)
+            shown += 1
+            if shown == count:
+                break
+    return EXIT_OK
+
+
+def _poses_of(prefix: str, key: str, payload: bytes, now_ns: int, tolerance_ns: int) -> list[MocapPose]:
+    """The valid poses in one sample (one, or a frame's records); refusals go to stderr."""
+    in_frame = is_frame_key(prefix, key)
+    try:
+        records = split_frame(payload) if in_frame else [payload]
+    except PoseDecodeError as error:
+        print(f"rejected {key}: {error}", file=sys.stderr)
+        return []
+    poses: list[MocapPose] = []
+    for record in records:
         try:
-            pose = decode_pose(payload, now_ns=now_ns, future_tolerance_ns=tolerance_ns)
+            pose = decode_pose(record, now_ns=now_ns, future_tolerance_ns=tolerance_ns)
         except PoseDecodeError as error:
             print(f"rejected {key}: {error}", file=sys.stderr)
             continue
-        if body_from_key(prefix, key) != pose.body:
+        if not in_frame and body_from_key(prefix, key) != pose.body:
             print(f"rejected {key}: key_mismatch: payload names body {pose.body!r}", file=sys.stderr)
             continue
-        print(format_pose(pose), flush=True)
-        shown += 1
-    return EXIT_OK
+        poses.append(pose)
+    return poses

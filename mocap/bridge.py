@@ -235,6 +235,8 @@ def open_source(
 class PayloadSink(Protocol):
     def publish_payload(self, body: str, payload: bytes) -> None: ...
 
+    def publish_frame(self, records: list[bytes]) -> None: ...
+
 
 @dataclass
 class BridgeStats:
@@ -259,7 +261,9 @@ class PoseBridge:
     measurement time); ``publish`` re-stamps each pose just before it is
     sent, which isolates transport latency in measurements.
     ``max_rate_hz`` (0: no limit) skips frames arriving sooner than
-    ``1 / max_rate_hz`` after the last published one.
+    ``1 / max_rate_hz`` after the last published one. ``frame_batch``
+    publishes each frame as one sample on the frame key instead of one
+    sample per body (far fewer samples for many bodies).
     """
 
     def __init__(
@@ -269,6 +273,7 @@ class PoseBridge:
         *,
         stamp_mode: str = "frame",
         max_rate_hz: float = 0.0,
+        frame_batch: bool = False,
         wall_time_ns: Callable[[], int] = time.time_ns,
     ) -> None:
         if stamp_mode not in STAMP_MODES:
@@ -278,6 +283,7 @@ class PoseBridge:
         self._source = source
         self._sink = sink
         self._restamp = stamp_mode == "publish"
+        self._frame_batch = frame_batch
         self._min_interval_ns = int(1e9 / max_rate_hz) if max_rate_hz > 0 else 0
         self._last_published_ns: int | None = None
         self._wall_time_ns = wall_time_ns
@@ -296,14 +302,20 @@ class PoseBridge:
         if not frame.bodies:
             return 0
         seq = np.fromiter((self._seq.get(b, 0) for b in frame.bodies), dtype=np.int64, count=len(frame.bodies))
-        payloads = encode_batch(frame.bodies, frame.stamp_ns, frame.positions_m, frame.orientations_wxyz, seq)
         per_body = self.stats.published_per_body
-        for body, payload, number in zip(frame.bodies, payloads, seq.tolist()):
-            if self._restamp:
-                buffer = bytearray(payload)
-                STAMP_STRUCT.pack_into(buffer, STAMP_OFFSET, self._wall_time_ns())
-                payload = bytes(buffer)
-            self._sink.publish_payload(body, payload)
+        if self._frame_batch:
+            stamp_ns = self._wall_time_ns() if self._restamp else frame.stamp_ns
+            payloads = encode_batch(frame.bodies, stamp_ns, frame.positions_m, frame.orientations_wxyz, seq)
+            self._sink.publish_frame(payloads)
+        else:
+            payloads = encode_batch(frame.bodies, frame.stamp_ns, frame.positions_m, frame.orientations_wxyz, seq)
+            for body, payload in zip(frame.bodies, payloads):
+                if self._restamp:
+                    buffer = bytearray(payload)
+                    STAMP_STRUCT.pack_into(buffer, STAMP_OFFSET, self._wall_time_ns())
+                    payload = bytes(buffer)
+                self._sink.publish_payload(body, payload)
+        for body, number in zip(frame.bodies, seq.tolist()):
             self._seq[body] = number + 1
             per_body[body] = per_body.get(body, 0) + 1
         self.stats.published += len(payloads)

@@ -108,6 +108,10 @@ def add_bridge_arguments(parser: argparse.ArgumentParser) -> None:
         default=0.0,
         help="before publishing, wait up to this long until every body key has a subscriber",
     )
+    parser.add_argument(
+        "--frame-batch", action="store_true", help="publish each frame as one sample on <prefix>/_frame/<source-id>"
+    )
+    parser.add_argument("--source-id", default="bridge", help="this bridge's name in the frame key (default: bridge)")
     parser.add_argument("--stamp", choices=STAMP_MODES, default="frame", help="timestamp poses at frame time or at publish time")
     parser.add_argument("--mocap-option", action="append", default=[], metavar="KEY=VALUE", help="extra libmotioncapture option")
     parser.add_argument("--stats-json", metavar="PATH", help="write the bridge statistics here at exit")
@@ -125,12 +129,13 @@ def run_bridge_command(args: argparse.Namespace) -> int:
         prefix = validate_prefix(args.prefix)
         bodies = parse_bodies(args.bodies)
         options = parse_options(args.mocap_option)
+        validate_body_name(args.source_id)
         settings = zenoh_settings_from_args(args, adminspace=args.print_endpoints)
         if args.rate_hz < 0:
             raise SettingsError(f"--rate-hz: must be >= 0, got {args.rate_hz}")
         if args.system == "mock" and args.rate_hz == 0:
             raise SettingsError("--rate-hz: the mock system needs a positive rate")
-    except SettingsError as error:
+    except (SettingsError, ValueError) as error:
         print(f"mocap bridge: {error}", file=sys.stderr)
         return 2
 
@@ -143,10 +148,12 @@ def run_bridge_command(args: argparse.Namespace) -> int:
         session = open_session(settings)
         if args.print_endpoints:
             print(json.dumps({"endpoints": listening_endpoints(session)}), flush=True)
-        publisher = PosePublisher(session, prefix)
-        if bodies:
+        publisher = PosePublisher(session, prefix, source=args.source_id)
+        if args.frame_batch:
+            publisher.declare_frame()
+        elif bodies:
             publisher.declare(bodies)
-        if args.wait_subscribers_s > 0 and bodies:
+        if args.wait_subscribers_s > 0 and (bodies or args.frame_batch):
             if not publisher.wait_for_subscribers(args.wait_subscribers_s):
                 log.warning("not every body key has a subscriber after %.1f s; publishing anyway", args.wait_subscribers_s)
         bridge = PoseBridge(
@@ -154,6 +161,7 @@ def run_bridge_command(args: argparse.Namespace) -> int:
             publisher,
             stamp_mode=args.stamp,
             max_rate_hz=0.0 if args.system == "mock" else args.rate_hz,
+            frame_batch=args.frame_batch,
         )
         try:
             stats = bridge.run(max_frames=args.frames, duration_s=args.duration_s, stop=stop)

@@ -8,6 +8,9 @@ decoding, checking and state changes happen in :meth:`drain`, on the loop's
 thread, so readers on the loop (``latest``, ``snapshot``, ``stats``) see a
 consistent state without locks.
 
+Frame samples (``<prefix>/_frame/<source>``) are split into their records,
+each handled like a sample on its body's key; ``received`` counts records.
+
 Checks on top of the wire format's (see :mod:`mocap.schema`): the body in
 the payload must match the key, the body must be mapped to a vehicle (when a
 mapping is given), its source timestamp must be newer than its last accepted
@@ -19,7 +22,8 @@ Times: ``receive_time_s`` is the hub clock (any object with ``now_s()``,
 e.g. the project's clocks) read when the payload arrived; ages are measured
 on that clock. Source timestamps are Unix-epoch ns from the source; the
 future-timestamp check and the latency statistics compare them with
-``wall_time_ns()`` (default ``time.time_ns``), read once per drained batch.
+``wall_time_ns()`` (default ``time.time_ns``): the check reads it when a drained
+batch is processed, the latency when its poses become visible to readers.
 """
 
 from __future__ import annotations
@@ -40,8 +44,10 @@ from mocap.schema import (
     DEFAULT_PREFIX,
     SEQUENCE_MODULUS,
     MocapPose,
+    FRAME_CHUNK,
     decode_batch,
     decode_pose,
+    split_frame,
     validate_body_name,
     validate_prefix,
 )
@@ -85,7 +91,13 @@ class PoseSnapshot(NamedTuple):
 
 @dataclass(frozen=True)
 class BodyStats:
-    """Statistics of one body. Rates and jitter come from arrival intervals."""
+    """Statistics of one body.
+
+    ``rate_hz`` and ``interval_jitter_s`` come from arrival intervals on the
+    hub clock (exponentially weighted); ``lost`` counts sequence numbers
+    skipped between accepted poses (lost on the way or refused);
+    ``latency_*`` is source timestamp to acceptance by the hub.
+    """
 
     body: str
     vehicle_id: str
@@ -200,6 +212,7 @@ class MocapHub:
         self._clock = clock
         self._prefix = validate_prefix(prefix)
         self._key_head = self._prefix + "/"
+        self._frame_head = f"{self._prefix}/{FRAME_CHUNK}/"
         self._max_speed_mps = float(max_speed_mps)
         self._jump_tolerance_m = float(jump_tolerance_m)
         self._future_tolerance_ns = int(round(future_tolerance_s * 1e9))
@@ -227,8 +240,6 @@ class MocapHub:
         self._rejected = {reason: 0 for reason in RejectReason}
         self._latency_histogram = LogHistogram()
         self._latency_max_s = -math.inf
-        self._batch_wall_ns = 0
-        self._batch_latencies_s: list[float] = []
 
         if bodies is not None:
             vehicles_seen: dict[str, str] = {}
@@ -297,7 +308,7 @@ class MocapHub:
             return 0
         accepted = self._process(items)
         if accepted:
-            self._latency_histogram.add_many(np.array(self._batch_latencies_s))
+            self._record_latency(accepted)
             for listener in tuple(self._listeners):
                 try:
                     listener(accepted)
@@ -307,6 +318,17 @@ class MocapHub:
                 self._update_event.set()
                 self._update_event = asyncio.Event()
         return len(items)
+
+    def _record_latency(self, accepted: list[TrackedPose]) -> None:
+        """Source timestamp to now, when the poses became visible to readers."""
+        now_wall_ns = self._wall_time_ns()
+        stamps = np.fromiter((t.pose.stamp_ns for t in accepted), dtype=np.int64, count=len(accepted))
+        latencies_s = (now_wall_ns - stamps) * 1e-9
+        self._latency_histogram.add_many(latencies_s)
+        self._latency_max_s = max(self._latency_max_s, float(latencies_s.max()))
+        tracks = self._tracks
+        for tracked, latency_s in zip(accepted, latencies_s.tolist()):
+            tracks[tracked.pose.body].latency.add(latency_s)
 
     async def wait_for_update(self) -> None:
         """Wait until the next drain that accepts at least one pose."""
@@ -325,12 +347,29 @@ class MocapHub:
 
     # ----------------------------------------------------------- processing
 
-    def _process(self, items: list[tuple[str, bytes, float]]) -> list[TrackedPose]:
+    def _expand_frames(self, items: list[tuple[str, bytes, float]]) -> list[tuple[str | None, bytes, float]]:
+        """Split frame samples into records; their key is None (the body comes from the record)."""
+        records: list[tuple[str | None, bytes, float]] = []
+        frame_head = self._frame_head
+        for item in items:
+            key, payload, receive_s = item
+            if not key.startswith(frame_head):
+                records.append(item)
+                continue
+            try:
+                parts = split_frame(payload)
+            except PoseDecodeError as error:
+                self._received += 1
+                self._reject(error.reason, key)
+                continue
+            records.extend((None, part, receive_s) for part in parts)
+        return records
+
+    def _process(self, samples: list[tuple[str, bytes, float]]) -> list[TrackedPose]:
         now_wall_ns = self._wall_time_ns()
+        items = self._expand_frames(samples)
         self._received += len(items)
         accepted: list[TrackedPose] = []
-        self._batch_wall_ns = now_wall_ns
-        self._batch_latencies_s = []
         if len(items) >= BATCH_DECODE_MIN:
             batch = decode_batch(
                 [payload for _, payload, _ in items], now_ns=now_wall_ns, future_tolerance_ns=self._future_tolerance_ns
@@ -366,15 +405,15 @@ class MocapHub:
                 self._consider(key, pose, receive_s, accepted)
         return accepted
 
-    def _reject(self, reason: RejectReason, key: str, track: _Track | None = None) -> None:
+    def _reject(self, reason: RejectReason, key: str | None, track: _Track | None = None) -> None:
         self._rejected[reason] += 1
         if track is not None:
             track.rejected += 1
-        log.debug("mocap: refused %s on %s", reason.value, key)
+        log.debug("mocap: refused %s on %s", reason.value, key or "a frame")
 
-    def _consider(self, key: str, pose: MocapPose, receive_s: float, accepted: list[TrackedPose]) -> None:
+    def _consider(self, key: str | None, pose: MocapPose, receive_s: float, accepted: list[TrackedPose]) -> None:
         body = pose.body
-        if not (key.startswith(self._key_head) and key[len(self._key_head) :] == body):
+        if key is not None and not (key.startswith(self._key_head) and key[len(self._key_head) :] == body):
             self._reject(RejectReason.KEY_MISMATCH, key)
             return
         track = self._tracks.get(body)
@@ -400,11 +439,6 @@ class MocapHub:
             if 1 < gap < _HALF_SEQUENCE:
                 track.lost += gap - 1
             track.intervals.add(receive_s - track.last_receive_s)
-        latency_s = (self._batch_wall_ns - pose.stamp_ns) * 1e-9
-        track.latency.add(latency_s)
-        self._batch_latencies_s.append(latency_s)
-        if latency_s > self._latency_max_s:
-            self._latency_max_s = latency_s
         track.last_stamp_ns = pose.stamp_ns
         track.last_x, track.last_y, track.last_z = x, y, z
         track.last_seq = pose.seq

@@ -26,6 +26,12 @@ vectorised :func:`decode_batch`.
 
 Key expressions: one key per body, ``<prefix>/<body>``, default prefix
 ``flysafe/mocap``; subscribers listen on ``<prefix>/**``.
+
+Frame samples (optional, for many bodies): a whole motion-capture frame as
+one sample on ``<prefix>/_frame/<source>``, the payload being 1 to
+:data:`MAX_FRAME_RECORDS` pose records back to back (a multiple of 76 bytes).
+Body names start with a letter or digit, so ``_frame`` never names a body.
+Each record is checked exactly as if it had arrived on its body's key.
 """
 
 from __future__ import annotations
@@ -70,6 +76,8 @@ STAMP_STRUCT = struct.Struct("<q")
 QUATERNION_NORM_TOLERANCE = 1e-3
 
 DEFAULT_PREFIX = "flysafe/mocap"
+FRAME_CHUNK = "_frame"
+MAX_FRAME_RECORDS = 4096
 SEQUENCE_MODULUS = 1 << 32
 
 POSE_DTYPE = np.dtype(
@@ -165,6 +173,32 @@ def pose_key(prefix: str, body: str) -> str:
 def subscription_key(prefix: str) -> str:
     """The key expression matching every body under ``prefix``."""
     return f"{validate_prefix(prefix)}/**"
+
+
+def frame_key(prefix: str, source: str = "bridge") -> str:
+    """The key expression a source publishes whole frames on."""
+    return f"{validate_prefix(prefix)}/{FRAME_CHUNK}/{validate_body_name(source)}"
+
+
+def is_frame_key(prefix: str, key: str) -> bool:
+    return key.startswith(f"{prefix}/{FRAME_CHUNK}/")
+
+
+def encode_frame(records: Sequence[bytes]) -> bytes:
+    """Join encoded pose records into one frame payload."""
+    if not 1 <= len(records) <= MAX_FRAME_RECORDS:
+        raise PoseEncodeError(f"a frame holds 1..{MAX_FRAME_RECORDS} records, got {len(records)}")
+    if any(len(record) != POSE_SIZE for record in records):
+        raise PoseEncodeError(f"frame records must be {POSE_SIZE}-byte encoded poses")
+    return b"".join(records)
+
+
+def split_frame(payload: bytes) -> list[bytes]:
+    """The pose records of a frame payload; PayloadSizeError if it is not 1..MAX records."""
+    size = len(payload)
+    if size == 0 or size % POSE_SIZE or size // POSE_SIZE > MAX_FRAME_RECORDS:
+        raise PayloadSizeError(f"a frame must be 1..{MAX_FRAME_RECORDS} records of {POSE_SIZE} bytes, got {size} bytes")
+    return [payload[offset : offset + POSE_SIZE] for offset in range(0, size, POSE_SIZE)]
 
 
 def body_from_key(prefix: str, key: str) -> str | None:

@@ -19,7 +19,16 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Callable, Iterable
 
 from mocap.errors import SettingsError, TransportError
-from mocap.schema import DEFAULT_PREFIX, MocapPose, encode_pose, pose_key, subscription_key, validate_prefix
+from mocap.schema import (
+    DEFAULT_PREFIX,
+    MocapPose,
+    encode_frame,
+    encode_pose,
+    frame_key,
+    pose_key,
+    subscription_key,
+    validate_prefix,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     import zenoh
@@ -186,10 +195,11 @@ class PosePublisher:
     fraction of the CPU for bursts of 100 bodies per frame.
     """
 
-    def __init__(self, session: "zenoh.Session", prefix: str = DEFAULT_PREFIX) -> None:
+    def __init__(self, session: "zenoh.Session", prefix: str = DEFAULT_PREFIX, *, source: str = "bridge") -> None:
         self._zenoh = import_zenoh()
         self._session = session
         self._prefix = validate_prefix(prefix)
+        self._frame_key = frame_key(self._prefix, source)
         self._publishers: dict[str, Any] = {}
         self.published_count = 0
         self._closed = False
@@ -203,19 +213,24 @@ class PosePublisher:
         for body in bodies:
             self._publisher(body)
 
-    def _publisher(self, body: str) -> Any:
-        publisher = self._publishers.get(body)
+    def declare_frame(self) -> None:
+        """Declare the frame publisher up front (before waiting for subscribers)."""
+        self._publisher(None)
+
+    def _publisher(self, body: str | None) -> Any:
+        """The publisher of ``body``'s key, or of the frame key for None."""
+        publisher = self._publishers.get(body)  # type: ignore[arg-type]
         if publisher is None:
             if self._closed:
                 raise TransportError("publisher is closed")
             zenoh = self._zenoh
             publisher = self._session.declare_publisher(
-                pose_key(self._prefix, body),
+                self._frame_key if body is None else pose_key(self._prefix, body),
                 congestion_control=zenoh.CongestionControl.BLOCK,
                 priority=zenoh.Priority.REAL_TIME,
                 express=False,
             )
-            self._publishers[body] = publisher
+            self._publishers[body] = publisher  # type: ignore[index]
         return publisher
 
     def publish(self, pose: MocapPose) -> None:
@@ -226,8 +241,13 @@ class PosePublisher:
         self._publisher(body).put(payload)
         self.published_count += 1
 
+    def publish_frame(self, records: list[bytes]) -> None:
+        """Publish encoded pose records as one frame sample on ``<prefix>/_frame/<source>``."""
+        self._publisher(None).put(encode_frame(records))
+        self.published_count += len(records)
+
     def all_matched(self) -> bool:
-        """True once every declared body key has at least one subscriber."""
+        """True once every declared key has at least one subscriber."""
         return bool(self._publishers) and all(p.matching_status for p in self._publishers.values())
 
     def wait_for_subscribers(self, timeout_s: float, poll_s: float = 0.01) -> bool:

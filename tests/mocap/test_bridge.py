@@ -35,9 +35,13 @@ class FakeTime:
 class ListSink:
     def __init__(self) -> None:
         self.sent: list[tuple[str, bytes]] = []
+        self.frames: list[list[bytes]] = []
 
     def publish_payload(self, body: str, payload: bytes) -> None:
         self.sent.append((body, payload))
+
+    def publish_frame(self, records: list[bytes]) -> None:
+        self.frames.append(list(records))
 
 
 def mock(bodies=("cf1", "cf2", "cf3"), rate_hz=120.0, fake: FakeTime | None = None) -> MockSystem:
@@ -107,6 +111,20 @@ def test_publish_stamping_restamps_each_pose():
     bridge = PoseBridge(mock(fake=fake), sink, stamp_mode="publish", wall_time_ns=lambda: next(ticks))
     bridge.step()
     assert [decode_pose(p).stamp_ns for _, p in sink.sent] == [1, 2, 3]
+
+
+def test_frame_batch_sends_one_sample_per_frame_with_one_stamp():
+    fake = FakeTime()
+    sink = ListSink()
+    ticks = iter(range(1, 10_000))
+    bridge = PoseBridge(mock(fake=fake), sink, frame_batch=True, stamp_mode="publish", wall_time_ns=lambda: next(ticks))
+    bridge.run(max_frames=3)
+    assert sink.sent == [] and len(sink.frames) == 3
+    poses = [[decode_pose(record) for record in frame] for frame in sink.frames]
+    assert [[p.body for p in frame] for frame in poses] == [["cf1", "cf2", "cf3"]] * 3
+    assert [{p.stamp_ns for p in frame} for frame in poses] == [{1}, {2}, {3}]
+    assert [p.seq for p in poses[2]] == [2, 2, 2]
+    assert bridge.stats.published == 9 and bridge.stats.published_per_body["cf2"] == 3
 
 
 def test_rate_limit_skips_frames_that_come_too_soon():

@@ -106,3 +106,18 @@ def test_format_pose_shows_quality_when_present():
     line = format_pose(MocapPose("cf1", 1_500_000_000, (1.0, -2.0, 0.25), (1.0, 0.0, 0.0, 0.0), 0.75, 12))
     assert line.startswith("cf1") and "t=1.500000s" in line and "seq=12" in line
     assert "pos_m=(  +1.0000,   -2.0000,   +0.2500)" in line and line.endswith("quality=0.750")
+
+
+def test_echo_reads_frame_samples_and_reports_refusals(capsys):
+    from gcs.cli_mocap import _poses_of
+    from mocap.schema import encode_frame, encode_pose, frame_key
+
+    now_ns = 2_000_000_000_000_000_000
+    good = encode_pose(MocapPose("cf1", now_ns, (1.0, 2.0, 3.0)))
+    frame = encode_frame([good, encode_pose(MocapPose("cf2", now_ns + 10**12, (0.0, 0.0, 1.0)))])
+    poses = _poses_of("flysafe/mocap", frame_key("flysafe/mocap"), frame, now_ns, 0)
+    assert [p.body for p in poses] == ["cf1"]
+    assert _poses_of("flysafe/mocap", "flysafe/mocap/cf2", good, now_ns, 0) == []
+    assert _poses_of("flysafe/mocap", frame_key("flysafe/mocap"), b"xx", now_ns, 0) == []
+    err = capsys.readouterr().err
+    assert "future_timestamp" in err and "key_mismatch" in err and "bad_size" in err

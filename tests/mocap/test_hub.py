@@ -268,3 +268,19 @@ async def test_wait_for_update_wakes_on_accepted_pose_only():
     hub.on_payload(f"{PREFIX}/cf1", payload("cf1", 0))
     await asyncio.wait_for(waiter, timeout=30)
     assert hub.latest("cf1") is not None
+
+
+def test_frame_samples_are_split_into_records_and_checked_one_by_one():
+    from mocap.schema import encode_frame, frame_key
+
+    hub, clock, wall = make_hub({"cf1": "cf1", "cf2": "cf2"})
+    wall.now_ns = T0_NS + PERIOD_NS
+    key = frame_key(PREFIX, "vicon")
+    hub.on_payload(key, encode_frame([payload("cf1", 0), payload("cf2", 0, (3.0, 0.0, 1.0)), payload("zz", 0), raw_pose(version=3)]))
+    hub.on_payload(key, b"\0" * 100)  # not whole records: one bad_size
+    hub.on_payload(f"{PREFIX}/_frame", payload("cf1", 1))  # not a frame key and not a body key
+    hub.drain()
+    assert hub.received == 6 and hub.accepted == 2
+    assert hub.latest("cf2").pose.position_m == (3.0, 0.0, 1.0)
+    counts = {reason: count for reason, count in hub.rejections.items() if count}
+    assert counts == {"unknown_body": 1, "bad_version": 1, "bad_size": 1, "key_mismatch": 1}

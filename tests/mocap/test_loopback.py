@@ -109,3 +109,32 @@ async def test_malformed_payloads_from_another_process_are_counted_and_dropped(t
     }
     assert hub.latest("cf1").pose.seq == 2  # the good pose after the garbage still got through
     assert hub.body_stats("cf1").lost == 1  # seq 1 was the refused jump
+
+
+async def test_frame_batched_bridge_process_feeds_the_hub(tmp_path, stop_children):
+    bodies = [f"b{i:02d}" for i in range(20)]
+    hub = MocapHub(WallClock(), bodies={b: b for b in bodies})
+    async with MocapLink(hub, ZenohSettings(adminspace=True)) as link:
+        stats_path = tmp_path / "bridge.json"
+        bridge = spawn_module(
+            "mocap.bridge",
+            "--system", "mock",
+            "--bodies", ",".join(bodies),
+            "--rate-hz", "100",
+            "--frames", "60",
+            "--frame-batch",
+            "--source-id", "mock1",
+            "--connect", link.endpoints()[0],
+            "--wait-subscribers-s", "30",
+            "--stats-json", str(stats_path),
+        )  # fmt: skip
+        stop_children.append(bridge)
+        code, _, stderr = await wait_process(bridge)
+        assert code == 0, stderr
+        assert json.loads(stats_path.read_text())["published"] == 1200
+        assert await wait_until(lambda: hub.received >= 1200)
+    stats = hub.stats()
+    assert stats.received == stats.accepted == 1200 and stats.rejected_total == 0
+    assert all(b.accepted == 60 and b.lost == 0 for b in stats.bodies)
+    positions, _ = hub.snapshot(bodies)
+    assert np.isfinite(positions).all()

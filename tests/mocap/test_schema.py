@@ -246,3 +246,21 @@ def test_key_layout():
     for bad in ("", "/x", "x/", "a//b", "a/*", "a/$*b", "a b"):
         with pytest.raises(SettingsError, match="prefix"):
             validate_prefix(bad)
+
+
+def test_frame_payloads_join_and_split_records():
+    from mocap.schema import MAX_FRAME_RECORDS, encode_frame, frame_key, is_frame_key, split_frame
+
+    assert frame_key("flysafe/mocap") == "flysafe/mocap/_frame/bridge"
+    assert is_frame_key("flysafe/mocap", frame_key("flysafe/mocap", "vicon1"))
+    assert not is_frame_key("flysafe/mocap", "flysafe/mocap/cf1")
+    assert body_from_key("flysafe/mocap", "flysafe/mocap/_frame") is None  # never a body
+    records = [encode_pose(GOLDEN_POSE), raw_pose()]
+    assert split_frame(encode_frame(records)) == records
+    for bad in (b"", encode_frame(records) + b"\0", b"\0" * POSE_SIZE * (MAX_FRAME_RECORDS + 1)):
+        with pytest.raises(PayloadSizeError):
+            split_frame(bad)
+    with pytest.raises(PoseEncodeError, match="records"):
+        encode_frame([])
+    with pytest.raises(PoseEncodeError, match="76-byte"):
+        encode_frame([b"short"])
