@@ -1,0 +1,374 @@
+"""MAVLink links: one pymavlink connection, read on the asyncio loop, shared by its vehicles.
+
+A link is opened from a pymavlink connection string (``udpin:``, ``udpout:``,
+``tcp:``, a serial device). Its file descriptor is watched with the loop's
+``add_reader``: reads never block and nothing runs in a thread. Every frame
+is parsed as MAVLink 2 and filtered: bad bytes, bad CRCs, bad or missing
+signatures (when signing is on) and the broken tail of a UDP datagram are
+counted and dropped; messages addressed to another GCS are dropped; the rest
+go to the driver of their source system (several vehicles can share a link,
+told apart by system id). The link sends the GCS heartbeat at 1 Hz and
+records every frame, both ways, to its ``.tlog``.
+
+Links live in a :class:`LinkPool` in ``DriverContext.resources`` so drivers
+naming the same address share one.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from drivers.errors import LinkLost
+from drivers.mavlink.dialect import AUTOPILOT_COMPONENT, GCS_TYPE, mavlink, mavutil, new_encoder
+from drivers.mavlink.errors import MavlinkConfigError
+from drivers.mavlink.tlog import TlogWriter
+from sim.clock import Clock
+
+log = logging.getLogger(__name__)
+
+POOL_RESOURCE = "mavlink_links"
+"""Key of the :class:`LinkPool` in ``DriverContext.resources``."""
+READ_CHUNK_BYTES = 65535
+READS_PER_WAKEUP = 256
+HEARTBEAT_PERIOD_S = 1.0
+_SIGNING_EPOCH_S = 1_420_070_400
+
+MessageHandler = Callable[[object], None]
+
+
+@dataclass
+class LinkStats:
+    """What a link received, dropped and sent."""
+
+    bytes_received: int = 0
+    messages: int = 0
+    malformed: int = 0
+    bad_signature: int = 0
+    truncated: int = 0
+    unknown_message: int = 0
+    lost: int = 0
+    not_for_us: int = 0
+    unclaimed: int = 0
+    sent: int = 0
+    lost_by_source: dict[tuple[int, int], int] = field(default_factory=dict)
+
+    @property
+    def rejected(self) -> int:
+        return self.malformed + self.bad_signature + self.truncated
+
+
+@dataclass(frozen=True)
+class LinkSettings:
+    """What drivers sharing a link must agree on."""
+
+    address: str
+    gcs_system_id: int = 255
+    gcs_component_id: int = 190
+    baud: int = 57600
+    signing_key: bytes | None = None
+    signing_link_id: int | None = None
+    tlog_path: Path | None = None
+
+
+class MavlinkLink:
+    """One connection and the vehicles behind it."""
+
+    def __init__(self, settings: LinkSettings, clock: Clock) -> None:
+        self.settings = settings
+        self.clock = clock
+        self.stats = LinkStats()
+        self._connection = None
+        self._encoder: mavlink.MAVLink | None = None
+        self._parser: mavlink.MAVLink | None = None
+        self._datagrams = False
+        self._fd: int | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._handlers: dict[int, MessageHandler] = {}
+        self._claimers: list[Callable[[object], bool]] = []
+        self._last_seq: dict[tuple[int, int], int] = {}
+        self._tlog: TlogWriter | None = None
+        self._heartbeat_task: asyncio.Task[None] | None = None
+        self._open = False
+
+    @property
+    def address(self) -> str:
+        return self.settings.address
+
+    @property
+    def is_open(self) -> bool:
+        return self._open
+
+    # ---------------------------------------------------------- lifecycle
+
+    async def open(self) -> None:
+        """Open the connection (in a worker thread: pymavlink may block while connecting)."""
+        settings = self.settings
+        try:
+            connection = await asyncio.to_thread(
+                mavutil.mavlink_connection, settings.address, baud=settings.baud,
+                source_system=settings.gcs_system_id, source_component=settings.gcs_component_id,
+            )
+        except ImportError as error:
+            raise MavlinkConfigError("link", f"address {settings.address!r}: {error} (install pyserial for serial links)") from error
+        except (OSError, ValueError) as error:
+            raise LinkLost("link", f"cannot open {settings.address!r}: {error}") from error
+        fd = getattr(connection, "fd", None)
+        if fd is None:
+            connection.close()
+            raise MavlinkConfigError("link", f"address {settings.address!r}: this kind of connection has no file descriptor to watch")
+        self._connection = connection
+        self._datagrams = isinstance(connection, (mavutil.mavudp, mavutil.mavmcast))
+        self._encoder = new_encoder(connection, settings.gcs_system_id, settings.gcs_component_id)
+        self._parser = new_encoder(None, settings.gcs_system_id, settings.gcs_component_id)
+        connection.mav = self._encoder
+        if settings.signing_key is not None:
+            for encoder in (self._encoder, self._parser):
+                encoder.signing.secret_key = settings.signing_key
+                encoder.signing.sign_outgoing = encoder is self._encoder
+                encoder.signing.allow_unsigned_callback = None
+                encoder.signing.link_id = settings.signing_link_id or 0
+                encoder.signing.timestamp = int(max(time.time() - _SIGNING_EPOCH_S, 0.0) * 100_000)
+        if settings.tlog_path is not None:
+            self._tlog = TlogWriter(settings.tlog_path)
+            self._encoder.set_send_callback(self._record_sent)
+        else:
+            self._encoder.set_send_callback(self._count_sent)
+        self._loop = asyncio.get_running_loop()
+        self._fd = fd
+        self._loop.add_reader(fd, self._readable)
+        self._open = True
+        self._heartbeat_task = self._loop.create_task(self._heartbeats(), name=f"mavlink-heartbeat {settings.address}")
+
+    async def close(self) -> None:
+        if not self._open:
+            return
+        self._open = False
+        if self._heartbeat_task is not None:
+            self._heartbeat_task.cancel()
+            try:
+                await self._heartbeat_task
+            except (asyncio.CancelledError, Exception):  # noqa: BLE001 - closing anyway
+                pass
+        if self._loop is not None and self._fd is not None and not self._loop.is_closed():
+            self._loop.remove_reader(self._fd)
+        if self._connection is not None:
+            try:
+                self._connection.close()
+            except OSError:
+                pass
+        if self._tlog is not None:
+            self._tlog.close()
+
+    # ------------------------------------------------------- subscribers
+
+    def subscribe(self, system_id: int, handler: MessageHandler) -> None:
+        if system_id in self._handlers:
+            raise MavlinkConfigError("link", f"system id {system_id} on {self.address} is already driven by another vehicle of this mission")
+        self._handlers[system_id] = handler
+
+    def unsubscribe(self, system_id: int) -> None:
+        self._handlers.pop(system_id, None)
+
+    def claim_first(self, claimer: Callable[[object], bool]) -> Callable[[], None]:
+        """Offer ``claimer`` every vehicle heartbeat of a system nobody drives; it returns
+        True when it takes the system. Returns a function withdrawing the offer."""
+        self._claimers.append(claimer)
+        return lambda: self._claimers.remove(claimer) if claimer in self._claimers else None
+
+    @property
+    def claimed_systems(self) -> frozenset[int]:
+        return frozenset(self._handlers)
+
+    # ------------------------------------------------------------ sending
+
+    def send(self, message) -> None:
+        """Encode and send one message (sequence number and signature added)."""
+        if not self._open or self._encoder is None:
+            raise LinkLost("link", f"{self.address} is closed")
+        self._encoder.send(message)
+
+    def _count_sent(self, message) -> None:
+        self.stats.sent += 1
+
+    def _record_sent(self, message) -> None:
+        self.stats.sent += 1
+        if self._tlog is not None:
+            self._tlog.write(bytes(message.get_msgbuf()))
+
+    async def _heartbeats(self) -> None:
+        heartbeat = mavlink.MAVLink_heartbeat_message(GCS_TYPE, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3)
+        while self._open:
+            try:
+                self.send(heartbeat)
+            except LinkLost:
+                return
+            if self._tlog is not None:
+                self._tlog.flush()
+            await self.clock.sleep(HEARTBEAT_PERIOD_S)
+
+    # ---------------------------------------------------------- receiving
+
+    def _readable(self) -> None:
+        for _ in range(READS_PER_WAKEUP):
+            data = self._read()
+            if not data:
+                return
+            self._received(data)
+
+    def _read(self) -> bytes:
+        connection = self._connection
+        try:
+            if self._datagrams:
+                data = connection.recv()
+            elif isinstance(connection, mavutil.mavtcp):
+                data = connection.port.recv(READ_CHUNK_BYTES)
+                if not data:
+                    self._peer_gone()
+            else:
+                data = connection.recv(READ_CHUNK_BYTES)
+        except (BlockingIOError, InterruptedError):
+            return b""
+        except OSError as error:
+            log.warning("%s: read failed: %s", self.address, error)
+            self._peer_gone()
+            return b""
+        return bytes(data) if data else b""
+
+    def _peer_gone(self) -> None:
+        """A stream connection ended: stop watching it (the drivers see the link lost)."""
+        if self._loop is not None and self._fd is not None:
+            self._loop.remove_reader(self._fd)
+            self._fd = None
+
+    def _received(self, data: bytes) -> None:
+        stats = self.stats
+        parser = self._parser
+        stats.bytes_received += len(data)
+        try:
+            messages = parser.parse_buffer(data) or []
+        except Exception:  # noqa: BLE001 - hostile bytes must not stop the link
+            stats.malformed += 1
+            messages = []
+        if self._datagrams and parser.buf_len() > 0:
+            stats.truncated += 1
+            parser.buf = bytearray()
+            parser.buf_index = 0
+            parser.expected_length = mavlink.HEADER_LEN_V1 + 2
+        for message in messages:
+            self._dispatch(message)
+
+    def _dispatch(self, message) -> None:
+        stats = self.stats
+        message_id = message.get_msgId()
+        if message_id == mavlink.MAVLINK_MSG_ID_BAD_DATA:
+            if "signature" in str(getattr(message, "reason", "")).lower():
+                stats.bad_signature += 1
+            else:
+                stats.malformed += 1
+            return
+        if message_id < 0:
+            stats.unknown_message += 1
+            return
+        header = message.get_header()
+        source = (header.srcSystem, header.srcComponent)
+        settings = self.settings
+        if source == (settings.gcs_system_id, settings.gcs_component_id):
+            return
+        self._track_sequence(source, header.seq)
+        stats.messages += 1
+        if self._tlog is not None:
+            self._tlog.write(bytes(message.get_msgbuf()))
+        target_system = getattr(message, "target_system", None)
+        target_component = getattr(message, "target_component", None)
+        if (target_system not in (None, 0, settings.gcs_system_id)) or (target_component not in (None, 0, settings.gcs_component_id)):
+            stats.not_for_us += 1
+            return
+        handler = self._handlers.get(header.srcSystem)
+        if handler is None:
+            if not self._offer(message):
+                stats.unclaimed += 1
+            return
+        try:
+            handler(message)
+        except Exception:  # noqa: BLE001 - one driver's fault must not stop the link
+            log.exception("%s: handling %s from system %d failed", self.address, message.get_type(), header.srcSystem)
+
+    def _offer(self, message) -> bool:
+        if message.get_type() != "HEARTBEAT" or message.get_srcComponent() != AUTOPILOT_COMPONENT or message.type == GCS_TYPE:
+            return False
+        for claimer in tuple(self._claimers):
+            if claimer(message):
+                self._claimers.remove(claimer)
+                handler = self._handlers.get(message.get_srcSystem())
+                if handler is not None:
+                    handler(message)
+                return True
+        return False
+
+    def _track_sequence(self, source: tuple[int, int], seq: int) -> None:
+        last = self._last_seq.get(source)
+        if last is not None:
+            gap = (seq - last - 1) % 256
+            if gap:
+                self.stats.lost += gap
+                self.stats.lost_by_source[source] = self.stats.lost_by_source.get(source, 0) + gap
+        self._last_seq[source] = seq
+
+
+class LinkPool:
+    """The open links of a mission, by address; drivers acquire and release them."""
+
+    def __init__(self) -> None:
+        self._links: dict[str, tuple[MavlinkLink, int]] = {}
+        self._opening: dict[str, asyncio.Future[MavlinkLink]] = {}
+
+    async def acquire(self, settings: LinkSettings, clock: Clock) -> MavlinkLink:
+        address = settings.address
+        entry = self._links.get(address)
+        if entry is not None:
+            link, users = entry
+            self._check_same(link.settings, settings)
+            self._links[address] = (link, users + 1)
+            return link
+        if address in self._opening:
+            link = await asyncio.shield(self._opening[address])
+            return await self.acquire(settings, clock)
+        future: asyncio.Future[MavlinkLink] = asyncio.get_running_loop().create_future()
+        self._opening[address] = future
+        link = MavlinkLink(settings, clock)
+        try:
+            await link.open()
+        except BaseException as error:
+            future.set_exception(error)
+            future.exception()
+            raise
+        finally:
+            self._opening.pop(address, None)
+        future.set_result(link)
+        self._links[address] = (link, 1)
+        return link
+
+    async def release(self, link: MavlinkLink) -> None:
+        entry = self._links.get(link.address)
+        if entry is None or entry[0] is not link:
+            return
+        users = entry[1] - 1
+        if users > 0:
+            self._links[link.address] = (link, users)
+            return
+        del self._links[link.address]
+        await link.close()
+
+    def links(self) -> list[MavlinkLink]:
+        return [link for link, _ in self._links.values()]
+
+    @staticmethod
+    def _check_same(existing: LinkSettings, wanted: LinkSettings) -> None:
+        for name in ("gcs_system_id", "gcs_component_id", "baud", "signing_key", "signing_link_id"):
+            if getattr(existing, name) != getattr(wanted, name):
+                raise MavlinkConfigError("link", f"vehicles sharing {existing.address} must agree on {name}")

@@ -1,0 +1,13 @@
+"""SITL vehicles that speak real MAVLink 2 over UDP on 127.0.0.1, on the simulator's physics.
+
+They imitate PX4 or ArduCopter closely enough for any MAVLink client (see
+:mod:`sim.mavlink_sitl.autopilot` and :mod:`sim.mavlink_sitl.streams`). This
+package imports ``sim`` and pymavlink only.
+"""
+
+from sim.mavlink_sitl.fleet import SitlFleet
+from sim.mavlink_sitl.modes import Autopilot
+from sim.mavlink_sitl.placement import PX4_GCS_BASE_PORT, grid_positions, px4_ports
+from sim.mavlink_sitl.stats import FleetStats, VehicleStats
+
+__all__ = ["PX4_GCS_BASE_PORT", "Autopilot", "FleetStats", "SitlFleet", "VehicleStats", "grid_positions", "px4_ports"]

@@ -1,0 +1,38 @@
+"""Where SITL vehicles start, and which ports they use."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim.errors import SimConfigError
+
+PX4_GCS_BASE_PORT = 14540
+PX4_VEHICLE_PORT_OFFSET = 40
+"""PX4 SITL instance ``i`` binds 14580+i and sends to 14540+i (the offboard API ports)."""
+
+
+def grid_positions(count: int, arena_min_m: np.ndarray, arena_max_m: np.ndarray, spacing_m: float) -> np.ndarray:
+    """``count`` floor positions on a square grid ``spacing_m`` apart, centred on the floor."""
+    if count < 1:
+        raise SimConfigError(f"count must be at least 1, got {count}")
+    if not (math.isfinite(spacing_m) and spacing_m > 0):
+        raise SimConfigError(f"spacing_m must be a finite number > 0, got {spacing_m!r}")
+    low, high = np.asarray(arena_min_m, dtype=float), np.asarray(arena_max_m, dtype=float)
+    columns = math.ceil(math.sqrt(count))
+    rows = math.ceil(count / columns)
+    size = np.array([(columns - 1) * spacing_m, (rows - 1) * spacing_m])
+    if np.any(size > high[:2] - low[:2]):
+        raise SimConfigError(f"{count} vehicles {spacing_m:g} m apart need {size[0]:g} x {size[1]:g} m; the arena floor is {high[0] - low[0]:g} x {high[1] - low[1]:g} m")
+    corner = (low[:2] + high[:2]) / 2.0 - size / 2.0
+    index = np.arange(count)
+    xy = corner + spacing_m * np.stack([index % columns, index // columns], axis=-1)
+    return np.column_stack([xy, np.full(count, low[2])])
+
+
+def px4_ports(count: int, gcs_base_port: int = PX4_GCS_BASE_PORT) -> list[tuple[int, int]]:
+    """(vehicle port, GCS port) of each instance, as PX4's SITL numbers them."""
+    if gcs_base_port < 1024 or gcs_base_port + PX4_VEHICLE_PORT_OFFSET + count - 1 > 65535:
+        raise SimConfigError(f"base port must leave ports {gcs_base_port}..{gcs_base_port + PX4_VEHICLE_PORT_OFFSET + count - 1} within 1024..65535")
+    return [(gcs_base_port + PX4_VEHICLE_PORT_OFFSET + i, gcs_base_port + i) for i in range(count)]

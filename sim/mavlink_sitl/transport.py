@@ -1,0 +1,180 @@
+"""UDP endpoints of the SITL vehicles, on 127.0.0.1 only, run from the asyncio loop.
+
+An endpoint binds one socket (a fixed port, or 0 for one the system picks),
+reads datagrams when the loop says the socket is readable (never blocking),
+parses them as MAVLink 2 and hands every good message on. Bad input is
+counted and dropped: bytes that are not MAVLink, frames with a bad CRC or
+length, unsigned or badly signed frames when signing is on, and the broken
+tail of a datagram (a datagram carries whole frames, so the parser starts
+afresh with each one).
+
+Replies go to the peer: the configured remote port until some client sends
+a datagram, then to the client that spoke last (as PX4 answers the GCS that
+talks to it).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import socket
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+log = logging.getLogger(__name__)
+
+LOOPBACK = "127.0.0.1"
+MAX_DATAGRAM_BYTES = 65535
+READS_PER_WAKEUP = 256
+_SIGNING_EPOCH_S = 1_420_070_400  # 2015-01-01, the MAVLink signing time origin
+
+MessageHandler = Callable[[object], None]
+
+
+def signing_timestamp_now() -> int:
+    """MAVLink signing time: 10 microsecond units since 2015-01-01."""
+    return int(max(time.time() - _SIGNING_EPOCH_S, 0.0) * 100_000)
+
+
+def configure_signing(mav: mavlink.MAVLink, secret_key: bytes | None, link_id: int = 0) -> None:
+    """Sign everything ``mav`` sends and reject unsigned input (``None``: signing off)."""
+    if secret_key is None:
+        return
+    mav.signing.secret_key = secret_key
+    mav.signing.sign_outgoing = True
+    mav.signing.allow_unsigned_callback = None
+    mav.signing.link_id = link_id
+    mav.signing.timestamp = signing_timestamp_now()
+
+
+@dataclass
+class EndpointStats:
+    """What one endpoint received and dropped."""
+
+    datagrams: int = 0
+    bytes_received: int = 0
+    messages: int = 0
+    malformed: int = 0
+    bad_signature: int = 0
+    truncated: int = 0
+    dropped_paused: int = 0
+    foreign_sender: int = 0
+    send_errors: int = 0
+
+    @property
+    def rejected(self) -> int:
+        return self.malformed + self.bad_signature + self.truncated
+
+
+class UdpEndpoint:
+    """One SITL socket on 127.0.0.1."""
+
+    def __init__(self, local_port: int, remote_port: int | None, on_message: MessageHandler, secret_key: bytes | None = None) -> None:
+        self._requested_port = int(local_port)
+        self._peer: tuple[str, int] | None = (LOOPBACK, int(remote_port)) if remote_port else None
+        self._on_message = on_message
+        self._parser = mavlink.MAVLink(None)
+        self._parser.robust_parsing = True
+        configure_signing(self._parser, secret_key)
+        self._socket: socket.socket | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self.paused = False
+        self.stats = EndpointStats()
+
+    @property
+    def port(self) -> int:
+        if self._socket is None:
+            raise RuntimeError("the endpoint is not open")
+        return int(self._socket.getsockname()[1])
+
+    @property
+    def peer(self) -> tuple[str, int] | None:
+        return self._peer
+
+    def open(self) -> None:
+        """Bind the socket and start reading from the running loop."""
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            sock.bind((LOOPBACK, self._requested_port))
+            sock.setblocking(False)
+        except OSError:
+            sock.close()
+            raise
+        self._socket = sock
+        self._loop = asyncio.get_running_loop()
+        self._loop.add_reader(sock.fileno(), self._readable)
+
+    def close(self) -> None:
+        if self._socket is None:
+            return
+        if self._loop is not None and not self._loop.is_closed():
+            self._loop.remove_reader(self._socket.fileno())
+        self._socket.close()
+        self._socket = None
+
+    def send(self, frame: bytes) -> None:
+        """Send one frame to the peer (dropped while paused or without a peer)."""
+        if self._socket is None or self._peer is None or self.paused:
+            return
+        try:
+            self._socket.sendto(frame, self._peer)
+        except OSError:
+            self.stats.send_errors += 1
+
+    def _readable(self) -> None:
+        sock = self._socket
+        for _ in range(READS_PER_WAKEUP):
+            if sock is None:
+                return
+            try:
+                data, sender = sock.recvfrom(MAX_DATAGRAM_BYTES)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                return
+            self._datagram(data, sender)
+            sock = self._socket
+
+    def _datagram(self, data: bytes, sender: tuple[str, int]) -> None:
+        stats = self.stats
+        stats.datagrams += 1
+        stats.bytes_received += len(data)
+        if not sender[0].startswith("127."):
+            stats.foreign_sender += 1
+            return
+        if self.paused:
+            stats.dropped_paused += 1
+            return
+        self._peer = (sender[0], int(sender[1]))
+        try:
+            messages = self._parser.parse_buffer(data) or []
+        except Exception:  # noqa: BLE001 - a parser fault on hostile input must not stop the vehicle
+            stats.malformed += 1
+            messages = []
+        if self._parser.buf_len() > 0:
+            stats.truncated += 1
+            reset_parser(self._parser)
+        for message in messages:
+            if message.get_type() == "BAD_DATA":
+                if "signature" in str(getattr(message, "reason", "")).lower():
+                    stats.bad_signature += 1
+                else:
+                    stats.malformed += 1
+                continue
+            stats.messages += 1
+            try:
+                self._on_message(message)
+            except Exception:  # noqa: BLE001 - one bad message must not stop the vehicle
+                stats.malformed += 1
+                log.exception("SITL: handling %s failed", message.get_type())
+
+
+def reset_parser(parser: mavlink.MAVLink) -> None:
+    """Forget a partial frame so the next datagram parses from its first byte."""
+    parser.buf = bytearray()
+    parser.buf_index = 0
+    parser.expected_length = mavlink.HEADER_LEN_V1 + 2
