@@ -63,7 +63,7 @@ class _EndpointWriter:
         self._index = index
 
     def write(self, frame: bytes) -> None:
-        if not self._fleet.link_paused[self._index]:
+        if not self._fleet.downlink_paused[self._index]:
             self._fleet.endpoint_of(self._index).send(frame)
 
 
@@ -132,7 +132,8 @@ class SitlFleet:
         self._boot_s = self._clock.now_s()
         self.schedule = StreamSchedule(self.autopilot, count, self._boot_s)
         self.messages = MessageFactory(self.autopilot, world.battery_params.cell_count)
-        self.link_paused = np.zeros(count, dtype=bool)
+        self.uplink_paused = np.zeros(count, dtype=bool)
+        self.downlink_paused = np.zeros(count, dtype=bool)
         self._signing_key = signing_key
         if shared_port:
             self._endpoints = [UdpEndpoint(ports[0][0], ports[0][1], self._on_shared_message, signing_key)]
@@ -227,12 +228,15 @@ class SitlFleet:
     def _set_param_everywhere(self, name: str, value: float) -> None:
         self.state.params[:, self._column(name)] = value
 
-    def pause_link(self, index: int) -> None:
-        """Cut vehicle ``index``'s radio both ways (it flies on, alone)."""
-        self.link_paused[index] = True
+    def pause_link(self, index: int, *, uplink: bool = True, downlink: bool = True) -> None:
+        """Cut vehicle ``index``'s radio: ``uplink`` (GCS to vehicle), ``downlink`` (vehicle to
+        GCS) or both. The vehicle flies on, alone."""
+        self.uplink_paused[index] |= uplink
+        self.downlink_paused[index] |= downlink
 
     def resume_link(self, index: int) -> None:
-        self.link_paused[index] = False
+        self.uplink_paused[index] = False
+        self.downlink_paused[index] = False
 
     def stats(self) -> FleetStats:
         vehicles = []
@@ -299,7 +303,7 @@ class SitlFleet:
     def _tick(self, frame: TelemetryFrame) -> None:
         now_s = frame.time_s
         self.autopilot_logic.tick(now_s)
-        rows, columns = self.schedule.due(now_s, ~self.link_paused)
+        rows, columns = self.schedule.due(now_s, ~self.downlink_paused)
         if not rows.size:
             return
         tick = self._tick_data(now_s)
@@ -337,7 +341,7 @@ class SitlFleet:
 
     def _handle(self, index: int, message) -> None:
         counts = self._vehicle_counts[index]
-        if self.link_paused[index]:
+        if self.uplink_paused[index]:
             return
         system_id = int(self.system_ids[index])
         target_system = getattr(message, "target_system", None)

@@ -76,6 +76,35 @@ async def sitl_rig(
         world.close()
 
 
+async def run_for(clock: Clock, duration_s: float, step_s: float = 0.02) -> None:
+    """Let ``duration_s`` of clock time pass in small steps, so datagrams are read as time goes
+    (one long sleep on a fast SimClock would deliver everything sent meanwhile at its end)."""
+    end_s = clock.now_s() + duration_s
+    while clock.now_s() < end_s - 1e-9:
+        await clock.sleep(min(step_s, end_s - clock.now_s()))
+
+
+def free_px4_base_port(count: int, rng: np.random.Generator | None = None) -> int:
+    """A GCS base port with ``base+i`` and ``base+40+i`` free for ``count`` instances."""
+    rng = rng or np.random.default_rng()
+    for _ in range(100):
+        base = int(rng.integers(20000, 60000))
+        wanted = [base + i for i in range(count)] + [base + 40 + i for i in range(count)]
+        sockets = []
+        try:
+            for port in wanted:
+                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                sockets.append(sock)
+                sock.bind(("127.0.0.1", port))
+            return base
+        except OSError:
+            continue
+        finally:
+            for sock in sockets:
+                sock.close()
+    raise RuntimeError("no free PX4-style port range on 127.0.0.1")
+
+
 def free_udp_ports(count: int) -> list[int]:
     """``count`` UDP ports on 127.0.0.1 that are free right now."""
     sockets = []
@@ -88,3 +117,115 @@ def free_udp_ports(count: int) -> list[int]:
     finally:
         for sock in sockets:
             sock.close()
+
+
+class RawClient:
+    """A bare MAVLink GCS (pymavlink only, not our driver) on 127.0.0.1, read from the loop."""
+
+    def __init__(self, clock: Clock, vehicle_port: int, system_id: int = 255, component_id: int = 190, signing_key: bytes | None = None) -> None:
+        import asyncio
+        import time
+
+        from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+        self.mavlink = mavlink
+        self.clock = clock
+        self.vehicle = ("127.0.0.1", vehicle_port)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.setblocking(False)
+        client = self
+
+        class _Writer:
+            def write(self, frame: bytes) -> None:
+                client.sock.sendto(frame, client.vehicle)
+
+        self.encoder = mavlink.MAVLink(_Writer(), system_id, component_id)
+        self.parser = mavlink.MAVLink(None)
+        self.parser.robust_parsing = True
+        if signing_key is not None:
+            for encoder in (self.encoder, self.parser):
+                encoder.signing.secret_key = signing_key
+                encoder.signing.sign_outgoing = encoder is self.encoder
+                encoder.signing.timestamp = int((time.time() - 1_420_070_400) * 100_000)
+        self.messages: list[tuple[float, object]] = []
+        self._loop = asyncio.get_running_loop()
+        self._loop.add_reader(self.sock.fileno(), self._readable)
+
+    def _readable(self) -> None:
+        while True:
+            try:
+                data, _ = self.sock.recvfrom(65535)
+            except BlockingIOError:
+                return
+            for message in self.parser.parse_buffer(data) or []:
+                self.messages.append((self.clock.now_s(), message))
+
+    def send(self, message) -> None:
+        self.encoder.send(message)
+
+    def send_raw(self, data: bytes) -> None:
+        self.sock.sendto(data, self.vehicle)
+
+    def heartbeat(self) -> None:
+        m = self.mavlink
+        self.send(m.MAVLink_heartbeat_message(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, m.MAV_STATE_ACTIVE, 3))
+
+    def command(self, command: int, *params: float, target_system: int = 1, target_component: int = 1, confirmation: int = 0) -> None:
+        values = list(params) + [0.0] * (7 - len(params))
+        self.send(self.mavlink.MAVLink_command_long_message(target_system, target_component, command, confirmation, *values))
+
+    def setpoint_position(self, north_m: float, east_m: float, down_m: float, target_system: int = 1) -> None:
+        m = self.mavlink
+        self.send(m.MAVLink_set_position_target_local_ned_message(0, target_system, 1, m.MAV_FRAME_LOCAL_NED, 0b1101_1111_1000, north_m, east_m, down_m, 0, 0, 0, 0, 0, 0, 0, 0))
+
+    def setpoint_velocity(self, vn: float, ve: float, vd: float, target_system: int = 1) -> None:
+        m = self.mavlink
+        self.send(m.MAVLink_set_position_target_local_ned_message(0, target_system, 1, m.MAV_FRAME_LOCAL_NED, 0b1101_1100_0111, 0, 0, 0, vn, ve, vd, 0, 0, 0, 0, 0))
+
+    def of_type(self, kind: str, since_s: float = -1.0) -> list:
+        return [message for time_s, message in self.messages if time_s >= since_s and message.get_type() == kind]
+
+    def last(self, kind: str):
+        found = self.of_type(kind)
+        return found[-1] if found else None
+
+    def acks(self, command: int, since_s: float = -1.0) -> list:
+        return [ack for ack in self.of_type("COMMAND_ACK", since_s) if ack.command == command]
+
+    def texts(self, since_s: float = -1.0) -> list[str]:
+        return [message.text for message in self.of_type("STATUSTEXT", since_s)]
+
+    async def wait_text(self, fragment: str, timeout_s: float = 0.5, since_s: float = -1.0) -> str:
+        """The first STATUSTEXT containing ``fragment`` (waiting for it to arrive)."""
+        await self.wait(lambda: any(fragment in text for text in self.texts(since_s)), timeout_s, f"a STATUSTEXT with {fragment!r}")
+        return next(text for text in self.texts(since_s) if fragment in text)
+
+    async def wait(self, condition, timeout_s: float, what: str, poll_s: float = 0.02) -> None:
+        deadline_s = self.clock.now_s() + timeout_s
+        while not condition():
+            if self.clock.now_s() >= deadline_s:
+                raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
+            await self.clock.sleep(poll_s)
+
+    async def ack(self, command: int, *params: float, timeout_s: float = 1.0, **kwargs) -> object:
+        """Send a command and return its COMMAND_ACK."""
+        since_s = self.clock.now_s()
+        self.command(command, *params, **kwargs)
+        await self.wait(lambda: self.acks(command, since_s), timeout_s, f"COMMAND_ACK of {command}")
+        return self.acks(command, since_s)[-1]
+
+    async def stream_position(self, north_m: float, east_m: float, down_m: float, duration_s: float, rate_hz: float = 20.0, target_system: int = 1, heartbeats: bool = True) -> None:
+        """Stream a position setpoint (and, like a GCS, a heartbeat every second)."""
+        end_s = self.clock.now_s() + duration_s
+        next_heartbeat_s = self.clock.now_s()
+        while self.clock.now_s() < end_s:
+            if heartbeats and self.clock.now_s() >= next_heartbeat_s:
+                self.heartbeat()
+                next_heartbeat_s += 1.0
+            self.setpoint_position(north_m, east_m, down_m, target_system)
+            await self.clock.sleep(1.0 / rate_hz)
+
+    def close(self) -> None:
+        self._loop.remove_reader(self.sock.fileno())
+        self.sock.close()
