@@ -16,9 +16,22 @@ import sys
 import time
 from typing import Any
 
-from mocap.cli_options import add_bridge_arguments, add_zenoh_arguments, run_bridge_command, zenoh_settings_from_args
+from mocap.cli_options import (
+    add_bridge_arguments,
+    add_zenoh_arguments,
+    run_bridge_command,
+    zenoh_settings_from_args,
+)
 from mocap.errors import MocapError, PoseDecodeError, SettingsError
-from mocap.schema import DEFAULT_PREFIX, MocapPose, body_from_key, decode_pose, is_frame_key, split_frame, validate_prefix
+from mocap.schema import (
+    DEFAULT_PREFIX,
+    MocapPose,
+    body_from_key,
+    decode_pose,
+    is_frame_key,
+    split_frame,
+    validate_prefix,
+)
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -114,7 +127,7 @@ def cmd_echo(args: argparse.Namespace) -> int:
             session.close()
 
 
-def _echo_loop(arrivals: "queue.SimpleQueue[tuple[str, bytes, int]]", prefix: str, count: int, timeout_s: float | None) -> int:
+def _echo_loop(arrivals: queue.SimpleQueue[tuple[str, bytes, int]], prefix: str, count: int, timeout_s: float | None) -> int:
     deadline_s = None if timeout_s is None else time.monotonic() + timeout_s
     shown = 0
     tolerance_ns = int(ECHO_FUTURE_TOLERANCE_S * 1e9)

@@ -6,7 +6,9 @@ deque and, once per burst, schedules :meth:`MocapHub.drain` on the asyncio
 loop with ``call_soon_threadsafe``; it takes no lock and never waits. All
 decoding, checking and state changes happen in :meth:`drain`, on the loop's
 thread, so readers on the loop (``latest``, ``snapshot``, ``stats``) see a
-consistent state without locks.
+consistent state without locks. Per-body state lives in arrays
+(:class:`mocap.tracks.BodyTable`) and a drained batch is checked and taken
+with numpy; only the body-name lookup is done pose by pose.
 
 Frame samples (``<prefix>/_frame/<source>``) are split into their records,
 each handled like a sample on its body's key; ``received`` counts records.
@@ -33,8 +35,9 @@ import collections
 import logging
 import math
 import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Callable, Iterable, Mapping, NamedTuple, Protocol, Sequence
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -42,23 +45,23 @@ from mocap.errors import PoseDecodeError, RejectReason, SettingsError
 from mocap.schema import (
     DECODE_REASONS,
     DEFAULT_PREFIX,
-    SEQUENCE_MODULUS,
-    MocapPose,
     FRAME_CHUNK,
-    decode_batch,
+    MocapPose,
+    ValidPoses,
     decode_pose,
+    decode_valid,
     split_frame,
     validate_body_name,
     validate_prefix,
 )
-from mocap.stats import EwmaStats, LogHistogram, RunningStats
+from mocap.stats import LogHistogram
+from mocap.tracks import ACCEPTED, JUMP, OUT_OF_ORDER, BodyTable
 
 log = logging.getLogger(__name__)
 
-#: Batches at least this long are decoded with numpy (decode_batch); shorter
+#: Batches at least this long are decoded with numpy (decode_valid); shorter
 #: ones pose by pose (decode_pose), which is cheaper below this size.
 BATCH_DECODE_MIN = 32
-_HALF_SEQUENCE = SEQUENCE_MODULUS // 2
 
 
 class HubClock(Protocol):
@@ -129,44 +132,22 @@ class HubStats:
         return sum(self.rejected.values())
 
 
-class _Track:
-    """Per-body state; O(1) memory however long the run."""
+@dataclass(frozen=True)
+class AcceptedPoses:
+    """The poses one drain accepted, as arrays (K poses), for listeners."""
 
-    __slots__ = (
-        "slot",
-        "body",
-        "vehicle_id",
-        "tracked",
-        "last_stamp_ns",
-        "last_x",
-        "last_y",
-        "last_z",
-        "last_seq",
-        "last_receive_s",
-        "intervals",
-        "latency",
-        "accepted",
-        "rejected",
-        "lost",
-    )
+    vehicle_ids: tuple[str, ...]
+    bodies: tuple[str, ...]
+    stamp_ns: np.ndarray
+    positions_m: np.ndarray
+    orientations_wxyz: np.ndarray
+    receive_time_s: np.ndarray
 
-    def __init__(self, slot: int, body: str, vehicle_id: str, rate_alpha: float) -> None:
-        self.slot = slot
-        self.body = body
-        self.vehicle_id = vehicle_id
-        self.tracked: TrackedPose | None = None
-        self.last_stamp_ns: int | None = None
-        self.last_x = self.last_y = self.last_z = 0.0
-        self.last_seq = 0
-        self.last_receive_s = math.nan
-        self.intervals = EwmaStats(rate_alpha)
-        self.latency = RunningStats()
-        self.accepted = 0
-        self.rejected = 0
-        self.lost = 0
+    def __len__(self) -> int:
+        return len(self.bodies)
 
 
-Listener = Callable[[Sequence[TrackedPose]], None]
+Listener = Callable[[AcceptedPoses], None]
 
 
 class MocapHub:
@@ -226,12 +207,12 @@ class MocapHub:
         self._update_event: asyncio.Event | None = None
         self._listeners: list[Listener] = []
 
-        self._tracks: dict[str, _Track] = {}
-        self._track_of_vehicle: dict[str, _Track] = {}
+        self._table = BodyTable(max_speed_mps=self._max_speed_mps, jump_tolerance_m=self._jump_tolerance_m, rate_alpha=rate_alpha)
+        self._slot_of_body: dict[str, int] = {}
+        self._slot_of_vehicle: dict[str, int] = {}
+        self._body_of_slot: list[str] = [""]  # slot 0: the sentinel
+        self._vehicle_of_slot: list[str] = [""]
         self._mapping_fixed = bodies is not None
-        # Row 0 is a sentinel (NaN position, never received) for vehicles without a track.
-        self._positions = np.full((9, 3), np.nan)
-        self._receive_s = np.full(9, -np.inf)
         self._index_cache: dict[tuple[str, ...], np.ndarray] = {}
 
         self._received = 0
@@ -252,7 +233,7 @@ class MocapHub:
                         f"bodies: vehicle {vehicle_id!r} is mapped from both {vehicles_seen[vehicle_id]!r} and {body!r}"
                     )
                 vehicles_seen[vehicle_id] = body
-                self._new_track(body, vehicle_id)
+                self._new_slot(body, vehicle_id)
 
     # ------------------------------------------------------------ hand-off
 
@@ -307,8 +288,7 @@ class MocapHub:
         if not items:
             return 0
         accepted = self._process(items)
-        if accepted:
-            self._record_latency(accepted)
+        if accepted is not None:
             for listener in tuple(self._listeners):
                 try:
                     listener(accepted)
@@ -318,17 +298,6 @@ class MocapHub:
                 self._update_event.set()
                 self._update_event = asyncio.Event()
         return len(items)
-
-    def _record_latency(self, accepted: list[TrackedPose]) -> None:
-        """Source timestamp to now, when the poses became visible to readers."""
-        now_wall_ns = self._wall_time_ns()
-        stamps = np.fromiter((t.pose.stamp_ns for t in accepted), dtype=np.int64, count=len(accepted))
-        latencies_s = (now_wall_ns - stamps) * 1e-9
-        self._latency_histogram.add_many(latencies_s)
-        self._latency_max_s = max(self._latency_max_s, float(latencies_s.max()))
-        tracks = self._tracks
-        for tracked, latency_s in zip(accepted, latencies_s.tolist()):
-            tracks[tracked.pose.body].latency.add(latency_s)
 
     async def wait_for_update(self) -> None:
         """Wait until the next drain that accepts at least one pose."""
@@ -365,127 +334,141 @@ class MocapHub:
             records.extend((None, part, receive_s) for part in parts)
         return records
 
-    def _process(self, samples: list[tuple[str, bytes, float]]) -> list[TrackedPose]:
+    def _process(self, samples: list[tuple[str, bytes, float]]) -> AcceptedPoses | None:
+        """Decode, check and take a batch; returns what was accepted (None if nothing)."""
         now_wall_ns = self._wall_time_ns()
         items = self._expand_frames(samples)
         self._received += len(items)
-        accepted: list[TrackedPose] = []
-        if len(items) >= BATCH_DECODE_MIN:
-            batch = decode_batch(
-                [payload for _, payload, _ in items], now_ns=now_wall_ns, future_tolerance_ns=self._future_tolerance_ns
-            )
-            codes = batch.reason_codes.tolist()
-            stamps = batch.stamp_ns.tolist()
-            positions = batch.positions_m.tolist()
-            orientations = batch.orientations_wxyz.tolist()
-            qualities = batch.quality.tolist()
-            seqs = batch.seq.tolist()
-            for index, (key, _, receive_s) in enumerate(items):
-                code = codes[index]
-                if code:
-                    self._reject(DECODE_REASONS[code - 1], key)
-                    continue
-                quality = qualities[index]
-                pose = MocapPose(
-                    batch.bodies[index],  # type: ignore[arg-type]
-                    stamps[index],
-                    tuple(positions[index]),  # type: ignore[arg-type]
-                    tuple(orientations[index]),  # type: ignore[arg-type]
-                    None if quality != quality else quality,
-                    seqs[index],
-                )
-                self._consider(key, pose, receive_s, accepted)
-        else:
-            for key, payload, receive_s in items:
-                try:
-                    pose = decode_pose(payload, now_ns=now_wall_ns, future_tolerance_ns=self._future_tolerance_ns)
-                except PoseDecodeError as error:
-                    self._reject(error.reason, key)
-                    continue
-                self._consider(key, pose, receive_s, accepted)
-        return accepted
+        if not items:
+            return None
+        valid = self._decode(items, now_wall_ns)
+        if valid is None:
+            return None
+        rows = valid.rows.tolist()
+        stamp_ns, positions_m, orientations_wxyz = valid.stamp_ns, valid.positions_m, valid.orientations_wxyz
+        quality, seq = valid.quality, valid.seq
+        # Key check and body lookup: one string compare and dict access per pose, the rest in numpy.
+        head = self._key_head
+        slot_of = self._slot_of_body
+        slots_list = [slot_of.get(body, 0) for body in valid.bodies]
+        for position, (row, body) in enumerate(zip(rows, valid.bodies)):
+            key = items[row][0]
+            if key is not None and key != head + body:
+                self._reject(RejectReason.KEY_MISMATCH, key)
+                slots_list[position] = -1
+            elif slots_list[position] == 0:
+                if self._mapping_fixed:
+                    self._reject(RejectReason.UNKNOWN_BODY, key)
+                    slots_list[position] = -1
+                else:
+                    slots_list[position] = slot_of.get(body) or self._new_slot(body, body)
+        slots = np.array(slots_list, dtype=np.intp)
+        known = slots > 0
+        if not known.any():
+            return None
+        receive_s = np.fromiter((items[row][2] for row in rows), dtype=np.float64, count=len(rows))
+        picked = np.flatnonzero(known)
+        slots = slots[picked]
+        outcome = self._table.accept(
+            slots, stamp_ns[picked], positions_m[picked], orientations_wxyz[picked], quality[picked], seq[picked], receive_s[picked]
+        )
+        self._rejected[RejectReason.OUT_OF_ORDER] += int((outcome == OUT_OF_ORDER).sum())
+        self._rejected[RejectReason.JUMP] += int((outcome == JUMP).sum())
+        ok = outcome == ACCEPTED
+        if not ok.any():
+            return None
+        taken = picked[ok]
+        accepted_slots = slots[ok]
+        self._accepted += int(taken.size)
+        # Latency: source time to now, when these poses become visible to readers.
+        latency_s = (self._wall_time_ns() - stamp_ns[taken]) * 1e-9
+        self._table.record_latency(accepted_slots, latency_s)
+        self._latency_histogram.add_many(latency_s)
+        self._latency_max_s = max(self._latency_max_s, float(latency_s.max()))
+        if not self._listeners:
+            return AcceptedPoses((), (), stamp_ns[taken], positions_m[taken], orientations_wxyz[taken], receive_s[taken])
+        slot_list = accepted_slots.tolist()
+        return AcceptedPoses(
+            tuple(self._vehicle_of_slot[s] for s in slot_list),
+            tuple(self._body_of_slot[s] for s in slot_list),
+            stamp_ns[taken],
+            positions_m[taken],
+            orientations_wxyz[taken],
+            receive_s[taken],
+        )
 
-    def _reject(self, reason: RejectReason, key: str | None, track: _Track | None = None) -> None:
+    def _decode(self, items: list[tuple[str | None, bytes, float]], now_wall_ns: int) -> ValidPoses | None:
+        """The poses that passed the wire checks (refusals counted), or None."""
+        tolerance_ns = self._future_tolerance_ns
+        if len(items) >= BATCH_DECODE_MIN:
+            valid = decode_valid([payload for _, payload, _ in items], now_ns=now_wall_ns, future_tolerance_ns=tolerance_ns)
+            if valid.rows.size != len(items):
+                codes = valid.codes
+                for row in np.flatnonzero(codes).tolist():
+                    self._reject(DECODE_REASONS[int(codes[row]) - 1], items[row][0])
+            return valid if valid.rows.size else None
+        rows: list[int] = []
+        poses: list[MocapPose] = []
+        for row, (key, payload, _) in enumerate(items):
+            try:
+                poses.append(decode_pose(payload, now_ns=now_wall_ns, future_tolerance_ns=tolerance_ns))
+            except PoseDecodeError as error:
+                self._reject(error.reason, key)
+                continue
+            rows.append(row)
+        if not poses:
+            return None
+        return ValidPoses(
+            np.zeros(0, dtype=np.uint8),  # refusals already counted
+            np.array(rows, dtype=np.intp),
+            [p.body for p in poses],
+            np.array([p.stamp_ns for p in poses], dtype=np.int64),
+            np.array([p.position_m for p in poses], dtype=np.float64),
+            np.array([p.orientation_wxyz for p in poses], dtype=np.float64),
+            np.array([math.nan if p.quality is None else p.quality for p in poses], dtype=np.float64),
+            np.array([p.seq for p in poses], dtype=np.int64),
+        )
+
+    def _reject(self, reason: RejectReason, key: str | None) -> None:
         self._rejected[reason] += 1
-        if track is not None:
-            track.rejected += 1
         log.debug("mocap: refused %s on %s", reason.value, key or "a frame")
 
-    def _consider(self, key: str | None, pose: MocapPose, receive_s: float, accepted: list[TrackedPose]) -> None:
-        body = pose.body
-        if key is not None and not (key.startswith(self._key_head) and key[len(self._key_head) :] == body):
-            self._reject(RejectReason.KEY_MISMATCH, key)
-            return
-        track = self._tracks.get(body)
-        if track is None:
-            if self._mapping_fixed:
-                self._reject(RejectReason.UNKNOWN_BODY, key)
-                return
-            track = self._new_track(body, body)
-        x, y, z = pose.position_m
-        last_stamp_ns = track.last_stamp_ns
-        if last_stamp_ns is not None:
-            dt_s = (pose.stamp_ns - last_stamp_ns) * 1e-9
-            if dt_s <= 0.0:
-                self._reject(RejectReason.OUT_OF_ORDER, key, track)
-                return
-            dx = x - track.last_x
-            dy = y - track.last_y
-            dz = z - track.last_z
-            if math.sqrt(dx * dx + dy * dy + dz * dz) > self._max_speed_mps * dt_s + self._jump_tolerance_m:
-                self._reject(RejectReason.JUMP, key, track)
-                return
-            gap = (pose.seq - track.last_seq) % SEQUENCE_MODULUS
-            if 1 < gap < _HALF_SEQUENCE:
-                track.lost += gap - 1
-            track.intervals.add(receive_s - track.last_receive_s)
-        track.last_stamp_ns = pose.stamp_ns
-        track.last_x, track.last_y, track.last_z = x, y, z
-        track.last_seq = pose.seq
-        track.last_receive_s = receive_s
-        track.accepted += 1
-        tracked = TrackedPose(track.vehicle_id, pose, receive_s)
-        track.tracked = tracked
-        slot = track.slot
-        self._positions[slot] = pose.position_m
-        self._receive_s[slot] = receive_s
-        self._accepted += 1
-        accepted.append(tracked)
-
-    def _new_track(self, body: str, vehicle_id: str) -> _Track:
-        slot = len(self._tracks) + 1
-        if slot >= self._receive_s.size:
-            capacity = 2 * self._receive_s.size
-            positions = np.full((capacity, 3), np.nan)
-            positions[: self._positions.shape[0]] = self._positions
-            receive_s = np.full(capacity, -np.inf)
-            receive_s[: self._receive_s.size] = self._receive_s
-            self._positions, self._receive_s = positions, receive_s
-        track = _Track(slot, body, vehicle_id, self._rate_alpha)
-        self._tracks[body] = track
-        self._track_of_vehicle[vehicle_id] = track
+    def _new_slot(self, body: str, vehicle_id: str) -> int:
+        slot = self._table.add()
+        self._slot_of_body[body] = slot
+        self._slot_of_vehicle[vehicle_id] = slot
+        self._body_of_slot.append(body)
+        self._vehicle_of_slot.append(vehicle_id)
         self._index_cache.clear()
-        return track
+        return slot
 
     # -------------------------------------------------------------- readers
 
     def vehicle_ids(self) -> tuple[str, ...]:
         """Vehicles with a track (all mapped ones, or every body seen so far)."""
-        return tuple(self._track_of_vehicle)
+        return tuple(self._slot_of_vehicle)
 
     def latest(self, vehicle_id: str) -> TrackedPose | None:
         """The vehicle's latest accepted pose, or None if none yet."""
-        track = self._track_of_vehicle.get(vehicle_id)
-        if track is None:
-            if self._mapping_fixed:
-                raise UnknownVehicleError(f"no rigid body is mapped to vehicle {vehicle_id!r}")
+        slot = self._slot_of(vehicle_id)
+        table = self._table
+        if slot == 0 or not table.has_pose[slot]:
             return None
-        return track.tracked
+        quality = float(table.quality[slot])
+        pose = MocapPose(
+            self._body_of_slot[slot],
+            int(table.stamp_ns[slot]),
+            tuple(table.position_m[slot].tolist()),  # type: ignore[arg-type]
+            tuple(table.orientation_wxyz[slot].tolist()),  # type: ignore[arg-type]
+            None if math.isnan(quality) else quality,
+            int(table.seq[slot]),
+        )
+        return TrackedPose(vehicle_id, pose, float(table.receive_s[slot]))
 
     def age_s(self, vehicle_id: str) -> float:
         """Hub-clock seconds since the vehicle's latest accepted pose arrived (inf if none)."""
-        tracked = self.latest(vehicle_id)
-        return math.inf if tracked is None else self._clock.now_s() - tracked.receive_time_s
+        slot = self._slot_of(vehicle_id)
+        return float(self._clock.now_s() - self._table.receive_s[slot])
 
     def snapshot(self, vehicle_ids: Sequence[str]) -> PoseSnapshot:
         """Positions (N, 3) and ages (N,) for ``vehicle_ids``, in that order."""
@@ -494,13 +477,13 @@ class MocapHub:
         if index is None:
             index = np.fromiter((self._slot_of(v) for v in key), dtype=np.intp, count=len(key))
             self._index_cache[key] = index
-        now_s = self._clock.now_s()
-        return PoseSnapshot(self._positions[index], now_s - self._receive_s[index])
+        table = self._table
+        return PoseSnapshot(table.position_m[index], self._clock.now_s() - table.receive_s[index])
 
     def _slot_of(self, vehicle_id: str) -> int:
-        track = self._track_of_vehicle.get(vehicle_id)
-        if track is not None:
-            return track.slot
+        slot = self._slot_of_vehicle.get(vehicle_id)
+        if slot is not None:
+            return slot
         if self._mapping_fixed:
             raise UnknownVehicleError(f"no rigid body is mapped to vehicle {vehicle_id!r}")
         return 0
@@ -524,27 +507,30 @@ class MocapHub:
         return len(self._inbox)
 
     def body_stats(self, body: str) -> BodyStats:
-        track = self._tracks.get(body)
-        if track is None:
+        slot = self._slot_of_body.get(body)
+        if slot is None:
             raise KeyError(f"no track for body {body!r}")
-        return self._stats_of(track, self._clock.now_s())
+        return self._stats_of(slot, self._clock.now_s())
 
-    def _stats_of(self, track: _Track, now_s: float) -> BodyStats:
-        mean_interval_s = track.intervals.mean
-        rate_hz = 1.0 / mean_interval_s if track.intervals.count and mean_interval_s > 0 else math.nan
+    def _stats_of(self, slot: int, now_s: float) -> BodyStats:
+        t = self._table
+        intervals = int(t.interval_count[slot])
+        mean_interval_s = float(t.interval_mean_s[slot])
+        received = bool(t.has_pose[slot])
+        latency_count = int(t.latency_count[slot])
         return BodyStats(
-            body=track.body,
-            vehicle_id=track.vehicle_id,
-            accepted=track.accepted,
-            rejected=track.rejected,
-            lost=track.lost,
-            rate_hz=rate_hz,
-            interval_jitter_s=track.intervals.std,
-            age_s=now_s - track.last_receive_s if track.accepted else math.inf,
-            latency_mean_s=track.latency.mean,
-            latency_max_s=track.latency.max if track.latency.count else math.nan,
-            last_stamp_ns=track.last_stamp_ns,
-            last_receive_time_s=track.last_receive_s if track.accepted else None,
+            body=self._body_of_slot[slot],
+            vehicle_id=self._vehicle_of_slot[slot],
+            accepted=int(t.accepted[slot]),
+            rejected=int(t.rejected[slot]),
+            lost=int(t.lost[slot]),
+            rate_hz=1.0 / mean_interval_s if intervals and mean_interval_s > 0 else math.nan,
+            interval_jitter_s=math.sqrt(float(t.interval_var_s2[slot])) if intervals > 1 else math.nan,
+            age_s=now_s - float(t.receive_s[slot]) if received else math.inf,
+            latency_mean_s=float(t.latency_sum_s[slot]) / latency_count if latency_count else math.nan,
+            latency_max_s=float(t.latency_max_s[slot]) if latency_count else math.nan,
+            last_stamp_ns=int(t.stamp_ns[slot]) if received else None,
+            last_receive_time_s=float(t.receive_s[slot]) if received else None,
         )
 
     def stats(self) -> HubStats:
@@ -557,7 +543,7 @@ class MocapHub:
             latency_p50_s=self._latency_histogram.quantile(0.5),
             latency_p99_s=self._latency_histogram.quantile(0.99),
             latency_max_s=self._latency_max_s if self._accepted else math.nan,
-            bodies=tuple(self._stats_of(track, now_s) for track in self._tracks.values()),
+            bodies=tuple(self._stats_of(slot, now_s) for slot in range(1, self._table.size)),
         )
 
     def reset_latency(self) -> None:

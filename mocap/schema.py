@@ -39,8 +39,9 @@ from __future__ import annotations
 import math
 import re
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -397,84 +398,143 @@ class PoseBatch:
         )
 
 
+class ValidPoses(NamedTuple):
+    """What :func:`decode_valid` returns: codes for every payload, fields for the accepted ones.
+
+    ``codes`` (M,) uint8, 0 = accepted, else 1 + index into DECODE_REASONS;
+    ``rows`` (K,) indices of the accepted payloads; the other fields have K rows.
+    """
+
+    codes: np.ndarray
+    rows: np.ndarray
+    bodies: list[str]
+    stamp_ns: np.ndarray
+    positions_m: np.ndarray
+    orientations_wxyz: np.ndarray
+    quality: np.ndarray
+    seq: np.ndarray
+
+
+def decode_valid(
+    payloads: Sequence[bytes],
+    *,
+    now_ns: int | np.ndarray | None = None,
+    future_tolerance_ns: int = 0,
+) -> ValidPoses:
+    """Vectorised decode keeping only what passed; the checks match :func:`decode_pose`."""
+    count = len(payloads)
+    codes = np.zeros(count, dtype=np.uint8)
+    sizes = np.fromiter(map(len, payloads), dtype=np.int64, count=count)
+    sized = sizes == POSE_SIZE
+    all_sized = bool(sized.all())
+    rows = np.arange(count) if all_sized else np.flatnonzero(sized)
+    if not all_sized:
+        codes[~sized] = _CODE[RejectReason.BAD_SIZE]
+    if rows.size == 0:
+        empty = np.zeros(0)
+        return ValidPoses(
+            codes, rows, [], np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 4)), empty, np.zeros(0, np.int64)
+        )
+    buffer = b"".join(payloads) if all_sized else b"".join([payloads[i] for i in rows.tolist()])
+    if now_ns is not None and np.ndim(now_ns) > 0:
+        now_ns = np.asarray(now_ns, dtype=np.int64)[rows]
+    sub, stamps, positions, orientations, quality, seq, names = _decode_buffer(buffer, now_ns, future_tolerance_ns)
+    codes[rows] = sub
+    good_rows = rows if len(names) == rows.size else rows[sub == 0]
+    return ValidPoses(codes, good_rows, names, stamps, positions, orientations, quality, seq.astype(np.int64))
+
+
 def decode_batch(
     payloads: Sequence[bytes],
     *,
     now_ns: int | np.ndarray | None = None,
     future_tolerance_ns: int = 0,
 ) -> PoseBatch:
-    """Decode and validate many records at once with numpy.
+    """Decode and validate many records at once with numpy, one row per payload.
 
     ``now_ns`` is a scalar or one receive time per payload. The checks and
     their order match :func:`decode_pose` exactly.
     """
     count = len(payloads)
-    codes = np.zeros(count, dtype=np.uint8)
+    valid = decode_valid(payloads, now_ns=now_ns, future_tolerance_ns=future_tolerance_ns)
     stamp_ns = np.zeros(count, dtype=np.int64)
     positions = np.full((count, 3), np.nan)
     orientations = np.full((count, 4), np.nan)
     quality = np.full(count, np.nan)
     seq = np.zeros(count, dtype=np.uint32)
     bodies: list[str | None] = [None] * count
-    if count == 0:
-        return PoseBatch(bodies, stamp_ns, positions, orientations, quality, seq, codes)
+    rows = valid.rows
+    stamp_ns[rows] = valid.stamp_ns
+    positions[rows] = valid.positions_m
+    orientations[rows] = valid.orientations_wxyz
+    quality[rows] = valid.quality
+    seq[rows] = valid.seq
+    for row, name in zip(rows.tolist(), valid.bodies):
+        bodies[row] = name
+    return PoseBatch(bodies, stamp_ns, positions, orientations, quality, seq, valid.codes)
 
-    sizes = np.fromiter((len(p) for p in payloads), dtype=np.int64, count=count)
-    sized = sizes == POSE_SIZE
-    codes[~sized] = _CODE[RejectReason.BAD_SIZE]
-    rows = np.flatnonzero(sized)
-    if rows.size:
-        buffer = b"".join(payloads[i] for i in rows.tolist())
-        records = np.frombuffer(buffer, dtype=POSE_DTYPE)
-        sub = np.zeros(rows.size, dtype=np.uint8)
 
-        def mark(mask: np.ndarray, reason: RejectReason) -> None:
-            sub[(sub == 0) & mask] = _CODE[reason]
+_ARANGE_NAME = np.arange(NAME_MAX_BYTES)[None, :]
+_NAME_VIEW_DTYPE = np.dtype({"names": ["name"], "formats": [f"S{NAME_MAX_BYTES}"], "offsets": [5], "itemsize": POSE_SIZE})
+_FLOATS_PER_RECORD = POSE_SIZE // 4
+_FIRST_FLOAT = 40 // 4  # position x; then y, z, w, qx, qy, qz, quality
 
-        mark(records["magic"] != MAGIC, RejectReason.BAD_MAGIC)
-        mark(records["version"] != VERSION, RejectReason.BAD_VERSION)
-        flags = records["flags"]
-        name_len = records["name_len"].astype(np.int64)
-        name = records["name"]
-        inside = np.arange(NAME_MAX_BYTES)[None, :] < name_len[:, None]
-        name_ok = np.where(inside, _NAME_CHARS[name], name == 0).all(axis=1) & _NAME_FIRST_CHARS[name[:, 0]]
-        has_quality = (flags & FLAG_QUALITY) != 0
-        raw_quality = records["quality"].astype(np.float64)
-        quality_bits_zero = records["quality"].view("<u4") == 0
-        bad_field = (
-            ((flags & ~np.uint8(KNOWN_FLAGS)) != 0)
-            | (name_len < 1)
-            | (name_len > NAME_MAX_BYTES)
-            | ~name_ok
-            | (has_quality & np.isfinite(raw_quality) & ((raw_quality < 0.0) | (raw_quality > 1.0)))
-            | (~has_quality & ~quality_bits_zero)
-        )
-        mark(bad_field, RejectReason.BAD_FIELD)
-        raw_position = records["position"].astype(np.float64)
-        raw_orientation = records["orientation"].astype(np.float64)
-        finite = (
-            np.isfinite(raw_position).all(axis=1)
-            & np.isfinite(raw_orientation).all(axis=1)
-            & (~has_quality | np.isfinite(raw_quality))
-        )
-        mark(~finite, RejectReason.NON_FINITE)
-        with np.errstate(invalid="ignore", over="ignore"):
-            norms = np.sqrt(np.einsum("ij,ij->i", raw_orientation, raw_orientation))
-        mark(~(np.abs(norms - 1.0) <= QUATERNION_NORM_TOLERANCE), RejectReason.NON_UNIT_QUATERNION)
-        stamps = records["stamp_ns"].astype(np.int64)
-        if now_ns is not None:
-            now = np.broadcast_to(np.asarray(now_ns, dtype=np.int64), (count,))[rows]
-            mark(stamps > now + np.int64(future_tolerance_ns), RejectReason.FUTURE_TIMESTAMP)
 
-        codes[rows] = sub
-        ok = sub == 0
-        good_rows = rows[ok]
-        stamp_ns[rows] = stamps
-        positions[good_rows] = raw_position[ok]
-        orientations[good_rows] = raw_orientation[ok] / norms[ok, None]
-        quality[good_rows] = np.where(has_quality[ok], raw_quality[ok], np.nan)
-        seq[rows] = records["seq"]
-        for row, record_index in zip(good_rows.tolist(), np.flatnonzero(ok).tolist()):
-            start = record_index * POSE_SIZE + _NAME_OFFSET
-            bodies[row] = buffer[start : start + int(name_len[record_index])].decode("ascii")
-    return PoseBatch(bodies, stamp_ns, positions, orientations, quality, seq, codes)
+def _decode_buffer(buffer: bytes, now_ns: int | np.ndarray | None, future_tolerance_ns: int):
+    """Checks on whole records back to back; returns codes (M,) and the accepted rows' fields."""
+    count = len(buffer) // POSE_SIZE
+    raw = np.frombuffer(buffer, dtype=np.uint8).reshape(count, POSE_SIZE)
+    floats = np.frombuffer(buffer, dtype="<f4").reshape(count, _FLOATS_PER_RECORD)[:, _FIRST_FLOAT : _FIRST_FLOAT + 8]
+    records = np.frombuffer(buffer, dtype=POSE_DTYPE)
+    flags = raw[:, 3]
+    name_len = raw[:, 4]
+    name = raw[:, 5:32]
+    has_quality = (flags & FLAG_QUALITY) != 0
+    inside = _ARANGE_NAME < name_len[:, None]
+    name_ok = np.where(inside, _NAME_CHARS[name], name == 0).all(axis=1) & _NAME_FIRST_CHARS[name[:, 0]]
+    values = floats.astype(np.float64)
+    finite_each = np.isfinite(values)
+    raw_quality = values[:, 7]
+    with np.errstate(invalid="ignore"):
+        quality_out = finite_each[:, 7] & ((raw_quality < 0.0) | (raw_quality > 1.0))
+    bad_field = (
+        ((flags & ~np.uint8(KNOWN_FLAGS)) != 0)
+        | (name_len < 1)
+        | (name_len > NAME_MAX_BYTES)
+        | ~name_ok
+        | (has_quality & quality_out)
+        | (~has_quality & (floats[:, 7].view("<u4") != 0))
+    )
+    finite = finite_each[:, :7].all(axis=1) & (finite_each[:, 7] | ~has_quality)
+    orientation = values[:, 3:7]
+    with np.errstate(invalid="ignore", over="ignore"):
+        norms = np.sqrt(np.einsum("ij,ij->i", orientation, orientation))
+        non_unit = ~(np.abs(norms - 1.0) <= QUATERNION_NORM_TOLERANCE)
+    stamps = records["stamp_ns"]
+    conditions = [
+        (raw[:, 0] != MAGIC[0]) | (raw[:, 1] != MAGIC[1]),
+        raw[:, 2] != VERSION,
+        bad_field,
+        ~finite,
+        non_unit,
+    ]
+    choices = [_CODE[r] for r in DECODE_REASONS[1:6]]
+    if now_ns is not None:
+        conditions.append(stamps > np.asarray(now_ns, dtype=np.int64) + np.int64(future_tolerance_ns))
+        choices.append(_CODE[RejectReason.FUTURE_TIMESTAMP])
+    codes = np.select(conditions, choices, 0).astype(np.uint8)
+    ok = codes == 0
+    all_ok = bool(ok.all())
+    pick = slice(None) if all_ok else ok
+    # Valid names are NUL padded with no NUL inside, so the "S27" view strips exactly the padding.
+    names = [name.decode("ascii") for name in np.frombuffer(buffer, dtype=_NAME_VIEW_DTYPE)["name"][pick].tolist()]
+    good_norms = norms[pick]
+    return (
+        codes,
+        stamps[pick],
+        values[pick, 0:3],
+        orientation[pick] / good_norms[:, None],
+        np.where(has_quality[pick], raw_quality[pick], np.nan),
+        records["seq"][pick],
+        names,
+    )

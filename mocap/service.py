@@ -11,7 +11,12 @@ import asyncio
 from typing import Any
 
 from mocap.hub import MocapHub
-from mocap.transport import PoseSubscriber, ZenohSettings, listening_endpoints, open_session
+from mocap.transport import (
+    PoseSubscriber,
+    ZenohSettings,
+    listening_endpoints,
+    open_session,
+)
 
 
 class MocapLink:
@@ -59,7 +64,7 @@ class MocapLink:
         self.hub.detach_loop()
         self.hub.drain()
 
-    async def __aenter__(self) -> "MocapLink":
+    async def __aenter__(self) -> MocapLink:
         self.open(asyncio.get_running_loop())
         return self
 

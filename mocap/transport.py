@@ -15,8 +15,9 @@ import logging
 import os
 import re
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Callable, Iterable
+from typing import TYPE_CHECKING, Any
 
 from mocap.errors import SettingsError, TransportError
 from mocap.schema import (
@@ -144,7 +145,7 @@ class ZenohSettings:
             entries["transport/auth/usrpwd/password"] = self.password
         return entries
 
-    def to_zenoh_config(self) -> "zenoh.Config":
+    def to_zenoh_config(self) -> zenoh.Config:
         zenoh = import_zenoh()
         config = zenoh.Config()
         for key, value in self.json5_entries().items():
@@ -155,7 +156,7 @@ class ZenohSettings:
         return config
 
 
-def open_session(settings: ZenohSettings) -> "zenoh.Session":
+def open_session(settings: ZenohSettings) -> zenoh.Session:
     """Open a Zenoh session (close it, or use it as a context manager)."""
     zenoh = import_zenoh()
     config = settings.to_zenoh_config()
@@ -165,7 +166,7 @@ def open_session(settings: ZenohSettings) -> "zenoh.Session":
         raise TransportError(f"could not open a Zenoh session ({settings.mode}, listen={list(settings.listen)}): {error}") from error
 
 
-def listening_endpoints(session: "zenoh.Session", timeout_s: float = 2.0) -> list[str]:
+def listening_endpoints(session: zenoh.Session, timeout_s: float = 2.0) -> list[str]:
     """The endpoints ``session`` actually listens on (needs ``adminspace``).
 
     Useful with an ephemeral port (``tcp/127.0.0.1:0``) to tell a peer
@@ -195,7 +196,7 @@ class PosePublisher:
     fraction of the CPU for bursts of 100 bodies per frame.
     """
 
-    def __init__(self, session: "zenoh.Session", prefix: str = DEFAULT_PREFIX, *, source: str = "bridge") -> None:
+    def __init__(self, session: zenoh.Session, prefix: str = DEFAULT_PREFIX, *, source: str = "bridge") -> None:
         self._zenoh = import_zenoh()
         self._session = session
         self._prefix = validate_prefix(prefix)
@@ -270,7 +271,7 @@ class PosePublisher:
                 log.debug("undeclare publisher: %s", error)
         self._publishers.clear()
 
-    def __enter__(self) -> "PosePublisher":
+    def __enter__(self) -> PosePublisher:
         return self
 
     def __exit__(self, *_exc: object) -> None:
@@ -285,7 +286,7 @@ class PoseSubscriber:
     are logged and counted, never propagated into Zenoh.
     """
 
-    def __init__(self, session: "zenoh.Session", on_payload: PayloadCallback, prefix: str = DEFAULT_PREFIX) -> None:
+    def __init__(self, session: zenoh.Session, on_payload: PayloadCallback, prefix: str = DEFAULT_PREFIX) -> None:
         zenoh = import_zenoh()
         self._put_kind = zenoh.SampleKind.PUT
         self._on_payload = on_payload
@@ -317,7 +318,7 @@ class PoseSubscriber:
             log.debug("undeclare subscriber: %s", error)
         self._subscriber = None
 
-    def __enter__(self) -> "PoseSubscriber":
+    def __enter__(self) -> PoseSubscriber:
         return self
 
     def __exit__(self, *_exc: object) -> None:

@@ -227,7 +227,14 @@ async def test_thread_hand_off_drains_on_the_loop_without_blocking():
     hub.attach_loop()
     loop_thread = threading.get_ident()
     drain_threads: set[int] = set()
-    hub.add_listener(lambda accepted: drain_threads.add(threading.get_ident()))
+    seen_vehicles: set[str] = set()
+
+    def on_accepted(accepted) -> None:
+        drain_threads.add(threading.get_ident())
+        assert accepted.positions_m.shape == (len(accepted), 3) and accepted.stamp_ns.shape == (len(accepted),)
+        seen_vehicles.update(accepted.vehicle_ids)
+
+    hub.add_listener(on_accepted)
     hub.add_listener(lambda accepted: 1 / 0)  # a failing listener is logged, not fatal
     bodies = [f"cf{i}" for i in range(4)]
     per_body = 500
@@ -247,6 +254,7 @@ async def test_thread_hand_off_drains_on_the_loop_without_blocking():
     await asyncio.wait_for(update, timeout=30)
     assert hub.accepted == per_body * len(bodies)
     assert drain_threads == {loop_thread}
+    assert seen_vehicles == set(bodies)
     assert all(hub.latest(body).pose.seq == per_body - 1 for body in bodies)
     hub.detach_loop()
     hub.on_payload(f"{PREFIX}/cf0", payload("cf0", per_body))

@@ -18,7 +18,13 @@ from mocap.schema import MocapPose, encode_pose
 from mocap.service import MocapLink
 from mocap.transport import ZenohSettings
 from sim.clock import WallClock
-from tests.mocap.conftest import raw_pose, spawn_module, spawn_script, wait_process, wait_until
+from tests.mocap.conftest import (
+    raw_pose,
+    spawn_module,
+    spawn_script,
+    wait_process,
+    wait_until,
+)
 
 RAW_PUBLISHER = Path(__file__).with_name("raw_publisher.py")
 

@@ -249,7 +249,13 @@ def test_key_layout():
 
 
 def test_frame_payloads_join_and_split_records():
-    from mocap.schema import MAX_FRAME_RECORDS, encode_frame, frame_key, is_frame_key, split_frame
+    from mocap.schema import (
+        MAX_FRAME_RECORDS,
+        encode_frame,
+        frame_key,
+        is_frame_key,
+        split_frame,
+    )
 
     assert frame_key("flysafe/mocap") == "flysafe/mocap/_frame/bridge"
     assert is_frame_key("flysafe/mocap", frame_key("flysafe/mocap", "vicon1"))

@@ -10,7 +10,13 @@ import pytest
 
 from mocap.errors import SettingsError
 from mocap.schema import MocapPose, decode_pose
-from mocap.transport import PosePublisher, PoseSubscriber, ZenohSettings, listening_endpoints, open_session
+from mocap.transport import (
+    PosePublisher,
+    PoseSubscriber,
+    ZenohSettings,
+    listening_endpoints,
+    open_session,
+)
 
 
 def test_defaults_stay_on_loopback_with_scouting_off():
