@@ -9,10 +9,13 @@ from gcs.config.models import (
     LogConfig,
     LoopConfig,
     MissionConfig,
+    MocapConfig,
+    MocapSimConfig,
     SafetyConfig,
     SimConfig,
     TakeoffConfig,
     VehicleConfig,
+    ZenohConfig,
 )
 
 __all__ = [
@@ -24,8 +27,11 @@ __all__ = [
     "LogConfig",
     "LoopConfig",
     "MissionConfig",
+    "MocapConfig",
+    "MocapSimConfig",
     "SafetyConfig",
     "SimConfig",
     "TakeoffConfig",
     "VehicleConfig",
+    "ZenohConfig",
 ]

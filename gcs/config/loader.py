@@ -333,9 +333,10 @@ def _unknown_key(loc: Loc) -> str:
     match = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
     if match:
         return f"unknown key (did you mean {match[0]!r}?)"
-    homes = [home for home in _HOMES.get(key, []) if home != _format_path(loc[:-1])]
-    if len(homes) == 1:
-        return f"unknown key here (it belongs under {homes[0]!r})" if homes[0] else "unknown key here (it belongs at the top level)"
+    homes = sorted(home for home in _HOMES.get(key, []) if home != _format_path(loc[:-1]))
+    if homes:
+        places = " or ".join(repr(home) if home else "the top level" for home in homes)
+        return f"unknown key here (it belongs under {places})" if homes[0] else f"unknown key here (it belongs at {places})"
     if allowed:
         return f"unknown key (allowed: {', '.join(allowed)})"
     return "unknown key"

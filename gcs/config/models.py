@@ -145,6 +145,55 @@ class SimConfig(_Strict):
     battery_capacity_s: PositiveFloat = 420.0
 
 
+class ZenohConfig(_Strict):
+    """How the GCS joins the Zenoh network (see :class:`mocap.transport.ZenohSettings`).
+
+    The default is a peer on loopback with multicast scouting off, so nothing
+    leaves the machine unless endpoints say so.
+    """
+
+    mode: Literal["peer", "client"] = "peer"
+    listen: list[str] = Field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
+    connect: list[str] = Field(default_factory=list)
+    router: str | None = None
+    multicast_scouting: bool = False
+    tls_root_ca: str | None = None
+    tls_cert: str | None = None
+    tls_key: str | None = None
+    tls_mutual: bool = False
+    user: str | None = None
+    password: str | None = None
+
+
+class MocapSimConfig(_Strict):
+    """A simulated motion-capture system for simulated vehicles.
+
+    The GCS publishes the simulator's true poses; a separate process (started
+    by the mission when ``spawn`` is true, or by hand with ``flysafe mocap
+    sim``) degrades them as a real system would and publishes them back as
+    mocap poses, so they cross Zenoh between processes.
+    """
+
+    enabled: bool = False
+    spawn: bool = True
+    rate_hz: PositiveFloat = 100.0
+    noise_m: NonNegativeFloat = 0.0
+    latency_ms: NonNegativeFloat = 0.0
+    dropout: Annotated[float, Field(ge=0, lt=1)] = 0.0
+
+
+class MocapConfig(_Strict):
+    """Where mocap poses come from, when ``pose_source`` is ``mocap``."""
+
+    prefix: str = "flysafe/mocap"
+    zenoh: ZenohConfig = Field(default_factory=ZenohConfig)
+    forward_to_vehicles: bool = False
+    max_speed_mps: PositiveFloat = 5.0
+    jump_tolerance_m: NonNegativeFloat = 0.1
+    first_pose_timeout_s: PositiveFloat = 10.0
+    simulate: MocapSimConfig = Field(default_factory=MocapSimConfig)
+
+
 class LogConfig(_Strict):
     """Where the flight log goes; ``{name}`` and ``{time}`` are filled in."""
 
@@ -166,6 +215,7 @@ class MissionConfig(_Strict):
     takeoff: TakeoffConfig = Field(default_factory=TakeoffConfig)
     sim: SimConfig = Field(default_factory=SimConfig)
     pose_source: Literal["telemetry", "mocap"] = "telemetry"
+    mocap: MocapConfig = Field(default_factory=MocapConfig)
     log: LogConfig = Field(default_factory=LogConfig)
 
     @model_validator(mode="after")

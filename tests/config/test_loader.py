@@ -56,7 +56,8 @@ def test_unknown_key_without_a_close_name_lists_the_allowed_keys() -> None:
 
 
 def test_key_in_the_wrong_section_names_its_section() -> None:
-    assert problems_of(with_lines("rate_hz: 20")) == ["rate_hz: unknown key here (it belongs under 'loop')"]
+    assert problems_of(with_lines("rate_hz: 20")) == ["rate_hz: unknown key here (it belongs under 'loop' or 'mocap.simulate')"]
+    assert problems_of(with_lines("detection_radius_m: 1")) == ["detection_radius_m: unknown key here (it belongs under 'goals')"]
 
 
 def test_unknown_key_in_a_list_entry() -> None:
