@@ -351,6 +351,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     parser = argparse.ArgumentParser(prog="python -m mocap.bridge", description="Publish motion-capture poses over Zenoh.")
     add_bridge_arguments(parser)
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     return run_bridge_command(args)

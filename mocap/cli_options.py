@@ -116,7 +116,6 @@ def add_bridge_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mocap-option", action="append", default=[], metavar="KEY=VALUE", help="extra libmotioncapture option")
     parser.add_argument("--stats-json", metavar="PATH", help="write the bridge statistics here at exit")
     parser.add_argument("--print-endpoints", action="store_true", help="print the endpoints this bridge listens on, then publish")
-    parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
     add_zenoh_arguments(parser)
 
 

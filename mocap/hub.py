@@ -62,6 +62,8 @@ log = logging.getLogger(__name__)
 #: Batches at least this long are decoded with numpy (decode_valid); shorter
 #: ones pose by pose (decode_pose), which is cheaper below this size.
 BATCH_DECODE_MIN = 32
+#: Latencies are added to the histogram in chunks of about this many (bounded memory).
+LATENCY_FLUSH_COUNT = 4096
 
 
 class HubClock(Protocol):
@@ -221,6 +223,8 @@ class MocapHub:
         self._rejected = {reason: 0 for reason in RejectReason}
         self._latency_histogram = LogHistogram()
         self._latency_max_s = -math.inf
+        self._pending_latency_s: list[np.ndarray] = []
+        self._pending_latency_count = 0
 
         if bodies is not None:
             vehicles_seen: dict[str, str] = {}
@@ -350,18 +354,24 @@ class MocapHub:
         # Key check and body lookup: one string compare and dict access per pose, the rest in numpy.
         head = self._key_head
         slot_of = self._slot_of_body
-        slots_list = [slot_of.get(body, 0) for body in valid.bodies]
-        for position, (row, body) in enumerate(zip(rows, valid.bodies)):
-            key = items[row][0]
+        bodies = valid.bodies
+        slots_list = [slot_of.get(body, 0) for body in bodies]
+        keys = [items[row][0] for row in rows]
+        suspects = [
+            position
+            for position, (key, body, slot) in enumerate(zip(keys, bodies, slots_list))
+            if slot == 0 or (key is not None and key != head + body)
+        ]
+        for position in suspects:
+            key, body = keys[position], bodies[position]
             if key is not None and key != head + body:
                 self._reject(RejectReason.KEY_MISMATCH, key)
                 slots_list[position] = -1
-            elif slots_list[position] == 0:
-                if self._mapping_fixed:
-                    self._reject(RejectReason.UNKNOWN_BODY, key)
-                    slots_list[position] = -1
-                else:
-                    slots_list[position] = slot_of.get(body) or self._new_slot(body, body)
+            elif self._mapping_fixed:
+                self._reject(RejectReason.UNKNOWN_BODY, key)
+                slots_list[position] = -1
+            else:
+                slots_list[position] = slot_of.get(body) or self._new_slot(body, body)
         slots = np.array(slots_list, dtype=np.intp)
         known = slots > 0
         if not known.any():
@@ -383,8 +393,10 @@ class MocapHub:
         # Latency: source time to now, when these poses become visible to readers.
         latency_s = (self._wall_time_ns() - stamp_ns[taken]) * 1e-9
         self._table.record_latency(accepted_slots, latency_s)
-        self._latency_histogram.add_many(latency_s)
-        self._latency_max_s = max(self._latency_max_s, float(latency_s.max()))
+        self._pending_latency_s.append(latency_s)
+        self._pending_latency_count += latency_s.size
+        if self._pending_latency_count >= LATENCY_FLUSH_COUNT:
+            self._flush_latency()
         if not self._listeners:
             return AcceptedPoses((), (), stamp_ns[taken], positions_m[taken], orientations_wxyz[taken], receive_s[taken])
         slot_list = accepted_slots.tolist()
@@ -533,7 +545,17 @@ class MocapHub:
             last_receive_time_s=float(t.receive_s[slot]) if received else None,
         )
 
+    def _flush_latency(self) -> None:
+        if not self._pending_latency_s:
+            return
+        latency_s = np.concatenate(self._pending_latency_s)
+        self._pending_latency_s.clear()
+        self._pending_latency_count = 0
+        self._latency_histogram.add_many(latency_s)
+        self._latency_max_s = max(self._latency_max_s, float(latency_s.max()))
+
     def stats(self) -> HubStats:
+        self._flush_latency()
         now_s = self._clock.now_s()
         return HubStats(
             received=self._received,
@@ -548,6 +570,8 @@ class MocapHub:
 
     def reset_latency(self) -> None:
         """Forget latency quantiles (e.g. after a warm-up)."""
+        self._pending_latency_s.clear()
+        self._pending_latency_count = 0
         self._latency_histogram.reset()
         self._latency_max_s = -math.inf
 

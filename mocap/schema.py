@@ -518,11 +518,12 @@ def _decode_buffer(buffer: bytes, now_ns: int | np.ndarray | None, future_tolera
         ~finite,
         non_unit,
     ]
-    choices = [_CODE[r] for r in DECODE_REASONS[1:6]]
     if now_ns is not None:
         conditions.append(stamps > np.asarray(now_ns, dtype=np.int64) + np.int64(future_tolerance_ns))
-        choices.append(_CODE[RejectReason.FUTURE_TIMESTAMP])
-    codes = np.select(conditions, choices, 0).astype(np.uint8)
+    # The first failing check names the reason: assign in reverse so earlier checks win.
+    codes = np.zeros(count, dtype=np.uint8)
+    for code, failed in reversed(list(enumerate(conditions, start=_CODE[RejectReason.BAD_MAGIC]))):
+        codes[failed] = code
     ok = codes == 0
     all_ok = bool(ok.all())
     pick = slice(None) if all_ok else ok

@@ -36,6 +36,13 @@ class MocapLink:
     def is_open(self) -> bool:
         return self._session is not None
 
+    @property
+    def session(self) -> Any:
+        """The open Zenoh session, for publishing on the same link."""
+        if self._session is None:
+            raise RuntimeError("MocapLink is not open")
+        return self._session
+
     def open(self, loop: asyncio.AbstractEventLoop | None = None) -> None:
         if self._session is not None:
             return

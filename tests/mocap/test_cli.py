@@ -20,6 +20,7 @@ POSE_LINE = re.compile(
 
 def parser() -> argparse.ArgumentParser:
     root = argparse.ArgumentParser(prog="flysafe")
+    root.add_argument("-v", "--verbose", action="count", default=0)  # as the main CLI has
     add_mocap_commands(root.add_subparsers(dest="command", required=True))
     return root
 
@@ -32,8 +33,8 @@ def run(argv: list[str]) -> int:
 def test_subcommands_are_wired_to_handlers():
     args = parser().parse_args(["mocap", "bridge", "--system", "mock", "--bodies", "cf1", "--rate-hz", "50", "--connect", "tcp/127.0.0.1:7447"])
     assert args.func is cmd_bridge and args.system == "mock" and args.rate_hz == 50.0 and args.connect == ["tcp/127.0.0.1:7447"]
-    args = parser().parse_args(["mocap", "echo", "--count", "3", "--prefix", "lab/mocap"])
-    assert args.func is cmd_echo and args.count == 3 and args.prefix == "lab/mocap"
+    args = parser().parse_args(["-vv", "mocap", "echo", "--count", "3", "--prefix", "lab/mocap"])
+    assert args.func is cmd_echo and args.count == 3 and args.prefix == "lab/mocap" and args.verbose == 2
     with pytest.raises(SystemExit):
         parser().parse_args(["mocap", "bridge", "--system", "kinect"])
 
