@@ -144,3 +144,19 @@ async def test_frame_batched_bridge_process_feeds_the_hub(tmp_path, stop_childre
     assert all(b.accepted == 60 and b.lost == 0 for b in stats.bodies)
     positions, _ = hub.snapshot(bodies)
     assert np.isfinite(positions).all()
+
+
+async def test_link_session_is_shared_and_closed():
+    hub = MocapHub(WallClock())
+    link = MocapLink(hub)
+    try:
+        link.session
+    except RuntimeError:
+        pass
+    else:
+        raise AssertionError("a closed link has no session")
+    async with link:
+        assert link.is_open
+        link.session.put("flysafe/mocap/cf1", encode_pose(MocapPose("cf1", time.time_ns(), (0.0, 0.0, 1.0))))
+        assert await wait_until(lambda: hub.accepted == 1)
+    assert not link.is_open
