@@ -38,13 +38,6 @@ class MocapLink:
 
     @property
     def session(self) -> Any:
-        """The open Zenoh session (for publishing on it too); RuntimeError if not open."""
-        if self._session is None:
-            raise RuntimeError("MocapLink is not open")
-        return self._session
-
-    @property
-    def session(self) -> Any:
         """The open Zenoh session, for publishing on the same link."""
         if self._session is None:
             raise RuntimeError("MocapLink is not open")
