@@ -88,13 +88,19 @@ class SimClock:
         start_s: initial time.
         realtime: pace simulated time against the wall clock (for watching a
             simulated flight); ``False`` runs as fast as the machine allows.
+        realtime_step_s: in real time, time moves in steps of at most this,
+            so steppers (the physics, its telemetry) run at an even pace
+            instead of in bursts between far-apart deadlines.
         max_settle_yields: bound on the event-loop turns given to ready tasks
             before time jumps (guards against a task that never waits).
     """
 
-    def __init__(self, start_s: float = 0.0, *, realtime: bool = False, max_settle_yields: int = 1000) -> None:
+    def __init__(
+        self, start_s: float = 0.0, *, realtime: bool = False, realtime_step_s: float = 0.005, max_settle_yields: int = 1000
+    ) -> None:
         self._now_s = float(start_s)
         self._realtime = realtime
+        self._realtime_step_s = realtime_step_s
         self._max_settle_yields = max_settle_yields
         self._waiters: list[tuple[float, int, asyncio.Future[None]]] = []
         self._sequence = itertools.count()
@@ -166,6 +172,7 @@ class SimClock:
                 return
             deadline_s = self._waiters[0][0]
             if self._realtime:
+                deadline_s = min(deadline_s, self._now_s + self._realtime_step_s)
                 await self._pace_to(deadline_s)
             self.advance_to(deadline_s)
 

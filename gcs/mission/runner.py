@@ -39,6 +39,7 @@ from gcs.events import Collision, DriverFault, GoalFound, MissionEnded, PhaseCha
 from gcs.log.path import expand_log_path
 from gcs.log.records import TickRecord
 from gcs.log.writer import FlightLogWriter
+from gcs.mission.mocap_poses import MocapPoses, MocapUnavailable
 from gcs.mission.placement import floor_positions
 from gcs.mission.summary import RunSummary
 from gcs.mission.timing import TickTimer
@@ -105,6 +106,8 @@ class Mission:
             raise MissionSetupError("--fast needs every vehicle to be simulated (driver: sim)")
         if clock is None:
             clock = SimClock(realtime=not fast) if all_simulated else WallClock()
+        if fast and config.pose_source == "mocap":
+            raise MissionSetupError("poses over Zenoh arrive in real time: fly pose_source mocap without --fast")
         self.clock = clock
         self.bus = TelemetryBus(clock)
         placement_rng, self._algorithm_rng, self._world_rng = np.random.default_rng(config.seed).spawn(3)
@@ -118,6 +121,7 @@ class Mission:
         self.drivers: list[Driver] = list(drivers) if drivers is not None else self._build_drivers(placement_rng)
         if len(self.drivers) != len(self.vehicle_ids):
             raise MissionSetupError(f"{len(self.drivers)} drivers for {len(self.vehicle_ids)} vehicles")
+        self.mocap = MocapPoses(config, clock, config.seed) if config.pose_source == "mocap" else None
         self.supervisor = Supervisor(config.safety, config.arena, config.period_s, config.separation_m)
         self._supervisor_state = self.supervisor.initial_state(len(self.vehicle_ids))
         self._applied = np.full(len(self.vehicle_ids), int(Command.FLY))
@@ -235,6 +239,8 @@ class Mission:
         try:
             self._enter(Phase.CONNECT)
             await self._all("connect", [driver.connect() for driver in self.drivers])
+            if self.mocap is not None:
+                await self.mocap.start(self.world, self.drivers)
             self._check_abort()
             self._enter(Phase.ARM)
             await self._all("arm", [driver.arm() for driver in self.drivers])
@@ -248,7 +254,7 @@ class Mission:
         except _Abort as abort:
             outcome = "aborted"
             self._notes.append(f"aborted: {abort}")
-        except (DriverError, asyncio.TimeoutError) as error:
+        except (DriverError, MocapUnavailable, asyncio.TimeoutError) as error:
             outcome = "failed"
             self._notes.append(f"failed: {error}")
             log.error("mission failed: %s", error)
@@ -257,6 +263,8 @@ class Mission:
                 self._enter(Phase.LAND)
                 await self._land_everything()
             await asyncio.gather(*(driver.close() for driver in self.drivers), return_exceptions=True)
+            if self.mocap is not None:
+                self.mocap.close()
             self._enter(Phase.DONE)
             self.bus.publish_event(MissionEnded(self.clock.now_s(), None, f"mission {outcome}", outcome))
             summary = self._summary(outcome)
@@ -297,9 +305,10 @@ class Mission:
             if paced:
                 self._timer.record_lag((tick_start - wall_start) - (now_s - start_s))
             telemetry = self.bus.arrays(self.vehicle_ids)
-            known = np.all(np.isfinite(telemetry.positions_m), axis=-1)
-            last_position = np.where(known[:, None], telemetry.positions_m, last_position)
-            fresh = known & (telemetry.age_s <= self.config.safety.pose_timeout_s) & ~self._faulted
+            positions_m, pose_age_s = self._poses(telemetry)
+            known = np.all(np.isfinite(positions_m), axis=-1)
+            last_position = np.where(known[:, None], positions_m, last_position)
+            fresh = known & (pose_age_s <= self.config.safety.pose_timeout_s) & ~self._faulted
             observation = search.observe(step, last_position, fresh)
             if observation.found_goal_index is not None:
                 self._goal_found_event(observation.found_goal_index, step, last_position, now_s)
@@ -311,7 +320,7 @@ class Mission:
                 vehicle_ids=self.vehicle_ids,
                 positions_m=last_position,
                 velocities_mps=telemetry.velocities_mps,
-                pose_age_s=np.where(known, telemetry.age_s, np.inf),
+                pose_age_s=np.where(known, pose_age_s, np.inf),
                 link_ok=telemetry.link_ok & ~self._faulted,
                 airborne=telemetry.airborne & ~self._faulted,
             )
@@ -347,6 +356,12 @@ class Mission:
             await self.clock.sleep_until(start_s + (step + 1) * period_s)
         self._step = self.config.loop.max_steps
         return "timeout"
+
+    def _poses(self, telemetry) -> tuple[np.ndarray, np.ndarray]:
+        """Positions and their ages from the mission's pose source."""
+        if self.mocap is not None:
+            return self.mocap.snapshot(self.vehicle_ids)
+        return telemetry.positions_m, telemetry.age_s
 
     @property
     def _paced_by_wall_clock(self) -> bool:
@@ -450,4 +465,5 @@ class Mission:
             tick=self._timer.stats(),
             log_path=str(self._log_path) if self._log_path else None,
             notes=list(self._notes),
+            mocap=self.mocap.stats_record() if self.mocap is not None else None,
         )

@@ -32,6 +32,7 @@ class RunSummary:
     tick: TickStats
     log_path: str | None = None
     notes: list[str] = field(default_factory=list)
+    mocap: dict[str, Any] | None = None
 
     @property
     def goals_found(self) -> int:
@@ -61,6 +62,9 @@ class RunSummary:
         ]
         if self.tick.late_ticks or self.tick.max_lag_ms > 0:
             lines.append(f"real time    {self.tick.late_ticks} ticks started late, at most {self.tick.max_lag_ms:.1f} ms behind schedule")
+        if self.mocap is not None:
+            rejected = ", ".join(f"{reason} {count}" for reason, count in sorted(self.mocap["rejected"].items()) if count) or "none"
+            lines.append(f"mocap        {self.mocap['accepted']} of {self.mocap['received']} poses accepted; rejected: {rejected}")
         if self.log_path:
             lines.append(f"flight log   {self.log_path}")
         lines.extend(f"note         {note}" for note in self.notes)

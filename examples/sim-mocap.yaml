@@ -1,0 +1,53 @@
+# The paper's two-goal search flown on motion-capture poses that cross Zenoh
+# between processes: the GCS publishes the simulator's true poses, a separate
+# simulated mocap system (python -m mocap.simulated, started by the mission)
+# adds noise, latency and dropouts and publishes them back as mocap poses,
+# and the mission flies on those.
+# Run it with:  flysafe run examples/sim-mocap.yaml      (real time: Zenoh poses arrive in real time)
+
+name: sim-mocap
+seed: 1
+
+arena: {min_m: [0.0, 0.0, 0.0], max_m: [10.0, 10.0, 5.0]}
+
+vehicles:                     # mocap_body: the rigid-body name the mocap system reports (default: the id)
+  - {id: sim1, driver: sim, mocap_body: cf1}
+  - {id: sim2, driver: sim, mocap_body: cf2}
+  - {id: sim3, driver: sim, mocap_body: cf3}
+  - {id: sim4, driver: sim, mocap_body: cf4}
+  - {id: sim5, driver: sim, mocap_body: cf5}
+
+goals:
+  positions_m: [[3.0, 5.0, 2.5], [7.0, 5.0, 2.5]]
+  detection_radius_m: 0.25
+
+algorithm: {name: ffpso-grav, preset: simulation}
+loop: {rate_hz: 10.0, max_steps: 1200}
+takeoff: {height_m: 1.0, duration_s: 2.0}
+
+pose_source: mocap            # positions come from the mocap hub, not from the vehicles' telemetry
+
+mocap:
+  prefix: flysafe/mocap       # poses arrive under <prefix>/<body>
+  zenoh:                      # a peer on loopback, multicast scouting off
+    mode: peer
+    listen: ["tcp/127.0.0.1:0"]   # port 0: any free port (the simulated mocap process is told which)
+    connect: []
+  forward_to_vehicles: true   # every accepted pose also goes to the vehicle's estimator (send_external_pose)
+  max_speed_mps: 5.0          # a pose that moved faster than this since the last one is rejected as a jump
+  jump_tolerance_m: 0.1
+  first_pose_timeout_s: 10.0  # nothing is armed until every vehicle has a pose
+  simulate:                   # the simulated mocap system
+    enabled: true
+    spawn: true               # start it as a separate process (false: run `flysafe mocap sim` yourself)
+    rate_hz: 100.0            # camera frame rate
+    noise_m: 0.002            # Gaussian position noise, standard deviation
+    latency_ms: 8.0           # from the cameras' exposure to the pose on the network
+    dropout: 0.01             # share of frames lost per body
+
+safety:
+  pose_timeout_s: 0.5         # a vehicle whose pose is older than this is held in place
+  pose_loss_land_s: 2.0       # ... and landed when the pose has not come back after this long
+
+sim: {pose_noise_m: 0.0}      # the noise comes from the simulated mocap system
+log: {path: "logs/{name}-{time}.mcap"}
