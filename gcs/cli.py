@@ -130,8 +130,10 @@ def build_parser() -> argparse.ArgumentParser:
 def _add_optional_commands(commands) -> None:
     """Sub-commands that live in their own modules."""
     from gcs.cli_experiment import add_experiment_commands
+    from gcs.cli_mocap import add_mocap_commands
 
     add_experiment_commands(commands)
+    add_mocap_commands(commands)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

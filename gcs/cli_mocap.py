@@ -5,6 +5,11 @@
   every rigid body on ``<prefix>/<body>``.
 - ``flysafe mocap echo --count 10`` prints poses as they arrive and exits
   after N; refused samples are reported on stderr with their reason.
+- ``flysafe mocap sim MISSION --noise-m 0.002 --latency-ms 8 --dropout 0.01``
+  is the simulated mocap system of a simulated mission run with
+  ``mocap.simulate.spawn: false``: it connects to the mission's Zenoh
+  endpoint, takes the simulator's true poses and publishes what cameras
+  would report.
 """
 
 from __future__ import annotations
@@ -43,7 +48,7 @@ ECHO_FUTURE_TOLERANCE_S = 0.1
 def add_mocap_commands(subparsers: Any) -> None:
     """Add ``mocap bridge`` and ``mocap echo`` to an argparse subparsers object."""
     mocap = subparsers.add_parser("mocap", help="motion capture over Zenoh", description=__doc__.split("\n\n")[0])
-    commands = mocap.add_subparsers(dest="mocap_command", metavar="{bridge,echo}")
+    commands = mocap.add_subparsers(dest="mocap_command", metavar="{bridge,echo,sim}")
     mocap.set_defaults(func=lambda args: _missing_subcommand(mocap))
 
     bridge = commands.add_parser(
@@ -53,6 +58,7 @@ def add_mocap_commands(subparsers: Any) -> None:
     )
     add_bridge_arguments(bridge)
     bridge.set_defaults(func=cmd_bridge)
+    _add_sim_command(commands)
 
     echo = commands.add_parser(
         "echo", help="print mocap poses as they arrive", description="Print poses arriving under <prefix>/** ."
@@ -63,6 +69,52 @@ def add_mocap_commands(subparsers: Any) -> None:
     echo.add_argument("--print-endpoints", action="store_true", help="print the endpoints this listens on first")
     add_zenoh_arguments(echo)
     echo.set_defaults(func=cmd_echo)
+
+
+def _add_sim_command(commands: Any) -> None:
+    sim = commands.add_parser(
+        "sim",
+        help="the simulated mocap system of a simulated mission",
+        description="Take a simulated mission's true poses and publish them as a motion-capture system would.",
+    )
+    sim.add_argument("mission", help="the mission file (its mocap section gives the Zenoh endpoint and defaults)")
+    sim.add_argument("--noise-m", type=float, default=None, help="position noise, standard deviation (default: the mission's)")
+    sim.add_argument("--latency-ms", type=float, default=None, help="latency (default: the mission's)")
+    sim.add_argument("--dropout", type=float, default=None, help="share of frames lost (default: the mission's)")
+    sim.add_argument("--rate-hz", type=float, default=None, help="camera frame rate (default: the mission's)")
+    sim.add_argument("--seconds", type=float, default=None, help="stop after this long (default: until Ctrl-C)")
+    sim.set_defaults(func=cmd_sim)
+
+
+def cmd_sim(args: argparse.Namespace) -> int:
+    from gcs.config.loader import MissionFileError, load_mission
+    from gcs.mission.mocap_poses import zenoh_settings
+    from mocap.simulated import Imperfections, run
+
+    try:
+        mission = load_mission(args.mission)
+    except MissionFileError as error:
+        print(f"error: {error.report()}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    simulate = mission.mocap.simulate
+    endpoints = [endpoint for endpoint in mission.mocap.zenoh.listen if not endpoint.endswith(":0")]
+    if not endpoints:
+        print("error: mocap.zenoh.listen in the mission has no fixed port to connect to (port 0 is chosen at run time)", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        imperfections = Imperfections(
+            rate_hz=simulate.rate_hz if args.rate_hz is None else args.rate_hz,
+            noise_m=simulate.noise_m if args.noise_m is None else args.noise_m,
+            latency_s=(simulate.latency_ms if args.latency_ms is None else args.latency_ms) / 1e3,
+            dropout=simulate.dropout if args.dropout is None else args.dropout,
+        )
+        settings = zenoh_settings(mission.mocap.zenoh.model_copy(update={"listen": [], "connect": endpoints}))
+    except (ValueError, MocapError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    system = run(settings, imperfections, mission.seed, mocap_prefix=mission.mocap.prefix, duration_s=args.seconds)
+    print(f"simulated mocap: {system.truth_received} true poses in, {system.published} published, {system.dropped} dropped")
+    return EXIT_OK
 
 
 def _missing_subcommand(parser: argparse.ArgumentParser) -> int:

@@ -314,6 +314,9 @@ class Mission:
                 self._goal_found_event(observation.found_goal_index, step, last_position, now_s)
             if search.finished:
                 return "success"
+            if not telemetry.airborne.any():
+                self._notes.append(f"no vehicle left in the air at step {step}")
+                return "failed"
             desired = search.desired_velocity(last_position, previous_velocity)
             snapshot = SwarmSnapshot(
                 time_s=now_s,
