@@ -34,23 +34,11 @@ class MocapUnavailable(RuntimeError):
 
 
 def zenoh_settings(config: ZenohConfig, adminspace: bool = False):
-    """The mission's Zenoh section as the transport's settings."""
+    """The mission's Zenoh section as the transport's settings (the same fields)."""
     from mocap.transport import ZenohSettings
 
-    return ZenohSettings(
-        mode=config.mode,
-        listen=tuple(config.listen),
-        connect=tuple(config.connect),
-        router=config.router,
-        multicast_scouting=config.multicast_scouting,
-        tls_root_ca=config.tls_root_ca,
-        tls_cert=config.tls_cert,
-        tls_key=config.tls_key,
-        tls_mutual=config.tls_mutual,
-        user=config.user,
-        password=config.password,
-        adminspace=adminspace,
-    )
+    fields = config.model_dump()
+    return ZenohSettings(**{**fields, "listen": tuple(fields["listen"]), "connect": tuple(fields["connect"])}, adminspace=adminspace)
 
 
 def body_map(config: MissionConfig) -> dict[str, str]:
