@@ -162,6 +162,7 @@ class MavlinkDriver(Driver):
         self._intent = Intent.IDLE
         self._setpoint: _Setpoint | None = None
         self._stream_since_s = math.inf
+        self._next_setpoint_s = -math.inf
         self._last_set_velocity_s = -math.inf
         self._vehicle_failsafe = False
         self._expected_kinds: frozenset[ModeKind] = frozenset()
@@ -473,6 +474,7 @@ class MavlinkDriver(Driver):
         self._setpoint = _Setpoint(velocity_ned_mps=enu_to_ned(velocity))
         self._last_set_velocity_s = self.context.clock.now_s()
         self._intent = Intent.TRACK
+        self._send_setpoint(self._last_set_velocity_s)
         if self._telemetry.mode.kind is not ModeKind.OFFBOARD:
             await self._set_mode("set_velocity", self._flavour.offboard_custom)
         if started:
@@ -603,6 +605,7 @@ class MavlinkDriver(Driver):
     def _hold_here(self) -> None:
         self._setpoint = _Setpoint(position_ned_m=self._here_ned())
         self._intent = Intent.HOLD
+        self._send_setpoint(self.context.clock.now_s())
 
     def _here_ned(self) -> np.ndarray:
         return world_to_local_ned(self._telemetry.position_m, self._origin_m)
@@ -635,21 +638,24 @@ class MavlinkDriver(Driver):
     # ------------------------------------------------------------- stream
 
     async def _stream(self) -> None:
-        """The driver's own beat: setpoints at ``stream_rate_hz`` and both watchdogs."""
+        """The driver's own beat: setpoints at ``stream_rate_hz`` and both watchdogs.
+
+        A new setpoint goes out at once (:meth:`set_velocity`, :meth:`hold`)
+        and restarts the period, so the stream never has a gap longer than
+        one period and a change never waits for the next beat.
+        """
         clock = self.context.clock
         period_s = 1.0 / self.stream_rate_hz
-        next_s = clock.now_s()
         while True:
             now_s = clock.now_s()
             self._watch_link(now_s)
             self._watch_setpoints(now_s)
-            self._send_setpoint(now_s)
-            next_s += period_s
-            if next_s <= now_s:
-                next_s = now_s + period_s
-            await clock.sleep_until(next_s)
+            if now_s >= self._next_setpoint_s - 1e-9:
+                self._send_setpoint(now_s)
+            await clock.sleep_until(min(self._next_setpoint_s, now_s + period_s))
 
     def _send_setpoint(self, now_s: float) -> None:
+        self._next_setpoint_s = now_s + 1.0 / self.stream_rate_hz
         setpoint = self._setpoint
         link = self._link
         if setpoint is None or link is None or not link.is_open:

@@ -36,3 +36,26 @@ def px4_ports(count: int, gcs_base_port: int = PX4_GCS_BASE_PORT) -> list[tuple[
     if gcs_base_port < 1024 or gcs_base_port + PX4_VEHICLE_PORT_OFFSET + count - 1 > 65535:
         raise SimConfigError(f"base port must leave ports {gcs_base_port}..{gcs_base_port + PX4_VEHICLE_PORT_OFFSET + count - 1} within 1024..65535")
     return [(gcs_base_port + PX4_VEHICLE_PORT_OFFSET + i, gcs_base_port + i) for i in range(count)]
+
+
+def random_floor_positions(count: int, arena_min_m: np.ndarray, arena_max_m: np.ndarray, spacing_m: float, margin_m: float, rng: np.random.Generator) -> np.ndarray:
+    """``count`` random floor positions at least ``spacing_m`` apart, ``margin_m`` from the walls.
+
+    The inset floor is cut into square cells 1.5 times the spacing; each
+    vehicle takes a distinct random cell and a random spot in its central
+    third, so any two are at least ``spacing_m`` apart.
+    """
+    if count < 1:
+        raise SimConfigError(f"count must be at least 1, got {count}")
+    if not (math.isfinite(spacing_m) and spacing_m > 0):
+        raise SimConfigError(f"spacing_m must be a finite number > 0, got {spacing_m!r}")
+    low = np.asarray(arena_min_m, dtype=float)[:2] + margin_m
+    high = np.asarray(arena_max_m, dtype=float)[:2] - margin_m
+    cell_m = 1.5 * spacing_m
+    cells = np.maximum(np.floor((high - low) / cell_m).astype(int), 0)
+    if int(np.prod(cells)) < count:
+        raise SimConfigError(f"{count} vehicles {spacing_m:g} m apart do not fit on the {high[0] - low[0]:g} x {high[1] - low[1]:g} m floor")
+    chosen = rng.choice(int(np.prod(cells)), size=count, replace=False)
+    corners = low + cell_m * np.stack([chosen % cells[0], chosen // cells[0]], axis=-1)
+    xy = corners + cell_m * (1.0 + rng.random((count, 2))) / 3.0
+    return np.column_stack([xy, np.full(count, float(np.asarray(arena_min_m, dtype=float)[2]))])

@@ -1,0 +1,71 @@
+# The paper's two-goal search (section IV-A) flown over MAVLink: three PX4
+# SITL vehicles speak MAVLink 2 over UDP on 127.0.0.1, exactly as PX4's own
+# SITL instances do, and the GCS flies them as it would real ones.
+# Run it with two commands, in two terminals:
+#   flysafe sim mavlink --count 3 --autopilot px4     # the vehicles (Ctrl-C stops them, prints the collision count)
+#   flysafe run examples/sim-mavlink.yaml             # the mission, in real time
+# Pointed at real vehicles, only the addresses (and system ids) change.
+
+name: sim-mavlink             # mission name; fills {name} in the log path
+seed: 1                       # seeds the algorithm's random draws (the vehicles start where the SITL puts them)
+
+arena:                        # the flight volume, an axis-aligned box, world ENU metres (x east, y north, z up)
+  min_m: [0.0, 0.0, 0.0]      # lowest corner
+  max_m: [10.0, 10.0, 5.0]    # highest corner: 10 m x 10 m, 5 m tall (the paper's simulation arena)
+
+vehicles:                     # PX4 SITL instance i binds 127.0.0.1:14580+i and sends to 127.0.0.1:14540+i
+  - id: mav1                  # unique name, used in the UI and the flight log
+    driver: mavlink           # the MAVLink driver (PX4 or ArduPilot, found from the heartbeat)
+    address: udpin:127.0.0.1:14540   # a pymavlink connection string: listen where instance 0 sends
+    options:                  # MAVLink driver options (docs/mavlink.md lists them all)
+      system_id: 1            # the vehicle's MAVLink system id (PX4 SITL: instance + 1)
+  - id: mav2
+    driver: mavlink
+    address: udpin:127.0.0.1:14541
+    options:
+      system_id: 2
+  - id: mav3
+    driver: mavlink
+    address: udpin:127.0.0.1:14542
+    options:
+      system_id: 3
+
+goals:                        # the targets of the search
+  positions_m:                # searched in order; the second appears once the first is found
+    - [3.0, 5.0, 2.5]
+    - [7.0, 5.0, 2.5]
+  detection_radius_m: 0.25    # a goal counts as found when any vehicle comes this close
+
+algorithm:                    # which swarm algorithm steers the vehicles
+  name: ffpso-grav            # pso | pso-ca | ffpso-lin | ffpso-grav (equations 3-4, 6-7)
+  preset: simulation          # the paper's simulation hyperparameters: omega 1, theta1-3 1, S 0.4 m, p 1.5
+
+loop:                         # the centralised control loop (the drivers stream setpoints at 20 Hz on their own)
+  rate_hz: 10.0               # one algorithm step every 0.1 s
+  max_steps: 1200             # the paper's iteration limit; the mission stops here if goals remain
+
+takeoff:                      # before the search: every vehicle arms and climbs (PX4: in Offboard)
+  height_m: 1.0               # climb to this height above where each vehicle stands
+  duration_s: 2.0             # time allowed for the climb
+
+pose_source: telemetry        # positions come from the vehicles' LOCAL_POSITION_NED
+
+safety:                       # the safety supervisor; these are the defaults, written out
+  geofence_margin_m: 0.2      # the geofence is the arena shrunk by this margin
+  breach_action: return       # a vehicle outside the geofence: hold | return | land
+  return_speed_mps: 0.3       # speed of the return into the geofence
+  max_speed_mps: 1.0          # no setpoint is faster than this
+  max_accel_mps2: 4.0         # setpoints change no faster than this
+  floor_m: 0.3                # no vehicle is sent below this height during the search
+  ceiling_m: null             # null: the arena top (less the margin) is the ceiling
+  separation_m: null          # null: the algorithm's safety distance S (0.4 m here)
+  downdraft:                  # the paper's motor-thrust distance: no vehicle flies in the column below another
+    enabled: true             # false switches the downdraft rule off
+    vertical_m: 1.0           # depth of the exclusion column below each vehicle
+    radius_m: 0.3             # horizontal radius of that column
+  pose_timeout_s: 0.5         # a pose older than this is stale: the vehicle holds
+  pose_loss_land_s: 2.0       # no fresh pose for this long: the vehicle lands
+
+log:                          # the flight log; each link's MAVLink traffic goes to a .tlog beside it
+  enabled: true               # write an MCAP flight log (see docs/flight-log.md)
+  path: logs/{name}-{time}.mcap   # {name}: mission name, {time}: UTC start time as 20240131T142501Z

@@ -1,0 +1,180 @@
+"""``flysafe sim``: simulated vehicles that speak real protocols on 127.0.0.1.
+
+``flysafe sim mavlink --count N --autopilot px4|ardupilot [--base-port P]``
+starts N SITL vehicles (:mod:`sim.mavlink_sitl`) laid out as PX4's SITL
+instances are: vehicle i binds 127.0.0.1:P+40+i and sends to 127.0.0.1:P+i
+(P = 14540 by default, so any MAVLink client listening on 14540+i finds
+it). It runs until Ctrl-C (or ``--duration``), then prints the collision
+count of its world, which the GCS cannot know for vehicles it does not
+simulate itself. Also runnable as ``python -m gcs.cli_sim sim mavlink ...``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import logging
+import signal
+import sys
+from pathlib import Path
+from typing import Sequence
+
+log = logging.getLogger("flysafe.sim")
+
+EXIT_OK = 0
+EXIT_BAD_INPUT = 2
+
+
+def _vector3(text: str) -> tuple[float, float, float]:
+    try:
+        values = tuple(float(part) for part in text.replace(",", " ").split())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected 3 numbers, e.g. 10,10,5") from None
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected 3 numbers, e.g. 10,10,5")
+    return values  # type: ignore[return-value]
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--count {text!r}: expected a whole number") from None
+    if not 1 <= value <= 250:
+        raise argparse.ArgumentTypeError(f"--count {value}: must be within 1..250")
+    return value
+
+
+def _signing_key(text: str) -> bytes:
+    import hashlib
+    import re
+
+    if re.fullmatch(r"[0-9a-fA-F]{64}", text):
+        return bytes.fromhex(text)
+    return hashlib.sha256(text.encode("utf-8")).digest()
+
+
+def add_sim_commands(commands) -> None:
+    """Add ``sim mavlink`` to the ``flysafe`` sub-command parsers."""
+    from sim.mavlink_sitl.placement import PX4_GCS_BASE_PORT
+
+    sim = commands.add_parser("sim", help="simulated vehicles speaking real protocols on 127.0.0.1")
+    kinds = sim.add_subparsers(dest="sim", required=True)
+    mavlink = kinds.add_parser("mavlink", help="PX4 / ArduPilot SITL vehicles over MAVLink 2 on UDP")
+    mavlink.add_argument("--count", type=_count, default=1, help="number of vehicles (default 1)")
+    mavlink.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4", help="the autopilot they imitate (default px4)")
+    mavlink.add_argument("--base-port", type=int, default=PX4_GCS_BASE_PORT, help=f"GCS port of vehicle 0; vehicle i binds BASE+40+i and sends to BASE+i (default {PX4_GCS_BASE_PORT})")
+    mavlink.add_argument("--first-system-id", type=int, default=1, help="MAVLink system id of vehicle 0, then one more each (default 1)")
+    mavlink.add_argument("--arena-min", type=_vector3, default=(0.0, 0.0, 0.0), help="lowest arena corner, world ENU metres (default 0,0,0)")
+    mavlink.add_argument("--arena-max", type=_vector3, default=(10.0, 10.0, 5.0), help="highest arena corner (default 10,10,5: the paper's arena)")
+    mavlink.add_argument("--layout", choices=("random", "grid"), default="random", help="where the vehicles start on the floor (default random, from --seed)")
+    mavlink.add_argument("--spacing", type=float, default=1.5, help="least distance between start positions, metres (default 1.5)")
+    mavlink.add_argument("--seed", type=int, default=1, help="seed of the start positions and the pose noise (default 1)")
+    mavlink.add_argument("--pose-noise", type=float, default=0.01, help="standard deviation of the reported positions, metres (default 0.01: no estimator is exact)")
+    mavlink.add_argument("--battery-capacity-s", type=float, default=900.0, help="hover endurance of a full battery, seconds (default 900)")
+    mavlink.add_argument("--origin", choices=("world", "spawn"), default="world", help="local NED origin: the world origin (a shared frame) or each start point (default world)")
+    mavlink.add_argument("--signing-key", type=_signing_key, default=None, help="MAVLink 2 signing: 64 hex digits or a passphrase; unsigned input is then dropped")
+    mavlink.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="set an autopilot parameter on every vehicle (repeatable)")
+    mavlink.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)")
+    mavlink.add_argument("--stats", type=Path, default=None, help="write the link statistics as JSON to this file at exit")
+    mavlink.set_defaults(func=_cmd_sim_mavlink)
+
+
+def _parse_params(pairs: Sequence[str]) -> dict[str, float]:
+    params = {}
+    for pair in pairs:
+        name, equals, value = pair.partition("=")
+        try:
+            params[name.strip()] = float(value)
+        except ValueError:
+            raise ValueError(f"--param {pair!r}: expected NAME=NUMBER") from None
+        if not equals or not name.strip():
+            raise ValueError(f"--param {pair!r}: expected NAME=NUMBER")
+    return params
+
+
+def _cmd_sim_mavlink(args: argparse.Namespace) -> int:
+    from sim.errors import SimError
+
+    try:
+        params = _parse_params(args.param)
+        return asyncio.run(run_mavlink_sitl(args, params))
+    except (SimError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -> int:
+    """Run the SITL fleet on the wall clock until stopped; print what happened."""
+    import numpy as np
+
+    from sim.clock import WallClock
+    from sim.mavlink_sitl import Autopilot, SitlFleet, grid_positions, px4_ports, random_floor_positions
+    from sim.world import SimWorld
+
+    rng = np.random.default_rng(args.seed)
+    placement_rng, world_rng = rng.spawn(2)
+    clock = WallClock()
+    world = SimWorld(clock, args.arena_min, args.arena_max, rng=world_rng, pose_noise_m=args.pose_noise, battery_capacity_s=args.battery_capacity_s)
+    if args.layout == "grid":
+        positions = grid_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing)
+    else:
+        positions = random_floor_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing, 0.5, placement_rng)
+    ports = px4_ports(args.count, args.base_port)
+    autopilot = Autopilot(args.autopilot)
+    fleet = SitlFleet(world, autopilot, positions, ports=ports, first_system_id=args.first_system_id, signing_key=args.signing_key, origin=args.origin, params=params)
+    fleet.start()
+    stop = asyncio.Event()
+    _install_stop_signals(stop)
+    name = "PX4" if autopilot is Autopilot.PX4 else "ArduCopter"
+    print(f"{args.count} {name} SITL vehicle(s) on 127.0.0.1 (Ctrl-C to stop):")
+    for index, (vehicle_port, gcs_port) in enumerate(ports):
+        east, north, _ = positions[index]
+        print(f"  {fleet.vehicle_ids[index]}: system {fleet.system_ids[index]}, binds {vehicle_port}, sends to {gcs_port}, starts at ({east:.2f}, {north:.2f})")
+    sys.stdout.flush()
+    try:
+        if args.duration is None:
+            await stop.wait()
+        else:
+            try:
+                await asyncio.wait_for(stop.wait(), timeout=args.duration)
+            except asyncio.TimeoutError:
+                pass
+    finally:
+        stats = fleet.stats()
+        fleet.close()
+        world.close()
+    print(f"collisions: {stats.collisions}")
+    for vehicle in stats.vehicles:
+        print(
+            f"  {vehicle.vehicle_id}: {vehicle.setpoints} setpoints (longest gap {vehicle.setpoint_max_gap_s * 1000:.0f} ms), "
+            f"{vehicle.messages_lost} lost, {vehicle.malformed + vehicle.truncated} malformed, {vehicle.bad_signature} bad signatures"
+        )
+    if args.stats is not None:
+        args.stats.write_text(json.dumps(stats.to_record(), indent=2))
+    return EXIT_OK
+
+
+def _install_stop_signals(stop: asyncio.Event) -> None:
+    loop = asyncio.get_running_loop()
+    for signal_number in (signal.SIGINT, signal.SIGTERM):
+        try:
+            loop.add_signal_handler(signal_number, stop.set)
+        except (NotImplementedError, RuntimeError, ValueError):  # not the main thread, or no signals here
+            pass
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m gcs.cli_sim sim mavlink ...`` (the same as ``flysafe sim mavlink ...``)."""
+    parser = argparse.ArgumentParser(prog="flysafe")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging (-v info, -vv debug)")
+    commands = parser.add_subparsers(dest="command", required=True)
+    add_sim_commands(commands)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=max(logging.DEBUG, logging.WARNING - 10 * args.verbose), format="%(asctime)s %(levelname)-7s %(name)s: %(message)s")
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
