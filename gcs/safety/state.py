@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import types
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -14,10 +14,12 @@ from gcs.safety.pairs import pairs_of_keys
 RULES = (
     "speed_limit",
     "accel_limit",
+    "separation_guard",
     "geofence",
     "downdraft",
 )
-"""The rules that can change a setpoint, in the order they run."""
+"""The rules that can change a setpoint, in the order they run (a supervisor
+built with ``separation_guard=False`` runs all but ``separation_guard``)."""
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:
@@ -63,8 +65,8 @@ class SupervisorState:
         object.__setattr__(self, "operator_mode", OperatorMode(self.operator_mode))
 
     @classmethod
-    def initial(cls, vehicle_count: int) -> SupervisorState:
-        """The state before the first tick: nothing latched, nothing seen."""
+    def initial(cls, vehicle_count: int, rules: Sequence[str] = RULES) -> SupervisorState:
+        """The state before the first tick: nothing latched, nothing seen, no intervention of ``rules`` counted."""
         count = int(vehicle_count)
         if count < 0:
             raise ValueError(f"vehicle_count must be >= 0, got {vehicle_count}")
@@ -78,7 +80,7 @@ class SupervisorState:
             link_lost=np.zeros(count, dtype=bool),
             last_pose_time_s=np.full(count, np.nan),
             last_positions_m=np.full((count, 3), np.nan),
-            intervention_counts={rule: 0 for rule in RULES},
+            intervention_counts={rule: 0 for rule in rules},
             operator_mode=OperatorMode.NONE,
             malformed=np.zeros(count, dtype=bool),
         )

@@ -19,24 +19,38 @@ Order of the rules in :meth:`Supervisor.filter`, and why:
 2. Speed limit, then acceleration limit: shape the request into something a
    vehicle can track. Both are convex clips, so the acceleration step keeps
    the speed bound.
-3. Geofence: a vehicle outside flies back at ``return_speed_mps``
+3. Separation guard (:mod:`gcs.safety.guard`, rule ``separation_guard``): no
+   pair may close faster than it can still stop before ``d_min``, flying on
+   for a response time ``T`` and then braking at ``A``:
+   ``c <= c_max = sqrt(2 A (d - d_min - max(c, c_measured) T))``; pairs
+   inside ``d_min`` are set to open the gap. It changes setpoints *after* the
+   acceleration limit and may break it (safety before comfort: a vehicle that
+   must brake harder than ``max_accel_mps2`` allows is braked), never the
+   speed limit, and keeps every setpoint it changes inside the geofence box.
+   Vehicles flying back into the fence are obstacles to it (their return
+   velocity is what they will fly).
+4. Geofence: a vehicle outside flies back at ``return_speed_mps``
    (``breach_action`` RETURN); every setpoint is clipped per axis so the
    vehicle is still inside one period later.
-4. Downdraft exclusion (:mod:`gcs.safety.downdraft`), which re-enforces the
+5. Downdraft exclusion (:mod:`gcs.safety.downdraft`), which re-enforces the
    geofence box with every change it makes. The hard constraints come last
    because nothing after them may undo them; they may break the acceleration
-   limit (safety before smoothness) but never the speed limit.
-5. Separation monitor: watches positions and reports; it changes nothing.
+   limit (safety before smoothness) but never the speed limit. The downdraft
+   filter may change a guarded setpoint of a vehicle near a column (to escape
+   or avoid one); elsewhere the guard's output is final.
+6. Separation monitor: watches positions and reports; it changes nothing.
 
 Pairwise work: once per tick the supervisor finds the *near pairs*, every pair
-of known positions within the larger of the separation monitor's reach
-(``separation_m`` plus hysteresis) and, when the downdraft rule runs, the
-downdraft filter's near radius (the column's diagonal plus both vehicles'
-largest motion in one period), with :func:`gcs.safety.pairs.pairs_within`.
-Both rules read their pairs from that list (the downdraft filter searches
-again around the predictions of obstacles faster than the speed bound, if
-any). Each rule's module says why no pair it cares about can be missing. No
-``(N, N)`` array is built, so a tick costs about ``O(N log N + pairs)``.
+of known positions within the largest of the separation monitor's reach
+(``separation_m`` plus hysteresis), the guard's reach (``d_min`` plus the
+distance a pair closing at twice the speed limit needs to stop) and, when the
+downdraft rule runs, the downdraft filter's near radius (the column's
+diagonal plus both vehicles' largest motion in one period), with
+:func:`gcs.safety.pairs.pairs_within`. Every rule reads its pairs from that
+list (the guard and the downdraft filter search again around obstacles faster
+than the speed bound, if any). Each rule's module says why no pair it cares
+about can be missing. No ``(N, N)`` array is built, so a tick costs about
+``O(N log N + pairs)``.
 
 Commands combine by severity (``FLY < HOLD < LAND < STOP``): a latched LAND
 or STOP is never weakened. Vehicles on the ground get ``HOLD`` (stay put);
@@ -67,6 +81,7 @@ from gcs.safety.events import (
     as_vector3,
 )
 from gcs.safety.geofence import Geofence
+from gcs.safety.guard import SeparationGuard
 from gcs.safety.health import HealthMonitor
 from gcs.safety.inputs import clean_inputs
 from gcs.safety.limits import limit_acceleration, limit_speed
@@ -77,9 +92,19 @@ from gcs.safety.state import RULES, SupervisorState
 
 log = logging.getLogger(__name__)
 
+GUARD_DISTANCE_FRACTION = 0.5
+"""Default guard distance ``d_min`` as a fraction of ``separation_m``."""
+GUARD_DECEL_FRACTION = 1.0
+"""Default relative deceleration ``A`` of the guard as a fraction of ``max_accel_mps2``."""
+GUARD_VEHICLE_RESPONSE_S = 0.2
+"""How long a vehicle takes to follow a new velocity setpoint (the time constant of
+a small multirotor's velocity loop); the guard's default response time ``T`` is
+one supervisor period (the setpoint acts only after the next tick) plus this."""
+
 _RULE_REASONS = {
     "speed_limit": "speed clipped to max_speed_mps",
     "accel_limit": "change clipped to max_accel_mps2",
+    "separation_guard": "closing speed limited to what the pair can still brake",
     "geofence": "setpoint kept inside the geofence",
     "downdraft": "setpoint kept out of the downdraft columns",
 }
@@ -87,7 +112,7 @@ _RULE_REASONS = {
 
 @dataclass(frozen=True)
 class SetpointStages:
-    """A tick's setpoints after each rule ([request, speed, accel, geofence, downdraft]) and its near pairs."""
+    """A tick's setpoints after each rule (the request, then one per rule of :attr:`Supervisor.rules`) and its near pairs."""
 
     setpoints_mps: tuple[np.ndarray, ...]
     near_pairs: Pairs
@@ -125,6 +150,17 @@ class Supervisor:
     ``separation_m`` a close pair must get before it can warn again),
     ``max_fixup_rounds`` and ``projection_iterations`` (effort of the
     downdraft constraint solver before it falls back to stopping vehicles).
+
+    The separation guard (:mod:`gcs.safety.guard`) runs unless
+    ``separation_guard=False``: ``guard_distance_m`` is the distance it keeps
+    pairs from closing below (``d_min``, default ``GUARD_DISTANCE_FRACTION *
+    separation_m``), ``guard_decel_mps2`` the deceleration of a pair's
+    distance it plans with (``A``, default ``GUARD_DECEL_FRACTION *
+    max_accel_mps2``: two steered vehicles brake at half of it each),
+    ``guard_response_s`` the time a setpoint takes to act (``T``, default
+    ``period_s + GUARD_VEHICLE_RESPONSE_S``), ``guard_rounds`` the effort of its
+    solver before it falls back to stopping vehicles. Pairs inside ``d_min``
+    open at up to ``escape_speed_mps``.
     """
 
     def __init__(
@@ -138,6 +174,11 @@ class Supervisor:
         separation_hysteresis_m: float = 0.02,
         max_fixup_rounds: int = 8,
         projection_iterations: int = 4,
+        separation_guard: bool = True,
+        guard_distance_m: float | None = None,
+        guard_decel_mps2: float | None = None,
+        guard_response_s: float | None = None,
+        guard_rounds: int = 8,
     ) -> None:
         self.safety = safety
         self.arena = arena
@@ -151,6 +192,19 @@ class Supervisor:
         self.return_speed_mps = min(safety.return_speed_mps, safety.max_speed_mps)
         escape = safety.return_speed_mps if escape_speed_mps is None else _positive_finite(escape_speed_mps, "escape_speed_mps")
         self.escape_speed_mps = min(escape, safety.max_speed_mps)
+        if int(guard_rounds) < 1:
+            raise SafetySetupError(f"guard_rounds must be >= 1, got {guard_rounds!r}")
+        self.guard: SeparationGuard | None = None
+        if separation_guard:
+            self.guard = SeparationGuard(
+                guard_distance_m=GUARD_DISTANCE_FRACTION * self.separation_m if guard_distance_m is None else _positive_finite(guard_distance_m, "guard_distance_m"),
+                brake_decel_mps2=GUARD_DECEL_FRACTION * safety.max_accel_mps2 if guard_decel_mps2 is None else _positive_finite(guard_decel_mps2, "guard_decel_mps2"),
+                response_s=self.period_s + GUARD_VEHICLE_RESPONSE_S if guard_response_s is None else _positive_finite(guard_response_s, "guard_response_s"),
+                max_speed_mps=safety.max_speed_mps,
+                opening_speed_mps=self.escape_speed_mps,
+                max_rounds=int(guard_rounds),
+            )
+        self.rules: tuple[str, ...] = tuple(rule for rule in RULES if rule != "separation_guard" or self.guard is not None)
         self.health = HealthMonitor(safety.pose_timeout_s, safety.pose_loss_land_s)
         self.separation = SeparationMonitor(self.separation_m, float(separation_hysteresis_m))
         self.downdraft: DowndraftFilter | None = None
@@ -165,8 +219,8 @@ class Supervisor:
             )
 
     def initial_state(self, vehicle_count: int) -> SupervisorState:
-        """The state before the first tick of a swarm of ``vehicle_count`` vehicles."""
-        return SupervisorState.initial(vehicle_count)
+        """The state before the first tick of a swarm of ``vehicle_count`` vehicles (counts for :attr:`rules`)."""
+        return SupervisorState.initial(vehicle_count, self.rules)
 
     # ------------------------------------------------------------------ tick
 
@@ -205,7 +259,7 @@ class Supervisor:
         stages = self._setpoint_stages(inputs.desired_mps, state.setpoints_mps, positions, known, inputs.velocities_mps, steered, returning)
         setpoints = np.where(steered[:, None], stages.setpoints_mps[-1], 0.0)
         counts = dict(state.intervention_counts)
-        for rule, before, after in zip(RULES, stages.setpoints_mps[:-1], stages.setpoints_mps[1:]):
+        for rule, before, after in zip(self.rules, stages.setpoints_mps[:-1], stages.setpoints_mps[1:], strict=True):
             changed = steered & np.any(before != after, axis=1)
             counts[rule] = counts.get(rule, 0) + int(changed.sum())
             events.extend(self._intervention_events(rule, changed, before, after, ids, time_s))
@@ -253,18 +307,29 @@ class Supervisor:
 
         filled = np.where(known[:, None], positions, self.fence.centre_m)
         box_low, box_high = self.fence.velocity_bounds(filled, self.period_s)
-        returned = self.fence.return_velocity(filled, self.return_speed_mps, self.period_s)
-        fenced = np.clip(np.where(returning[:, None], returned, accel_limited), box_low, box_high)
+        returned = np.clip(self.fence.return_velocity(filled, self.return_speed_mps, self.period_s), box_low, box_high)
+        adjustable = steered & ~returning  # the fence decides the setpoints of returning vehicles
+        obstacle_v = np.where(returning[:, None], returned, velocities)
 
         radius_m = self.separation.reach_m
+        if self.guard is not None and adjustable.any():
+            radius_m = max(radius_m, self.guard.near_radius_m(accel_limited, positions, adjustable))
         if self.downdraft is not None and steered.any():
-            radius_m = max(radius_m, self.downdraft.near_radius_m(fenced, positions, velocities, steered))
+            # no setpoint after the guard is faster than these (the guard and the box clip never lengthen one past the speed bound)
+            radius_m = max(radius_m, self.downdraft.near_radius_m(np.where(returning[:, None], returned, accel_limited), positions, velocities, steered))
         near = pairs_within(positions, radius_m)
-        if self.downdraft is None:
-            cleared = fenced
+
+        stages = [requested, speed_limited, accel_limited]
+        if self.guard is not None:
+            guard_pairs = self.guard.candidate_pairs(accel_limited, positions, obstacle_v, velocities, adjustable, near)
+            stages.append(self.guard.apply(accel_limited, obstacle_v, adjustable, box_low, box_high, guard_pairs))
+        fenced = np.clip(np.where(returning[:, None], returned, stages[-1]), box_low, box_high)
+        stages.append(fenced)
+        if self.downdraft is not None:
+            stages.append(self.downdraft.apply(fenced, positions, velocities, steered, box_low, box_high, self.fence.centre_m[:2], near))
         else:
-            cleared = self.downdraft.apply(fenced, positions, velocities, steered, box_low, box_high, self.fence.centre_m[:2], near)
-        return SetpointStages((requested, speed_limited, accel_limited, fenced, cleared), near)
+            stages.append(fenced)
+        return SetpointStages(tuple(stages), near)
 
     def _breach_events(self, starting: np.ndarray, positions: np.ndarray, ids: tuple[str, ...], time_s: float) -> list[Event]:
         action = self.safety.breach_action

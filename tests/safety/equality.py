@@ -52,7 +52,8 @@ def random_case(rng: np.random.Generator, count: int, *, crowding: float) -> Cas
     }
     if rng.random() < 0.5:
         options["escape_speed_mps"] = float(rng.uniform(0.1, 1.5))
-    sparse = Supervisor(safety, arena, period_s, separation_m, **options)
+    # the reference predates the separation guard: compare with the guard switched off
+    sparse = Supervisor(safety, arena, period_s, separation_m, separation_guard=False, **options)
     dense = dense_reference.Supervisor(safety, arena, period_s, separation_m, **options)
 
     low, high = np.array(arena.min_m), np.array(arena.max_m)

@@ -1,11 +1,16 @@
 """The candidate-pair supervisor gives the very setpoints, commands, events and
-state of the dense ``(N, N)`` reference, on many random swarms."""
+state of the dense ``(N, N)`` reference, on many random swarms.
+
+The reference predates the separation guard, so these tests run the
+supervisor with ``separation_guard=False``; the guard has its own tests
+(``test_guard*.py``), including one that its result does not depend on the
+pair search."""
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-from gcs.safety import downdraft, pairs
+from gcs.safety import Supervisor, downdraft, pairs
 from gcs.safety.downdraft import DowndraftFilter, PairConstraints
 
 from . import dense_reference
@@ -93,8 +98,9 @@ def test_sparse_swarms_keep_the_exact_closest_approach():
 @given(swarms(min_count=1, max_count=10))
 def test_any_small_swarm_matches_the_dense_reference(swarm):
     supervisor, positions, velocities, desired, previous, airborne = swarm
+    unguarded = Supervisor(supervisor.safety, supervisor.arena, supervisor.period_s, supervisor.separation_m, separation_guard=False)
     dense = dense_reference.Supervisor(supervisor.safety, supervisor.arena, supervisor.period_s, supervisor.separation_m)
-    sparse_decision = run(supervisor, positions, velocities, desired, previous, airborne)
+    sparse_decision = run(unguarded, positions, velocities, desired, previous, airborne)
     dense_decision = run(dense, positions, velocities, desired, previous, airborne)
     assert_same_decision(sparse_decision, dense_decision)
 
