@@ -651,11 +651,15 @@ class MavlinkDriver(Driver):
             self._watch_link(now_s)
             self._watch_setpoints(now_s)
             if now_s >= self._next_setpoint_s - 1e-9:
-                self._send_setpoint(now_s)
+                self._send_setpoint(now_s, due_s=self._next_setpoint_s)
             await clock.sleep_until(min(self._next_setpoint_s, now_s + period_s))
 
-    def _send_setpoint(self, now_s: float) -> None:
-        self._next_setpoint_s = now_s + 1.0 / self.stream_rate_hz
+    def _send_setpoint(self, now_s: float, due_s: float | None = None) -> None:
+        """Send the current setpoint; the next is due one period after this one was due
+        (so late wake-ups do not slow the stream) or, for a send out of turn, after now."""
+        period_s = 1.0 / self.stream_rate_hz
+        on_time = due_s is not None and now_s - due_s < period_s
+        self._next_setpoint_s = (due_s if on_time else now_s) + period_s
         setpoint = self._setpoint
         link = self._link
         if setpoint is None or link is None or not link.is_open:
