@@ -131,9 +131,11 @@ def _add_optional_commands(commands) -> None:
     """Sub-commands that live in their own modules."""
     from gcs.cli_experiment import add_experiment_commands
     from gcs.cli_mocap import add_mocap_commands
+    from gcs.cli_sim import add_sim_commands
 
     add_experiment_commands(commands)
     add_mocap_commands(commands)
+    add_sim_commands(commands)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
