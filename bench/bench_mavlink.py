@@ -40,10 +40,10 @@ import psutil
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from drivers.base import DriverContext, VehicleSpec  # noqa: E402
-from drivers.mavlink.driver import MavlinkDriver  # noqa: E402
-from drivers.state import FlightState  # noqa: E402
-from sim.clock import WallClock  # noqa: E402
+from drivers.base import DriverContext, VehicleSpec
+from drivers.mavlink.driver import MavlinkDriver
+from drivers.state import FlightState
+from sim.clock import WallClock
 
 GAP_GOAL_S = 0.100
 CALLER_RATE_HZ = 10.0

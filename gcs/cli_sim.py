@@ -17,8 +17,8 @@ import json
 import logging
 import signal
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 log = logging.getLogger("flysafe.sim")
 
@@ -110,7 +110,13 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
     import numpy as np
 
     from sim.clock import WallClock
-    from sim.mavlink_sitl import Autopilot, SitlFleet, grid_positions, px4_ports, random_floor_positions
+    from sim.mavlink_sitl import (
+        Autopilot,
+        SitlFleet,
+        grid_positions,
+        px4_ports,
+        random_floor_positions,
+    )
     from sim.world import SimWorld
 
     rng = np.random.default_rng(args.seed)
@@ -139,7 +145,7 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
         else:
             try:
                 await asyncio.wait_for(stop.wait(), timeout=args.duration)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 pass
     finally:
         stats = fleet.stats()

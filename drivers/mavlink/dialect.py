@@ -13,8 +13,8 @@ import os
 
 os.environ.setdefault("MAVLINK20", "1")
 
-from pymavlink import mavutil  # noqa: E402
-from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 __all__ = ["MavResult", "mavlink", "mavutil", "new_encoder"]
 
@@ -46,7 +46,7 @@ class MavResult(enum.IntEnum):
     UNSUPPORTED_MAV_FRAME = 9
 
     @classmethod
-    def of(cls, value: int) -> "MavResult | int":
+    def of(cls, value: int) -> MavResult | int:
         try:
             return cls(value)
         except ValueError:

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import asyncio
 import collections
+import contextlib
 import enum
 import logging
 import math
@@ -49,17 +50,44 @@ from typing import NoReturn
 import numpy as np
 
 from drivers.base import Driver, DriverContext, VehicleSpec
-from drivers.errors import CommandRejected, CommandTimeout, DriverError, LinkLost, NotReady
-from drivers.events import CommandEvent, FailsafeTriggered, LinkChanged, Severity, VehicleMessage
+from drivers.errors import (
+    CommandRejected,
+    CommandTimeout,
+    DriverError,
+    LinkLost,
+    NotReady,
+)
+from drivers.events import (
+    CommandEvent,
+    FailsafeTriggered,
+    LinkChanged,
+    Severity,
+    VehicleMessage,
+)
 from drivers.mavlink.commands import CommandClient, CommandTarget
-from drivers.mavlink.dialect import AUTOPILOT_COMPONENT, FORCE_DISARM_MAGIC, GCS_TYPE, mavlink
+from drivers.mavlink.dialect import (
+    FORCE_DISARM_MAGIC,
+    GCS_TYPE,
+    mavlink,
+)
 from drivers.mavlink.errors import MavlinkConfigError
 from drivers.mavlink.flavours import Flavour, ModeKind, flavour_of
-from drivers.mavlink.frames import attitude_enu_to_ned, enu_to_ned, quaternion_to_euler, world_to_local_ned
+from drivers.mavlink.frames import (
+    attitude_enu_to_ned,
+    enu_to_ned,
+    quaternion_to_euler,
+    world_to_local_ned,
+)
 from drivers.mavlink.link import POOL_RESOURCE, LinkPool, LinkSettings, MavlinkLink
 from drivers.mavlink.options import MavlinkOptions, parse_options
 from drivers.mavlink.params import ParamClient
-from drivers.mavlink.telemetry import LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF, LANDED_UNDEFINED, Telemetry
+from drivers.mavlink.telemetry import (
+    LANDED_LANDING,
+    LANDED_ON_GROUND,
+    LANDED_TAKEOFF,
+    LANDED_UNDEFINED,
+    Telemetry,
+)
 from drivers.mavlink.tlog import tlog_path_next_to
 from drivers.state import FlightState, LinkState, Pose, VehicleState
 from sim.clock import ClockTimeout, wait_for
@@ -349,10 +377,8 @@ class MavlinkDriver(Driver):
         task, self._task = self._task, None
         if task is not None:
             task.cancel()
-            try:
+            with contextlib.suppress(asyncio.CancelledError):
                 await task
-            except (asyncio.CancelledError, Exception):  # noqa: BLE001 - stopping anyway
-                pass
         if self._withdraw_claim is not None:
             self._withdraw_claim()
             self._withdraw_claim = None

@@ -17,6 +17,7 @@ naming the same address share one.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 import time
 from collections.abc import Callable
@@ -24,7 +25,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from drivers.errors import LinkLost
-from drivers.mavlink.dialect import AUTOPILOT_COMPONENT, GCS_TYPE, mavlink, mavutil, new_encoder
+from drivers.mavlink.dialect import (
+    AUTOPILOT_COMPONENT,
+    GCS_TYPE,
+    mavlink,
+    mavutil,
+    new_encoder,
+)
 from drivers.mavlink.errors import MavlinkConfigError
 from drivers.mavlink.tlog import TlogWriter
 from sim.clock import Clock
@@ -150,10 +157,8 @@ class MavlinkLink:
         self._open = False
         if self._heartbeat_task is not None:
             self._heartbeat_task.cancel()
-            try:
+            with contextlib.suppress(asyncio.CancelledError):
                 await self._heartbeat_task
-            except (asyncio.CancelledError, Exception):  # noqa: BLE001 - closing anyway
-                pass
         if self._loop is not None and self._fd is not None and not self._loop.is_closed():
             self._loop.remove_reader(self._fd)
         if self._connection is not None:
@@ -295,7 +300,7 @@ class MavlinkLink:
             return
         try:
             handler(message)
-        except Exception:  # noqa: BLE001 - one driver's fault must not stop the link
+        except Exception:
             log.exception("%s: handling %s from system %d failed", self.address, message.get_type(), header.srcSystem)
 
     def _offer(self, message) -> bool:

@@ -93,7 +93,7 @@ def parse_options(vehicle_id: str, address: str, options: Mapping[str, Any]) -> 
     for key, value in options.items():
         try:
             values[key] = checkers[key](value)
-        except ValueError as error:
+        except (TypeError, ValueError) as error:
             raise MavlinkConfigError(vehicle_id, f"options.{key}: {error}") from None
     return MavlinkOptions(**values)
 
@@ -113,7 +113,7 @@ def check_address(vehicle_id: str, address: str) -> None:
 
 def _number(value: Any, low: float, high: float) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise ValueError(f"expected a finite number, got {value!r}")
+        raise TypeError(f"expected a finite number, got {value!r}")
     if not low <= value <= high:
         raise ValueError(f"must be within {low:g}..{high:g}, got {value!r}")
     return float(value)
@@ -121,7 +121,7 @@ def _number(value: Any, low: float, high: float) -> float:
 
 def _integer(value: Any, low: int, high: int) -> int:
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise ValueError(f"expected an integer, got {value!r}")
+        raise TypeError(f"expected an integer, got {value!r}")
     if not low <= value <= high:
         raise ValueError(f"must be within {low}..{high}, got {value!r}")
     return int(value)
@@ -129,19 +129,19 @@ def _integer(value: Any, low: int, high: int) -> int:
 
 def _boolean(value: Any) -> bool:
     if not isinstance(value, bool):
-        raise ValueError(f"expected true or false, got {value!r}")
+        raise TypeError(f"expected true or false, got {value!r}")
     return value
 
 
 def _choice(value: Any, choices: tuple[str, ...]) -> str:
     if value not in choices:
-        raise ValueError(f"expected one of {', '.join(choices)}, got {value!r}")
+        raise TypeError(f"expected one of {', '.join(choices)}, got {value!r}")
     return value
 
 
 def _vector3(value: Any) -> tuple[float, float, float]:
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 3:
-        raise ValueError(f"expected 3 numbers (world ENU metres), got {value!r}")
+        raise TypeError(f"expected 3 numbers (world ENU metres), got {value!r}")
     return tuple(_number(item, -1e6, 1e6) for item in value)  # type: ignore[return-value]
 
 
@@ -150,7 +150,7 @@ def _signing_key(value: Any) -> bytes | None:
     if value is None:
         return None
     if not isinstance(value, str) or not value:
-        raise ValueError("expected 64 hex digits or a passphrase")
+        raise TypeError("expected 64 hex digits or a passphrase")
     if _HEX_KEY.match(value):
         return bytes.fromhex(value)
     return hashlib.sha256(value.encode("utf-8")).digest()
@@ -161,15 +161,15 @@ def _tlog(value: Any) -> bool | str:
         return value
     if isinstance(value, str) and value.strip():
         return value
-    raise ValueError(f"expected true, false or a file path, got {value!r}")
+    raise TypeError(f"expected true, false or a file path, got {value!r}")
 
 
 def _parameters(value: Any) -> dict[str, float]:
     if not isinstance(value, Mapping):
-        raise ValueError(f"expected a mapping of parameter names to numbers, got {value!r}")
+        raise TypeError(f"expected a mapping of parameter names to numbers, got {value!r}")
     checked = {}
     for name, number in value.items():
         if not isinstance(name, str) or not 0 < len(name) <= 16:
-            raise ValueError(f"parameter names are 1..16 characters, got {name!r}")
+            raise TypeError(f"parameter names are 1..16 characters, got {name!r}")
         checked[name] = _number(number, -1e9, 1e9)
     return checked

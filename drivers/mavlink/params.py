@@ -33,7 +33,7 @@ def decode_value(raw: float, param_type: int, bytewise: bool) -> float:
 
 def encode_value(value: float, param_type: int, bytewise: bool) -> float:
     if bytewise and param_type in _INTEGER_TYPES:
-        return struct.unpack("<f", struct.pack("<i", int(round(value))))[0]
+        return struct.unpack("<f", struct.pack("<i", round(value)))[0]
     return float(value)
 
 

@@ -15,7 +15,12 @@ import numpy as np
 
 from drivers.mavlink.dialect import mavlink
 from drivers.mavlink.flavours import Flavour, Mode, ModeKind
-from drivers.mavlink.frames import attitude_ned_to_enu, euler_to_quaternion, local_ned_to_world, ned_to_enu
+from drivers.mavlink.frames import (
+    attitude_ned_to_enu,
+    euler_to_quaternion,
+    local_ned_to_world,
+    ned_to_enu,
+)
 from drivers.state import IDENTITY_QUATERNION
 
 UINT16_MAX = 65535

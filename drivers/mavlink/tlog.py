@@ -25,7 +25,7 @@ class TlogWriter:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.path, "ab")
+        self._file = open(self.path, "ab")  # noqa: SIM115 - kept open for the link's life, closed by close()
         self.frames = 0
 
     def write(self, frame: bytes, time_unix_s: float | None = None) -> None:

@@ -7,7 +7,12 @@ package imports ``sim`` and pymavlink only.
 
 from sim.mavlink_sitl.fleet import SitlFleet
 from sim.mavlink_sitl.modes import Autopilot
-from sim.mavlink_sitl.placement import PX4_GCS_BASE_PORT, grid_positions, px4_ports, random_floor_positions
+from sim.mavlink_sitl.placement import (
+    PX4_GCS_BASE_PORT,
+    grid_positions,
+    px4_ports,
+    random_floor_positions,
+)
 from sim.mavlink_sitl.stats import FleetStats, VehicleStats
 
 __all__ = ["PX4_GCS_BASE_PORT", "Autopilot", "FleetStats", "SitlFleet", "VehicleStats", "grid_positions", "px4_ports", "random_floor_positions"]

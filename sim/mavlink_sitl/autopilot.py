@@ -39,7 +39,15 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim.errors import SimError
 from sim.mavlink_sitl.frames import WORLD_ORIGIN_ALT_M, ned_to_enu
-from sim.mavlink_sitl.modes import FAILSAFE_MODE, MODES, Autopilot, Behaviour, ModeSpec, mode_for_custom, px4_mode
+from sim.mavlink_sitl.modes import (
+    FAILSAFE_MODE,
+    MODES,
+    Autopilot,
+    Behaviour,
+    ModeSpec,
+    mode_for_custom,
+    px4_mode,
+)
 from sim.mavlink_sitl.params import SYSTEM_ID_PARAM
 from sim.mavlink_sitl.state import FailsafeCause, FleetState, Reaction, SetpointKind
 from sim.modes import VehicleMode
@@ -209,11 +217,10 @@ class FleetAutopilot:
                 self._lift_off(index, self._param(index, "MIS_TAKEOFF_ALT"), PX4_TAKEOFF_SPEED_MPS)
             elif world_mode.controlled:
                 self._world_call(self.world.hold, world_index)
-        elif behaviour is Behaviour.RETURN:
-            if world_mode.controlled:
-                home = self.state.home_enu_m[index]
-                target = self._clamped(np.array([home[0], home[1], self._position(index)[2]]))
-                self._world_call(self.world.hold, world_index, target)
+        elif behaviour is Behaviour.RETURN and world_mode.controlled:
+            home = self.state.home_enu_m[index]
+            target = self._clamped(np.array([home[0], home[1], self._position(index)[2]]))
+            self._world_call(self.world.hold, world_index, target)
 
     def _lift_off(self, index: int, height_m: float, climb_mps: float) -> bool:
         ceiling_m = float(self.world.arena_max_m[2] - self.world.floor_z_m) - 0.05

@@ -26,7 +26,8 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import ClassVar
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -36,8 +37,20 @@ from sim.mavlink_sitl.autopilot import ACCEPTED, DENIED, FleetAutopilot
 from sim.mavlink_sitl.modes import BOOT_MODE, MODES, Autopilot
 from sim.mavlink_sitl.params import from_wire, to_wire
 from sim.mavlink_sitl.state import FleetState
-from sim.mavlink_sitl.stats import FleetStats, GapRecorder, SequenceTracker, VehicleStats
-from sim.mavlink_sitl.streams import REQUESTABLE, STREAMS, MessageFactory, StreamSchedule, landed_states, tick_data
+from sim.mavlink_sitl.stats import (
+    FleetStats,
+    GapRecorder,
+    SequenceTracker,
+    VehicleStats,
+)
+from sim.mavlink_sitl.streams import (
+    REQUESTABLE,
+    STREAMS,
+    MessageFactory,
+    StreamSchedule,
+    landed_states,
+    tick_data,
+)
 from sim.mavlink_sitl.transport import UdpEndpoint, configure_signing
 from sim.modes import VehicleMode
 from sim.telemetry import TelemetryFrame, TelemetrySubscription
@@ -58,7 +71,7 @@ _STREAM_COMMANDS = {
 class _EndpointWriter:
     """The file a vehicle's MAVLink encoder writes to: its endpoint, unless its link is cut."""
 
-    def __init__(self, fleet: "SitlFleet", index: int) -> None:
+    def __init__(self, fleet: SitlFleet, index: int) -> None:
         self._fleet = fleet
         self._index = index
 
@@ -445,7 +458,7 @@ class SitlFleet:
         value = to_wire(self.autopilot, spec, float(self.state.params[index, column]))
         self.send(index, mavlink.MAVLink_param_value_message(spec.name.encode("ascii"), value, spec.param_type, len(self.state.specs), column))
 
-    _handlers = {
+    _handlers: ClassVar[dict[str, Callable[..., None]]] = {
         "HEARTBEAT": _on_heartbeat,
         "COMMAND_LONG": _on_command_long,
         "COMMAND_INT": _on_command_int,

@@ -20,8 +20,19 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sim.mavlink_sitl.frames import WORLD_ORIGIN_ALT_M, WORLD_ORIGIN_LAT_DEG, WORLD_ORIGIN_LON_DEG, enu_to_ned, ned_to_geodetic
-from sim.mavlink_sitl.modes import Autopilot, Behaviour, heartbeat_base_mode, heartbeat_system_status
+from sim.mavlink_sitl.frames import (
+    WORLD_ORIGIN_ALT_M,
+    WORLD_ORIGIN_LAT_DEG,
+    WORLD_ORIGIN_LON_DEG,
+    enu_to_ned,
+    ned_to_geodetic,
+)
+from sim.mavlink_sitl.modes import (
+    Autopilot,
+    Behaviour,
+    heartbeat_base_mode,
+    heartbeat_system_status,
+)
 from sim.mavlink_sitl.state import FleetState
 
 UINT16_MAX = 65535
@@ -97,7 +108,7 @@ class StreamSchedule:
         if column is None:
             return None
         interval_s = self.interval_s[index, column]
-        return -1 if not math.isfinite(interval_s) else int(round(interval_s * 1e6))
+        return -1 if not math.isfinite(interval_s) else round(interval_s * 1e6)
 
 
 @dataclass(frozen=True)
@@ -165,18 +176,18 @@ class MessageFactory:
     def sys_status(self, state: FleetState, index: int, tick: TickData):
         return mavlink.MAVLink_sys_status_message(
             0, 0, 0, 0,
-            int(round(tick.battery_voltage_v[index] * 1000.0)),
+            round(tick.battery_voltage_v[index] * 1000.0),
             -1,
-            int(math.ceil(tick.battery_fraction[index] * 100.0)),
+            math.ceil(tick.battery_fraction[index] * 100.0),
             0, 0, 0, 0, 0, 0,
         )
 
     def battery_status(self, state: FleetState, index: int, tick: TickData):
-        cell_mv = int(round(tick.battery_voltage_v[index] * 1000.0 / self.cell_count))
+        cell_mv = round(tick.battery_voltage_v[index] * 1000.0 / self.cell_count)
         voltages = [cell_mv] * self.cell_count + [UINT16_MAX] * (10 - self.cell_count)
         return mavlink.MAVLink_battery_status_message(
             0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767, voltages,
-            -1, -1, -1, int(math.ceil(tick.battery_fraction[index] * 100.0)),
+            -1, -1, -1, math.ceil(tick.battery_fraction[index] * 100.0),
         )
 
     def extended_sys_state(self, state: FleetState, index: int, tick: TickData):
@@ -203,8 +214,8 @@ class MessageFactory:
         home_up_m = float(state.home_enu_m[index, 2])
         vx, vy, vz = (tick.velocity_ned_mps[index] * 100.0).round().astype(int).tolist()
         return mavlink.MAVLink_global_position_int_message(
-            tick.boot_ms, int(round(float(lat_deg) * 1e7)), int(round(float(lon_deg) * 1e7)),
-            int(round(float(alt_m) * 1000.0)), int(round((float(alt_m) - WORLD_ORIGIN_ALT_M - home_up_m) * 1000.0)),
+            tick.boot_ms, round(float(lat_deg) * 1e7), round(float(lon_deg) * 1e7),
+            round(float(alt_m) * 1000.0), round((float(alt_m) - WORLD_ORIGIN_ALT_M - home_up_m) * 1000.0),
             vx, vy, vz, 0,
         )
 
@@ -213,7 +224,7 @@ class MessageFactory:
         lat_deg, lon_deg, alt_m = ned_to_geodetic(home_world_ned, WORLD_ORIGIN_LAT_DEG, WORLD_ORIGIN_LON_DEG, WORLD_ORIGIN_ALT_M)
         x, y, z = enu_to_ned(state.home_enu_m[index] - state.origin_enu_m[index]).tolist()
         return mavlink.MAVLink_home_position_message(
-            int(round(float(lat_deg) * 1e7)), int(round(float(lon_deg) * 1e7)), int(round(float(alt_m) * 1000.0)),
+            round(float(lat_deg) * 1e7), round(float(lon_deg) * 1e7), round(float(alt_m) * 1000.0),
             x, y, z, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(tick.time_s * 1e6),
         )
 

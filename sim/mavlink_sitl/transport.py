@@ -168,7 +168,7 @@ class UdpEndpoint:
             stats.messages += 1
             try:
                 self._on_message(message)
-            except Exception:  # noqa: BLE001 - one bad message must not stop the vehicle
+            except Exception:
                 stats.malformed += 1
                 log.exception("SITL: handling %s failed", message.get_type())
 

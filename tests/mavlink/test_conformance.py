@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import AsyncIterator
+from typing import ClassVar
 
 from sim.mavlink_sitl import Autopilot
 from tests.drivers.conformance import DriverConformance, DriverHarness
@@ -12,9 +13,9 @@ from tests.mavlink.harness import sitl_rig
 
 class TestPx4Conformance(DriverConformance):
     autopilot = Autopilot.PX4
-    fleet_options: dict = {}
-    driver_options: dict = {}
-    world_options: dict = {}
+    fleet_options: ClassVar[dict] = {}
+    driver_options: ClassVar[dict] = {}
+    world_options: ClassVar[dict] = {}
 
     @contextlib.asynccontextmanager
     async def open_harness(self) -> AsyncIterator[DriverHarness]:
@@ -30,6 +31,6 @@ class TestArduPilotConformance(TestPx4Conformance):
 class TestPx4ConformanceSpawnOriginWithNoise(TestPx4Conformance):
     """Each vehicle's NED origin at its spawn point (told to the driver), 2 cm pose noise."""
 
-    fleet_options = {"origin": "spawn"}
-    driver_options = {"local_origin_m": (5.0, 5.0, 0.0)}
-    world_options = {"pose_noise_m": 0.02}
+    fleet_options: ClassVar[dict] = {"origin": "spawn"}
+    driver_options: ClassVar[dict] = {"local_origin_m": (5.0, 5.0, 0.0)}
+    world_options: ClassVar[dict] = {"pose_noise_m": 0.02}

@@ -21,7 +21,7 @@ from drivers.registry import create_driver
 from drivers.state import FlightState, LinkState, Pose
 from sim.clock import SimClock
 from sim.mavlink_sitl import Autopilot, px4_ports
-from tests.drivers.conformance import Recorder, stream_velocity, wait_until
+from tests.drivers.conformance import Recorder, wait_until
 from tests.mavlink.harness import free_px4_base_port, free_udp_ports, run_for, sitl_rig
 
 

@@ -72,7 +72,7 @@ async def test_px4_heartbeat_encodes_type_autopilot_and_modes() -> None:
 
 
 async def test_ardupilot_heartbeat_carries_the_copter_mode_number() -> None:
-    async with client_rig(Autopilot.ARDUPILOT) as (rig, client):
+    async with client_rig(Autopilot.ARDUPILOT) as (_rig, client):
         heartbeat = client.last("HEARTBEAT")
         assert (heartbeat.type, heartbeat.autopilot) == (mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA)
         assert mavutil.mode_string_v10(heartbeat) == "STABILIZE"
@@ -80,7 +80,7 @@ async def test_ardupilot_heartbeat_carries_the_copter_mode_number() -> None:
         assert heartbeat.base_mode & copter_flags == copter_flags and not heartbeat.base_mode & mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
         for number, name in ((4, "GUIDED"), (17, "BRAKE"), (9, "LAND")):
             assert (await client.ack(SET_MODE, CUSTOM, number)).result == ACCEPTED
-            await client.wait(lambda: client.last("HEARTBEAT").custom_mode == number, 1.5, f"mode {name}")
+            await client.wait(lambda number=number: client.last("HEARTBEAT").custom_mode == number, 1.5, f"mode {name}")
             heartbeat = client.last("HEARTBEAT")
             assert mavutil.mode_string_v10(heartbeat) == name
             assert heartbeat.base_mode & mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
@@ -128,7 +128,7 @@ async def test_request_message_home_and_autopilot_version() -> None:
             since_s = rig.clock.now_s()
             assert (await client.ack(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)).result == ACCEPTED
             assert (await client.ack(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)).result == ACCEPTED
-            await client.wait(lambda: client.of_type("HOME_POSITION", since_s) and client.of_type("AUTOPILOT_VERSION", since_s), 1.0, "the requested messages")
+            await client.wait(lambda since_s=since_s: client.of_type("HOME_POSITION", since_s) and client.of_type("AUTOPILOT_VERSION", since_s), 1.0, "the requested messages")
             home = client.of_type("HOME_POSITION", since_s)[-1]
             north, east = spawn_ned(rig)
             assert (home.x, home.y, home.z) == pytest.approx((north, east, 0.0), abs=1e-3)
@@ -321,7 +321,7 @@ async def test_parameter_protocol_and_its_encodings() -> None:
 
 
 async def test_ardupilot_casts_integer_parameters() -> None:
-    async with client_rig(Autopilot.ARDUPILOT) as (rig, client):
+    async with client_rig(Autopilot.ARDUPILOT) as (_rig, client):
         client.send(mavlink.MAVLink_param_request_read_message(1, 1, b"DISARM_DELAY", -1))
         await client.wait(lambda: client.last("PARAM_VALUE") is not None, 1.0, "PARAM_VALUE")
         message = client.last("PARAM_VALUE")
