@@ -381,3 +381,26 @@ async def test_long_statustext_is_reassembled() -> None:
         rig.fleet.say(0, mavlink.MAV_SEVERITY_WARNING, text)
         await run_for(rig.clock, 0.2)
         assert rig.recorder.events_of(VehicleMessage)[-1].reason == text
+
+
+async def test_mocap_poses_as_att_pos_mocap_in_the_vehicles_frame_and_thinned() -> None:
+    async with sitl_rig(Autopilot.PX4, origin="spawn") as rig:
+        spawn = rig.fleet.position_m(0)
+        driver = rig.driver(0, external_pose="att_pos_mocap", external_pose_rate_hz=10.0, local_origin_m=tuple(spawn))
+        await driver.connect()
+        quarter_turn = (np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4))  # ENU yaw 90 degrees: facing north
+        for _ in range(20):
+            await driver.send_external_pose(Pose(spawn + [0.5, 0.2, 1.0], quarter_turn))
+            await run_for(rig.clock, 0.02)
+        assert rig.fleet.state.vision_ned_m[0] == pytest.approx([0.2, 0.5, -1.0])
+        assert 3 <= driver.external_poses_sent <= 5 and driver.external_poses_dropped >= 15
+
+
+async def test_tlog_at_a_named_path(tmp_path) -> None:
+    async with sitl_rig(Autopilot.ARDUPILOT) as rig:
+        driver = rig.driver(0, tlog=str(tmp_path / "{vehicle}.tlog"))
+        await driver.connect()
+        await run_for(rig.clock, 0.5)
+        await driver.close()
+    reader = mavutil.mavlink_connection(str(tmp_path / "mav1.tlog"), dialect="ardupilotmega")
+    assert reader.recv_match(type="HEARTBEAT") is not None
