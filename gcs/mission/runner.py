@@ -126,6 +126,8 @@ class Mission:
         self._supervisor_state = self.supervisor.initial_state(len(self.vehicle_ids))
         self._applied = np.full(len(self.vehicle_ids), int(Command.FLY))
         self._faulted = np.zeros(len(self.vehicle_ids), dtype=bool)
+        self._commands_in_flight: dict[int, asyncio.Task] = {}
+        self._background_tasks: set[asyncio.Task] = set()
         self._timer = TickTimer(config.period_s)
         self._search: SwarmSearch | None = None
         self._step = 0
@@ -141,6 +143,8 @@ class Mission:
 
     def _build_drivers(self, placement_rng: np.random.Generator) -> list[Driver]:
         resources: dict[str, object] = {}
+        if self._log_path is not None:
+            resources["flight_log_path"] = str(self._log_path)  # drivers write their own logs (MAVLink .tlog) beside it
         sim_vehicles = [vehicle for vehicle in self.config.vehicles if vehicle.driver == SIM_DRIVER_KIND]
         if sim_vehicles:
             resources["sim_world"] = self.world = self._build_world()
@@ -259,6 +263,7 @@ class Mission:
             self._notes.append(f"failed: {error}")
             log.error("mission failed: %s", error)
         finally:
+            await self._settle_commands()
             if not self._emergency:
                 self._enter(Phase.LAND)
                 await self._land_everything()
@@ -377,36 +382,53 @@ class Mission:
         self.bus.publish_event(GoalFound(now_s, vehicle_id, f"{vehicle_id} found goal {goal_index + 1} at step {step}", goal_index, step, goal_m))
 
     async def _dispatch(self, commands: np.ndarray, setpoints_mps: np.ndarray) -> None:
-        """Driver calls for one tick, all at once: setpoints every tick (one batch per
-        driver class), mode changes once."""
+        """Driver calls for one tick: setpoints every tick (one batch per driver class,
+        awaited), mode changes once each, in the background so a vehicle slow to
+        acknowledge never holds up the loop (one command in flight per vehicle)."""
         flying: dict[type[Driver], list[int]] = {}
-        calls, callers, names = [], [], []
         for index, driver in enumerate(self.drivers):
             command = int(commands[index])
             if self._faulted[index]:
                 continue
             if command == Command.FLY:
                 flying.setdefault(type(driver), []).append(index)
-            elif command != self._applied[index]:
-                action = {Command.HOLD: driver.hold, Command.LAND: driver.land, Command.STOP: driver.emergency_stop}[Command(command)]
-                calls.append(action())
-                callers.append(index)
-                names.append(action.__name__)
-            self._applied[index] = command
+                self._applied[index] = command
+            elif command != self._applied[index] and index not in self._commands_in_flight:
+                self._start_command(index, Command(command))
         batches = [
             driver_class.set_velocities([self.drivers[index] for index in members], setpoints_mps[members])
             for driver_class, members in flying.items()
         ]
-        results = await asyncio.gather(*batches, *calls, return_exceptions=True)
-        batch_results, call_results = results[: len(batches)], results[len(batches) :]
-        for members, errors in zip(flying.values(), batch_results):
+        results = await asyncio.gather(*batches, return_exceptions=True)
+        for members, errors in zip(flying.values(), results):
             per_vehicle = errors if isinstance(errors, list) else [errors] * len(members)
             for index, error in zip(members, per_vehicle):
                 if error is not None:
                     await self._fail_safe(index, "set_velocity", error)
-        for index, name, result in zip(callers, names, call_results):
-            if isinstance(result, BaseException):
-                await self._fail_safe(index, name, result)
+
+    def _start_command(self, index: int, command: Command) -> None:
+        driver = self.drivers[index]
+        action = {Command.HOLD: driver.hold, Command.LAND: driver.land, Command.STOP: driver.emergency_stop}[command]
+        self._applied[index] = int(command)
+        task = asyncio.get_running_loop().create_task(action(), name=f"{driver.vehicle_id}.{action.__name__}")
+        self._commands_in_flight[index] = task
+
+        def finished(done: asyncio.Task) -> None:
+            del self._commands_in_flight[index]
+            if not done.cancelled() and done.exception() is not None:
+                self._background(self._fail_safe(index, action.__name__, done.exception()))
+
+        task.add_done_callback(finished)
+
+    def _background(self, coroutine) -> None:
+        task = asyncio.get_running_loop().create_task(coroutine)
+        self._background_tasks.add(task)
+        task.add_done_callback(self._background_tasks.discard)
+
+    async def _settle_commands(self) -> None:
+        """Wait for the mode changes and failsafes still under way."""
+        while self._commands_in_flight or self._background_tasks:
+            await asyncio.gather(*self._commands_in_flight.values(), *self._background_tasks, return_exceptions=True)
 
     def _fault_event(self, vehicle_id: str, command: str, error: BaseException) -> None:
         self.bus.publish_event(DriverFault(self.clock.now_s(), vehicle_id, f"{command} failed: {error}", command, type(error).__name__))
