@@ -38,8 +38,12 @@ removing closing never lengthens a setpoint. What is left once both have
 stopped closing (only inside ``d_min``) is shared half each between two
 steered vehicles; against an obstacle (a vehicle not steered: grounded,
 link-lost, stale, or flying back into the fence) the steered vehicle takes all
-of it. A vehicle in several pairs adds the pushes of all of them; every pushed
-setpoint is clipped to the speed limit and the geofence box. Rounds repeat (at
+of it. A vehicle in several pairs gets the sum of their pushes, shortened as
+far as each push still gets its own amount along its direction (two pairs
+asking it to slow down the same way are not served twice over). The guard
+starts from the setpoints as the geofence rule will clip them, and every
+setpoint it changes is clipped to the speed limit and the geofence box, so the
+geofence rule after it cannot undo a change. Rounds repeat (at
 most ``max_rounds``, each one vectorised over pairs) until no pair is above its
 target. If a pair is still above ``c_max`` after them: (1) each steered
 member's closing component toward its partners is removed, (2) then, at most
@@ -75,8 +79,7 @@ from gcs.safety.limits import clip_norm
 from gcs.safety.pairs import Pairs, cross_pairs, pair_keys, pairs_of_keys
 
 _REACH_RELATIVE_MARGIN = 1e-9  # widens the reach against rounding in positions
-_SPEED_EPS_MPS = 1e-9  # pushes aim this far below the target, against rounding
-_LIMIT_TOLERANCE_MPS = 1e-9  # a pair counts as above its limit only beyond this
+_TOLERANCE_MPS = 1e-9  # a pair counts as above its target or limit only beyond this (rounding)
 _COINCIDENT_M = 1e-9  # closer centres than this have no direction of their own
 _FALLBACK_DIRECTION = np.array([1.0, 0.0, 0.0])  # from second to first when centres coincide
 
@@ -251,23 +254,28 @@ class SeparationGuard:
         box_high: np.ndarray,
         pairs: GuardPairs,
     ) -> np.ndarray:
-        """Guarded setpoints ``(N, 3)``; rows of vehicles not adjustable are returned unchanged.
+        """Guarded setpoints ``(N, 3)``; rows the guard does not change are returned as given.
 
         ``obstacle_v_mps`` predicts the vehicles that are not adjustable;
         ``box_low`` and ``box_high`` are the geofence velocity bounds;
-        ``pairs`` come from :meth:`candidate_pairs`.
+        ``pairs`` come from :meth:`candidate_pairs`. The guard works on the
+        setpoints as the geofence will clip them, so a row it leaves alone
+        ends up, after the geofence clip, as the guard assumed it would; a row
+        it changes is inside the box already.
         """
         if pairs.size == 0 or not adjustable.any():
             return v_mps
-        v = np.where(adjustable[:, None], v_mps, obstacle_v_mps)
+        start = np.where(adjustable[:, None], np.clip(v_mps, box_low, box_high), obstacle_v_mps)
+        v = start
         for _ in range(self.max_rounds):
             closing = closing_speeds_mps(v, pairs.first, pairs.second, pairs.unit)
-            above = closing > pairs.target_mps
+            above = closing > pairs.target_mps + _TOLERANCE_MPS
             if not above.any():
                 break
-            v = self._push(v, pairs, above, closing - pairs.target_mps + _SPEED_EPS_MPS, adjustable, box_low, box_high)
+            v = self._push(v, pairs, above, closing - pairs.target_mps, adjustable, box_low, box_high)
         v = self._fall_back(v, pairs, adjustable, box_low, box_high)
-        return np.where(adjustable[:, None], v, v_mps)
+        changed = adjustable & np.any(v != start, axis=1)
+        return np.where(changed[:, None], v, v_mps)
 
     def _push(
         self,
@@ -295,29 +303,44 @@ class SeparationGuard:
         first_push = removed * first_fraction + rest * first_rest
         second_push = removed * second_fraction + rest * second_rest
         rows = np.concatenate([first, second])
-        amounts = np.concatenate([first_push, -second_push])
-        directions = np.concatenate([unit, unit])
-        return self._moved(v, rows, amounts[:, None] * directions, adjustable, box_low, box_high)
+        amounts = np.concatenate([first_push, second_push])
+        directions = np.concatenate([unit, -unit])
+        return self._moved(v, rows, amounts, directions, adjustable, box_low, box_high)
 
     def _moved(
         self,
         v: np.ndarray,
         rows: np.ndarray,
-        changes: np.ndarray,
+        amounts_mps: np.ndarray,
+        directions: np.ndarray,
         adjustable: np.ndarray,
         box_low: np.ndarray,
         box_high: np.ndarray,
     ) -> np.ndarray:
-        """``v`` with the per-row ``changes`` summed per vehicle, clipped to the speed limit and the box."""
+        """``v`` with the pushes ``amounts_mps`` (>= 0) along unit ``directions`` added per vehicle ``rows``,
+        clipped to the speed limit and the box.
+
+        A vehicle's pushes are summed, then the sum is shortened as far as
+        every push keeps at least its own amount along its direction: two
+        pairs asking the same vehicle to slow down the same way are not
+        served twice over, pushes at right angles add up in full.
+        """
         count = v.shape[0]
+        changes = amounts_mps[:, None] * directions
         delta = np.stack([np.bincount(rows, weights=changes[:, axis], minlength=count) for axis in range(3)], axis=1)
+        achieved = np.einsum("pk,pk->p", delta[rows], directions)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            needed = np.where(amounts_mps > 0.0, np.where(achieved > 0.0, amounts_mps / achieved, np.inf), 0.0)
+        scale = np.zeros(count)
+        np.maximum.at(scale, rows, needed)
+        delta = delta * np.minimum(scale, 1.0)[:, None]
         touched = adjustable & np.any(delta != 0.0, axis=1)
         moved = np.clip(clip_norm(v + delta, self.max_speed_mps), box_low, box_high)
         return np.where(touched[:, None], moved, v)
 
     def _above_limit(self, v: np.ndarray, pairs: GuardPairs) -> np.ndarray:
         closing = closing_speeds_mps(v, pairs.first, pairs.second, pairs.unit)
-        return closing > pairs.limit_mps + _LIMIT_TOLERANCE_MPS
+        return closing > pairs.limit_mps + _TOLERANCE_MPS
 
     def _fall_back(self, v: np.ndarray, pairs: GuardPairs, adjustable: np.ndarray, box_low: np.ndarray, box_high: np.ndarray) -> np.ndarray:
         """Pairs still above ``c_max``: remove closing components, then stop vehicles (at most N passes)."""
@@ -327,12 +350,11 @@ class SeparationGuard:
         first, second, unit = pairs.first[above], pairs.second[above], pairs.unit[above]
         first_closing, second_closing = _own_closing_mps(v, first, second, unit, adjustable)
         rows = np.concatenate([first, second])
-        changes = np.concatenate([first_closing[:, None] * unit, -second_closing[:, None] * unit])
-        v = self._moved(v, rows, changes, adjustable, box_low, box_high)
+        v = self._moved(v, rows, np.concatenate([first_closing, second_closing]), np.concatenate([unit, -unit]), adjustable, box_low, box_high)
 
         # stopping helps only where an obstacle partner does not close faster than the limit by itself
         obstacles_only = np.where(adjustable[:, None], 0.0, v)
-        savable = closing_speeds_mps(obstacles_only, pairs.first, pairs.second, pairs.unit) <= pairs.limit_mps + _LIMIT_TOLERANCE_MPS
+        savable = closing_speeds_mps(obstacles_only, pairs.first, pairs.second, pairs.unit) <= pairs.limit_mps + _TOLERANCE_MPS
         for _ in range(v.shape[0]):
             moving = adjustable & np.any(v != 0.0, axis=1)
             stuck = self._above_limit(v, pairs) & savable & (moving[pairs.first] | moving[pairs.second])
