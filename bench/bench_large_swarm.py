@@ -1,6 +1,6 @@
 """One mission-loop tick (algorithm + safety supervisor) for large simulated swarms.
 
-    .venv/bin/python bench/bench_large_swarm.py [--sizes 10,100,1000,10000] [--ticks 21] [--dense-up-to 1000]
+    .venv/bin/python bench/bench_large_swarm.py [--sizes 10,100,1000,10000] [--ticks 21] [--dense-up-to 1000] [--no-unguarded]
 
 For each swarm size N the vehicles are spread at about one vehicle per 2 m^3
 (a square box sized for N, heights 1.0-3.0 m) with random velocities. A tick
@@ -9,8 +9,12 @@ preset) and ``Supervisor.filter``; the swarm then moves by its setpoints, so
 every tick sees a new configuration. The first tick is a warm-up; the median
 of the others is printed per N, with the ratio to the previous N and the
 growth exponent (slope of log time over log N; all-pairs work would be 2).
-With ``--dense-up-to`` the frozen dense ``(N, N)`` supervisor of the tests is
-timed on the same ticks for comparison, up to that N.
+The supervisor runs with its separation guard (the default); the same ticks
+are also timed through a supervisor built with ``separation_guard=False``
+("no guard" column; ``--no-unguarded`` skips it), which shows what the guard
+costs. With ``--dense-up-to`` the frozen dense ``(N, N)`` supervisor of the
+tests (which predates the guard) is timed on the same ticks for comparison,
+up to that N.
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ EDGE_M = 0.5  # between the spread and the fence
 class TickTimes:
     algorithm_ms: float
     supervisor_ms: float
+    unguarded_supervisor_ms: float | None
     dense_supervisor_ms: float | None
 
     @property
@@ -70,11 +75,12 @@ def load_dense_supervisor():
     return DenseSupervisor
 
 
-def time_ticks(count: int, ticks: int, rng: np.random.Generator, dense_class) -> list[TickTimes]:
+def time_ticks(count: int, ticks: int, rng: np.random.Generator, dense_class, unguarded: bool) -> list[TickTimes]:
     safety = SafetyConfig()
     params = SIMULATION_PRESET
     arena, side_m = arena_for(count, safety)
     supervisor = Supervisor(safety, arena, PERIOD_S, params.safety_distance_m)
+    unguarded_supervisor = Supervisor(safety, arena, PERIOD_S, params.safety_distance_m, separation_guard=False) if unguarded else None
     dense = dense_class(safety, arena, PERIOD_S, params.safety_distance_m) if dense_class is not None else None
     margin_m = safety.geofence_margin_m + EDGE_M
     positions = np.column_stack([margin_m + rng.random((count, 2)) * side_m, rng.uniform(LOW_HEIGHT_M, HIGH_HEIGHT_M, count)])
@@ -84,6 +90,7 @@ def time_ticks(count: int, ticks: int, rng: np.random.Generator, dense_class) ->
     ids = tuple(f"v{index}" for index in range(count))
     state = supervisor.initial_state(count)
     dense_state = dense.initial_state(count) if dense is not None else None
+    unguarded_state = unguarded_supervisor.initial_state(count) if unguarded_supervisor is not None else None
     times: list[TickTimes] = []
     for step in range(ticks):
         started = time.perf_counter()
@@ -102,6 +109,11 @@ def time_ticks(count: int, ticks: int, rng: np.random.Generator, dense_class) ->
         started = time.perf_counter()
         decision = supervisor.filter(snapshot, desired, state)
         supervisor_s = time.perf_counter() - started
+        unguarded_s = None
+        if unguarded_supervisor is not None:
+            started = time.perf_counter()
+            unguarded_state = unguarded_supervisor.filter(snapshot, desired, unguarded_state).state
+            unguarded_s = time.perf_counter() - started
         dense_s = None
         if dense is not None:
             started = time.perf_counter()
@@ -110,7 +122,12 @@ def time_ticks(count: int, ticks: int, rng: np.random.Generator, dense_class) ->
         state = decision.state
         velocities = decision.setpoints_mps + rng.normal(0.0, 0.02, (count, 3))
         positions = positions + velocities * PERIOD_S
-        times.append(TickTimes(1e3 * algorithm_s, 1e3 * supervisor_s, None if dense_s is None else 1e3 * dense_s))
+        times.append(TickTimes(
+            1e3 * algorithm_s,
+            1e3 * supervisor_s,
+            None if unguarded_s is None else 1e3 * unguarded_s,
+            None if dense_s is None else 1e3 * dense_s,
+        ))
     return times[1:]  # the first tick warms up
 
 
@@ -125,25 +142,27 @@ def main() -> None:
     parser.add_argument("--ticks", type=int, default=21, help="ticks per size (the first one is a warm-up)")
     parser.add_argument("--dense-up-to", type=int, default=1000, help="also time the dense reference up to this N (0: never)")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--no-unguarded", action="store_true", help="do not time the supervisor without its separation guard")
     args = parser.parse_args()
     dense_class = load_dense_supervisor() if args.dense_up_to > 0 else None
     rng = np.random.default_rng(args.seed)
 
     print("one tick = SwarmSearch.observe + desired_velocity (FFPSO-GRAV, simulation preset) + Supervisor.filter")
     print(f"density 1 vehicle / {VOLUME_PER_VEHICLE_M3:g} m^3, heights {LOW_HEIGHT_M}-{HIGH_HEIGHT_M} m, period {PERIOD_S} s; median of {args.ticks - 1} ticks")
-    print(f"{'N':>7} {'algorithm':>11} {'supervisor':>11} {'tick':>10} {'ratio':>7} {'dense sup.':>11}")
+    print(f"{'N':>7} {'algorithm':>11} {'supervisor':>11} {'tick':>10} {'ratio':>7} {'no guard':>11} {'dense sup.':>11}")
     totals: list[float] = []
     supervisors: list[float] = []
     previous: float | None = None
     for count in args.sizes:
         dense = dense_class if dense_class is not None and count <= args.dense_up_to else None
-        times = time_ticks(count, max(args.ticks, 2), rng, dense)
+        times = time_ticks(count, max(args.ticks, 2), rng, dense, not args.no_unguarded)
         algorithm_ms = float(np.median([tick.algorithm_ms for tick in times]))
         supervisor_ms = float(np.median([tick.supervisor_ms for tick in times]))
         total_ms = float(np.median([tick.total_ms for tick in times]))
         ratio = "" if previous is None else f"{total_ms / previous:6.1f}x"
         dense_text = f"{np.median([tick.dense_supervisor_ms for tick in times]):8.1f} ms" if dense is not None else ""
-        print(f"{count:>7} {algorithm_ms:8.2f} ms {supervisor_ms:8.2f} ms {total_ms:7.2f} ms {ratio:>7} {dense_text:>11}")
+        unguarded_text = "" if args.no_unguarded else f"{np.median([tick.unguarded_supervisor_ms for tick in times]):8.2f} ms"
+        print(f"{count:>7} {algorithm_ms:8.2f} ms {supervisor_ms:8.2f} ms {total_ms:7.2f} ms {ratio:>7} {unguarded_text:>11} {dense_text:>11}")
         totals.append(total_ms)
         supervisors.append(supervisor_ms)
         previous = total_ms

@@ -61,11 +61,14 @@ lengthens a setpoint beyond that), for an obstacle its predicted speed. Both
 ``c`` and ``m`` are at most ``b = b_a + b_b``, and both terms of ``c_max`` are
 at least ``b`` once ``g >= b T + b^2 / (2 A)``: a pair matters only within the
 *reach* ``d_min + b T + b^2 / (2 A)``. The supervisor's near pairs
-(:mod:`gcs.safety.pairs`) cover the reach of two vehicles at ``s``
-(:meth:`SeparationGuard.near_radius_m`); vehicles faster than ``s`` (a lagging
-vehicle, a drifting obstacle) get their own search
-(:func:`gcs.safety.pairs.cross_pairs` from them to every known vehicle), so
-one fast vehicle does not widen the search for everybody. Reaches are
+(:mod:`gcs.safety.pairs`) cover the reach of two vehicles at the *shared
+bound* (:meth:`SeparationGuard.near_radius_m`): ``s``, or the fastest vehicle
+bound up to :data:`SHARED_SPEED_FACTOR` times ``s`` (measured speeds a little
+above the limit are common: noise, a vehicle still slowing down). Vehicles
+faster than that (a lagging vehicle, a drifting obstacle) get their own search
+(:func:`gcs.safety.pairs.cross_pairs` from them to every known vehicle within
+the reach of their bound plus the largest bound), so one fast vehicle does not
+widen the search for everybody. Reaches are
 widened by a relative 1e-9 against rounding. No ``(N, N)`` array is built.
 """
 
@@ -80,6 +83,8 @@ from gcs.safety.pairs import Pairs, cross_pairs, pair_keys, pairs_of_keys
 
 _REACH_RELATIVE_MARGIN = 1e-9  # widens the reach against rounding in positions
 _TOLERANCE_MPS = 1e-9  # a pair counts as above its target or limit only beyond this (rounding)
+SHARED_SPEED_FACTOR = 1.25
+"""Vehicles up to this factor faster than the steered speed bound are served by the shared near pairs."""
 _COINCIDENT_M = 1e-9  # closer centres than this have no direction of their own
 _FALLBACK_DIRECTION = np.array([1.0, 0.0, 0.0])  # from second to first when centres coincide
 
@@ -183,10 +188,27 @@ class SeparationGuard:
         speeds = np.linalg.norm(v_mps[adjustable], axis=1)
         return max(self.max_speed_mps, float(speeds.max(initial=0.0)))
 
-    def near_radius_m(self, v_mps: np.ndarray, positions_m: np.ndarray, adjustable: np.ndarray) -> float:
-        """The radius the supervisor's near pairs must cover: the reach of two steered vehicles."""
+    def vehicle_speed_bounds_mps(
+        self, v_mps: np.ndarray, positions_m: np.ndarray, obstacle_v_mps: np.ndarray, measured_v_mps: np.ndarray, adjustable: np.ndarray,
+    ) -> np.ndarray:
+        """``(N,)``: no velocity of a vehicle the limits depend on is faster (its setpoint bound or prediction, and its measured one)."""
+        known = np.all(np.isfinite(positions_m), axis=1)
+        measured = np.linalg.norm(measured_v_mps, axis=1)
+        predicted = np.where(adjustable, self.speed_bound_mps(v_mps, adjustable), np.linalg.norm(obstacle_v_mps, axis=1))
+        return np.where(known, np.maximum(predicted, measured), 0.0)
+
+    def shared_bound_mps(self, v_mps: np.ndarray, adjustable: np.ndarray, vehicle_bounds_mps: np.ndarray) -> float:
+        """The speed bound the shared near pairs serve: ``s``, or the fastest vehicle up to ``SHARED_SPEED_FACTOR * s``."""
         speed_bound = self.speed_bound_mps(v_mps, adjustable)
-        return float(self._widened(self.reach_m(2.0 * speed_bound), positions_m))
+        slow_enough = vehicle_bounds_mps[vehicle_bounds_mps <= SHARED_SPEED_FACTOR * speed_bound]
+        return max(speed_bound, float(slow_enough.max(initial=0.0)))
+
+    def near_radius_m(
+        self, v_mps: np.ndarray, positions_m: np.ndarray, obstacle_v_mps: np.ndarray, measured_v_mps: np.ndarray, adjustable: np.ndarray,
+    ) -> float:
+        """The radius the supervisor's near pairs must cover: the reach of two vehicles at the shared bound."""
+        bounds = self.vehicle_speed_bounds_mps(v_mps, positions_m, obstacle_v_mps, measured_v_mps, adjustable)
+        return float(self._widened(self.reach_m(2.0 * self.shared_bound_mps(v_mps, adjustable, bounds)), positions_m))
 
     # ---------------------------------------------------------------- pairs
 
@@ -199,18 +221,20 @@ class SeparationGuard:
         adjustable: np.ndarray,
         near_pairs: Pairs,
     ) -> GuardPairs:
-        """Every pair with an adjustable vehicle whose closing speed could exceed its limit this tick."""
+        """Every pair with an adjustable vehicle whose closing speed could exceed its limit this tick.
+
+        ``near_pairs`` must hold every pair within :meth:`near_radius_m`.
+        """
         count = positions_m.shape[0]
         if not adjustable.any():
             return empty_guard_pairs()
-        speed_bound = self.speed_bound_mps(v_mps, adjustable)
-        needed_m = self.near_radius_m(v_mps, positions_m, adjustable)
+        needed_m = self.near_radius_m(v_mps, positions_m, obstacle_v_mps, measured_v_mps, adjustable)
         if near_pairs.radius_m < needed_m:
             raise ValueError(f"near pairs within {near_pairs.radius_m} m do not cover the guard reach {needed_m} m")
         known = np.all(np.isfinite(positions_m), axis=1)
-        vehicle_bound = self._vehicle_speed_bounds(speed_bound, obstacle_v_mps, measured_v_mps, adjustable, known)
+        vehicle_bound = self.vehicle_speed_bounds_mps(v_mps, positions_m, obstacle_v_mps, measured_v_mps, adjustable)
         keys = near_pairs.keys[adjustable[near_pairs.first] | adjustable[near_pairs.second]]
-        fast = np.flatnonzero(vehicle_bound > speed_bound)
+        fast = np.flatnonzero(vehicle_bound > self.shared_bound_mps(v_mps, adjustable, vehicle_bound))
         if fast.size:
             keys = np.union1d(keys, self._pairs_of_fast(fast, positions_m, vehicle_bound, adjustable, known))
         first, second = pairs_of_keys(keys, count)
@@ -220,15 +244,6 @@ class SeparationGuard:
         first, second, unit, distances = first[keep], second[keep], unit[keep], distances[keep]
         limit = self.limit_mps(distances, closing_speeds_mps(measured_v_mps, first, second, unit))
         return GuardPairs(first, second, unit, distances, limit, self.target_mps(distances, limit))
-
-    @staticmethod
-    def _vehicle_speed_bounds(
-        speed_bound_mps: float, obstacle_v_mps: np.ndarray, measured_v_mps: np.ndarray, adjustable: np.ndarray, known: np.ndarray,
-    ) -> np.ndarray:
-        """``(N,)``: no velocity of a vehicle the limits depend on is faster (setpoint or prediction, and the measured one)."""
-        measured = np.linalg.norm(measured_v_mps, axis=1)
-        predicted = np.where(adjustable, speed_bound_mps, np.linalg.norm(obstacle_v_mps, axis=1))
-        return np.where(known, np.maximum(predicted, measured), 0.0)
 
     def _pairs_of_fast(
         self, fast: np.ndarray, positions_m: np.ndarray, vehicle_bound: np.ndarray, adjustable: np.ndarray, known: np.ndarray,

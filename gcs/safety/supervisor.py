@@ -313,7 +313,7 @@ class Supervisor:
 
         radius_m = self.separation.reach_m
         if self.guard is not None and adjustable.any():
-            radius_m = max(radius_m, self.guard.near_radius_m(accel_limited, positions, adjustable))
+            radius_m = max(radius_m, self.guard.near_radius_m(accel_limited, positions, obstacle_v, velocities, adjustable))
         if self.downdraft is not None and steered.any():
             # no setpoint after the guard is faster than these (the guard and the box clip never lengthen one past the speed bound)
             radius_m = max(radius_m, self.downdraft.near_radius_m(np.where(returning[:, None], returned, accel_limited), positions, velocities, steered))

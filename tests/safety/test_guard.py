@@ -263,6 +263,7 @@ def test_candidate_pairs_hold_every_pair_any_bounded_setpoint_could_push_over_it
     rng = np.random.default_rng(11)
     g = guard(max_speed_mps=1.0)
     checked_near_the_reach = 0
+    searched_alone = 0  # vehicles too fast for the shared near pairs
     for _ in range(25):
         count = 80
         positions = rng.random((count, 3)) * np.array([5.0, 5.0, 2.0])
@@ -272,8 +273,10 @@ def test_candidate_pairs_hold_every_pair_any_bounded_setpoint_could_push_over_it
         measured[fast] *= fast_speed_mps / np.maximum(np.linalg.norm(measured[fast], axis=1, keepdims=True), 1e-12) if fast_speed_mps else 1.0
         obstacle_v = measured
         setpoints = rng.normal(0.0, 0.6, (count, 3))
-        near = pairs.pairs_within(positions, g.near_radius_m(setpoints, positions, adjustable))
+        near = pairs.pairs_within(positions, g.near_radius_m(setpoints, positions, obstacle_v, measured, adjustable))
         listed = g.candidate_pairs(setpoints, positions, obstacle_v, measured, adjustable, near)
+        bounds = g.vehicle_speed_bounds_mps(setpoints, positions, obstacle_v, measured, adjustable)
+        searched_alone += int(np.sum(bounds > g.shared_bound_mps(setpoints, adjustable, bounds)))
         listed_keys = set((listed.first * count + listed.second).tolist())
         bound = g.speed_bound_mps(setpoints, adjustable)
         first, second = np.triu_indices(count, k=1)
@@ -290,6 +293,7 @@ def test_candidate_pairs_hold_every_pair_any_bounded_setpoint_could_push_over_it
             assert np.all(closing[unlisted] <= limit[unlisted] + 1e-12)
         checked_near_the_reach += int(np.sum(unlisted & (limit < 3.0 * bound)))
     assert checked_near_the_reach > 50
+    assert (searched_alone > 0) == (fast_speed_mps > 0.0)
 
 
 def test_the_guard_does_not_depend_on_which_pair_search_ran(monkeypatch):
