@@ -1,6 +1,7 @@
 """The safety supervisor: between the swarm algorithm and the drivers.
 
-See :mod:`gcs.safety.supervisor` for the rules and their order, and
+See :mod:`gcs.safety.supervisor` for the rules and their order,
+:mod:`gcs.safety.guard` for the separation guard's braking envelope, and
 :mod:`gcs.safety.pairs` for how the pairwise rules find the pairs they look at
 (a neighbour search, never ``(N, N)`` arrays).
 """
@@ -19,6 +20,7 @@ from gcs.safety.events import (
     SeparationWarning,
 )
 from gcs.safety.geofence import Geofence
+from gcs.safety.guard import SeparationGuard
 from gcs.safety.snapshot import SwarmSnapshot
 from gcs.safety.state import RULES, SupervisorState
 from gcs.safety.supervisor import Decision, Supervisor
@@ -40,6 +42,7 @@ __all__ = [
     "SafetyInputError",
     "SafetyIntervention",
     "SafetySetupError",
+    "SeparationGuard",
     "SeparationWarning",
     "Supervisor",
     "SupervisorState",

@@ -15,8 +15,8 @@ vehicles need time to follow it), then to brake at the relative deceleration
 when ``max(c, m) T + c^2 / (2 A) <= g`` with ``g = max(d - d_min, 0)``, so the
 guard allows at most::
 
-    c_max = min( sqrt((A T)^2 + 2 A g) - A T,         (c itself for T)
-                 sqrt(2 A max(g - max(m, 0) T, 0)) )   (the measured motion for T)
+    c_max = min( sqrt((A T)^2 + 2 A g) - A T,         (flying on at c for T)
+                 sqrt(2 A max(g - max(m, 0) T, 0)) )   (flying on at m for T)
 
 i.e. ``c <= sqrt(2 A (d - d_min - max(c, m) T))``. ``c_max`` is 0 at and
 inside ``d_min`` and grows with the gap. ``A`` is the deceleration of the
@@ -94,7 +94,7 @@ class GuardPairs:
     """The pairs the guard checks this tick, with their geometry and speed limits.
 
     ``first < second``, sorted by pair key; every pair has at least one
-    adjustable vehicle. ``unit_m`` points from the second vehicle to the first.
+    adjustable vehicle. ``unit`` points from the second vehicle to the first.
     """
 
     first: np.ndarray  # (P,) int64
@@ -179,6 +179,7 @@ class SeparationGuard:
         return self.guard_distance_m + c * self.response_s + c * c / (2.0 * self.brake_decel_mps2)
 
     def _widened(self, reach_m: np.ndarray, points_m: np.ndarray) -> np.ndarray:
+        """``reach_m`` widened a little against rounding at the points' scale."""
         finite = np.isfinite(points_m)
         scale_m = 1.0 + float(np.abs(points_m[finite]).max(initial=0.0))
         return reach_m * (1.0 + _REACH_RELATIVE_MARGIN) + _REACH_RELATIVE_MARGIN * scale_m

@@ -26,7 +26,9 @@ Order of the rules in :meth:`Supervisor.filter`, and why:
    inside ``d_min`` are set to open the gap. It changes setpoints *after* the
    acceleration limit and may break it (safety before comfort: a vehicle that
    must brake harder than ``max_accel_mps2`` allows is braked), never the
-   speed limit, and keeps every setpoint it changes inside the geofence box.
+   speed limit, and keeps every setpoint it changes inside the geofence box
+   (it starts from the setpoints as the geofence clips them, so the geofence
+   rule after it undoes nothing).
    Vehicles flying back into the fence are obstacles to it (their return
    velocity is what they will fly).
 4. Geofence: a vehicle outside flies back at ``return_speed_mps``
@@ -42,13 +44,14 @@ Order of the rules in :meth:`Supervisor.filter`, and why:
 
 Pairwise work: once per tick the supervisor finds the *near pairs*, every pair
 of known positions within the largest of the separation monitor's reach
-(``separation_m`` plus hysteresis), the guard's reach (``d_min`` plus the
-distance a pair closing at twice the speed limit needs to stop) and, when the
-downdraft rule runs, the downdraft filter's near radius (the column's
-diagonal plus both vehicles' largest motion in one period), with
-:func:`gcs.safety.pairs.pairs_within`. Every rule reads its pairs from that
-list (the guard and the downdraft filter search again around obstacles faster
-than the speed bound, if any). Each rule's module says why no pair it cares
+(``separation_m`` plus hysteresis), the guard's reach (``d_min`` plus what a
+pair closing at twice the speed bound covers in the response time and while
+braking) and, when the downdraft rule runs, the downdraft filter's near
+radius (the column's diagonal plus both vehicles' largest motion in one
+period), with :func:`gcs.safety.pairs.pairs_within`. Every rule reads its
+pairs from that list (the guard searches again around vehicles much faster
+than the speed bound, the downdraft filter around the predictions of such
+obstacles, if any). Each rule's module says why no pair it cares
 about can be missing. No ``(N, N)`` array is built, so a tick costs about
 ``O(N log N + pairs)``.
 
@@ -196,14 +199,7 @@ class Supervisor:
             raise SafetySetupError(f"guard_rounds must be >= 1, got {guard_rounds!r}")
         self.guard: SeparationGuard | None = None
         if separation_guard:
-            self.guard = SeparationGuard(
-                guard_distance_m=GUARD_DISTANCE_FRACTION * self.separation_m if guard_distance_m is None else _positive_finite(guard_distance_m, "guard_distance_m"),
-                brake_decel_mps2=GUARD_DECEL_FRACTION * safety.max_accel_mps2 if guard_decel_mps2 is None else _positive_finite(guard_decel_mps2, "guard_decel_mps2"),
-                response_s=self.period_s + GUARD_VEHICLE_RESPONSE_S if guard_response_s is None else _positive_finite(guard_response_s, "guard_response_s"),
-                max_speed_mps=safety.max_speed_mps,
-                opening_speed_mps=self.escape_speed_mps,
-                max_rounds=int(guard_rounds),
-            )
+            self.guard = self._separation_guard(guard_distance_m, guard_decel_mps2, guard_response_s, int(guard_rounds))
         self.rules: tuple[str, ...] = tuple(rule for rule in RULES if rule != "separation_guard" or self.guard is not None)
         self.health = HealthMonitor(safety.pose_timeout_s, safety.pose_loss_land_s)
         self.separation = SeparationMonitor(self.separation_m, float(separation_hysteresis_m))
@@ -217,6 +213,22 @@ class Supervisor:
                 max_rounds=int(max_fixup_rounds),
                 projection_iterations=int(projection_iterations),
             )
+
+    def _separation_guard(
+        self, guard_distance_m: float | None, guard_decel_mps2: float | None, guard_response_s: float | None, rounds: int,
+    ) -> SeparationGuard:
+        """The guard with the given settings, the defaults where ``None``."""
+        distance_m = GUARD_DISTANCE_FRACTION * self.separation_m if guard_distance_m is None else guard_distance_m
+        decel_mps2 = GUARD_DECEL_FRACTION * self.safety.max_accel_mps2 if guard_decel_mps2 is None else guard_decel_mps2
+        response_s = self.period_s + GUARD_VEHICLE_RESPONSE_S if guard_response_s is None else guard_response_s
+        return SeparationGuard(
+            guard_distance_m=_positive_finite(distance_m, "guard_distance_m"),
+            brake_decel_mps2=_positive_finite(decel_mps2, "guard_decel_mps2"),
+            response_s=_positive_finite(response_s, "guard_response_s"),
+            max_speed_mps=self.safety.max_speed_mps,
+            opening_speed_mps=self.escape_speed_mps,
+            max_rounds=rounds,
+        )
 
     def initial_state(self, vehicle_count: int) -> SupervisorState:
         """The state before the first tick of a swarm of ``vehicle_count`` vehicles (counts for :attr:`rules`)."""

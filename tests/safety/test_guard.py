@@ -8,7 +8,15 @@ from gcs.safety import Command, SafetySetupError, Supervisor, pairs
 from gcs.safety.guard import SeparationGuard, closing_speeds_mps, pair_units
 from gcs.safety.supervisor import GUARD_VEHICLE_RESPONSE_S
 
-from .builders import ARENA, PERIOD_S, SEPARATION_M, events_of, make_safety, make_supervisor, snapshot
+from .builders import (
+    ARENA,
+    PERIOD_S,
+    SEPARATION_M,
+    events_of,
+    make_safety,
+    make_supervisor,
+    snapshot,
+)
 
 GUARD_DISTANCE_M = 0.5 * SEPARATION_M  # the default d_min of make_supervisor()
 BRAKE_MPS2 = 4.0  # the default max_accel_mps2 of SafetyConfig

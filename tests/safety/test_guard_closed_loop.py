@@ -78,8 +78,8 @@ def closest_per_group(flight: HeadOnFlight, separation_guard: bool) -> tuple[np.
     velocities = np.zeros((count, 3))
     ids = tuple(f"v{index}" for index in range(count))
     state = supervisor.initial_state(count)
-    closest = np.full(int(flight.group.max()) + 1, np.inf)
-    for tick in range(int(round(FLIGHT_S / PERIOD_S))):
+    closest = np.full(flight.group.max() + 1, np.inf)
+    for tick in range(round(FLIGHT_S / PERIOD_S)):
         to_meeting = flight.meeting_m - positions
         desired = safety.max_speed_mps * to_meeting / np.maximum(np.linalg.norm(to_meeting, axis=1, keepdims=True), 1e-9)
         shot = SwarmSnapshot(tick * PERIOD_S, ids, positions, velocities, np.zeros(count), np.ones(count, dtype=bool), np.ones(count, dtype=bool))

@@ -10,7 +10,12 @@ from gcs.config.models import BreachAction
 from gcs.safety.guard import SeparationGuard, closing_speeds_mps, pair_units
 from gcs.safety.limits import clip_norm
 
-from .builders import ROUNDING_M, exact_violations, make_supervisor, snapshot, violations_with_margin
+from .builders import (
+    ROUNDING_M,
+    exact_violations,
+    make_supervisor,
+    violations_with_margin,
+)
 from .test_properties import run
 
 GUARD_SETTINGS = settings(max_examples=150, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
@@ -106,7 +111,7 @@ def test_after_the_guard_every_candidate_pair_closes_no_faster_than_its_limit(gu
 @given(crowded_swarms(downdraft=False))
 def test_no_pair_in_the_whole_swarm_closes_faster_than_its_limit(swarm):
     """Brute force over all pairs of the supervisor's final setpoints: no pair is missed and the fence clip undoes nothing."""
-    supervisor, positions, velocities, desired, previous, airborne = swarm
+    supervisor, positions, velocities, _, _, airborne = swarm
     decision = run(*swarm)
     measured = np.where(airborne[:, None], velocities, 0.0)  # as run() hands them over
     flown = np.where(airborne[:, None], decision.setpoints_mps, measured)
