@@ -50,6 +50,11 @@ safety:                       # the safety supervisor; these are the defaults, w
     enabled: true             # false switches the downdraft rule off
     vertical_m: 1.0           # depth of the exclusion column below each vehicle
     radius_m: 0.3             # horizontal radius of that column
+  guard:                      # separation guard: no pair closes faster than it can still brake
+    enabled: true             # false leaves separation to the algorithm alone
+    distance_m: null          # null: half the separation distance; the gap it keeps
+    decel_mps2: null          # null: max_accel_mps2; the pair's braking deceleration
+    response_s: null          # null: one loop period + 0.2 s; how long a setpoint takes to act
   pose_timeout_s: 0.5         # a pose older than this is stale: the vehicle holds
   pose_loss_land_s: 2.0       # no fresh pose for this long: the vehicle lands
 

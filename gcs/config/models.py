@@ -106,6 +106,19 @@ class DowndraftConfig(_Strict):
     radius_m: PositiveFloat = 0.3
 
 
+class SeparationGuardConfig(_Strict):
+    """The supervisor's separation guard: every pair's closing speed stays brakeable.
+
+    ``null`` values take the supervisor's defaults: half the separation
+    distance, the acceleration limit, and one period plus 0.2 s of response.
+    """
+
+    enabled: bool = True
+    distance_m: PositiveFloat | None = None
+    decel_mps2: PositiveFloat | None = None
+    response_s: PositiveFloat | None = None
+
+
 class SafetyConfig(_Strict):
     """Settings of the safety supervisor (:mod:`gcs.safety`)."""
 
@@ -118,6 +131,7 @@ class SafetyConfig(_Strict):
     ceiling_m: PositiveFloat | None = None
     separation_m: PositiveFloat | None = None  # defaults to the algorithm's safety distance
     downdraft: DowndraftConfig = Field(default_factory=DowndraftConfig)
+    guard: SeparationGuardConfig = Field(default_factory=SeparationGuardConfig)
     pose_timeout_s: PositiveFloat = 0.5
     pose_loss_land_s: PositiveFloat = 2.0
 

@@ -177,7 +177,7 @@ class Supervisor:
         separation_hysteresis_m: float = 0.02,
         max_fixup_rounds: int = 8,
         projection_iterations: int = 4,
-        separation_guard: bool = True,
+        separation_guard: bool | None = None,
         guard_distance_m: float | None = None,
         guard_decel_mps2: float | None = None,
         guard_response_s: float | None = None,
@@ -197,9 +197,15 @@ class Supervisor:
         self.escape_speed_mps = min(escape, safety.max_speed_mps)
         if int(guard_rounds) < 1:
             raise SafetySetupError(f"guard_rounds must be >= 1, got {guard_rounds!r}")
+        settings = safety.guard  # the mission file's values; the keyword arguments override them
         self.guard: SeparationGuard | None = None
-        if separation_guard:
-            self.guard = self._separation_guard(guard_distance_m, guard_decel_mps2, guard_response_s, int(guard_rounds))
+        if settings.enabled if separation_guard is None else separation_guard:
+            self.guard = self._separation_guard(
+                settings.distance_m if guard_distance_m is None else guard_distance_m,
+                settings.decel_mps2 if guard_decel_mps2 is None else guard_decel_mps2,
+                settings.response_s if guard_response_s is None else guard_response_s,
+                int(guard_rounds),
+            )
         self.rules: tuple[str, ...] = tuple(rule for rule in RULES if rule != "separation_guard" or self.guard is not None)
         self.health = HealthMonitor(safety.pose_timeout_s, safety.pose_loss_land_s)
         self.separation = SeparationMonitor(self.separation_m, float(separation_hysteresis_m))

@@ -139,3 +139,12 @@ def test_tick_timer_counts_overruns():
     stats = timer.stats()
     assert stats.ticks == 4 and stats.overruns == 1
     assert stats.max_ms == pytest.approx(150.0)
+
+
+def test_the_separation_guard_follows_the_mission_file():
+    config = _config()
+    assert Mission(config, fast=True, log_path=False).supervisor.guard is not None
+    guard_off = config.safety.guard.model_copy(update={"enabled": False})
+    config = config.model_copy(update={"safety": config.safety.model_copy(update={"guard": guard_off})})
+    mission = Mission(config, fast=True, log_path=False)
+    assert mission.supervisor.guard is None and "separation_guard" not in mission.supervisor.rules
