@@ -46,13 +46,38 @@ def _empty_pairs() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), np.empty(0, dtype=float)
 
 
-def _expand_ranges(owners: np.ndarray, starts: np.ndarray, stops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def expand_ranges(owners: np.ndarray, starts: np.ndarray, stops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pairs ``(owner, k)`` for every ``k`` in ``range(start, stop)`` of each row."""
     counts = np.maximum(stops - starts, 0)
     total = int(counts.sum())
     first = np.repeat(owners, counts)
     offsets = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
     return first, np.repeat(starts, counts) + offsets
+
+
+NEIGHBOUR_SEARCH_MIN_POINTS = 256
+"""From this many points in one swarm, pair searches use :func:`neighbour_pairs` instead of all pairs."""
+
+
+def all_pairs_within(positions_m: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pairs ``i < k`` within ``radius_m`` of each swarm of ``positions_m`` ``(..., N, 3)``, from all pairs.
+
+    Returns ``(swarm, first, second)``: the swarm's flat index in the batch
+    shape ``(...)`` (zeros for one swarm) and the agents' indices within it.
+    For small swarms and batches of them; one large swarm wants
+    :func:`neighbour_pairs`.
+    """
+    x = np.asarray(positions_m, dtype=float)
+    n = x.shape[-2]
+    squared = np.zeros(x.shape[:-1] + (n,))
+    for axis in range(3):  # three coordinates, not agents
+        coordinate = x[..., axis]
+        difference = coordinate[..., :, None] - coordinate[..., None, :]
+        squared += difference * difference
+    upper = np.triu(np.ones((n, n), dtype=bool), k=1)
+    found = np.nonzero((squared <= radius_m * radius_m) & upper)
+    swarm = np.ravel_multi_index(found[:-2], x.shape[:-2]) if x.ndim > 2 else np.zeros(len(found[0]), dtype=np.intp)
+    return swarm, found[-2], found[-1]
 
 
 def neighbour_pairs(positions_m: np.ndarray, max_distance_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -84,7 +109,7 @@ def neighbour_pairs(positions_m: np.ndarray, max_distance_m: float) -> tuple[np.
     owners = np.concatenate([ranks, np.repeat(ranks, len(_FORWARD_OFFSETS))])
     starts = np.concatenate([ranks + 1, neighbour_start])
     stops = np.concatenate([same_stop, neighbour_stop])
-    first, second = _expand_ranges(owners, starts, stops)
+    first, second = expand_ranges(owners, starts, stops)
     if not first.size:
         return _empty_pairs()
     index_a, index_b = order[first], order[second]

@@ -23,9 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.collisions import neighbour_pairs
+from sim.collisions import NEIGHBOUR_SEARCH_MIN_POINTS, all_pairs_within, expand_ranges, neighbour_pairs
 
-NEIGHBOUR_SEARCH_MIN_VEHICLES = 256
+NEIGHBOUR_SEARCH_MIN_VEHICLES = NEIGHBOUR_SEARCH_MIN_POINTS
 """From this many vehicles on, pairs come from the neighbour search."""
 
 _MAX_CELLS_PER_AXIS = 1 << 20
@@ -74,13 +74,6 @@ def empty_pairs(count: int, radius_m: float = 0.0) -> Pairs:
     return Pairs(np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), int(count), float(radius_m))
 
 
-def _all_pairs_within(points_m: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
-    first, second = np.triu_indices(points_m.shape[0], k=1)
-    distances_m = np.linalg.norm(points_m[first] - points_m[second], axis=-1)
-    keep = distances_m <= radius_m
-    return first[keep].astype(np.int64), second[keep].astype(np.int64)
-
-
 def pairs_within(positions_m: np.ndarray, radius_m: float, *, neighbour_search: bool | None = None) -> Pairs:
     """Every pair of vehicles with finite positions at most ``radius_m`` apart.
 
@@ -101,19 +94,10 @@ def pairs_within(positions_m: np.ndarray, radius_m: float, *, neighbour_search: 
     if neighbour_search:
         local_first, local_second, _ = neighbour_pairs(points, radius_m)
     else:
-        local_first, local_second = _all_pairs_within(points, radius_m)
+        _, local_first, local_second = all_pairs_within(points, radius_m)
     first, second = finite[local_first], finite[local_second]  # finite is ascending: first < second still
     order = np.argsort(pair_keys(first, second, count), kind="stable")
     return Pairs(first[order].astype(np.int64), second[order].astype(np.int64), count, radius_m)
-
-
-def _expand_ranges(owners: np.ndarray, starts: np.ndarray, stops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pairs ``(owner, k)`` for every ``k`` in ``range(start, stop)`` of each row."""
-    counts = np.maximum(stops - starts, 0)
-    total = int(counts.sum())
-    owner = np.repeat(owners, counts)
-    offsets = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
-    return owner, np.repeat(starts, counts) + offsets
 
 
 def cross_pairs(sources_m: np.ndarray, targets_m: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -143,7 +127,7 @@ def cross_pairs(sources_m: np.ndarray, targets_m: np.ndarray, radius_m: float) -
     starts = np.searchsorted(sorted_keys, neighbour_keys, side="left")
     stops = np.searchsorted(sorted_keys, neighbour_keys, side="right")
     owners = np.repeat(np.arange(sources_m.shape[0], dtype=np.int64), len(_NEIGHBOUR_CELL_OFFSETS))
-    source_index, rank = _expand_ranges(owners, starts, stops)
+    source_index, rank = expand_ranges(owners, starts, stops)
     if not source_index.size:
         return empty
     target_index = order[rank].astype(np.int64)

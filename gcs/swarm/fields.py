@@ -3,7 +3,7 @@
 Fields act only within the safety distance S, so the work is done on the
 list of *close pairs* (``|r_ik| <= S``), found either from all pairs at once
 (small swarms, and batches of runs of shape ``(R, N, 3)``) or from a
-neighbour search (one large swarm), and summed back per agent with
+neighbour search (one large swarm; :mod:`sim.collisions` has both), and summed back per agent with
 ``numpy.bincount``. Both searches give the same pairs, so the fields are the
 same whichever is used. No Python loop runs over agents or pairs.
 
@@ -26,11 +26,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.collisions import NEIGHBOUR_SEARCH_MIN_POINTS, all_pairs_within, neighbour_pairs
+
 COINCIDENT_DISTANCE_M = 1e-9
 """Pairs closer than this are treated as coincident."""
 
-NEIGHBOUR_SEARCH_MIN_AGENTS = 256
-"""From this many agents in one swarm, close pairs come from a neighbour search."""
 
 
 @dataclass(frozen=True)
@@ -67,22 +67,13 @@ class ClosePairs:
 
 def _upper_pairs_all(x: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Flat indices (i < k within each swarm) of pairs within ``radius_m``, from all pairs."""
+    swarm, first, second = all_pairs_within(x, radius_m)
     n = x.shape[-2]
-    squared = np.zeros(x.shape[:-1] + (n,))
-    for axis in range(3):  # three coordinates, not agents
-        coordinate = x[..., axis]
-        difference = coordinate[..., :, None] - coordinate[..., None, :]
-        squared += difference * difference
-    upper = np.triu(np.ones((n, n), dtype=bool), k=1)
-    found = np.nonzero((squared <= radius_m * radius_m) & upper)
-    swarm = np.ravel_multi_index(found[:-2], x.shape[:-2]) if x.ndim > 2 else np.zeros(len(found[0]), dtype=np.intp)
-    return swarm * n + found[-2], swarm * n + found[-1]
+    return swarm * n + first, swarm * n + second
 
 
 def _upper_pairs_neighbour_search(x: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """Pairs of one swarm ``(N, 3)`` within ``radius_m``, from a sweep-and-prune search."""
-    from sim.collisions import neighbour_pairs
-
+    """Pairs of one swarm ``(N, 3)`` within ``radius_m``, from the neighbour search."""
     first, second, _ = neighbour_pairs(x, radius_m)
     return first.astype(np.intp), second.astype(np.intp)
 
@@ -92,12 +83,12 @@ def close_pairs(positions_m: np.ndarray, radius_m: float, *, neighbour_search: b
 
     ``neighbour_search`` forces the search method (``None`` chooses: a
     neighbour search for one swarm of at least
-    :data:`NEIGHBOUR_SEARCH_MIN_AGENTS`, all pairs otherwise).
+    :data:`NEIGHBOUR_SEARCH_MIN_POINTS`, all pairs otherwise).
     """
     x = np.asarray(positions_m, dtype=float)
     n = x.shape[-2]
     if neighbour_search is None:
-        neighbour_search = x.ndim == 2 and n >= NEIGHBOUR_SEARCH_MIN_AGENTS
+        neighbour_search = x.ndim == 2 and n >= NEIGHBOUR_SEARCH_MIN_POINTS
     if neighbour_search and x.ndim != 2:
         raise ValueError("the neighbour search takes one swarm of shape (N, 3)")
     upper_first, upper_second = (_upper_pairs_neighbour_search if neighbour_search else _upper_pairs_all)(x, radius_m)
