@@ -27,7 +27,6 @@ import logging
 import math
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -44,31 +43,12 @@ from drivers.base import DriverContext, VehicleSpec
 from drivers.mavlink.driver import MavlinkDriver
 from drivers.state import FlightState
 from sim.clock import WallClock
+from sim.mavlink_sitl.placement import free_px4_base_port
 
 GAP_GOAL_S = 0.100
 CALLER_RATE_HZ = 10.0
 CIRCLE_SPEED_MPS = 0.3
 CIRCLE_PERIOD_S = 20.0
-
-
-def free_base_port(count: int) -> int:
-    """A base port P with P..P+count-1 and P+40..P+40+count-1 free on 127.0.0.1."""
-    rng = np.random.default_rng()
-    for _ in range(200):
-        base = int(rng.integers(20000, 60000))
-        sockets = []
-        try:
-            for port in [base + i for i in range(count)] + [base + 40 + i for i in range(count)]:
-                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                sockets.append(sock)
-                sock.bind(("127.0.0.1", port))
-            return base
-        except OSError:
-            continue
-        finally:
-            for sock in sockets:
-                sock.close()
-    raise RuntimeError("no free port range on 127.0.0.1")
 
 
 def start_sitl(count: int, autopilot: str, base_port: int, stats_path: Path) -> subprocess.Popen:
@@ -160,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.ERROR)
-    base_port = free_base_port(args.count)
+    base_port = free_px4_base_port(args.count)
     with tempfile.TemporaryDirectory() as folder:
         stats_path = Path(folder) / "sitl-stats.json"
         sitl = start_sitl(args.count, args.autopilot, base_port, stats_path)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import socket
 
 import numpy as np
 
@@ -59,3 +60,24 @@ def random_floor_positions(count: int, arena_min_m: np.ndarray, arena_max_m: np.
     corners = low + cell_m * np.stack([chosen % cells[0], chosen // cells[0]], axis=-1)
     xy = corners + cell_m * (1.0 + rng.random((count, 2))) / 3.0
     return np.column_stack([xy, np.full(count, float(np.asarray(arena_min_m, dtype=float)[2]))])
+
+
+def free_px4_base_port(count: int, rng: np.random.Generator | None = None) -> int:
+    """A GCS base port with ``base+i`` and ``base+40+i`` free for ``count`` instances."""
+    rng = rng or np.random.default_rng()
+    for _ in range(100):
+        base = int(rng.integers(20000, 60000))
+        wanted = [base + i for i in range(count)] + [base + 40 + i for i in range(count)]
+        sockets = []
+        try:
+            for port in wanted:
+                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                sockets.append(sock)
+                sock.bind(("127.0.0.1", port))
+            return base
+        except OSError:
+            continue
+        finally:
+            for sock in sockets:
+                sock.close()
+    raise RuntimeError("no free PX4-style port range on 127.0.0.1")

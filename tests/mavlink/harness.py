@@ -84,27 +84,6 @@ async def run_for(clock: Clock, duration_s: float, step_s: float = 0.02) -> None
         await clock.sleep(min(step_s, end_s - clock.now_s()))
 
 
-def free_px4_base_port(count: int, rng: np.random.Generator | None = None) -> int:
-    """A GCS base port with ``base+i`` and ``base+40+i`` free for ``count`` instances."""
-    rng = rng or np.random.default_rng()
-    for _ in range(100):
-        base = int(rng.integers(20000, 60000))
-        wanted = [base + i for i in range(count)] + [base + 40 + i for i in range(count)]
-        sockets = []
-        try:
-            for port in wanted:
-                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                sockets.append(sock)
-                sock.bind(("127.0.0.1", port))
-            return base
-        except OSError:
-            continue
-        finally:
-            for sock in sockets:
-                sock.close()
-    raise RuntimeError("no free PX4-style port range on 127.0.0.1")
-
-
 def free_udp_ports(count: int) -> list[int]:
     """``count`` UDP ports on 127.0.0.1 that are free right now."""
     sockets = []

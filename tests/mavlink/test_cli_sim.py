@@ -11,7 +11,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.cli_sim import add_sim_commands, main
-from tests.mavlink.harness import free_px4_base_port
+from sim.mavlink_sitl.placement import free_px4_base_port
 
 
 def parser() -> argparse.ArgumentParser:
