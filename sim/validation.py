@@ -38,7 +38,7 @@ def finite_vector3(value: object, name: str, error: type[Exception] = ValueError
 
 
 def positive(value: object, name: str, error: type[Exception] = ValueError) -> float:
-    """A finite number > 0, as float; ``error`` names ``name`` when it is not."""
-    if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
+    """A finite number > 0 (not a bool), as float; ``error`` names ``name`` when it is not."""
+    if isinstance(value, bool) or not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
         raise error(f"{name} must be a finite number > 0, got {value!r}")
     return float(value)

@@ -41,7 +41,6 @@ import contextlib
 import enum
 import logging
 import math
-import numbers
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -91,6 +90,7 @@ from drivers.mavlink.telemetry import (
 from drivers.mavlink.tlog import tlog_path_next_to
 from drivers.state import FlightState, LinkState, Pose, VehicleState
 from sim.clock import ClockTimeout, wait_for
+from sim.validation import finite_vector3, positive
 
 log = logging.getLogger(__name__)
 
@@ -236,7 +236,7 @@ class MavlinkDriver(Driver):
 
     async def connect(self, timeout_s: float = 10.0) -> None:
         """Open (or share) the link, wait for the vehicle's heartbeat, set its streams up."""
-        _require_positive(timeout_s, "timeout_s")
+        positive(timeout_s, "timeout_s")
         if self._closed:
             raise NotReady(self.vehicle_id, "connect after close: create a new driver")
         if self._connected:
@@ -420,8 +420,8 @@ class MavlinkDriver(Driver):
 
     async def takeoff(self, height_m: float, duration_s: float) -> None:
         """Climb ``height_m`` above where the vehicle stands in about ``duration_s``; returns there, holding."""
-        _require_positive(height_m, "height_m")
-        _require_positive(duration_s, "duration_s")
+        positive(height_m, "height_m")
+        positive(duration_s, "duration_s")
         self._usable("takeoff")
         if not self._telemetry.armed:
             self._refuse("takeoff", "arm the vehicle on the ground first")
@@ -489,7 +489,7 @@ class MavlinkDriver(Driver):
 
     async def set_velocity(self, v_world_mps: np.ndarray) -> None:
         """Track a world ENU velocity; streamed by the driver until changed or timed out."""
-        velocity = _velocity3(v_world_mps)
+        velocity = finite_vector3(v_world_mps, "v_world_mps")
         self._usable("set_velocity")
         if self._link_state is LinkState.LOST:
             raise LinkLost(self.vehicle_id, f"set_velocity: no heartbeat for over {self.link_timeout_s:g} s")
@@ -896,18 +896,3 @@ def _text(raw: object) -> str:
     if isinstance(raw, bytes):
         return raw.split(b"\0", 1)[0].decode("utf-8", "replace")
     return str(raw).split("\0", 1)[0]
-
-
-def _require_positive(value: float, name: str) -> None:
-    if isinstance(value, bool) or not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-
-
-def _velocity3(value: object) -> np.ndarray:
-    try:
-        velocity = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ValueError(f"v_world_mps must be 3 numbers, got {value!r}") from None
-    if velocity.shape != (3,) or not np.all(np.isfinite(velocity)):
-        raise ValueError(f"v_world_mps must be 3 finite numbers, got {value!r}")
-    return velocity
