@@ -102,7 +102,7 @@ class FleetAutopilot:
         self.refused = mavlink.MAV_RESULT_TEMPORARILY_REJECTED if self.autopilot is Autopilot.PX4 else mavlink.MAV_RESULT_FAILED
         self.world_errors = 0
         self.setpoints_ignored = 0
-        self.landed = np.zeros(state.count, dtype=bool)
+        self.landed = world.positions_m[self.world_indices, 2] <= world.floor_z_m + FLOOR_MARGIN_M
         for index in range(state.count):
             state.params[index, state.param_column[SYSTEM_ID_PARAM[self.autopilot]]] = state.system_ids[index]
 

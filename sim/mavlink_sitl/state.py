@@ -51,7 +51,9 @@ class FleetState:
         self.armed = np.zeros(count, dtype=bool)
         self.armed_at_s = np.full(count, np.inf)
         self.taken_off = np.zeros(count, dtype=bool)
-        self.landed_since_s = np.full(count, np.inf)
+        # the land detector boots landed, as PX4's and ArduCopter's do: a vehicle that starts on
+        # the floor is landed from its first message, not LAND_DETECT_S later
+        self.landed_since_s = np.full(count, -np.inf)
         self.home_enu_m = self.origin_enu_m.copy()
         self.setpoint_kind = np.zeros(count, dtype=np.int8)
         self.setpoint_enu = np.zeros((count, 3))

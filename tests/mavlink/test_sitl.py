@@ -205,6 +205,20 @@ async def test_disarm_in_flight_needs_the_force_magic_and_then_falls() -> None:
         assert not rig.fleet.armed(0)
 
 
+@pytest.mark.parametrize("autopilot", [Autopilot.PX4, Autopilot.ARDUPILOT])
+async def test_a_vehicle_armed_right_after_boot_reports_itself_on_the_ground(autopilot: Autopilot) -> None:
+    """The land detector boots landed: no IN_AIR report for a vehicle that never left the floor,
+    however soon after boot it is armed."""
+    async with client_rig(autopilot) as (rig, client):
+        assert rig.clock.now_s() < 0.5, "armed before a land detector that starts unknown could decide"
+        if autopilot is Autopilot.ARDUPILOT:
+            assert (await client.ack(SET_MODE, CUSTOM, 4)).result == ACCEPTED  # GUIDED
+        assert (await client.ack(ARM, 1)).result == ACCEPTED
+        await run_for(rig.clock, 1.0)
+        states = [message.landed_state for message in client.of_type("EXTENDED_SYS_STATE")]
+        assert states and set(states) == {mavlink.MAV_LANDED_STATE_ON_GROUND}
+
+
 # --------------------------------------------------------- landing, auto-disarm
 
 
