@@ -29,7 +29,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from mocap.errors import BridgeError, SettingsError
-from mocap.schema import STAMP_OFFSET, STAMP_STRUCT, encode_batch, validate_body_name
+from mocap.schema import encode_batch, validate_body_name, with_stamp
 
 log = logging.getLogger(__name__)
 
@@ -305,17 +305,15 @@ class PoseBridge:
         seq = np.fromiter((self._seq.get(b, 0) for b in frame.bodies), dtype=np.int64, count=len(frame.bodies))
         per_body = self.stats.published_per_body
         if self._frame_batch:
-            stamp_ns = self._wall_time_ns() if self._restamp else frame.stamp_ns
-            payloads = encode_batch(frame.bodies, stamp_ns, frame.positions_m, frame.orientations_wxyz, seq)
+            payloads = encode_batch(frame.bodies, frame.stamp_ns, frame.positions_m, frame.orientations_wxyz, seq)
+            if self._restamp:  # after encoding: the stamp is the moment the frame is put
+                stamp_ns = self._wall_time_ns()
+                payloads = [with_stamp(payload, stamp_ns) for payload in payloads]
             self._sink.publish_frame(payloads)
         else:
             payloads = encode_batch(frame.bodies, frame.stamp_ns, frame.positions_m, frame.orientations_wxyz, seq)
             for body, payload in zip(frame.bodies, payloads):
-                if self._restamp:
-                    buffer = bytearray(payload)
-                    STAMP_STRUCT.pack_into(buffer, STAMP_OFFSET, self._wall_time_ns())
-                    payload = bytes(buffer)
-                self._sink.publish_payload(body, payload)
+                self._sink.publish_payload(body, with_stamp(payload, self._wall_time_ns()) if self._restamp else payload)
         for body, number in zip(frame.bodies, seq.tolist()):
             self._seq[body] = number + 1
             per_body[body] = per_body.get(body, 0) + 1

@@ -185,6 +185,11 @@ def is_frame_key(prefix: str, key: str) -> bool:
     return key.startswith(f"{prefix}/{FRAME_CHUNK}/")
 
 
+def with_stamp(record: bytes, stamp_ns: int) -> bytes:
+    """``record`` (an encoded pose) with its source timestamp replaced by ``stamp_ns``."""
+    return record[:STAMP_OFFSET] + STAMP_STRUCT.pack(stamp_ns) + record[STAMP_OFFSET + STAMP_STRUCT.size :]
+
+
 def encode_frame(records: Sequence[bytes]) -> bytes:
     """Join encoded pose records into one frame payload."""
     if not 1 <= len(records) <= MAX_FRAME_RECORDS:

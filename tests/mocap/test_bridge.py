@@ -127,6 +127,28 @@ def test_frame_batch_sends_one_sample_per_frame_with_one_stamp():
     assert bridge.stats.published == 9 and bridge.stats.published_per_body["cf2"] == 3
 
 
+@pytest.mark.parametrize("frame_batch", [False, True], ids=["per-body", "frame"])
+def test_publish_stamps_are_taken_after_encoding_just_before_the_put(monkeypatch, frame_batch):
+    """Publish stamping measures the transport: encoding comes before the stamp, not after it."""
+    import mocap.bridge as bridge_module
+
+    order: list[str] = []
+    real_encode = bridge_module.encode_batch
+
+    def encode(*args, **kwargs):
+        order.append("encode")
+        return real_encode(*args, **kwargs)
+
+    def stamp() -> int:
+        order.append("stamp")
+        return len(order)
+
+    monkeypatch.setattr(bridge_module, "encode_batch", encode)
+    bridge = PoseBridge(mock(fake=FakeTime()), ListSink(), frame_batch=frame_batch, stamp_mode="publish", wall_time_ns=stamp)
+    bridge.step()
+    assert order == ["encode"] + ["stamp"] * (1 if frame_batch else 3)
+
+
 def test_rate_limit_skips_frames_that_come_too_soon():
     fake = FakeTime()
     sink = ListSink()
