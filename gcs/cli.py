@@ -8,8 +8,8 @@ import json
 import logging
 import signal
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 log = logging.getLogger("flysafe")
 
@@ -80,7 +80,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         _install_operator_signals(mission)
         return await mission.run()
 
-    summary = asyncio.run(fly())
+    if args.tui:
+        from gcs.tui.app import fly_with_operator_ui
+
+        summary = asyncio.run(fly_with_operator_ui(mission))
+    else:
+        summary = asyncio.run(fly())
     if args.json:
         print(json.dumps(summary.to_record(), indent=2, default=str))
     else:
@@ -113,6 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--log", help="flight log path (overrides the mission file)")
     run.add_argument("--no-log", action="store_true", help="write no flight log")
     run.add_argument("--json", action="store_true", help="print the summary as JSON")
+    run.add_argument("--tui", action="store_true", help="fly with the operator's terminal UI (l: land all, e e: emergency stop, q: land and quit)")
     run.set_defaults(func=_cmd_run)
 
     validate = commands.add_parser("validate", help="check a mission file and exit")

@@ -24,8 +24,8 @@ import asyncio
 import enum
 import logging
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -41,6 +41,12 @@ from gcs.log.records import TickRecord
 from gcs.log.writer import FlightLogWriter
 from gcs.mission.mocap_poses import MocapPoses, MocapUnavailable
 from gcs.mission.placement import floor_positions
+from gcs.mission.progress import (
+    MissionProgress,
+    ProgressFanout,
+    ProgressListener,
+    interventions_by_rule,
+)
 from gcs.mission.summary import RunSummary
 from gcs.mission.timing import TickTimer
 from gcs.safety import Command, Supervisor, SwarmSnapshot
@@ -132,6 +138,7 @@ class Mission:
         self._search: SwarmSearch | None = None
         self._step = 0
         self._notes: list[str] = []
+        self._progress = ProgressFanout()
 
     # -- set-up ---------------------------------------------------------------
 
@@ -190,6 +197,10 @@ class Mission:
         self.bus.publish_event(
             Collision(record.time_s, record.vehicle_a, f"{record.vehicle_a} touched {record.vehicle_b}", record.vehicle_b, float(record.distance_m))
         )
+
+    def subscribe_progress(self, listener: ProgressListener):
+        """Call ``listener(MissionProgress)`` at the end of every search tick; returns the unsubscribe."""
+        return self._progress.subscribe(listener)
 
     # -- operator -------------------------------------------------------------
 
@@ -258,7 +269,7 @@ class Mission:
         except _Abort as abort:
             outcome = "aborted"
             self._notes.append(f"aborted: {abort}")
-        except (DriverError, MocapUnavailable, asyncio.TimeoutError) as error:
+        except (TimeoutError, DriverError, MocapUnavailable) as error:
             outcome = "failed"
             self._notes.append(f"failed: {error}")
             log.error("mission failed: %s", error)
@@ -340,6 +351,19 @@ class Mission:
             previous_velocity = np.where(flying[:, None], decision.setpoints_mps, 0.0)
             tick_duration_s = time.perf_counter() - tick_start
             self._timer.record(tick_duration_s)
+            self._progress.publish(
+                MissionProgress(
+                    time_s=now_s,
+                    step=step,
+                    max_steps=self.config.loop.max_steps,
+                    goal_index=int(observation.goal_index),
+                    goals_total=search.goal_count,
+                    global_best_fitness=float(observation.bests.global_fitness),
+                    min_separation_m=float(decision.state.min_separation_m),
+                    tick_duration_s=tick_duration_s,
+                    interventions=interventions_by_rule(decision.events),
+                )
+            )
             if writer:
                 writer.write_tick(
                     TickRecord(

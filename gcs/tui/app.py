@@ -1,0 +1,308 @@
+"""The operator's terminal UI (Textual) for a mission in flight.
+
+The UI watches; it never flies. The mission runs as its own task beside the
+app (:meth:`OperatorApp.for_mission`), so closing or crashing the UI cannot
+leave a vehicle uncommanded: when the app goes away mid-flight,
+:meth:`OperatorApp.finish` tells the mission to land everything and awaits it. The app reads an
+:class:`~gcs.tui.view.OperatorView` that the mission's bus pushes into,
+and redraws at most :data:`REFRESH_HZ` times a second, only what changed.
+
+Keys: ``l`` (or Ctrl-C) lands every vehicle (the supervisor's land-all), ``e`` twice
+within :data:`EMERGENCY_CONFIRM_S` cuts every motor, ``q`` (or Ctrl-Q)
+lands everything first and closes when the mission has ended.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import time
+from typing import ClassVar
+
+import numpy as np
+from rich.text import Text
+from textual.app import App, ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal
+from textual.widgets import DataTable, Footer, RichLog, Static
+
+from drivers.state import VehicleState
+from gcs.mission import Mission, RunSummary
+from gcs.tui.arena_map import STYLE_OF_STATE, labels_of, render_arena
+from gcs.tui.logging_capture import capture_logging
+from gcs.tui.view import Level, LogLine, OperatorView
+
+log = logging.getLogger(__name__)
+
+REFRESH_HZ = 10.0
+EMERGENCY_CONFIRM_S = 3.0
+LEVEL_STYLES = {Level.INFO: "", Level.GOOD: "bold green", Level.WARNING: "yellow", Level.ERROR: "bold red"}
+COLUMNS = ("#", "vehicle", "state", "link", "x m", "y m", "z m", "m/s", "battery", "age s")
+COLUMN_WIDTHS = (2, 10, 10, 4, 6, 6, 6, 5, 7, 5)
+LINK_TEXT = {"connected": ("ok", ""), "connecting": ("…", "yellow"), "lost": ("LOST", "bold red reverse"), "disconnected": ("–", "dim")}
+
+
+def vehicle_cells(index: int, state: VehicleState | None, now_s: float) -> tuple[Text | str, ...]:
+    """One table row: the vehicle's label, name and latest telemetry."""
+    label = str(labels_of(np.array([index]))[0])
+    if state is None:
+        return (label, "", Text("no telemetry", style="dim"), "", "", "", "", "", "", "")
+    x, y, z = (f"{value:6.2f}" if math.isfinite(value) else "  –" for value in state.position_m)
+    speed = float(np.linalg.norm(state.velocity_mps))
+    battery = f"{100.0 * state.battery_fraction:3.0f} %" if math.isfinite(state.battery_fraction) else (f"{state.battery_v:.2f} V" if math.isfinite(state.battery_v) else "–")
+    link, link_style = LINK_TEXT[state.link_state.value]
+    return (
+        label,
+        state.vehicle_id,
+        Text(state.flight_state.value, style=STYLE_OF_STATE.get(state.flight_state.value, "")),
+        Text(link, style=link_style),
+        x,
+        y,
+        z,
+        f"{speed:5.2f}",
+        battery,
+        f"{min(max(state.age_s(now_s), 0.0), 99.9):5.2f}",
+    )
+
+
+def status_text(mission: Mission, view: OperatorView, now_s: float, notice: str) -> Text:
+    """The status line: mission, phase, step, goals, best fitness, closest approach."""
+    progress = view.progress
+    text = Text(no_wrap=True, overflow="ellipsis")
+    text.append(f" {mission.config.name} ", style="bold reverse")
+    text.append(f"  {mission.config.algorithm.name.value}  phase ")
+    text.append(view.phase.upper(), style="bold")
+    goals_total = len(mission.config.goals.positions_m)
+    text.append(f"  goals {view.goals_found}/{goals_total}", style="bold green" if view.goals_found == goals_total else "")
+    if progress is not None:
+        text.append(f"  step {progress.step}/{progress.max_steps}")
+        text.append(f"  best {progress.global_best_fitness:.2f}")
+        separation = progress.min_separation_m
+        text.append(f"  min sep {separation:.2f} m" if math.isfinite(separation) else "  min sep –")
+        text.append(f"  tick {progress.tick_duration_s * 1e3:.1f} ms")
+    text.append(f"  t {now_s:6.1f} s")
+    if view.outcome is not None:
+        text.append(f"  mission {view.outcome.upper()}", style="bold green" if view.outcome == "success" else "bold yellow")
+    if notice:
+        text.append(f"  {notice}", style="bold red reverse")
+    return text
+
+
+def counters_text(view: OperatorView) -> Text:
+    """Supervisor interventions per rule, and the events that need attention, since the start."""
+    text = Text(no_wrap=True, overflow="ellipsis")
+    text.append(" safety ", style="reverse")
+    rules = ", ".join(f"{rule} {count}" for rule, count in sorted(view.interventions.items())) or "no interventions"
+    text.append(f" {rules}")
+    watched = ("collision", "failsafe", "driver_fault", "link_lost", "pose_stale", "geofence_breach", "separation_warning")
+    alarms = [f"{kind} {view.event_counts[kind]}" for kind in watched if view.event_counts[kind]]
+    if alarms:
+        text.append("   " + ", ".join(alarms), style="bold red")
+    return text
+
+
+def log_text(line: LogLine) -> Text:
+    text = Text(no_wrap=True, overflow="ellipsis")
+    text.append(f"{line.time_s:7.2f} ", style="dim")
+    if line.vehicle_id:
+        text.append(f"{line.vehicle_id}: ", style="bold")
+    text.append(line.text, style=LEVEL_STYLES[line.level])
+    return text
+
+
+class OperatorApp(App[RunSummary | None]):
+    """Vehicles, map, log and the operator's keys for one mission."""
+
+    TITLE = "FlySafe GCS"
+    CSS = """
+    #status { height: 1; }
+    #counters { height: 1; }
+    #middle { height: 1fr; }
+    #vehicles { width: auto; max-width: 75%; height: 1fr; }
+    #map { width: 1fr; height: 1fr; min-width: 16; }
+    #log { height: 12; border-top: solid $accent; }
+    """
+    BINDINGS: ClassVar[list[Binding]] = [
+        Binding("l", "land_all", "land all"),
+        Binding("e", "emergency_stop", "EMERGENCY STOP (twice)"),
+        Binding("q", "safe_quit", "land and quit"),
+        Binding("ctrl+q", "safe_quit", "land and quit", show=False, priority=True),
+        Binding("ctrl+c", "land_all", "land all", show=False, priority=True),
+    ]
+
+    @classmethod
+    def for_mission(cls, mission: Mission) -> OperatorApp:
+        """Start flying ``mission`` (as its own task, on the running loop) and make its UI."""
+        return cls(mission, asyncio.get_running_loop().create_task(mission.run(), name="mission"))
+
+    async def finish(self) -> RunSummary:
+        """After the UI has closed: the mission's summary, landing everything first if it still flies."""
+        if not self.mission_task.done():
+            log.warning("operator UI closed mid-flight: landing everything")
+            self.mission.request_abort("operator UI closed")
+        return await self.mission_task
+
+    def __init__(self, mission: Mission, mission_task: asyncio.Task[RunSummary]) -> None:
+        super().__init__()
+        self.mission = mission
+        self.mission_task = mission_task
+        self.view = OperatorView(mission.vehicle_ids)
+        self.view.attach(mission)
+        self._drawn_version = -1
+        self._drawn_line = 0
+        self._drawn_state_versions: dict[str, int] = {}
+        self._emergency_armed_at: float | None = None
+        self._quitting = False
+        self._notice = ""
+        self._restore_logging = lambda: None
+
+    # -- layout ---------------------------------------------------------------
+
+    def compose(self) -> ComposeResult:
+        yield Static(id="status")
+        yield Static(id="counters")
+        with Horizontal(id="middle"):
+            yield DataTable(id="vehicles", cursor_type="row", zebra_stripes=True)
+            yield Static(id="map")
+        yield RichLog(id="log", max_lines=2000, wrap=False, markup=False)
+        yield Footer()
+
+    def on_mount(self) -> None:
+        self._restore_logging = capture_logging(self.view, self.mission.clock)
+        table = self.query_one("#vehicles", DataTable)
+        for column, width in zip(COLUMNS, COLUMN_WIDTHS):
+            table.add_column(column, key=column, width=width)
+        now_s = self.mission.clock.now_s()
+        for index, vehicle_id in enumerate(self.view.vehicle_ids):
+            table.add_row(*vehicle_cells(index, None, now_s), key=vehicle_id)
+        self.mission_task.add_done_callback(self._mission_ended)
+        self.set_interval(1.0 / REFRESH_HZ, self.refresh_view)
+        self.refresh_view()
+
+    def on_unmount(self) -> None:
+        self._restore_logging()
+        self.view.detach()
+
+    # -- drawing --------------------------------------------------------------
+
+    def refresh_view(self) -> None:
+        """Redraw what changed since the last redraw."""
+        view = self.view
+        now_s = self.mission.clock.now_s()
+        self.query_one("#status", Static).update(status_text(self.mission, view, now_s, self._notice))
+        if view.version == self._drawn_version:
+            return
+        self._drawn_version = view.version
+        self.query_one("#counters", Static).update(counters_text(view))
+        self._draw_table(now_s)
+        self._draw_map()
+        log_widget = self.query_one("#log", RichLog)
+        for line in view.lines_after(self._drawn_line):
+            log_widget.write(log_text(line))
+        self._drawn_line = view.last_line_number
+
+    def _draw_table(self, now_s: float) -> None:
+        table = self.query_one("#vehicles", DataTable)
+        for index, vehicle_id in enumerate(self.view.vehicle_ids):
+            version = self.view.state_versions.get(vehicle_id, 0)
+            if self._drawn_state_versions.get(vehicle_id) == version:
+                continue
+            self._drawn_state_versions[vehicle_id] = version
+            cells = vehicle_cells(index, self.view.states.get(vehicle_id), now_s)
+            if vehicle_id not in table.rows:
+                table.add_row(*cells, key=vehicle_id)
+                continue
+            for column, value in zip(COLUMNS, cells):
+                table.update_cell(vehicle_id, column, value)
+
+    def _draw_map(self) -> None:
+        widget = self.query_one("#map", Static)
+        width, height = widget.size.width, widget.size.height
+        if width < 4 or height < 4:
+            return
+        states = [self.view.states.get(vehicle_id) for vehicle_id in self.view.vehicle_ids]
+        positions = np.array([state.position_m if state else (np.nan,) * 3 for state in states]).reshape(-1, 3)
+        flight_states = np.array([state.flight_state.value if state else "unknown" for state in states], dtype=str)
+        config = self.mission.config
+        widget.update(
+            render_arena(
+                positions, flight_states, np.array(config.goals.positions_m), self.view.goals_found,
+                np.array(config.arena.min_m), np.array(config.arena.max_m), width, height,
+            )
+        )  # fmt: skip
+
+    # -- operator actions -----------------------------------------------------
+
+    def action_land_all(self) -> None:
+        if self.mission_task.done():
+            return
+        self.mission.request_abort("operator: land all")
+        self.view.note(self.mission.clock.now_s(), Level.WARNING, "operator: land all")
+        self.refresh_view()
+
+    def action_emergency_stop(self) -> None:
+        if self.mission_task.done():
+            return
+        now = time.monotonic()
+        if self._emergency_armed_at is None or now - self._emergency_armed_at > EMERGENCY_CONFIRM_S:
+            self._emergency_armed_at = now
+            self._notice = f"EMERGENCY STOP: press e again within {EMERGENCY_CONFIRM_S:g} s to cut every motor"
+            self.set_timer(EMERGENCY_CONFIRM_S, self._disarm_emergency)
+            self.refresh_view()
+            return
+        self._emergency_armed_at = None
+        self._notice = "EMERGENCY STOP sent"
+        self.mission.request_emergency_stop()
+        self.view.note(self.mission.clock.now_s(), Level.ERROR, "operator: EMERGENCY STOP")
+        self.refresh_view()
+
+    def _disarm_emergency(self) -> None:
+        if self._emergency_armed_at is not None and time.monotonic() - self._emergency_armed_at >= EMERGENCY_CONFIRM_S - 1e-3:
+            self._emergency_armed_at = None
+            self._notice = ""
+
+    def action_safe_quit(self) -> None:
+        """Close now if the mission is over; otherwise land everything and close when it is."""
+        if self.mission_task.done():
+            self.exit(self._summary())
+            return
+        if not self._quitting:
+            self._quitting = True
+            self._notice = "landing everything; closing when the mission has ended"
+            self.mission.request_abort("operator: quit")
+            self.view.note(self.mission.clock.now_s(), Level.WARNING, "operator: quit (landing first)")
+            self.refresh_view()
+
+    async def action_quit(self) -> None:  # Textual's own quit goes the safe way too
+        self.action_safe_quit()
+
+    def _mission_ended(self, task: asyncio.Task) -> None:
+        summary = self._summary()
+        now_s = self.mission.clock.now_s()
+        if summary is None:
+            error = task.exception() if not task.cancelled() else None
+            self.view.note(now_s, Level.ERROR, f"mission stopped: {error!r}" if error else "mission cancelled")
+        else:
+            for line in summary.format().splitlines():
+                self.view.note(now_s, Level.GOOD if summary.outcome == "success" else Level.WARNING, line)
+        self._notice = "mission over: q to close" if not self._quitting else ""
+        self.refresh_view()
+        if self._quitting:
+            self.exit(summary)
+
+    def _summary(self) -> RunSummary | None:
+        task = self.mission_task
+        if not task.done() or task.cancelled() or task.exception() is not None:
+            return None
+        return task.result()
+
+
+async def fly_with_operator_ui(mission: Mission, *, headless: bool = False) -> RunSummary:
+    """Fly ``mission`` with the operator UI on this terminal; returns the mission's summary."""
+    app = OperatorApp.for_mission(mission)
+    try:
+        await app.run_async(headless=headless)
+    finally:
+        summary = await app.finish()
+    return summary

@@ -1,0 +1,190 @@
+"""The operator's view of a mission, kept up to date by pushes; no Textual in here.
+
+:class:`OperatorView` subscribes to a mission's telemetry bus (vehicle
+states, events) and to its per-tick :class:`~gcs.mission.progress.MissionProgress`.
+It never polls a driver. The screen reads it at its own pace and redraws
+only what changed (:attr:`OperatorView.version`).
+
+The log is written for a person watching a swarm: one line per event that
+needs attention, and the supervisor's routine work folded. Setpoint shaping
+(``speed_limit``, ``accel_limit``) is only counted; the protective rules
+(separation guard, geofence, downdraft) make at most one line per rule and
+tick, naming the first few vehicles.
+"""
+
+from __future__ import annotations
+
+import collections
+import enum
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+from drivers.events import (
+    CommandEvent,
+    Event,
+    FailsafeTriggered,
+    LinkChanged,
+    Severity,
+    VehicleMessage,
+)
+from drivers.state import LinkState, VehicleState
+from gcs.events import Collision, DriverFault, GoalFound, MissionEnded, PhaseChanged
+from gcs.mission.progress import MissionProgress
+from gcs.safety.events import (
+    GeofenceBreach,
+    LinkLostEvent,
+    MalformedInput,
+    OperatorAction,
+    PoseStale,
+    SafetyIntervention,
+    SeparationWarning,
+)
+
+SHAPING_RULES = frozenset({"speed_limit", "accel_limit"})
+"""Rules that only smooth the algorithm's request: counted, not logged."""
+NAMED_VEHICLES_PER_LINE = 4
+
+
+class Level(enum.IntEnum):
+    """How much a log line asks of the operator."""
+
+    INFO = 0
+    GOOD = 1
+    WARNING = 2
+    ERROR = 3
+
+
+@dataclass(frozen=True)
+class LogLine:
+    """One line of the operator's log; ``number`` counts every line ever written."""
+
+    number: int
+    time_s: float
+    level: Level
+    vehicle_id: str | None
+    text: str
+
+
+_ERRORS = (Collision, DriverFault, LinkLostEvent)
+_WARNINGS = (FailsafeTriggered, GeofenceBreach, SeparationWarning, PoseStale, MalformedInput, OperatorAction)
+
+
+def level_of(event: Event) -> Level:
+    """The log level of an event (what it asks of the operator)."""
+    if isinstance(event, _ERRORS):
+        return Level.ERROR
+    if isinstance(event, _WARNINGS):
+        return Level.WARNING
+    if isinstance(event, GoalFound):
+        return Level.GOOD
+    if isinstance(event, MissionEnded):
+        return Level.GOOD if event.outcome == "success" else Level.WARNING
+    if isinstance(event, LinkChanged):
+        return Level.ERROR if event.new is LinkState.LOST else Level.INFO
+    if isinstance(event, CommandEvent):
+        return Level.INFO if event.outcome in ("ok", "accepted", "reached") else Level.WARNING
+    if isinstance(event, VehicleMessage):
+        if event.severity <= Severity.ERROR:
+            return Level.ERROR
+        return Level.WARNING if event.severity <= Severity.WARNING else Level.INFO
+    return Level.INFO
+
+
+def folded_vehicles(vehicle_ids: Iterable[str]) -> str:
+    """``cf1, cf2, cf3, cf4 +5`` for a long list of vehicles."""
+    ids = list(dict.fromkeys(vehicle_ids))
+    shown = ", ".join(ids[:NAMED_VEHICLES_PER_LINE])
+    more = len(ids) - NAMED_VEHICLES_PER_LINE
+    return f"{shown} +{more}" if more > 0 else shown
+
+
+class OperatorView:
+    """Latest vehicle states, mission progress, counters and the operator's log.
+
+    Args:
+        vehicle_ids: the mission's vehicles, in their table order.
+        log_lines: how many log lines to keep.
+    """
+
+    def __init__(self, vehicle_ids: Iterable[str], log_lines: int = 2000) -> None:
+        self.vehicle_ids: tuple[str, ...] = tuple(vehicle_ids)
+        self.states: dict[str, VehicleState] = {}
+        self.state_versions: dict[str, int] = dict.fromkeys(self.vehicle_ids, 0)
+        self.phase = "idle"
+        self.outcome: str | None = None
+        self.progress: MissionProgress | None = None
+        self.goals_found = 0
+        self.event_counts: collections.Counter[str] = collections.Counter()
+        self.interventions: collections.Counter[str] = collections.Counter()
+        self.lines: collections.deque[LogLine] = collections.deque(maxlen=log_lines)
+        self.version = 0
+        self._line_count = 0
+        self._tick_interventions: dict[str, list[str]] = {}
+        self._unsubscribe: list[Callable[[], None]] = []
+
+    # -- wiring ---------------------------------------------------------------
+
+    def attach(self, mission) -> None:
+        """Subscribe to ``mission``'s bus and progress (a :class:`gcs.mission.Mission`)."""
+        self._unsubscribe += [
+            mission.bus.subscribe_states(self.on_state),
+            mission.bus.subscribe_events(self.on_event),
+            mission.subscribe_progress(self.on_progress),
+        ]
+
+    def detach(self) -> None:
+        for unsubscribe in self._unsubscribe:
+            unsubscribe()
+        self._unsubscribe.clear()
+
+    # -- pushes ---------------------------------------------------------------
+
+    def on_state(self, state: VehicleState) -> None:
+        vehicle_id = state.vehicle_id
+        self.states[vehicle_id] = state
+        self.state_versions[vehicle_id] = self.state_versions.get(vehicle_id, 0) + 1
+        if vehicle_id not in self.vehicle_ids:
+            self.vehicle_ids += (vehicle_id,)
+        self.version += 1
+
+    def on_event(self, event: Event) -> None:
+        self.event_counts[event.kind] += 1
+        self.version += 1
+        if isinstance(event, SafetyIntervention):
+            self.interventions[event.rule] += 1
+            if event.rule not in SHAPING_RULES and event.vehicle_id is not None:
+                self._tick_interventions.setdefault(event.rule, []).append(event.vehicle_id)
+            return
+        if isinstance(event, PhaseChanged):
+            self.phase = event.phase
+        elif isinstance(event, GoalFound):
+            self.goals_found = max(self.goals_found, event.goal_index + 1)
+        elif isinstance(event, MissionEnded):
+            self.outcome = event.outcome
+        self._write(event.time_s, level_of(event), event.vehicle_id, event.reason)
+
+    def on_progress(self, progress: MissionProgress) -> None:
+        self.progress = progress
+        self.version += 1
+        for rule, vehicles in self._tick_interventions.items():
+            self._write(progress.time_s, Level.WARNING if rule == "geofence" else Level.INFO, None, f"{rule}: {folded_vehicles(vehicles)}")
+        self._tick_interventions.clear()
+
+    def note(self, time_s: float, level: Level, text: str) -> None:
+        """A line from the operator's side (a key pressed, the summary)."""
+        self.version += 1
+        self._write(time_s, level, None, text)
+
+    # -- reading --------------------------------------------------------------
+
+    def lines_after(self, number: int) -> list[LogLine]:
+        """Log lines newer than line ``number`` (those still kept)."""
+        return [line for line in self.lines if line.number > number]
+
+    @property
+    def last_line_number(self) -> int:
+        return self._line_count
+
+    def _write(self, time_s: float, level: Level, vehicle_id: str | None, text: str) -> None:
+        self._line_count += 1
+        self.lines.append(LogLine(self._line_count, time_s, level, vehicle_id, text))

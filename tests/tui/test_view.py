@@ -1,0 +1,94 @@
+"""The operator's view: pushes in, lines and counters out; supervisor routine folded."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drivers.events import FailsafeTriggered, LinkChanged, Severity, VehicleMessage
+from drivers.state import FlightState, LinkState, VehicleState
+from gcs.events import Collision, GoalFound, MissionEnded, PhaseChanged
+from gcs.mission.progress import MissionProgress, interventions_by_rule
+from gcs.safety.events import SafetyIntervention
+from gcs.tui.view import Level, OperatorView, folded_vehicles, level_of
+
+ZERO = (0.0, 0.0, 0.0)
+
+
+def intervention(vehicle_id: str, rule: str, time_s: float = 1.0) -> SafetyIntervention:
+    return SafetyIntervention(time_s, vehicle_id, f"{rule} changed it", rule=rule, setpoint_before=ZERO, setpoint_after=ZERO)
+
+
+def progress(step: int, interventions: dict[str, int] | None = None, time_s: float = 1.0) -> MissionProgress:
+    return MissionProgress(time_s, step, 100, 0, 2, -1.5, 0.4, 0.002, interventions or {})
+
+
+def test_states_are_kept_per_vehicle_with_a_version_each():
+    view = OperatorView(["a", "b"])
+    view.on_state(VehicleState("a", 1.0, position_m=(1.0, 2.0, 3.0), flight_state=FlightState.FLYING))
+    view.on_state(VehicleState("a", 1.1, position_m=(1.1, 2.0, 3.0), flight_state=FlightState.FLYING))
+    assert view.state_versions == {"a": 2, "b": 0}
+    np.testing.assert_array_equal(view.states["a"].position_m, [1.1, 2.0, 3.0])
+    view.on_state(VehicleState("c", 1.2))
+    assert view.vehicle_ids == ("a", "b", "c"), "a vehicle the mission did not list still shows"
+
+
+def test_setpoint_shaping_is_counted_but_not_logged():
+    view = OperatorView(["a", "b"])
+    for vehicle_id in ("a", "b"):
+        view.on_event(intervention(vehicle_id, "accel_limit"))
+        view.on_event(intervention(vehicle_id, "speed_limit"))
+    view.on_progress(progress(1, {"accel_limit": 2, "speed_limit": 2}))
+    assert view.interventions == {"accel_limit": 2, "speed_limit": 2}
+    assert list(view.lines) == []
+
+
+def test_protective_rules_make_one_line_per_rule_and_tick_naming_the_first_vehicles():
+    ids = [f"v{index}" for index in range(7)]
+    view = OperatorView(ids)
+    for vehicle_id in ids:
+        view.on_event(intervention(vehicle_id, "separation_guard"))
+    view.on_event(intervention("v3", "geofence"))
+    view.on_progress(progress(1))
+    texts = [(line.level, line.text) for line in view.lines]
+    assert texts == [(Level.INFO, "separation_guard: v0, v1, v2, v3 +3"), (Level.WARNING, "geofence: v3")]
+    view.on_progress(progress(2))
+    assert len(view.lines) == 2, "a quiet tick writes nothing"
+
+
+def test_phase_goals_and_outcome_follow_the_events():
+    view = OperatorView(["a"])
+    view.on_event(PhaseChanged(0.0, None, "phase search", "search"))
+    view.on_event(GoalFound(3.0, "a", "a found goal 1 at step 30", 0, 30))
+    assert (view.phase, view.goals_found, view.outcome) == ("search", 1, None)
+    view.on_event(MissionEnded(9.0, None, "mission success", "success"))
+    assert view.outcome == "success"
+    assert [line.level for line in view.lines] == [Level.INFO, Level.GOOD, Level.GOOD]
+
+
+def test_levels_say_what_needs_the_operator():
+    assert level_of(Collision(1.0, "a", "a touched b", "b", 0.09)) is Level.ERROR
+    assert level_of(LinkChanged(1.0, "a", "lost", LinkState.CONNECTED, LinkState.LOST)) is Level.ERROR
+    assert level_of(LinkChanged(1.0, "a", "back", LinkState.LOST, LinkState.CONNECTED)) is Level.INFO
+    assert level_of(FailsafeTriggered(1.0, "a", "held")) is Level.WARNING
+    assert level_of(VehicleMessage(1.0, "a", "Battery critical", severity=Severity.CRITICAL)) is Level.ERROR
+    assert level_of(VehicleMessage(1.0, "a", "Takeoff detected", severity=Severity.INFO)) is Level.INFO
+    assert level_of(MissionEnded(9.0, None, "mission timeout", "timeout")) is Level.WARNING
+
+
+def test_new_lines_are_read_after_a_line_number_even_past_the_kept_window():
+    view = OperatorView(["a"], log_lines=3)
+    for index in range(5):
+        view.note(float(index), Level.INFO, f"line {index}")
+    assert view.last_line_number == 5
+    assert [line.text for line in view.lines_after(3)] == ["line 3", "line 4"]
+    assert [line.text for line in view.lines_after(0)] == ["line 2", "line 3", "line 4"]
+
+
+def test_folded_vehicles_names_each_once():
+    assert folded_vehicles(["a", "a", "b"]) == "a, b"
+    assert folded_vehicles([]) == ""
+
+
+def test_interventions_by_rule_counts_only_interventions():
+    events = [intervention("a", "downdraft"), intervention("b", "downdraft"), Collision(1.0, "a", "x", "b", 0.1)]
+    assert interventions_by_rule(events) == {"downdraft": 2}
