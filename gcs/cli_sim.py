@@ -4,9 +4,13 @@
 starts N SITL vehicles (:mod:`sim.mavlink_sitl`) laid out as PX4's SITL
 instances are: vehicle i binds 127.0.0.1:P+40+i and sends to 127.0.0.1:P+i
 (P = 14540 by default, so any MAVLink client listening on 14540+i finds
-it). It runs until Ctrl-C (or ``--duration``), then prints the collision
-count of its world, which the GCS cannot know for vehicles it does not
-simulate itself. Also runnable as ``python -m gcs.cli_sim sim mavlink ...``.
+it). With ``--transport tcp`` each vehicle is a TCP server as ArduPilot's
+SITL serves SERIAL0: vehicle i on 127.0.0.1:P+10*i (P = 5760 by default);
+with ``--transport serial`` each is a pseudo-terminal whose device path it
+prints, opened by a GCS as a serial port. It runs until Ctrl-C (or
+``--duration``), then prints the collision count of its world, which the
+GCS cannot know for vehicles it does not simulate itself. Also runnable as
+``python -m gcs.cli_sim sim mavlink ...``.
 """
 
 from __future__ import annotations
@@ -55,16 +59,29 @@ def _signing_key(text: str) -> bytes:
     return hashlib.sha256(text.encode("utf-8")).digest()
 
 
+class _BasePort(argparse.Action):
+    """``--base-port``, remembering that it was given (its default depends on the transport)."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        setattr(namespace, self.dest, values)
+        namespace.base_port_given = True
+
+
 def add_sim_commands(commands) -> None:
     """Add ``sim mavlink`` to the ``flysafe`` sub-command parsers."""
-    from sim.mavlink_sitl.placement import PX4_GCS_BASE_PORT
+    from sim.mavlink_sitl.placement import ARDUPILOT_TCP_BASE_PORT, PX4_GCS_BASE_PORT
 
     sim = commands.add_parser("sim", help="simulated vehicles speaking real protocols on 127.0.0.1")
     kinds = sim.add_subparsers(dest="sim", required=True)
-    mavlink = kinds.add_parser("mavlink", help="PX4 / ArduPilot SITL vehicles over MAVLink 2 on UDP")
+    mavlink = kinds.add_parser("mavlink", help="PX4 / ArduPilot SITL vehicles over MAVLink 2 on UDP, TCP or a serial pty")
+    mavlink.add_argument("--transport", choices=("udp", "tcp", "serial"), default="udp", help="udp (PX4's SITL ports), tcp (a server per vehicle, as ArduPilot's SITL) or serial (a pseudo-terminal per vehicle) (default udp)")
     mavlink.add_argument("--count", type=_count, default=1, help="number of vehicles (default 1)")
     mavlink.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4", help="the autopilot they imitate (default px4)")
-    mavlink.add_argument("--base-port", type=int, default=PX4_GCS_BASE_PORT, help=f"GCS port of vehicle 0; vehicle i binds BASE+40+i and sends to BASE+i (default {PX4_GCS_BASE_PORT})")
+    mavlink.add_argument(
+        "--base-port", type=int, default=PX4_GCS_BASE_PORT, action=_BasePort,
+        help=f"udp: GCS port of vehicle 0; vehicle i binds BASE+40+i and sends to BASE+i (default {PX4_GCS_BASE_PORT}). "
+        f"tcp: port of vehicle 0; vehicle i listens on BASE+10*i (default {ARDUPILOT_TCP_BASE_PORT})",
+    )
     mavlink.add_argument("--first-system-id", type=int, default=1, help="MAVLink system id of vehicle 0, then one more each (default 1)")
     mavlink.add_argument("--arena-min", type=_vector3, default=(0.0, 0.0, 0.0), help="lowest arena corner, world ENU metres (default 0,0,0)")
     mavlink.add_argument("--arena-max", type=_vector3, default=(10.0, 10.0, 5.0), help="highest arena corner (default 10,10,5: the paper's arena)")
@@ -78,7 +95,7 @@ def add_sim_commands(commands) -> None:
     mavlink.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="set an autopilot parameter on every vehicle (repeatable)")
     mavlink.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)")
     mavlink.add_argument("--stats", type=Path, default=None, help="write the link statistics as JSON to this file at exit")
-    mavlink.set_defaults(func=_cmd_sim_mavlink)
+    mavlink.set_defaults(func=_cmd_sim_mavlink, base_port_given=False)
 
 
 def _parse_params(pairs: Sequence[str]) -> dict[str, float]:
@@ -111,13 +128,19 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
 
     from sim.clock import WallClock
     from sim.mavlink_sitl import (
+        ARDUPILOT_TCP_BASE_PORT,
         Autopilot,
         SitlFleet,
         grid_positions,
         px4_ports,
         random_floor_positions,
+        tcp_ports,
     )
     from sim.world import SimWorld
+
+    transport = getattr(args, "transport", "udp")
+    if transport == "serial" and args.base_port_given:
+        raise ValueError("--base-port: a serial (pseudo-terminal) vehicle has no port")
 
     rng = np.random.default_rng(args.seed)
     placement_rng, world_rng = rng.spawn(2)
@@ -127,17 +150,31 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
         positions = grid_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing)
     else:
         positions = random_floor_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing, 0.5, placement_rng)
-    ports = px4_ports(args.count, args.base_port)
+    if transport == "tcp":
+        ports = tcp_ports(args.count, args.base_port if args.base_port_given else ARDUPILOT_TCP_BASE_PORT)
+    elif transport == "serial":
+        ports = None
+    else:
+        ports = px4_ports(args.count, args.base_port)
     autopilot = Autopilot(args.autopilot)
-    fleet = SitlFleet(world, autopilot, positions, ports=ports, first_system_id=args.first_system_id, signing_key=args.signing_key, origin=args.origin, params=params)
+    fleet = SitlFleet(
+        world, autopilot, positions, ports=ports, first_system_id=args.first_system_id, signing_key=args.signing_key,
+        origin=args.origin, params=params, transport=transport,
+    )
     fleet.start()
     stop = asyncio.Event()
     _install_stop_signals(stop)
     name = "PX4" if autopilot is Autopilot.PX4 else "ArduCopter"
-    print(f"{args.count} {name} SITL vehicle(s) on 127.0.0.1 (Ctrl-C to stop):")
-    for index, (vehicle_port, gcs_port) in enumerate(ports):
+    where = {"udp": "on 127.0.0.1", "tcp": "on 127.0.0.1 over TCP", "serial": "on pseudo-terminals"}[transport]
+    print(f"{args.count} {name} SITL vehicle(s) {where} (Ctrl-C to stop):")
+    for index in range(args.count):
         east, north, _ = positions[index]
-        print(f"  {fleet.vehicle_ids[index]}: system {fleet.system_ids[index]}, binds {vehicle_port}, sends to {gcs_port}, starts at ({east:.2f}, {north:.2f})")
+        if transport == "udp":
+            vehicle_port, gcs_port = ports[index]
+            link = f"binds {vehicle_port}, sends to {gcs_port}"
+        else:
+            link = f"connect to {fleet.gcs_address(index)}"
+        print(f"  {fleet.vehicle_ids[index]}: system {fleet.system_ids[index]}, {link}, starts at ({east:.2f}, {north:.2f})")
     sys.stdout.flush()
     try:
         if args.duration is None:

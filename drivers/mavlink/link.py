@@ -10,6 +10,15 @@ go to the driver of their source system (several vehicles can share a link,
 told apart by system id). The link sends the GCS heartbeat at 1 Hz and
 records every frame, both ways, to its ``.tlog``.
 
+A TCP connection or a serial port is a byte stream: one parser keeps a
+frame split across reads, and the link reads and writes the stream's fd
+itself, never blocking (a frame the peer's buffer cannot take is dropped
+and counted in ``unsent``). When the vehicle closes a TCP connection, the
+link connects again in the background every :data:`RECONNECT_PERIOD_S` of
+the clock until the vehicle listens again; meanwhile frames are dropped
+(``unsent``), the drivers see the vehicle's heartbeats stop (link LOST) and
+come back (link restored). A serial device that hangs up is no longer read.
+
 Links live in a :class:`LinkPool` in ``DriverContext.resources`` so drivers
 naming the same address share one.
 """
@@ -19,6 +28,9 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import os
+import select
+import socket
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -34,7 +46,7 @@ from drivers.mavlink.dialect import (
 )
 from drivers.mavlink.errors import MavlinkConfigError
 from drivers.mavlink.tlog import TlogWriter
-from sim.clock import Clock
+from sim.clock import Clock, ClockTimeout, wait_for
 
 log = logging.getLogger(__name__)
 
@@ -43,6 +55,9 @@ POOL_RESOURCE = "mavlink_links"
 READ_CHUNK_BYTES = 65535
 READS_PER_WAKEUP = 256
 HEARTBEAT_PERIOD_S = 1.0
+RECONNECT_PERIOD_S = 1.0
+"""A closed TCP connection is tried again this often (clock seconds)."""
+CONNECT_TIMEOUT_S = 2.0
 _SIGNING_EPOCH_S = 1_420_070_400
 
 MessageHandler = Callable[[object], None]
@@ -62,6 +77,8 @@ class LinkStats:
     not_for_us: int = 0
     unclaimed: int = 0
     sent: int = 0
+    unsent: int = 0
+    reconnects: int = 0
     lost_by_source: dict[tuple[int, int], int] = field(default_factory=dict)
 
     @property
@@ -93,7 +110,10 @@ class MavlinkLink:
         self._encoder: mavlink.MAVLink | None = None
         self._parser: mavlink.MAVLink | None = None
         self._datagrams = False
+        self._stream: str | None = None  # "tcp" or "serial": a byte stream the link reads and writes itself
         self._fd: int | None = None
+        self._reconnect_task: asyncio.Task[None] | None = None
+        self._last_connect_s = -float("inf")
         self._loop: asyncio.AbstractEventLoop | None = None
         self._handlers: dict[int, MessageHandler] = {}
         self._claimers: list[Callable[[object], bool]] = []
@@ -109,6 +129,11 @@ class MavlinkLink:
     @property
     def is_open(self) -> bool:
         return self._open
+
+    @property
+    def connected(self) -> bool:
+        """Open and, for a stream, connected to its peer (a TCP link may be reconnecting)."""
+        return self._open and self._fd is not None
 
     # ---------------------------------------------------------- lifecycle
 
@@ -130,7 +155,13 @@ class MavlinkLink:
             raise MavlinkConfigError("link", f"address {settings.address!r}: this kind of connection has no file descriptor to watch")
         self._connection = connection
         self._datagrams = isinstance(connection, (mavutil.mavudp, mavutil.mavmcast))
-        self._encoder = new_encoder(connection, settings.gcs_system_id, settings.gcs_component_id)
+        if isinstance(connection, mavutil.mavtcp) and not isinstance(connection, mavutil.mavuds):
+            self._stream = "tcp"
+        elif isinstance(connection, mavutil.mavserial):
+            self._stream = "serial"
+        if self._stream is not None:
+            os.set_blocking(fd, False)  # pyserial and mavtcp open non-blocking already; make sure
+        self._encoder = new_encoder(_StreamWriter(self) if self._stream else connection, settings.gcs_system_id, settings.gcs_component_id)
         self._parser = new_encoder(None, settings.gcs_system_id, settings.gcs_component_id)
         connection.mav = self._encoder
         if settings.signing_key is not None:
@@ -148,6 +179,7 @@ class MavlinkLink:
         self._loop = asyncio.get_running_loop()
         self._fd = fd
         self._loop.add_reader(fd, self._readable)
+        self._last_connect_s = self.clock.now_s()
         self._open = True
         self._heartbeat_task = self._loop.create_task(self._heartbeats(), name=f"mavlink-heartbeat {settings.address}")
 
@@ -155,12 +187,14 @@ class MavlinkLink:
         if not self._open:
             return
         self._open = False
-        if self._heartbeat_task is not None:
-            self._heartbeat_task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._heartbeat_task
+        for task in (self._heartbeat_task, self._reconnect_task):
+            if task is not None:
+                task.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await task
         if self._loop is not None and self._fd is not None and not self._loop.is_closed():
             self._loop.remove_reader(self._fd)
+        self._fd = None
         if self._connection is not None:
             try:
                 self._connection.close()
@@ -197,6 +231,25 @@ class MavlinkLink:
             raise LinkLost("link", f"{self.address} is closed")
         self._encoder.send(message)
 
+    def _write_stream(self, frame: bytes) -> None:
+        """Write one frame to the stream's fd without blocking; a frame that cannot go is counted."""
+        fd = self._fd
+        if fd is None:
+            self.stats.unsent += 1
+            return
+        try:
+            written = os.write(fd, frame)
+        except (BlockingIOError, InterruptedError):
+            self.stats.unsent += 1
+            return
+        except OSError as error:
+            self.stats.unsent += 1
+            self._peer_gone(f"write failed: {error}")
+            return
+        if written < len(frame):
+            self.stats.unsent += 1  # a cut frame: the vehicle drops it as malformed
+            log.debug("%s: the peer's buffer took %d of %d bytes", self.address, written, len(frame))
+
     def _count_sent(self, message) -> None:
         self.stats.sent += 1
 
@@ -227,28 +280,86 @@ class MavlinkLink:
 
     def _read(self) -> bytes:
         connection = self._connection
+        fd = self._fd
+        if fd is None:
+            return b""
         try:
             if self._datagrams:
                 data = connection.recv()
-            elif isinstance(connection, mavutil.mavtcp):
-                data = connection.port.recv(READ_CHUNK_BYTES)
-                if not data:
-                    self._peer_gone()
+            elif self._stream is not None:
+                data = os.read(fd, READ_CHUNK_BYTES)
+                if not data and (self._stream == "tcp" or _hung_up(fd)):
+                    # TCP: end of stream. A serial port in pyserial's raw mode (VMIN 0)
+                    # also reads empty when drained, so only a hang-up counts there.
+                    self._peer_gone("closed by the vehicle")
             else:
                 data = connection.recv(READ_CHUNK_BYTES)
         except (BlockingIOError, InterruptedError):
             return b""
         except OSError as error:
-            log.warning("%s: read failed: %s", self.address, error)
-            self._peer_gone()
+            self._peer_gone(f"read failed: {error}")
             return b""
         return bytes(data) if data else b""
 
-    def _peer_gone(self) -> None:
-        """A stream connection ended: stop watching it (the drivers see the link lost)."""
-        if self._loop is not None and self._fd is not None:
-            self._loop.remove_reader(self._fd)
-            self._fd = None
+    def _peer_gone(self, reason: str) -> None:
+        """A stream connection ended: stop watching it (the drivers see the link lost); a TCP
+        link connects again in the background."""
+        fd, self._fd = self._fd, None
+        if fd is None:
+            return
+        if self._loop is not None and not self._loop.is_closed():
+            self._loop.remove_reader(fd)
+        if self._stream != "tcp" or not self._open or self._loop is None:
+            log.warning("%s: %s; no longer read", self.address, reason)
+            return
+        log.warning("%s: %s; connecting again every %g s", self.address, reason, RECONNECT_PERIOD_S)
+        with contextlib.suppress(OSError):
+            self._connection.port.close()
+        if self._reconnect_task is None or self._reconnect_task.done():
+            self._reconnect_task = self._loop.create_task(self._reconnect(), name=f"mavlink-reconnect {self.address}")
+
+    async def _reconnect(self) -> None:
+        """Connect to the vehicle again, one attempt every RECONNECT_PERIOD_S, never blocking the loop."""
+        loop = asyncio.get_running_loop()
+        destination = self._connection.destination_addr
+        while self._open:
+            wait_s = self._last_connect_s + RECONNECT_PERIOD_S - self.clock.now_s()
+            if wait_s > 0:
+                await self.clock.sleep(wait_s)
+            self._last_connect_s = self.clock.now_s()
+            sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            sock.setblocking(False)
+            try:
+                await wait_for(self.clock, loop.sock_connect(sock, destination), CONNECT_TIMEOUT_S)
+            except (OSError, ClockTimeout) as error:
+                sock.close()
+                log.debug("%s: reconnecting failed: %s", self.address, error)
+                continue
+            except BaseException:
+                sock.close()
+                raise
+            if not self._open:
+                sock.close()
+                return
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            self._connection.port = sock
+            self._connection.fd = sock.fileno()
+            self._forget_partial_frame()
+            self._fd = sock.fileno()
+            loop.add_reader(self._fd, self._readable)
+            self.stats.reconnects += 1
+            log.warning("%s: connected again", self.address)
+            return
+
+    def _forget_partial_frame(self) -> bool:
+        """Drop the parser's partial frame (a datagram's broken tail, a closed stream's); True if there was one."""
+        parser = self._parser
+        if parser is None or parser.buf_len() == 0:
+            return False
+        parser.buf = bytearray()
+        parser.buf_index = 0
+        parser.expected_length = mavlink.HEADER_LEN_V1 + 2
+        return True
 
     def _received(self, data: bytes) -> None:
         stats = self.stats
@@ -259,11 +370,8 @@ class MavlinkLink:
         except Exception:  # noqa: BLE001 - hostile bytes must not stop the link
             stats.malformed += 1
             messages = []
-        if self._datagrams and parser.buf_len() > 0:
+        if self._datagrams and self._forget_partial_frame():
             stats.truncated += 1
-            parser.buf = bytearray()
-            parser.buf_index = 0
-            parser.expected_length = mavlink.HEADER_LEN_V1 + 2
         for message in messages:
             self._dispatch(message)
 
@@ -323,6 +431,23 @@ class MavlinkLink:
                 self.stats.lost += gap
                 self.stats.lost_by_source[source] = self.stats.lost_by_source.get(source, 0) + gap
         self._last_seq[source] = seq
+
+
+class _StreamWriter:
+    """What a stream link's encoder writes to: the link's own fd, never blocking."""
+
+    def __init__(self, link: MavlinkLink) -> None:
+        self._link = link
+
+    def write(self, frame: bytes) -> None:
+        self._link._write_stream(bytes(frame))
+
+
+def _hung_up(fd: int) -> bool:
+    """Whether ``fd``'s peer has hung up (a serial device unplugged, a pty's master closed)."""
+    poller = select.poll()
+    poller.register(fd, select.POLLIN)
+    return any(mask & (select.POLLHUP | select.POLLERR | select.POLLNVAL) for _, mask in poller.poll(0))
 
 
 class LinkPool:

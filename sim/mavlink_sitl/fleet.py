@@ -1,4 +1,4 @@
-"""A fleet of SITL vehicles: real MAVLink 2 over UDP on 127.0.0.1, on the simulator's physics.
+"""A fleet of SITL vehicles: real MAVLink 2 over UDP, TCP or a serial pty on 127.0.0.1, on the simulator's physics.
 
 Each vehicle is one vehicle of a shared :class:`~sim.world.SimWorld` with an
 autopilot (:mod:`sim.mavlink_sitl.autopilot`) that imitates PX4 or
@@ -11,7 +11,12 @@ read when the loop finds them readable.
 
 Each vehicle has its own endpoint (PX4 SITL style: ``ports`` gives each a
 vehicle port and a GCS port), or all share one (``shared_port``): then
-messages are told apart by their target system, as on a radio mesh.
+messages are told apart by their target system, as on a radio mesh. With
+``transport="tcp"`` each endpoint is a TCP server (ArduPilot SITL style,
+:func:`~sim.mavlink_sitl.placement.tcp_ports`), with ``"serial"`` a
+pseudo-terminal a client opens as a serial port
+(:mod:`sim.mavlink_sitl.stream_transport`); :meth:`SitlFleet.gcs_address`
+says where a GCS connects.
 
 Usage (inside a running asyncio loop)::
 
@@ -43,6 +48,12 @@ from sim.mavlink_sitl.stats import (
     SequenceTracker,
     VehicleStats,
 )
+from sim.mavlink_sitl.stream_transport import (
+    TRANSPORTS,
+    Endpoint,
+    TcpServerEndpoint,
+    new_endpoint,
+)
 from sim.mavlink_sitl.streams import (
     REQUESTABLE,
     STREAMS,
@@ -51,7 +62,7 @@ from sim.mavlink_sitl.streams import (
     landed_states,
     tick_data,
 )
-from sim.mavlink_sitl.transport import UdpEndpoint, configure_signing
+from sim.mavlink_sitl.transport import configure_signing
 from sim.modes import VehicleMode
 from sim.telemetry import TelemetryFrame, TelemetrySubscription
 from sim.world import FailsafeRecord, SimWorld
@@ -81,7 +92,7 @@ class _EndpointWriter:
 
 
 class SitlFleet:
-    """SITL vehicles speaking MAVLink 2 over UDP on 127.0.0.1.
+    """SITL vehicles speaking MAVLink 2 over UDP, TCP or a pseudo-terminal on 127.0.0.1.
 
     Args:
         world: the physics; the vehicles are added to it (ids ``vehicle_ids``).
@@ -89,7 +100,9 @@ class SitlFleet:
         positions_m: spawn positions, world ENU, one row per vehicle.
         ports: (vehicle port, GCS port or ``None``) per vehicle; port 0 lets
             the system pick one. Default: picked ports, no GCS port (the
-            vehicle answers whoever talks to it first).
+            vehicle answers whoever talks to it first). Over TCP the vehicle
+            port is the one it listens on and there is no GCS port; a serial
+            pty has no ports.
         first_system_id: MAVLink system id of the first vehicle (then +1 each).
         signing_key: 32-byte MAVLink 2 signing key; unsigned input is then rejected.
         origin: ``"world"``: every vehicle's local NED origin is the world
@@ -99,6 +112,8 @@ class SitlFleet:
         shared_port: one endpoint (the first of ``ports``) for every vehicle.
         id_prefix: world ids are ``f"{id_prefix}{system_id}"``.
         tick_rate_hz: rate of timers and streams (default: the physics rate).
+        transport: ``"udp"`` (default), ``"tcp"`` (a TCP server per endpoint,
+            one client at a time) or ``"serial"`` (a pseudo-terminal per endpoint).
     """
 
     def __init__(
@@ -115,6 +130,7 @@ class SitlFleet:
         shared_port: bool = False,
         id_prefix: str = "mav",
         tick_rate_hz: float | None = None,
+        transport: str = "udp",
     ) -> None:
         positions = np.asarray(positions_m, dtype=float).reshape(-1, 3)
         count = len(positions)
@@ -126,6 +142,8 @@ class SitlFleet:
             raise SimConfigError(f"origin must be 'world' or 'spawn', got {origin!r}")
         if signing_key is not None and len(signing_key) != 32:
             raise SimConfigError(f"signing_key must be 32 bytes, got {len(signing_key)}")
+        if transport not in TRANSPORTS:
+            raise SimConfigError(f"transport must be one of {', '.join(TRANSPORTS)}, got {transport!r}")
         ports = list(ports) if ports is not None else [(0, None)] * count
         if len(ports) != count:
             raise SimConfigError(f"{len(ports)} port pairs for {count} vehicles")
@@ -148,11 +166,13 @@ class SitlFleet:
         self.uplink_paused = np.zeros(count, dtype=bool)
         self.downlink_paused = np.zeros(count, dtype=bool)
         self._signing_key = signing_key
+        self.transport = transport
+        self._endpoints: list[Endpoint]
         if shared_port:
-            self._endpoints = [UdpEndpoint(ports[0][0], ports[0][1], self._on_shared_message, signing_key)]
+            self._endpoints = [new_endpoint(transport, ports[0][0], ports[0][1], self._on_shared_message, signing_key)]
             self._endpoint_of = [0] * count
         else:
-            self._endpoints = [UdpEndpoint(local, remote, self._vehicle_handler(index), signing_key) for index, (local, remote) in enumerate(ports)]
+            self._endpoints = [new_endpoint(transport, local, remote, self._vehicle_handler(index), signing_key) for index, (local, remote) in enumerate(ports)]
             self._endpoint_of = list(range(count))
         self._senders = []
         for index, system_id in enumerate(self.system_ids):
@@ -173,7 +193,7 @@ class SitlFleet:
         """Open the endpoints and start ticking (call from the running loop)."""
         if self._started:
             return
-        opened: list[UdpEndpoint] = []
+        opened: list[Endpoint] = []
         try:
             for endpoint in self._endpoints:
                 endpoint.open()
@@ -181,6 +201,8 @@ class SitlFleet:
         except OSError as error:
             for endpoint in opened:
                 endpoint.close()
+            if self.transport == "serial":
+                raise SimConfigError(f"cannot open a pseudo-terminal for the SITL: {error}") from error
             raise SimConfigError(f"cannot bind the SITL ports on 127.0.0.1: {error}") from error
         self._subscription = self.world.add_telemetry_listener(self._tick, self._tick_rate_hz)
         self.world.on_failsafe(self._on_world_failsafe)
@@ -201,15 +223,24 @@ class SitlFleet:
 
     @property
     def ports(self) -> list[int]:
-        """The bound vehicle port of each vehicle."""
+        """The bound (UDP) or listening (TCP) vehicle port of each vehicle; 0 for a serial pty."""
         return [self._endpoints[endpoint].port for endpoint in self._endpoint_of]
 
-    def endpoint_of(self, index: int) -> UdpEndpoint:
+    def endpoint_of(self, index: int) -> Endpoint:
         return self._endpoints[self._endpoint_of[index]]
 
     def gcs_address(self, index: int) -> str:
-        """A connection string for a GCS that talks first: ``udpout:127.0.0.1:<port>``."""
-        return f"udpout:127.0.0.1:{self.ports[index]}"
+        """Where a GCS connects to vehicle ``index``: ``udpout:127.0.0.1:<port>`` (UDP, the GCS
+        talks first), ``tcp:127.0.0.1:<port>`` or the pty's device path (``/dev/pts/N``)."""
+        return self.endpoint_of(index).gcs_address
+
+    def drop_clients(self, index: int) -> None:
+        """Hang up on the GCS connected to vehicle ``index``'s TCP server; the server keeps
+        listening, so a GCS can connect again at once."""
+        endpoint = self.endpoint_of(index)
+        if not isinstance(endpoint, TcpServerEndpoint):
+            raise SimConfigError(f"vehicle {index} speaks {self.transport}: only a TCP server has clients to drop")
+        endpoint.drop_client()
 
     @property
     def collision_count(self) -> int:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import socket
+from collections.abc import Callable
 
 import numpy as np
 
@@ -12,6 +13,9 @@ from sim.errors import SimConfigError
 PX4_GCS_BASE_PORT = 14540
 PX4_VEHICLE_PORT_OFFSET = 40
 """PX4 SITL instance ``i`` binds 14580+i and sends to 14540+i (the offboard API ports)."""
+ARDUPILOT_TCP_BASE_PORT = 5760
+ARDUPILOT_INSTANCE_PORT_STEP = 10
+"""ArduPilot SITL serves SERIAL0 on TCP 5760; instance ``i`` (``-I i``) adds 10*i to every port."""
 
 
 def grid_positions(count: int, arena_min_m: np.ndarray, arena_max_m: np.ndarray, spacing_m: float) -> np.ndarray:
@@ -39,6 +43,14 @@ def px4_ports(count: int, gcs_base_port: int = PX4_GCS_BASE_PORT) -> list[tuple[
     return [(gcs_base_port + PX4_VEHICLE_PORT_OFFSET + i, gcs_base_port + i) for i in range(count)]
 
 
+def tcp_ports(count: int, base_port: int = ARDUPILOT_TCP_BASE_PORT) -> list[tuple[int, None]]:
+    """(listening port, no GCS port) of each instance, as ArduPilot's SITL numbers SERIAL0."""
+    last = base_port + ARDUPILOT_INSTANCE_PORT_STEP * (count - 1)
+    if count < 1 or base_port < 1024 or last > 65535:
+        raise SimConfigError(f"base port must leave ports {base_port}..{last} (every {ARDUPILOT_INSTANCE_PORT_STEP}th) within 1024..65535")
+    return [(base_port + ARDUPILOT_INSTANCE_PORT_STEP * i, None) for i in range(count)]
+
+
 def random_floor_positions(count: int, arena_min_m: np.ndarray, arena_max_m: np.ndarray, spacing_m: float, margin_m: float, rng: np.random.Generator) -> np.ndarray:
     """``count`` random floor positions at least ``spacing_m`` apart, ``margin_m`` from the walls.
 
@@ -63,15 +75,23 @@ def random_floor_positions(count: int, arena_min_m: np.ndarray, arena_max_m: np.
 
 
 def free_px4_base_port(count: int, rng: np.random.Generator | None = None) -> int:
-    """A GCS base port with ``base+i`` and ``base+40+i`` free for ``count`` instances."""
+    """A GCS base port with UDP ``base+i`` and ``base+40+i`` free for ``count`` instances."""
+    return _free_base_port(lambda base: [base + i for i in range(count)] + [base + PX4_VEHICLE_PORT_OFFSET + i for i in range(count)], socket.SOCK_DGRAM, rng)
+
+
+def free_tcp_base_port(count: int, rng: np.random.Generator | None = None) -> int:
+    """A base port with TCP ``base+10*i`` free for ``count`` instances (ArduPilot's layout)."""
+    return _free_base_port(lambda base: [port for port, _ in tcp_ports(count, base)], socket.SOCK_STREAM, rng)
+
+
+def _free_base_port(ports_of: Callable[[int], list[int]], kind: int, rng: np.random.Generator | None) -> int:
     rng = rng or np.random.default_rng()
     for _ in range(100):
         base = int(rng.integers(20000, 60000))
-        wanted = [base + i for i in range(count)] + [base + 40 + i for i in range(count)]
         sockets = []
         try:
-            for port in wanted:
-                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            for port in ports_of(base):
+                sock = socket.socket(socket.AF_INET, kind)
                 sockets.append(sock)
                 sock.bind(("127.0.0.1", port))
             return base
@@ -80,4 +100,4 @@ def free_px4_base_port(count: int, rng: np.random.Generator | None = None) -> in
         finally:
             for sock in sockets:
                 sock.close()
-    raise RuntimeError("no free PX4-style port range on 127.0.0.1")
+    raise RuntimeError("no free SITL port range on 127.0.0.1")

@@ -6,7 +6,9 @@ parses them as MAVLink 2 and hands every good message on. Bad input is
 counted and dropped: bytes that are not MAVLink, frames with a bad CRC or
 length, unsigned or badly signed frames when signing is on, and the broken
 tail of a datagram (a datagram carries whole frames, so the parser starts
-afresh with each one).
+afresh with each one). The parsing and counting live in :class:`MessageInput`,
+which the byte-stream endpoints (:mod:`sim.mavlink_sitl.stream_transport`)
+share.
 
 Replies go to the peer: the configured remote port until some client sends
 a datagram, then to the client that spoke last (as PX4 answers the GCS that
@@ -63,10 +65,59 @@ class EndpointStats:
     dropped_paused: int = 0
     foreign_sender: int = 0
     send_errors: int = 0
+    connections: int = 0
+    dropped_no_peer: int = 0
+    dropped_full: int = 0
 
     @property
     def rejected(self) -> int:
         return self.malformed + self.bad_signature + self.truncated
+
+
+class MessageInput:
+    """MAVLink 2 bytes in, good messages out to ``on_message``; the bad counted in ``stats``.
+
+    One persistent parser: a frame split across two :meth:`feed` calls is
+    put together (a byte stream); a datagram endpoint calls
+    :meth:`drop_partial` after each datagram instead.
+    """
+
+    def __init__(self, on_message: MessageHandler, stats: EndpointStats, secret_key: bytes | None) -> None:
+        self._on_message = on_message
+        self._stats = stats
+        self._parser = mavlink.MAVLink(None)
+        self._parser.robust_parsing = True
+        configure_signing(self._parser, secret_key)
+
+    def feed(self, data: bytes) -> None:
+        stats = self._stats
+        stats.bytes_received += len(data)
+        try:
+            messages = self._parser.parse_buffer(data) or []
+        except Exception:  # noqa: BLE001 - a parser fault on hostile input must not stop the vehicle
+            stats.malformed += 1
+            reset_parser(self._parser)
+            messages = []
+        for message in messages:
+            if message.get_type() == "BAD_DATA":
+                if "signature" in str(getattr(message, "reason", "")).lower():
+                    stats.bad_signature += 1
+                else:
+                    stats.malformed += 1
+                continue
+            stats.messages += 1
+            try:
+                self._on_message(message)
+            except Exception:
+                stats.malformed += 1
+                log.exception("SITL: handling %s failed", message.get_type())
+
+    def drop_partial(self) -> bool:
+        """Forget a partial frame (the end of a datagram, a new connection); True if there was one."""
+        if self._parser.buf_len() == 0:
+            return False
+        reset_parser(self._parser)
+        return True
 
 
 class UdpEndpoint:
@@ -75,20 +126,22 @@ class UdpEndpoint:
     def __init__(self, local_port: int, remote_port: int | None, on_message: MessageHandler, secret_key: bytes | None = None) -> None:
         self._requested_port = int(local_port)
         self._peer: tuple[str, int] | None = (LOOPBACK, int(remote_port)) if remote_port else None
-        self._on_message = on_message
-        self._parser = mavlink.MAVLink(None)
-        self._parser.robust_parsing = True
-        configure_signing(self._parser, secret_key)
+        self.stats = EndpointStats()
+        self._input = MessageInput(on_message, self.stats, secret_key)
         self._socket: socket.socket | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self.paused = False
-        self.stats = EndpointStats()
 
     @property
     def port(self) -> int:
         if self._socket is None:
             raise RuntimeError("the endpoint is not open")
         return int(self._socket.getsockname()[1])
+
+    @property
+    def gcs_address(self) -> str:
+        """The connection string of a GCS that talks first: ``udpout:127.0.0.1:<port>``."""
+        return f"udpout:{LOOPBACK}:{self.port}"
 
     @property
     def peer(self) -> tuple[str, int] | None:
@@ -118,7 +171,10 @@ class UdpEndpoint:
 
     def send(self, frame: bytes) -> None:
         """Send one frame to the peer (dropped while paused or without a peer)."""
-        if self._socket is None or self._peer is None or self.paused:
+        if self._socket is None or self.paused:
+            return
+        if self._peer is None:
+            self.stats.dropped_no_peer += 1
             return
         try:
             self._socket.sendto(frame, self._peer)
@@ -142,39 +198,22 @@ class UdpEndpoint:
     def _datagram(self, data: bytes, sender: tuple[str, int]) -> None:
         stats = self.stats
         stats.datagrams += 1
-        stats.bytes_received += len(data)
         if not sender[0].startswith("127."):
+            stats.bytes_received += len(data)
             stats.foreign_sender += 1
             return
         if self.paused:
+            stats.bytes_received += len(data)
             stats.dropped_paused += 1
             return
         self._peer = (sender[0], int(sender[1]))
-        try:
-            messages = self._parser.parse_buffer(data) or []
-        except Exception:  # noqa: BLE001 - a parser fault on hostile input must not stop the vehicle
-            stats.malformed += 1
-            messages = []
-        if self._parser.buf_len() > 0:
+        self._input.feed(data)
+        if self._input.drop_partial():
             stats.truncated += 1
-            reset_parser(self._parser)
-        for message in messages:
-            if message.get_type() == "BAD_DATA":
-                if "signature" in str(getattr(message, "reason", "")).lower():
-                    stats.bad_signature += 1
-                else:
-                    stats.malformed += 1
-                continue
-            stats.messages += 1
-            try:
-                self._on_message(message)
-            except Exception:
-                stats.malformed += 1
-                log.exception("SITL: handling %s failed", message.get_type())
 
 
 def reset_parser(parser: mavlink.MAVLink) -> None:
-    """Forget a partial frame so the next datagram parses from its first byte."""
+    """Forget a partial frame so the next bytes parse from their first byte."""
     parser.buf = bytearray()
     parser.buf_index = 0
     parser.expected_length = mavlink.HEADER_LEN_V1 + 2

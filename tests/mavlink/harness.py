@@ -208,3 +208,72 @@ class RawClient:
     def close(self) -> None:
         self._loop.remove_reader(self.sock.fileno())
         self.sock.close()
+
+
+class RawStreamClient(RawClient):
+    """A bare MAVLink GCS on one byte stream: a TCP connection (``tcp:HOST:PORT``) or a
+    serial device (a pty's path), read from the loop. Same helpers as :class:`RawClient`."""
+
+    def __init__(self, clock: Clock, address: str, system_id: int = 255, component_id: int = 190) -> None:
+        import asyncio
+        import os
+
+        from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+        self.mavlink = mavlink
+        self.clock = clock
+        self.sock: socket.socket | None = None
+        if address.startswith("tcp:"):
+            host, port = address[4:].rsplit(":", 1)
+            self.sock = socket.create_connection((host, int(port)), timeout=2.0)
+            self.sock.setblocking(False)
+            self.fd = self.sock.fileno()
+        else:
+            self.fd = os.open(address, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+        client = self
+
+        class _Writer:
+            def write(self, frame: bytes) -> None:
+                client.send_raw(frame)
+
+        self.encoder = mavlink.MAVLink(_Writer(), system_id, component_id)
+        self.parser = mavlink.MAVLink(None)
+        self.parser.robust_parsing = True
+        self.messages: list[tuple[float, object]] = []
+        self.hung_up = False
+        self._loop = asyncio.get_running_loop()
+        self._loop.add_reader(self.fd, self._readable)
+
+    def _readable(self) -> None:
+        import os
+
+        while True:
+            try:
+                data = os.read(self.fd, 65536)
+            except BlockingIOError:
+                return
+            except OSError:
+                data = b""
+            if not data:
+                self.hung_up = True
+                self._loop.remove_reader(self.fd)
+                return
+            for message in self.parser.parse_buffer(data) or []:
+                self.messages.append((self.clock.now_s(), message))
+
+    def send_raw(self, data: bytes) -> None:
+        import os
+
+        view = memoryview(bytes(data))
+        while view:
+            view = view[os.write(self.fd, view):]
+
+    def close(self) -> None:
+        import os
+
+        if not self.hung_up:
+            self._loop.remove_reader(self.fd)
+        if self.sock is not None:
+            self.sock.close()
+        else:
+            os.close(self.fd)
