@@ -49,9 +49,9 @@ from sim.mavlink_sitl.stats import (
     VehicleStats,
 )
 from sim.mavlink_sitl.stream_transport import (
-    TRANSPORTS,
     Endpoint,
     TcpServerEndpoint,
+    check_endpoint_options,
     new_endpoint,
 )
 from sim.mavlink_sitl.streams import (
@@ -142,11 +142,10 @@ class SitlFleet:
             raise SimConfigError(f"origin must be 'world' or 'spawn', got {origin!r}")
         if signing_key is not None and len(signing_key) != 32:
             raise SimConfigError(f"signing_key must be 32 bytes, got {len(signing_key)}")
-        if transport not in TRANSPORTS:
-            raise SimConfigError(f"transport must be one of {', '.join(TRANSPORTS)}, got {transport!r}")
         ports = list(ports) if ports is not None else [(0, None)] * count
         if len(ports) != count:
             raise SimConfigError(f"{len(ports)} port pairs for {count} vehicles")
+        check_endpoint_options(transport, ports)
         self.world = world
         self.autopilot = Autopilot(autopilot)
         self.count = count

@@ -25,6 +25,7 @@ attached.
 
 from __future__ import annotations
 
+import abc
 import asyncio
 import logging
 import os
@@ -32,6 +33,7 @@ import select
 import socket
 import termios
 import tty
+from collections.abc import Sequence
 
 from sim.errors import SimConfigError
 from sim.mavlink_sitl.transport import (
@@ -52,7 +54,7 @@ MAX_PENDING_BYTES = 65536
 """Bytes queued for a peer that is not reading; past this, frames are dropped."""
 
 
-class StreamEndpoint:
+class StreamEndpoint(abc.ABC):
     """One peer's byte stream: parse what it sends, write replies without blocking.
 
     A subclass opens its source (:meth:`open`, :meth:`close`), hands the
@@ -71,19 +73,23 @@ class StreamEndpoint:
 
     # ------------------------------------------------------- the source
 
+    @abc.abstractmethod
     def open(self) -> None:
-        raise NotImplementedError
+        """Open the source (listen, create the pty) from the running loop."""
 
+    @abc.abstractmethod
     def close(self) -> None:
-        raise NotImplementedError
+        """Hang up on the peer and close the source (idempotent)."""
 
     @property
+    @abc.abstractmethod
     def port(self) -> int:
-        raise NotImplementedError
+        """The port a client connects to (0 when there is none)."""
 
     @property
+    @abc.abstractmethod
     def gcs_address(self) -> str:
-        raise NotImplementedError
+        """The connection string a GCS uses."""
 
     def _find_peer(self) -> int | None:
         """The fd of a peer that appeared without the loop noticing (default: none)."""
@@ -101,8 +107,7 @@ class StreamEndpoint:
 
     def _attach(self, fd: int) -> None:
         self._detach()
-        if self._loop is None:
-            self._loop = asyncio.get_running_loop()
+        self._loop = asyncio.get_running_loop()
         os.set_blocking(fd, False)
         self._peer_fd = fd
         self._input.drop_partial()
@@ -382,6 +387,18 @@ Endpoint = UdpEndpoint | StreamEndpoint
 """Any SITL endpoint: ``open``, ``close``, ``send``, ``port``, ``gcs_address``, ``stats``, ``paused``."""
 
 
+def check_endpoint_options(transport: str, ports: Sequence[tuple[int, int | None]]) -> None:
+    """Raise :class:`~sim.errors.SimConfigError` unless ``ports`` fit ``transport``: UDP
+    (vehicle port, GCS port or ``None``), TCP (listening port, ``None``), serial (no ports)."""
+    if transport not in TRANSPORTS:
+        raise SimConfigError(f"transport must be one of {', '.join(TRANSPORTS)}, got {transport!r}")
+    for local_port, remote_port in ports:
+        if transport == "tcp" and remote_port is not None:
+            raise SimConfigError(f"a TCP endpoint listens and has no GCS port; got GCS port {remote_port}")
+        if transport == "serial" and (local_port or remote_port is not None):
+            raise SimConfigError(f"a serial (pseudo-terminal) endpoint has no ports; got {(local_port, remote_port)}")
+
+
 def new_endpoint(
     transport: str, local_port: int, remote_port: int | None, on_message: MessageHandler, secret_key: bytes | None = None
 ) -> Endpoint:
@@ -391,14 +408,9 @@ def new_endpoint(
     speaks; ``tcp``: listens on ``local_port`` (no remote port); ``serial``:
     a pseudo-terminal (no ports).
     """
+    check_endpoint_options(transport, [(local_port, remote_port)])
     if transport == "udp":
         return UdpEndpoint(local_port, remote_port, on_message, secret_key)
     if transport == "tcp":
-        if remote_port is not None:
-            raise SimConfigError(f"a TCP endpoint listens and has no GCS port; got GCS port {remote_port}")
         return TcpServerEndpoint(local_port, on_message, secret_key)
-    if transport == "serial":
-        if local_port or remote_port is not None:
-            raise SimConfigError(f"a serial (pseudo-terminal) endpoint has no ports; got {(local_port, remote_port)}")
-        return PtyEndpoint(on_message, secret_key)
-    raise SimConfigError(f"transport must be one of {', '.join(TRANSPORTS)}, got {transport!r}")
+    return PtyEndpoint(on_message, secret_key)

@@ -250,6 +250,50 @@ async def test_a_client_that_does_not_read_never_blocks_the_vehicle_and_gets_onl
 # ---------------------------------------------------------- the driver side
 
 
+async def test_signing_works_on_a_stream_and_unsigned_frames_are_dropped() -> None:
+    key = bytes(range(32))
+    async with sitl_rig(Autopilot.PX4, transport="tcp", signing_key=key) as rig:
+        driver = rig.driver(0, signing_key=key.hex())
+        await driver.connect()
+        await driver.arm()
+        endpoint = rig.fleet.endpoint_of(0)
+        assert rig.fleet.armed(0) and endpoint.stats.bad_signature == 0
+        await driver.close()
+        plain = RawStreamClient(rig.clock, rig.fleet.gcs_address(0))
+        try:
+            plain.command(ARM, 0)
+            await run_for(rig.clock, 0.3)
+            assert rig.fleet.armed(0) and not plain.acks(ARM), "the unsigned disarm was dropped"
+            assert endpoint.stats.bad_signature >= 1
+        finally:
+            plain.close()
+
+
+@pytest.mark.parametrize("transport", ["tcp", "serial"])
+async def test_pause_link_cuts_a_stream_and_the_driver_finds_the_vehicle_again(transport: str) -> None:
+    async with sitl_rig(Autopilot.ARDUPILOT, transport=transport) as rig:
+        driver = rig.driver(0, link_timeout_s=1.5)
+        await fly(driver)
+        rig.fleet.pause_link(0)
+        await wait_until(rig.clock, lambda: driver.state.link_state is LinkState.LOST, 3.0, "LOST")
+        rig.fleet.resume_link(0)
+        await wait_until(rig.clock, lambda: driver.state.link_state is LinkState.CONNECTED, 2.0, "CONNECTED again")
+        assert driver.link.stats.reconnects == 0 and rig.fleet.endpoint_of(0).stats.connections == 1, "the stream itself never broke"
+
+
+async def test_two_vehicles_share_one_tcp_server_and_are_told_apart() -> None:
+    async with sitl_rig(Autopilot.PX4, 2, transport="tcp", shared_port=True) as rig:
+        assert rig.fleet.gcs_address(0) == rig.fleet.gcs_address(1)
+        one = rig.driver(0)
+        two = rig.driver(1, address=rig.fleet.gcs_address(0))
+        await one.connect()
+        await two.connect()
+        await two.arm()
+        assert (rig.fleet.armed(0), rig.fleet.armed(1)) == (False, True)
+        assert rig.fleet.endpoint_of(0).stats.connections == 1, "one connection carries both"
+
+
+
 async def test_the_link_puts_split_frames_together_and_drops_garbage_from_the_vehicle() -> None:
     clock = SimClock()
     server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
