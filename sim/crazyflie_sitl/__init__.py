@@ -1,0 +1,31 @@
+"""SITL Crazyflies that speak real CRTP over UDP on 127.0.0.1, on the simulator's physics.
+
+Any CRTP client (cflib's ``udp://`` driver, the cfclient) connects to them as
+to a Crazyflie running crazyflie-firmware 2024.2 (CRTP protocol 7): see
+:mod:`sim.crazyflie_sitl.firmware` for the behaviour imitated and
+:mod:`sim.crazyflie_sitl.services` for the ports served. This package
+imports ``sim`` and the standard library only (never cflib).
+"""
+
+from sim.crazyflie_sitl.firmware import (
+    FIRMWARE_RELEASE,
+    PROTOCOL_VERSION,
+    SupervisorState,
+)
+from sim.crazyflie_sitl.fleet import (
+    CRAZYFLIE_BASE_PORT,
+    CrazyflieSitlFleet,
+    crazyflie_ports,
+)
+from sim.crazyflie_sitl.stats import CrazyflieFleetStats, CrazyflieStats
+
+__all__ = [
+    "CRAZYFLIE_BASE_PORT",
+    "FIRMWARE_RELEASE",
+    "PROTOCOL_VERSION",
+    "CrazyflieFleetStats",
+    "CrazyflieSitlFleet",
+    "CrazyflieStats",
+    "SupervisorState",
+    "crazyflie_ports",
+]

@@ -1,0 +1,285 @@
+"""A fleet of SITL Crazyflies: real CRTP over UDP on 127.0.0.1, on the simulator's physics.
+
+Each vehicle of the shared :class:`~sim.world.SimWorld` gets the firmware of
+:mod:`sim.crazyflie_sitl.firmware` and one UDP port (19850 + i by default,
+the ports cflib's UDP scan probes), and answers cflib as a Crazyflie does:
+its whole connection sequence (protocol version, log TOC, memories,
+parameter TOC and values, cached TOCs by CRC), log blocks at their periods,
+parameter writes, setpoints, the high-level commander, localization,
+emergency stops and console text. Nothing has a task of its own: the
+world's telemetry tick runs the firmware and the log blocks, and sockets are
+read when the loop finds them readable.
+
+Usage (inside a running asyncio loop)::
+
+    world = SimWorld(clock, (0, 0, 0), (4, 4, 2.5), rng=np.random.default_rng(1))
+    fleet = CrazyflieSitlFleet(world, grid_positions(3, world.arena_min_m, world.arena_max_m, 0.6))
+    fleet.start()
+    ...  # cflib connects to fleet.uri(i), e.g. udp://127.0.0.1:19850
+    fleet.close()
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from sim.crazyflie_sitl import params as param_table
+from sim.crazyflie_sitl.crtp import Packet, Port, console_packets
+from sim.crazyflie_sitl.firmware import (
+    FIRMWARE_RELEASE,
+    PROTOCOL_VERSION,
+    FleetFirmware,
+    SupervisorState,
+)
+from sim.crazyflie_sitl.log_blocks import DATA_CHANNEL, LogBlocks
+from sim.crazyflie_sitl.log_toc import log_values
+from sim.crazyflie_sitl.services import CrtpServices
+from sim.crazyflie_sitl.stats import CrazyflieFleetStats, CrazyflieStats
+from sim.crazyflie_sitl.udp import LOOPBACK, Address, CrtpEndpoint
+from sim.errors import SimConfigError
+from sim.mavlink_sitl.stats import GapRecorder
+from sim.telemetry import TelemetryFrame, TelemetrySubscription
+from sim.world import FailsafeRecord, SimWorld
+
+log = logging.getLogger(__name__)
+
+CRAZYFLIE_BASE_PORT = 19850
+"""cflib's UDP scan probes 19850..19859."""
+
+DEVICE_TYPES = {True: "Crazyflie 2.1 Brushless", False: "Crazyflie 2.1"}
+
+
+def crazyflie_ports(count: int, base_port: int = CRAZYFLIE_BASE_PORT) -> list[int]:
+    """The UDP port of each vehicle: ``base_port + i``."""
+    if count < 1:
+        raise SimConfigError(f"count must be at least 1, got {count}")
+    if base_port < 1024 or base_port + count - 1 > 65535:
+        raise SimConfigError(f"ports {base_port}..{base_port + count - 1} must lie within 1024..65535")
+    return [base_port + index for index in range(count)]
+
+
+class CrazyflieSitlFleet:
+    """SITL Crazyflies speaking CRTP over UDP on 127.0.0.1.
+
+    Args:
+        world: the physics; the vehicles are added to it as ``f"{id_prefix}{i + 1}"``.
+        positions_m: spawn positions, world ENU, one row per vehicle.
+        ports: one UDP port per vehicle (0: the system picks); default 19850 + i.
+        require_arming: motors need an arming request (firmware built with
+            ``CONFIG_MOTORS_REQUIRE_ARMING``); ``False`` auto-arms.
+        protocol_version: the CRTP protocol version reported (7: release 2024.2).
+        params: parameter values at boot, by full name, for every vehicle.
+        tick_rate_hz: rate of the firmware step and the log blocks (default:
+            the physics rate; the firmware's supervisor runs at 100 Hz).
+    """
+
+    def __init__(
+        self,
+        world: SimWorld,
+        positions_m: np.ndarray,
+        *,
+        ports: Sequence[int] | None = None,
+        require_arming: bool = True,
+        protocol_version: int = PROTOCOL_VERSION,
+        params: Mapping[str, float] | None = None,
+        id_prefix: str = "cf",
+        tick_rate_hz: float | None = None,
+    ) -> None:
+        positions = np.asarray(positions_m, dtype=float).reshape(-1, 3)
+        count = len(positions)
+        if count < 1:
+            raise SimConfigError("a SITL fleet needs at least one vehicle")
+        ports = list(ports) if ports is not None else crazyflie_ports(count)
+        if len(ports) != count:
+            raise SimConfigError(f"{len(ports)} ports for {count} vehicles")
+        if not 1 <= int(protocol_version) <= 255:
+            raise SimConfigError(f"protocol_version must be within 1..255, got {protocol_version!r}")
+        self.world = world
+        self.count = count
+        self.vehicle_ids = tuple(f"{id_prefix}{index + 1}" for index in range(count))
+        self.world_indices = np.array([world.add_vehicle(vehicle_id, position) for vehicle_id, position in zip(self.vehicle_ids, positions)])
+        self.protocol_version = int(protocol_version)
+        self._clock = world.clock
+        self._boot_s = self._clock.now_s()
+        self.param_values = param_table.initial_values(count, dict(params or {}))
+        self.firmware = FleetFirmware(world, self.world_indices, self.say, require_arming=require_arming)
+        self.log_blocks = [LogBlocks() for _ in range(count)]
+        self._endpoints = [CrtpEndpoint(port, self._packet_handler(index)) for index, port in enumerate(ports)]
+        self._requesters: list[Address | None] = [None] * count
+        self._gaps = [GapRecorder() for _ in range(count)]
+        self.services = CrtpServices(
+            self.firmware, self.param_values, self.log_blocks, self._send_reply, self._clock.now_s,
+            protocol_version=self.protocol_version, device_type=DEVICE_TYPES[require_arming],
+            on_setpoint=lambda index, now_s: self._gaps[index].arrived(now_s), on_param_written=self._param_written,
+        )
+        self._tick_rate_hz = tick_rate_hz or world.physics_rate_hz
+        self._subscription: TelemetrySubscription | None = None
+        self._started = False
+        self.console_log: list[list[str]] = [[] for _ in range(count)]
+
+    # ----------------------------------------------------------- lifecycle
+
+    def start(self) -> None:
+        """Bind the ports and start ticking (call from the running loop)."""
+        if self._started:
+            return
+        opened: list[CrtpEndpoint] = []
+        try:
+            for endpoint in self._endpoints:
+                endpoint.open()
+                opened.append(endpoint)
+        except OSError as error:
+            for endpoint in opened:
+                endpoint.close()
+            raise SimConfigError(f"cannot bind the SITL Crazyflie ports on {LOOPBACK}: {error}") from error
+        self._subscription = self.world.add_telemetry_listener(self._tick, self._tick_rate_hz)
+        self.world.on_failsafe(self._on_world_failsafe)
+        self.world.ensure_running()
+        self._started = True
+
+    def close(self) -> None:
+        """Close the sockets and stop ticking (idempotent). The world stays."""
+        if self._subscription is not None:
+            self._subscription.cancel()
+            self._subscription = None
+        self.world.remove_failsafe_listener(self._on_world_failsafe)
+        for endpoint in self._endpoints:
+            endpoint.close()
+        self._started = False
+
+    # ------------------------------------------------------------- queries
+
+    @property
+    def ports(self) -> list[int]:
+        return [endpoint.port for endpoint in self._endpoints]
+
+    def uri(self, index: int) -> str:
+        """cflib's URI of vehicle ``index``: ``udp://127.0.0.1:<port>``."""
+        return f"udp://{LOOPBACK}:{self._endpoints[index].port}"
+
+    @property
+    def collision_count(self) -> int:
+        return self.world.collision_count
+
+    def position_m(self, index: int) -> np.ndarray:
+        """True world position of a vehicle."""
+        return self.world.position_m(int(self.world_indices[index]))
+
+    def supervisor_state(self, index: int) -> SupervisorState:
+        return self.firmware.state_of(index)
+
+    def armed(self, index: int) -> bool:
+        return bool(self.firmware.armed[index])
+
+    def param(self, index: int, name: str) -> float:
+        return float(self.param_values[index, param_table.column_of(name)])
+
+    def pause_link(self, index: int, *, uplink: bool = True, downlink: bool = True) -> None:
+        """Cut vehicle ``index``'s radio: ``uplink`` (client to vehicle), ``downlink`` or both.
+        The vehicle flies on alone, and its firmware's watchdogs act."""
+        endpoint = self._endpoints[index]
+        endpoint.uplink_paused |= uplink
+        endpoint.downlink_paused |= downlink
+
+    def resume_link(self, index: int) -> None:
+        endpoint = self._endpoints[index]
+        endpoint.uplink_paused = endpoint.downlink_paused = False
+
+    def reboot(self, index: int) -> None:
+        """Power-cycle a vehicle on the floor: unlocked, disarmed, no log blocks, boot parameters."""
+        self.firmware.reboot(index)
+        self.log_blocks[index].blocks.clear()
+        self.param_values[index] = param_table.initial_values(1)[0]
+        self.say(index, f"SYS: {DEVICE_TYPES[self.firmware.require_arming]} is up and running!\n")
+
+    def stats(self) -> CrazyflieFleetStats:
+        vehicles = []
+        for index, vehicle_id in enumerate(self.vehicle_ids):
+            endpoint = self._endpoints[index]
+            link = endpoint.stats
+            counts = self.services.counts[index]
+            gaps = self._gaps[index]
+            vehicles.append(CrazyflieStats(
+                vehicle_id=vehicle_id,
+                port=endpoint.port if endpoint.is_open else 0,
+                datagrams=link.datagrams,
+                packets=link.packets,
+                malformed=link.malformed,
+                unknown_port=counts.unknown_port,
+                unknown_command=counts.unknown_command,
+                dropped_paused=link.dropped_paused,
+                foreign_sender=link.foreign_sender,
+                handler_errors=link.handler_errors,
+                sent=link.sent,
+                setpoints=gaps.count,
+                setpoint_max_gap_s=gaps.max_gap_s,
+                setpoint_p99_gap_s=gaps.percentile_gap_s(99.0),
+                high_level_commands=int(self.firmware.high_level_commands[index]),
+                refused_commands=int(self.firmware.refused_commands[index]),
+                arming_requests=counts.arming_requests,
+                external_poses=int(self.firmware.external_poses[index]),
+                log_packets=self.log_blocks[index].sent,
+                supervisor_state=self.firmware.state_of(index).name.lower(),
+                lock_reason=self.firmware.lock_reasons[index],
+            ))
+        return CrazyflieFleetStats(FIRMWARE_RELEASE, self.protocol_version, self.collision_count, vehicles)
+
+    # ------------------------------------------------------------- sending
+
+    def say(self, index: int, text: str) -> None:
+        """Console text from vehicle ``index`` (port 0), as the firmware's ``DEBUG_PRINT``."""
+        self.console_log[index].append(text)
+        log.info("%s console: %s", self.vehicle_ids[index], text.rstrip())
+        for packet in console_packets(text):
+            self._endpoints[index].send(packet)
+
+    def _send_reply(self, index: int, packet: Packet) -> None:
+        self._endpoints[index].send(packet, self._requesters[index])
+
+    # ------------------------------------------------------------ receiving
+
+    def _packet_handler(self, index: int):
+        def handle(packet: Packet, sender: Address) -> None:
+            self._requesters[index] = sender
+            self.services.handle(index, packet)
+
+        return handle
+
+    def _param_written(self, index: int, name: str, value: float) -> None:
+        if name == "stabilizer.stop" and value:
+            self.firmware.emergency_stop(index, "Emergency stop (stabilizer.stop)")
+        elif name == "kalman.resetEstimation" and value:
+            self.param_values[index, param_table.column_of(name)] = 0.0  # the estimator resets and clears it
+        elif name == "supervisor.infdmp" and value:
+            self.param_values[index, param_table.column_of(name)] = 0.0
+            firmware = self.firmware
+            self.say(index, f"SUP: Supervisor info ---\nSUP: State: {firmware.state_of(index).name.lower()}\nSUP: Armed: {int(firmware.armed[index])}\n")
+
+    # ---------------------------------------------------------------- tick
+
+    def _tick(self, frame: TelemetryFrame) -> None:
+        now_s = frame.time_s
+        self.firmware.tick(now_s)
+        if not any(blocks.has_running for blocks in self.log_blocks):
+            return
+        rows = self.world_indices
+        values = log_values(
+            frame.positions_m[rows],
+            frame.velocities_mps[rows],
+            frame.battery_voltage_v[rows],
+            frame.battery_fraction[rows],
+            frame.battery_fraction[rows] <= self.world.battery_params.low_fraction,
+            self.firmware.info_bits(),
+            self.firmware.external_position_m,
+        )
+        for index, blocks in enumerate(self.log_blocks):
+            endpoint = self._endpoints[index]
+            for data in blocks.due(now_s, values[index], self._boot_s):
+                endpoint.send(Packet(Port.LOG, DATA_CHANNEL, data))
+
+    def _on_world_failsafe(self, record: FailsafeRecord) -> None:
+        if record.vehicle_id in self.vehicle_ids:
+            self.say(self.vehicle_ids.index(record.vehicle_id), f"PM: {record.reason}: {record.action}\n")
