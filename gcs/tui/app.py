@@ -25,45 +25,28 @@ from rich.text import Text
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal
-from textual.widgets import DataTable, Footer, RichLog, Static
+from textual.widgets import Footer, RichLog, Static
 
-from drivers.state import VehicleState
 from gcs.mission import Mission, RunSummary
-from gcs.tui.arena_map import STYLE_OF_STATE, labels_of, render_arena
+from gcs.tui.arena_map import render_arena
 from gcs.tui.logging_capture import capture_logging
+from gcs.tui.vehicle_table import VehicleTable, cells_of
 from gcs.tui.view import Level, LogLine, OperatorView
 
 log = logging.getLogger(__name__)
 
 REFRESH_HZ = 10.0
+VEHICLES_PER_FULL_RATE = 200
+"""Up to this many vehicles the table, map and log redraw at :data:`REFRESH_HZ`; each
+further 200 divide that rate once more, down to :data:`REFRESH_HZ` / :data:`MAX_SLOWDOWN`."""
+MAX_SLOWDOWN = 5
 EMERGENCY_CONFIRM_S = 3.0
 LEVEL_STYLES = {Level.INFO: "", Level.GOOD: "bold green", Level.WARNING: "yellow", Level.ERROR: "bold red"}
-COLUMNS = ("#", "vehicle", "state", "link", "x m", "y m", "z m", "m/s", "battery", "age s")
-COLUMN_WIDTHS = (2, 10, 10, 4, 6, 6, 6, 5, 7, 5)
-LINK_TEXT = {"connected": ("ok", ""), "connecting": ("…", "yellow"), "lost": ("LOST", "bold red reverse"), "disconnected": ("–", "dim")}
 
 
-def vehicle_cells(index: int, state: VehicleState | None, now_s: float) -> tuple[Text | str, ...]:
-    """One table row: the vehicle's label, name and latest telemetry."""
-    label = str(labels_of(np.array([index]))[0])
-    if state is None:
-        return (label, "", Text("no telemetry", style="dim"), "", "", "", "", "", "", "")
-    x, y, z = (f"{value:6.2f}" if math.isfinite(value) else "  –" for value in state.position_m)
-    speed = float(np.linalg.norm(state.velocity_mps))
-    battery = f"{100.0 * state.battery_fraction:3.0f} %" if math.isfinite(state.battery_fraction) else (f"{state.battery_v:.2f} V" if math.isfinite(state.battery_v) else "–")
-    link, link_style = LINK_TEXT[state.link_state.value]
-    return (
-        label,
-        state.vehicle_id,
-        Text(state.flight_state.value, style=STYLE_OF_STATE.get(state.flight_state.value, "")),
-        Text(link, style=link_style),
-        x,
-        y,
-        z,
-        f"{speed:5.2f}",
-        battery,
-        f"{min(max(state.age_s(now_s), 0.0), 99.9):5.2f}",
-    )
+def heavy_redraw_every(vehicle_count: int) -> int:
+    """Redraw the table, map and log every this many refreshes for a swarm of ``vehicle_count``."""
+    return min(MAX_SLOWDOWN, max(1, math.ceil(vehicle_count / VEHICLES_PER_FULL_RATE)))
 
 
 def status_text(mission: Mission, view: OperatorView, now_s: float, notice: str) -> Text:
@@ -119,7 +102,7 @@ class OperatorApp(App[RunSummary | None]):
     #status { height: 1; }
     #counters { height: 1; }
     #middle { height: 1fr; }
-    #vehicles { width: auto; max-width: 75%; height: 1fr; }
+    #vehicles { width: 80; max-width: 75%; height: 1fr; }
     #map { width: 1fr; height: 1fr; min-width: 16; }
     #log { height: 12; border-top: solid $accent; }
     """
@@ -151,11 +134,12 @@ class OperatorApp(App[RunSummary | None]):
         self.view.attach(mission)
         self._drawn_version = -1
         self._drawn_line = 0
-        self._drawn_state_versions: dict[str, int] = {}
         self._emergency_armed_at: float | None = None
         self._quitting = False
         self._notice = ""
         self._restore_logging = lambda: None
+        self._refreshes = 0
+        self.heavy_every = heavy_redraw_every(len(mission.vehicle_ids))
 
     # -- layout ---------------------------------------------------------------
 
@@ -163,22 +147,16 @@ class OperatorApp(App[RunSummary | None]):
         yield Static(id="status")
         yield Static(id="counters")
         with Horizontal(id="middle"):
-            yield DataTable(id="vehicles", cursor_type="row", zebra_stripes=True)
+            yield VehicleTable(id="vehicles")
             yield Static(id="map")
         yield RichLog(id="log", max_lines=2000, wrap=False, markup=False)
         yield Footer()
 
     def on_mount(self) -> None:
         self._restore_logging = capture_logging(self.view, self.mission.clock)
-        table = self.query_one("#vehicles", DataTable)
-        for column, width in zip(COLUMNS, COLUMN_WIDTHS):
-            table.add_column(column, key=column, width=width)
-        now_s = self.mission.clock.now_s()
-        for index, vehicle_id in enumerate(self.view.vehicle_ids):
-            table.add_row(*vehicle_cells(index, None, now_s), key=vehicle_id)
         self.mission_task.add_done_callback(self._mission_ended)
         self.set_interval(1.0 / REFRESH_HZ, self.refresh_view)
-        self.refresh_view()
+        self.refresh_view(everything=True)
 
     def on_unmount(self) -> None:
         self._restore_logging()
@@ -186,16 +164,21 @@ class OperatorApp(App[RunSummary | None]):
 
     # -- drawing --------------------------------------------------------------
 
-    def refresh_view(self) -> None:
-        """Redraw what changed since the last redraw."""
+    def refresh_view(self, *, everything: bool = False) -> None:
+        """Redraw what changed since the last redraw: the status line every time, the table,
+        map and log every :attr:`heavy_every`-th time (a big swarm is redrawn less often, so
+        the UI never takes the control loop's share of the event loop)."""
         view = self.view
         now_s = self.mission.clock.now_s()
-        self.query_one("#status", Static).update(status_text(self.mission, view, now_s, self._notice))
+        self.query_one("#status", Static).update(status_text(self.mission, view, now_s, self._notice), layout=False)
+        self._refreshes += 1
+        if not everything and self._refreshes % self.heavy_every:
+            return
+        self._draw_table(now_s)
         if view.version == self._drawn_version:
             return
         self._drawn_version = view.version
-        self.query_one("#counters", Static).update(counters_text(view))
-        self._draw_table(now_s)
+        self.query_one("#counters", Static).update(counters_text(view), layout=False)
         self._draw_map()
         log_widget = self.query_one("#log", RichLog)
         for line in view.lines_after(self._drawn_line):
@@ -203,18 +186,13 @@ class OperatorApp(App[RunSummary | None]):
         self._drawn_line = view.last_line_number
 
     def _draw_table(self, now_s: float) -> None:
-        table = self.query_one("#vehicles", DataTable)
-        for index, vehicle_id in enumerate(self.view.vehicle_ids):
-            version = self.view.state_versions.get(vehicle_id, 0)
-            if self._drawn_state_versions.get(vehicle_id) == version:
-                continue
-            self._drawn_state_versions[vehicle_id] = version
-            cells = vehicle_cells(index, self.view.states.get(vehicle_id), now_s)
-            if vehicle_id not in table.rows:
-                table.add_row(*cells, key=vehicle_id)
-                continue
-            for column, value in zip(COLUMNS, cells):
-                table.update_cell(vehicle_id, column, value)
+        """Prepare the lines on screen (and of vehicles not listed yet); a big swarm costs a screenful."""
+        table = self.query_one("#vehicles", VehicleTable)
+        vehicle_ids = self.view.vehicle_ids
+        states = self.view.states
+        table.extend([cells_of(index, states.get(vehicle_ids[index]), now_s) for index in range(table.row_count, len(vehicle_ids))])
+        for index in table.visible_rows():
+            table.set_row(index, cells_of(index, states.get(vehicle_ids[index]), now_s))
 
     def _draw_map(self) -> None:
         widget = self.query_one("#map", Static)
@@ -229,7 +207,8 @@ class OperatorApp(App[RunSummary | None]):
             render_arena(
                 positions, flight_states, np.array(config.goals.positions_m), self.view.goals_found,
                 np.array(config.arena.min_m), np.array(config.arena.max_m), width, height,
-            )
+            ),
+            layout=False,  # the map fills its fixed place: its size never changes with its content
         )  # fmt: skip
 
     # -- operator actions -----------------------------------------------------
@@ -239,7 +218,7 @@ class OperatorApp(App[RunSummary | None]):
             return
         self.mission.request_abort("operator: land all")
         self.view.note(self.mission.clock.now_s(), Level.WARNING, "operator: land all")
-        self.refresh_view()
+        self.refresh_view(everything=True)
 
     def action_emergency_stop(self) -> None:
         if self.mission_task.done():
@@ -249,13 +228,13 @@ class OperatorApp(App[RunSummary | None]):
             self._emergency_armed_at = now
             self._notice = f"EMERGENCY STOP: press e again within {EMERGENCY_CONFIRM_S:g} s to cut every motor"
             self.set_timer(EMERGENCY_CONFIRM_S, self._disarm_emergency)
-            self.refresh_view()
+            self.refresh_view(everything=True)
             return
         self._emergency_armed_at = None
         self._notice = "EMERGENCY STOP sent"
         self.mission.request_emergency_stop()
         self.view.note(self.mission.clock.now_s(), Level.ERROR, "operator: EMERGENCY STOP")
-        self.refresh_view()
+        self.refresh_view(everything=True)
 
     def _disarm_emergency(self) -> None:
         if self._emergency_armed_at is not None and time.monotonic() - self._emergency_armed_at >= EMERGENCY_CONFIRM_S - 1e-3:
@@ -272,7 +251,7 @@ class OperatorApp(App[RunSummary | None]):
             self._notice = "landing everything; closing when the mission has ended"
             self.mission.request_abort("operator: quit")
             self.view.note(self.mission.clock.now_s(), Level.WARNING, "operator: quit (landing first)")
-            self.refresh_view()
+            self.refresh_view(everything=True)
 
     async def action_quit(self) -> None:  # Textual's own quit goes the safe way too
         self.action_safe_quit()
@@ -287,7 +266,7 @@ class OperatorApp(App[RunSummary | None]):
             for line in summary.format().splitlines():
                 self.view.note(now_s, Level.GOOD if summary.outcome == "success" else Level.WARNING, line)
         self._notice = "mission over: q to close" if not self._quitting else ""
-        self.refresh_view()
+        self.refresh_view(everything=True)
         if self._quitting:
             self.exit(summary)
 

@@ -9,7 +9,9 @@ The log is written for a person watching a swarm: one line per event that
 needs attention, and the supervisor's routine work folded. Setpoint shaping
 (``speed_limit``, ``accel_limit``) is only counted; the protective rules
 (separation guard, geofence, downdraft) make at most one line per rule and
-tick, naming the first few vehicles.
+tick, naming the first few vehicles; any other kind writes at most
+:data:`LINES_PER_KIND` lines a tick (or a phase, before the search) and then
+one line saying how many more there were.
 """
 
 from __future__ import annotations
@@ -43,6 +45,9 @@ from gcs.safety.events import (
 SHAPING_RULES = frozenset({"speed_limit", "accel_limit"})
 """Rules that only smooth the algorithm's request: counted, not logged."""
 NAMED_VEHICLES_PER_LINE = 4
+LINES_PER_KIND = 5
+"""Lines one event kind may write per tick (or per phase before the search); the rest are
+counted and folded into one line, so a big swarm cannot flood the log."""
 
 
 class Level(enum.IntEnum):
@@ -120,6 +125,8 @@ class OperatorView:
         self.version = 0
         self._line_count = 0
         self._tick_interventions: dict[str, list[str]] = {}
+        self._lines_this_tick: collections.Counter[str] = collections.Counter()
+        self._folded: collections.Counter[str] = collections.Counter()
         self._unsubscribe: list[Callable[[], None]] = []
 
     # -- wiring ---------------------------------------------------------------
@@ -140,10 +147,14 @@ class OperatorView:
     # -- pushes ---------------------------------------------------------------
 
     def on_state(self, state: VehicleState) -> None:
+        """A vehicle's new state (called for every telemetry update: keep it O(1))."""
         vehicle_id = state.vehicle_id
         self.states[vehicle_id] = state
-        self.state_versions[vehicle_id] = self.state_versions.get(vehicle_id, 0) + 1
-        if vehicle_id not in self.vehicle_ids:
+        versions = self.state_versions
+        if vehicle_id in versions:
+            versions[vehicle_id] += 1
+        else:  # a vehicle the mission did not list
+            versions[vehicle_id] = 1
             self.vehicle_ids += (vehicle_id,)
         self.version += 1
 
@@ -157,18 +168,32 @@ class OperatorView:
             return
         if isinstance(event, PhaseChanged):
             self.phase = event.phase
+            self._end_of_tick(event.time_s)
         elif isinstance(event, GoalFound):
             self.goals_found = max(self.goals_found, event.goal_index + 1)
         elif isinstance(event, MissionEnded):
             self.outcome = event.outcome
+            self._end_of_tick(event.time_s)
+        if self._lines_this_tick[event.kind] >= LINES_PER_KIND:
+            self._folded[event.kind] += 1
+            return
+        self._lines_this_tick[event.kind] += 1
         self._write(event.time_s, level_of(event), event.vehicle_id, event.reason)
 
     def on_progress(self, progress: MissionProgress) -> None:
         self.progress = progress
         self.version += 1
+        self._end_of_tick(progress.time_s)
+
+    def _end_of_tick(self, time_s: float) -> None:
+        """The folded lines of the tick (or phase) that has ended."""
         for rule, vehicles in self._tick_interventions.items():
-            self._write(progress.time_s, Level.WARNING if rule == "geofence" else Level.INFO, None, f"{rule}: {folded_vehicles(vehicles)}")
+            self._write(time_s, Level.WARNING if rule == "geofence" else Level.INFO, None, f"{rule}: {folded_vehicles(vehicles)}")
         self._tick_interventions.clear()
+        for kind, count in self._folded.items():
+            self._write(time_s, Level.INFO, None, f"{kind}: {count} more")
+        self._folded.clear()
+        self._lines_this_tick.clear()
 
     def note(self, time_s: float, level: Level, text: str) -> None:
         """A line from the operator's side (a key pressed, the summary)."""

@@ -9,12 +9,13 @@ from __future__ import annotations
 import asyncio
 from pathlib import Path
 
-from textual.widgets import DataTable, RichLog, Static
+from textual.widgets import RichLog, Static
 
-from drivers.state import FlightState
+from drivers.state import FlightState, VehicleState
 from gcs.config.loader import load_mission
 from gcs.mission import Mission
 from gcs.tui.app import OperatorApp
+from gcs.tui.vehicle_table import VehicleTable
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-search.yaml"
 SIZE = (120, 40)
@@ -55,11 +56,11 @@ async def test_a_whole_mission_shows_vehicles_goals_and_the_summary() -> None:
     async with app.run_test(size=SIZE) as pilot:
         await until(pilot, app.mission_task.done, "the mission's end")
         await pilot.pause(0.3)  # one refresh after the end
-        table = app.query_one("#vehicles", DataTable)
+        table = app.query_one("#vehicles", VehicleTable)
         assert table.row_count == 5
-        rows = [table.get_row(vehicle_id) for vehicle_id in mission.vehicle_ids]
-        assert [str(row[1]) for row in rows] == list(mission.vehicle_ids)
-        assert all(str(row[2]) == "landed" for row in rows)
+        rows = [table.row_cells(index) for index in range(5)]
+        assert [row[1][0] for row in rows] == list(mission.vehicle_ids)
+        assert all(row[2][0] == "landed" for row in rows)
         status = str(app.query_one("#status", Static).render())
         assert "goals 2/2" in status and "SUCCESS" in status
         lines = log_lines(app)
@@ -67,6 +68,10 @@ async def test_a_whole_mission_shows_vehicles_goals_and_the_summary() -> None:
         assert any(line.strip().endswith("crashes      0") for line in lines)
         counters = str(app.query_one("#counters", Static).render())
         assert "accel_limit" in counters
+        now_s = mission.clock.now_s()
+        app.view.on_state(VehicleState("sim2", now_s - 5.0, flight_state=FlightState.LANDED))  # telemetry that stopped 5 s ago
+        await pilot.pause(0.3)
+        assert table.row_cells(1)[-1] == ("5.0", "bold red")
         await pilot.press("q")
     assert app.return_value is not None and app.return_value.outcome == "success"
     assert (await app.finish()).outcome == "success"

@@ -92,3 +92,19 @@ def test_folded_vehicles_names_each_once():
 def test_interventions_by_rule_counts_only_interventions():
     events = [intervention("a", "downdraft"), intervention("b", "downdraft"), Collision(1.0, "a", "x", "b", 0.1)]
     assert interventions_by_rule(events) == {"downdraft": 2}
+
+
+def test_a_flood_of_one_kind_is_folded_after_a_few_lines_per_tick():
+    from drivers.events import CommandEvent
+    from gcs.tui.view import LINES_PER_KIND
+
+    ids = [f"v{index}" for index in range(40)]
+    view = OperatorView(ids)
+    for vehicle_id in ids:
+        view.on_event(CommandEvent(1.0, vehicle_id, "armed", command="arm", outcome="ok"))
+    assert len(view.lines) == LINES_PER_KIND
+    view.on_event(PhaseChanged(2.0, None, "phase takeoff", "takeoff"))
+    texts = [line.text for line in view.lines]
+    assert texts[LINES_PER_KIND:] == [f"command: {40 - LINES_PER_KIND} more", "phase takeoff"]
+    view.on_event(CommandEvent(3.0, "v0", "reached", command="takeoff", outcome="reached"))
+    assert view.lines[-1].text == "reached", "a new phase starts counting afresh"

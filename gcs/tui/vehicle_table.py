@@ -1,0 +1,135 @@
+"""The vehicle table: one line per vehicle, drawn line by line (Textual's line API).
+
+A general-purpose table widget renders every cell through Rich on every
+change, which at 10 redraws a second costs more than the control loop it
+shares the event loop with. This table keeps one prepared line per vehicle
+and draws only the lines on screen, so a thousand vehicles cost what a
+screenful does. Line 0 is the header and stays put while the rows scroll.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from rich.console import Console
+from rich.text import Text
+from textual.geometry import Size
+from textual.scroll_view import ScrollView
+from textual.strip import Strip
+
+from drivers.state import VehicleState
+from gcs.tui.arena_map import STYLE_OF_STATE, labels_of
+
+COLUMNS = ("#", "vehicle", "state", "link", "x m", "y m", "z m", "m/s", "battery", "age s")
+WIDTHS = (2, 10, 10, 4, 6, 6, 6, 5, 7, 5)
+RIGHT_ALIGNED = frozenset({"x m", "y m", "z m", "m/s", "battery", "age s"})
+LINK_TEXT = {"connected": ("ok", ""), "connecting": ("…", "yellow"), "lost": ("LOST", "bold red reverse"), "disconnected": ("–", "dim")}
+STALE_AGE_S = 1.0
+"""Telemetry older than this shows its age in red."""
+_CONSOLE = Console(width=200, color_system="truecolor", legacy_windows=False)
+
+
+def cells_of(index: int, state: VehicleState | None, now_s: float) -> list[tuple[str, str]]:
+    """The (text, style) of every column of one vehicle's line."""
+    label = str(labels_of(np.array([index]))[0])
+    if state is None:
+        return [(label, ""), ("", ""), ("no telemetry", "dim")] + [("", "")] * (len(COLUMNS) - 3)
+    position = [f"{value:.2f}" if math.isfinite(value) else "–" for value in state.position_m]
+    speed = float(np.linalg.norm(state.velocity_mps))
+    if math.isfinite(state.battery_fraction):
+        battery = f"{100.0 * state.battery_fraction:.0f} %"
+    else:
+        battery = f"{state.battery_v:.2f} V" if math.isfinite(state.battery_v) else "–"
+    link, link_style = LINK_TEXT[state.link_state.value]
+    age_s = state.age_s(now_s)
+    return [
+        (label, ""),
+        (state.vehicle_id, "bold"),
+        (state.flight_state.value, STYLE_OF_STATE.get(state.flight_state.value, "")),
+        (link, link_style),
+        (position[0], ""),
+        (position[1], ""),
+        (position[2], ""),
+        (f"{speed:.2f}", ""),
+        (battery, ""),
+        (f"{min(max(age_s, 0.0), 99.9):.1f}", "bold red" if age_s > STALE_AGE_S else ""),
+    ]
+
+
+def line_text(cells: list[tuple[str, str]]) -> Text:
+    """Cells laid out in their columns, one space apart."""
+    text = Text(no_wrap=True, overflow="crop")
+    for (value, style), column, width in zip(cells, COLUMNS, WIDTHS):
+        value = value[:width]
+        padded = value.rjust(width) if column in RIGHT_ALIGNED else value.ljust(width)
+        text.append(padded + " ", style=style or None)
+    return text
+
+
+def header_text() -> Text:
+    return line_text([(column, "bold reverse") for column in COLUMNS])
+
+
+def strip_of(text: Text) -> Strip:
+    return Strip(list(text.render(_CONSOLE)))
+
+
+class VehicleTable(ScrollView):
+    """A header and one line per vehicle; only the lines on screen are drawn."""
+
+    DEFAULT_CSS = """
+    VehicleTable { height: 1fr; }
+    """
+
+    def __init__(self, *, id: str | None = None) -> None:
+        super().__init__(id=id)
+        self._header = strip_of(header_text())
+        self._lines: list[Strip | None] = []  # None: drawn when it first comes on screen
+        self._cells: list[tuple[tuple[str, str], ...]] = []
+        self._width = sum(WIDTHS) + len(WIDTHS)
+
+    @property
+    def row_count(self) -> int:
+        return len(self._lines)
+
+    def visible_rows(self) -> range:
+        """Row indices on screen now (below the header)."""
+        first = max(int(self.scroll_offset.y), 0)
+        return range(first, min(first + max(self.size.height - 1, 0), len(self._lines)))
+
+    def extend(self, rows: list[list[tuple[str, str]]]) -> None:
+        """Append rows (one layout for all of them)."""
+        if not rows:
+            return
+        self._lines.extend([None] * len(rows))
+        self._cells.extend(tuple(cells) for cells in rows)
+        self.virtual_size = Size(self._width, len(self._lines) + 1)
+        self.refresh()
+
+    def set_row(self, index: int, cells: list[tuple[str, str]]) -> None:
+        """Replace row ``index``; redrawn only if a cell changed."""
+        key = tuple(cells)
+        if self._cells[index] == key:
+            return
+        self._lines[index] = None
+        self._cells[index] = key
+        y = index - int(self.scroll_offset.y) + 1
+        if 1 <= y < self.size.height:
+            self.refresh_line(y)
+
+    def row_cells(self, index: int) -> tuple[tuple[str, str], ...]:
+        """The (text, style) cells of row ``index`` as drawn."""
+        return self._cells[index]
+
+    def render_line(self, y: int) -> Strip:
+        width = self.size.width
+        if y == 0:
+            return self._header.crop_extend(0, width, None)
+        index = int(self.scroll_offset.y) + y - 1
+        if index >= len(self._lines):
+            return Strip.blank(width)
+        line = self._lines[index]
+        if line is None:
+            line = self._lines[index] = strip_of(line_text(list(self._cells[index])))
+        return line.crop_extend(0, width, None)
