@@ -1,0 +1,652 @@
+"""The Crazyflie driver: one Bitcraze Crazyflie over CRTP, through cflib.
+
+Addresses are cflib URIs: ``radio://0/80/2M/E7E7E7E701`` for a vehicle on a
+Crazyradio, ``udp://127.0.0.1:19850`` for a SITL Crazyflie
+(:mod:`sim.crazyflie_sitl`), ``usb://0`` on a cable.
+
+Connection: :meth:`CrazyflieDriver.connect` runs cflib's whole connection
+sequence (protocol version, log TOC, memories, parameter TOC and values;
+TOCs come from cflib's cache, keyed by their CRC, when it has them), sets
+the parameters the mission file asks for (``estimator``, ``controller``,
+``parameters``, ``reset_estimator``), starts two log blocks (position and
+velocity at ``telemetry_rate_hz``; attitude, ``supervisor.info`` and the
+battery at ``status_rate_hz``) and returns once the first sample is in.
+Every sample is a new :class:`~drivers.state.VehicleState`; the flight
+state comes from ``supervisor.info`` (armed, flying, locked) and what the
+driver is doing; console lines become :class:`~drivers.events.VehicleMessage`.
+
+Flying: ``arm`` is the supervisor's arming request (firmware 2024 and later
+run no motor unarmed); ``takeoff`` is the high-level commander's take-off to
+the height above where the vehicle stands, and returns at that height, the
+high-level commander hovering it; ``set_velocity`` streams world-frame
+velocity setpoints at ``stream_rate_hz`` whatever rate the mission calls it
+at (the firmware levels out after 0.5 s without a setpoint and stops the
+motors after 2 s); ``hold`` streams hover setpoints (zero velocity at the
+height held); ``land`` stops the stream, hands over with ``notify setpoint
+stop`` and has the high-level commander land (the Crazyflie disarms when it
+is down); ``emergency_stop`` stops the motors at once (the supervisor locks
+until a reboot). No ``set_velocity`` for ``setpoint_timeout_s`` while
+tracking: the driver holds the vehicle and emits FailsafeTriggered.
+
+Link: no packet from the vehicle for ``link_timeout_s`` (log data, console,
+ping echoes) is a LOST link until packets return; cflib's ``connection_lost``
+(the radio gave up, the UDP port went away) is LOST too, and with
+``reconnect`` the driver opens the link again every ``reconnect_interval_s``
+and sets it all up anew. Meanwhile the vehicle is on its own: its commander
+watchdog levels it out and, after 2 s, stops its motors.
+
+Closing while airborne hands the vehicle to its high-level commander to land
+(cflib's own close would send a zero-thrust setpoint: motors off).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import enum
+import logging
+import math
+from collections.abc import Callable
+from typing import NoReturn
+
+import numpy as np
+
+from drivers.base import Driver, DriverContext, VehicleSpec
+from drivers.crazyflie.errors import ParameterRejected
+from drivers.crazyflie.link import CflibLink, LinkEvents, LogStream
+from drivers.crazyflie.options import CrazyflieOptions, parse_options
+from drivers.errors import (
+    CommandRejected,
+    CommandTimeout,
+    DriverError,
+    LinkLost,
+    NotReady,
+)
+from drivers.events import CommandEvent, FailsafeTriggered, Severity, VehicleMessage
+from drivers.state import FlightState, LinkState, Pose, VehicleState
+from sim.clock import ClockTimeout, wait_for
+from sim.validation import finite_vector3, positive
+
+log = logging.getLogger(__name__)
+
+STATE_VARIABLES = ("stateEstimate.x", "stateEstimate.y", "stateEstimate.z", "stateEstimate.vx", "stateEstimate.vy", "stateEstimate.vz")
+STATUS_VARIABLES = (
+    "stateEstimate.qx", "stateEstimate.qy", "stateEstimate.qz", "stateEstimate.qw",
+    "supervisor.info", "pm.vbat", "pm.batteryLevel", "pm.state",
+)
+
+# supervisor.info bits (crazyflie-firmware supervisor.c)
+CAN_BE_ARMED = 1 << 0
+IS_ARMED = 1 << 1
+AUTO_ARMED = 1 << 2
+IS_FLYING = 1 << 4
+IS_TUMBLED = 1 << 5
+IS_LOCKED = 1 << 6
+
+LOG_PERIOD_UNIT_MS = 10
+LOG_PERIOD_MAX_MS = 2540
+STATUS_WAIT_S = 1.0
+
+
+class Intent(enum.Enum):
+    """What the driver is making the vehicle do."""
+
+    IDLE = "idle"
+    TAKEOFF = "takeoff"
+    HOVER = "hover"  # the high-level commander hovers it (after take-off)
+    TRACK = "track"  # streaming velocity setpoints
+    HOLD = "hold"  # streaming hover setpoints
+    LAND = "land"
+    STOPPED = "stopped"
+
+
+_STREAMED = (Intent.TRACK, Intent.HOLD)
+_IN_THE_AIR = (Intent.TAKEOFF, Intent.HOVER, Intent.TRACK, Intent.HOLD)
+
+
+def log_period_ms(rate_hz: float) -> int:
+    """A log block period for ``rate_hz``: whole 10 ms units, as the firmware counts them."""
+    units = max(1, round(1000.0 / rate_hz / LOG_PERIOD_UNIT_MS))
+    return min(units * LOG_PERIOD_UNIT_MS, LOG_PERIOD_MAX_MS)
+
+
+class CrazyflieDriver(Driver):
+    """A Crazyflie over cflib (see the module docstring)."""
+
+    kind = "crazyflie"
+
+    def __init__(self, spec: VehicleSpec, context: DriverContext) -> None:
+        super().__init__(spec, context)
+        self.options: CrazyflieOptions = parse_options(spec.vehicle_id, spec.address, spec.options)
+        self.stream_rate_hz = self.options.stream_rate_hz
+        self.setpoint_timeout_s = self.options.setpoint_timeout_s
+        self.link_timeout_s = self.options.link_timeout_s
+        self._link: CflibLink | None = None
+        self._ready: asyncio.Future[None] | None = None
+        self._first_sample: asyncio.Future[None] | None = None
+        self._streams: list[LogStream] = []
+        self._task: asyncio.Task[None] | None = None
+        self._reconnect_task: asyncio.Task[None] | None = None
+        self._closed = False
+        self._connected = False
+        self._link_state = LinkState.DISCONNECTED
+        self._cflib_lost = False
+        self._intent = Intent.IDLE
+        self._velocity_mps = np.zeros(3)
+        self._sent_velocity_mps: np.ndarray | None = None
+        self._hold_z_m = math.nan
+        self._ground_z_m = math.nan
+        self._low_level = False
+        self._last_set_velocity_s = -math.inf
+        self._last_sent_s = -math.inf
+        self._last_pose_s = -math.inf
+        self._bits: int | None = None
+        self._position_m = np.full(3, math.nan)
+        self._velocity_estimate_mps = np.zeros(3)
+        self._orientation_wxyz = (1.0, 0.0, 0.0, 0.0)
+        self._battery_v = math.nan
+        self._battery_fraction = math.nan
+        self._console = ""
+        self._last_supervisor_text = ""
+        self.protocol_version: int | None = None
+        self.setpoints_sent = 0
+        self.external_poses_sent = 0
+        self.external_poses_dropped = 0
+
+    # ------------------------------------------------------------ queries
+
+    @property
+    def intent(self) -> Intent:
+        return self._intent
+
+    @property
+    def link(self) -> CflibLink | None:
+        return self._link
+
+    @property
+    def supervisor_info(self) -> int | None:
+        """The latest ``supervisor.info`` bitfield (``None`` before the first sample)."""
+        return self._bits
+
+    def _has(self, bit: int) -> bool:
+        return self._bits is not None and bool(self._bits & bit)
+
+    # --------------------------------------------------------------- link
+
+    async def connect(self, timeout_s: float = 10.0) -> None:
+        """Open the link and wait until cflib is fully connected and telemetry flows."""
+        positive(timeout_s, "timeout_s")
+        if self._closed:
+            raise NotReady(self.vehicle_id, "connect after close: create a new driver")
+        if self._connected:
+            return
+        self._publish(LinkState.CONNECTING)
+        try:
+            await self._establish(timeout_s)
+        except BaseException:
+            await self._drop_link(stop_motors=True)
+            self._publish(LinkState.DISCONNECTED)
+            raise
+        self._connected = True
+        self._task = asyncio.get_running_loop().create_task(self._stream(), name=f"crazyflie-stream {self.vehicle_id}")
+        self._publish(LinkState.CONNECTED)
+        self._command_event("connect", "ok", f"CRTP protocol {self.protocol_version} on {self.spec.address}")
+
+    async def _establish(self, timeout_s: float) -> None:
+        """Open cflib's link, configure the vehicle and start its telemetry."""
+        clock = self.context.clock
+        deadline_s = clock.now_s() + timeout_s
+        loop = asyncio.get_running_loop()
+        self._ready = loop.create_future()
+        self._first_sample = loop.create_future()
+        events = LinkEvents(self._on_fully_connected, self._on_failed, self._on_lost, self._on_console)
+        try:
+            self._link = link = CflibLink(self.spec.address, clock, events, self.options.toc_cache_dir)
+            await link.open()
+        except (OSError, ValueError, RuntimeError) as error:
+            raise LinkLost(self.vehicle_id, f"cannot open {self.spec.address}: {error}") from error
+        await self._within(self._ready, deadline_s, timeout_s, f"connect to {self.spec.address} (cflib's connection sequence)")
+        self.protocol_version = link.protocol_version
+        await self._configure()
+        self._start_logs(link)
+        await self._within(asyncio.gather(*(stream.started for stream in self._streams)), deadline_s, timeout_s, "start the log blocks")
+        await self._within(self._first_sample, deadline_s, timeout_s, "the first telemetry sample")
+
+    async def _within(self, awaitable, deadline_s: float, timeout_s: float, what: str):
+        remaining_s = max(deadline_s - self.context.clock.now_s(), 0.01)
+        try:
+            return await wait_for(self.context.clock, asyncio.shield(awaitable) if isinstance(awaitable, asyncio.Future) else awaitable, remaining_s)
+        except ClockTimeout:
+            raise CommandTimeout(self.vehicle_id, what, timeout_s) from None
+        except RuntimeError as error:  # a log block the firmware refused
+            raise CommandRejected(self.vehicle_id, what, "refused", str(error)) from error
+
+    def _wanted_parameters(self) -> list[tuple[str, float]]:
+        options = self.options
+        wanted: list[tuple[str, float]] = []
+        if options.estimator is not None:
+            wanted.append(("stabilizer.estimator", float(options.estimator)))
+        if options.controller is not None:
+            wanted.append(("stabilizer.controller", float(options.controller)))
+        wanted.extend(options.parameters.items())
+        if options.reset_estimator:
+            wanted += [("kalman.resetEstimation", 1.0), ("kalman.resetEstimation", 0.0)]
+        return wanted
+
+    async def _configure(self) -> None:
+        link = self._link
+        for name, value in self._wanted_parameters():
+            if not link.has_parameter(name):
+                raise ParameterRejected(self.vehicle_id, name, "not in the Crazyflie's parameter TOC")
+            if link.parameter_read_only(name):
+                raise ParameterRejected(self.vehicle_id, name, "read-only")
+            try:
+                stored = await link.set_parameter(name, value, self.options.command_timeout_s)
+            except TimeoutError:
+                raise CommandTimeout(self.vehicle_id, f"set parameter {name}", self.options.command_timeout_s) from None
+            if not math.isclose(stored, value, rel_tol=1e-6, abs_tol=1e-6):
+                raise ParameterRejected(self.vehicle_id, name, f"wanted {value:g}, the Crazyflie kept {stored:g}")
+            self._command_event("set_parameter", "ok", f"{name} = {stored:g}")
+
+    def _start_logs(self, link: CflibLink) -> None:
+        try:
+            self._streams = [
+                link.start_log("flysafe-state", STATE_VARIABLES, log_period_ms(self.options.telemetry_rate_hz), self._on_state_sample),
+                link.start_log("flysafe-status", STATUS_VARIABLES, log_period_ms(self.options.status_rate_hz), self._on_status_sample),
+            ]
+        except (KeyError, AttributeError) as error:
+            raise CommandRejected(self.vehicle_id, "start the log blocks", "refused", str(error)) from error
+
+    async def _drop_link(self, *, stop_motors: bool) -> None:
+        link, self._link = self._link, None
+        self._streams = []
+        if link is not None:
+            await link.close(stop_motors=stop_motors)
+
+    async def close(self) -> None:
+        """Stop streaming and release the link. Safe to call twice.
+
+        A vehicle still in the air is handed to its high-level commander to
+        land (FailsafeTriggered says so), and the link closes without cflib's
+        zero-thrust setpoint.
+        """
+        if self._closed:
+            return
+        self._closed = True
+        for task in (self._task, self._reconnect_task):
+            if task is not None:
+                task.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await task
+        self._task = self._reconnect_task = None
+        airborne = self._link is not None and self._link.is_open and self._intent in _IN_THE_AIR
+        if airborne:
+            self._hand_over_to_land()
+            self._emit(FailsafeTriggered(self.context.clock.now_s(), self.vehicle_id, "driver closed while airborne: the Crazyflie lands on its high-level commander", action="land"))
+        await self._drop_link(stop_motors=not airborne)
+        self._connected = False
+        self._publish(LinkState.DISCONNECTED)
+
+    def _usable(self, command: str) -> CflibLink:
+        if self._closed:
+            raise NotReady(self.vehicle_id, f"{command}: the driver is closed")
+        if not self._connected or self._link is None:
+            raise NotReady(self.vehicle_id, f"{command}: not connected")
+        return self._link
+
+    # -------------------------------------------------------------- commands
+
+    async def arm(self) -> None:
+        """The supervisor's arming request; returns once ``supervisor.info`` says armed."""
+        link = self._usable("arm")
+        await self._await_status("arm")
+        if self._has(IS_LOCKED) or self._intent is Intent.STOPPED:
+            self._command_event("arm", "rejected", "the supervisor is locked")
+            raise CommandRejected(self.vehicle_id, "arm", "locked", "the supervisor is locked (emergency stop or watchdog): reboot the Crazyflie")
+        if self._has(IS_ARMED):
+            self._command_event("arm", "ok", "already armed" if not self._has(AUTO_ARMED) else "armed by the firmware (auto-arming)")
+            return
+        if self._state.flight_state.airborne:
+            self._refuse("arm", "the vehicle is in the air")
+        if not self._has(CAN_BE_ARMED):
+            self._command_event("arm", "rejected", "the supervisor cannot arm now")
+            raise CommandRejected(self.vehicle_id, "arm", "not ready", f"supervisor.info 0x{self._bits:04x}: pre-flight checks not passed")
+        link.request_arming(True)
+        try:
+            await self._wait_until(lambda: self._has(IS_ARMED), lambda: self._has(IS_LOCKED), self.options.command_timeout_s + 1.0 / self.options.status_rate_hz, "arm")
+        except DriverError as error:
+            self._command_event("arm", type(error).__name__, error.reason)
+            raise
+        self._command_event("arm", "ok", "armed")
+        self._publish()
+
+    async def takeoff(self, height_m: float, duration_s: float) -> None:
+        """The high-level commander's take-off to ``height_m`` above where the vehicle stands."""
+        positive(height_m, "height_m")
+        positive(duration_s, "duration_s")
+        link = self._usable("takeoff")
+        if self._has(IS_LOCKED) or self._intent is Intent.STOPPED:
+            self._refuse("takeoff", "the motors are off (the supervisor is locked): reboot the Crazyflie")
+        if self._state.flight_state.airborne or self._intent in _IN_THE_AIR:
+            self._refuse("takeoff", "already in the air")
+        if not self._has(IS_ARMED):
+            self._refuse("takeoff", "arm the vehicle on the floor first")
+        ground_z_m = float(self._position_m[2])
+        if not math.isfinite(ground_z_m):
+            self._refuse("takeoff", "no position estimate")
+        self._ground_z_m = ground_z_m
+        target_z_m = ground_z_m + height_m
+        if self._low_level:
+            link.send_notify_setpoint_stop(self.options.handover_ms)
+            self._low_level = False
+        link.takeoff(target_z_m, duration_s)
+        self._intent = Intent.TAKEOFF
+        self._command_event("takeoff", "accepted", f"to {target_z_m:.2f} m in {duration_s:g} s")
+        self._publish()
+        timeout_s = max(2.0 * duration_s, duration_s + 5.0)
+        try:
+            await self._wait_until(
+                lambda: abs(float(self._position_m[2]) - target_z_m) <= self.options.takeoff_tolerance_m,
+                lambda: self._intent is not Intent.TAKEOFF or self._has(IS_LOCKED),
+                timeout_s,
+                "takeoff",
+            )
+        except DriverError as error:
+            self._command_event("takeoff", type(error).__name__, error.reason)
+            raise
+        self._intent = Intent.HOVER
+        self._command_event("takeoff", "reached", f"at {self._position_m[2]:.2f} m")
+        self._publish()
+
+    async def set_velocity(self, v_world_mps: np.ndarray) -> None:
+        """Track a world ENU velocity; streamed by the driver until changed or timed out."""
+        velocity = finite_vector3(v_world_mps, "v_world_mps")
+        self._usable("set_velocity")
+        if self._link_state is LinkState.LOST:
+            raise LinkLost(self.vehicle_id, f"set_velocity: no packet from the Crazyflie for over {self.link_timeout_s:g} s")
+        if self._intent not in (Intent.HOVER, Intent.HOLD, Intent.TRACK) or not self._state.flight_state.airborne:
+            self._refuse("set_velocity", "only in the air after takeoff")
+        started = self._intent is not Intent.TRACK
+        now_s = self.context.clock.now_s()
+        self._velocity_mps = velocity
+        self._last_set_velocity_s = now_s
+        self._intent = Intent.TRACK
+        if started or self._sent_velocity_mps is None or not np.array_equal(velocity, self._sent_velocity_mps):
+            self._send_setpoint(now_s)
+        if started:
+            self._command_event("set_velocity", "ok", "velocity tracking started")
+            self._publish()
+
+    async def hold(self) -> None:
+        """Hover where the vehicle is: zero velocity at the height it is at."""
+        self._usable("hold")
+        if self._has(IS_LOCKED) or self._intent is Intent.STOPPED:
+            self._refuse("hold", "the motors are off")
+        if not self._state.flight_state.airborne and self._intent not in _IN_THE_AIR:
+            self._refuse("hold", "only in the air")
+        if self._intent is Intent.HOVER:
+            self._command_event("hold", "ok", "holding position (the high-level commander hovers)")
+            return
+        self._hold_here()
+        self._command_event("hold", "ok" if self._link_state is not LinkState.LOST else "sent, link lost", f"holding at {self._hold_z_m:.2f} m")
+        self._publish()
+
+    def _hold_here(self) -> None:
+        z_m = float(self._position_m[2])
+        self._hold_z_m = z_m if math.isfinite(z_m) else self._hold_z_m
+        self._intent = Intent.HOLD
+        self._send_setpoint(self.context.clock.now_s())
+
+    async def land(self) -> None:
+        """Land where the vehicle is (on the floor armed: disarm); returns once sent."""
+        link = self._usable("land")
+        if self._has(IS_LOCKED) or self._intent is Intent.STOPPED:
+            self._refuse("land", "the motors are off")
+        if not self._state.flight_state.airborne and self._intent not in _IN_THE_AIR:
+            if self._has(IS_ARMED) and not self._has(AUTO_ARMED):
+                link.request_arming(False)
+                self._command_event("land", "ok", "disarmed on the floor")
+            else:
+                self._command_event("land", "ok", "already on the floor")
+            self._intent = Intent.IDLE
+            self._publish()
+            return
+        self._hand_over_to_land()
+        self._command_event("land", "ok" if self._link_state is not LinkState.LOST else "sent, link lost", "landing")
+        self._publish()
+
+    def _hand_over_to_land(self) -> None:
+        """Stop the stream and have the high-level commander land (notify setpoint stop first)."""
+        link = self._link
+        ground_z_m = self._ground_z_m if math.isfinite(self._ground_z_m) else 0.0
+        height_m = float(self._position_m[2]) - ground_z_m
+        duration_s = max(height_m / self.options.landing_speed_mps if math.isfinite(height_m) else 0.0, 1.0)
+        self._intent = Intent.LAND
+        if self._low_level:
+            link.send_notify_setpoint_stop(self.options.handover_ms)
+            self._low_level = False
+        link.land(ground_z_m, duration_s)
+
+    async def emergency_stop(self) -> None:
+        """Stop the motors now (the supervisor's emergency stop); the vehicle falls and locks."""
+        link = self._usable("emergency_stop")
+        link.emergency_stop()
+        self._intent = Intent.STOPPED
+        self._command_event("emergency_stop", "ok" if self._link_state is not LinkState.LOST else "sent, link lost", "motors off")
+        self._publish()
+
+    async def send_external_pose(self, pose: Pose) -> None:
+        """Forward a motion-capture pose to the estimator, thinned to ``external_pose_rate_hz``."""
+        if self.options.external_pose == "off" or not self._connected or self._link is None:
+            return
+        now_s = self.context.clock.now_s()
+        if now_s - self._last_pose_s < 1.0 / self.options.external_pose_rate_hz:
+            self.external_poses_dropped += 1
+            return
+        self._last_pose_s = now_s
+        position = [float(value) for value in pose.position_m]
+        if self.options.external_pose == "pose":
+            w, x, y, z = pose.orientation_wxyz
+            self._link.send_external_pose(position, (x, y, z, w))
+        else:
+            self._link.send_external_position(position)
+        self.external_poses_sent += 1
+
+    # ------------------------------------------------------------ streaming
+
+    def _send_setpoint(self, now_s: float) -> None:
+        link = self._link
+        if link is None or not link.is_open:
+            return
+        if self._intent is Intent.TRACK:
+            velocity = self._velocity_mps
+            link.send_velocity_world(float(velocity[0]), float(velocity[1]), float(velocity[2]))
+            self._sent_velocity_mps = velocity
+        elif self._intent is Intent.HOLD:
+            link.send_hover(0.0, 0.0, self._hold_z_m)
+        else:
+            return
+        self._low_level = True
+        self._last_sent_s = now_s
+        self.setpoints_sent += 1
+
+    async def _stream(self) -> None:
+        """The keepalive and the watchdogs, at ``stream_rate_hz`` on the driver's clock."""
+        clock = self.context.clock
+        period_s = 1.0 / self.stream_rate_hz
+        while not self._closed:
+            now_s = clock.now_s()
+            self._watch_link(now_s)
+            if self._intent is Intent.TRACK and now_s - self._last_set_velocity_s > self.setpoint_timeout_s:
+                self._setpoint_timeout(now_s)
+            if self._intent in _STREAMED and now_s - self._last_sent_s >= 0.5 * period_s:
+                self._send_setpoint(now_s)
+            await clock.sleep(period_s)
+
+    def _setpoint_timeout(self, now_s: float) -> None:
+        silence_s = now_s - self._last_set_velocity_s
+        reason = f"no velocity setpoint for {silence_s:.2f} s (limit {self.setpoint_timeout_s:g} s)"
+        log.warning("%s: %s; holding", self.vehicle_id, reason)
+        self._hold_here()
+        self._emit(FailsafeTriggered(now_s, self.vehicle_id, reason, action="hold"))
+        self._publish()
+
+    def _watch_link(self, now_s: float) -> None:
+        link = self._link
+        if link is None or self._cflib_lost or not self._connected:
+            return
+        silent = now_s - link.last_packet_s > self.link_timeout_s
+        if silent and self._link_state is LinkState.CONNECTED:
+            log.warning("%s: no packet for over %g s: link lost", self.vehicle_id, self.link_timeout_s)
+            self._publish(LinkState.LOST)
+        elif not silent and self._link_state is LinkState.LOST:
+            log.info("%s: packets again: link back", self.vehicle_id)
+            self._publish(LinkState.CONNECTED)
+
+    # ----------------------------------------------------- cflib callbacks
+
+    def _on_fully_connected(self) -> None:
+        if self._ready is not None and not self._ready.done():
+            self._ready.set_result(None)
+
+    def _on_failed(self, message: str) -> None:
+        if self._ready is not None and not self._ready.done():
+            self._ready.set_exception(LinkLost(self.vehicle_id, f"connection to {self.spec.address} failed: {message.strip()}"))
+
+    def _on_lost(self, message: str) -> None:
+        if self._ready is not None and not self._ready.done():
+            self._on_failed(message)
+            return
+        if self._closed or not self._connected:
+            return
+        log.warning("%s: cflib lost the link: %s", self.vehicle_id, message.strip())
+        self._cflib_lost = True
+        self._publish(LinkState.LOST)
+        if self.options.reconnect and (self._reconnect_task is None or self._reconnect_task.done()):
+            self._reconnect_task = asyncio.get_running_loop().create_task(self._reconnect(), name=f"crazyflie-reconnect {self.vehicle_id}")
+
+    async def _reconnect(self) -> None:
+        """Open the link anew until it works or the driver closes."""
+        clock = self.context.clock
+        interval_s = self.options.reconnect_interval_s
+        while not self._closed and self._cflib_lost:
+            await clock.sleep(interval_s)
+            await self._drop_link(stop_motors=False)
+            try:
+                await self._establish(max(5.0, 3.0 * interval_s))
+            except (DriverError, OSError) as error:
+                log.info("%s: reconnect failed: %s", self.vehicle_id, error)
+                continue
+            self._cflib_lost = False
+            self._low_level = False
+            self._publish(LinkState.CONNECTED)
+            self._command_event("reconnect", "ok", f"link to {self.spec.address} open again")
+
+    def _on_console(self, text: str) -> None:
+        self._console += text
+        *lines, self._console = self._console.split("\n")
+        for line in lines:
+            line = line.strip()
+            if not line:
+                continue
+            severity = Severity.INFO
+            if "Locked" in line or "Crashed" in line:
+                severity = Severity.CRITICAL
+            elif "watchdog" in line.lower() or "Emergency" in line or "Disarmed in flight" in line:
+                severity = Severity.WARNING
+            if line.startswith("SUP:") and severity is not Severity.INFO and "Locked" not in line:
+                self._last_supervisor_text = line
+            self._emit(VehicleMessage(self.context.clock.now_s(), self.vehicle_id, line, severity=severity))
+
+    def _on_state_sample(self, data: dict[str, float]) -> None:
+        self._position_m = np.array([data["stateEstimate.x"], data["stateEstimate.y"], data["stateEstimate.z"]], dtype=float)
+        self._velocity_estimate_mps = np.array([data["stateEstimate.vx"], data["stateEstimate.vy"], data["stateEstimate.vz"]], dtype=float)
+        if self._first_sample is not None and not self._first_sample.done() and self._bits is not None:
+            self._first_sample.set_result(None)
+        self._publish()
+
+    def _on_status_sample(self, data: dict[str, float]) -> None:
+        was_locked = self._has(IS_LOCKED)
+        self._bits = int(data["supervisor.info"])
+        self._orientation_wxyz = (float(data["stateEstimate.qw"]), float(data["stateEstimate.qx"]), float(data["stateEstimate.qy"]), float(data["stateEstimate.qz"]))
+        self._battery_v = float(data["pm.vbat"])
+        self._battery_fraction = float(data["pm.batteryLevel"]) / 100.0
+        now_s = self.context.clock.now_s()
+        if self._has(IS_LOCKED) and not was_locked and self._intent is not Intent.STOPPED:
+            reason = self._last_supervisor_text or "the Crazyflie's supervisor locked"
+            self._intent = Intent.STOPPED
+            self._emit(FailsafeTriggered(now_s, self.vehicle_id, f"{reason} (motors off, reboot required)", action="motors off"))
+        elif not self._has(IS_FLYING) and not self._has(IS_ARMED) and self._intent in (Intent.LAND, *_IN_THE_AIR) and self._intent is not Intent.TAKEOFF:
+            if self._intent is Intent.LAND:
+                self._command_event("land", "landed", f"down at {self._position_m[2]:.2f} m, disarmed")
+            self._intent = Intent.IDLE
+        if self._first_sample is not None and not self._first_sample.done() and np.all(np.isfinite(self._position_m)):
+            self._first_sample.set_result(None)
+        self._publish()
+
+    # ------------------------------------------------------------ telemetry
+
+    def _flight_state(self) -> FlightState:
+        if self._bits is None:
+            return FlightState.UNKNOWN
+        if self._has(IS_LOCKED) or self._intent is Intent.STOPPED:
+            return FlightState.STOPPED
+        if self._has(IS_FLYING):
+            return {
+                Intent.TAKEOFF: FlightState.TAKING_OFF,
+                Intent.TRACK: FlightState.FLYING,
+                Intent.LAND: FlightState.LANDING,
+            }.get(self._intent, FlightState.HOLDING)
+        if self._intent is Intent.TAKEOFF:
+            return FlightState.TAKING_OFF
+        if self._has(IS_ARMED):
+            return FlightState.ARMED
+        return FlightState.LANDED
+
+    def _publish(self, link_state: LinkState | None = None) -> None:
+        if link_state is not None:
+            self._link_state = link_state
+        self._publish_state(
+            VehicleState(
+                vehicle_id=self.vehicle_id,
+                time_s=self.context.clock.now_s(),
+                position_m=self._position_m,
+                velocity_mps=self._velocity_estimate_mps,
+                orientation_wxyz=self._orientation_wxyz,
+                battery_v=self._battery_v,
+                battery_fraction=self._battery_fraction,
+                flight_state=self._flight_state(),
+                link_state=self._link_state,
+                armed=self._has(IS_ARMED),
+                mode=self._intent.value,
+            )
+        )
+
+    # -------------------------------------------------------------- helpers
+
+    async def _await_status(self, command: str) -> None:
+        if self._bits is None:
+            await self._wait_until(lambda: self._bits is not None, lambda: False, STATUS_WAIT_S, f"{command} (no supervisor status yet)")
+
+    def _command_event(self, command: str, outcome: str, reason: str) -> None:
+        self._emit(CommandEvent(self.context.clock.now_s(), self.vehicle_id, reason, command=command, outcome=outcome))
+
+    def _refuse(self, command: str, why: str) -> NoReturn:
+        self._command_event(command, "not_ready", f"{self._state.flight_state.value}: {why}")
+        raise NotReady(self.vehicle_id, f"{command} refused while {self._state.flight_state.value}: {why}")
+
+    async def _wait_until(self, reached: Callable[[], bool], aborted: Callable[[], bool], timeout_s: float, command: str) -> None:
+        """Poll ``reached`` on the clock; typed errors on abort, close or timeout."""
+        clock = self.context.clock
+        deadline_s = clock.now_s() + timeout_s
+        poll_s = min(0.02, 1.0 / self.stream_rate_hz)
+        while True:
+            if self._closed:
+                raise NotReady(self.vehicle_id, f"{command}: the driver was closed")
+            if reached():
+                return
+            if aborted():
+                raise CommandRejected(self.vehicle_id, command, self._state.flight_state.value, "interrupted")
+            if clock.now_s() >= deadline_s:
+                raise CommandTimeout(self.vehicle_id, command, timeout_s)
+            await clock.sleep(poll_s)

@@ -1,0 +1,248 @@
+"""One cflib ``Crazyflie`` on the GCS's asyncio loop.
+
+cflib runs its own threads (link receive, packet dispatch, parameter
+updates, pings). Every callback of theirs is handed to the loop with
+``loop.call_soon_threadsafe``; the loop never waits on cflib: the calls that
+block (``open_link``, ``close_link``) go through ``asyncio.to_thread``, and
+sending is a non-blocking socket or queue write. This is the only module of
+the driver that imports cflib.
+
+The link state cflib reports (``fully_connected``, ``connection_failed``,
+``connection_lost``) comes through :class:`LinkEvents`; silence is measured
+here too (``seconds since the last packet``), because over UDP nothing ever
+fails, and over the radio cflib gives up only after many lost packets.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import threading
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import cflib.crtp
+from cflib.crazyflie import Crazyflie
+from cflib.crazyflie.log import LogConfig
+
+from sim.clock import Clock
+
+log = logging.getLogger(__name__)
+
+_drivers_ready = False
+_drivers_lock = threading.Lock()
+
+
+def init_cflib_drivers() -> None:
+    """``cflib.crtp.init_drivers()``, once per process."""
+    global _drivers_ready
+    with _drivers_lock:
+        if not _drivers_ready:
+            cflib.crtp.init_drivers()
+            _drivers_ready = True
+
+
+@dataclass
+class LinkEvents:
+    """Callbacks on the loop for what cflib reports."""
+
+    on_connected: Callable[[], None]
+    on_failed: Callable[[str], None]
+    on_lost: Callable[[str], None]
+    on_console: Callable[[str], None]
+
+
+class LogStream:
+    """One started log block; its data arrive on the loop as dicts by full variable name."""
+
+    def __init__(self, config: LogConfig) -> None:
+        self.config = config
+        self.started = asyncio.get_running_loop().create_future()
+
+    @property
+    def name(self) -> str:
+        return self.config.name
+
+
+class CflibLink:
+    """A cflib connection to one Crazyflie at ``uri``."""
+
+    def __init__(self, uri: str, clock: Clock, events: LinkEvents, cache_dir: Path | None) -> None:
+        init_cflib_drivers()
+        self.uri = uri
+        self._clock = clock
+        self._events = events
+        self._loop = asyncio.get_running_loop()
+        cache = str(cache_dir) if cache_dir is not None else None
+        if cache_dir is not None:
+            cache_dir.mkdir(parents=True, exist_ok=True)
+        self.cf = Crazyflie(ro_cache=cache, rw_cache=cache)
+        self.last_packet_s = -math.inf
+        self.packets_received = 0
+        self._open = False
+        cf = self.cf
+        cf.fully_connected.add_callback(lambda uri: self._to_loop(self._events.on_connected))
+        cf.connection_failed.add_callback(lambda uri, message: self._to_loop(self._events.on_failed, str(message)))
+        cf.connection_lost.add_callback(lambda uri, message: self._to_loop(self._events.on_lost, str(message)))
+        cf.console.receivedChar.add_callback(lambda text: self._to_loop(self._events.on_console, text))
+        cf.packet_received.add_callback(self._packet_received)
+
+    # ------------------------------------------------------------ threads
+
+    def _to_loop(self, callback: Callable, *args) -> None:
+        """Run ``callback(*args)`` on the loop (called from cflib's threads)."""
+        try:
+            self._loop.call_soon_threadsafe(callback, *args)
+        except RuntimeError:  # the loop is closed: the GCS is gone
+            pass
+
+    def _packet_received(self, packet) -> None:
+        self.last_packet_s = self._clock.now_s()  # a float store: safe from cflib's thread
+        self.packets_received += 1
+
+    # -------------------------------------------------------- open, close
+
+    async def open(self) -> None:
+        """Start cflib's connection sequence; ``LinkEvents.on_connected`` says when it is done."""
+        await asyncio.to_thread(self.cf.open_link, self.uri)
+        self._open = True
+
+    async def close(self, *, stop_motors: bool = True) -> None:
+        """Close the link. cflib sends a zero-thrust setpoint first (motors off); with
+        ``stop_motors=False`` the link is shut without it (a vehicle landing on its own lands)."""
+        if not self._open:
+            return
+        self._open = False
+        await asyncio.to_thread(self._close_blocking, stop_motors)
+
+    def _close_blocking(self, stop_motors: bool) -> None:
+        cf = self.cf
+        link = cf.link
+        incoming = cf.incoming
+        if incoming is not None and incoming.is_alive():
+            incoming.stop()
+            queue = getattr(link, "in_queue", None)
+            if queue is not None:
+                queue.put(None)  # wake the dispatcher now rather than at its 1 s receive timeout
+            incoming.join(timeout=1.0)
+        if not stop_motors and link is not None:
+            cf.link = None
+            try:
+                link.close()
+            except Exception:  # closing a dead radio must not stop the GCS
+                log.exception("%s: closing the cflib link failed", self.uri)
+        try:
+            cf.close_link()
+        except Exception:  # as above: report, carry on closing
+            log.exception("%s: cflib close_link failed", self.uri)
+
+    @property
+    def is_open(self) -> bool:
+        return self._open and self.cf.link is not None
+
+    @property
+    def protocol_version(self) -> int:
+        return int(self.cf.platform.get_protocol_version())
+
+    # ------------------------------------------------------- parameters
+
+    def has_parameter(self, name: str) -> bool:
+        return self.cf.param.toc.get_element_by_complete_name(name) is not None
+
+    def parameter_read_only(self, name: str) -> bool:
+        element = self.cf.param.toc.get_element_by_complete_name(name)
+        return element is not None and element.access == element.RO_ACCESS
+
+    def parameter_value(self, name: str) -> str | None:
+        group, _, short = name.partition(".")
+        return self.cf.param.values.get(group, {}).get(short)
+
+    async def set_parameter(self, name: str, value: float, timeout_s: float) -> float:
+        """Write a parameter and wait for the Crazyflie's echo; returns the stored value."""
+        group, _, short = name.partition(".")
+        answer: asyncio.Future[float] = self._loop.create_future()
+
+        def updated(full_name: str, text: str) -> None:
+            self._to_loop(lambda: answer.done() or answer.set_result(float(text)))
+
+        self.cf.param.add_update_callback(group=group, name=short, cb=updated)
+        try:
+            self.cf.param.set_value(name, value)
+            return await asyncio.wait_for(answer, timeout_s)
+        finally:
+            self.cf.param.remove_update_callback(group=group, name=short, cb=updated)
+
+    # -------------------------------------------------------------- log
+
+    def start_log(self, name: str, variables: Sequence[str], period_ms: int, on_data: Callable[[dict[str, float]], None]) -> LogStream:
+        """Create and start a log block; ``on_data`` runs on the loop for every sample."""
+        config = LogConfig(name, period_ms)
+        for variable in variables:
+            config.add_variable(variable)
+        stream = LogStream(config)
+        config.data_received_cb.add_callback(lambda timestamp, data, conf: self._to_loop(on_data, data))
+        config.started_cb.add_callback(lambda conf, started: self._to_loop(self._started, stream, bool(started)))
+        config.error_cb.add_callback(lambda conf, message: self._to_loop(self._log_error, stream, str(message)))
+        self.cf.log.add_config(config)
+        config.start()
+        return stream
+
+    @staticmethod
+    def _started(stream: LogStream, started: bool) -> None:
+        if started and not stream.started.done():
+            stream.started.set_result(True)
+
+    @staticmethod
+    def _log_error(stream: LogStream, message: str) -> None:
+        if not stream.started.done():
+            stream.started.set_exception(RuntimeError(f"log block {stream.name}: {message}"))
+
+    # ---------------------------------------------------------- sending
+
+    def send_velocity_world(self, vx_mps: float, vy_mps: float, vz_mps: float) -> None:
+        with _quiet():
+            self.cf.commander.send_velocity_world_setpoint(vx_mps, vy_mps, vz_mps, 0.0)
+
+    def send_hover(self, vx_mps: float, vy_mps: float, z_m: float) -> None:
+        with _quiet():
+            self.cf.commander.send_hover_setpoint(vx_mps, vy_mps, 0.0, z_m)
+
+    def send_notify_setpoint_stop(self, remain_valid_ms: int) -> None:
+        self.cf.commander.send_notify_setpoint_stop(remain_valid_ms)
+
+    def send_stop_setpoint(self) -> None:
+        self.cf.commander.send_stop_setpoint()
+
+    def takeoff(self, absolute_height_m: float, duration_s: float) -> None:
+        self.cf.high_level_commander.takeoff(absolute_height_m, duration_s)
+
+    def land(self, absolute_height_m: float, duration_s: float) -> None:
+        self.cf.high_level_commander.land(absolute_height_m, duration_s)
+
+    def request_arming(self, do_arm: bool) -> None:
+        """The supervisor's arming request (cflib picks the port the firmware's protocol needs)."""
+        with _quiet():
+            self.cf.supervisor.send_arming_request(do_arm)
+
+    def emergency_stop(self) -> None:
+        with _quiet():
+            self.cf.supervisor.send_emergency_stop()
+
+    def send_external_pose(self, position_m: Sequence[float], quaternion_xyzw: Sequence[float]) -> None:
+        self.cf.extpos.send_extpose(*position_m, *quaternion_xyzw)
+
+    def send_external_position(self, position_m: Sequence[float]) -> None:
+        self.cf.extpos.send_extpos(*position_m)
+
+
+class _quiet(warnings.catch_warnings):
+    """cflib warns on every setpoint to firmware older than protocol 9 and on legacy arming; we know."""
+
+    def __enter__(self):
+        result = super().__enter__()
+        warnings.simplefilter("ignore", DeprecationWarning)
+        warnings.simplefilter("ignore", UserWarning)
+        return result
