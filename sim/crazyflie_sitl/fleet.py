@@ -32,15 +32,15 @@ from sim.crazyflie_sitl.firmware import (
     FIRMWARE_RELEASE,
     PROTOCOL_VERSION,
     FleetFirmware,
+    Source,
     SupervisorState,
 )
 from sim.crazyflie_sitl.log_blocks import DATA_CHANNEL, LogBlocks
 from sim.crazyflie_sitl.log_toc import log_values
 from sim.crazyflie_sitl.services import CrtpServices
-from sim.crazyflie_sitl.stats import CrazyflieFleetStats, CrazyflieStats
+from sim.crazyflie_sitl.stats import CrazyflieFleetStats, CrazyflieStats, StreamGaps
 from sim.crazyflie_sitl.udp import LOOPBACK, Address, CrtpEndpoint
 from sim.errors import SimConfigError
-from sim.mavlink_sitl.stats import GapRecorder
 from sim.telemetry import TelemetryFrame, TelemetrySubscription
 from sim.world import FailsafeRecord, SimWorld
 
@@ -109,11 +109,11 @@ class CrazyflieSitlFleet:
         self.log_blocks = [LogBlocks() for _ in range(count)]
         self._endpoints = [CrtpEndpoint(port, self._packet_handler(index)) for index, port in enumerate(ports)]
         self._requesters: list[Address | None] = [None] * count
-        self._gaps = [GapRecorder() for _ in range(count)]
+        self._gaps = [StreamGaps() for _ in range(count)]
         self.services = CrtpServices(
             self.firmware, self.param_values, self.log_blocks, self._send_reply, self._clock.now_s,
             protocol_version=self.protocol_version, device_type=DEVICE_TYPES[require_arming],
-            on_setpoint=lambda index, now_s: self._gaps[index].arrived(now_s), on_param_written=self._param_written,
+            on_setpoint=self._setpoint_arrived, on_param_written=self._param_written,
         )
         self._tick_rate_hz = tick_rate_hz or world.physics_rate_hz
         self._subscription: TelemetrySubscription | None = None
@@ -247,6 +247,10 @@ class CrazyflieSitlFleet:
             self.services.handle(index, packet)
 
         return handle
+
+    def _setpoint_arrived(self, index: int, now_s: float) -> None:
+        streaming = self.firmware.source[index] == Source.LOW_LEVEL
+        self._gaps[index].arrived(now_s, continuing=bool(streaming))
 
     def _param_written(self, index: int, name: str, value: float) -> None:
         if name == "stabilizer.stop" and value:

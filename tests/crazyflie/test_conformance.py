@@ -16,7 +16,12 @@ CRAZYFLIE_PHYSICS = MultirotorParams(landing_speed_mps=0.5)
 
 
 class TestCrazyflieConformance(DriverConformance):
-    takeoff_duration_s = 1.0
+    """In real time (cflib's threads), so a little shorter than the suite's defaults: a 0.6 m
+    take-off in 0.6 s, 1.5 s of tracking; the tolerances are the suite's."""
+
+    takeoff_height_m = 0.6
+    takeoff_duration_s = 0.6
+    tracking_duration_s = 1.5
 
     @pytest.fixture(autouse=True)
     def _cache(self, toc_cache_dir) -> None:

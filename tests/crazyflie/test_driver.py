@@ -23,6 +23,7 @@ from drivers.state import FlightState, LinkState, Pose
 from sim.clock import SimClock
 from sim.crazyflie_sitl import SupervisorState
 from tests.crazyflie.harness import crazyflie_rig, free_udp_ports
+from tests.crazyflie.test_conformance import CRAZYFLIE_PHYSICS
 from tests.drivers.conformance import Recorder, stream_velocity, wait_until
 
 
@@ -116,7 +117,7 @@ async def test_arming_console_and_the_supervisor_port_of_newer_firmware(toc_cach
         await driver.arm()
         assert rig.fleet.stats().vehicles[0].arming_requests == 1 and rig.fleet.services.counts[0].unknown_port == 0
         await wait_until(rig.clock, lambda: any("Ready to fly" in event.reason for event in rig.recorder.events_of(VehicleMessage)), 1.0, "the console line")
-        await driver.takeoff(0.5, 1.0)
+        await driver.takeoff(0.4, 0.4)
         await driver.emergency_stop()
         await wait_until(rig.clock, lambda: driver.state.flight_state is FlightState.STOPPED and rig.fleet.position_m(0)[2] == 0.0, 2.0, "the stop")
         assert rig.fleet.supervisor_state(0) is SupervisorState.LOCKED
@@ -131,7 +132,7 @@ async def test_a_radio_cut_while_tracking_is_lost_then_the_firmware_locks_and_th
         driver = rig.driver(0, link_timeout_s=0.5)
         await driver.connect()
         await driver.arm()
-        await driver.takeoff(0.6, 1.0)
+        await driver.takeoff(0.5, 0.5)
         await stream_velocity(rig_harness := _Harness(driver, rig.clock), np.array([0.2, 0.0, 0.0]), 0.5, 10.0)
         rig.fleet.pause_link(0)
         cut_s = rig.clock.now_s()
@@ -165,11 +166,11 @@ async def test_cflib_losing_the_link_reconnects_when_the_vehicle_is_back(toc_cac
 
 
 async def test_close_while_airborne_lands_on_the_high_level_commander(toc_cache_dir) -> None:
-    async with crazyflie_rig(cache_dir=toc_cache_dir) as rig:
+    async with crazyflie_rig(cache_dir=toc_cache_dir, world_options={"params": CRAZYFLIE_PHYSICS}) as rig:
         driver = rig.driver(0)
         await driver.connect()
         await driver.arm()
-        await driver.takeoff(0.5, 1.0)
+        await driver.takeoff(0.4, 0.4)
         await driver.set_velocity(np.array([0.1, 0.0, 0.0]))
         await driver.close()
         assert rig.recorder.events_of(FailsafeTriggered)[-1].action == "land"

@@ -11,6 +11,7 @@ from cflib.crtp.udpdriver import UdpDriver
 
 from sim.crazyflie_sitl import PROTOCOL_VERSION, SupervisorState
 from sim.crazyflie_sitl.firmware import WDT_SHUTDOWN_S, WDT_STABILIZE_S
+from sim.vehicle_model import MultirotorParams
 from tests.crazyflie.cflib_client import CflibClient
 from tests.crazyflie.harness import crazyflie_rig, free_scan_port
 
@@ -86,7 +87,7 @@ def _arm_and_take_off(client: CflibClient) -> None:
 
 
 async def test_high_level_takeoff_and_land_then_disarm(toc_cache_dir) -> None:
-    async with crazyflie_rig() as rig:
+    async with crazyflie_rig(world_options={"params": MultirotorParams(landing_speed_mps=0.5)}) as rig:
         client = CflibClient(rig.clock, rig.fleet.uri(0), toc_cache_dir)
         await client.connect()
         status = client.log_block("status", ["supervisor.info", "stateEstimate.z"], 20)
@@ -96,7 +97,7 @@ async def test_high_level_takeoff_and_land_then_disarm(toc_cache_dir) -> None:
         _arm_and_take_off(client)
         await client.wait(lambda: abs(rig.fleet.position_m(0)[2] - HOVER_Z_M) < 0.03, 3.0, "the take-off height")
         assert status[-1][1]["supervisor.info"] & 0b11010 == 0b11010, "armed, can fly, is flying"
-        await rig.clock.sleep(WDT_SHUTDOWN_S + 0.5)
+        await rig.clock.sleep(WDT_SHUTDOWN_S + 0.2)
         assert rig.fleet.supervisor_state(0) is SupervisorState.FLYING, "the high-level commander feeds the watchdog"
         client.cf.high_level_commander.land(0.0, 2.0)
         await client.wait(lambda: rig.fleet.position_m(0)[2] == 0.0 and not rig.fleet.armed(0), 6.0, "down and disarmed")
