@@ -1,0 +1,94 @@
+"""``flysafe sim crazyflie``: the sub-command, tested through a parser built here (as gcs/cli_sim.py will)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import socket
+import threading
+
+import numpy as np
+import pytest
+
+from gcs.cli_sim_crazyflie import add_crazyflie_command, main
+from sim.crazyflie_sitl.crtp import NULL_HEADER, Packet, Port, decode
+
+
+def parser() -> argparse.ArgumentParser:
+    root = argparse.ArgumentParser(prog="flysafe")
+    commands = root.add_subparsers(dest="command", required=True)
+    sim = commands.add_parser("sim")
+    add_crazyflie_command(sim.add_subparsers(dest="sim", required=True))
+    return root
+
+
+def free_port_range(count: int) -> int:
+    """A base port with ``base..base+count-1`` free on 127.0.0.1."""
+    rng = np.random.default_rng()
+    for _ in range(100):
+        base = int(rng.integers(20000, 60000))
+        sockets = []
+        try:
+            for port in range(base, base + count):
+                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                sockets.append(sock)
+                sock.bind(("127.0.0.1", port))
+            return base
+        except OSError:
+            continue
+        finally:
+            for sock in sockets:
+                sock.close()
+    raise RuntimeError("no free port range")
+
+
+def test_defaults_are_cflibs_scan_ports_and_the_papers_lab() -> None:
+    args = parser().parse_args(["sim", "crazyflie"])
+    assert (args.count, args.base_port, args.arena_max, args.duration, args.auto_arm) == (1, 19850, (3.9, 1.8, 2.5), None, False)
+    assert args.protocol_version == 7
+
+
+def test_the_command_runs_vehicles_that_answer_crtp_on_their_ports(tmp_path, capsys) -> None:
+    base = free_port_range(2)
+    stats_path = tmp_path / "stats.json"
+    args = parser().parse_args(["sim", "crazyflie", "--count", "2", "--base-port", str(base), "--duration", "1.5", "--stats", str(stats_path), "--param", "stabilizer.estimator=2"])
+    results: list[int] = []
+    runner = threading.Thread(target=lambda: results.append(args.func(args)))
+    runner.start()
+    answers = []
+    try:
+        for index in range(2):
+            probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            probe.settimeout(0.1)
+            try:
+                for _ in range(30):  # until the vehicle is up
+                    probe.sendto(bytes((NULL_HEADER,)), ("127.0.0.1", base + index))
+                    probe.sendto(Packet(Port.PARAM, 1, (0).to_bytes(2, "little")).encode(), ("127.0.0.1", base + index))
+                    try:
+                        while len(answers) < 2 * (index + 1):
+                            answers.append(decode(probe.recv(64)))
+                        break
+                    except TimeoutError:
+                        continue
+            finally:
+                probe.close()
+    finally:
+        runner.join(timeout=10.0)
+    assert results == [0]
+    assert sorted(packet.is_null for packet in answers) == [False, False, True, True]
+    assert all(packet.data == b"\x00\x00\x00\x02" for packet in answers if packet.port == Port.PARAM), "stabilizer.estimator (id 0) is 2 on both"
+    output = capsys.readouterr().out
+    assert "2 SITL Crazyflie(s) on 127.0.0.1, firmware 2024.2, CRTP protocol 7" in output and "collisions: 0" in output
+    assert f"udp://127.0.0.1:{base + 1}" in output
+    stats = json.loads(stats_path.read_text())
+    assert stats["firmware"] == "2024.2" and [vehicle["port"] for vehicle in stats["vehicles"]] == [base, base + 1]
+
+
+def test_bad_input_is_refused_with_a_clear_message(capsys) -> None:
+    with pytest.raises(SystemExit):
+        parser().parse_args(["sim", "crazyflie", "--count", "0"])
+    assert "--count 0: must be within 1..250" in capsys.readouterr().err
+    assert main(["sim", "crazyflie", "--param", "nope.nothing=1", "--duration", "0.1", "--base-port", str(free_port_range(1))]) == 2
+    assert "has no parameter 'nope.nothing'" in capsys.readouterr().err
+    assert main(["sim", "crazyflie", "--base-port", "80", "--duration", "0.1"]) == 2
+    assert "must lie within 1024..65535" in capsys.readouterr().err
