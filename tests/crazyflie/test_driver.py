@@ -137,7 +137,7 @@ async def test_a_radio_cut_while_tracking_is_lost_then_the_firmware_locks_and_th
         rig.fleet.pause_link(0)
         cut_s = rig.clock.now_s()
         await wait_until(rig.clock, lambda: driver.state.link_state is LinkState.LOST, 1.5, "LOST")
-        assert 0.5 <= rig.clock.now_s() - cut_s <= 0.5 + 0.5
+        assert 0.5 - 0.1 <= rig.clock.now_s() - cut_s <= 0.5 + 0.5  # from the last packet, up to a sample period before the cut
         with pytest.raises(LinkLost):
             await driver.set_velocity(np.array([0.2, 0.0, 0.0]))
         await wait_until(rig.clock, lambda: rig.fleet.supervisor_state(0) is SupervisorState.LOCKED, 3.0, "the firmware's watchdog")

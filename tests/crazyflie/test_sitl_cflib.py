@@ -16,6 +16,8 @@ from tests.crazyflie.cflib_client import CflibClient
 from tests.crazyflie.harness import crazyflie_rig, free_scan_port
 
 HOVER_Z_M = 0.8
+TICK_EPSILON_S = 1e-6
+"""Firmware ticks fall on the 10 ms grid; a watchdog limit of 2.0 s may read 1.99999999999998."""
 
 
 async def test_cflib_scan_finds_the_vehicle_on_the_scan_ports() -> None:
@@ -124,13 +126,13 @@ async def test_the_commander_watchdog_levels_out_after_half_a_second_and_stops_t
         assert rig.fleet.supervisor_state(0) is SupervisorState.FLYING
         assert world.velocity_mps(row)[0] > 0.3, "the last setpoint still flies until the watchdog"
         await client.wait(lambda: rig.fleet.supervisor_state(0) is SupervisorState.LEVEL_OUT, 0.5, "level out")
-        assert rig.clock.now_s() - last_setpoint_s >= WDT_STABILIZE_S
+        assert rig.clock.now_s() - last_setpoint_s >= WDT_STABILIZE_S - TICK_EPSILON_S
         await rig.clock.sleep(0.6)
         assert abs(world.velocity_mps(row)[0]) < 0.05, "levelled out: no more sideways motion"
         assert abs(rig.fleet.position_m(0)[2] - HOVER_Z_M) < 0.05, "the height is kept"
         await client.wait(lambda: rig.fleet.supervisor_state(0) is SupervisorState.LOCKED, 1.5, "the shutdown")
         locked_after_s = rig.clock.now_s() - last_setpoint_s
-        assert WDT_SHUTDOWN_S <= locked_after_s <= WDT_SHUTDOWN_S + 0.2
+        assert WDT_SHUTDOWN_S - TICK_EPSILON_S <= locked_after_s <= WDT_SHUTDOWN_S + 0.2
         await client.wait(lambda: rig.fleet.position_m(0)[2] == 0.0, 1.5, "the fall")
         await client.wait(lambda: "Locked, reboot required" in client.console_text(), 1.0, "the console")
         with warnings.catch_warnings():
