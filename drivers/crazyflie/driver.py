@@ -336,9 +336,8 @@ class CrazyflieDriver(Driver):
             self._refuse("takeoff", "no position estimate")
         self._ground_z_m = ground_z_m
         target_z_m = ground_z_m + height_m
-        if self._low_level:
-            link.send_notify_setpoint_stop(self.options.handover_ms)
-            self._low_level = False
+        link.send_notify_setpoint_stop(self.options.handover_ms)  # priority to the high-level commander, whoever streamed last
+        self._low_level = False
         link.takeoff(target_z_m, duration_s)
         self._intent = Intent.TAKEOFF
         self._command_event("takeoff", "accepted", f"to {target_z_m:.2f} m in {duration_s:g} s")
@@ -422,9 +421,8 @@ class CrazyflieDriver(Driver):
         height_m = float(self._position_m[2]) - ground_z_m
         duration_s = max(height_m / self.options.landing_speed_mps if math.isfinite(height_m) else 0.0, 1.0)
         self._intent = Intent.LAND
-        if self._low_level:
-            link.send_notify_setpoint_stop(self.options.handover_ms)
-            self._low_level = False
+        link.send_notify_setpoint_stop(self.options.handover_ms)
+        self._low_level = False
         link.land(ground_z_m, duration_s)
 
     async def emergency_stop(self) -> None:

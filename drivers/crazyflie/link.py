@@ -116,28 +116,7 @@ class CflibLink:
         if not self._open:
             return
         self._open = False
-        await asyncio.to_thread(self._close_blocking, stop_motors)
-
-    def _close_blocking(self, stop_motors: bool) -> None:
-        cf = self.cf
-        link = cf.link
-        incoming = cf.incoming
-        if incoming is not None and incoming.is_alive():
-            incoming.stop()
-            queue = getattr(link, "in_queue", None)
-            if queue is not None:
-                queue.put(None)  # wake the dispatcher now rather than at its 1 s receive timeout
-            incoming.join(timeout=1.0)
-        if not stop_motors and link is not None:
-            cf.link = None
-            try:
-                link.close()
-            except Exception:  # closing a dead radio must not stop the GCS
-                log.exception("%s: closing the cflib link failed", self.uri)
-        try:
-            cf.close_link()
-        except Exception:  # as above: report, carry on closing
-            log.exception("%s: cflib close_link failed", self.uri)
+        await asyncio.to_thread(close_crazyflie, self.cf, stop_motors=stop_motors)
 
     @property
     def is_open(self) -> bool:
@@ -236,6 +215,34 @@ class CflibLink:
 
     def send_external_position(self, position_m: Sequence[float]) -> None:
         self.cf.extpos.send_extpos(*position_m)
+
+
+def close_crazyflie(cf: Crazyflie, *, stop_motors: bool = True) -> None:
+    """``cf.close_link()`` without its 1 s wait for the packet dispatcher (blocking: run it in a thread).
+
+    cflib's dispatcher thread waits up to a second for a packet before it
+    sees that it should stop; it is told first and woken with an empty
+    queue entry. With ``stop_motors=False`` the link closes without cflib's
+    zero-thrust setpoint.
+    """
+    link = cf.link
+    incoming = cf.incoming
+    if incoming is not None and incoming.is_alive():
+        incoming.stop()
+        queue = getattr(link, "in_queue", None)
+        if queue is not None:
+            queue.put(None)
+        incoming.join(timeout=1.0)
+    if not stop_motors and link is not None:
+        cf.link = None
+        try:
+            link.close()
+        except Exception:  # closing a dead radio must not stop the GCS
+            log.exception("closing the cflib link failed")
+    try:
+        cf.close_link()
+    except Exception:  # as above: report, carry on closing
+        log.exception("cflib close_link failed")
 
 
 class _quiet(warnings.catch_warnings):

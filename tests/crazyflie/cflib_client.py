@@ -12,6 +12,7 @@ import cflib.crtp
 from cflib.crazyflie import Crazyflie
 from cflib.crazyflie.log import LogConfig
 
+from drivers.crazyflie.link import close_crazyflie
 from sim.clock import Clock
 from tests.drivers.conformance import wait_until
 
@@ -67,7 +68,7 @@ class CflibClient:
 
         ticker = asyncio.ensure_future(tick())
         try:
-            await asyncio.to_thread(self.cf.close_link)
+            await asyncio.to_thread(close_crazyflie, self.cf)  # cflib's close_link, without its 1 s dispatcher wait
         finally:
             done.set()
             await ticker

@@ -22,6 +22,7 @@ from drivers.registry import load_driver_class
 from drivers.state import FlightState, LinkState, Pose
 from sim.clock import SimClock
 from sim.crazyflie_sitl import SupervisorState
+from sim.crazyflie_sitl.firmware import Source
 from tests.crazyflie.harness import crazyflie_rig, free_udp_ports
 from tests.crazyflie.test_conformance import CRAZYFLIE_PHYSICS
 from tests.drivers.conformance import Recorder, stream_velocity, wait_until
@@ -176,6 +177,21 @@ async def test_close_while_airborne_lands_on_the_high_level_commander(toc_cache_
         assert rig.recorder.events_of(FailsafeTriggered)[-1].action == "land"
         await wait_until(rig.clock, lambda: rig.fleet.position_m(0)[2] == 0.0 and not rig.fleet.armed(0), 4.0, "landed")
         assert rig.fleet.supervisor_state(0) is SupervisorState.PRE_FLIGHT, "landed, not dropped"
+
+
+async def test_a_new_session_takes_off_after_cflibs_closing_stop_setpoint(toc_cache_dir) -> None:
+    """cflib's close sends a low-level (zero-thrust) setpoint, which keeps the commander's priority
+    from the high-level commander; the next session's take-off hands it back first."""
+    async with crazyflie_rig(cache_dir=toc_cache_dir) as rig:
+        first = rig.driver(0)
+        await first.connect()
+        await first.close()
+        assert rig.fleet.firmware.source[0] == Source.LOW_LEVEL
+        second = rig.driver(0)
+        await second.connect()
+        await second.arm()
+        await second.takeoff(0.3, 0.3)
+        assert abs(rig.fleet.position_m(0)[2] - 0.3) <= 0.1
 
 
 class _Harness:
