@@ -131,11 +131,10 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
         ARDUPILOT_TCP_BASE_PORT,
         Autopilot,
         SitlFleet,
-        grid_positions,
         px4_ports,
-        random_floor_positions,
         tcp_ports,
     )
+    from sim.placement import grid_positions, random_floor_positions
     from sim.world import SimWorld
 
     transport = getattr(args, "transport", "udp")

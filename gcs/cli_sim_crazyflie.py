@@ -72,7 +72,7 @@ async def run_crazyflie_sitl(args: argparse.Namespace, params: dict[str, float])
 
     from sim.clock import WallClock
     from sim.crazyflie_sitl import FIRMWARE_RELEASE, CrazyflieSitlFleet, crazyflie_ports
-    from sim.mavlink_sitl.placement import grid_positions, random_floor_positions
+    from sim.placement import grid_positions, random_floor_positions
     from sim.world import SimWorld
 
     rng = np.random.default_rng(args.seed)

@@ -40,7 +40,6 @@ from gcs.log.path import expand_log_path
 from gcs.log.records import TickRecord
 from gcs.log.writer import FlightLogWriter
 from gcs.mission.mocap_poses import MocapPoses, MocapUnavailable
-from gcs.mission.placement import floor_positions
 from gcs.mission.progress import (
     MissionProgress,
     ProgressFanout,
@@ -53,6 +52,7 @@ from gcs.safety import Command, Supervisor, SwarmSnapshot
 from gcs.swarm.fitness import NegativeDistance
 from gcs.swarm.search import FitnessFactory, SwarmSearch
 from sim.clock import Clock, SimClock, WallClock
+from sim.placement import random_floor_positions
 
 log = logging.getLogger(__name__)
 
@@ -158,7 +158,7 @@ class Mission:
         unplaced = [vehicle for vehicle in sim_vehicles if vehicle.initial_position_m is None]
         arena = self.config.arena
         spacing_m = max(self.config.separation_m, self.config.safety.downdraft.radius_m) * 1.5
-        placed = floor_positions(
+        placed = random_floor_positions(
             len(unplaced), np.array(arena.min_m), np.array(arena.max_m), spacing_m, self.config.safety.geofence_margin_m + 0.2, placement_rng
         )
         positions = {vehicle.id: position for vehicle, position in zip(unplaced, placed)}

@@ -10,9 +10,7 @@ from sim.mavlink_sitl.modes import Autopilot
 from sim.mavlink_sitl.placement import (
     ARDUPILOT_TCP_BASE_PORT,
     PX4_GCS_BASE_PORT,
-    grid_positions,
     px4_ports,
-    random_floor_positions,
     tcp_ports,
 )
 from sim.mavlink_sitl.stats import FleetStats, VehicleStats
@@ -26,8 +24,6 @@ __all__ = [
     "FleetStats",
     "SitlFleet",
     "VehicleStats",
-    "grid_positions",
     "px4_ports",
-    "random_floor_positions",
     "tcp_ports",
 ]

@@ -1,8 +1,7 @@
-"""Where SITL vehicles start, and which ports they use."""
+"""Which ports the SITL vehicles use (where they start: :mod:`sim.placement`)."""
 
 from __future__ import annotations
 
-import math
 import socket
 from collections.abc import Callable
 
@@ -18,24 +17,6 @@ ARDUPILOT_INSTANCE_PORT_STEP = 10
 """ArduPilot SITL serves SERIAL0 on TCP 5760; instance ``i`` (``-I i``) adds 10*i to every port."""
 
 
-def grid_positions(count: int, arena_min_m: np.ndarray, arena_max_m: np.ndarray, spacing_m: float) -> np.ndarray:
-    """``count`` floor positions on a square grid ``spacing_m`` apart, centred on the floor."""
-    if count < 1:
-        raise SimConfigError(f"count must be at least 1, got {count}")
-    if not (math.isfinite(spacing_m) and spacing_m > 0):
-        raise SimConfigError(f"spacing_m must be a finite number > 0, got {spacing_m!r}")
-    low, high = np.asarray(arena_min_m, dtype=float), np.asarray(arena_max_m, dtype=float)
-    columns = math.ceil(math.sqrt(count))
-    rows = math.ceil(count / columns)
-    size = np.array([(columns - 1) * spacing_m, (rows - 1) * spacing_m])
-    if np.any(size > high[:2] - low[:2]):
-        raise SimConfigError(f"{count} vehicles {spacing_m:g} m apart need {size[0]:g} x {size[1]:g} m; the arena floor is {high[0] - low[0]:g} x {high[1] - low[1]:g} m")
-    corner = (low[:2] + high[:2]) / 2.0 - size / 2.0
-    index = np.arange(count)
-    xy = corner + spacing_m * np.stack([index % columns, index // columns], axis=-1)
-    return np.column_stack([xy, np.full(count, low[2])])
-
-
 def px4_ports(count: int, gcs_base_port: int = PX4_GCS_BASE_PORT) -> list[tuple[int, int]]:
     """(vehicle port, GCS port) of each instance, as PX4's SITL numbers them."""
     if gcs_base_port < 1024 or gcs_base_port + PX4_VEHICLE_PORT_OFFSET + count - 1 > 65535:
@@ -49,29 +30,6 @@ def tcp_ports(count: int, base_port: int = ARDUPILOT_TCP_BASE_PORT) -> list[tupl
     if count < 1 or base_port < 1024 or last > 65535:
         raise SimConfigError(f"base port must leave ports {base_port}..{last} (every {ARDUPILOT_INSTANCE_PORT_STEP}th) within 1024..65535")
     return [(base_port + ARDUPILOT_INSTANCE_PORT_STEP * i, None) for i in range(count)]
-
-
-def random_floor_positions(count: int, arena_min_m: np.ndarray, arena_max_m: np.ndarray, spacing_m: float, margin_m: float, rng: np.random.Generator) -> np.ndarray:
-    """``count`` random floor positions at least ``spacing_m`` apart, ``margin_m`` from the walls.
-
-    The inset floor is cut into square cells 1.5 times the spacing; each
-    vehicle takes a distinct random cell and a random spot in its central
-    third, so any two are at least ``spacing_m`` apart.
-    """
-    if count < 1:
-        raise SimConfigError(f"count must be at least 1, got {count}")
-    if not (math.isfinite(spacing_m) and spacing_m > 0):
-        raise SimConfigError(f"spacing_m must be a finite number > 0, got {spacing_m!r}")
-    low = np.asarray(arena_min_m, dtype=float)[:2] + margin_m
-    high = np.asarray(arena_max_m, dtype=float)[:2] - margin_m
-    cell_m = 1.5 * spacing_m
-    cells = np.maximum(np.floor((high - low) / cell_m).astype(int), 0)
-    if int(np.prod(cells)) < count:
-        raise SimConfigError(f"{count} vehicles {spacing_m:g} m apart do not fit on the {high[0] - low[0]:g} x {high[1] - low[1]:g} m floor")
-    chosen = rng.choice(int(np.prod(cells)), size=count, replace=False)
-    corners = low + cell_m * np.stack([chosen % cells[0], chosen // cells[0]], axis=-1)
-    xy = corners + cell_m * (1.0 + rng.random((count, 2))) / 3.0
-    return np.column_stack([xy, np.full(count, float(np.asarray(arena_min_m, dtype=float)[2]))])
 
 
 def free_px4_base_port(count: int, rng: np.random.Generator | None = None) -> int:

@@ -20,7 +20,7 @@ import numpy as np
 from drivers.base import DriverContext, VehicleSpec
 from sim.clock import Clock, SimClock
 from sim.crazyflie_sitl import CRAZYFLIE_BASE_PORT, CrazyflieSitlFleet
-from sim.mavlink_sitl.placement import grid_positions
+from sim.placement import grid_positions
 from sim.world import SimWorld
 from tests.drivers.conformance import Recorder
 from tests.mavlink.harness import free_udp_ports

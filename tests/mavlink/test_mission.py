@@ -15,7 +15,8 @@ from gcs.log import read_flight_log
 from gcs.mission import Mission
 from gcs.safety.events import LinkLostEvent
 from sim.clock import SimClock, WallClock
-from sim.mavlink_sitl import Autopilot, SitlFleet, random_floor_positions
+from sim.mavlink_sitl import Autopilot, SitlFleet
+from sim.placement import random_floor_positions
 from tests.mavlink.harness import make_world
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-mavlink.yaml"

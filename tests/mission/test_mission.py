@@ -14,8 +14,8 @@ from gcs.config.loader import load_mission
 from gcs.events import DriverFault, GoalFound, PhaseChanged
 from gcs.log import read_flight_log
 from gcs.mission import Mission, MissionSetupError
-from gcs.mission.placement import PlacementError, floor_positions
 from gcs.mission.timing import TickTimer
+from sim.placement import PlacementError, random_floor_positions
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-search.yaml"
 
@@ -124,12 +124,12 @@ def test_cli_runs_the_example_and_refuses_a_bad_file(tmp_path, capsys):
 
 def test_floor_positions_are_spaced_and_inside():
     rng = np.random.default_rng(0)
-    positions = floor_positions(50, np.zeros(3), np.array([10.0, 10.0, 5.0]), 0.6, 0.4, rng)
+    positions = random_floor_positions(50, np.zeros(3), np.array([10.0, 10.0, 5.0]), 0.6, 0.4, rng)
     gaps = np.linalg.norm(positions[:, None] - positions[None], axis=-1) + np.eye(50) * 99
     assert gaps.min() >= 0.6
     assert np.all(positions[:, :2] >= 0.4) and np.all(positions[:, :2] <= 9.6) and np.all(positions[:, 2] == 0)
     with pytest.raises(PlacementError, match="do not fit"):
-        floor_positions(500, np.zeros(3), np.array([10.0, 10.0, 5.0]), 0.6, 0.4, rng)
+        random_floor_positions(500, np.zeros(3), np.array([10.0, 10.0, 5.0]), 0.6, 0.4, rng)
 
 
 def test_tick_timer_counts_overruns():
