@@ -68,7 +68,7 @@ class _BasePort(argparse.Action):
 
 
 def add_sim_commands(commands) -> None:
-    """Add ``sim mavlink`` to the ``flysafe`` sub-command parsers."""
+    """Add ``sim mavlink`` and ``sim crazyflie`` to the ``flysafe`` sub-command parsers."""
     from sim.mavlink_sitl.placement import ARDUPILOT_TCP_BASE_PORT, PX4_GCS_BASE_PORT
 
     sim = commands.add_parser("sim", help="simulated vehicles speaking real protocols on 127.0.0.1")
@@ -96,6 +96,10 @@ def add_sim_commands(commands) -> None:
     mavlink.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)")
     mavlink.add_argument("--stats", type=Path, default=None, help="write the link statistics as JSON to this file at exit")
     mavlink.set_defaults(func=_cmd_sim_mavlink, base_port_given=False)
+
+    from gcs.cli_sim_crazyflie import add_crazyflie_command
+
+    add_crazyflie_command(kinds)
 
 
 def _parse_params(pairs: Sequence[str]) -> dict[str, float]:

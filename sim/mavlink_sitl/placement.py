@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import socket
-from collections.abc import Callable
 
 import numpy as np
 
 from sim.errors import SimConfigError
+from sim.ports import free_base_port
 
 PX4_GCS_BASE_PORT = 14540
 PX4_VEHICLE_PORT_OFFSET = 40
@@ -34,28 +34,9 @@ def tcp_ports(count: int, base_port: int = ARDUPILOT_TCP_BASE_PORT) -> list[tupl
 
 def free_px4_base_port(count: int, rng: np.random.Generator | None = None) -> int:
     """A GCS base port with UDP ``base+i`` and ``base+40+i`` free for ``count`` instances."""
-    return _free_base_port(lambda base: [base + i for i in range(count)] + [base + PX4_VEHICLE_PORT_OFFSET + i for i in range(count)], socket.SOCK_DGRAM, rng)
+    return free_base_port(lambda base: [base + i for i in range(count)] + [base + PX4_VEHICLE_PORT_OFFSET + i for i in range(count)], socket.SOCK_DGRAM, rng)
 
 
 def free_tcp_base_port(count: int, rng: np.random.Generator | None = None) -> int:
     """A base port with TCP ``base+10*i`` free for ``count`` instances (ArduPilot's layout)."""
-    return _free_base_port(lambda base: [port for port, _ in tcp_ports(count, base)], socket.SOCK_STREAM, rng)
-
-
-def _free_base_port(ports_of: Callable[[int], list[int]], kind: int, rng: np.random.Generator | None) -> int:
-    rng = rng or np.random.default_rng()
-    for _ in range(100):
-        base = int(rng.integers(20000, 60000))
-        sockets = []
-        try:
-            for port in ports_of(base):
-                sock = socket.socket(socket.AF_INET, kind)
-                sockets.append(sock)
-                sock.bind(("127.0.0.1", port))
-            return base
-        except OSError:
-            continue
-        finally:
-            for sock in sockets:
-                sock.close()
-    raise RuntimeError("no free SITL port range on 127.0.0.1")
+    return free_base_port(lambda base: [port for port, _ in tcp_ports(count, base)], socket.SOCK_STREAM, rng)

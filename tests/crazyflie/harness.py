@@ -21,9 +21,9 @@ from drivers.base import DriverContext, VehicleSpec
 from sim.clock import Clock, SimClock
 from sim.crazyflie_sitl import CRAZYFLIE_BASE_PORT, CrazyflieSitlFleet
 from sim.placement import grid_positions
+from sim.ports import free_udp_ports
 from sim.world import SimWorld
 from tests.drivers.conformance import Recorder
-from tests.mavlink.harness import free_udp_ports
 
 ARENA_MIN_M = (0.0, 0.0, 0.0)
 ARENA_MAX_M = (4.0, 4.0, 2.5)

@@ -1,4 +1,4 @@
-"""``flysafe sim crazyflie``: the sub-command, tested through a parser built here (as gcs/cli_sim.py will)."""
+"""``flysafe sim crazyflie``: the sub-command, through the ``flysafe`` parser."""
 
 from __future__ import annotations
 
@@ -7,39 +7,17 @@ import json
 import socket
 import threading
 
-import numpy as np
 import pytest
 
-from gcs.cli_sim_crazyflie import add_crazyflie_command, main
+from gcs.cli import build_parser
+from gcs.cli_sim_crazyflie import main
 from sim.crazyflie_sitl.crtp import NULL_HEADER, Packet, Port, decode
+from sim.ports import free_port_range
 
 
 def parser() -> argparse.ArgumentParser:
-    root = argparse.ArgumentParser(prog="flysafe")
-    commands = root.add_subparsers(dest="command", required=True)
-    sim = commands.add_parser("sim")
-    add_crazyflie_command(sim.add_subparsers(dest="sim", required=True))
-    return root
-
-
-def free_port_range(count: int) -> int:
-    """A base port with ``base..base+count-1`` free on 127.0.0.1."""
-    rng = np.random.default_rng()
-    for _ in range(100):
-        base = int(rng.integers(20000, 60000))
-        sockets = []
-        try:
-            for port in range(base, base + count):
-                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                sockets.append(sock)
-                sock.bind(("127.0.0.1", port))
-            return base
-        except OSError:
-            continue
-        finally:
-            for sock in sockets:
-                sock.close()
-    raise RuntimeError("no free port range")
+    """The real ``flysafe`` parser: ``sim crazyflie`` is wired in where ``sim mavlink`` is."""
+    return build_parser()
 
 
 def test_defaults_are_cflibs_scan_ports_and_the_papers_lab() -> None:

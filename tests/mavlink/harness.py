@@ -85,20 +85,6 @@ async def run_for(clock: Clock, duration_s: float, step_s: float = 0.02) -> None
         await clock.sleep(min(step_s, end_s - clock.now_s()))
 
 
-def free_udp_ports(count: int) -> list[int]:
-    """``count`` UDP ports on 127.0.0.1 that are free right now."""
-    sockets = []
-    try:
-        for _ in range(count):
-            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            sock.bind(("127.0.0.1", 0))
-            sockets.append(sock)
-        return [sock.getsockname()[1] for sock in sockets]
-    finally:
-        for sock in sockets:
-            sock.close()
-
-
 class RawClient:
     """A bare MAVLink GCS (pymavlink only, not our driver) on 127.0.0.1, read from the loop."""
 

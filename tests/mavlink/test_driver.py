@@ -21,9 +21,10 @@ from drivers.registry import create_driver
 from drivers.state import FlightState, LinkState, Pose
 from sim.clock import SimClock
 from sim.mavlink_sitl import Autopilot, px4_ports
-from tests.drivers.conformance import Recorder, wait_until
 from sim.mavlink_sitl.placement import free_px4_base_port
-from tests.mavlink.harness import free_udp_ports, run_for, sitl_rig
+from sim.ports import free_udp_ports
+from tests.drivers.conformance import Recorder, wait_until
+from tests.mavlink.harness import run_for, sitl_rig
 
 
 async def fly(driver: MavlinkDriver, height_m: float = 1.0) -> None:
