@@ -20,16 +20,13 @@ from __future__ import annotations
 import os
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from drivers.crazyflie.errors import CrazyflieConfigError
-from drivers.mavlink.options import (  # the generic option checks
-    _boolean,
-    _choice,
-    _number,
-)
+from drivers.options import boolean, choice, number, parameter_values
+from drivers.options import parse_options as parse_checked
 
 ESTIMATORS = {"auto": 0, "complementary": 1, "kalman": 2, "ukf": 3}
 CONTROLLERS = {"auto": 0, "pid": 1, "mellinger": 2, "indi": 3, "brescianini": 4, "lee": 5}
@@ -64,44 +61,31 @@ class CrazyflieOptions:
     reconnect_interval_s: float = 1.0
 
 
-_KNOWN = tuple(item.name for item in fields(CrazyflieOptions))
-
 
 def parse_options(vehicle_id: str, address: str, options: Mapping[str, Any]) -> CrazyflieOptions:
     """Check ``address`` and ``options``; raise :class:`CrazyflieConfigError` naming the first bad key."""
     check_address(vehicle_id, address)
-    if not isinstance(options, Mapping):
-        raise CrazyflieConfigError(vehicle_id, f"options: expected a mapping, got {options!r}")
-    unknown = sorted(set(options) - set(_KNOWN))
-    if unknown:
-        raise CrazyflieConfigError(vehicle_id, f"options.{unknown[0]}: unknown option; known: {', '.join(_KNOWN)}")
     checkers = {
-        "stream_rate_hz": lambda v: _number(v, 4.0, 100.0),
-        "setpoint_timeout_s": lambda v: _number(v, 0.05, 60.0),
-        "link_timeout_s": lambda v: _number(v, 0.2, 60.0),
-        "telemetry_rate_hz": lambda v: _number(v, 1.0, 100.0),
-        "status_rate_hz": lambda v: _number(v, 1.0, 100.0),
+        "stream_rate_hz": lambda v: number(v, 4.0, 100.0),
+        "setpoint_timeout_s": lambda v: number(v, 0.05, 60.0),
+        "link_timeout_s": lambda v: number(v, 0.2, 60.0),
+        "telemetry_rate_hz": lambda v: number(v, 1.0, 100.0),
+        "status_rate_hz": lambda v: number(v, 1.0, 100.0),
         "estimator": lambda v: _named(v, ESTIMATORS),
         "controller": lambda v: _named(v, CONTROLLERS),
-        "reset_estimator": _boolean,
+        "reset_estimator": boolean,
         "parameters": _parameters,
-        "external_pose": lambda v: _choice(v, EXTERNAL_POSE_MODES),
-        "external_pose_rate_hz": lambda v: _number(v, 0.5, 200.0),
+        "external_pose": lambda v: choice(v, EXTERNAL_POSE_MODES),
+        "external_pose_rate_hz": lambda v: number(v, 0.5, 200.0),
         "toc_cache_dir": _cache_dir,
-        "takeoff_tolerance_m": lambda v: _number(v, 0.01, 1.0),
-        "landing_speed_mps": lambda v: _number(v, 0.05, 2.0),
-        "handover_ms": lambda v: int(_number(v, 0.0, 1500.0)),
-        "command_timeout_s": lambda v: _number(v, 0.05, 30.0),
-        "reconnect": _boolean,
-        "reconnect_interval_s": lambda v: _number(v, 0.1, 60.0),
+        "takeoff_tolerance_m": lambda v: number(v, 0.01, 1.0),
+        "landing_speed_mps": lambda v: number(v, 0.05, 2.0),
+        "handover_ms": lambda v: int(number(v, 0.0, 1500.0)),
+        "command_timeout_s": lambda v: number(v, 0.05, 30.0),
+        "reconnect": boolean,
+        "reconnect_interval_s": lambda v: number(v, 0.1, 60.0),
     }
-    values = {}
-    for key, value in options.items():
-        try:
-            values[key] = checkers[key](value)
-        except (TypeError, ValueError) as error:
-            raise CrazyflieConfigError(vehicle_id, f"options.{key}: {error}") from None
-    return CrazyflieOptions(**values)
+    return parse_checked(vehicle_id, options, CrazyflieOptions, checkers, CrazyflieConfigError)
 
 
 def check_address(vehicle_id: str, address: str) -> None:
@@ -131,18 +115,7 @@ def _named(value: Any, names: Mapping[str, int]) -> int | None:
 
 
 def _parameters(value: Any) -> dict[str, float]:
-    if not isinstance(value, Mapping):
-        raise TypeError(f"expected a mapping of group.name parameters to numbers, got {value!r}")
-    checked = {}
-    for name, number in value.items():
-        if not isinstance(name, str) or not _PARAMETER_NAME.match(name):
-            raise TypeError(f"parameter names are group.name, got {name!r}")
-        try:
-            checked[name] = _number(number, -1e9, 1e9)
-        except (TypeError, ValueError) as error:
-            raise TypeError(f"{name}: {error}") from None
-    return checked
-
+    return parameter_values(value, lambda name: _PARAMETER_NAME.match(name) is not None, "group.name")
 
 def _cache_dir(value: Any) -> Path | None:
     if value is None or value is False:

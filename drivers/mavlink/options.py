@@ -16,14 +16,14 @@ key and what was expected::
 from __future__ import annotations
 
 import hashlib
-import math
-import numbers
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 from drivers.mavlink.errors import MavlinkConfigError
+from drivers.options import boolean, choice, integer, number, parameter_values, vector3
+from drivers.options import parse_options as parse_checked
 
 EXTERNAL_POSE_MESSAGES = ("vision_position_estimate", "att_pos_mocap", "off")
 _ADDRESS_PREFIXES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcp:", "tcpin:", "serial:", "/dev/", "com")
@@ -56,46 +56,35 @@ class MavlinkOptions:
     offboard_warmup_s: float = 1.2
 
 
-_KNOWN = tuple(item.name for item in fields(MavlinkOptions))
-
 
 def parse_options(vehicle_id: str, address: str, options: Mapping[str, Any]) -> MavlinkOptions:
     """Check ``address`` and ``options``; raise :class:`MavlinkConfigError` naming the first bad key."""
     check_address(vehicle_id, address)
-    unknown = sorted(set(options) - set(_KNOWN))
-    if unknown:
-        raise MavlinkConfigError(vehicle_id, f"options.{unknown[0]}: unknown option; known: {', '.join(_KNOWN)}")
     checkers = {
-        "system_id": lambda v: None if v in (None, "auto") else _integer(v, 1, 255),
-        "component_id": lambda v: _integer(v, 1, 255),
-        "gcs_system_id": lambda v: _integer(v, 1, 255),
-        "gcs_component_id": lambda v: _integer(v, 1, 255),
-        "baud": lambda v: _integer(v, 1200, 10_000_000),
-        "stream_rate_hz": lambda v: _number(v, 10.0, 200.0),
-        "setpoint_timeout_s": lambda v: _number(v, 0.05, 60.0),
-        "link_timeout_s": lambda v: _number(v, 0.2, 600.0),
-        "ack_timeout_s": lambda v: _number(v, 0.01, 30.0),
-        "command_retries": lambda v: _integer(v, 0, 20),
-        "telemetry_rate_hz": lambda v: _number(v, 0.1, 500.0),
-        "attitude_rate_hz": lambda v: _number(v, 0.1, 500.0),
-        "request_streams": _boolean,
-        "local_origin_m": _vector3,
-        "external_pose": lambda v: _choice(v, EXTERNAL_POSE_MESSAGES),
-        "external_pose_rate_hz": lambda v: _number(v, 0.1, 1000.0),
+        "system_id": lambda v: None if v in (None, "auto") else integer(v, 1, 255),
+        "component_id": lambda v: integer(v, 1, 255),
+        "gcs_system_id": lambda v: integer(v, 1, 255),
+        "gcs_component_id": lambda v: integer(v, 1, 255),
+        "baud": lambda v: integer(v, 1200, 10_000_000),
+        "stream_rate_hz": lambda v: number(v, 10.0, 200.0),
+        "setpoint_timeout_s": lambda v: number(v, 0.05, 60.0),
+        "link_timeout_s": lambda v: number(v, 0.2, 600.0),
+        "ack_timeout_s": lambda v: number(v, 0.01, 30.0),
+        "command_retries": lambda v: integer(v, 0, 20),
+        "telemetry_rate_hz": lambda v: number(v, 0.1, 500.0),
+        "attitude_rate_hz": lambda v: number(v, 0.1, 500.0),
+        "request_streams": boolean,
+        "local_origin_m": vector3,
+        "external_pose": lambda v: choice(v, EXTERNAL_POSE_MESSAGES),
+        "external_pose_rate_hz": lambda v: number(v, 0.1, 1000.0),
         "signing_key": _signing_key,
-        "signing_link_id": lambda v: None if v is None else _integer(v, 0, 255),
+        "signing_link_id": lambda v: None if v is None else integer(v, 0, 255),
         "tlog": _tlog,
         "parameters": _parameters,
-        "takeoff_tolerance_m": lambda v: _number(v, 0.01, 5.0),
-        "offboard_warmup_s": lambda v: _number(v, 0.0, 30.0),
+        "takeoff_tolerance_m": lambda v: number(v, 0.01, 5.0),
+        "offboard_warmup_s": lambda v: number(v, 0.0, 30.0),
     }
-    values = {}
-    for key, value in options.items():
-        try:
-            values[key] = checkers[key](value)
-        except (TypeError, ValueError) as error:
-            raise MavlinkConfigError(vehicle_id, f"options.{key}: {error}") from None
-    return MavlinkOptions(**values)
+    return parse_checked(vehicle_id, options, MavlinkOptions, checkers, MavlinkConfigError)
 
 
 def check_address(vehicle_id: str, address: str) -> None:
@@ -109,40 +98,6 @@ def check_address(vehicle_id: str, address: str) -> None:
         host, _, port = host_port.rpartition(":")
         if not host or not port.isdigit() or not 0 < int(port) < 65536:
             raise MavlinkConfigError(vehicle_id, f"address: {address!r} needs HOST:PORT with a port in 1..65535")
-
-
-def _number(value: Any, low: float, high: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise TypeError(f"expected a finite number, got {value!r}")
-    if not low <= value <= high:
-        raise ValueError(f"must be within {low:g}..{high:g}, got {value!r}")
-    return float(value)
-
-
-def _integer(value: Any, low: int, high: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"expected an integer, got {value!r}")
-    if not low <= value <= high:
-        raise ValueError(f"must be within {low}..{high}, got {value!r}")
-    return int(value)
-
-
-def _boolean(value: Any) -> bool:
-    if not isinstance(value, bool):
-        raise TypeError(f"expected true or false, got {value!r}")
-    return value
-
-
-def _choice(value: Any, choices: tuple[str, ...]) -> str:
-    if value not in choices:
-        raise TypeError(f"expected one of {', '.join(choices)}, got {value!r}")
-    return value
-
-
-def _vector3(value: Any) -> tuple[float, float, float]:
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 3:
-        raise TypeError(f"expected 3 numbers (world ENU metres), got {value!r}")
-    return tuple(_number(item, -1e6, 1e6) for item in value)  # type: ignore[return-value]
 
 
 def _signing_key(value: Any) -> bytes | None:
@@ -165,11 +120,4 @@ def _tlog(value: Any) -> bool | str:
 
 
 def _parameters(value: Any) -> dict[str, float]:
-    if not isinstance(value, Mapping):
-        raise TypeError(f"expected a mapping of parameter names to numbers, got {value!r}")
-    checked = {}
-    for name, number in value.items():
-        if not isinstance(name, str) or not 0 < len(name) <= 16:
-            raise TypeError(f"parameter names are 1..16 characters, got {name!r}")
-        checked[name] = _number(number, -1e9, 1e9)
-    return checked
+    return parameter_values(value, lambda name: 0 < len(name) <= 16, "1..16 characters")

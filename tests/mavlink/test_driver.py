@@ -57,7 +57,7 @@ def test_the_registry_builds_the_mavlink_driver() -> None:
         ("udpin:127.0.0.1:14540", {"system_id": 0}, "options.system_id: must be within 1..255"),
         ("udpin:127.0.0.1:14540", {"local_origin_m": [1, 2]}, "options.local_origin_m: expected 3 numbers"),
         ("udpin:127.0.0.1:14540", {"external_pose": "odometry"}, "options.external_pose: expected one of"),
-        ("udpin:127.0.0.1:14540", {"parameters": {"COM_OF_LOSS_T": "fast"}}, "options.parameters: expected a finite number"),
+        ("udpin:127.0.0.1:14540", {"parameters": {"COM_OF_LOSS_T": "fast"}}, "options.parameters: COM_OF_LOSS_T: expected a finite number"),
         ("udpin:127.0.0.1:14540", {"link_timeout_s": float("nan")}, "options.link_timeout_s: expected a finite number"),
     ],
 )
