@@ -38,9 +38,10 @@ from sim.crazyflie_sitl.firmware import (
 from sim.crazyflie_sitl.log_blocks import DATA_CHANNEL, LogBlocks
 from sim.crazyflie_sitl.log_toc import log_values
 from sim.crazyflie_sitl.services import CrtpServices
-from sim.crazyflie_sitl.stats import CrazyflieFleetStats, CrazyflieStats, StreamGaps
+from sim.crazyflie_sitl.stats import CrazyflieFleetStats, CrazyflieStats
 from sim.crazyflie_sitl.udp import LOOPBACK, Address, CrtpEndpoint
 from sim.errors import SimConfigError
+from sim.stream_gaps import GapRecorder
 from sim.telemetry import TelemetryFrame, TelemetrySubscription
 from sim.world import FailsafeRecord, SimWorld
 
@@ -109,7 +110,7 @@ class CrazyflieSitlFleet:
         self.log_blocks = [LogBlocks() for _ in range(count)]
         self._endpoints = [CrtpEndpoint(port, self._packet_handler(index)) for index, port in enumerate(ports)]
         self._requesters: list[Address | None] = [None] * count
-        self._gaps = [StreamGaps() for _ in range(count)]
+        self._gaps = [GapRecorder() for _ in range(count)]
         self.services = CrtpServices(
             self.firmware, self.param_values, self.log_blocks, self._send_reply, self._clock.now_s,
             protocol_version=self.protocol_version, device_type=DEVICE_TYPES[require_arming],

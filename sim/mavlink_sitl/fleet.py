@@ -42,12 +42,7 @@ from sim.mavlink_sitl.autopilot import ACCEPTED, DENIED, FleetAutopilot
 from sim.mavlink_sitl.modes import BOOT_MODE, MODES, Autopilot
 from sim.mavlink_sitl.params import from_wire, to_wire
 from sim.mavlink_sitl.state import FleetState
-from sim.mavlink_sitl.stats import (
-    FleetStats,
-    GapRecorder,
-    SequenceTracker,
-    VehicleStats,
-)
+from sim.mavlink_sitl.stats import FleetStats, SequenceTracker, VehicleStats
 from sim.mavlink_sitl.stream_transport import (
     Endpoint,
     TcpServerEndpoint,
@@ -64,6 +59,7 @@ from sim.mavlink_sitl.streams import (
 )
 from sim.mavlink_sitl.transport import configure_signing
 from sim.modes import VehicleMode
+from sim.stream_gaps import GapRecorder
 from sim.telemetry import TelemetryFrame, TelemetrySubscription
 from sim.world import FailsafeRecord, SimWorld
 
