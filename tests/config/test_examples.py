@@ -55,11 +55,25 @@ def test_lab_crazyflie_is_the_papers_lab_set_up() -> None:
     assert mission.safety.downdraft.vertical_m == 1.0
 
 
-@pytest.mark.parametrize("name", ["sim-search.yaml", "lab-crazyflie.yaml"])
-def test_every_key_of_an_example_is_commented(name: str) -> None:
+def test_sim_crazyflie_is_the_lab_set_up_addressed_to_the_sitl() -> None:
+    from drivers.crazyflie.options import parse_options
+    from sim.crazyflie_sitl import CRAZYFLIE_BASE_PORT
+
+    mission = load_mission(EXAMPLES / "sim-crazyflie.yaml")
+    lab = load_mission(EXAMPLES / "lab-crazyflie.yaml")
+    assert (mission.arena, mission.goals, mission.algorithm, mission.takeoff, mission.safety) == (lab.arena, lab.goals, lab.algorithm, lab.takeoff, lab.safety)
+    assert [vehicle.address for vehicle in mission.vehicles] == [f"udp://127.0.0.1:{CRAZYFLIE_BASE_PORT + index}" for index in range(3)]
+    assert mission.pose_source == "telemetry"
+    for vehicle in mission.vehicles:
+        parse_options(vehicle.id, vehicle.address, vehicle.options)
+
+
+@pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.yaml")), ids=lambda path: path.name)
+def test_every_key_of_an_example_is_commented(path: Path) -> None:
     commented: dict[str, bool] = {}
-    for line in (EXAMPLES / name).read_text(encoding="utf-8").splitlines():
+    for line in path.read_text(encoding="utf-8").splitlines():
         content, _, comment = line.partition("#")
+        content = re.sub(r"\b(udpin|udpout|tcp|[a-z]+:/)/?", "", content)  # connection strings and URIs are not keys
         for key in re.findall(r"([A-Za-z_]+):", content):
             commented[key] = commented.get(key, False) or bool(comment.strip())
     assert commented

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 from drivers.mavlink.options import parse_options
@@ -30,12 +29,3 @@ def test_its_addresses_meet_the_sitl_ports() -> None:
         assert vehicle.address == f"udpin:127.0.0.1:{gcs_port}" and vehicle_port == gcs_port + 40
         options = parse_options(vehicle.id, vehicle.address, vehicle.options)
         assert options.system_id == index + 1
-
-
-def test_every_key_is_commented() -> None:
-    commented: dict[str, bool] = {}
-    for line in EXAMPLE.read_text(encoding="utf-8").splitlines():
-        content, _, comment = line.partition("#")
-        for key in re.findall(r"([A-Za-z_]+):", content.replace("udpin:", "")):
-            commented[key] = commented.get(key, False) or bool(comment.strip())
-    assert [key for key, has_comment in commented.items() if not has_comment] == []
