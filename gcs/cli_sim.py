@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
 import logging
 import signal
@@ -165,8 +166,7 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
         origin=args.origin, params=params, transport=transport,
     )
     fleet.start()
-    stop = asyncio.Event()
-    _install_stop_signals(stop)
+    stop = stop_event()
     name = "PX4" if autopilot is Autopilot.PX4 else "ArduCopter"
     where = {"udp": "on 127.0.0.1", "tcp": "on 127.0.0.1 over TCP", "serial": "on pseudo-terminals"}[transport]
     print(f"{args.count} {name} SITL vehicle(s) {where} (Ctrl-C to stop):")
@@ -179,18 +179,7 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
             link = f"connect to {fleet.gcs_address(index)}"
         print(f"  {fleet.vehicle_ids[index]}: system {fleet.system_ids[index]}, {link}, starts at ({east:.2f}, {north:.2f})")
     sys.stdout.flush()
-    try:
-        if args.duration is None:
-            await stop.wait()
-        else:
-            try:
-                await asyncio.wait_for(stop.wait(), timeout=args.duration)
-            except TimeoutError:
-                pass
-    finally:
-        stats = fleet.stats()
-        fleet.close()
-        world.close()
+    stats = await serve_until_stopped(fleet, world, stop, args.duration)
     print(f"collisions: {stats.collisions}")
     for vehicle in stats.vehicles:
         print(
@@ -200,6 +189,29 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
     if args.stats is not None:
         args.stats.write_text(json.dumps(stats.to_record(), indent=2))
     return EXIT_OK
+
+
+def stop_event() -> asyncio.Event:
+    """An event set by Ctrl-C (or SIGTERM)."""
+    stop = asyncio.Event()
+    _install_stop_signals(stop)
+    return stop
+
+
+async def serve_until_stopped(fleet, world, stop: asyncio.Event, duration_s: float | None):
+    """Let a started SITL fleet serve until ``stop`` is set or ``duration_s`` has passed; then
+    close it and its world and return the fleet's final statistics."""
+    try:
+        if duration_s is None:
+            await stop.wait()
+        else:
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(stop.wait(), timeout=duration_s)
+    finally:
+        stats = fleet.stats()
+        fleet.close()
+        world.close()
+    return stats
 
 
 def _install_stop_signals(stop: asyncio.Event) -> None:

@@ -23,9 +23,10 @@ from gcs.cli_sim import (
     EXIT_BAD_INPUT,
     EXIT_OK,
     _count,
-    _install_stop_signals,
     _parse_params,
     _vector3,
+    serve_until_stopped,
+    stop_event,
 )
 
 log = logging.getLogger("flysafe.sim")
@@ -88,25 +89,13 @@ async def run_crazyflie_sitl(args: argparse.Namespace, params: dict[str, float])
         protocol_version=args.protocol_version, params=params,
     )
     fleet.start()
-    stop = asyncio.Event()
-    _install_stop_signals(stop)
+    stop = stop_event()
     print(f"{args.count} SITL Crazyflie(s) on 127.0.0.1, firmware {FIRMWARE_RELEASE}, CRTP protocol {args.protocol_version} (Ctrl-C to stop):")
     for index in range(args.count):
         east, north, _ = positions[index]
         print(f"  {fleet.vehicle_ids[index]}: {fleet.uri(index)}, starts at ({east:.2f}, {north:.2f})")
     sys.stdout.flush()
-    try:
-        if args.duration is None:
-            await stop.wait()
-        else:
-            try:
-                await asyncio.wait_for(stop.wait(), timeout=args.duration)
-            except TimeoutError:
-                pass
-    finally:
-        stats = fleet.stats()
-        fleet.close()
-        world.close()
+    stats = await serve_until_stopped(fleet, world, stop, args.duration)
     print(f"collisions: {stats.collisions}")
     for vehicle in stats.vehicles:
         print(
