@@ -39,10 +39,12 @@ from sim.crazyflie_sitl.log_blocks import DATA_CHANNEL, LogBlocks
 from sim.crazyflie_sitl.log_toc import log_values
 from sim.crazyflie_sitl.services import CrtpServices
 from sim.crazyflie_sitl.stats import CrazyflieFleetStats, CrazyflieStats
-from sim.crazyflie_sitl.udp import LOOPBACK, Address, CrtpEndpoint
+from sim.crazyflie_sitl.udp import CrtpEndpoint
 from sim.errors import SimConfigError
+from sim.ports import LOOPBACK
 from sim.stream_gaps import GapRecorder
 from sim.telemetry import TelemetryFrame, TelemetrySubscription
+from sim.udp_socket import Address
 from sim.world import FailsafeRecord, SimWorld
 
 log = logging.getLogger(__name__)

@@ -5,26 +5,21 @@ packet per datagram. Requests are answered to the address they came from;
 what the vehicle sends by itself (log data, console text) goes to the client
 that last sent it a packet other than the null probe of a scan. Datagrams
 from anywhere but the loopback network are counted and dropped. The socket
-never blocks: the loop calls :meth:`CrtpEndpoint._readable` when data waits.
+never blocks (:class:`sim.udp_socket.LoopbackUdpSocket`).
 """
 
 from __future__ import annotations
 
-import asyncio
 import logging
-import socket
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from sim.crazyflie_sitl.crtp import MalformedPacket, Packet, decode
+from sim.udp_socket import Address, LoopbackUdpSocket
 
 log = logging.getLogger(__name__)
 
-LOOPBACK = "127.0.0.1"
-READS_PER_WAKEUP = 256
 MAX_DATAGRAM_BYTES = 2048
-
-Address = tuple[str, int]
 PacketHandler = Callable[[Packet, Address], None]
 
 
@@ -43,49 +38,16 @@ class EndpointStats:
     dropped_no_client: int = 0
 
 
-class CrtpEndpoint:
+class CrtpEndpoint(LoopbackUdpSocket):
     """One bound UDP port; good packets go to ``on_packet(packet, sender)``."""
 
     def __init__(self, port: int, on_packet: PacketHandler) -> None:
-        self._requested_port = int(port)
+        super().__init__(port, MAX_DATAGRAM_BYTES)
         self._on_packet = on_packet
-        self._socket: socket.socket | None = None
-        self._loop: asyncio.AbstractEventLoop | None = None
         self.client: Address | None = None
         self.uplink_paused = False
         self.downlink_paused = False
         self.stats = EndpointStats()
-
-    @property
-    def port(self) -> int:
-        if self._socket is None:
-            raise RuntimeError("the endpoint is not open")
-        return int(self._socket.getsockname()[1])
-
-    @property
-    def is_open(self) -> bool:
-        return self._socket is not None
-
-    def open(self) -> None:
-        """Bind 127.0.0.1:port and start reading from the running loop."""
-        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            sock.bind((LOOPBACK, self._requested_port))
-            sock.setblocking(False)
-        except OSError:
-            sock.close()
-            raise
-        self._socket = sock
-        self._loop = asyncio.get_running_loop()
-        self._loop.add_reader(sock.fileno(), self._readable)
-
-    def close(self) -> None:
-        if self._socket is None:
-            return
-        if self._loop is not None and not self._loop.is_closed():
-            self._loop.remove_reader(self._socket.fileno())
-        self._socket.close()
-        self._socket = None
 
     def send(self, packet: Packet, to: Address | None = None) -> None:
         """Send ``packet`` to ``to`` (default: the client); dropped while the downlink is cut."""
@@ -95,24 +57,10 @@ class CrtpEndpoint:
         if address is None:
             self.stats.dropped_no_client += 1
             return
-        try:
-            self._socket.sendto(packet.encode(), address)
+        if self._sendto(packet.encode(), address):
             self.stats.sent += 1
-        except OSError:
+        else:
             self.stats.send_errors += 1
-
-    def _readable(self) -> None:
-        for _ in range(READS_PER_WAKEUP):
-            sock = self._socket
-            if sock is None:
-                return
-            try:
-                data, sender = sock.recvfrom(MAX_DATAGRAM_BYTES)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError:
-                return
-            self._datagram(data, (sender[0], int(sender[1])))
 
     def _datagram(self, data: bytes, sender: Address) -> None:
         stats = self.stats

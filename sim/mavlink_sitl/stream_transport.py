@@ -37,13 +37,13 @@ from collections.abc import Sequence
 
 from sim.errors import SimConfigError
 from sim.mavlink_sitl.transport import (
-    LOOPBACK,
-    READS_PER_WAKEUP,
     EndpointStats,
     MessageHandler,
     MessageInput,
     UdpEndpoint,
 )
+from sim.ports import LOOPBACK
+from sim.udp_socket import READS_PER_WAKEUP
 
 log = logging.getLogger(__name__)
 

@@ -17,20 +17,19 @@ talks to it).
 
 from __future__ import annotations
 
-import asyncio
 import logging
-import socket
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from sim.ports import LOOPBACK
+from sim.udp_socket import LoopbackUdpSocket
+
 log = logging.getLogger(__name__)
 
-LOOPBACK = "127.0.0.1"
 MAX_DATAGRAM_BYTES = 65535
-READS_PER_WAKEUP = 256
 _SIGNING_EPOCH_S = 1_420_070_400  # 2015-01-01, the MAVLink signing time origin
 
 MessageHandler = Callable[[object], None]
@@ -120,23 +119,15 @@ class MessageInput:
         return True
 
 
-class UdpEndpoint:
+class UdpEndpoint(LoopbackUdpSocket):
     """One SITL socket on 127.0.0.1."""
 
     def __init__(self, local_port: int, remote_port: int | None, on_message: MessageHandler, secret_key: bytes | None = None) -> None:
-        self._requested_port = int(local_port)
+        super().__init__(local_port, MAX_DATAGRAM_BYTES, reuse_address=True)
         self._peer: tuple[str, int] | None = (LOOPBACK, int(remote_port)) if remote_port else None
         self.stats = EndpointStats()
         self._input = MessageInput(on_message, self.stats, secret_key)
-        self._socket: socket.socket | None = None
-        self._loop: asyncio.AbstractEventLoop | None = None
         self.paused = False
-
-    @property
-    def port(self) -> int:
-        if self._socket is None:
-            raise RuntimeError("the endpoint is not open")
-        return int(self._socket.getsockname()[1])
 
     @property
     def gcs_address(self) -> str:
@@ -147,28 +138,6 @@ class UdpEndpoint:
     def peer(self) -> tuple[str, int] | None:
         return self._peer
 
-    def open(self) -> None:
-        """Bind the socket and start reading from the running loop."""
-        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-            sock.bind((LOOPBACK, self._requested_port))
-            sock.setblocking(False)
-        except OSError:
-            sock.close()
-            raise
-        self._socket = sock
-        self._loop = asyncio.get_running_loop()
-        self._loop.add_reader(sock.fileno(), self._readable)
-
-    def close(self) -> None:
-        if self._socket is None:
-            return
-        if self._loop is not None and not self._loop.is_closed():
-            self._loop.remove_reader(self._socket.fileno())
-        self._socket.close()
-        self._socket = None
-
     def send(self, frame: bytes) -> None:
         """Send one frame to the peer (dropped while paused or without a peer)."""
         if self._socket is None or self.paused:
@@ -176,24 +145,8 @@ class UdpEndpoint:
         if self._peer is None:
             self.stats.dropped_no_peer += 1
             return
-        try:
-            self._socket.sendto(frame, self._peer)
-        except OSError:
+        if not self._sendto(frame, self._peer):
             self.stats.send_errors += 1
-
-    def _readable(self) -> None:
-        sock = self._socket
-        for _ in range(READS_PER_WAKEUP):
-            if sock is None:
-                return
-            try:
-                data, sender = sock.recvfrom(MAX_DATAGRAM_BYTES)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError:
-                return
-            self._datagram(data, sender)
-            sock = self._socket
 
     def _datagram(self, data: bytes, sender: tuple[str, int]) -> None:
         stats = self.stats
