@@ -42,8 +42,9 @@ from sim.crazyflie_sitl.stats import CrazyflieFleetStats, CrazyflieStats
 from sim.crazyflie_sitl.udp import CrtpEndpoint
 from sim.errors import SimConfigError
 from sim.ports import LOOPBACK
+from sim.sitl_fleet import SitlFleetLifecycle
 from sim.stream_gaps import GapRecorder
-from sim.telemetry import TelemetryFrame, TelemetrySubscription
+from sim.telemetry import TelemetryFrame
 from sim.udp_socket import Address
 from sim.world import FailsafeRecord, SimWorld
 
@@ -64,7 +65,7 @@ def crazyflie_ports(count: int, base_port: int = CRAZYFLIE_BASE_PORT) -> list[in
     return [base_port + index for index in range(count)]
 
 
-class CrazyflieSitlFleet:
+class CrazyflieSitlFleet(SitlFleetLifecycle):
     """SITL Crazyflies speaking CRTP over UDP on 127.0.0.1.
 
     Args:
@@ -119,39 +120,12 @@ class CrazyflieSitlFleet:
             on_setpoint=self._setpoint_arrived, on_param_written=self._param_written,
         )
         self._tick_rate_hz = tick_rate_hz or world.physics_rate_hz
-        self._subscription: TelemetrySubscription | None = None
-        self._started = False
         self.console_log: list[list[str]] = [[] for _ in range(count)]
 
     # ----------------------------------------------------------- lifecycle
 
-    def start(self) -> None:
-        """Bind the ports and start ticking (call from the running loop)."""
-        if self._started:
-            return
-        opened: list[CrtpEndpoint] = []
-        try:
-            for endpoint in self._endpoints:
-                endpoint.open()
-                opened.append(endpoint)
-        except OSError as error:
-            for endpoint in opened:
-                endpoint.close()
-            raise SimConfigError(f"cannot bind the SITL Crazyflie ports on {LOOPBACK}: {error}") from error
-        self._subscription = self.world.add_telemetry_listener(self._tick, self._tick_rate_hz)
-        self.world.on_failsafe(self._on_world_failsafe)
-        self.world.ensure_running()
-        self._started = True
-
-    def close(self) -> None:
-        """Close the sockets and stop ticking (idempotent). The world stays."""
-        if self._subscription is not None:
-            self._subscription.cancel()
-            self._subscription = None
-        self.world.remove_failsafe_listener(self._on_world_failsafe)
-        for endpoint in self._endpoints:
-            endpoint.close()
-        self._started = False
+    def _open_failed(self, error: OSError) -> str:
+        return f"cannot bind the SITL Crazyflie ports on {LOOPBACK}: {error}"
 
     # ------------------------------------------------------------- queries
 

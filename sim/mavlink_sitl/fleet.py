@@ -59,8 +59,9 @@ from sim.mavlink_sitl.streams import (
 )
 from sim.mavlink_sitl.transport import configure_signing
 from sim.modes import VehicleMode
+from sim.sitl_fleet import SitlFleetLifecycle
 from sim.stream_gaps import GapRecorder
-from sim.telemetry import TelemetryFrame, TelemetrySubscription
+from sim.telemetry import TelemetryFrame
 from sim.world import FailsafeRecord, SimWorld
 
 log = logging.getLogger(__name__)
@@ -87,7 +88,7 @@ class _EndpointWriter:
             self._fleet.endpoint_of(self._index).send(frame)
 
 
-class SitlFleet:
+class SitlFleet(SitlFleetLifecycle):
     """SITL vehicles speaking MAVLink 2 over UDP, TCP or a pseudo-terminal on 127.0.0.1.
 
     Args:
@@ -179,40 +180,13 @@ class SitlFleet:
         self._vehicle_counts = [VehicleStats(vehicle_id, int(system_id), 0) for vehicle_id, system_id in zip(self.vehicle_ids, self.system_ids)]
         self._statustext_id = 0
         self._tick_rate_hz = tick_rate_hz or world.physics_rate_hz
-        self._subscription: TelemetrySubscription | None = None
-        self._started = False
 
     # ----------------------------------------------------------- lifecycle
 
-    def start(self) -> None:
-        """Open the endpoints and start ticking (call from the running loop)."""
-        if self._started:
-            return
-        opened: list[Endpoint] = []
-        try:
-            for endpoint in self._endpoints:
-                endpoint.open()
-                opened.append(endpoint)
-        except OSError as error:
-            for endpoint in opened:
-                endpoint.close()
-            if self.transport == "serial":
-                raise SimConfigError(f"cannot open a pseudo-terminal for the SITL: {error}") from error
-            raise SimConfigError(f"cannot bind the SITL ports on 127.0.0.1: {error}") from error
-        self._subscription = self.world.add_telemetry_listener(self._tick, self._tick_rate_hz)
-        self.world.on_failsafe(self._on_world_failsafe)
-        self.world.ensure_running()
-        self._started = True
-
-    def close(self) -> None:
-        """Close the sockets and stop ticking (idempotent). The world stays."""
-        if self._subscription is not None:
-            self._subscription.cancel()
-            self._subscription = None
-        self.world.remove_failsafe_listener(self._on_world_failsafe)
-        for endpoint in self._endpoints:
-            endpoint.close()
-        self._started = False
+    def _open_failed(self, error: OSError) -> str:
+        if self.transport == "serial":
+            return f"cannot open a pseudo-terminal for the SITL: {error}"
+        return super()._open_failed(error)
 
     # ------------------------------------------------------------- queries
 
