@@ -98,6 +98,11 @@ class Driver(abc.ABC):
     def _set_link(self, link_state: LinkState) -> None:
         self._publish_state(self._state.updated(link_state=link_state, time_s=self.context.clock.now_s()))
 
+    @classmethod
+    def check_spec(cls, spec: VehicleSpec) -> None:
+        """Refuse a vehicle this driver could not fly (a bad address or option) with a typed
+        error naming the key, opening nothing; ``flysafe validate`` calls it. Accepts all by default."""
+
     @abc.abstractmethod
     async def connect(self, timeout_s: float = 10.0) -> None:
         """Open the link and wait for the vehicle; raises CommandTimeout / LinkLost."""

@@ -115,6 +115,10 @@ class CrazyflieDriver(Driver):
 
     kind = "crazyflie"
 
+    @classmethod
+    def check_spec(cls, spec: VehicleSpec) -> None:
+        parse_options(spec.vehicle_id, spec.address, spec.options)
+
     def __init__(self, spec: VehicleSpec, context: DriverContext) -> None:
         super().__init__(spec, context)
         self.options: CrazyflieOptions = parse_options(spec.vehicle_id, spec.address, spec.options)

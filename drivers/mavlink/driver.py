@@ -165,6 +165,10 @@ class MavlinkDriver(Driver):
 
     kind = "mavlink"
 
+    @classmethod
+    def check_spec(cls, spec: VehicleSpec) -> None:
+        parse_options(spec.vehicle_id, spec.address, spec.options)
+
     def __init__(self, spec: VehicleSpec, context: DriverContext) -> None:
         super().__init__(spec, context)
         self.options: MavlinkOptions = parse_options(spec.vehicle_id, spec.address, spec.options)
