@@ -22,7 +22,7 @@ import json
 import logging
 import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Awaitable, Callable, Sequence
 from pathlib import Path
 
 log = logging.getLogger("flysafe.sim")
@@ -96,7 +96,7 @@ def add_sim_commands(commands) -> None:
     mavlink.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="set an autopilot parameter on every vehicle (repeatable)")
     mavlink.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)")
     mavlink.add_argument("--stats", type=Path, default=None, help="write the link statistics as JSON to this file at exit")
-    mavlink.set_defaults(func=_cmd_sim_mavlink, base_port_given=False)
+    mavlink.set_defaults(func=sitl_command(run_mavlink_sitl), base_port_given=False)
 
     from gcs.cli_sim_crazyflie import add_crazyflie_command
 
@@ -116,22 +116,53 @@ def _parse_params(pairs: Sequence[str]) -> dict[str, float]:
     return params
 
 
-def _cmd_sim_mavlink(args: argparse.Namespace) -> int:
-    from sim.errors import SimError
+def sitl_command(runner: Callable[[argparse.Namespace, dict[str, float]], Awaitable[int]]) -> Callable[[argparse.Namespace], int]:
+    """The ``func`` of a ``flysafe sim KIND`` parser: ``runner(args, params)`` on a new event
+    loop, with the ``--param`` values parsed; bad input says why and exits 2."""
 
-    try:
-        params = _parse_params(args.param)
-        return asyncio.run(run_mavlink_sitl(args, params))
-    except (SimError, ValueError) as error:
-        print(f"error: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    def command(args: argparse.Namespace) -> int:
+        from sim.errors import SimError
+
+        try:
+            params = _parse_params(args.param)
+            return asyncio.run(runner(args, params))
+        except (SimError, ValueError) as error:
+            print(f"error: {error}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+
+    return command
+
+
+def sitl_world(args: argparse.Namespace, wall_margin_m: float):
+    """The wall-clock world of a ``flysafe sim`` run and where its vehicles start, from the
+    options every kind shares (arena, seed, pose noise, battery, layout, spacing)."""
+    import numpy as np
+
+    from sim.clock import WallClock
+    from sim.placement import grid_positions, random_floor_positions
+    from sim.world import SimWorld
+
+    placement_rng, world_rng = np.random.default_rng(args.seed).spawn(2)
+    world = SimWorld(WallClock(), args.arena_min, args.arena_max, rng=world_rng, pose_noise_m=args.pose_noise, battery_capacity_s=args.battery_capacity_s)
+    if args.layout == "grid":
+        positions = grid_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing)
+    else:
+        positions = random_floor_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing, wall_margin_m, placement_rng)
+    return world, positions
+
+
+def report_sitl_run(args: argparse.Namespace, stats, vehicle_line: Callable[[object], str]) -> int:
+    """Print a finished run's collisions and one line per vehicle; write ``--stats`` if asked."""
+    print(f"collisions: {stats.collisions}")
+    for vehicle in stats.vehicles:
+        print(f"  {vehicle_line(vehicle)}")
+    if args.stats is not None:
+        args.stats.write_text(json.dumps(stats.to_record(), indent=2))
+    return EXIT_OK
 
 
 async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -> int:
     """Run the SITL fleet on the wall clock until stopped; print what happened."""
-    import numpy as np
-
-    from sim.clock import WallClock
     from sim.mavlink_sitl import (
         ARDUPILOT_TCP_BASE_PORT,
         Autopilot,
@@ -139,21 +170,12 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
         px4_ports,
         tcp_ports,
     )
-    from sim.placement import grid_positions, random_floor_positions
-    from sim.world import SimWorld
 
     transport = getattr(args, "transport", "udp")
     if transport == "serial" and args.base_port_given:
         raise ValueError("--base-port: a serial (pseudo-terminal) vehicle has no port")
 
-    rng = np.random.default_rng(args.seed)
-    placement_rng, world_rng = rng.spawn(2)
-    clock = WallClock()
-    world = SimWorld(clock, args.arena_min, args.arena_max, rng=world_rng, pose_noise_m=args.pose_noise, battery_capacity_s=args.battery_capacity_s)
-    if args.layout == "grid":
-        positions = grid_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing)
-    else:
-        positions = random_floor_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing, 0.5, placement_rng)
+    world, positions = sitl_world(args, wall_margin_m=0.5)
     if transport == "tcp":
         ports = tcp_ports(args.count, args.base_port if args.base_port_given else ARDUPILOT_TCP_BASE_PORT)
     elif transport == "serial":
@@ -180,15 +202,13 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
         print(f"  {fleet.vehicle_ids[index]}: system {fleet.system_ids[index]}, {link}, starts at ({east:.2f}, {north:.2f})")
     sys.stdout.flush()
     stats = await serve_until_stopped(fleet, world, stop, args.duration)
-    print(f"collisions: {stats.collisions}")
-    for vehicle in stats.vehicles:
-        print(
-            f"  {vehicle.vehicle_id}: {vehicle.setpoints} setpoints (longest gap {vehicle.setpoint_max_gap_s * 1000:.0f} ms), "
+    return report_sitl_run(
+        args, stats,
+        lambda vehicle: (
+            f"{vehicle.vehicle_id}: {vehicle.setpoints} setpoints (longest gap {vehicle.setpoint_max_gap_s * 1000:.0f} ms), "
             f"{vehicle.messages_lost} lost, {vehicle.malformed + vehicle.truncated} malformed, {vehicle.bad_signature} bad signatures"
-        )
-    if args.stats is not None:
-        args.stats.write_text(json.dumps(stats.to_record(), indent=2))
-    return EXIT_OK
+        ),
+    )  # fmt: skip
 
 
 def stop_event() -> asyncio.Event:

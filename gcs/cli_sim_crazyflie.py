@@ -12,20 +12,18 @@ count of their world and what each link saw. Also runnable as
 from __future__ import annotations
 
 import argparse
-import asyncio
-import json
 import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 from gcs.cli_sim import (
-    EXIT_BAD_INPUT,
-    EXIT_OK,
     _count,
-    _parse_params,
     _vector3,
+    report_sitl_run,
     serve_until_stopped,
+    sitl_command,
+    sitl_world,
     stop_event,
 )
 
@@ -53,37 +51,14 @@ def add_crazyflie_command(kinds) -> None:
     crazyflie.add_argument("--param", action="append", default=[], metavar="GROUP.NAME=VALUE", help="set a firmware parameter on every vehicle at boot (repeatable)")
     crazyflie.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)")
     crazyflie.add_argument("--stats", type=Path, default=None, help="write the link statistics as JSON to this file at exit")
-    crazyflie.set_defaults(func=_cmd_sim_crazyflie)
-
-
-def _cmd_sim_crazyflie(args: argparse.Namespace) -> int:
-    from sim.errors import SimError
-
-    try:
-        params = _parse_params(args.param)
-        return asyncio.run(run_crazyflie_sitl(args, params))
-    except (SimError, ValueError) as error:
-        print(f"error: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    crazyflie.set_defaults(func=sitl_command(run_crazyflie_sitl))
 
 
 async def run_crazyflie_sitl(args: argparse.Namespace, params: dict[str, float]) -> int:
     """Run the SITL Crazyflies on the wall clock until stopped; print what happened."""
-    import numpy as np
-
-    from sim.clock import WallClock
     from sim.crazyflie_sitl import FIRMWARE_RELEASE, CrazyflieSitlFleet, crazyflie_ports
-    from sim.placement import grid_positions, random_floor_positions
-    from sim.world import SimWorld
 
-    rng = np.random.default_rng(args.seed)
-    placement_rng, world_rng = rng.spawn(2)
-    clock = WallClock()
-    world = SimWorld(clock, args.arena_min, args.arena_max, rng=world_rng, pose_noise_m=args.pose_noise, battery_capacity_s=args.battery_capacity_s)
-    if args.layout == "grid":
-        positions = grid_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing)
-    else:
-        positions = random_floor_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing, 0.3, placement_rng)
+    world, positions = sitl_world(args, wall_margin_m=0.3)
     fleet = CrazyflieSitlFleet(
         world, positions, ports=crazyflie_ports(args.count, args.base_port), require_arming=not args.auto_arm,
         protocol_version=args.protocol_version, params=params,
@@ -96,28 +71,21 @@ async def run_crazyflie_sitl(args: argparse.Namespace, params: dict[str, float])
         print(f"  {fleet.vehicle_ids[index]}: {fleet.uri(index)}, starts at ({east:.2f}, {north:.2f})")
     sys.stdout.flush()
     stats = await serve_until_stopped(fleet, world, stop, args.duration)
-    print(f"collisions: {stats.collisions}")
-    for vehicle in stats.vehicles:
-        print(
-            f"  {vehicle.vehicle_id}: {vehicle.packets} packets, {vehicle.setpoints} setpoints (longest gap in a stream "
+    return report_sitl_run(
+        args, stats,
+        lambda vehicle: (
+            f"{vehicle.vehicle_id}: {vehicle.packets} packets, {vehicle.setpoints} setpoints (longest gap in a stream "
             f"{vehicle.setpoint_max_gap_s * 1000:.0f} ms), {vehicle.malformed} malformed, {vehicle.unknown_port + vehicle.unknown_command} unknown, "
             f"supervisor {vehicle.supervisor_state}" + (f" ({vehicle.lock_reason})" if vehicle.lock_reason else "")
-        )
-    if args.stats is not None:
-        args.stats.write_text(json.dumps(stats.to_record(), indent=2))
-    return EXIT_OK
+        ),
+    )  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m gcs.cli_sim_crazyflie sim crazyflie ...`` (``flysafe sim crazyflie ...`` once wired)."""
-    parser = argparse.ArgumentParser(prog="flysafe")
-    parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging (-v info, -vv debug)")
-    commands = parser.add_subparsers(dest="command", required=True)
-    sim = commands.add_parser("sim", help="simulated vehicles speaking real protocols on 127.0.0.1")
-    add_crazyflie_command(sim.add_subparsers(dest="sim", required=True))
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=max(logging.DEBUG, logging.WARNING - 10 * args.verbose), format="%(asctime)s %(levelname)-7s %(name)s: %(message)s")
-    return args.func(args)
+    """``python -m gcs.cli_sim_crazyflie sim crazyflie ...``: the same as ``flysafe sim crazyflie ...``."""
+    from gcs.cli import main as flysafe_main
+
+    return flysafe_main(argv)
 
 
 if __name__ == "__main__":
