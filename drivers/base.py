@@ -27,12 +27,13 @@ from __future__ import annotations
 import abc
 import asyncio
 from dataclasses import dataclass, field
-from typing import Any, Callable, ClassVar, Mapping, Sequence
+from typing import Any, Callable, ClassVar, Mapping, NoReturn, Sequence
 
 import numpy as np
 
-from drivers.events import Event, LinkChanged
-from drivers.state import LinkState, Pose, VehicleState
+from drivers.errors import NotReady
+from drivers.events import CommandEvent, Event, LinkChanged
+from drivers.state import FlightState, LinkState, Pose, VehicleState
 from sim.clock import Clock
 
 StateSink = Callable[[VehicleState], None]
@@ -94,6 +95,20 @@ class Driver(abc.ABC):
 
     def _emit(self, event: Event) -> None:
         self.context.on_event(event)
+
+    def _event_time_s(self) -> float:
+        """The time stamped on the driver's own events (the GCS clock)."""
+        return self.context.clock.now_s()
+
+    def _command_event(self, command: str, outcome: str, reason: str) -> None:
+        """Say what became of a command (``ok``, ``accepted``, ``not_ready``, an error's name, ...)."""
+        self._emit(CommandEvent(self._event_time_s(), self.vehicle_id, reason, command=command, outcome=outcome))
+
+    def _refuse(self, command: str, why: str, flight_state: FlightState | None = None) -> NoReturn:
+        """Refuse ``command`` as misuse in the present (or the given) flight state: an event, then NotReady."""
+        state = (flight_state or self._state.flight_state).value
+        self._command_event(command, "not_ready", f"{state}: {why}")
+        raise NotReady(self.vehicle_id, f"{command} refused while {state}: {why}")
 
     def _set_link(self, link_state: LinkState) -> None:
         self._publish_state(self._state.updated(link_state=link_state, time_s=self.context.clock.now_s()))

@@ -16,19 +16,18 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable
-from typing import NoReturn, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from drivers.base import Driver, DriverContext, VehicleSpec
 from drivers.errors import CommandRejected, CommandTimeout, DriverError, NotReady
-from drivers.events import CommandEvent, FailsafeTriggered
+from drivers.events import FailsafeTriggered
 from drivers.state import FlightState, LinkState, VehicleState
 from sim.errors import SimCommandError, SimError
-from sim.validation import finite_vector3, positive
 from sim.modes import VehicleMode
 from sim.telemetry import TelemetryFrame, TelemetrySubscription, VehicleSnapshot
+from sim.validation import finite_vector3, positive
 from sim.world import FailsafeRecord, SimWorld
 
 log = logging.getLogger(__name__)
@@ -147,7 +146,7 @@ class SimDriver(Driver):
         if mode.armed:
             return
         if mode is not VehicleMode.IDLE:
-            self._refuse("arm", mode, "the vehicle is stopped (emergency stop or crash)")
+            self._refuse("arm", "the vehicle is stopped (emergency stop or crash)", FLIGHT_STATES[mode])
         try:
             world.arm(index)
         except SimCommandError as error:
@@ -163,7 +162,7 @@ class SimDriver(Driver):
         world, index = self._connected("takeoff")
         mode = world.mode(index)
         if mode is not VehicleMode.ARMED:
-            self._refuse("takeoff", mode, "already in the air" if mode.airborne else "arm the vehicle on the floor first")
+            self._refuse("takeoff", "already in the air" if mode.airborne else "arm the vehicle on the floor first", FLIGHT_STATES[mode])
         try:
             world.takeoff(index, height_m, duration_s)
         except SimError as error:
@@ -194,7 +193,7 @@ class SimDriver(Driver):
         world, index = self._connected("set_velocity")
         mode = world.mode(index)
         if mode not in (VehicleMode.HOLD, VehicleMode.VELOCITY):
-            self._refuse("set_velocity", mode, "only in the air after takeoff")
+            self._refuse("set_velocity", "only in the air after takeoff", FLIGHT_STATES[mode])
         world.set_velocity(index, velocity)
         self._last_setpoint_s = world.time_s
         if mode is VehicleMode.HOLD:
@@ -244,7 +243,7 @@ class SimDriver(Driver):
         world, index = self._connected("hold")
         mode = world.mode(index)
         if not mode.controlled:
-            self._refuse("hold", mode, "only in the air with the motors on")
+            self._refuse("hold", "only in the air with the motors on", FLIGHT_STATES[mode])
         world.hold(index)
         self._command_event("hold", "ok", "holding position")
         self._publish_snapshot(world.snapshot(index))
@@ -253,7 +252,7 @@ class SimDriver(Driver):
         world, index = self._connected("land")
         mode = world.mode(index)
         if mode in (VehicleMode.FALLING, VehicleMode.STOPPED):
-            self._refuse("land", mode, "the motors are off")
+            self._refuse("land", "the motors are off", FLIGHT_STATES[mode])
         world.land(index)
         self._command_event("land", "ok", "landing" if mode.airborne else "disarmed on the floor")
         self._publish_snapshot(world.snapshot(index))
@@ -310,14 +309,8 @@ class SimDriver(Driver):
 
     # -------------------------------------------------------------- helpers
 
-    def _command_event(self, command: str, outcome: str, reason: str) -> None:
-        time_s = self._world.time_s if self._world is not None else self.context.clock.now_s()
-        self._emit(CommandEvent(time_s, self.vehicle_id, reason, command=command, outcome=outcome))
-
-    def _refuse(self, command: str, mode: VehicleMode, why: str) -> NoReturn:
-        flight_state = FLIGHT_STATES[mode].value
-        self._command_event(command, "not_ready", f"{flight_state}: {why}")
-        raise NotReady(self.vehicle_id, f"{command} refused while {flight_state}: {why}")
+    def _event_time_s(self) -> float:
+        return self._world.time_s if self._world is not None else self.context.clock.now_s()
 
     async def _wait_until(self, reached: Callable[[], bool], aborted: Callable[[], bool], timeout_s: float, command: str) -> None:
         """Poll ``reached`` on the clock at the stream rate; typed errors on abort or timeout."""

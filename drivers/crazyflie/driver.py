@@ -47,7 +47,6 @@ import enum
 import logging
 import math
 from collections.abc import Callable
-from typing import NoReturn
 
 import numpy as np
 
@@ -62,7 +61,7 @@ from drivers.errors import (
     LinkLost,
     NotReady,
 )
-from drivers.events import CommandEvent, FailsafeTriggered, Severity, VehicleMessage
+from drivers.events import FailsafeTriggered, Severity, VehicleMessage
 from drivers.state import FlightState, LinkState, Pose, VehicleState
 from sim.clock import ClockTimeout, wait_for
 from sim.validation import finite_vector3, positive
@@ -629,13 +628,6 @@ class CrazyflieDriver(Driver):
     async def _await_status(self, command: str) -> None:
         if self._bits is None:
             await self._wait_until(lambda: self._bits is not None, lambda: False, STATUS_WAIT_S, f"{command} (no supervisor status yet)")
-
-    def _command_event(self, command: str, outcome: str, reason: str) -> None:
-        self._emit(CommandEvent(self.context.clock.now_s(), self.vehicle_id, reason, command=command, outcome=outcome))
-
-    def _refuse(self, command: str, why: str) -> NoReturn:
-        self._command_event(command, "not_ready", f"{self._state.flight_state.value}: {why}")
-        raise NotReady(self.vehicle_id, f"{command} refused while {self._state.flight_state.value}: {why}")
 
     async def _wait_until(self, reached: Callable[[], bool], aborted: Callable[[], bool], timeout_s: float, command: str) -> None:
         """Poll ``reached`` on the clock; typed errors on abort, close or timeout."""

@@ -44,7 +44,6 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import NoReturn
 
 import numpy as np
 
@@ -57,7 +56,6 @@ from drivers.errors import (
     NotReady,
 )
 from drivers.events import (
-    CommandEvent,
     FailsafeTriggered,
     LinkChanged,
     Severity,
@@ -615,11 +613,6 @@ class MavlinkDriver(Driver):
         if self._intent is Intent.LAND:
             self._refuse(command, "landing")
 
-    def _refuse(self, command: str, why: str) -> NoReturn:
-        flight_state = self._state.flight_state.value
-        self._command_event(command, "not_ready", f"{flight_state}: {why}")
-        raise NotReady(self.vehicle_id, f"{command} refused while {flight_state}: {why}")
-
     def _lost_or(self, error: DriverError) -> DriverError:
         if isinstance(error, CommandTimeout) and self._link_state is LinkState.LOST:
             return LinkLost(self.vehicle_id, f"{error.command}: no answer and no heartbeat for over {self.link_timeout_s:g} s")
@@ -661,9 +654,6 @@ class MavlinkDriver(Driver):
     def _explain(self, since_s: float) -> str:
         texts = [text for time_s, severity, text in self._texts if time_s >= since_s - 0.1 and severity <= mavlink.MAV_SEVERITY_WARNING]
         return "; ".join(texts)
-
-    def _command_event(self, command: str, outcome: str, reason: str) -> None:
-        self._emit(CommandEvent(self.context.clock.now_s(), self.vehicle_id, reason, command=command, outcome=outcome))
 
     # ------------------------------------------------------------- stream
 
