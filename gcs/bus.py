@@ -10,8 +10,9 @@ from __future__ import annotations
 import asyncio
 import collections
 import logging
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Callable, Iterable
+from typing import Generic, TypeVar
 
 import numpy as np
 
@@ -25,6 +26,26 @@ log = logging.getLogger(__name__)
 StateListener = Callable[[VehicleState], None]
 EventListener = Callable[[Event], None]
 Unsubscribe = Callable[[], None]
+T = TypeVar("T")
+
+
+class Fanout(Generic[T]):
+    """Listeners of one kind of item; a listener that raises is logged and the others still hear."""
+
+    def __init__(self, what: str) -> None:
+        self._what = what
+        self._listeners: list[Callable[[T], None]] = []
+
+    def subscribe(self, listener: Callable[[T], None]) -> Unsubscribe:
+        self._listeners.append(listener)
+        return lambda: self._listeners.remove(listener) if listener in self._listeners else None
+
+    def publish(self, item: T) -> None:
+        for listener in tuple(self._listeners):
+            try:
+                listener(item)
+            except Exception:  # a broken listener must not stop the others or the loop
+                log.exception("%s listener %r failed", self._what, listener)
 
 
 @dataclass(frozen=True)
@@ -51,8 +72,8 @@ class TelemetryBus:
         self._time_s = np.zeros(0)
         self._link_ok = np.zeros(0, dtype=bool)
         self._airborne = np.zeros(0, dtype=bool)
-        self._state_listeners: list[StateListener] = []
-        self._event_listeners: list[EventListener] = []
+        self._states: Fanout[VehicleState] = Fanout("state")
+        self._events: Fanout[Event] = Fanout("event")
         self.events: collections.deque[Event] = collections.deque(maxlen=event_history)
         self.event_counts: collections.Counter[str] = collections.Counter()
 
@@ -63,34 +84,23 @@ class TelemetryBus:
     def publish_state(self, state: VehicleState) -> None:
         self._latest[state.vehicle_id] = state
         self._store(state)
-        for listener in tuple(self._state_listeners):
-            self._call(listener, state)
+        self._states.publish(state)
 
     def publish_event(self, event: Event) -> None:
         self.events.append(event)
         self.event_counts[event.kind] += 1
         log.debug("event %s", event.to_record())
-        for listener in tuple(self._event_listeners):
-            self._call(listener, event)
+        self._events.publish(event)
 
     def publish_events(self, events: Iterable[Event]) -> None:
         for event in events:
             self.publish_event(event)
 
-    @staticmethod
-    def _call(listener: Callable, item: object) -> None:
-        try:
-            listener(item)
-        except Exception:  # a broken listener must not stop the others or the loop
-            log.exception("bus listener %r failed", listener)
-
     def subscribe_states(self, listener: StateListener) -> Unsubscribe:
-        self._state_listeners.append(listener)
-        return lambda: self._state_listeners.remove(listener) if listener in self._state_listeners else None
+        return self._states.subscribe(listener)
 
     def subscribe_events(self, listener: EventListener) -> Unsubscribe:
-        self._event_listeners.append(listener)
-        return lambda: self._event_listeners.remove(listener) if listener in self._event_listeners else None
+        return self._events.subscribe(listener)
 
     def event_queue(self, maxsize: int = 1000) -> tuple[asyncio.Queue[Event], Unsubscribe]:
         """Events as an asyncio queue (oldest dropped when full), for UIs and scripts."""

@@ -33,7 +33,7 @@ from drivers.base import Driver, VehicleSpec
 from drivers.errors import DriverError
 from drivers.registry import create_driver
 from drivers.state import FlightState
-from gcs.bus import TelemetryBus
+from gcs.bus import Fanout, TelemetryBus
 from gcs.config.models import MissionConfig
 from gcs.events import Collision, DriverFault, GoalFound, MissionEnded, PhaseChanged
 from gcs.log.path import expand_log_path
@@ -42,7 +42,6 @@ from gcs.log.writer import FlightLogWriter
 from gcs.mission.mocap_poses import MocapPoses, MocapUnavailable
 from gcs.mission.progress import (
     MissionProgress,
-    ProgressFanout,
     ProgressListener,
     interventions_by_rule,
 )
@@ -138,7 +137,7 @@ class Mission:
         self._search: SwarmSearch | None = None
         self._step = 0
         self._notes: list[str] = []
-        self._progress = ProgressFanout()
+        self._progress: Fanout[MissionProgress] = Fanout("progress")
 
     # -- set-up ---------------------------------------------------------------
 
