@@ -33,6 +33,7 @@ import numpy as np
 
 from drivers.errors import NotReady
 from drivers.events import CommandEvent, Event, LinkChanged
+from drivers.preflight import CheckName, CheckResult
 from drivers.state import FlightState, LinkState, Pose, VehicleState
 from sim.clock import Clock
 
@@ -117,6 +118,20 @@ class Driver(abc.ABC):
     def check_spec(cls, spec: VehicleSpec) -> None:
         """Refuse a vehicle this driver could not fly (a bad address or option) with a typed
         error naming the key, opening nothing; ``flysafe validate`` calls it. Accepts all by default."""
+
+    async def preflight(self) -> list[CheckResult]:
+        """The checks only this protocol can make of a connected vehicle, before arming.
+
+        The default reports the firmware the state names (unknown fails) and
+        whether the vehicle has a position estimate; drivers override it to
+        check that the firmware is one they support and that the estimator
+        has converged.
+        """
+        state = self._state
+        return [
+            CheckResult(CheckName.FIRMWARE, bool(state.firmware), state.firmware or "unknown firmware"),
+            CheckResult(CheckName.ESTIMATE, state.has_position, "position known" if state.has_position else "no position estimate"),
+        ]
 
     @abc.abstractmethod
     async def connect(self, timeout_s: float = 10.0) -> None:

@@ -49,6 +49,8 @@ FLIGHT_STATES: dict[VehicleMode, FlightState] = {
 _MODES = tuple(VehicleMode)
 _MODE_NAMES = {mode: mode.name.lower() for mode in VehicleMode}
 _TAKEOFF_MODES = (VehicleMode.TAKING_OFF, VehicleMode.HOLD)
+SIM_FIRMWARE = "flysafe-sim"
+"""What a simulated vehicle reports as its firmware."""
 
 
 class SimDriverConfigError(DriverError, ValueError):
@@ -304,6 +306,9 @@ class SimDriver(Driver):
                 link_state=link_state,
                 armed=snapshot.armed,
                 mode=_MODE_NAMES[snapshot.mode],
+                link_quality=1.0 if link_state is LinkState.CONNECTED else 0.0,
+                packet_loss=0.0,
+                firmware=SIM_FIRMWARE,
             )
         )
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -41,6 +42,15 @@ class FlightState(enum.Enum):
         return self in (FlightState.TAKING_OFF, FlightState.FLYING, FlightState.HOLDING, FlightState.LANDING, FlightState.FAILSAFE)
 
 
+class LinkCounter(str, enum.Enum):
+    """What a driver counts on its link: bad input dropped, and input that never came."""
+
+    MALFORMED = "malformed"  # failed to parse (bad checksum, bad field)
+    TRUNCATED = "truncated"  # shorter than its type needs
+    UNKNOWN = "unknown"  # well-formed but of a type, port or sender the driver does not know
+    LOST = "lost"  # gaps in the sender's sequence numbers: packets that never arrived
+
+
 class LinkState(enum.Enum):
     DISCONNECTED = "disconnected"
     CONNECTING = "connecting"
@@ -64,8 +74,13 @@ class Pose:
 class VehicleState:
     """The latest telemetry of one vehicle.
 
-    ``time_s`` is when the state was measured, on the GCS clock; ``age_s``
-    tells how old it is now.
+    ``time_s`` is when the pose (position and velocity) was measured, on the
+    GCS clock: a driver that republishes the state for another reason (a
+    link change, a command's result, a battery reading) keeps the pose's
+    time, so ``age_s`` always says how old the pose is. ``link_quality``
+    and ``packet_loss`` come from the protocol (sequence gaps, radio
+    statistics); ``link_counters`` are running totals per
+    :class:`LinkCounter`.
     """
 
     vehicle_id: str
@@ -79,6 +94,10 @@ class VehicleState:
     link_state: LinkState = LinkState.DISCONNECTED
     armed: bool = False
     mode: str = ""
+    link_quality: float = math.nan  # 0 (nothing gets through) .. 1 (nothing lost), NaN unknown
+    packet_loss: float = math.nan  # fraction of the vehicle's recent packets that were lost, NaN unknown
+    link_counters: Mapping[LinkCounter, int] = field(default_factory=dict)  # totals since connect
+    firmware: str = ""  # firmware / autopilot and version as the vehicle reported it ("" unknown)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "position_m", _vector3(self.position_m, "position_m"))

@@ -55,6 +55,7 @@ class VehicleConfig(_Strict):
     radius_m: PositiveFloat = 0.05
     initial_position_m: Vector3 | None = None
     mocap_body: str | None = None
+    battery_cells: Annotated[int, Field(ge=1)] | None = None  # overrides safety.battery.cells
     options: dict[str, Any] = Field(default_factory=dict)
 
 
@@ -119,6 +120,48 @@ class SeparationGuardConfig(_Strict):
     response_s: PositiveFloat | None = None
 
 
+class BatteryConfig(_Strict):
+    """Battery thresholds, in volts per cell and as a fraction of the charge.
+
+    A vehicle is below a threshold when either of its measures says so (a
+    measure set to ``null`` is not checked; a reading the vehicle does not
+    give is not checked either). ``takeoff_*``: preflight refuses to arm
+    below it. ``low_*``: the vehicle leaves the search and lands while the
+    others go on. ``critical_*``: it lands at once, in any phase.
+    """
+
+    enabled: bool = True
+    cells: Annotated[int, Field(ge=1)] = 1  # cells in series, for the per-cell volts (a vehicle may override)
+    takeoff_v_per_cell: PositiveFloat | None = 3.8
+    takeoff_fraction: Annotated[float, Field(ge=0, le=1)] | None = 0.5
+    low_v_per_cell: PositiveFloat | None = 3.5
+    low_fraction: Annotated[float, Field(ge=0, le=1)] | None = 0.2
+    critical_v_per_cell: PositiveFloat | None = 3.3
+    critical_fraction: Annotated[float, Field(ge=0, le=1)] | None = 0.1
+
+
+class LinkAction(str, enum.Enum):
+    """What the supervisor does with a vehicle whose link is degraded."""
+
+    NONE = "none"
+    HOLD = "hold"
+    LAND = "land"
+
+
+class LinkHealthConfig(_Strict):
+    """When a link counts as degraded, and what is done about it.
+
+    A link whose ``link_quality`` (0..1) stays below ``degraded_quality`` for
+    ``degraded_for_s`` is degraded: the vehicle gets ``degraded_action``
+    (latched for ``land``). A lost link leaves the vehicle to its own
+    failsafe (nothing reaches it) and it stays an obstacle for the others.
+    """
+
+    degraded_quality: Annotated[float, Field(ge=0, le=1)] = 0.5
+    degraded_for_s: NonNegativeFloat = 1.0
+    degraded_action: LinkAction = LinkAction.HOLD
+
+
 class SafetyConfig(_Strict):
     """Settings of the safety supervisor (:mod:`gcs.safety`)."""
 
@@ -134,6 +177,21 @@ class SafetyConfig(_Strict):
     guard: SeparationGuardConfig = Field(default_factory=SeparationGuardConfig)
     pose_timeout_s: PositiveFloat = 0.5
     pose_loss_land_s: PositiveFloat = 2.0
+    battery: BatteryConfig = Field(default_factory=BatteryConfig)
+    link: LinkHealthConfig = Field(default_factory=LinkHealthConfig)
+
+
+class PreflightConfig(_Strict):
+    """The checks before anything arms (``flysafe preflight``, the first phase of ``flysafe run``).
+
+    Battery thresholds come from ``safety.battery.takeoff_*``, the fence and
+    the downdraft columns from ``arena`` and ``safety``.
+    """
+
+    enabled: bool = True
+    telemetry_timeout_s: PositiveFloat = 5.0  # wait this long for each vehicle's first full state
+    min_link_quality: Annotated[float, Field(ge=0, le=1)] = 0.8
+    max_mocap_disagreement_m: PositiveFloat = 0.1  # mocap pose vs the vehicle's own estimate
 
 
 class LoopConfig(_Strict):
@@ -227,6 +285,7 @@ class MissionConfig(_Strict):
     safety: SafetyConfig = Field(default_factory=SafetyConfig)
     loop: LoopConfig = Field(default_factory=LoopConfig)
     takeoff: TakeoffConfig = Field(default_factory=TakeoffConfig)
+    preflight: PreflightConfig = Field(default_factory=PreflightConfig)
     sim: SimConfig = Field(default_factory=SimConfig)
     pose_source: Literal["telemetry", "mocap"] = "telemetry"
     mocap: MocapConfig = Field(default_factory=MocapConfig)
