@@ -58,6 +58,9 @@ class TelemetryArrays:
     age_s: np.ndarray  # (N,); inf where never heard
     link_ok: np.ndarray  # (N,) bool
     airborne: np.ndarray  # (N,) bool
+    battery_v: np.ndarray  # (N,); NaN where unknown
+    battery_fraction: np.ndarray  # (N,); NaN where unknown
+    link_quality: np.ndarray  # (N,) 0..1; NaN where unknown
 
 
 class TelemetryBus:
@@ -72,6 +75,9 @@ class TelemetryBus:
         self._time_s = np.zeros(0)
         self._link_ok = np.zeros(0, dtype=bool)
         self._airborne = np.zeros(0, dtype=bool)
+        self._battery_v = np.zeros(0)
+        self._battery_fraction = np.zeros(0)
+        self._link_quality = np.zeros(0)
         self._states: Fanout[VehicleState] = Fanout("state")
         self._events: Fanout[Event] = Fanout("event")
         self.events: collections.deque[Event] = collections.deque(maxlen=event_history)
@@ -140,6 +146,9 @@ class TelemetryBus:
         self._time_s = grown(self._time_s, -np.inf)
         self._link_ok = grown(self._link_ok, False)
         self._airborne = grown(self._airborne, False)
+        self._battery_v = grown(self._battery_v, np.nan)
+        self._battery_fraction = grown(self._battery_fraction, np.nan)
+        self._link_quality = grown(self._link_quality, np.nan)
 
     def _store(self, state: VehicleState) -> None:
         row = self._row(state.vehicle_id)
@@ -148,6 +157,9 @@ class TelemetryBus:
         self._time_s[row] = state.time_s
         self._link_ok[row] = state.link_state is LinkState.CONNECTED
         self._airborne[row] = state.flight_state.airborne
+        self._battery_v[row] = state.battery_v
+        self._battery_fraction[row] = state.battery_fraction
+        self._link_quality[row] = state.link_quality
 
     def arrays(self, vehicle_ids: tuple[str, ...]) -> TelemetryArrays:
         """The latest states of ``vehicle_ids``, stacked (no per-vehicle work)."""
@@ -159,4 +171,7 @@ class TelemetryBus:
             age_s=self.clock.now_s() - self._time_s[rows],
             link_ok=self._link_ok[rows],
             airborne=self._airborne[rows],
+            battery_v=self._battery_v[rows],
+            battery_fraction=self._battery_fraction[rows],
+            link_quality=self._link_quality[rows],
         )

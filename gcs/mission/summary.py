@@ -20,7 +20,7 @@ class RunSummary:
     mission: str
     algorithm: str
     vehicles: int
-    outcome: str  # "success" | "timeout" | "aborted" | "failed"
+    outcome: str  # an Outcome value: success, timeout, aborted, failed, link_lost, preflight_failed
     steps: int
     mission_time_s: float
     goals_total: int
@@ -33,6 +33,8 @@ class RunSummary:
     log_path: str | None = None
     notes: list[str] = field(default_factory=list)
     mocap: dict[str, Any] | None = None
+    link_counters: dict[str, dict[str, int]] = field(default_factory=dict)  # vehicle -> counter -> count
+    preflight: dict[str, Any] | None = None
 
     @property
     def goals_found(self) -> int:
@@ -61,7 +63,18 @@ class RunSummary:
             ),
         ]
         if self.tick.late_ticks or self.tick.max_lag_ms > 0:
-            lines.append(f"real time    {self.tick.late_ticks} ticks started late, at most {self.tick.max_lag_ms:.1f} ms behind schedule")
+            skipped = f", {self.tick.skipped_ticks} skipped after a stall" if self.tick.skipped_ticks else ""
+            lines.append(f"real time    {self.tick.late_ticks} ticks late{skipped}, at most {self.tick.max_lag_ms:.1f} ms behind schedule")
+        if self.link_counters:
+            totals: dict[str, int] = {}
+            for counts in self.link_counters.values():
+                for counter, count in counts.items():
+                    totals[counter] = totals.get(counter, 0) + count
+            per_vehicle = "; ".join(
+                f"{vehicle} " + ", ".join(f"{counter} {count}" for counter, count in sorted(counts.items()) if count)
+                for vehicle, counts in sorted(self.link_counters.items())
+            )
+            lines.append(f"link errors  {', '.join(f'{counter} {count}' for counter, count in sorted(totals.items()))} ({per_vehicle})")
         if self.mocap is not None:
             rejected = ", ".join(f"{reason} {count}" for reason, count in sorted(self.mocap["rejected"].items()) if count) or "none"
             lines.append(f"mocap        {self.mocap['accepted']} of {self.mocap['received']} poses accepted; rejected: {rejected}")

@@ -11,9 +11,11 @@ import numpy as np
 class TickStats:
     """Tick compute times, and how far ticks started behind the wall clock.
 
-    ``late_ticks`` / ``max_lag_ms`` count only where the loop is paced by the
-    wall clock (real vehicles, or a simulation in real time): a tick that
-    starts more than one period behind its schedule is late.
+    ``late_ticks`` / ``max_lag_ms``: a tick that starts more than one period
+    behind its due time on the mission's clock is late (the wall clock for
+    real vehicles; simulated time only lags where a call blocked the loop).
+    ``skipped_ticks`` were never run because a stall overtook them; they
+    count as late too.
     """
 
     ticks: int
@@ -25,6 +27,7 @@ class TickStats:
     max_ms: float
     late_ticks: int = 0
     max_lag_ms: float = 0.0
+    skipped_ticks: int = 0
 
     def to_record(self) -> dict[str, float | int]:
         return dict(self.__dict__)
@@ -39,6 +42,7 @@ class TickTimer:
         self._count = 0
         self.overruns = 0
         self.late_ticks = 0
+        self.skipped_ticks = 0
         self.max_lag_s = 0.0
 
     def record(self, duration_s: float) -> None:
@@ -55,10 +59,15 @@ class TickTimer:
         if lag_s > self.period_s:
             self.late_ticks += 1
 
+    def record_skipped(self, count: int) -> None:
+        """Ticks a stall overtook: never run, counted late."""
+        self.skipped_ticks += count
+        self.late_ticks += count
+
     def stats(self) -> TickStats:
         durations_ms = self._durations_s[: self._count] * 1e3
         if self._count == 0:
-            return TickStats(0, 0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            return TickStats(0, 0, 0.0, 0.0, 0.0, 0.0, 0.0, self.late_ticks, self.max_lag_s * 1e3, self.skipped_ticks)
         p50, p95, p99 = np.percentile(durations_ms, [50, 95, 99])
         return TickStats(
             self._count,
@@ -70,4 +79,5 @@ class TickTimer:
             float(durations_ms.max()),
             self.late_ticks,
             self.max_lag_s * 1e3,
+            self.skipped_ticks,
         )
