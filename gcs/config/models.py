@@ -136,6 +136,7 @@ class BatteryConfig(_Strict):
     takeoff_fraction: Annotated[float, Field(ge=0, le=1)] | None = 0.5
     low_v_per_cell: PositiveFloat | None = 3.5
     low_fraction: Annotated[float, Field(ge=0, le=1)] | None = 0.2
+    low_for_s: NonNegativeFloat = 2.0  # ``low`` must hold this long before it acts (voltage sags under load)
     critical_v_per_cell: PositiveFloat | None = 3.3
     critical_fraction: Annotated[float, Field(ge=0, le=1)] | None = 0.1
 
@@ -175,10 +176,26 @@ class SafetyConfig(_Strict):
     separation_m: PositiveFloat | None = None  # defaults to the algorithm's safety distance
     downdraft: DowndraftConfig = Field(default_factory=DowndraftConfig)
     guard: SeparationGuardConfig = Field(default_factory=SeparationGuardConfig)
+    pose_brake_s: PositiveFloat = 0.25  # a pose older than this: the vehicle is braked (zero setpoint)
     pose_timeout_s: PositiveFloat = 0.5
     pose_loss_land_s: PositiveFloat = 2.0
     battery: BatteryConfig = Field(default_factory=BatteryConfig)
     link: LinkHealthConfig = Field(default_factory=LinkHealthConfig)
+
+    @model_validator(mode="after")
+    def _pose_ages_ordered(self) -> "SafetyConfig":
+        problems = []
+        if not self.pose_brake_s < self.pose_timeout_s:
+            problems.append(
+                f"safety.pose_brake_s: must be less than safety.pose_timeout_s ({_number(self.pose_timeout_s)}), got {_number(self.pose_brake_s)}"
+            )
+        if not self.pose_timeout_s <= self.pose_loss_land_s:
+            problems.append(
+                f"safety.pose_loss_land_s: must be at least safety.pose_timeout_s ({_number(self.pose_timeout_s)}), got {_number(self.pose_loss_land_s)}"
+            )
+        if problems:
+            raise ValueError("\n".join(problems))
+        return self
 
 
 class PreflightConfig(_Strict):
