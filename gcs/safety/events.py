@@ -6,13 +6,14 @@ value, hash, and serialise to JSON through ``to_record()`` unchanged.
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 
 from drivers.events import Event
-from gcs.config.models import BreachAction
+from gcs.config.models import BreachAction, LinkAction
 
 Vector3 = tuple[float, float, float]
 
@@ -56,7 +57,9 @@ class SeparationWarning(Event):
 
 @dataclass(frozen=True, kw_only=True)
 class PoseStale(Event):
-    """A vehicle's pose is too old: it is held (``action="hold"``) or landed (``"land"``).
+    """A vehicle's pose is too old: it is braked (``action="brake"``: zero
+    velocity setpoint, past ``pose_brake_s``), held (``"hold"``, past
+    ``pose_timeout_s``) or landed (``"land"``, past ``pose_loss_land_s``).
 
     ``age_s`` is ``None`` when no valid pose of the vehicle was ever seen.
     """
@@ -69,7 +72,7 @@ class PoseStale(Event):
 
 @dataclass(frozen=True, kw_only=True)
 class PoseRecovered(Event):
-    """A held vehicle's pose is fresh again and it flies on."""
+    """A braked or held vehicle's pose is fresh again and it flies on."""
 
     age_s: float
 
@@ -113,3 +116,66 @@ class MalformedInput(Event):
     fields: tuple[str, ...]
 
     kind: ClassVar[str] = "malformed_input"
+
+
+class BatteryMeasure(str, enum.Enum):
+    """Which battery reading crossed a threshold."""
+
+    V_PER_CELL = "v_per_cell"
+    FRACTION = "fraction"
+
+
+@dataclass(frozen=True, kw_only=True)
+class BatteryLow(Event):
+    """A vehicle's battery stayed below ``low`` for ``low_for_s``: it leaves the search and lands (once per vehicle)."""
+
+    measure: BatteryMeasure
+    reading: float
+    threshold: float
+
+    kind: ClassVar[str] = "battery_low"
+
+
+@dataclass(frozen=True, kw_only=True)
+class BatteryCritical(Event):
+    """A vehicle's battery fell below ``critical``: it lands at once (once per vehicle)."""
+
+    measure: BatteryMeasure
+    reading: float
+    threshold: float
+
+    kind: ClassVar[str] = "battery_critical"
+
+
+@dataclass(frozen=True, kw_only=True)
+class LinkDegraded(Event):
+    """A vehicle's link quality stayed below ``degraded_quality`` for ``degraded_for_s``; ``action`` is what it gets."""
+
+    quality: float
+    threshold: float
+    action: LinkAction
+
+    kind: ClassVar[str] = "link_degraded"
+
+
+@dataclass(frozen=True, kw_only=True)
+class LinkRecovered(Event):
+    """A degraded link's quality is back above ``threshold`` (``degraded_quality`` plus the hysteresis)."""
+
+    quality: float
+    threshold: float
+
+    kind: ClassVar[str] = "link_recovered"
+
+
+@dataclass(frozen=True, kw_only=True)
+class ColumnConflict(Event):
+    """Seen by :meth:`Supervisor.watch`: ``other_id`` is in this vehicle's downdraft
+    column (``horizontal_m`` off its axis, ``height_m`` below it); this vehicle,
+    the upper one, is held so the lower one can move out or land first."""
+
+    other_id: str
+    horizontal_m: float
+    height_m: float
+
+    kind: ClassVar[str] = "column_conflict"

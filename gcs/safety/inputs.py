@@ -4,7 +4,10 @@
   none: the vehicle then takes part in no pairwise rule);
 * a NaN or negative pose age, or a non-finite position, makes the age count
   from the last valid pose the supervisor saw (``+inf`` if it never saw one);
-  an age of ``+inf`` is a valid way to say "no pose yet";
+  an age of ``+inf`` is a valid way to say "no pose yet". An age a hair below
+  zero (down to ``-POSE_AGE_TOLERANCE_S``) is floating-point rounding of
+  ``now - stamp`` for a pose stamped this instant: it is taken as zero, while
+  a stamp really in the future is refused;
 * a non-finite measured velocity is taken as zero;
 * a non-finite desired velocity is taken as zero (hover).
 """
@@ -17,6 +20,9 @@ import numpy as np
 
 from gcs.safety.events import MalformedInput
 from gcs.safety.snapshot import SwarmSnapshot
+
+POSE_AGE_TOLERANCE_S = 1e-6
+"""Pose ages down to minus this are rounding (taken as 0 s); below it, a future stamp (malformed)."""
 
 
 @dataclass(frozen=True)
@@ -39,8 +45,9 @@ def clean_inputs(
 ) -> CleanInputs:
     time_s = snapshot.time_s
     position_ok = np.all(np.isfinite(snapshot.positions_m), axis=1)
-    age = snapshot.pose_age_s
-    age_ok = ~np.isnan(age) & (age >= 0.0)
+    raw_age = snapshot.pose_age_s
+    age_ok = ~np.isnan(raw_age) & (raw_age >= -POSE_AGE_TOLERANCE_S)
+    age = np.where(age_ok, np.maximum(raw_age, 0.0), raw_age)
     velocity_ok = np.all(np.isfinite(snapshot.velocities_mps), axis=1)
     desired_ok = np.all(np.isfinite(desired_mps), axis=1)
     pose_ok = position_ok & age_ok

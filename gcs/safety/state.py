@@ -8,6 +8,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from gcs.safety.battery import BatteryAlarm
 from gcs.safety.commands import Command, OperatorMode
 from gcs.safety.pairs import pairs_of_keys
 
@@ -42,6 +43,14 @@ class SupervisorState:
     vehicle's first valid pose. ``intervention_counts`` counts, by rule, the
     vehicle-ticks the rule changed a setpoint; ``dropped_inputs`` counts
     vehicle rows with malformed (non-finite or negative-age) input.
+
+    The per-vehicle memory of the battery, link and pose-brake rules, all
+    ``(N,)``: ``pose_braked`` (the pose is older than ``pose_brake_s``),
+    ``battery_low_since_s`` and ``link_low_since_s`` (when the reading went
+    below ``low`` / ``degraded_quality``, NaN while it is not),
+    ``battery_alarm`` (:class:`BatteryAlarm` already acted on, never lowered),
+    ``link_degraded`` and ``column_held`` (held by :meth:`Supervisor.watch`
+    above another vehicle's column). Left out, they start empty (nothing seen).
     """
 
     setpoints_mps: np.ndarray
@@ -57,9 +66,27 @@ class SupervisorState:
     operator_mode: OperatorMode
     malformed: np.ndarray
     dropped_inputs: int = 0
+    pose_braked: np.ndarray = None  # type: ignore[assignment]  # filled in __post_init__
+    battery_low_since_s: np.ndarray = None  # type: ignore[assignment]  # filled in __post_init__
+    battery_alarm: np.ndarray = None  # type: ignore[assignment]  # filled in __post_init__
+    link_low_since_s: np.ndarray = None  # type: ignore[assignment]  # filled in __post_init__
+    link_degraded: np.ndarray = None  # type: ignore[assignment]  # filled in __post_init__
+    column_held: np.ndarray = None  # type: ignore[assignment]  # filled in __post_init__
 
     def __post_init__(self) -> None:
-        for name in ("setpoints_mps", "latched_commands", "close_pairs", "breached", "pose_stale", "link_lost", "last_pose_time_s", "last_positions_m", "malformed"):
+        count = int(np.shape(self.latched_commands)[0])
+        defaults = {
+            "pose_braked": np.zeros(count, dtype=bool),
+            "battery_low_since_s": np.full(count, np.nan),
+            "battery_alarm": np.full(count, BatteryAlarm.NONE, dtype=np.int8),
+            "link_low_since_s": np.full(count, np.nan),
+            "link_degraded": np.zeros(count, dtype=bool),
+            "column_held": np.zeros(count, dtype=bool),
+        }
+        for name, default in defaults.items():
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, default)
+        for name in ("setpoints_mps", "latched_commands", "close_pairs", "breached", "pose_stale", "link_lost", "last_pose_time_s", "last_positions_m", "malformed", *defaults):
             object.__setattr__(self, name, _frozen(getattr(self, name)))
         object.__setattr__(self, "intervention_counts", types.MappingProxyType(dict(self.intervention_counts)))
         object.__setattr__(self, "operator_mode", OperatorMode(self.operator_mode))

@@ -85,13 +85,13 @@ from gcs.safety.events import (
 )
 from gcs.safety.geofence import Geofence
 from gcs.safety.guard import SeparationGuard
-from gcs.safety.health import HealthMonitor
 from gcs.safety.inputs import clean_inputs
 from gcs.safety.limits import limit_acceleration, limit_speed
 from gcs.safety.pairs import Pairs, pairs_within
 from gcs.safety.separation import SeparationMonitor
 from gcs.safety.snapshot import SwarmSnapshot, frozen_array
 from gcs.safety.state import RULES, SupervisorState
+from gcs.safety.vehicle_rules import VehicleRules
 
 log = logging.getLogger(__name__)
 
@@ -207,7 +207,12 @@ class Supervisor:
                 int(guard_rounds),
             )
         self.rules: tuple[str, ...] = tuple(rule for rule in RULES if rule != "separation_guard" or self.guard is not None)
-        self.health = HealthMonitor(safety.pose_timeout_s, safety.pose_loss_land_s)
+        self.vehicle_rules = VehicleRules(safety)
+        if safety.pose_brake_s < self.period_s:
+            log.warning(
+                "safety.pose_brake_s %.3g s is shorter than the loop period %.3g s: vehicles will be braked between poses",
+                safety.pose_brake_s, self.period_s,
+            )
         self.separation = SeparationMonitor(self.separation_m, float(separation_hysteresis_m))
         self.downdraft: DowndraftFilter | None = None
         if safety.downdraft.enabled:
@@ -256,14 +261,13 @@ class Supervisor:
         known = np.all(np.isfinite(positions), axis=1)
         airborne = snapshot.airborne
 
-        health = self.health.update(
-            inputs.pose_age_s, airborne, snapshot.link_ok, state.pose_stale, state.link_lost,
-            state.latched_commands, ids, time_s,
-        )
-        events.extend(health.events)
-        latched = health.latched_commands.copy()
+        verdict = self.vehicle_rules.update(snapshot, inputs.pose_age_s, state)
+        events.extend(verdict.events)
+        latched = verdict.latched_commands.copy()
 
-        flyable = airborne & snapshot.link_ok & ~health.stale & known & (latched == Command.FLY)
+        available = airborne & ~verdict.held & known & (latched == Command.FLY)
+        braked = available & verdict.braked  # zero setpoint, command FLY
+        flyable = available & ~verdict.braked
         outside = flyable & self.fence.outside(positions)
         breached = np.where(flyable, outside, state.breached)
         action = self.safety.breach_action
@@ -272,7 +276,7 @@ class Supervisor:
             latched = np.where(outside, np.maximum(latched, Command.LAND), latched).astype(np.int8)
         steered = flyable & ~(outside & (action is not BreachAction.RETURN))
         returning = steered & outside
-        commands = np.maximum(np.where(steered, Command.FLY, Command.HOLD), latched).astype(np.int8)
+        commands = np.maximum(np.where(steered | braked, Command.FLY, Command.HOLD), latched).astype(np.int8)
 
         stages = self._setpoint_stages(inputs.desired_mps, state.setpoints_mps, positions, known, inputs.velocities_mps, steered, returning)
         setpoints = np.where(steered[:, None], stages.setpoints_mps[-1], 0.0)
@@ -294,13 +298,13 @@ class Supervisor:
             close_pairs=separation.close_pairs,
             min_separation_m=separation.min_separation_m,
             breached=breached,
-            pose_stale=health.stale,
-            link_lost=health.link_lost,
             last_pose_time_s=inputs.last_pose_time_s,
             last_positions_m=positions,
             intervention_counts=counts,
             malformed=inputs.malformed,
             dropped_inputs=state.dropped_inputs + dropped,
+            column_held=np.zeros(count, dtype=bool),
+            **verdict.memory,
         )
         setpoints.flags.writeable = False
         commands.flags.writeable = False

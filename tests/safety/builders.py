@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from gcs.config.models import ArenaConfig, BreachAction, DowndraftConfig, SafetyConfig
+from gcs.config.models import ArenaConfig, BatteryConfig, BreachAction, DowndraftConfig, LinkHealthConfig, SafetyConfig
 from gcs.safety import Supervisor, SwarmSnapshot
 
 ARENA = ArenaConfig(min_m=(0.0, 0.0, 0.0), max_m=(4.0, 4.0, 2.5))
@@ -17,9 +17,15 @@ ROUNDING_M = 1e-9  # tolerance for floating-point rounding in position checks
 
 def make_safety(**changes: object) -> SafetyConfig:
     downdraft = changes.pop("downdraft", None)
+    battery = changes.pop("battery", None)
+    link = changes.pop("link", None)
     settings = dict(changes)
     if downdraft is not None:
         settings["downdraft"] = downdraft if isinstance(downdraft, DowndraftConfig) else DowndraftConfig(**downdraft)
+    if battery is not None:
+        settings["battery"] = battery if isinstance(battery, BatteryConfig) else BatteryConfig(**battery)
+    if link is not None:
+        settings["link"] = link if isinstance(link, LinkHealthConfig) else LinkHealthConfig(**link)
     return SafetyConfig(**settings)
 
 
@@ -41,6 +47,9 @@ def snapshot(
     link_ok: Sequence[bool] | np.ndarray | None = None,
     airborne: Sequence[bool] | np.ndarray | None = None,
     ids: Sequence[str] | None = None,
+    battery_v_per_cell: Sequence[float] | np.ndarray | None = None,
+    battery_fraction: Sequence[float] | np.ndarray | None = None,
+    link_quality: Sequence[float] | np.ndarray | None = None,
 ) -> SwarmSnapshot:
     positions = np.asarray(positions_m, dtype=float)
     count = positions.shape[0]
@@ -52,6 +61,9 @@ def snapshot(
         pose_age_s=np.zeros(count) if pose_age_s is None else pose_age_s,
         link_ok=np.ones(count, dtype=bool) if link_ok is None else link_ok,
         airborne=np.ones(count, dtype=bool) if airborne is None else airborne,
+        battery_v_per_cell=None if battery_v_per_cell is None else np.asarray(battery_v_per_cell, dtype=float),
+        battery_fraction=None if battery_fraction is None else np.asarray(battery_fraction, dtype=float),
+        link_quality=None if link_quality is None else np.asarray(link_quality, dtype=float),
     )
 
 

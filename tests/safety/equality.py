@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.config.models import ArenaConfig, BreachAction
+from gcs.config.models import ArenaConfig, BreachAction, LinkAction
 from gcs.safety import Supervisor
 
 from . import dense_reference
@@ -24,6 +24,8 @@ class Case:
     airborne: np.ndarray
     link_ok: np.ndarray
     pose_age_s: np.ndarray
+    battery_v_per_cell: np.ndarray
+    link_quality: np.ndarray
 
 
 def random_case(rng: np.random.Generator, count: int, *, crowding: float) -> Case:
@@ -39,6 +41,8 @@ def random_case(rng: np.random.Generator, count: int, *, crowding: float) -> Cas
         breach_action=list(BreachAction)[int(rng.integers(len(BreachAction)))],
         floor_m=float(rng.uniform(0.0, 0.3)),
         downdraft={"enabled": bool(rng.random() < 0.9), "radius_m": radius_m, "vertical_m": vertical_m},
+        battery={"low_for_s": float(rng.uniform(0.0, 1.0))},
+        link={"degraded_for_s": float(rng.uniform(0.0, 0.5)), "degraded_action": list(LinkAction)[int(rng.integers(len(LinkAction)))]},
     )
     volume_m3 = 2.0 * count / crowding
     height_m = float(np.clip(volume_m3 ** (1 / 3), 1.5, 4.0))
@@ -82,6 +86,8 @@ def random_case(rng: np.random.Generator, count: int, *, crowding: float) -> Cas
         airborne=rng.random(count) < 0.9,
         link_ok=link_ok,
         pose_age_s=np.where(rng.random(count) < 0.05, rng.uniform(0.0, 3.0, count), 0.0),
+        battery_v_per_cell=np.where(rng.random(count) < 0.2, np.nan, rng.uniform(3.4, 4.2, count)),
+        link_quality=np.where(rng.random(count) < 0.2, np.nan, rng.uniform(0.3, 1.0, count)),
     )
 
 
@@ -101,7 +107,10 @@ def assert_same_state(sparse, dense) -> None:
     assert np.all(np.diff(sparse.close_pairs) > 0), "close pair keys are sorted and unique"
     assert sparse.min_separation_m == dense.min_separation_m
     assert dict(sparse.intervention_counts) == dict(dense.intervention_counts)
-    for name in ("setpoints_mps", "latched_commands", "breached", "pose_stale", "link_lost", "last_pose_time_s", "last_positions_m", "malformed"):
+    for name in (
+        "setpoints_mps", "latched_commands", "breached", "pose_stale", "link_lost", "last_pose_time_s", "last_positions_m", "malformed",
+        "pose_braked", "battery_low_since_s", "battery_alarm", "link_low_since_s", "link_degraded",
+    ):
         np.testing.assert_array_equal(getattr(sparse, name), getattr(dense, name), err_msg=name)
     assert sparse.dropped_inputs == dense.dropped_inputs
     assert sparse.operator_mode == dense.operator_mode
@@ -123,6 +132,8 @@ def fly_both(case: Case, rng: np.random.Generator, ticks: int, desired_scale_mps
             pose_age_s=case.pose_age_s,
             link_ok=case.link_ok,
             airborne=case.airborne,
+            battery_v_per_cell=case.battery_v_per_cell - 0.02 * tick,  # draining: some cross low, a few critical
+            link_quality=np.clip(case.link_quality + rng.normal(0.0, 0.2, count), 0.0, 1.0),
         )
         desired = rng.normal(0.0, desired_scale_mps, (count, 3))
         sparse = case.sparse.filter(shot, desired, sparse_state)

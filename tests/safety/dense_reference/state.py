@@ -53,9 +53,26 @@ class SupervisorState:
     operator_mode: OperatorMode
     malformed: np.ndarray
     dropped_inputs: int = 0
+    # the per-vehicle rules' memory, as in gcs.safety.state
+    pose_braked: np.ndarray = None  # type: ignore[assignment]
+    battery_low_since_s: np.ndarray = None  # type: ignore[assignment]
+    battery_alarm: np.ndarray = None  # type: ignore[assignment]
+    link_low_since_s: np.ndarray = None  # type: ignore[assignment]
+    link_degraded: np.ndarray = None  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
-        for name in ("setpoints_mps", "latched_commands", "close_pairs", "breached", "pose_stale", "link_lost", "last_pose_time_s", "last_positions_m", "malformed"):
+        count = int(np.shape(self.latched_commands)[0])
+        defaults = {
+            "pose_braked": np.zeros(count, dtype=bool),
+            "battery_low_since_s": np.full(count, np.nan),
+            "battery_alarm": np.zeros(count, dtype=np.int8),
+            "link_low_since_s": np.full(count, np.nan),
+            "link_degraded": np.zeros(count, dtype=bool),
+        }
+        for name, default in defaults.items():
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, default)
+        for name in ("setpoints_mps", "latched_commands", "close_pairs", "breached", "pose_stale", "link_lost", "last_pose_time_s", "last_positions_m", "malformed", *defaults):
             object.__setattr__(self, name, _frozen(getattr(self, name)))
         object.__setattr__(self, "intervention_counts", types.MappingProxyType(dict(self.intervention_counts)))
         object.__setattr__(self, "operator_mode", OperatorMode(self.operator_mode))

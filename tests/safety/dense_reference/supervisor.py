@@ -1,4 +1,6 @@
-"""Dense reference: ``gcs/safety/supervisor.py`` as it was with ``(N, N)`` pair arrays (commit 95c885d), frozen.
+"""Dense reference: ``gcs/safety/supervisor.py`` as it was with ``(N, N)`` pair arrays (commit 95c885d), frozen,
+but for the per-vehicle rules (pose brake, battery, link quality), which it takes from
+:mod:`gcs.safety.vehicle_rules` like the supervisor, so the two still decide alike.
 
 The safety supervisor: every setpoint to every vehicle passes through it.
 
@@ -58,10 +60,10 @@ from gcs.safety.events import (
     as_vector3,
 )
 from gcs.safety.geofence import Geofence
-from gcs.safety.health import HealthMonitor
 from gcs.safety.inputs import clean_inputs
 from gcs.safety.limits import limit_acceleration, limit_speed
 from gcs.safety.snapshot import SwarmSnapshot, frozen_array
+from gcs.safety.vehicle_rules import VehicleRules
 
 from .downdraft import Column, DowndraftFilter
 from .separation import SeparationMonitor
@@ -135,7 +137,7 @@ class Supervisor:
         self.return_speed_mps = min(safety.return_speed_mps, safety.max_speed_mps)
         escape = safety.return_speed_mps if escape_speed_mps is None else _positive_finite(escape_speed_mps, "escape_speed_mps")
         self.escape_speed_mps = min(escape, safety.max_speed_mps)
-        self.health = HealthMonitor(safety.pose_timeout_s, safety.pose_loss_land_s)
+        self.vehicle_rules = VehicleRules(safety)
         self.separation = SeparationMonitor(self.separation_m, float(separation_hysteresis_m))
         self.downdraft: DowndraftFilter | None = None
         if safety.downdraft.enabled:
@@ -168,14 +170,14 @@ class Supervisor:
         known = np.all(np.isfinite(positions), axis=1)
         airborne = snapshot.airborne
 
-        health = self.health.update(
-            inputs.pose_age_s, airborne, snapshot.link_ok, state.pose_stale, state.link_lost,
-            state.latched_commands, ids, time_s,
-        )
-        events.extend(health.events)
-        latched = health.latched_commands.copy()
+        # per-vehicle rules (pose brake / hold / land, lost link, battery, link quality): shared with gcs.safety
+        verdict = self.vehicle_rules.update(snapshot, inputs.pose_age_s, state)
+        events.extend(verdict.events)
+        latched = verdict.latched_commands.copy()
 
-        flyable = airborne & snapshot.link_ok & ~health.stale & known & (latched == Command.FLY)
+        available = airborne & ~verdict.held & known & (latched == Command.FLY)
+        braked = available & verdict.braked
+        flyable = available & ~verdict.braked
         outside = flyable & self.fence.outside(positions)
         breached = np.where(flyable, outside, state.breached)
         action = self.safety.breach_action
@@ -184,7 +186,7 @@ class Supervisor:
             latched = np.where(outside, np.maximum(latched, Command.LAND), latched).astype(np.int8)
         steered = flyable & ~(outside & (action is not BreachAction.RETURN))
         returning = steered & outside
-        commands = np.maximum(np.where(steered, Command.FLY, Command.HOLD), latched).astype(np.int8)
+        commands = np.maximum(np.where(steered | braked, Command.FLY, Command.HOLD), latched).astype(np.int8)
 
         stages = self._setpoint_stages(inputs.desired_mps, state.setpoints_mps, positions, known, inputs.velocities_mps, steered, returning)
         setpoints = np.where(steered[:, None], stages[-1], 0.0)
@@ -206,8 +208,7 @@ class Supervisor:
             close_pairs=separation.close_pairs,
             min_separation_m=separation.min_separation_m,
             breached=breached,
-            pose_stale=health.stale,
-            link_lost=health.link_lost,
+            **verdict.memory,
             last_pose_time_s=inputs.last_pose_time_s,
             last_positions_m=positions,
             intervention_counts=counts,
