@@ -1,16 +1,26 @@
 """The safety supervisor: between the swarm algorithm and the drivers.
 
-See :mod:`gcs.safety.supervisor` for the rules and their order,
+See :mod:`gcs.safety.supervisor` for the rules and their order (and
+:meth:`Supervisor.watch` for takeoff and landing), :mod:`gcs.safety.battery`,
+:mod:`gcs.safety.link` and :mod:`gcs.safety.health` for the per-vehicle
+rules, :mod:`gcs.safety.waves` for the staggered takeoff and landing plan,
 :mod:`gcs.safety.guard` for the separation guard's braking envelope, and
 :mod:`gcs.safety.pairs` for how the pairwise rules find the pairs they look at
 (a neighbour search, never ``(N, N)`` arrays).
 """
 
+from gcs.safety.battery import BatteryAlarm
 from gcs.safety.commands import Command, OperatorMode
 from gcs.safety.errors import SafetyError, SafetyInputError, SafetySetupError
 from gcs.safety.events import (
+    BatteryCritical,
+    BatteryLow,
+    BatteryMeasure,
+    ColumnConflict,
     GeofenceBreach,
+    LinkDegraded,
     LinkLostEvent,
+    LinkRecovered,
     LinkRestored,
     MalformedInput,
     OperatorAction,
@@ -24,14 +34,22 @@ from gcs.safety.guard import SeparationGuard
 from gcs.safety.snapshot import SwarmSnapshot
 from gcs.safety.state import RULES, SupervisorState
 from gcs.safety.supervisor import Decision, Supervisor
+from gcs.safety.waves import conflict_distance_m, landing_waves, plan_waves, takeoff_waves
 
 __all__ = [
     "RULES",
+    "BatteryAlarm",
+    "BatteryCritical",
+    "BatteryLow",
+    "BatteryMeasure",
+    "ColumnConflict",
     "Command",
     "Decision",
     "Geofence",
     "GeofenceBreach",
+    "LinkDegraded",
     "LinkLostEvent",
+    "LinkRecovered",
     "LinkRestored",
     "MalformedInput",
     "OperatorAction",
@@ -47,4 +65,8 @@ __all__ = [
     "Supervisor",
     "SupervisorState",
     "SwarmSnapshot",
+    "conflict_distance_m",
+    "landing_waves",
+    "plan_waves",
+    "takeoff_waves",
 ]

@@ -10,12 +10,20 @@ Order of the rules in :meth:`Supervisor.filter`, and why:
 
 0. Input hygiene (:mod:`gcs.safety.inputs`): malformed numbers are dropped
    first so no rule ever computes on them.
-1. Health and latches (:mod:`gcs.safety.health`, operator actions): decide
-   *which* vehicles may be steered before steering any. A vehicle with a
-   stale pose, no link, a latched landing or stop, or outside the fence with
-   ``breach_action`` HOLD / LAND is not steered: its setpoint is zero, its
-   command says what to do instead, and it stays an obstacle for the others
-   at its last known position. Only airborne vehicles are steered.
+1. Per-vehicle rules and latches (:mod:`gcs.safety.vehicle_rules`, operator
+   actions): decide *which* vehicles may be steered before steering any.
+   Pose health (:mod:`gcs.safety.health`): a pose older than
+   ``pose_brake_s`` brakes the vehicle (zero setpoint, command FLY), older
+   than ``pose_timeout_s`` holds it, older than ``pose_loss_land_s`` lands
+   it; no link: not steered. Battery (:mod:`gcs.safety.battery`): below
+   ``low`` for ``low_for_s`` or below ``critical`` at once, the vehicle
+   lands (latched) and the others fly on. Link quality
+   (:mod:`gcs.safety.link`): degraded for ``degraded_for_s``, the vehicle is
+   held or landed (``degraded_action``). A vehicle braked, held, landing or
+   stopped, or outside the fence with ``breach_action`` HOLD / LAND, is not
+   steered: its setpoint is zero, its command says what to do instead, and
+   it stays an obstacle for the others at its last known position. Only
+   airborne vehicles are steered.
 2. Speed limit, then acceleration limit: shape the request into something a
    vehicle can track. Both are convex clips, so the acceleration step keeps
    the speed bound.
@@ -59,6 +67,13 @@ Commands combine by severity (``FLY < HOLD < LAND < STOP``): a latched LAND
 or STOP is never weakened. Vehicles on the ground get ``HOLD`` (stay put);
 the mission loop sends nothing to vehicles that are not airborne.
 
+Takeoff and landing, flown by the vehicles' own controllers, go through
+:meth:`Supervisor.watch` instead: the same input hygiene, per-vehicle rules,
+geofence (HOLD or LAND), a downdraft-column check (:mod:`gcs.safety.columns`:
+the vehicle above another's column is held) and the separation monitor, with
+commands and events but no setpoints. Which vehicles climb or descend together
+is planned by :func:`gcs.safety.waves.plan_waves`.
+
 Operator actions (:meth:`Supervisor.land_all`, :meth:`Supervisor.emergency_stop`)
 act at once on the state, latch, and override everything; after one, the
 state's ``latched_commands`` hold the command to send every vehicle right away.
@@ -74,10 +89,12 @@ import numpy as np
 
 from drivers.events import Event
 from gcs.config.models import ArenaConfig, BreachAction, SafetyConfig
+from gcs.safety.columns import ColumnConflicts, column_conflicts
 from gcs.safety.commands import Command, OperatorMode
 from gcs.safety.downdraft import Column, DowndraftFilter
 from gcs.safety.errors import SafetyInputError, SafetySetupError
 from gcs.safety.events import (
+    ColumnConflict,
     GeofenceBreach,
     OperatorAction,
     SafetyIntervention,
@@ -215,6 +232,7 @@ class Supervisor:
             )
         self.separation = SeparationMonitor(self.separation_m, float(separation_hysteresis_m))
         self.downdraft: DowndraftFilter | None = None
+        self.column: Column | None = Column(safety.downdraft.radius_m, safety.downdraft.vertical_m) if safety.downdraft.enabled else None
         if safety.downdraft.enabled:
             self.downdraft = DowndraftFilter(
                 column=Column(safety.downdraft.radius_m, safety.downdraft.vertical_m),
@@ -353,8 +371,10 @@ class Supervisor:
             stages.append(fenced)
         return SetpointStages(tuple(stages), near)
 
-    def _breach_events(self, starting: np.ndarray, positions: np.ndarray, ids: tuple[str, ...], time_s: float) -> list[Event]:
-        action = self.safety.breach_action
+    def _breach_events(
+        self, starting: np.ndarray, positions: np.ndarray, ids: tuple[str, ...], time_s: float, action: BreachAction | None = None,
+    ) -> list[Event]:
+        action = self.safety.breach_action if action is None else action
         return [
             GeofenceBreach(
                 time_s, ids[index],
@@ -378,6 +398,91 @@ class Supervisor:
                 setpoint_after=(setpoint_after[0], setpoint_after[1], setpoint_after[2]),
             )
             for index, setpoint_before, setpoint_after in zip(indices.tolist(), befores, afters)
+        ]
+
+    # ------------------------------------------------- takeoff and landing
+
+    def watch(self, snapshot: SwarmSnapshot, state: SupervisorState) -> Decision:
+        """One tick of a phase the vehicles' own controllers fly (takeoff, landing).
+
+        No setpoints are streamed then, so nothing is filtered: the rules
+        that still apply decide each vehicle's command, ``FLY`` meaning "let
+        its manoeuvre go on". In order: input hygiene; the per-vehicle rules
+        (stale pose: HOLD, then LAND; lost link; battery; link quality; the
+        pose brake has nothing to brake and is only remembered); the geofence
+        (outside: ``breach_action`` HOLD or LAND, RETURN becoming HOLD since
+        no return setpoint can be sent); downdraft columns
+        (:mod:`gcs.safety.columns`: the vehicle *above* another one's column
+        is held, event ``ColumnConflict`` when the hold starts); the
+        separation monitor (events only). A latched command is never
+        weakened. Setpoint interventions are not counted; the returned
+        setpoints are zero, and so are the state's (the next
+        :meth:`filter` starts from hovering).
+        """
+        count = state.vehicle_count
+        if snapshot.vehicle_count != count:
+            raise SafetyInputError(f"snapshot has {snapshot.vehicle_count} vehicles but the state was made for {count}")
+        time_s, ids = snapshot.time_s, snapshot.vehicle_ids
+        zeros = np.zeros((count, 3))
+        inputs = clean_inputs(snapshot, zeros, state.last_positions_m, state.last_pose_time_s, state.malformed)
+        events: list[Event] = list(inputs.events)
+        positions = inputs.positions_m
+        known = np.all(np.isfinite(positions), axis=1)
+        airborne = snapshot.airborne
+
+        verdict = self.vehicle_rules.update(snapshot, inputs.pose_age_s, state)
+        events.extend(verdict.events)
+        latched = verdict.latched_commands.copy()
+
+        watched = airborne & ~verdict.held & known & (latched == Command.FLY)
+        outside = watched & self.fence.outside(positions)
+        breached = np.where(watched, outside, state.breached)
+        action = BreachAction.HOLD if self.safety.breach_action is BreachAction.RETURN else self.safety.breach_action
+        events.extend(self._breach_events(outside & ~state.breached, positions, ids, time_s, action))
+        if action is BreachAction.LAND:
+            latched = np.where(outside, np.maximum(latched, Command.LAND), latched).astype(np.int8)
+
+        radius_m = self.separation.reach_m if self.column is None else max(self.separation.reach_m, self.column.diagonal_m)
+        near = pairs_within(positions, radius_m)
+        column_held = np.zeros(count, dtype=bool)
+        if self.column is not None:
+            conflicts = column_conflicts(positions, near, self.column, watched & ~outside, airborne & known)
+            column_held = conflicts.held(count)
+            events.extend(self._column_events(conflicts, column_held & ~state.column_held, ids, time_s))
+        go_on = watched & ~outside & ~column_held
+        commands = np.maximum(np.where(go_on, Command.FLY, Command.HOLD), latched).astype(np.int8)
+
+        separation = self.separation.update(positions, airborne, near, state.close_pairs, state.min_separation_m, ids, time_s)
+        events.extend(separation.events)
+        dropped = int(inputs.malformed.sum())
+        new_state = state.with_changes(
+            setpoints_mps=zeros,
+            latched_commands=latched,
+            close_pairs=separation.close_pairs,
+            min_separation_m=separation.min_separation_m,
+            breached=breached,
+            last_pose_time_s=inputs.last_pose_time_s,
+            last_positions_m=positions,
+            malformed=inputs.malformed,
+            dropped_inputs=state.dropped_inputs + dropped,
+            column_held=column_held,
+            **verdict.memory,
+        )
+        zeros.flags.writeable = False
+        commands.flags.writeable = False
+        return Decision(zeros, commands, tuple(events), new_state)
+
+    @staticmethod
+    def _column_events(conflicts: ColumnConflicts, starting: np.ndarray, ids: tuple[str, ...], time_s: float) -> list[Event]:
+        uppers = np.flatnonzero(starting)
+        lower, horizontal_m, height_m = conflicts.nearest(uppers)
+        return [
+            ColumnConflict(
+                time_s, ids[upper],
+                f"{ids[other]} is in the downdraft column {height:.2f} m below, {horizontal:.2f} m off its axis: holding until it is clear",
+                other_id=ids[other], horizontal_m=horizontal, height_m=height,
+            )
+            for upper, other, horizontal, height in zip(uppers.tolist(), lower.tolist(), horizontal_m.tolist(), height_m.tolist())
         ]
 
     # ------------------------------------------------------- operator actions
