@@ -112,3 +112,24 @@ def test_snapshot_from_driver_states():
     assert np.isnan(shot.positions_m[1]).all()
     mocap = SwarmSnapshot.from_vehicle_states(10.0, states, pose_time_s=[9.95, 9.95])
     np.testing.assert_allclose(mocap.pose_age_s, [0.05, 0.05])
+
+
+def test_a_pose_age_a_hair_below_zero_is_rounding_not_malformed():
+    supervisor = make_supervisor()
+    time_s = 0.1 + 0.2  # 0.30000000000000004: a pose stamped this instant, the stamp computed another way
+    age = 0.3 - time_s
+    assert -1e-15 < age < 0.0
+    state = supervisor.initial_state(1)
+    for tick in range(3):
+        decision = supervisor.filter(snapshot([[1.0, 1.0, 1.0]], time_s=time_s + tick, pose_age_s=[age]), np.zeros((1, 3)), state)
+        state = decision.state
+        assert events_of(decision, "malformed_input") == []
+    assert state.dropped_inputs == 0
+    assert state.last_pose_time_s[0] == time_s + 2  # taken as age 0
+
+
+def test_a_pose_stamped_in_the_future_beyond_the_tolerance_is_still_malformed():
+    supervisor = make_supervisor()
+    decision = supervisor.filter(snapshot([[1.0, 1.0, 1.0]], pose_age_s=[-1e-4]), np.zeros((1, 3)), supervisor.initial_state(1))
+    (event,) = events_of(decision, "malformed_input")
+    assert event.fields == ("pose_age",) and decision.state.dropped_inputs == 1
