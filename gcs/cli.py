@@ -8,6 +8,7 @@ import json
 import logging
 import signal
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -70,54 +71,113 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _install_operator_signals(mission) -> None:
-    """Ctrl-C once: abort and land everything. Twice: emergency stop."""
+def _install_operator_signals(mission, clock=time.monotonic) -> None:
+    """Ctrl-C: land everything, in any phase, and warn; a second Ctrl-C within 3 s of the
+    warning is the emergency stop (a press sooner than 0.3 s is the same press repeating;
+    a lone press later is another land-all). SIGTERM and SIGHUP land everything."""
+    from gcs.mission.confirm import ConfirmWindow, Press
+
     loop = asyncio.get_running_loop()
-    presses = {"count": 0}
+    window = ConfirmWindow()
 
     def on_interrupt() -> None:
-        presses["count"] += 1
-        if presses["count"] == 1:
-            print("\nlanding all vehicles (Ctrl-C again for EMERGENCY STOP)", file=sys.stderr)
-            mission.request_abort("operator interrupt")
-        else:
-            print("\nEMERGENCY STOP", file=sys.stderr)
+        press = window.press(clock())
+        if press is Press.CONFIRMED:
+            print("\nEMERGENCY STOP: cutting every motor", file=sys.stderr)
             mission.request_emergency_stop()
+        elif press is Press.FIRST:
+            print(
+                f"\nlanding all vehicles (Ctrl-C again within {window.window_s:g} s for EMERGENCY STOP: motors off, vehicles fall)",
+                file=sys.stderr,
+            )
+            mission.request_abort("operator interrupt (Ctrl-C)")
+
+    def on_terminate(name: str) -> None:
+        print(f"\n{name}: landing all vehicles", file=sys.stderr)
+        mission.request_abort(f"{name} received")
 
     try:
         loop.add_signal_handler(signal.SIGINT, on_interrupt)
+        loop.add_signal_handler(signal.SIGTERM, on_terminate, "SIGTERM")
+        loop.add_signal_handler(signal.SIGHUP, on_terminate, "SIGHUP")
     except (NotImplementedError, RuntimeError):  # not the main thread, or no signals here
         pass
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
+def _build_mission(args: argparse.Namespace, **options):
+    """The mission of ``args.mission``, or None after printing why it cannot be built."""
     from gcs.mission import Mission, MissionSetupError
 
     config = _load(args.mission)
     if config is None:
-        return EXIT_BAD_INPUT
-    log_path: str | bool | None = False if args.no_log else args.log
+        return None
     try:
-        mission = Mission(config, fast=args.fast, log_path=log_path)
+        return Mission(config, **options)
     except (MissionSetupError, ValueError, LookupError) as error:
         print(f"error: {error}", file=sys.stderr)
+        return None
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from gcs.mission import MissionSetupError
+
+    log_path: str | bool | None = False if args.no_log else args.log
+    mission = _build_mission(args, fast=args.fast, log_path=log_path)
+    if mission is None:
         return EXIT_BAD_INPUT
 
     async def fly():
         _install_operator_signals(mission)
         return await mission.run()
 
-    if args.tui:
-        from gcs.tui.app import fly_with_operator_ui
+    try:
+        if args.tui:
+            from gcs.tui.app import fly_with_operator_ui
 
-        summary = asyncio.run(fly_with_operator_ui(mission))
-    else:
-        summary = asyncio.run(fly())
+            summary = asyncio.run(fly_with_operator_ui(mission))
+        else:
+            summary = asyncio.run(fly())
+    except MissionSetupError as error:  # found before anything started (an unwritable flight log)
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if mission.preflight_report is not None and not mission.preflight_report.passed:
+        print(mission.preflight_report.format(), file=sys.stderr)
     if args.json:
         print(json.dumps(summary.to_record(), indent=2, default=str))
     else:
         print(summary.format())
     return EXIT_OK if summary.outcome == "success" else EXIT_MISSION_UNSUCCESSFUL
+
+
+def _cmd_preflight(args: argparse.Namespace) -> int:
+    """Connect, check every vehicle, print the table; nothing arms or flies."""
+    from drivers.errors import DriverError
+    from gcs.mission.mocap_poses import MocapUnavailable
+    from gcs.mission.runner import PhaseFailed
+
+    mission = _build_mission(args, log_path=False)
+    if mission is None:
+        return EXIT_BAD_INPUT
+
+    async def check():
+        _install_operator_signals(mission)
+        return await mission.check()
+
+    try:
+        report = asyncio.run(check())
+    except PhaseFailed as error:
+        print(f"preflight FAILED: {error.phase.value} failed", file=sys.stderr)
+        for failure in error.failures:
+            print(f"  {failure}", file=sys.stderr)
+        return EXIT_MISSION_UNSUCCESSFUL
+    except (DriverError, MocapUnavailable, TimeoutError) as error:
+        print(f"preflight FAILED: {error}", file=sys.stderr)
+        return EXIT_MISSION_UNSUCCESSFUL
+    if args.json:
+        print(json.dumps(report.to_record(), indent=2))
+    else:
+        print(report.format())
+    return EXIT_OK if report.passed else EXIT_MISSION_UNSUCCESSFUL
 
 
 def _cmd_log(args: argparse.Namespace) -> int:
@@ -147,6 +207,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--json", action="store_true", help="print the summary as JSON")
     run.add_argument("--tui", action="store_true", help="fly with the operator's terminal UI (l: land all, e e: emergency stop, q: land and quit)")
     run.set_defaults(func=_cmd_run)
+
+    preflight = commands.add_parser("preflight", help="connect, check every vehicle (a PASS/FAIL table), fly nothing")
+    preflight.add_argument("mission", help="mission YAML file")
+    preflight.add_argument("--json", action="store_true", help="print the report as JSON")
+    preflight.set_defaults(func=_cmd_preflight)
 
     validate = commands.add_parser("validate", help="check a mission file and exit")
     validate.add_argument("mission")

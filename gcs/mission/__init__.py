@@ -1,6 +1,7 @@
-"""The mission loop: the centralised FFPSO server, as a small Python API."""
+"""The mission: phases, the centralised server loop, preflight and the run summary."""
 
-from gcs.mission.runner import Mission, MissionSetupError, Phase
+from gcs.mission.outcome import Outcome, Phase
+from gcs.mission.runner import Mission, MissionSetupError
 from gcs.mission.summary import RunSummary
 
-__all__ = ["Mission", "MissionSetupError", "Phase", "RunSummary"]
+__all__ = ["Mission", "MissionSetupError", "Outcome", "Phase", "RunSummary"]

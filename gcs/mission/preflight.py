@@ -240,16 +240,16 @@ async def run_preflight(
     """Check every (connected) vehicle until all pass or the telemetry timeout; the last results.
 
     ``keep_going`` is asked before each round (the operator may abort);
-    ``on_poll`` runs between rounds (the mission logs a tick there).
+    ``on_poll`` runs before each round (the mission logs a tick there).
     """
     checks = Preflight(config)
     deadline_s = clock.now_s() + config.preflight.telemetry_timeout_s
     while True:
+        if on_poll is not None:
+            await on_poll()
         report = await _one_round(checks, drivers, mocap)
         if report.passed or clock.now_s() >= deadline_s or not keep_going():
             return report
-        if on_poll is not None:
-            await on_poll()
         await clock.sleep(POLL_PERIOD_S)
 
 

@@ -5,9 +5,16 @@ One tick (at ``loop.rate_hz``)::
     poses (telemetry) -> fitness and bests -> algorithm -> supervisor
         -> drivers (one call per vehicle, concurrently) -> flight log
 
-Phases: connect -> arm -> takeoff -> search (each goal in turn) -> land. The
-mission ends on success (every goal found), timeout (``loop.max_steps``),
-operator abort or a failure, and it always lands what is still flying.
+Phases: connect -> preflight -> arm -> takeoff -> search (each goal in turn)
+-> land. The loop ticks at the loop rate in every phase: each tick reads the
+poses, runs the safety supervisor (:meth:`Supervisor.watch` while the
+vehicles' own controllers take off and land, :meth:`Supervisor.filter` while
+the search steers them), sends what it decides and logs the tick, so an
+abort, a low battery or a lost link is acted on within one period in any
+phase. Takeoff and landing go in waves that keep every vehicle out of
+another's downdraft column (:func:`gcs.safety.plan_waves`). The mission ends
+with an :class:`~gcs.mission.outcome.Outcome` and always lands (or disarms)
+what it armed.
 
 Scripting use::
 
@@ -21,10 +28,9 @@ Scripting use::
 from __future__ import annotations
 
 import asyncio
-import enum
 import logging
 import time
-from collections.abc import Sequence
+from collections.abc import Awaitable, Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +38,7 @@ import numpy as np
 from drivers.base import Driver, VehicleSpec
 from drivers.errors import DriverError
 from drivers.registry import create_driver
-from drivers.state import FlightState
+from drivers.state import FlightState, LinkState
 from gcs.bus import Fanout, TelemetryBus
 from gcs.config.models import MissionConfig
 from gcs.events import Collision, DriverFault, GoalFound, MissionEnded, PhaseChanged
@@ -40,6 +46,9 @@ from gcs.log.path import expand_log_path
 from gcs.log.records import TickRecord
 from gcs.log.writer import FlightLogWriter
 from gcs.mission.mocap_poses import MocapPoses, MocapUnavailable
+from gcs.mission.outcome import Outcome, Phase
+from gcs.mission.preflight import PreflightReport, run_preflight
+from gcs.mission.schedule import TickSchedule
 from gcs.mission.progress import (
     MissionProgress,
     ProgressListener,
@@ -47,28 +56,24 @@ from gcs.mission.progress import (
 )
 from gcs.mission.summary import RunSummary
 from gcs.mission.timing import TickTimer
-from gcs.safety import Command, Supervisor, SwarmSnapshot
+from gcs.safety import Command, Supervisor, SwarmSnapshot, landing_waves, takeoff_waves
+from gcs.safety.supervisor import Decision
 from gcs.swarm.fitness import NegativeDistance
 from gcs.swarm.search import FitnessFactory, SwarmSearch
-from sim.clock import Clock, SimClock, WallClock
+from sim.clock import Clock, SimClock, WallClock, wait_for
 from sim.placement import random_floor_positions
 
 log = logging.getLogger(__name__)
 
 SIM_DRIVER_KIND = "sim"
 LANDING_SPEED_ESTIMATE_MPS = 0.25
+"""The slowest descent the landing wait allows for (metres of height per second)."""
 LANDING_GRACE_S = 10.0
-POLL_PERIOD_S = 0.1
-
-
-class Phase(str, enum.Enum):
-    IDLE = "idle"
-    CONNECT = "connect"
-    ARM = "arm"
-    TAKEOFF = "takeoff"
-    SEARCH = "search"
-    LAND = "land"
-    DONE = "done"
+"""Added to each landing wave's wait, for touchdown detection and disarming."""
+TAKEOFF_GRACE_S = 10.0
+"""Added to ``takeoff.duration_s`` before a takeoff wave counts as failed."""
+COMMAND_TIMEOUT_S = 5.0
+"""How long the landing waits for a land or disarm command to be acknowledged."""
 
 
 class MissionSetupError(ValueError):
@@ -77,6 +82,19 @@ class MissionSetupError(ValueError):
 
 class _Abort(Exception):
     """Raised inside the loop when the operator aborts."""
+
+
+class PhaseFailed(Exception):
+    """A phase's call failed for some vehicles; ``failures`` has one line per vehicle."""
+
+    def __init__(self, phase: Phase, failures: Sequence[str]) -> None:
+        self.phase = phase
+        self.failures = list(failures)
+        super().__init__(f"{phase.value} failed: " + "; ".join(self.failures))
+
+
+class LogUnwritable(MissionSetupError):
+    """The flight log cannot be written where the mission or ``--log`` says."""
 
 
 class Mission:
@@ -122,6 +140,7 @@ class Mission:
         self._log_path = self._resolve_log_path(log_path)
         self._abort_reason: str | None = None
         self._emergency = False
+        self._stop_task: asyncio.Task | None = None
         self.world = None
         self.drivers: list[Driver] = list(drivers) if drivers is not None else self._build_drivers(placement_rng)
         if len(self.drivers) != len(self.vehicle_ids):
@@ -130,10 +149,16 @@ class Mission:
         self.supervisor = Supervisor(config.safety, config.arena, config.period_s, config.separation_m)
         self._supervisor_state = self.supervisor.initial_state(len(self.vehicle_ids))
         self._applied = np.full(len(self.vehicle_ids), int(Command.FLY))
+        self._cells = np.array([vehicle.battery_cells or config.safety.battery.cells for vehicle in config.vehicles], dtype=float)
         self._faulted = np.zeros(len(self.vehicle_ids), dtype=bool)
         self._commands_in_flight: dict[int, asyncio.Task] = {}
         self._background_tasks: set[asyncio.Task] = set()
         self._timer = TickTimer(config.period_s)
+        self._schedule = TickSchedule(0.0, config.period_s)
+        self._manoeuvres: dict[int, asyncio.Task] = {}
+        self._writer: FlightLogWriter | None = None
+        self._phase_ticks = 0
+        self.preflight_report: PreflightReport | None = None
         self._search: SwarmSearch | None = None
         self._step = 0
         self._notes: list[str] = []
@@ -204,19 +229,27 @@ class Mission:
     # -- operator -------------------------------------------------------------
 
     def request_abort(self, reason: str = "operator abort") -> None:
-        """End the search and land everything (the operator's 'land all')."""
+        """Land everything now, in any phase (the operator's 'land all'); acted on within one period.
+
+        Vehicles climbing land from where they are; vehicles still on the
+        ground disarm; a connect or preflight under way is given up.
+        """
         if self._abort_reason is None:
             self._abort_reason = reason
-            self._supervisor_state, events = self.supervisor.land_all(self._supervisor_state, self.clock.now_s(), self.vehicle_ids)
-            self.bus.publish_events(events)
+        self._supervisor_state, events = self.supervisor.land_all(self._supervisor_state, self.clock.now_s(), self.vehicle_ids)
+        self.bus.publish_events(events)
 
     def request_emergency_stop(self) -> None:
         """Cut every motor now. Vehicles fall."""
+        if self._emergency:
+            return
         self._emergency = True
         self._abort_reason = self._abort_reason or "emergency stop"
         self._supervisor_state, events = self.supervisor.emergency_stop(self._supervisor_state, self.clock.now_s(), self.vehicle_ids)
         self.bus.publish_events(events)
-        asyncio.get_running_loop().create_task(self._stop_all())
+        for task in self._manoeuvres.values():
+            task.cancel()
+        self._stop_task = asyncio.get_running_loop().create_task(self._stop_all(), name="emergency_stop")
 
     async def _stop_all(self) -> None:
         results = await asyncio.gather(*(driver.emergency_stop() for driver in self.drivers), return_exceptions=True)
@@ -225,10 +258,15 @@ class Mission:
             if isinstance(result, BaseException):
                 self._fault_event(driver.vehicle_id, "emergency_stop", result)
 
+    @property
+    def abort_requested(self) -> bool:
+        return self._abort_reason is not None
+
     # -- phases ---------------------------------------------------------------
 
     def _enter(self, phase: Phase) -> None:
         self.phase = phase
+        self._phase_ticks = 0
         self.bus.publish_event(PhaseChanged(self.clock.now_s(), None, f"phase {phase.value}", phase.value))
         log.info("phase %s", phase.value)
 
@@ -236,52 +274,41 @@ class Mission:
         if self._abort_reason is not None:
             raise _Abort(self._abort_reason)
 
-    async def _all(self, name: str, calls: Sequence) -> None:
-        """Run one call per vehicle concurrently; the first failure fails the phase."""
-        results = await asyncio.gather(*calls, return_exceptions=True)
-        failures = [(driver, result) for driver, result in zip(self.drivers, results) if isinstance(result, BaseException)]
-        for driver, error in failures:
-            self._fault_event(driver.vehicle_id, name, error)
-        if failures:
-            raise failures[0][1]
+    def _open_log(self) -> FlightLogWriter | None:
+        if self._log_path is None:
+            return None
+        try:
+            return FlightLogWriter(self._log_path, self.config)
+        except OSError as error:
+            raise LogUnwritable(f"cannot write the flight log {self._log_path}: {error.strerror or error}") from error
 
     async def run(self) -> RunSummary:
-        """Fly the mission and return its summary. Always lands."""
-        writer = FlightLogWriter(self._log_path, self.config) if self._log_path else None
+        """Fly the mission and return its summary. Always lands what it armed.
+
+        Raises :class:`LogUnwritable` (before anything starts) when the flight
+        log cannot be created.
+        """
+        writer = self._writer = self._open_log()
         unsubscribe = self.bus.subscribe_events(writer.write_event) if writer else None
-        outcome = "failed"
+        outcome = Outcome.FAILED
+        self._schedule = TickSchedule(self.clock.now_s(), self.config.period_s)
         try:
-            self._enter(Phase.CONNECT)
-            await self._all("connect", [driver.connect() for driver in self.drivers])
-            if self.mocap is not None:
-                await self.mocap.start(self.world, self.drivers)
-            self._check_abort()
-            self._enter(Phase.ARM)
-            await self._all("arm", [driver.arm() for driver in self.drivers])
-            self._check_abort()
-            self._enter(Phase.TAKEOFF)
-            takeoff = self.config.takeoff
-            await self._all("takeoff", [driver.takeoff(takeoff.height_m, takeoff.duration_s) for driver in self.drivers])
-            self._check_abort()
-            self._enter(Phase.SEARCH)
-            outcome = await self._search_loop(writer)
+            outcome = await self._fly()
         except _Abort as abort:
-            outcome = "aborted"
+            outcome = Outcome.ABORTED
             self._notes.append(f"aborted: {abort}")
+        except PhaseFailed as error:
+            outcome = Outcome.FAILED
+            self._notes.extend(f"{error.phase.value} failed: {failure}" for failure in error.failures)
+            log.error("mission failed in %s: %s", error.phase.value, "; ".join(error.failures))
         except (TimeoutError, DriverError, MocapUnavailable) as error:
-            outcome = "failed"
+            outcome = Outcome.FAILED
             self._notes.append(f"failed: {error}")
             log.error("mission failed: %s", error)
         finally:
-            await self._settle_commands()
-            if not self._emergency:
-                self._enter(Phase.LAND)
-                await self._land_everything()
-            await asyncio.gather(*(driver.close() for driver in self.drivers), return_exceptions=True)
-            if self.mocap is not None:
-                self.mocap.close()
+            await self._wind_down()
             self._enter(Phase.DONE)
-            self.bus.publish_event(MissionEnded(self.clock.now_s(), None, f"mission {outcome}", outcome))
+            self.bus.publish_event(MissionEnded(self.clock.now_s(), None, f"mission {outcome.value}", outcome.value))
             summary = self._summary(outcome)
             if writer:
                 writer.write_summary(summary.to_record(), self.clock.now_s())
@@ -289,6 +316,208 @@ class Mission:
                     unsubscribe()
                 writer.close()
         return summary
+
+    async def _fly(self) -> Outcome:
+        """Every phase up to the end of the search; the landing follows in :meth:`_wind_down`."""
+        self._enter(Phase.CONNECT)
+        await self._manoeuvre(Phase.CONNECT, {index: driver.connect for index, driver in enumerate(self.drivers)})
+        if self.mocap is not None:
+            await self.mocap.start(self.world, self.drivers)
+        self._check_abort()
+        if self.config.preflight.enabled:
+            report = await self.preflight()
+            if not report.passed:
+                self._notes.extend(f"preflight: {reason}" for reason in report.reasons())
+                return Outcome.PREFLIGHT_FAILED
+        self._enter(Phase.ARM)
+        await self._manoeuvre(Phase.ARM, {index: driver.arm for index, driver in enumerate(self.drivers)})
+        self._enter(Phase.TAKEOFF)
+        await self._takeoff()
+        self._enter(Phase.SEARCH)
+        return await self._search_loop()
+
+    async def preflight(self) -> PreflightReport:
+        """Check every connected vehicle (:mod:`gcs.mission.preflight`); the report is kept and logged."""
+        self._enter(Phase.PREFLIGHT)
+        mocap_snapshot = self.mocap.snapshot if self.mocap is not None else None
+        report = await run_preflight(
+            self.config, self.drivers, self.clock, mocap_snapshot,
+            keep_going=lambda: not self.abort_requested, on_poll=self._watch_tick,
+        )  # fmt: skip
+        self.preflight_report = report
+        self._check_abort()
+        for line in report.reasons():
+            log.warning("preflight: %s", line)
+        return report
+
+    async def check(self) -> PreflightReport:
+        """``flysafe preflight``: connect, check every vehicle, close; nothing arms or flies."""
+        try:
+            self._enter(Phase.CONNECT)
+            await self._manoeuvre(Phase.CONNECT, {index: driver.connect for index, driver in enumerate(self.drivers)})
+            if self.mocap is not None:
+                await self.mocap.start(self.world, self.drivers)
+            return await self.preflight()
+        finally:
+            await self._close_all()
+
+    # -- manoeuvres: one call per vehicle, supervised tick by tick -------------
+
+    async def _manoeuvre(
+        self, phase: Phase, calls: dict[int, Callable[[], Awaitable[object]]], *, timeout_s: float | None = None,
+    ) -> None:
+        """Run one call per vehicle concurrently while the loop ticks (supervised, logged).
+
+        An abort cancels what is under way and raises at the next tick; the
+        supervisor's commands for a vehicle (land on a critical battery, hold
+        on a stale pose) cancel that vehicle's call. When every call is done,
+        the failures (one line per vehicle) raise :class:`PhaseFailed`.
+        """
+        loop = asyncio.get_running_loop()
+        tasks = {
+            index: loop.create_task(call(), name=f"{self.vehicle_ids[index]}.{phase.value}")  # type: ignore[arg-type]
+            for index, call in calls.items()
+        }
+        self._manoeuvres = tasks
+        deadline_s = None if timeout_s is None else self.clock.now_s() + timeout_s
+        try:
+            while not all(task.done() for task in tasks.values()):
+                await self._watch_tick()
+                if deadline_s is not None and self.clock.now_s() >= deadline_s:
+                    late = [self.vehicle_ids[index] for index, task in tasks.items() if not task.done()]
+                    raise PhaseFailed(phase, [f"{vehicle_id}: not done within {timeout_s:g} s" for vehicle_id in late])
+                await self._next_tick()
+        finally:
+            self._manoeuvres = {}
+            pending = [task for task in tasks.values() if not task.done()]
+            for task in pending:
+                task.cancel()
+            await asyncio.gather(*pending, return_exceptions=True)
+        failures = []
+        for index, task in tasks.items():
+            error = None if task.cancelled() else task.exception()
+            if error is not None:
+                self._fault_event(self.vehicle_ids[index], phase.value, error)
+                failures.append(f"{self.vehicle_ids[index]}: {error}")
+        self._check_abort()
+        if failures:
+            raise PhaseFailed(phase, failures)
+
+    async def _takeoff(self) -> None:
+        """Take off in waves that keep every vehicle out of another's downdraft column."""
+        takeoff = self.config.takeoff
+        positions_m = self.bus.arrays(self.vehicle_ids).positions_m
+        for wave in self._waves(positions_m, descending=False):
+            calls = {
+                int(index): (lambda driver=self.drivers[int(index)]: driver.takeoff(takeoff.height_m, takeoff.duration_s))
+                for index in wave
+                if not self._faulted[int(index)] and self._supervisor_state.latched_commands[int(index)] == Command.FLY
+            }
+            await self._manoeuvre(Phase.TAKEOFF, calls, timeout_s=takeoff.duration_s * 2.0 + TAKEOFF_GRACE_S)
+
+    def _waves(self, positions_m: np.ndarray, *, descending: bool, among: np.ndarray | None = None) -> list[np.ndarray]:
+        """Waves of vehicle indices (of ``among``, default all) that may climb or descend together.
+
+        A vehicle whose position is unknown goes alone, after the others.
+        """
+        downdraft = self.config.safety.downdraft
+        separation_m = self.config.separation_m
+        radius_m = downdraft.radius_m if downdraft.enabled else separation_m
+        members = np.arange(len(self.vehicle_ids)) if among is None else np.flatnonzero(among)
+        known = members[np.all(np.isfinite(positions_m[members]), axis=-1)]
+        unknown = np.setdiff1d(members, known)
+        planner = landing_waves if descending else takeoff_waves
+        waves = [known[wave] for wave in planner(positions_m[known], radius_m, separation_m)] if known.size else []
+        return waves + [np.array([index]) for index in unknown.tolist()]
+
+    # -- one tick --------------------------------------------------------------
+
+    def _snapshot(self, now_s: float, telemetry, positions_m: np.ndarray, pose_age_s: np.ndarray) -> SwarmSnapshot:
+        known = np.all(np.isfinite(positions_m), axis=-1)
+        return SwarmSnapshot(
+            time_s=now_s,
+            vehicle_ids=self.vehicle_ids,
+            positions_m=positions_m,
+            velocities_mps=telemetry.velocities_mps,
+            pose_age_s=np.where(known, pose_age_s, np.inf),
+            link_ok=telemetry.link_ok & ~self._faulted,
+            airborne=telemetry.airborne & ~self._faulted,
+            battery_v_per_cell=telemetry.battery_v / self._cells,
+            battery_fraction=telemetry.battery_fraction,
+            link_quality=telemetry.link_quality,
+        )
+
+    async def _watch_tick(self) -> None:
+        """A tick while the vehicles' own controllers fly (or before they do): supervise, act, log."""
+        self._check_abort()
+        tick_start = time.perf_counter()
+        now_s = self.clock.now_s()
+        self._timer.record_lag(self._schedule.lag_s(now_s))
+        telemetry = self.bus.arrays(self.vehicle_ids)
+        positions_m, pose_age_s = self._poses(telemetry)
+        snapshot = self._snapshot(now_s, telemetry, positions_m, pose_age_s)
+        decision = self.supervisor.watch(snapshot, self._supervisor_state)
+        self._supervisor_state = decision.state
+        self.bus.publish_events(decision.events)
+        self._act_on_commands(decision, snapshot.airborne)
+        zeros = np.zeros((len(self.vehicle_ids), 3))
+        self._write_tick(now_s, self._phase_ticks, positions_m, telemetry.velocities_mps, zeros, decision, None, time.perf_counter() - tick_start)
+        self._phase_ticks += 1
+
+    def _act_on_commands(self, decision: Decision, airborne: np.ndarray) -> None:
+        """Hold, land or stop the vehicles the supervisor says to, cancelling their manoeuvre first.
+
+        In the landing phase the waves decide when each vehicle lands; only an
+        emergency stop is sent from here then.
+        """
+        for index in np.flatnonzero((decision.commands != Command.FLY) & airborne).tolist():
+            command = Command(int(decision.commands[index]))
+            if self.phase is Phase.LAND and command is not Command.STOP:
+                continue
+            if self._faulted[index] or command == self._applied[index] or index in self._commands_in_flight:
+                continue
+            manoeuvre = self._manoeuvres.get(index)
+            if manoeuvre is not None and not manoeuvre.done():
+                manoeuvre.cancel()
+            self._start_command(index, command)
+
+    async def _next_tick(self) -> None:
+        """Sleep until the next tick is due; after a stall, skip the ticks it overtook."""
+        skipped = self._schedule.advance(self.clock.now_s())
+        if skipped:
+            self._timer.record_skipped(skipped)
+            log.warning("the loop fell %d ticks behind; skipped them (no burst of stale setpoints)", skipped)
+        await self.clock.sleep_until(self._schedule.due_s)
+
+    def _write_tick(
+        self, now_s: float, step: int, positions_m: np.ndarray, velocities_mps: np.ndarray, desired_mps: np.ndarray,
+        decision: Decision, observation, tick_duration_s: float,
+    ) -> None:
+        if self._writer is None:
+            return
+        count = len(self.vehicle_ids)
+        nan_vector, nan_scalar = np.full((count, 3), np.nan), np.full(count, np.nan)
+        bests = observation.bests if observation is not None else None
+        self._writer.write_tick(
+            TickRecord(
+                time_s=now_s,
+                step=step,
+                phase=self.phase.value,
+                goal_index=int(observation.goal_index) if observation is not None else (self._search.goal_index if self._search else 0),
+                vehicle_ids=self.vehicle_ids,
+                positions_m=positions_m,
+                velocities_mps=velocities_mps,
+                setpoints_desired_mps=desired_mps,
+                setpoints_filtered_mps=decision.setpoints_mps,
+                commands=np.asarray(decision.commands),
+                fitness=observation.fitness if observation is not None else nan_scalar,
+                personal_best_positions_m=bests.personal_position_m if bests is not None else nan_vector,
+                personal_best_fitness=bests.personal_fitness if bests is not None else nan_scalar,
+                global_best_position_m=bests.global_position_m if bests is not None else np.full(3, np.nan),
+                global_best_fitness=float(bests.global_fitness) if bests is not None else np.nan,
+                tick_duration_s=tick_duration_s,
+            )
+        )
 
     # -- the search loop ------------------------------------------------------
 
@@ -303,49 +532,40 @@ class Mission:
             self._fitness_factory,
         )
 
-    async def _search_loop(self, writer: FlightLogWriter | None) -> str:
+    async def _search_loop(self) -> Outcome:
         self._search = search = self._new_search()
-        period_s = self.config.period_s
         count = len(self.vehicle_ids)
         last_position = self.bus.arrays(self.vehicle_ids).positions_m.copy()
         previous_velocity = np.zeros((count, 3))
-        start_s = self.clock.now_s()
-        wall_start = time.perf_counter()
-        paced = self._paced_by_wall_clock
-        for step in range(self.config.loop.max_steps):
+        self._schedule.advance(self.clock.now_s())
+        await self.clock.sleep_until(self._schedule.due_s)
+        step = 0
+        while step < self.config.loop.max_steps:
             self._check_abort()
             self._step = step
             tick_start = time.perf_counter()
             now_s = self.clock.now_s()
-            if paced:
-                self._timer.record_lag((tick_start - wall_start) - (now_s - start_s))
+            self._timer.record_lag(self._schedule.lag_s(now_s))
             telemetry = self.bus.arrays(self.vehicle_ids)
             positions_m, pose_age_s = self._poses(telemetry)
             known = np.all(np.isfinite(positions_m), axis=-1)
             last_position = np.where(known[:, None], positions_m, last_position)
-            fresh = known & (pose_age_s <= self.config.safety.pose_timeout_s) & ~self._faulted
+            fresh = known & (pose_age_s <= self.config.safety.pose_timeout_s) & ~self._faulted & telemetry.link_ok
             observation = search.observe(step, last_position, fresh)
             if observation.found_goal_index is not None:
                 self._goal_found_event(observation.found_goal_index, step, last_position, now_s)
             if search.finished:
-                return "success"
-            if not telemetry.airborne.any():
-                self._notes.append(f"no vehicle left in the air at step {step}")
-                return "failed"
+                return Outcome.SUCCESS
+            ended = self._search_over(telemetry, step)
+            if ended is not None:
+                return ended
             desired = search.desired_velocity(last_position, previous_velocity)
-            snapshot = SwarmSnapshot(
-                time_s=now_s,
-                vehicle_ids=self.vehicle_ids,
-                positions_m=last_position,
-                velocities_mps=telemetry.velocities_mps,
-                pose_age_s=np.where(known, pose_age_s, np.inf),
-                link_ok=telemetry.link_ok & ~self._faulted,
-                airborne=telemetry.airborne & ~self._faulted,
-            )
+            snapshot = self._snapshot(now_s, telemetry, last_position, pose_age_s)
             decision = self.supervisor.filter(snapshot, desired, self._supervisor_state)
             self._supervisor_state = decision.state
             self.bus.publish_events(decision.events)
-            await self._dispatch(decision.commands, decision.setpoints_mps)
+            self._dispatch_in_background(decision.commands, snapshot.airborne)
+            await self._send_setpoints(decision.commands, decision.setpoints_mps)
             flying = decision.commands == int(Command.FLY)
             previous_velocity = np.where(flying[:, None], decision.setpoints_mps, 0.0)
             tick_duration_s = time.perf_counter() - tick_start
@@ -363,30 +583,25 @@ class Mission:
                     interventions=interventions_by_rule(decision.events),
                 )
             )
-            if writer:
-                writer.write_tick(
-                    TickRecord(
-                        time_s=now_s,
-                        step=step,
-                        phase=self.phase.value,
-                        goal_index=observation.goal_index,
-                        vehicle_ids=self.vehicle_ids,
-                        positions_m=last_position,
-                        velocities_mps=telemetry.velocities_mps,
-                        setpoints_desired_mps=desired,
-                        setpoints_filtered_mps=decision.setpoints_mps,
-                        commands=np.asarray(decision.commands),
-                        fitness=observation.fitness,
-                        personal_best_positions_m=observation.bests.personal_position_m,
-                        personal_best_fitness=observation.bests.personal_fitness,
-                        global_best_position_m=observation.bests.global_position_m,
-                        global_best_fitness=float(observation.bests.global_fitness),
-                        tick_duration_s=tick_duration_s,
-                    )
-                )
-            await self.clock.sleep_until(start_s + (step + 1) * period_s)
+            self._write_tick(now_s, step, last_position, telemetry.velocities_mps, desired, decision, observation, tick_duration_s)
+            step += 1
+            await self._next_tick()
         self._step = self.config.loop.max_steps
-        return "timeout"
+        return Outcome.TIMEOUT
+
+    def _search_over(self, telemetry, step: int) -> Outcome | None:
+        """The search cannot go on: no vehicle left that can be reached and steered."""
+        latched = self._supervisor_state.latched_commands
+        reachable = telemetry.link_ok & ~self._faulted
+        searching = telemetry.airborne & reachable & (latched < Command.LAND)
+        if searching.any():
+            return None
+        lost = [vehicle_id for vehicle_id, ok in zip(self.vehicle_ids, telemetry.link_ok) if not ok]
+        if lost and not (telemetry.airborne & reachable).any():
+            self._notes.append(f"link lost: {', '.join(lost)} (step {step})")
+            return Outcome.LINK_LOST
+        self._notes.append(f"no vehicle left searching at step {step}")
+        return Outcome.FAILED
 
     def _poses(self, telemetry) -> tuple[np.ndarray, np.ndarray]:
         """Positions and their ages from the mission's pose source."""
@@ -404,20 +619,19 @@ class Mission:
         vehicle_id = self.vehicle_ids[finder]
         self.bus.publish_event(GoalFound(now_s, vehicle_id, f"{vehicle_id} found goal {goal_index + 1} at step {step}", goal_index, step, goal_m))
 
-    async def _dispatch(self, commands: np.ndarray, setpoints_mps: np.ndarray) -> None:
-        """Driver calls for one tick: setpoints every tick (one batch per driver class,
-        awaited), mode changes once each, in the background so a vehicle slow to
+    def _dispatch_in_background(self, commands: np.ndarray, airborne: np.ndarray) -> None:
+        """Mode changes (hold, land, stop), once each and in the background, so a vehicle slow to
         acknowledge never holds up the loop (one command in flight per vehicle)."""
+        for index in np.flatnonzero((commands != Command.FLY) & airborne & ~self._faulted).tolist():
+            if commands[index] != self._applied[index] and index not in self._commands_in_flight:
+                self._start_command(index, Command(int(commands[index])))
+
+    async def _send_setpoints(self, commands: np.ndarray, setpoints_mps: np.ndarray) -> None:
+        """This tick's setpoints, one batch per driver class, awaited."""
         flying: dict[type[Driver], list[int]] = {}
-        for index, driver in enumerate(self.drivers):
-            command = int(commands[index])
-            if self._faulted[index]:
-                continue
-            if command == Command.FLY:
-                flying.setdefault(type(driver), []).append(index)
-                self._applied[index] = command
-            elif command != self._applied[index] and index not in self._commands_in_flight:
-                self._start_command(index, Command(command))
+        for index in np.flatnonzero((commands == Command.FLY) & ~self._faulted).tolist():
+            flying.setdefault(type(self.drivers[index]), []).append(index)
+            self._applied[index] = int(Command.FLY)
         batches = [
             driver_class.set_velocities([self.drivers[index] for index in members], setpoints_mps[members])
             for driver_class, members in flying.items()
@@ -427,7 +641,7 @@ class Mission:
             per_vehicle = errors if isinstance(errors, list) else [errors] * len(members)
             for index, error in zip(members, per_vehicle):
                 if error is not None:
-                    await self._fail_safe(index, "set_velocity", error)
+                    self._fail_safe(index, "set_velocity", error)
 
     def _start_command(self, index: int, command: Command) -> None:
         driver = self.drivers[index]
@@ -437,9 +651,9 @@ class Mission:
         self._commands_in_flight[index] = task
 
         def finished(done: asyncio.Task) -> None:
-            del self._commands_in_flight[index]
+            self._commands_in_flight.pop(index, None)
             if not done.cancelled() and done.exception() is not None:
-                self._background(self._fail_safe(index, action.__name__, done.exception()))
+                self._fail_safe(index, action.__name__, done.exception())
 
         task.add_done_callback(finished)
 
@@ -448,60 +662,138 @@ class Mission:
         self._background_tasks.add(task)
         task.add_done_callback(self._background_tasks.discard)
 
-    async def _settle_commands(self) -> None:
-        """Wait for the mode changes and failsafes still under way."""
-        while self._commands_in_flight or self._background_tasks:
-            await asyncio.gather(*self._commands_in_flight.values(), *self._background_tasks, return_exceptions=True)
+    async def _settle_commands(self, timeout_s: float = COMMAND_TIMEOUT_S) -> None:
+        """Wait (bounded) for the mode changes and failsafes still under way; cancel what outlives it."""
+        deadline_s = self.clock.now_s() + timeout_s
+        while (self._commands_in_flight or self._background_tasks) and self.clock.now_s() < deadline_s:
+            await self.clock.sleep(min(self.config.period_s, max(deadline_s - self.clock.now_s(), 0.0)))
+        for task in [*self._commands_in_flight.values(), *self._background_tasks]:
+            task.cancel()
+        await asyncio.gather(*self._commands_in_flight.values(), *self._background_tasks, return_exceptions=True)
 
     def _fault_event(self, vehicle_id: str, command: str, error: BaseException) -> None:
         self.bus.publish_event(DriverFault(self.clock.now_s(), vehicle_id, f"{command} failed: {error}", command, type(error).__name__))
 
-    async def _fail_safe(self, index: int, command: str, error: BaseException) -> None:
-        """A vehicle whose driver failed is landed and steered no more."""
+    def _fail_safe(self, index: int, command: str, error: BaseException) -> None:
+        """A vehicle whose driver failed is steered no more and landed, in the background."""
         driver = self.drivers[index]
         self._fault_event(driver.vehicle_id, command, error)
+        if self._faulted[index]:
+            return
         self._faulted[index] = True
         if command not in ("land", "emergency_stop"):
-            try:
-                await driver.land()
-            except Exception as land_error:  # noqa: BLE001 - reported, nothing more can be done from here
-                self._fault_event(driver.vehicle_id, "land", land_error)
+            self._background(self._land_faulted(driver))
+
+    async def _land_faulted(self, driver: Driver) -> None:
+        try:
+            await driver.land()
+        except Exception as land_error:  # noqa: BLE001 - reported, nothing more can be done from here
+            self._fault_event(driver.vehicle_id, "land", land_error)
 
     # -- landing and the end ----------------------------------------------------
 
+    async def _wind_down(self) -> None:
+        """After the last phase, however it ended: land (or disarm) what was armed, then close."""
+        for task in self._manoeuvres.values():
+            task.cancel()
+        if self._stop_task is not None:
+            await asyncio.gather(self._stop_task, return_exceptions=True)
+        if not self._emergency:
+            try:
+                await self._land_everything()
+            except _Abort:  # an emergency stop during the landing
+                if self._stop_task is not None:
+                    await asyncio.gather(self._stop_task, return_exceptions=True)
+        await self._settle_commands()
+        await self._close_all()
+
+    async def _close_all(self) -> None:
+        await asyncio.gather(*(driver.close() for driver in self.drivers), return_exceptions=True)
+        if self.mocap is not None:
+            self.mocap.close()
+
     async def _land_everything(self) -> None:
-        """Land every vehicle that is still airborne and wait until it is down."""
+        """Disarm what is armed on the ground; land what flies, in waves, each wave watched until down.
+
+        Vehicles whose link is lost cannot confirm a landing: they are sent
+        the command if it can reach them, but not waited for, and reported.
+        """
+        self._enter(Phase.LAND)
         self._supervisor_state, events = self.supervisor.land_all(self._supervisor_state, self.clock.now_s(), self.vehicle_ids)
         self.bus.publish_events(events)
-        airborne = [
-            driver
-            for driver in self.drivers
-            if driver.state.flight_state.airborne or driver.state.flight_state is FlightState.ARMED
-        ]
-        results = await asyncio.gather(*(driver.land() for driver in airborne), return_exceptions=True)
-        for driver, result in zip(airborne, results):
-            if isinstance(result, BaseException):
-                self._fault_event(driver.vehicle_id, "land", result)
-        ceiling_m = self.config.arena.max_m[2] - self.config.arena.min_m[2]
-        deadline_s = self.clock.now_s() + ceiling_m / LANDING_SPEED_ESTIMATE_MPS + LANDING_GRACE_S
-        while self.clock.now_s() < deadline_s:
-            if not any(driver.state.flight_state.airborne for driver in airborne):
-                return
-            await self.clock.sleep(POLL_PERIOD_S)
-        still_up = [driver.vehicle_id for driver in airborne if driver.state.flight_state.airborne]
-        if still_up:
-            self._notes.append(f"not confirmed landed: {', '.join(still_up)}")
+        self._emergency_check_during_landing()
+        states = [driver.state for driver in self.drivers]
+        grounded_armed = [index for index, state in enumerate(states) if state.flight_state is FlightState.ARMED]
+        airborne = np.array([state.flight_state.airborne for state in states], dtype=bool)
+        if grounded_armed:
+            await self._commands(grounded_armed, "land")
+        if not airborne.any():
+            return
+        positions_m = self.bus.arrays(self.vehicle_ids).positions_m
+        arena_height_m = self.config.arena.max_m[2] - self.config.arena.min_m[2]
+        unconfirmed: list[str] = []
+        for wave in self._waves(positions_m, descending=True, among=airborne):
+            members = [int(index) for index in wave if airborne[int(index)]]
+            if not members:
+                continue
+            await self._commands(members, "land")
+            deadline_s = self.clock.now_s() + arena_height_m / LANDING_SPEED_ESTIMATE_MPS + LANDING_GRACE_S
+            while True:
+                await self._watch_tick_in_landing()
+                waiting = [index for index in members if self._awaiting_touchdown(index)]
+                if not waiting:
+                    break
+                if self.clock.now_s() >= deadline_s:
+                    unconfirmed.extend(self.vehicle_ids[index] for index in waiting)
+                    break
+                await self._next_tick()
+        lost = [driver.vehicle_id for driver in self.drivers if driver.state.flight_state.airborne and driver.state.link_state is not LinkState.CONNECTED]
+        if unconfirmed:
+            self._notes.append(f"not confirmed landed: {', '.join(unconfirmed)}")
+        if lost:
+            self._notes.append(f"landing not confirmed (link lost): {', '.join(lost)}")
 
-    def _summary(self, outcome: str) -> RunSummary:
+    def _awaiting_touchdown(self, index: int) -> bool:
+        state = self.drivers[index].state
+        return state.flight_state.airborne and state.link_state is LinkState.CONNECTED
+
+    def _emergency_check_during_landing(self) -> None:
+        if self._emergency:
+            raise _Abort("emergency stop")
+
+    async def _watch_tick_in_landing(self) -> None:
+        """A watched tick in the landing phase: an operator abort no longer applies (we are landing)."""
+        self._emergency_check_during_landing()
+        reason, self._abort_reason = self._abort_reason, None
+        try:
+            await self._watch_tick()
+        finally:
+            self._abort_reason = reason
+        self._emergency_check_during_landing()
+
+    async def _commands(self, indices: Sequence[int], command: str) -> None:
+        """Send ``command`` (``land``) to some vehicles at once; bounded, failures reported."""
+        async def one(index: int) -> None:
+            driver = self.drivers[index]
+            try:
+                await wait_for(self.clock, getattr(driver, command)(), COMMAND_TIMEOUT_S)
+            except Exception as error:  # noqa: BLE001 - reported; the landing goes on with the others
+                self._fault_event(driver.vehicle_id, command, error)
+
+        for index in indices:
+            self._applied[index] = int(Command.LAND)
+        await asyncio.gather(*(one(index) for index in indices))
+
+    def _summary(self, outcome: Outcome) -> RunSummary:
         state = self._supervisor_state
         found_steps = self._search.found_steps() if self._search else []
         world = self.world
-        steps = found_steps[-1] if outcome == "success" and found_steps else self._step
+        steps = found_steps[-1] if outcome is Outcome.SUCCESS and found_steps else self._step
         return RunSummary(
             mission=self.config.name,
             algorithm=self.config.algorithm.name.value,
             vehicles=len(self.vehicle_ids),
-            outcome=outcome,
+            outcome=outcome.value,
             steps=int(steps),
             mission_time_s=float(self.clock.now_s()),
             goals_total=len(self.config.goals.positions_m),
@@ -514,4 +806,14 @@ class Mission:
             log_path=str(self._log_path) if self._log_path else None,
             notes=list(self._notes),
             mocap=self.mocap.stats_record() if self.mocap is not None else None,
+            link_counters=self._link_counters(),
+            preflight=self.preflight_report.to_record() if self.preflight_report is not None else None,
         )
+
+    def _link_counters(self) -> dict[str, dict[str, int]]:
+        """Each vehicle's link error counts at the end (only the vehicles with any)."""
+        return {
+            driver.vehicle_id: {counter.value: int(count) for counter, count in driver.state.link_counters.items()}
+            for driver in self.drivers
+            if any(driver.state.link_counters.values())
+        }

@@ -410,8 +410,9 @@ class Supervisor:
         its manoeuvre go on". In order: input hygiene; the per-vehicle rules
         (stale pose: HOLD, then LAND; lost link; battery; link quality; the
         pose brake has nothing to brake and is only remembered); the geofence
-        (outside: ``breach_action`` HOLD or LAND, RETURN becoming HOLD since
-        no return setpoint can be sent); downdraft columns
+        (outside its sides or above its top: ``breach_action`` HOLD or LAND,
+        RETURN becoming HOLD since no return setpoint can be sent; below its
+        floor is where every takeoff starts and every landing ends); downdraft columns
         (:mod:`gcs.safety.columns`: the vehicle *above* another one's column
         is held, event ``ColumnConflict`` when the hold starts); the
         separation monitor (events only). A latched command is never
@@ -435,7 +436,8 @@ class Supervisor:
         latched = verdict.latched_commands.copy()
 
         watched = airborne & ~verdict.held & known & (latched == Command.FLY)
-        outside = watched & self.fence.outside(positions)
+        # a takeoff or a landing passes below the fence floor: only the sides and the top count here
+        outside = watched & (np.any((positions[:, :2] < self.fence.low_m[:2]) | (positions[:, :2] > self.fence.high_m[:2]), axis=-1) | (positions[:, 2] > self.fence.high_m[2]))
         breached = np.where(watched, outside, state.breached)
         action = BreachAction.HOLD if self.safety.breach_action is BreachAction.RETURN else self.safety.breach_action
         events.extend(self._breach_events(outside & ~state.breached, positions, ids, time_s, action))
