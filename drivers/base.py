@@ -119,6 +119,13 @@ class Driver(abc.ABC):
         """Refuse a vehicle this driver could not fly (a bad address or option) with a typed
         error naming the key, opening nothing; ``flysafe validate`` calls it. Accepts all by default."""
 
+    @classmethod
+    def check_fleet(cls, specs: Sequence[tuple[int, VehicleSpec]]) -> list[str]:
+        """Clashes between this driver's vehicles of one mission (two on one radio address, say),
+        opening nothing; ``specs`` are (index in the mission's vehicles, spec). One line per
+        problem, each starting with its key path ``vehicles[i].<key>: ``. None by default."""
+        return []
+
     async def preflight(self) -> list[CheckResult]:
         """The checks only this protocol can make of a connected vehicle, before arming.
 

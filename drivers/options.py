@@ -1,17 +1,20 @@
 """Checks for a vehicle's ``options`` mapping in the mission file, shared by the drivers.
 
 A driver declares its options as a frozen dataclass and one checker per
-field; :func:`parse_options` refuses unknown keys and wraps every refusal in
-the driver's config error, naming the key (``cf1: options.stream_rate_hz:
-must be within 4..100, got 2``). The checkers raise ``TypeError`` or
-``ValueError`` with what was expected.
+field; :func:`parse_options` checks every key and raises the driver's config
+error listing every problem, one line each, each naming its key
+(``cf1: options.stream_rate_hz: must be within 4..100, got 2``); an unknown
+key gets a suggestion (``options.stream_rate: unknown option (did you mean
+'stream_rate_hz'?)``). The checkers raise ``TypeError`` or ``ValueError``
+with what was expected.
 """
 
 from __future__ import annotations
 
+import difflib
 import math
 import numbers
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import fields
 from typing import Any, TypeVar
 
@@ -25,21 +28,47 @@ def parse_options(
     options_type: type[Options],
     checkers: Mapping[str, Checker],
     error_type: Callable[[str, str], Exception],
+    earlier_problems: Sequence[str] = (),
 ) -> Options:
-    """``options`` checked key by key into ``options_type``; the first bad key raises ``error_type``."""
+    """``options`` checked key by key into ``options_type``.
+
+    Any problem raises ``error_type(vehicle_id, lines)``: ``earlier_problems``
+    (the address, say) and then one line per bad key, joined by newlines.
+    """
+    problems = list(earlier_problems)
+    values: dict[str, Any] = {}
     if not isinstance(options, Mapping):
-        raise error_type(vehicle_id, f"options: expected a mapping, got {options!r}")
+        problems.append(f"options: expected a mapping, got {options!r}")
+    else:
+        values, option_lines = checked_values(options, options_type, checkers)
+        problems += option_lines
+    if problems:
+        raise error_type(vehicle_id, "\n".join(problems))
+    return options_type(**values)
+
+
+def checked_values(options: Mapping[Any, Any], options_type: type, checkers: Mapping[str, Checker]) -> tuple[dict[str, Any], list[str]]:
+    """The checked values of ``options`` and one problem line per unknown or bad key."""
     known = tuple(item.name for item in fields(options_type))  # type: ignore[arg-type]
-    unknown = sorted(set(options) - set(known))
-    if unknown:
-        raise error_type(vehicle_id, f"options.{unknown[0]}: unknown option; known: {', '.join(known)}")
-    values = {}
+    values: dict[str, Any] = {}
+    problems: list[str] = []
     for key, value in options.items():
+        if key not in known:
+            problems.append(f"options.{key}: {unknown_option(key, known)}")
+            continue
         try:
             values[key] = checkers[key](value)
         except (TypeError, ValueError) as error:
-            raise error_type(vehicle_id, f"options.{key}: {error}") from None
-    return options_type(**values)
+            problems.append(f"options.{key}: {error}")
+    return values, problems
+
+
+def unknown_option(key: Any, known: Sequence[str]) -> str:
+    """What is wrong with an unknown option ``key``: a close known name, or the known names."""
+    match = difflib.get_close_matches(str(key), list(known), n=1, cutoff=0.6)
+    if match:
+        return f"unknown option (did you mean {match[0]!r}?)"
+    return f"unknown option; known: {', '.join(known)}"
 
 
 def number(value: Any, low: float, high: float) -> float:

@@ -17,12 +17,14 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from drivers.base import Driver, DriverContext, VehicleSpec
 from drivers.errors import CommandRejected, CommandTimeout, DriverError, NotReady
 from drivers.events import FailsafeTriggered
+from drivers.options import parse_options, vector3
 from drivers.state import FlightState, LinkState, VehicleState
 from sim.errors import SimCommandError, SimError
 from sim.modes import VehicleMode
@@ -57,6 +59,13 @@ class SimDriverConfigError(DriverError, ValueError):
     """The driver's set-up is wrong: no shared world, or a bad initial position."""
 
 
+@dataclass(frozen=True)
+class SimOptions:
+    """The options of a ``driver: sim`` vehicle (the mission sets ``initial_position_m``)."""
+
+    initial_position_m: tuple[float, float, float] | None = None
+
+
 class SimDriver(Driver):
     """A simulated multirotor. Options: ``initial_position_m`` (3 numbers, world ENU).
 
@@ -66,6 +75,11 @@ class SimDriver(Driver):
 
     kind = "sim"
     takeoff_tolerance_m: float = 0.1
+
+    @classmethod
+    def check_spec(cls, spec: VehicleSpec) -> None:
+        """Only ``initial_position_m`` (3 numbers) is an option; any other key is refused."""
+        parse_options(spec.vehicle_id, spec.options, SimOptions, {"initial_position_m": vector3}, SimDriverConfigError)
 
     def __init__(self, spec: VehicleSpec, context: DriverContext) -> None:
         super().__init__(spec, context)

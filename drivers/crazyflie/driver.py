@@ -46,14 +46,14 @@ import contextlib
 import enum
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from drivers.base import Driver, DriverContext, VehicleSpec
 from drivers.crazyflie.errors import ParameterRejected
 from drivers.crazyflie.link import CflibLink, LinkEvents, LogStream
-from drivers.crazyflie.options import CrazyflieOptions, parse_options
+from drivers.crazyflie.options import CrazyflieOptions, fleet_problems, parse_options
 from drivers.errors import (
     CommandRejected,
     CommandTimeout,
@@ -117,6 +117,10 @@ class CrazyflieDriver(Driver):
     @classmethod
     def check_spec(cls, spec: VehicleSpec) -> None:
         parse_options(spec.vehicle_id, spec.address, spec.options)
+
+    @classmethod
+    def check_fleet(cls, specs: Sequence[tuple[int, VehicleSpec]]) -> list[str]:
+        return fleet_problems([(index, spec.vehicle_id, spec.address) for index, spec in specs])
 
     def __init__(self, spec: VehicleSpec, context: DriverContext) -> None:
         super().__init__(spec, context)

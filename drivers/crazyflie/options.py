@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import os
 import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,6 +35,9 @@ DEFAULT_TOC_CACHE = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"
 
 _RADIO = re.compile(r"^radio://\d+/\d{1,3}(/(250K|1M|2M))?(/[0-9A-Fa-f]{10})?(\?.*)?$")
 _UDP = re.compile(r"^udp://(?P<host>[^:/]+):(?P<port>\d{1,5})$")
+_RADIO_PARTS = re.compile(r"^radio://(?P<dongle>\d+)/(?P<channel>\d{1,3})(/(?P<rate>250K|1M|2M))?(/(?P<address>[0-9A-Fa-f]{10}))?(\?.*)?$")
+_DEFAULT_RADIO_RATE = "2M"  # cflib's defaults for a radio URI without them
+_DEFAULT_RADIO_ADDRESS = "E7E7E7E7E7"
 _USB = re.compile(r"^usb://\d+$")
 _PARAMETER_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*\.[A-Za-z_][A-Za-z0-9_]*$")
 
@@ -63,8 +66,7 @@ class CrazyflieOptions:
 
 
 def parse_options(vehicle_id: str, address: str, options: Mapping[str, Any]) -> CrazyflieOptions:
-    """Check ``address`` and ``options``; raise :class:`CrazyflieConfigError` naming the first bad key."""
-    check_address(vehicle_id, address)
+    """Check ``address`` and ``options``; raise :class:`CrazyflieConfigError` listing every bad key, one per line."""
     checkers = {
         "stream_rate_hz": lambda v: number(v, 4.0, 100.0),
         "setpoint_timeout_s": lambda v: number(v, 0.05, 60.0),
@@ -85,7 +87,16 @@ def parse_options(vehicle_id: str, address: str, options: Mapping[str, Any]) -> 
         "reconnect": boolean,
         "reconnect_interval_s": lambda v: number(v, 0.1, 60.0),
     }
-    return parse_checked(vehicle_id, options, CrazyflieOptions, checkers, CrazyflieConfigError)
+    return parse_checked(vehicle_id, options, CrazyflieOptions, checkers, CrazyflieConfigError, address_problems(vehicle_id, address))
+
+
+def address_problems(vehicle_id: str, address: str) -> list[str]:
+    """What is wrong with ``address`` (at most one line), for :func:`parse_options` to report with the options."""
+    try:
+        check_address(vehicle_id, address)
+    except CrazyflieConfigError as error:
+        return [error.reason]
+    return []
 
 
 def check_address(vehicle_id: str, address: str) -> None:
@@ -123,3 +134,43 @@ def _cache_dir(value: Any) -> Path | None:
     if isinstance(value, str) and value.strip():
         return Path(value).expanduser()
     raise TypeError(f"expected a directory path, or false for no TOC cache, got {value!r}")
+
+
+# --------------------------------------------------------------------------- several vehicles
+
+
+def crazyflie_at(address: str) -> str:
+    """Which Crazyflie a URI reaches: a radio URI is its channel, data rate and address
+    (cflib's defaults filled in, whichever dongle sends), a UDP URI its host and port."""
+    text = address.strip()
+    radio = _RADIO_PARTS.match(text)
+    if radio:
+        rate = radio["rate"] or _DEFAULT_RADIO_RATE
+        radio_address = (radio["address"] or _DEFAULT_RADIO_ADDRESS).upper()
+        return f"radio channel {int(radio['channel'])}, {rate}, address {radio_address}"
+    udp = _UDP.match(text)
+    if udp:
+        host = "127.0.0.1" if udp["host"].lower() == "localhost" else udp["host"]
+        return f"udp {host}:{int(udp['port'])}"
+    return text.lower()
+
+
+def fleet_problems(vehicles: Sequence[tuple[int, str, str]]) -> list[str]:
+    """Two vehicles of one mission on one Crazyflie, each line naming ``vehicles[i].address``.
+
+    ``vehicles`` holds (index in the file, vehicle id, address); addresses
+    the vehicle's own check refuses are left to it.
+    """
+    problems: list[str] = []
+    first_at: dict[str, tuple[int, str, str]] = {}
+    for index, vehicle_id, address in vehicles:
+        if address_problems(vehicle_id, address):
+            continue
+        target = crazyflie_at(address)
+        first_index, first_id, first_address = first_at.setdefault(target, (index, vehicle_id, address))
+        if first_index != index:
+            same = "is also the address of" if address == first_address else f"reaches the same Crazyflie ({target}) as"
+            problems.append(
+                f"vehicles[{index}].address: {address!r} {same} vehicles[{first_index}] ({first_id}), {first_address!r}: two vehicles would fly one Crazyflie"
+            )
+    return problems

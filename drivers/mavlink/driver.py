@@ -42,6 +42,7 @@ import enum
 import logging
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -76,7 +77,7 @@ from drivers.mavlink.frames import (
     world_to_local_ned,
 )
 from drivers.mavlink.link import POOL_RESOURCE, LinkPool, LinkSettings, MavlinkLink
-from drivers.mavlink.options import MavlinkOptions, parse_options
+from drivers.mavlink.options import MavlinkOptions, fleet_problems, parse_options
 from drivers.mavlink.params import ParamClient
 from drivers.mavlink.telemetry import (
     LANDED_LANDING,
@@ -166,6 +167,10 @@ class MavlinkDriver(Driver):
     @classmethod
     def check_spec(cls, spec: VehicleSpec) -> None:
         parse_options(spec.vehicle_id, spec.address, spec.options)
+
+    @classmethod
+    def check_fleet(cls, specs: Sequence[tuple[int, VehicleSpec]]) -> list[str]:
+        return fleet_problems([(index, spec.vehicle_id, spec.address, spec.options) for index, spec in specs])
 
     def __init__(self, spec: VehicleSpec, context: DriverContext) -> None:
         super().__init__(spec, context)

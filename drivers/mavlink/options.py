@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -58,8 +58,7 @@ class MavlinkOptions:
 
 
 def parse_options(vehicle_id: str, address: str, options: Mapping[str, Any]) -> MavlinkOptions:
-    """Check ``address`` and ``options``; raise :class:`MavlinkConfigError` naming the first bad key."""
-    check_address(vehicle_id, address)
+    """Check ``address`` and ``options``; raise :class:`MavlinkConfigError` listing every bad key, one per line."""
     checkers = {
         "system_id": lambda v: None if v in (None, "auto") else integer(v, 1, 255),
         "component_id": lambda v: integer(v, 1, 255),
@@ -84,7 +83,16 @@ def parse_options(vehicle_id: str, address: str, options: Mapping[str, Any]) -> 
         "takeoff_tolerance_m": lambda v: number(v, 0.01, 5.0),
         "offboard_warmup_s": lambda v: number(v, 0.0, 30.0),
     }
-    return parse_checked(vehicle_id, options, MavlinkOptions, checkers, MavlinkConfigError)
+    return parse_checked(vehicle_id, options, MavlinkOptions, checkers, MavlinkConfigError, address_problems(vehicle_id, address))
+
+
+def address_problems(vehicle_id: str, address: str) -> list[str]:
+    """What is wrong with ``address`` (at most one line), for :func:`parse_options` to report with the options."""
+    try:
+        check_address(vehicle_id, address)
+    except MavlinkConfigError as error:
+        return [error.reason]
+    return []
 
 
 def check_address(vehicle_id: str, address: str) -> None:
@@ -121,3 +129,67 @@ def _tlog(value: Any) -> bool | str:
 
 def _parameters(value: Any) -> dict[str, float]:
     return parameter_values(value, lambda name: 0 < len(name) <= 16, "1..16 characters")
+
+
+# --------------------------------------------------------------------------- several vehicles
+
+
+_SHARED_LINK_SETTINGS = ("gcs_system_id", "gcs_component_id", "baud", "signing_key", "signing_link_id")
+
+
+def endpoint(address: str) -> str:
+    """The endpoint a connection string opens: ``udp:`` is ``udpin:``, ``localhost`` is
+    127.0.0.1, and a ``udpin:`` is its port (one port binds once, whatever the host)."""
+    text = address.strip()
+    kind, _, rest = text.partition(":")
+    kind = kind.lower()
+    if kind in ("udp", "udpin", "udpout", "udpbcast", "tcp", "tcpin"):
+        host, _, port = rest.rpartition(":")
+        host = "127.0.0.1" if host.lower() == "localhost" else host
+        kind = "udpin" if kind == "udp" else kind
+        return f"udpin:*:{port}" if kind == "udpin" else f"{kind}:{host}:{port}"
+    return text
+
+
+def fleet_problems(vehicles: Sequence[tuple[int, str, str, Mapping[str, Any]]]) -> list[str]:
+    """Clashes between the MAVLink vehicles of one mission, each line naming ``vehicles[i].<key>``.
+
+    ``vehicles`` holds (index in the file, vehicle id, address, options).
+    Vehicles on one endpoint share one link: they must write the address
+    alike, agree on the link's settings, and not both name one system id
+    (two vehicles would fly one; ``system_id`` left out takes the first
+    system heard that no other vehicle drives, so it never clashes).
+    """
+    problems: list[str] = []
+    first_on: dict[str, tuple[int, str, str, MavlinkOptions]] = {}
+    system_owner: dict[tuple[str, int], tuple[int, str]] = {}
+    for index, vehicle_id, address, raw_options in vehicles:
+        try:
+            options = parse_options(vehicle_id, address, raw_options)
+        except MavlinkConfigError:
+            continue  # the vehicle's own check reports it
+        key = endpoint(address)
+        first = first_on.setdefault(key, (index, vehicle_id, address, options))
+        if first[0] != index:
+            first_index, first_id, first_address, first_options = first
+            if address != first_address:
+                problems.append(
+                    f"vehicles[{index}].address: {address!r} opens the same endpoint as vehicles[{first_index}] ({first_id})'s "
+                    f"{first_address!r}: write it the same way, so the vehicles share one link"
+                )
+            for name in _SHARED_LINK_SETTINGS:
+                mine, theirs = getattr(options, name), getattr(first_options, name)
+                if mine != theirs:
+                    shown = "differs" if name == "signing_key" else f"is {mine!r} here, {theirs!r} there"
+                    problems.append(
+                        f"vehicles[{index}].options.{name}: vehicles sharing {first_address} share one link and must agree on {name} "
+                        f"(it {shown}, vehicles[{first_index}] ({first_id}))"
+                    )
+        if options.system_id is not None:
+            owner = system_owner.setdefault((key, options.system_id), (index, vehicle_id))
+            if owner[0] != index:
+                problems.append(
+                    f"vehicles[{index}].options.system_id: system {options.system_id} on {address} is already flown by "
+                    f"vehicles[{owner[0]}] ({owner[1]}): give each vehicle on one link its own system id"
+                )
+    return problems
