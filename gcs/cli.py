@@ -35,35 +35,16 @@ def _load(path: str):
         return None
 
 
-def _driver_problems(config) -> list[str]:
-    """What each vehicle's driver refuses in it (unknown kind, bad address or options), by key path."""
-    from drivers.base import VehicleSpec
-    from drivers.errors import DriverError
-    from drivers.registry import UnknownDriverKind, load_driver_class
-
-    problems = []
-    for index, vehicle in enumerate(config.vehicles):
-        try:
-            driver_class = load_driver_class(vehicle.driver)
-        except UnknownDriverKind as error:
-            problems.append(f"vehicles[{index}].driver: {error}")
-            continue
-        try:
-            driver_class.check_spec(VehicleSpec(vehicle.id, vehicle.driver, vehicle.address, dict(vehicle.options), vehicle.radius_m))
-        except (DriverError, ValueError) as error:
-            reason = getattr(error, "reason", str(error))
-            problems.append(f"vehicles[{index}] ({vehicle.id}): {reason}")
-    return problems
-
-
 def _cmd_validate(args: argparse.Namespace) -> int:
-    config = _load(args.mission)
-    if config is None:
-        return EXIT_BAD_INPUT
-    problems = _driver_problems(config)
-    if problems:
-        print(f"error: {args.mission}: {len(problems)} problem(s) with the vehicles' drivers", file=sys.stderr)
-        for problem in problems:
+    """The dry run (:func:`gcs.config.dry_run.load_checked_mission`): every problem, or ok."""
+    from gcs.config.dry_run import load_checked_mission
+    from gcs.config.loader import MissionFileError
+
+    try:
+        config = load_checked_mission(args.mission, fast=args.fast)
+    except MissionFileError as error:
+        print(f"error: {error}", file=sys.stderr)
+        for problem in error.problems:
             print(f"  {problem}", file=sys.stderr)
         return EXIT_BAD_INPUT
     print(f"{args.mission}: ok ({len(config.vehicles)} vehicles, {len(config.goals.positions_m)} goals, {config.algorithm.name.value})")
@@ -150,6 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     validate = commands.add_parser("validate", help="check a mission file and exit")
     validate.add_argument("mission")
+    validate.add_argument("--fast", action="store_true", help="check it as flown with run --fast (simulated vehicles only)")
     validate.set_defaults(func=_cmd_validate)
 
     log_command = commands.add_parser("log", help="show a flight log's summary")

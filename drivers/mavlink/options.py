@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from drivers.mavlink.errors import MavlinkConfigError
-from drivers.options import boolean, choice, integer, number, parameter_values, vector3
+from drivers.options import Checker, boolean, checked_values, choice, integer, number, parameter_values, vector3
 from drivers.options import parse_options as parse_checked
 
 EXTERNAL_POSE_MESSAGES = ("vision_position_estimate", "att_pos_mocap", "off")
@@ -59,31 +59,7 @@ class MavlinkOptions:
 
 def parse_options(vehicle_id: str, address: str, options: Mapping[str, Any]) -> MavlinkOptions:
     """Check ``address`` and ``options``; raise :class:`MavlinkConfigError` listing every bad key, one per line."""
-    checkers = {
-        "system_id": lambda v: None if v in (None, "auto") else integer(v, 1, 255),
-        "component_id": lambda v: integer(v, 1, 255),
-        "gcs_system_id": lambda v: integer(v, 1, 255),
-        "gcs_component_id": lambda v: integer(v, 1, 255),
-        "baud": lambda v: integer(v, 1200, 10_000_000),
-        "stream_rate_hz": lambda v: number(v, 10.0, 200.0),
-        "setpoint_timeout_s": lambda v: number(v, 0.05, 60.0),
-        "link_timeout_s": lambda v: number(v, 0.2, 600.0),
-        "ack_timeout_s": lambda v: number(v, 0.01, 30.0),
-        "command_retries": lambda v: integer(v, 0, 20),
-        "telemetry_rate_hz": lambda v: number(v, 0.1, 500.0),
-        "attitude_rate_hz": lambda v: number(v, 0.1, 500.0),
-        "request_streams": boolean,
-        "local_origin_m": vector3,
-        "external_pose": lambda v: choice(v, EXTERNAL_POSE_MESSAGES),
-        "external_pose_rate_hz": lambda v: number(v, 0.1, 1000.0),
-        "signing_key": _signing_key,
-        "signing_link_id": lambda v: None if v is None else integer(v, 0, 255),
-        "tlog": _tlog,
-        "parameters": _parameters,
-        "takeoff_tolerance_m": lambda v: number(v, 0.01, 5.0),
-        "offboard_warmup_s": lambda v: number(v, 0.0, 30.0),
-    }
-    return parse_checked(vehicle_id, options, MavlinkOptions, checkers, MavlinkConfigError, address_problems(vehicle_id, address))
+    return parse_checked(vehicle_id, options, MavlinkOptions, _CHECKERS, MavlinkConfigError, address_problems(vehicle_id, address))
 
 
 def address_problems(vehicle_id: str, address: str) -> list[str]:
@@ -131,6 +107,32 @@ def _parameters(value: Any) -> dict[str, float]:
     return parameter_values(value, lambda name: 0 < len(name) <= 16, "1..16 characters")
 
 
+_CHECKERS: dict[str, Checker] = {
+    "system_id": lambda v: None if v in (None, "auto") else integer(v, 1, 255),
+    "component_id": lambda v: integer(v, 1, 255),
+    "gcs_system_id": lambda v: integer(v, 1, 255),
+    "gcs_component_id": lambda v: integer(v, 1, 255),
+    "baud": lambda v: integer(v, 1200, 10_000_000),
+    "stream_rate_hz": lambda v: number(v, 10.0, 200.0),
+    "setpoint_timeout_s": lambda v: number(v, 0.05, 60.0),
+    "link_timeout_s": lambda v: number(v, 0.2, 600.0),
+    "ack_timeout_s": lambda v: number(v, 0.01, 30.0),
+    "command_retries": lambda v: integer(v, 0, 20),
+    "telemetry_rate_hz": lambda v: number(v, 0.1, 500.0),
+    "attitude_rate_hz": lambda v: number(v, 0.1, 500.0),
+    "request_streams": boolean,
+    "local_origin_m": vector3,
+    "external_pose": lambda v: choice(v, EXTERNAL_POSE_MESSAGES),
+    "external_pose_rate_hz": lambda v: number(v, 0.1, 1000.0),
+    "signing_key": _signing_key,
+    "signing_link_id": lambda v: None if v is None else integer(v, 0, 255),
+    "tlog": _tlog,
+    "parameters": _parameters,
+    "takeoff_tolerance_m": lambda v: number(v, 0.01, 5.0),
+    "offboard_warmup_s": lambda v: number(v, 0.0, 30.0),
+}
+
+
 # --------------------------------------------------------------------------- several vehicles
 
 
@@ -164,10 +166,10 @@ def fleet_problems(vehicles: Sequence[tuple[int, str, str, Mapping[str, Any]]]) 
     first_on: dict[str, tuple[int, str, str, MavlinkOptions]] = {}
     system_owner: dict[tuple[str, int], tuple[int, str]] = {}
     for index, vehicle_id, address, raw_options in vehicles:
-        try:
-            options = parse_options(vehicle_id, address, raw_options)
-        except MavlinkConfigError:
+        if address_problems(vehicle_id, address) or not isinstance(raw_options, Mapping):
             continue  # the vehicle's own check reports it
+        good, _bad = checked_values(raw_options, MavlinkOptions, _CHECKERS)  # bad keys: the vehicle's own check reports them
+        options = MavlinkOptions(**good)
         key = endpoint(address)
         first = first_on.setdefault(key, (index, vehicle_id, address, options))
         if first[0] != index:

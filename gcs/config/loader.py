@@ -49,12 +49,15 @@ class MissionFileError(Exception):
 
     ``problems`` has one line per problem, each starting with the key path;
     ``str(error)`` is the one-line heading (file and problem count) and
-    :meth:`report` the heading followed by every problem.
+    :meth:`report` the heading followed by every problem. ``raw`` is the
+    file's top-level mapping when it was read as YAML (``None`` otherwise),
+    so further checks can look at the sections that are valid.
     """
 
-    def __init__(self, problems: Iterable[str], source: str = "<string>") -> None:
+    def __init__(self, problems: Iterable[str], source: str = "<string>", raw: dict[str, Any] | None = None) -> None:
         self.problems: list[str] = list(problems)
         self.source = source
+        self.raw = raw
         super().__init__(self.heading)
 
     @property
@@ -465,9 +468,9 @@ def parse_mission(text: str, source: str = "<string>") -> MissionConfig:
             if item["type"] == "value_error":
                 problems += _rule_lines(item)
         problems += _section_rule_problems(raw)
-        raise MissionFileError(_unique(problems + template_problems_found), source) from None
+        raise MissionFileError(_unique(problems + template_problems_found), source, raw) from None
     if template_problems_found:
-        raise MissionFileError(template_problems_found, source)
+        raise MissionFileError(template_problems_found, source, raw)
     return mission
 
 

@@ -1,0 +1,128 @@
+"""What setting a mission up would refuse, found without setting it up.
+
+The mission (:class:`gcs.mission.Mission`) picks a clock, builds the
+simulated world, places the vehicles the file does not place, builds the
+supervisor and, with ``pose_source: mocap``, the Zenoh settings. Each of
+these refuses some files; the checks here find the same refusals from the
+configuration alone, opening nothing, one line per problem starting with
+its key path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gcs.config.cross_checks import fence_of, sim_battery_problems
+from gcs.config.sections import MissionSections
+from gcs.safety.errors import SafetySetupError
+from gcs.safety.supervisor import Supervisor
+from mocap.errors import SettingsError
+from mocap.transport import ZenohSettings
+from sim.battery import BatteryParams, voltage_v
+from sim.placement import PlacementError, random_floor_positions
+
+SIM_DRIVER_KIND = "sim"
+"""The driver kind of the in-process simulator."""
+PLACEMENT_EDGE_M = 0.2
+"""Random starts keep this much beyond ``safety.geofence_margin_m`` from the arena's side."""
+PLACEMENT_SPACING = 1.5
+"""Random starts are this many times the larger of the separation and the downdraft radius apart."""
+_LOOPBACK_TCP = "tcp/127.0.0.1:"
+
+
+def clock_problems(sections: MissionSections, fast: bool) -> list[str]:
+    """``--fast`` only with simulated vehicles and telemetry poses; simulated vehicles never with real ones.
+
+    Simulated vehicles run on the simulated clock, real ones on the wall
+    clock; one mission has one clock.
+    """
+    problems = []
+    kinds = [(index, vehicle) for index, vehicle in sections.vehicles]
+    real = [(index, vehicle) for index, vehicle in kinds if vehicle.driver != SIM_DRIVER_KIND]
+    simulated = [(index, vehicle) for index, vehicle in kinds if vehicle.driver == SIM_DRIVER_KIND]
+    if fast:
+        problems += [
+            f"vehicles[{index}].driver: --fast flies simulated vehicles only (driver: sim), got {vehicle.driver!r}" for index, vehicle in real
+        ]
+        if sections.pose_source == "mocap":
+            problems.append("pose_source: mocap poses arrive over Zenoh in real time: fly pose_source mocap without --fast")
+    elif real and simulated:
+        index, vehicle = simulated[0]
+        real_index, real_vehicle = real[0]
+        problems.append(
+            f"vehicles[{index}].driver: a simulated vehicle ({vehicle.id}) cannot fly with real ones (vehicles[{real_index}] ({real_vehicle.id}) "
+            f"is {real_vehicle.driver!r}): simulated vehicles need the simulated clock, real ones the wall clock"
+        )
+    return problems
+
+
+def placement_problems(sections: MissionSections) -> list[str]:
+    """Simulated vehicles without ``initial_position_m`` fit on the floor, spaced as the mission spaces them."""
+    arena, safety, separation_m = sections.arena, sections.safety, sections.separation_m
+    if arena is None or safety is None or separation_m is None:
+        return []
+    unplaced = [index for index, vehicle in sections.vehicles if vehicle.driver == SIM_DRIVER_KIND and vehicle.initial_position_m is None]
+    if not unplaced:
+        return []
+    spacing_m = max(separation_m, safety.downdraft.radius_m) * PLACEMENT_SPACING
+    try:
+        random_floor_positions(
+            len(unplaced), np.array(arena.min_m), np.array(arena.max_m), spacing_m, safety.geofence_margin_m + PLACEMENT_EDGE_M, np.random.default_rng(0)
+        )
+    except PlacementError as error:
+        return [f"vehicles: {len(unplaced)} simulated vehicles without initial_position_m must be placed at random: {error}"]
+    return []
+
+
+def supervisor_problems(sections: MissionSections) -> list[str]:
+    """Whatever else the safety supervisor refuses (when the fence itself is sound)."""
+    arena, safety, loop, separation_m = sections.arena, sections.safety, sections.loop, sections.separation_m
+    if arena is None or safety is None or loop is None or separation_m is None or fence_of(arena, safety).empty:
+        return []
+    try:
+        Supervisor(safety, arena, 1.0 / loop.rate_hz, separation_m)
+    except (SafetySetupError, ValueError) as error:
+        return [f"safety: {error}"]
+    return []
+
+
+def mocap_problems(sections: MissionSections) -> list[str]:
+    """With ``pose_source: mocap``: Zenoh settings the transport takes, and a simulated mocap it can run."""
+    mocap = sections.mocap
+    if sections.pose_source != "mocap" or mocap is None:
+        return []
+    problems = []
+    zenoh = mocap.zenoh
+    fields = zenoh.model_dump()
+    try:
+        ZenohSettings(**{**fields, "listen": tuple(fields["listen"]), "connect": tuple(fields["connect"])})
+    except SettingsError as error:
+        problems.append(f"mocap.zenoh.{error}")
+    simulate = mocap.simulate
+    if simulate.enabled:
+        if sections.all_vehicles and not any(vehicle.driver == SIM_DRIVER_KIND for _, vehicle in sections.vehicles):
+            problems.append("mocap.simulate.enabled: a simulated mocap system sees simulated vehicles only (driver: sim), and there are none")
+        if simulate.spawn and (zenoh.mode != "peer" or not any(endpoint.startswith(_LOOPBACK_TCP) for endpoint in zenoh.listen)):
+            problems.append(
+                "mocap.zenoh.listen: the simulated mocap process (mocap.simulate.spawn) connects to the GCS on a "
+                f"{_LOOPBACK_TCP}PORT endpoint the GCS listens on as a peer; none is listed"
+            )
+    return problems
+
+
+def battery_setup_problems(sections: MissionSections) -> list[str]:
+    """Simulated vehicles counted with the simulator's cells."""
+    params = BatteryParams()
+    full_cell_v = float(voltage_v(np.array(1.0), np.array(0.0), params)) / params.cell_count
+    return sim_battery_problems(sections, SIM_DRIVER_KIND, params.cell_count, full_cell_v)
+
+
+def setup_problems(sections: MissionSections, *, fast: bool = False) -> list[str]:
+    """Everything setting the mission up would refuse, one line each, starting with its key path."""
+    return [
+        *clock_problems(sections, fast),
+        *placement_problems(sections),
+        *supervisor_problems(sections),
+        *mocap_problems(sections),
+        *battery_setup_problems(sections),
+    ]
