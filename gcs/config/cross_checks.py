@@ -238,24 +238,29 @@ def battery_problems(sections: MissionSections) -> list[str]:
 
 
 def sim_battery_problems(sections: MissionSections, sim_kind: str, sim_cells: int, sim_full_cell_v: float) -> list[str]:
-    """A simulated vehicle's cells as the simulator has them, or its per-cell volts can never reach take-off."""
+    """Simulated vehicles counted with the simulator's cells, or their per-cell volts can never reach take-off.
+
+    One line per vehicle with its own ``battery_cells``, one for all that
+    take ``safety.battery.cells``.
+    """
     safety = sections.safety
     if safety is None or not safety.battery.enabled or safety.battery.takeoff_v_per_cell is None:
         return []
-    problems = []
+    takeoff_v = safety.battery.takeoff_v_per_cell
+    by_key: dict[str, tuple[int, list[str]]] = {}
     for index, vehicle in sections.vehicles:
+        own = vehicle.battery_cells is not None
         cells = vehicle.battery_cells if vehicle.battery_cells is not None else safety.battery.cells
-        if vehicle.driver != sim_kind or cells == sim_cells:
-            continue
-        per_cell_v = sim_full_cell_v * sim_cells / cells
-        if per_cell_v < safety.battery.takeoff_v_per_cell:
-            key = f"vehicles[{index}].battery_cells" if vehicle.battery_cells is not None else "safety.battery.cells"
-            problems.append(
-                f"{key}: a simulated vehicle's battery has {sim_cells} cell{'s' if sim_cells != 1 else ''}; counted as {cells} its full charge reads "
-                f"{_n(per_cell_v)} V per cell, below safety.battery.takeoff_v_per_cell ({safety.battery.takeoff_v_per_cell:g} V): "
-                f"preflight could never pass {vehicle.id}"
-            )
-    return problems
+        if vehicle.driver == sim_kind and sim_full_cell_v * sim_cells / cells < takeoff_v:
+            key = f"vehicles[{index}].battery_cells" if own else "safety.battery.cells"
+            by_key.setdefault(key, (cells, []))[1].append(vehicle.id)
+    plural = "s" if sim_cells != 1 else ""
+    return [
+        f"{key}: a simulated vehicle's battery has {sim_cells} cell{plural}; counted as {cells} its full charge reads "
+        f"{_n(sim_full_cell_v * sim_cells / cells)} V per cell, below safety.battery.takeoff_v_per_cell ({takeoff_v:g} V): "
+        f"preflight could never pass {', '.join(ids)}"
+        for key, (cells, ids) in by_key.items()
+    ]
 
 
 def preflight_problems(sections: MissionSections) -> list[str]:
