@@ -16,7 +16,8 @@ from gcs.config.cross_checks import fence_of, sim_battery_problems
 from gcs.config.sections import MissionSections
 from gcs.safety.errors import SafetySetupError
 from gcs.safety.supervisor import Supervisor
-from mocap.errors import SettingsError
+from mocap.errors import PoseEncodeError, SettingsError
+from mocap.schema import validate_body_name, validate_prefix
 from mocap.transport import ZenohSettings
 from sim.battery import BatteryParams, voltage_v
 from sim.placement import PlacementError, random_floor_positions
@@ -87,11 +88,22 @@ def supervisor_problems(sections: MissionSections) -> list[str]:
 
 
 def mocap_problems(sections: MissionSections) -> list[str]:
-    """With ``pose_source: mocap``: Zenoh settings the transport takes, and a simulated mocap it can run."""
+    """With ``pose_source: mocap``: a prefix and body names the hub takes, Zenoh settings the transport
+    takes, and a simulated mocap system it can run."""
     mocap = sections.mocap
     if sections.pose_source != "mocap" or mocap is None:
         return []
     problems = []
+    try:
+        validate_prefix(mocap.prefix)
+    except SettingsError as error:
+        problems.append(f"mocap.{error}")
+    for index, vehicle in sections.vehicles:
+        try:
+            validate_body_name(vehicle.mocap_body or vehicle.id)
+        except PoseEncodeError as error:
+            key = "mocap_body" if vehicle.mocap_body else "id"
+            problems.append(f"vehicles[{index}].{key}: {error} (the mocap hub's rule for the vehicle's rigid body)")
     zenoh = mocap.zenoh
     fields = zenoh.model_dump()
     try:

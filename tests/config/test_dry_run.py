@@ -237,6 +237,15 @@ def test_zenoh_settings_the_mocap_link_refuses(tmp_path, capsys, zenoh: dict, ke
     assert any(text in line for line in lines)
 
 
+def test_mocap_prefixes_and_body_names_the_hub_refuses(tmp_path, capsys) -> None:
+    mission = merged(base_mission(), {"pose_source": "mocap", "mocap": {"prefix": "flysafe/*", "simulate": {"enabled": True}}})
+    mission["vehicles"][0]["mocap_body"] = "cf 1"
+    code, lines, _ = validate(tmp_path, capsys, mission)
+    assert code == 2
+    assert "must not contain wildcards" in lines_at(lines, "mocap.prefix")[0]
+    assert "body name 'cf 1' is invalid" in lines_at(lines, "vehicles[0].mocap_body")[0]
+
+
 # --------------------------------------------------------------------------- all at once, one format
 
 
