@@ -30,7 +30,8 @@ from textual.widgets import Footer, RichLog, Static
 from gcs.mission import Mission, RunSummary
 from gcs.tui.arena_map import render_arena
 from gcs.tui.logging_capture import capture_logging
-from gcs.tui.vehicle_table import VehicleTable, cells_of
+from gcs.tui.health import HealthThresholds
+from gcs.tui.vehicle_table import TABLE_WIDTH, VehicleTable, cells_of
 from gcs.tui.view import Level, LogLine, OperatorView
 
 log = logging.getLogger(__name__)
@@ -50,44 +51,67 @@ def heavy_redraw_every(vehicle_count: int) -> int:
 
 
 def status_text(mission: Mission, view: OperatorView, now_s: float, notice: str) -> Text:
-    """The status line: mission, phase, step, goals, best fitness, closest approach."""
+    """The status, two lines that fit 80 columns: mission, algorithm, phase (or outcome), goals, step
+    and time; then best fitness, closest approach, tick time and the operator's notice."""
     progress = view.progress
     text = Text(no_wrap=True, overflow="ellipsis")
     text.append(f" {mission.config.name} ", style="bold reverse")
-    text.append(f"  {mission.config.algorithm.name.value}  phase ")
-    text.append(view.phase.upper(), style="bold")
+    text.append(f" {mission.config.algorithm.name.value}  ")
+    if view.outcome is not None:
+        text.append("mission ")
+        text.append(view.outcome.upper(), style="bold green" if view.outcome == "success" else "bold yellow")
+    else:
+        text.append("phase ")
+        text.append(view.phase.upper(), style="bold")
     goals_total = len(mission.config.goals.positions_m)
     text.append(f"  goals {view.goals_found}/{goals_total}", style="bold green" if view.goals_found == goals_total else "")
     if progress is not None:
         text.append(f"  step {progress.step}/{progress.max_steps}")
-        text.append(f"  best {progress.global_best_fitness:.2f}")
+    text.append(f"  t {now_s:.1f} s\n")
+    if progress is not None:
+        text.append(f" best {progress.global_best_fitness:.2f}")
         separation = progress.min_separation_m
         text.append(f"  min sep {separation:.2f} m" if math.isfinite(separation) else "  min sep –")
         text.append(f"  tick {progress.tick_duration_s * 1e3:.1f} ms")
-    text.append(f"  t {now_s:6.1f} s")
-    if view.outcome is not None:
-        text.append(f"  mission {view.outcome.upper()}", style="bold green" if view.outcome == "success" else "bold yellow")
+    else:
+        text.append(" waiting for the search")
     if notice:
-        text.append(f"  {notice}", style="bold red reverse")
+        text.append("  ")
+        text.append(notice, style="bold red reverse")
     return text
 
 
+WATCHED_KINDS = (
+    "collision", "battery_critical", "battery_low", "link_lost", "link_degraded", "failsafe", "driver_fault",
+    "pose_stale", "geofence_breach", "separation_warning",
+)  # fmt: skip
+"""Event kinds counted in red on the safety lines once there is one, most urgent first."""
+
+
 def counters_text(view: OperatorView) -> Text:
-    """Supervisor interventions per rule, and the events that need attention, since the start."""
+    """Two lines: supervisor interventions per rule; the swarm's link errors (malformed, truncated,
+    unknown, lost) and the count of each event kind that needs attention, since the start."""
     text = Text(no_wrap=True, overflow="ellipsis")
     text.append(" safety ", style="reverse")
     rules = ", ".join(f"{rule} {count}" for rule, count in sorted(view.interventions.items())) or "no interventions"
-    text.append(f" {rules}")
-    watched = ("collision", "failsafe", "driver_fault", "link_lost", "pose_stale", "geofence_breach", "separation_warning")
-    alarms = [f"{kind} {view.event_counts[kind]}" for kind in watched if view.event_counts[kind]]
+    text.append(f" {rules}\n")
+    text.append(" link   ", style="reverse")
+    for counter, count in view.link_totals.items():
+        text.append(f" {counter.value} ")
+        text.append(str(count), style="bold red" if count else "")
+    alarms = [f"{kind} {view.event_counts[kind]}" for kind in WATCHED_KINDS if view.event_counts[kind]]
     if alarms:
         text.append("   " + ", ".join(alarms), style="bold red")
     return text
 
 
 def log_text(line: LogLine) -> Text:
+    """One log line: time, vehicle, the text in its level's colour; an alarm marked ``ALARM``."""
     text = Text(no_wrap=True, overflow="ellipsis")
     text.append(f"{line.time_s:7.2f} ", style="dim")
+    if line.alarm:
+        text.append("ALARM", style=f"{LEVEL_STYLES[line.level]} reverse".strip())
+        text.append(" ")
     if line.vehicle_id:
         text.append(f"{line.vehicle_id}: ", style="bold")
     text.append(line.text, style=LEVEL_STYLES[line.level])
@@ -98,13 +122,13 @@ class OperatorApp(App[RunSummary | None]):
     """Vehicles, map, log and the operator's keys for one mission."""
 
     TITLE = "FlySafe GCS"
-    CSS = """
-    #status { height: 1; }
-    #counters { height: 1; }
-    #middle { height: 1fr; }
-    #vehicles { width: 80; max-width: 75%; height: 1fr; }
-    #map { width: 1fr; height: 1fr; min-width: 16; }
-    #log { height: 12; border-top: solid $accent; }
+    CSS = f"""
+    #status {{ height: 2; }}
+    #counters {{ height: 2; }}
+    #middle {{ height: 1fr; }}
+    #vehicles {{ width: {TABLE_WIDTH + 1}; height: 1fr; }}
+    #map {{ width: 1fr; height: 1fr; min-width: 12; }}
+    #log {{ height: 12; max-height: 40%; border-top: solid $accent; }}
     """
     BINDINGS: ClassVar[list[Binding]] = [
         Binding("l", "land_all", "land all"),
@@ -131,6 +155,7 @@ class OperatorApp(App[RunSummary | None]):
         self.mission = mission
         self.mission_task = mission_task
         self.view = OperatorView(mission.vehicle_ids)
+        self.thresholds = HealthThresholds.of_mission(mission.config)
         self.view.attach(mission)
         self._drawn_version = -1
         self._drawn_line = 0
@@ -139,6 +164,7 @@ class OperatorApp(App[RunSummary | None]):
         self._notice = ""
         self._restore_logging = lambda: None
         self._refreshes = 0
+        self._unmounted = False
         self.heavy_every = heavy_redraw_every(len(mission.vehicle_ids))
 
     # -- layout ---------------------------------------------------------------
@@ -159,6 +185,8 @@ class OperatorApp(App[RunSummary | None]):
         self.refresh_view(everything=True)
 
     def on_unmount(self) -> None:
+        self._unmounted = True  # a mission that outlives the UI draws nothing
+        self.mission_task.remove_done_callback(self._mission_ended)
         self._restore_logging()
         self.view.detach()
 
@@ -190,9 +218,10 @@ class OperatorApp(App[RunSummary | None]):
         table = self.query_one("#vehicles", VehicleTable)
         vehicle_ids = self.view.vehicle_ids
         states = self.view.states
-        table.extend([cells_of(index, states.get(vehicle_ids[index]), now_s) for index in range(table.row_count, len(vehicle_ids))])
+        thresholds = self.thresholds
+        table.extend([cells_of(index, states.get(vehicle_ids[index]), now_s, thresholds) for index in range(table.row_count, len(vehicle_ids))])
         for index in table.visible_rows():
-            table.set_row(index, cells_of(index, states.get(vehicle_ids[index]), now_s))
+            table.set_row(index, cells_of(index, states.get(vehicle_ids[index]), now_s, thresholds))
 
     def _draw_map(self) -> None:
         widget = self.query_one("#map", Static)
@@ -226,7 +255,7 @@ class OperatorApp(App[RunSummary | None]):
         now = time.monotonic()
         if self._emergency_armed_at is None or now - self._emergency_armed_at > EMERGENCY_CONFIRM_S:
             self._emergency_armed_at = now
-            self._notice = f"EMERGENCY STOP: press e again within {EMERGENCY_CONFIRM_S:g} s to cut every motor"
+            self._notice = f"EMERGENCY STOP: e again within {EMERGENCY_CONFIRM_S:g} s"
             self.set_timer(EMERGENCY_CONFIRM_S, self._disarm_emergency)
             self.refresh_view(everything=True)
             return
@@ -248,7 +277,7 @@ class OperatorApp(App[RunSummary | None]):
             return
         if not self._quitting:
             self._quitting = True
-            self._notice = "landing everything; closing when the mission has ended"
+            self._notice = "landing all; closing after the landing"
             self.mission.request_abort("operator: quit")
             self.view.note(self.mission.clock.now_s(), Level.WARNING, "operator: quit (landing first)")
             self.refresh_view(everything=True)
@@ -257,6 +286,8 @@ class OperatorApp(App[RunSummary | None]):
         self.action_safe_quit()
 
     def _mission_ended(self, task: asyncio.Task) -> None:
+        if self._unmounted:  # the callback was already queued when the UI went away
+            return
         summary = self._summary()
         now_s = self.mission.clock.now_s()
         if summary is None:

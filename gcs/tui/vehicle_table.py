@@ -20,39 +20,40 @@ from textual.strip import Strip
 
 from drivers.state import VehicleState
 from gcs.tui.arena_map import STYLE_OF_STATE, labels_of
+from gcs.tui.health import HealthThresholds, battery_cell, link_cell
 
 COLUMNS = ("#", "vehicle", "state", "link", "x m", "y m", "z m", "m/s", "battery", "age s")
-WIDTHS = (2, 10, 10, 4, 6, 6, 6, 5, 7, 5)
-RIGHT_ALIGNED = frozenset({"x m", "y m", "z m", "m/s", "battery", "age s"})
-LINK_TEXT = {"connected": ("ok", ""), "connecting": ("…", "yellow"), "lost": ("LOST", "bold red reverse"), "disconnected": ("–", "dim")}
+WIDTHS = (1, 7, 8, 8, 5, 5, 5, 4, 9, 4)
+RIGHT_ALIGNED = frozenset({"link", "x m", "y m", "z m", "m/s", "battery", "age s"})
+TABLE_WIDTH = sum(WIDTHS) + len(WIDTHS) - 1
+"""Characters of one line: every column, one space apart (the table fits beside the map at 80 columns)."""
+STATE_TEXT = {"taking_off": "takeoff"}
+"""Flight states whose name is longer than the state column."""
 STALE_AGE_S = 1.0
 """Telemetry older than this shows its age in red."""
 _CONSOLE = Console(width=200, color_system="truecolor", legacy_windows=False)
+_DEFAULT_THRESHOLDS = HealthThresholds()
 
 
-def cells_of(index: int, state: VehicleState | None, now_s: float) -> list[tuple[str, str]]:
-    """The (text, style) of every column of one vehicle's line."""
+def cells_of(index: int, state: VehicleState | None, now_s: float, thresholds: HealthThresholds = _DEFAULT_THRESHOLDS) -> list[tuple[str, str]]:
+    """The (text, style) of every column of one vehicle's line; battery and link coloured by ``thresholds``."""
     label = str(labels_of(np.array([index]))[0])
     if state is None:
-        return [(label, ""), ("", ""), ("no telemetry", "dim")] + [("", "")] * (len(COLUMNS) - 3)
+        return [(label, ""), ("", ""), ("no data", "dim")] + [("", "")] * (len(COLUMNS) - 3)
     position = [f"{value:.2f}" if math.isfinite(value) else "–" for value in state.position_m]
     speed = float(np.linalg.norm(state.velocity_mps))
-    if math.isfinite(state.battery_fraction):
-        battery = f"{100.0 * state.battery_fraction:.0f} %"
-    else:
-        battery = f"{state.battery_v:.2f} V" if math.isfinite(state.battery_v) else "–"
-    link, link_style = LINK_TEXT[state.link_state.value]
     age_s = state.age_s(now_s)
+    flight_state = state.flight_state.value
     return [
         (label, ""),
         (state.vehicle_id, "bold"),
-        (state.flight_state.value, STYLE_OF_STATE.get(state.flight_state.value, "")),
-        (link, link_style),
+        (STATE_TEXT.get(flight_state, flight_state), STYLE_OF_STATE.get(flight_state, "")),
+        link_cell(state, thresholds),
         (position[0], ""),
         (position[1], ""),
         (position[2], ""),
-        (f"{speed:.2f}", ""),
-        (battery, ""),
+        (f"{speed:.2f}" if math.isfinite(speed) else "–", ""),
+        battery_cell(state, thresholds),
         (f"{min(max(age_s, 0.0), 99.9):.1f}", "bold red" if age_s > STALE_AGE_S else ""),
     ]
 
@@ -60,10 +61,12 @@ def cells_of(index: int, state: VehicleState | None, now_s: float) -> list[tuple
 def line_text(cells: list[tuple[str, str]]) -> Text:
     """Cells laid out in their columns, one space apart."""
     text = Text(no_wrap=True, overflow="crop")
-    for (value, style), column, width in zip(cells, COLUMNS, WIDTHS):
+    for number, ((value, style), column, width) in enumerate(zip(cells, COLUMNS, WIDTHS)):
         value = value[:width]
         padded = value.rjust(width) if column in RIGHT_ALIGNED else value.ljust(width)
-        text.append(padded + " ", style=style or None)
+        text.append(padded, style=style or None)
+        if number < len(WIDTHS) - 1:
+            text.append(" ")
     return text
 
 
@@ -79,7 +82,7 @@ class VehicleTable(ScrollView):
     """A header and one line per vehicle; only the lines on screen are drawn."""
 
     DEFAULT_CSS = """
-    VehicleTable { height: 1fr; }
+    VehicleTable { height: 1fr; scrollbar-size-vertical: 1; }
     """
 
     def __init__(self, *, id: str | None = None) -> None:
@@ -87,7 +90,7 @@ class VehicleTable(ScrollView):
         self._header = strip_of(header_text())
         self._lines: list[Strip | None] = []  # None: drawn when it first comes on screen
         self._cells: list[tuple[tuple[str, str], ...]] = []
-        self._width = sum(WIDTHS) + len(WIDTHS)
+        self._width = TABLE_WIDTH
 
     @property
     def row_count(self) -> int:

@@ -11,14 +11,18 @@ needs attention, and the supervisor's routine work folded. Setpoint shaping
 (separation guard, geofence, downdraft) make at most one line per rule and
 tick, naming the first few vehicles; any other kind writes at most
 :data:`LINES_PER_KIND` lines a tick (or a phase, before the search) and then
-one line saying how many more there were.
+one line saying how many more there were. Battery and link-health alarms
+(:data:`UNFOLDED_KINDS`) are never folded: each writes its own line.
+
+The view also sums every vehicle's link error counters over the swarm
+(:attr:`OperatorView.link_totals`), in O(1) per state.
 """
 
 from __future__ import annotations
 
 import collections
 import enum
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
 from drivers.events import (
@@ -29,7 +33,7 @@ from drivers.events import (
     Severity,
     VehicleMessage,
 )
-from drivers.state import LinkState, VehicleState
+from drivers.state import LinkCounter, LinkState, VehicleState
 from gcs.events import Collision, DriverFault, GoalFound, MissionEnded, PhaseChanged
 from gcs.mission.progress import MissionProgress
 from gcs.safety.events import (
@@ -59,6 +63,17 @@ class Level(enum.IntEnum):
     ERROR = 3
 
 
+UNFOLDED_KINDS = {
+    "battery_low": Level.WARNING,
+    "battery_critical": Level.ERROR,
+    "link_degraded": Level.WARNING,
+    "link_recovered": Level.GOOD,
+}
+"""Event kinds (matched by ``kind``) that always write their line, at this level."""
+ALARM_KINDS = frozenset({"battery_low", "battery_critical", "link_degraded"})
+"""Kinds whose lines are marked as alarms."""
+
+
 @dataclass(frozen=True)
 class LogLine:
     """One line of the operator's log; ``number`` counts every line ever written."""
@@ -68,6 +83,7 @@ class LogLine:
     level: Level
     vehicle_id: str | None
     text: str
+    alarm: bool = False
 
 
 _ERRORS = (Collision, DriverFault, LinkLostEvent)
@@ -76,6 +92,8 @@ _WARNINGS = (FailsafeTriggered, GeofenceBreach, SeparationWarning, PoseStale, Ma
 
 def level_of(event: Event) -> Level:
     """The log level of an event (what it asks of the operator)."""
+    if event.kind in UNFOLDED_KINDS:
+        return UNFOLDED_KINDS[event.kind]
     if isinstance(event, _ERRORS):
         return Level.ERROR
     if isinstance(event, _WARNINGS):
@@ -121,6 +139,7 @@ class OperatorView:
         self.goals_found = 0
         self.event_counts: collections.Counter[str] = collections.Counter()
         self.interventions: collections.Counter[str] = collections.Counter()
+        self.link_totals: dict[LinkCounter, int] = dict.fromkeys(LinkCounter, 0)
         self.lines: collections.deque[LogLine] = collections.deque(maxlen=log_lines)
         self.version = 0
         self._line_count = 0
@@ -149,7 +168,10 @@ class OperatorView:
     def on_state(self, state: VehicleState) -> None:
         """A vehicle's new state (called for every telemetry update: keep it O(1))."""
         vehicle_id = state.vehicle_id
+        previous = self.states.get(vehicle_id)
         self.states[vehicle_id] = state
+        if state.link_counters or (previous is not None and previous.link_counters):
+            self._count_link_errors(previous.link_counters if previous is not None else {}, state.link_counters)
         versions = self.state_versions
         if vehicle_id in versions:
             versions[vehicle_id] += 1
@@ -158,9 +180,19 @@ class OperatorView:
             self.vehicle_ids += (vehicle_id,)
         self.version += 1
 
+    def _count_link_errors(self, before: Mapping[LinkCounter, int], after: Mapping[LinkCounter, int]) -> None:
+        """Add a vehicle's new link errors to the swarm's totals; a counter that went down restarted (a reconnect)."""
+        totals = self.link_totals
+        for counter, count in after.items():
+            old = before.get(counter, 0)
+            totals[counter] = totals.get(counter, 0) + (count - old if count >= old else count)
+
     def on_event(self, event: Event) -> None:
         self.event_counts[event.kind] += 1
         self.version += 1
+        if event.kind in UNFOLDED_KINDS:  # battery and link health: never folded
+            self._write(event.time_s, UNFOLDED_KINDS[event.kind], event.vehicle_id, event.reason, alarm=event.kind in ALARM_KINDS)
+            return
         if isinstance(event, SafetyIntervention):
             self.interventions[event.rule] += 1
             if event.rule not in SHAPING_RULES and event.vehicle_id is not None:
@@ -210,6 +242,6 @@ class OperatorView:
     def last_line_number(self) -> int:
         return self._line_count
 
-    def _write(self, time_s: float, level: Level, vehicle_id: str | None, text: str) -> None:
+    def _write(self, time_s: float, level: Level, vehicle_id: str | None, text: str, *, alarm: bool = False) -> None:
         self._line_count += 1
-        self.lines.append(LogLine(self._line_count, time_s, level, vehicle_id, text))
+        self.lines.append(LogLine(self._line_count, time_s, level, vehicle_id, text, alarm))

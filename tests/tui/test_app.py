@@ -100,7 +100,7 @@ async def test_emergency_stop_needs_a_second_press() -> None:
         step = app.view.progress.step
         await until(pilot, lambda: app.view.progress.step >= step + 5, "the search going on")
         assert not app.mission_task.done(), "one press stops nothing"
-        assert "press e again" in str(app.query_one("#status", Static).render())
+        assert "e again within 3 s" in str(app.query_one("#status", Static).render())
         await pilot.press("e")
         await until(pilot, app.mission_task.done, "the mission's end")
     summary = await app.finish()
