@@ -22,9 +22,9 @@ from drivers.state import VehicleState
 from gcs.tui.arena_map import STYLE_OF_STATE, labels_of
 from gcs.tui.health import HealthThresholds, battery_cell, link_cell
 
-COLUMNS = ("#", "vehicle", "state", "link", "x m", "y m", "z m", "m/s", "battery", "age s")
+COLUMNS = ("#", "vehicle", "state", "link", "x m", "y m", "z m", "m/s", "battery", "age")
 WIDTHS = (1, 7, 8, 8, 5, 5, 5, 4, 9, 4)
-RIGHT_ALIGNED = frozenset({"link", "x m", "y m", "z m", "m/s", "battery", "age s"})
+RIGHT_ALIGNED = frozenset({"link", "x m", "y m", "z m", "m/s", "battery", "age"})
 TABLE_WIDTH = sum(WIDTHS) + len(WIDTHS) - 1
 """Characters of one line: every column, one space apart (the table fits beside the map at 80 columns)."""
 STATE_TEXT = {"taking_off": "takeoff"}

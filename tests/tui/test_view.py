@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import ClassVar
+
 import numpy as np
 
-from drivers.events import FailsafeTriggered, LinkChanged, Severity, VehicleMessage
-from drivers.state import FlightState, LinkState, VehicleState
+from drivers.events import Event, FailsafeTriggered, LinkChanged, Severity, VehicleMessage
+from drivers.state import FlightState, LinkCounter, LinkState, VehicleState
 from gcs.events import Collision, GoalFound, MissionEnded, PhaseChanged
 from gcs.mission.progress import MissionProgress, interventions_by_rule
 from gcs.safety.events import SafetyIntervention
@@ -108,3 +111,56 @@ def test_a_flood_of_one_kind_is_folded_after_a_few_lines_per_tick():
     assert texts[LINES_PER_KIND:] == [f"command: {40 - LINES_PER_KIND} more", "phase takeoff"]
     view.on_event(CommandEvent(3.0, "v0", "reached", command="takeoff", outcome="reached"))
     assert view.lines[-1].text == "reached", "a new phase starts counting afresh"
+
+
+@dataclass(frozen=True)
+class BatteryLowLike(Event):
+    """Stands for the supervisor's battery event: the view matches on ``kind`` alone."""
+
+    kind: ClassVar[str] = "battery_low"
+
+
+@dataclass(frozen=True)
+class BatteryCriticalLike(Event):
+    kind: ClassVar[str] = "battery_critical"
+
+
+@dataclass(frozen=True)
+class LinkDegradedLike(Event):
+    kind: ClassVar[str] = "link_degraded"
+
+
+@dataclass(frozen=True)
+class LinkRecoveredLike(Event):
+    kind: ClassVar[str] = "link_recovered"
+
+
+def test_battery_and_link_alarms_are_never_folded():
+    ids = [f"v{index}" for index in range(40)]
+    view = OperatorView(ids)
+    for vehicle_id in ids:
+        view.on_event(BatteryLowLike(1.0, vehicle_id, f"{vehicle_id} battery low: 3.45 V per cell"))
+    assert len(view.lines) == 40, "every vehicle's alarm has its line"
+    view.on_event(BatteryCriticalLike(1.1, "v3", "v3 battery critical: 3.2 V per cell"))
+    view.on_event(LinkDegradedLike(1.2, "v4", "v4 link quality 0.30 for 1.0 s"))
+    view.on_event(LinkRecoveredLike(2.0, "v4", "v4 link quality 0.95"))
+    view.on_progress(progress(1, time_s=2.0))
+    lines = list(view.lines)
+    assert len(lines) == 43 and not any("more" in line.text for line in lines)
+    assert [(line.level, line.alarm) for line in lines[-3:]] == [(Level.ERROR, True), (Level.WARNING, True), (Level.GOOD, False)]
+    assert all(line.level is Level.WARNING and line.alarm for line in lines[:40])
+    assert view.event_counts["battery_low"] == 40 and view.event_counts["link_recovered"] == 1
+    assert level_of(BatteryCriticalLike(1.0, "a", "x")) is Level.ERROR
+
+
+def test_link_errors_are_summed_over_the_swarm_across_reconnects():
+    view = OperatorView(["a", "b"])
+    view.on_state(VehicleState("a", 1.0, link_counters={LinkCounter.MALFORMED: 2, LinkCounter.LOST: 5}))
+    view.on_state(VehicleState("b", 1.0, link_counters={LinkCounter.TRUNCATED: 1, LinkCounter.LOST: 1}))
+    view.on_state(VehicleState("a", 1.1, link_counters={LinkCounter.MALFORMED: 3, LinkCounter.LOST: 5}))
+    assert view.link_totals == {LinkCounter.MALFORMED: 3, LinkCounter.TRUNCATED: 1, LinkCounter.UNKNOWN: 0, LinkCounter.LOST: 6}
+    view.on_state(VehicleState("a", 2.0, link_counters={LinkCounter.LOST: 2}))  # reconnected: its totals start again
+    view.on_state(VehicleState("b", 2.0))  # a state with no counters takes nothing away
+    assert view.link_totals == {LinkCounter.MALFORMED: 3, LinkCounter.TRUNCATED: 1, LinkCounter.UNKNOWN: 0, LinkCounter.LOST: 8}
+    view.on_state(VehicleState("b", 2.1, link_counters={LinkCounter.UNKNOWN: 4}))
+    assert view.link_totals[LinkCounter.UNKNOWN] == 4
