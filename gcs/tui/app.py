@@ -89,8 +89,8 @@ WATCHED_KINDS = (
 
 
 def counters_text(view: OperatorView) -> Text:
-    """Two lines: supervisor interventions per rule; the swarm's link errors (malformed, truncated,
-    unknown, lost) and the count of each event kind that needs attention, since the start."""
+    """Three lines, since the start: supervisor interventions per rule; the swarm's link errors
+    (malformed, truncated, unknown, lost); the count of each event kind that needs attention."""
     text = Text(no_wrap=True, overflow="ellipsis")
     text.append(" safety ", style="reverse")
     rules = ", ".join(f"{rule} {count}" for rule, count in sorted(view.interventions.items())) or "no interventions"
@@ -99,9 +99,10 @@ def counters_text(view: OperatorView) -> Text:
     for counter, count in view.link_totals.items():
         text.append(f" {counter.value} ")
         text.append(str(count), style="bold red" if count else "")
+    text.append("\n")
+    text.append(" alarms ", style="reverse")
     alarms = [f"{kind} {view.event_counts[kind]}" for kind in WATCHED_KINDS if view.event_counts[kind]]
-    if alarms:
-        text.append("   " + ", ".join(alarms), style="bold red")
+    text.append(" " + ", ".join(alarms) if alarms else " none", style="bold red" if alarms else "")
     return text
 
 
@@ -124,7 +125,7 @@ class OperatorApp(App[RunSummary | None]):
     TITLE = "FlySafe GCS"
     CSS = f"""
     #status {{ height: 2; }}
-    #counters {{ height: 2; }}
+    #counters {{ height: 3; }}
     #middle {{ height: 1fr; }}
     #vehicles {{ width: {TABLE_WIDTH + 1}; height: 1fr; }}
     #map {{ width: 1fr; height: 1fr; min-width: 12; }}

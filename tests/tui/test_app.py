@@ -7,11 +7,15 @@ the machine allows; the UI runs headless at a fixed terminal size.
 from __future__ import annotations
 
 import asyncio
+import math
+from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 from textual.widgets import RichLog, Static
 
-from drivers.state import FlightState, VehicleState
+from drivers.events import Event
+from drivers.state import FlightState, LinkCounter, LinkState, VehicleState
 from gcs.config.loader import load_mission
 from gcs.mission import Mission
 from gcs.tui.app import OperatorApp
@@ -55,8 +59,9 @@ async def test_a_whole_mission_shows_vehicles_goals_and_the_summary() -> None:
     app = OperatorApp.for_mission(mission)
     async with app.run_test(size=SIZE) as pilot:
         await until(pilot, app.mission_task.done, "the mission's end")
-        await pilot.pause(0.3)  # one refresh after the end
+        await until(pilot, lambda: any("crashes" in line for line in log_lines(app)), "the summary in the log")
         table = app.query_one("#vehicles", VehicleTable)
+        await until(pilot, lambda: all(table.row_cells(index)[2][0] == "landed" for index in range(5)), "the landed states drawn")
         assert table.row_count == 5
         rows = [table.row_cells(index) for index in range(5)]
         assert [row[1][0] for row in rows] == list(mission.vehicle_ids)
@@ -70,8 +75,7 @@ async def test_a_whole_mission_shows_vehicles_goals_and_the_summary() -> None:
         assert "accel_limit" in counters
         now_s = mission.clock.now_s()
         app.view.on_state(VehicleState("sim2", now_s - 5.0, flight_state=FlightState.LANDED))  # telemetry that stopped 5 s ago
-        await pilot.pause(0.3)
-        assert table.row_cells(1)[-1] == ("5.0", "bold red")
+        await until(pilot, lambda: table.row_cells(1)[-1] == ("5.0", "bold red"), "the stale age in red")
         await pilot.press("q")
     assert app.return_value is not None and app.return_value.outcome == "success"
     assert (await app.finish()).outcome == "success"
@@ -84,8 +88,7 @@ async def test_l_lands_every_vehicle_during_the_search() -> None:
         await until(pilot, lambda: searching(app), "the search")
         await pilot.press("l")
         await until(pilot, app.mission_task.done, "the landing")
-        await pilot.pause(0.2)
-        assert any("operator: land all" in line for line in log_lines(app))
+        await until(pilot, lambda: any("operator: land all" in line for line in log_lines(app)), "the operator's line in the log")
     summary = await app.finish()
     assert summary.outcome == "aborted"
     assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)
@@ -140,8 +143,106 @@ async def test_warnings_logged_during_the_flight_show_in_the_log_not_on_the_term
     app = OperatorApp.for_mission(mission)
     async with app.run_test(size=SIZE) as pilot:
         logging.getLogger("drivers.test").warning("battery sagging on sim3")
-        await pilot.pause(0.3)
-        assert any("drivers.test: battery sagging on sim3" in line for line in log_lines(app))
+        await until(pilot, lambda: any("drivers.test: battery sagging on sim3" in line for line in log_lines(app)), "the record in the log")
         await until(pilot, app.mission_task.done, "the mission's end")
         await pilot.press("q")
     assert (await app.finish()).outcome == "timeout"
+
+
+SMALL = (80, 24)
+
+
+def screen_lines(app: OperatorApp) -> list[str]:
+    """The terminal's text as drawn now, one string per row."""
+    return [strip.text for strip in app.screen._compositor.render_strips()]
+
+
+def shown_in_full(line: str, screen: list[str]) -> bool:
+    """All of ``line`` (right-trimmed) is on one screen row: nothing of it cut off."""
+    return any(line.rstrip() in row for row in screen)
+
+
+@dataclass(frozen=True)
+class BatteryLowLike(Event):
+    kind: ClassVar[str] = "battery_low"
+
+
+@dataclass(frozen=True)
+class LinkDegradedLike(Event):
+    kind: ClassVar[str] = "link_degraded"
+
+
+async def test_at_80x24_every_row_shows_battery_link_and_age_and_the_status_lines_are_whole() -> None:
+    mission = fast_mission(max_steps=20)
+    app = OperatorApp.for_mission(mission)
+    async with app.run_test(size=SMALL) as pilot:
+        await until(pilot, app.mission_task.done, "the mission's end")
+        now_s = mission.clock.now_s()
+        readings = [  # volts (one cell), charge, link quality, loss, pose age
+            (4.05, 0.95, 0.99, 0.01, 0.1),
+            (3.70, 0.60, 0.70, 0.30, 0.4),
+            (3.45, 0.30, 0.30, 0.70, 2.5),
+            (3.25, 0.08, math.nan, math.nan, 7.0),
+            (math.nan, math.nan, 0.95, math.nan, 0.0),
+        ]
+        for index, (volts, charge, quality, loss, age_s) in enumerate(readings):
+            mission.bus.publish_state(
+                VehicleState(
+                    mission.vehicle_ids[index], now_s - age_s, position_m=(1.0, 2.0, 1.5), flight_state=FlightState.FLYING,
+                    link_state=LinkState.LOST if index == 3 else LinkState.CONNECTED, battery_v=volts, battery_fraction=charge,
+                    link_quality=quality, packet_loss=loss, link_counters={LinkCounter.MALFORMED: index, LinkCounter.LOST: 10 * index},
+                )
+            )  # fmt: skip
+        mission.bus.publish_event(BatteryLowLike(now_s, "sim3", "battery low: 3.45 V per cell"))
+        mission.bus.publish_event(LinkDegradedLike(now_s, "sim3", "link quality 0.30 for 1.0 s"))
+        table = app.query_one("#vehicles", VehicleTable)
+        await until(pilot, lambda: table.row_cells(3)[3][0] == "LOST" and "link_degraded 1" in str(app.query_one("#counters", Static).render()), "the new states drawn")
+        await until(pilot, lambda: any("ALARM" in row for row in screen_lines(app)), "the alarms in the log")
+        screen = screen_lines(app)
+        assert len(screen) == 24 and all(len(row) == 80 for row in screen)
+        rows = [table.row_cells(index) for index in table.visible_rows()]
+        assert len(rows) == 5
+        assert [(cells[3], cells[8], cells[9]) for cells in rows] == [
+            (("99% 1%", "green"), ("4.05V 95%", "green"), ("0.1", "")),
+            (("70% 30%", "yellow"), ("3.70V 60%", "yellow"), ("0.4", "")),
+            (("30% 70%", "bold red"), ("3.45V 30%", "red"), ("2.5", "bold red")),
+            (("LOST", "bold red reverse"), ("3.25V 8%", "bold red"), ("7.0", "bold red")),
+            (("95%", "green"), ("–", "dim"), ("0.0", "")),
+        ]
+        for cells in rows:
+            vehicle, link, battery, age = cells[1][0], cells[3][0], cells[8][0], cells[9][0]
+            row = next(row for row in screen if f" {vehicle} " in row)
+            assert f"{link:>8} " in row and f"{battery:>9} {age:>4}" in row, row
+        for line in str(app.query_one("#status", Static).render()).splitlines():
+            assert shown_in_full(line, screen), line
+        counters = str(app.query_one("#counters", Static).render()).splitlines()
+        assert "malformed 10 truncated 0 unknown 0 lost 100" in counters[1]
+        for line in counters:
+            assert shown_in_full(line, screen), line
+        alarms = [row for row in screen if "ALARM" in row]
+        assert any("sim3: battery low: 3.45 V per cell" in row for row in alarms)
+        assert any("sim3: link quality 0.30 for 1.0 s" in row for row in alarms)
+        await pilot.press("q")
+    assert (await app.finish()).outcome == "timeout"
+
+
+async def test_at_80x24_the_emergency_notice_fits_on_the_status_lines_during_the_search() -> None:
+    mission = fast_mission(endless=True)
+    app = OperatorApp.for_mission(mission)
+    async with app.run_test(size=SMALL) as pilot:
+        await until(pilot, lambda: searching(app), "the search")
+        await pilot.press("e")
+        await until(pilot, lambda: "e again within 3 s" in " ".join(screen_lines(app)), "the notice on screen")
+        screen = screen_lines(app)
+        status = screen[:2]
+        assert "phase SEARCH" in status[0] and " step " in status[0] and " t " in status[0]
+        assert "best" in status[1] and "min sep" in status[1] and "tick" in status[1] and status[1].rstrip().endswith("EMERGENCY STOP: e again within 3 s")
+        table = app.query_one("#vehicles", VehicleTable)
+        for index in table.visible_rows():
+            cells = table.row_cells(index)
+            row = next(row for row in screen if f" {cells[1][0]} " in row)
+            assert "V " in cells[8][0] and cells[8][0].endswith("%"), "the simulated battery gives volts and charge"
+            assert f"{cells[8][0]:>9} {cells[9][0]:>4}" in row, row
+        await pilot.press("e")
+        await until(pilot, app.mission_task.done, "the mission's end")
+    assert (await app.finish()).outcome == "aborted"
