@@ -24,11 +24,13 @@ def _configure_logging(verbosity: int) -> None:
     logging.basicConfig(level=max(logging.DEBUG, level), format="%(asctime)s %(levelname)-7s %(name)s: %(message)s")
 
 
-def _load(path: str):
-    from gcs.config.loader import MissionFileError, load_mission
+def _load(path: str, *, fast: bool = False):
+    """The mission at ``path``, dry-run as ``flysafe validate`` does, or None after printing every problem."""
+    from gcs.config.dry_run import load_checked_mission
+    from gcs.config.loader import MissionFileError
 
     try:
-        return load_mission(path)
+        return load_checked_mission(path, fast=fast)
     except MissionFileError as error:
         print(f"error: {error}", file=sys.stderr)
         for problem in error.problems:
@@ -38,15 +40,8 @@ def _load(path: str):
 
 def _cmd_validate(args: argparse.Namespace) -> int:
     """The dry run (:func:`gcs.config.dry_run.load_checked_mission`): every problem, or ok."""
-    from gcs.config.dry_run import load_checked_mission
-    from gcs.config.loader import MissionFileError
-
-    try:
-        config = load_checked_mission(args.mission, fast=args.fast)
-    except MissionFileError as error:
-        print(f"error: {error}", file=sys.stderr)
-        for problem in error.problems:
-            print(f"  {problem}", file=sys.stderr)
+    config = _load(args.mission, fast=args.fast)
+    if config is None:
         return EXIT_BAD_INPUT
     print(f"{args.mission}: ok ({len(config.vehicles)} vehicles, {len(config.goals.positions_m)} goals, {config.algorithm.name.value})")
     return EXIT_OK
@@ -89,7 +84,7 @@ def _build_mission(args: argparse.Namespace, **options):
     """The mission of ``args.mission``, or None after printing why it cannot be built."""
     from gcs.mission import Mission, MissionSetupError
 
-    config = _load(args.mission)
+    config = _load(args.mission, fast=bool(options.get("fast")))
     if config is None:
         return None
     try:

@@ -42,6 +42,7 @@ from drivers.state import FlightState, LinkState
 from gcs.bus import Fanout, TelemetryBus
 from gcs.config.models import MissionConfig
 from gcs.events import Collision, DriverFault, GoalFound, MissionEnded, PhaseChanged
+from gcs.log.errors import FlightLogError
 from gcs.log.path import expand_log_path
 from gcs.log.records import TickRecord
 from gcs.log.writer import FlightLogWriter
@@ -279,8 +280,8 @@ class Mission:
             return None
         try:
             return FlightLogWriter(self._log_path, self.config)
-        except OSError as error:
-            raise LogUnwritable(f"cannot write the flight log {self._log_path}: {error.strerror or error}") from error
+        except FlightLogError as error:
+            raise LogUnwritable(str(error)) from error
 
     async def run(self) -> RunSummary:
         """Fly the mission and return its summary. Always lands what it armed.

@@ -112,6 +112,12 @@ from gcs.safety.vehicle_rules import VehicleRules
 
 log = logging.getLogger(__name__)
 
+INTERVENTION_TOLERANCE_MPS = 1e-9
+"""A rule counts as having changed a setpoint only when it moved it by more than this.
+A setpoint the algorithm already clipped to the speed limit can come out one
+rounding step (1e-16 m/s) longer or shorter depending on the machine's maths
+library; counting those would make the summary differ between machines."""
+
 GUARD_DISTANCE_FRACTION = 0.5
 """Default guard distance ``d_min`` as a fraction of ``separation_m``."""
 GUARD_DECEL_FRACTION = 1.0
@@ -300,7 +306,7 @@ class Supervisor:
         setpoints = np.where(steered[:, None], stages.setpoints_mps[-1], 0.0)
         counts = dict(state.intervention_counts)
         for rule, before, after in zip(self.rules, stages.setpoints_mps[:-1], stages.setpoints_mps[1:], strict=True):
-            changed = steered & np.any(before != after, axis=1)
+            changed = steered & np.any(np.abs(before - after) > INTERVENTION_TOLERANCE_MPS, axis=1)
             counts[rule] = counts.get(rule, 0) + int(changed.sum())
             events.extend(self._intervention_events(rule, changed, before, after, ids, time_s))
 

@@ -43,33 +43,36 @@ def test_preflight_fails_with_exit_code_1_naming_vehicle_and_reason(monkeypatch,
 def test_an_unwritable_log_path_is_one_line_and_exit_code_2(capsys):
     assert main(["run", str(EXAMPLE), "--fast", "--log", "/proc/flysafe/x.mcap"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("error: cannot write the flight log /proc/flysafe/x.mcap")
+    assert len(err) == 1 and err[0].startswith("error: /proc/flysafe/x.mcap: cannot create the flight log")
 
 
 def _start_real_time_mission(log_path: Path) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     return subprocess.Popen(
-        [sys.executable, "-m", "gcs.cli", "run", str(EXAMPLE), "--log", str(log_path)],
+        [sys.executable, "-m", "gcs.cli", "-v", "run", str(EXAMPLE), "--log", str(log_path)],
         cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
 
 
-def _wait_for_search(log_path: Path, process: subprocess.Popen, timeout_s: float = 60.0) -> None:
-    """Until the mission's log exists and some time has passed in flight (bounded)."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and process.poll() is None:
-        if log_path.exists() and log_path.stat().st_size > 2_000:
-            return
-        time.sleep(0.1)
+def _wait_for_search(process: subprocess.Popen) -> list[str]:
+    """Read the mission's log lines (``-v``: one per phase) until the search has begun; the lines read."""
+    lines = []
+    for line in process.stderr:
+        lines.append(line)
+        if "phase search" in line:
+            break
+    return lines
 
 
 def test_sigterm_lands_everything_and_writes_the_summary(tmp_path):
     log_path = tmp_path / "terminated.mcap"
     process = _start_real_time_mission(log_path)
     try:
-        _wait_for_search(log_path, process)
+        before = _wait_for_search(process)
+        time.sleep(1.0)
         process.send_signal(signal.SIGTERM)
         out, err = process.communicate(timeout=90)
+        err = "".join(before) + err
     finally:
         process.kill()
     assert process.returncode == 1, err
@@ -84,12 +87,13 @@ def test_a_lone_second_ctrl_c_much_later_is_another_land_all_not_an_emergency_st
     log_path = tmp_path / "interrupted.mcap"
     process = _start_real_time_mission(log_path)
     try:
-        _wait_for_search(log_path, process)
+        before = _wait_for_search(process)
         process.send_signal(signal.SIGINT)
         time.sleep(3.5)
         if process.poll() is None:
             process.send_signal(signal.SIGINT)
         out, err = process.communicate(timeout=90)
+        err = "".join(before) + err
     finally:
         process.kill()
     assert "EMERGENCY STOP" not in err.replace("for EMERGENCY STOP", "")

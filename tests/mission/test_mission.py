@@ -39,11 +39,11 @@ async def test_the_paper_search_finds_both_goals_with_no_crash(tmp_path):
     assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)
     flight_log = read_flight_log(log_path)
     assert flight_log.complete
-    assert len(flight_log.ticks) == summary.steps
+    assert sum(tick.phase == "search" for tick in flight_log.ticks) == summary.steps
     assert flight_log.summary["outcome"] == "success"
     kinds = {event["kind"] for event in flight_log.events}
     assert {"phase", "goal_found", "mission_ended"} <= kinds
-    tick = flight_log.ticks[-1]
+    tick = [tick for tick in flight_log.ticks if tick.phase == "search"][-1]
     assert tick.positions_m.shape == (5, 3) and np.all(np.isfinite(tick.positions_m))
     assert tick.goal_index == 1
 

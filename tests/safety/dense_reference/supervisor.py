@@ -53,6 +53,7 @@ from drivers.events import Event
 from gcs.config.models import ArenaConfig, BreachAction, SafetyConfig
 from gcs.safety.commands import Command, OperatorMode
 from gcs.safety.errors import SafetyInputError, SafetySetupError
+from gcs.safety.supervisor import INTERVENTION_TOLERANCE_MPS
 from gcs.safety.events import (
     GeofenceBreach,
     OperatorAction,
@@ -192,7 +193,7 @@ class Supervisor:
         setpoints = np.where(steered[:, None], stages[-1], 0.0)
         counts = dict(state.intervention_counts)
         for rule, before, after in zip(RULES, stages[:-1], stages[1:]):
-            changed = steered & np.any(before != after, axis=1)
+            changed = steered & np.any(np.abs(before - after) > INTERVENTION_TOLERANCE_MPS, axis=1)
             counts[rule] = counts.get(rule, 0) + int(changed.sum())
             events.extend(self._intervention_events(rule, changed, before, after, ids, time_s))
 
