@@ -53,9 +53,14 @@ class Geofence:
     def centre_m(self) -> np.ndarray:
         return (self.low_m + self.high_m) / 2.0
 
-    def outside(self, positions_m: np.ndarray) -> np.ndarray:
-        """``(N,)`` True where a position is outside the fence (NaN positions are not)."""
-        return np.any((positions_m < self.low_m) | (positions_m > self.high_m), axis=-1)
+    def outside(self, positions_m: np.ndarray, *, floor: bool = True) -> np.ndarray:
+        """``(N,)`` True where a position is outside the fence (NaN positions are not).
+
+        ``floor=False`` leaves the floor out: a vehicle taking off or landing
+        passes below it on its way from or to the ground.
+        """
+        low = self.low_m if floor else np.array([self.low_m[0], self.low_m[1], -np.inf])
+        return np.any((positions_m < low) | (positions_m > self.high_m), axis=-1)
 
     def nearest_inside_m(self, positions_m: np.ndarray) -> np.ndarray:
         """The closest point of the fence to every position."""

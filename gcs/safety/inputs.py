@@ -4,7 +4,8 @@
   none: the vehicle then takes part in no pairwise rule);
 * a NaN or negative pose age, or a non-finite position, makes the age count
   from the last valid pose the supervisor saw (``+inf`` if it never saw one);
-  an age of ``+inf`` is a valid way to say "no pose yet". An age a hair below
+  an age of ``+inf`` is a valid way to say "no pose yet", and with it a
+  non-finite position is expected, not malformed. An age a hair below
   zero (down to ``-POSE_AGE_TOLERANCE_S``) is floating-point rounding of
   ``now - stamp`` for a pose stamped this instant: it is taken as zero, while
   a stamp really in the future is refused;
@@ -61,8 +62,9 @@ def clean_inputs(
     velocities = np.where(velocity_ok[:, None], snapshot.velocities_mps, 0.0)
     desired = np.where(desired_ok[:, None], desired_mps, 0.0)
 
-    checks = (("position", position_ok), ("pose_age", age_ok), ("velocity", velocity_ok), ("desired", desired_ok))
-    malformed = ~(position_ok & age_ok & velocity_ok & desired_ok)
+    position_as_said = position_ok | np.isposinf(raw_age)  # no pose yet: no position either
+    checks = (("position", position_as_said), ("pose_age", age_ok), ("velocity", velocity_ok), ("desired", desired_ok))
+    malformed = ~(position_as_said & age_ok & velocity_ok & desired_ok)
     events = tuple(
         MalformedInput(
             time_s,

@@ -410,8 +410,10 @@ class Supervisor:
         its manoeuvre go on". In order: input hygiene; the per-vehicle rules
         (stale pose: HOLD, then LAND; lost link; battery; link quality; the
         pose brake has nothing to brake and is only remembered); the geofence
-        (outside: ``breach_action`` HOLD or LAND, RETURN becoming HOLD since
-        no return setpoint can be sent); downdraft columns
+        without its floor, which every vehicle passes on its way up or down
+        (outside the walls or above the ceiling: ``breach_action`` HOLD or
+        LAND, RETURN becoming HOLD since no return setpoint can be sent);
+        downdraft columns
         (:mod:`gcs.safety.columns`: the vehicle *above* another one's column
         is held, event ``ColumnConflict`` when the hold starts); the
         separation monitor (events only). A latched command is never
@@ -435,7 +437,7 @@ class Supervisor:
         latched = verdict.latched_commands.copy()
 
         watched = airborne & ~verdict.held & known & (latched == Command.FLY)
-        outside = watched & self.fence.outside(positions)
+        outside = watched & self.fence.outside(positions, floor=False)  # they climb from and descend to the ground
         breached = np.where(watched, outside, state.breached)
         action = BreachAction.HOLD if self.safety.breach_action is BreachAction.RETURN else self.safety.breach_action
         events.extend(self._breach_events(outside & ~state.breached, positions, ids, time_s, action))

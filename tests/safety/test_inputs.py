@@ -133,3 +133,11 @@ def test_a_pose_stamped_in_the_future_beyond_the_tolerance_is_still_malformed():
     decision = supervisor.filter(snapshot([[1.0, 1.0, 1.0]], pose_age_s=[-1e-4]), np.zeros((1, 3)), supervisor.initial_state(1))
     (event,) = events_of(decision, "malformed_input")
     assert event.fields == ("pose_age",) and decision.state.dropped_inputs == 1
+
+
+def test_no_pose_yet_is_an_infinite_age_with_no_position_and_is_not_malformed():
+    supervisor = make_supervisor()
+    shot = snapshot([[np.nan, np.nan, np.nan], [np.nan, 1.0, 1.0]], pose_age_s=[np.inf, 0.0], airborne=[False, True])
+    decision = supervisor.filter(shot, np.zeros((2, 3)), supervisor.initial_state(2))
+    assert [event.vehicle_id for event in events_of(decision, "malformed_input")] == ["v1"]  # a fresh age needs a position
+    assert decision.state.dropped_inputs == 1

@@ -103,3 +103,19 @@ def test_watch_refuses_a_snapshot_of_another_swarm():
     supervisor = make_supervisor()
     with pytest.raises(SafetyInputError, match="snapshot has 1 vehicles but the state was made for 2"):
         supervisor.watch(snapshot([[1.0, 1.0, 1.0]]), supervisor.initial_state(2))
+
+
+def test_below_the_fence_floor_is_the_way_up_and_down_but_above_the_ceiling_is_a_breach():
+    supervisor = make_supervisor(floor_m=0.3, ceiling_m=2.0)
+    (decision,) = watch(supervisor, [[[1.0, 1.0, 0.02], [3.0, 3.0, 0.15], [2.0, 2.0, 2.2]]])
+    assert decision.commands.tolist() == [Command.FLY, Command.FLY, Command.HOLD]
+    assert [event.vehicle_id for event in events_of(decision, "geofence_breach")] == ["v2"]
+
+
+def test_the_column_event_names_the_nearest_vehicle_below():
+    supervisor = make_supervisor(downdraft={"radius_m": 0.4, "vertical_m": 1.0})
+    (decision,) = watch(supervisor, [[[1.0, 1.0, 1.8], [1.3, 1.0, 1.0], [1.0, 1.05, 1.2], [1.0, 1.35, 1.5]]])
+    # v1 (0.30 m off), v2 (0.05 m) and v3 (0.35 m) are all in v0's column; v1 in v2's; v2 (0.30 m off) in v3's
+    found = [(event.vehicle_id, event.other_id, round(event.horizontal_m, 6)) for event in events_of(decision, "column_conflict")]
+    assert found == [("v0", "v2", 0.05), ("v2", "v1", round(float(np.hypot(0.3, 0.05)), 6)), ("v3", "v2", 0.3)]
+    assert decision.commands.tolist() == [Command.HOLD, Command.FLY, Command.HOLD, Command.HOLD]  # only the lowest goes on
