@@ -97,6 +97,7 @@ from gcs.safety.events import (
     ColumnConflict,
     GeofenceBreach,
     OperatorAction,
+    PoseStale,
     SafetyIntervention,
     as_vector3,
 )
@@ -409,7 +410,8 @@ class Supervisor:
         that still apply decide each vehicle's command, ``FLY`` meaning "let
         its manoeuvre go on". In order: input hygiene; the per-vehicle rules
         (stale pose: HOLD, then LAND; lost link; battery; link quality; the
-        pose brake has nothing to brake and is only remembered); the geofence
+        pose brake has nothing to brake: no event, and the first
+        :meth:`filter` tick brakes a pose still too old); the geofence
         without its floor, which every vehicle passes on its way up or down
         (outside the walls or above the ceiling: ``breach_action`` HOLD or
         LAND, RETURN becoming HOLD since no return setpoint can be sent);
@@ -433,7 +435,8 @@ class Supervisor:
         airborne = snapshot.airborne
 
         verdict = self.vehicle_rules.update(snapshot, inputs.pose_age_s, state)
-        events.extend(verdict.events)
+        # nothing is streamed, so nothing is braked: no brake event, and a brake still due starts with the next filter tick
+        events.extend(event for event in verdict.events if not (isinstance(event, PoseStale) and event.action == "brake"))
         latched = verdict.latched_commands.copy()
 
         watched = airborne & ~verdict.held & known & (latched == Command.FLY)
@@ -468,7 +471,7 @@ class Supervisor:
             malformed=inputs.malformed,
             dropped_inputs=state.dropped_inputs + dropped,
             column_held=column_held,
-            **verdict.memory,
+            **{**verdict.memory, "pose_braked": np.zeros(count, dtype=bool)},
         )
         zeros.flags.writeable = False
         commands.flags.writeable = False

@@ -119,3 +119,12 @@ def test_the_column_event_names_the_nearest_vehicle_below():
     found = [(event.vehicle_id, event.other_id, round(event.horizontal_m, 6)) for event in events_of(decision, "column_conflict")]
     assert found == [("v0", "v2", 0.05), ("v2", "v1", round(float(np.hypot(0.3, 0.05)), 6)), ("v3", "v2", 0.3)]
     assert decision.commands.tolist() == [Command.HOLD, Command.FLY, Command.HOLD, Command.HOLD]  # only the lowest goes on
+
+
+def test_the_watch_reports_no_brake_and_the_next_filter_tick_brakes_a_pose_still_too_old():
+    supervisor = make_supervisor(pose_brake_s=0.25)
+    (decision,) = watch(supervisor, [[[1.0, 1.0, 1.0]]], pose_age_s=[[0.3]])
+    assert decision.commands.tolist() == [Command.FLY] and decision.events == ()
+    after = supervisor.filter(snapshot([[1.0, 1.0, 1.0]], time_s=0.1, pose_age_s=[0.4]), np.full((1, 3), 0.3), decision.state)
+    assert [event.action for event in events_of(after, "pose_stale")] == ["brake"]
+    np.testing.assert_array_equal(after.setpoints_mps, np.zeros((1, 3)))
