@@ -234,9 +234,9 @@ class Supervisor:
         self.separation = SeparationMonitor(self.separation_m, float(separation_hysteresis_m))
         self.downdraft: DowndraftFilter | None = None
         self.column: Column | None = Column(safety.downdraft.radius_m, safety.downdraft.vertical_m) if safety.downdraft.enabled else None
-        if safety.downdraft.enabled:
+        if self.column is not None:
             self.downdraft = DowndraftFilter(
-                column=Column(safety.downdraft.radius_m, safety.downdraft.vertical_m),
+                column=self.column,
                 period_s=self.period_s,
                 escape_speed_mps=self.escape_speed_mps,
                 max_speed_mps=safety.max_speed_mps,
