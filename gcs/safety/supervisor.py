@@ -97,6 +97,7 @@ from gcs.safety.events import (
     ColumnConflict,
     GeofenceBreach,
     OperatorAction,
+    PoseStale,
     SafetyIntervention,
     as_vector3,
 )
@@ -239,9 +240,9 @@ class Supervisor:
         self.separation = SeparationMonitor(self.separation_m, float(separation_hysteresis_m))
         self.downdraft: DowndraftFilter | None = None
         self.column: Column | None = Column(safety.downdraft.radius_m, safety.downdraft.vertical_m) if safety.downdraft.enabled else None
-        if safety.downdraft.enabled:
+        if self.column is not None:
             self.downdraft = DowndraftFilter(
-                column=Column(safety.downdraft.radius_m, safety.downdraft.vertical_m),
+                column=self.column,
                 period_s=self.period_s,
                 escape_speed_mps=self.escape_speed_mps,
                 max_speed_mps=safety.max_speed_mps,
@@ -415,10 +416,12 @@ class Supervisor:
         that still apply decide each vehicle's command, ``FLY`` meaning "let
         its manoeuvre go on". In order: input hygiene; the per-vehicle rules
         (stale pose: HOLD, then LAND; lost link; battery; link quality; the
-        pose brake has nothing to brake and is only remembered); the geofence
-        (outside its sides or above its top: ``breach_action`` HOLD or LAND,
-        RETURN becoming HOLD since no return setpoint can be sent; below its
-        floor is where every takeoff starts and every landing ends); downdraft columns
+        pose brake has nothing to brake: no event, and the first
+        :meth:`filter` tick brakes a pose still too old); the geofence
+        without its floor, which every vehicle passes on its way up or down
+        (outside the walls or above the ceiling: ``breach_action`` HOLD or
+        LAND, RETURN becoming HOLD since no return setpoint can be sent);
+        downdraft columns
         (:mod:`gcs.safety.columns`: the vehicle *above* another one's column
         is held, event ``ColumnConflict`` when the hold starts); the
         separation monitor (events only). A latched command is never
@@ -438,12 +441,12 @@ class Supervisor:
         airborne = snapshot.airborne
 
         verdict = self.vehicle_rules.update(snapshot, inputs.pose_age_s, state)
-        events.extend(verdict.events)
+        # nothing is streamed, so nothing is braked: no brake event, and a brake still due starts with the next filter tick
+        events.extend(event for event in verdict.events if not (isinstance(event, PoseStale) and event.action == "brake"))
         latched = verdict.latched_commands.copy()
 
         watched = airborne & ~verdict.held & known & (latched == Command.FLY)
-        # a takeoff or a landing passes below the fence floor: only the sides and the top count here
-        outside = watched & (np.any((positions[:, :2] < self.fence.low_m[:2]) | (positions[:, :2] > self.fence.high_m[:2]), axis=-1) | (positions[:, 2] > self.fence.high_m[2]))
+        outside = watched & self.fence.outside(positions, floor=False)  # they climb from and descend to the ground
         breached = np.where(watched, outside, state.breached)
         action = BreachAction.HOLD if self.safety.breach_action is BreachAction.RETURN else self.safety.breach_action
         events.extend(self._breach_events(outside & ~state.breached, positions, ids, time_s, action))
@@ -474,7 +477,7 @@ class Supervisor:
             malformed=inputs.malformed,
             dropped_inputs=state.dropped_inputs + dropped,
             column_held=column_held,
-            **verdict.memory,
+            **{**verdict.memory, "pose_braked": np.zeros(count, dtype=bool)},
         )
         zeros.flags.writeable = False
         commands.flags.writeable = False
