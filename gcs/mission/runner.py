@@ -456,12 +456,15 @@ class Mission:
         self._timer.record_lag(self._schedule.lag_s(now_s))
         telemetry = self.bus.arrays(self.vehicle_ids)
         positions_m, pose_age_s = self._poses(telemetry)
-        snapshot = self._snapshot(now_s, telemetry, positions_m, pose_age_s)
-        decision = self.supervisor.watch(snapshot, self._supervisor_state)
-        self._supervisor_state = decision.state
-        self.bus.publish_events(decision.events)
-        self._act_on_commands(decision, snapshot.airborne)
         zeros = np.zeros((len(self.vehicle_ids), 3))
+        if self.phase is Phase.CONNECT:  # no link is up yet: nothing to supervise, only to record
+            decision = Decision(zeros, self._supervisor_state.latched_commands, (), self._supervisor_state)
+        else:
+            snapshot = self._snapshot(now_s, telemetry, positions_m, pose_age_s)
+            decision = self.supervisor.watch(snapshot, self._supervisor_state)
+            self._supervisor_state = decision.state
+            self.bus.publish_events(decision.events)
+            self._act_on_commands(decision, snapshot.airborne)
         self._write_tick(now_s, self._phase_ticks, positions_m, telemetry.velocities_mps, zeros, decision, None, time.perf_counter() - tick_start)
         self._phase_ticks += 1
 
