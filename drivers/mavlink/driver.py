@@ -31,6 +31,15 @@ flight state FAILSAFE until the driver is back in control.
 
 Frames: world ENU in, local NED on the wire, through :mod:`drivers.mavlink.frames`
 only; ``options.local_origin_m`` places the vehicle's NED origin in the world.
+
+Link health and readiness: every published state carries the link's
+quality, packet loss and counters (:mod:`drivers.mavlink.health`: sequence
+gaps over the last 2 s, RADIO_STATUS) and the firmware from
+AUTOPILOT_VERSION; :meth:`MavlinkDriver.preflight` checks the firmware and
+the position estimate (:mod:`drivers.mavlink.readiness`). One owner per
+vehicle: a second GCS on our listening address fails to connect
+(:class:`~drivers.mavlink.errors.AddressInUse`); another GCS heard with our
+system id makes connect and arm refuse (:class:`~drivers.mavlink.errors.AnotherGcs`).
 """
 
 from __future__ import annotations
@@ -67,7 +76,7 @@ from drivers.mavlink.dialect import (
     GCS_TYPE,
     mavlink,
 )
-from drivers.mavlink.errors import MavlinkConfigError
+from drivers.mavlink.errors import AddressInUse, AnotherGcs, MavlinkConfigError, NoHeartbeat
 from drivers.mavlink.flavours import Flavour, ModeKind, flavour_of
 from drivers.mavlink.frames import (
     attitude_enu_to_ned,
@@ -78,6 +87,7 @@ from drivers.mavlink.frames import (
 from drivers.mavlink.link import POOL_RESOURCE, LinkPool, LinkSettings, MavlinkLink
 from drivers.mavlink.options import MavlinkOptions, parse_options
 from drivers.mavlink.params import ParamClient
+from drivers.mavlink.readiness import EstimatorView, Firmware, estimate_check, firmware_check
 from drivers.mavlink.telemetry import (
     LANDED_LANDING,
     LANDED_ON_GROUND,
@@ -86,7 +96,8 @@ from drivers.mavlink.telemetry import (
     Telemetry,
 )
 from drivers.mavlink.tlog import tlog_path_next_to
-from drivers.state import FlightState, LinkState, Pose, VehicleState
+from drivers.preflight import CheckName, CheckResult
+from drivers.state import FlightState, LinkCounter, LinkState, Pose, VehicleState
 from sim.clock import ClockTimeout, wait_for
 from sim.validation import finite_vector3, positive
 
@@ -201,6 +212,10 @@ class MavlinkDriver(Driver):
         self._texts: collections.deque[tuple[float, int, str]] = collections.deque(maxlen=RECENT_TEXTS)
         self._assembler = _TextAssembler()
         self._last_external_pose_s = -math.inf
+        self._firmware: Firmware | None = None
+        self._rival: tuple[int, int] | None = None
+        self._withdraw_rival = None
+        self._counter_base: dict[LinkCounter, int] = {}
         self.setpoints_sent = 0
         self.external_poses_sent = 0
         self.external_poses_dropped = 0
@@ -229,6 +244,11 @@ class MavlinkDriver(Driver):
         return self._telemetry
 
     @property
+    def firmware(self) -> Firmware | None:
+        """The firmware AUTOPILOT_VERSION reported (``None`` before)."""
+        return self._firmware
+
+    @property
     def parameters(self) -> ParamClient:
         if self._params is None:
             raise NotReady(self.vehicle_id, "parameters: not connected")
@@ -250,6 +270,7 @@ class MavlinkDriver(Driver):
             self._boot_s = self.context.clock.now_s()
             self._task = asyncio.get_running_loop().create_task(self._stream(), name=f"mavlink-stream {self.vehicle_id}")
             await self._configure()
+            self._refuse_if_rival()
         except BaseException:
             await self._release()
             self._publish(LinkState.DISCONNECTED)
@@ -275,10 +296,14 @@ class MavlinkDriver(Driver):
         )
         try:
             self._link = await pool.acquire(settings, self.context.clock)
+        except AddressInUse as error:
+            raise AddressInUse(self.vehicle_id, error.host, error.port) from None
         except MavlinkConfigError as error:
             raise MavlinkConfigError(self.vehicle_id, error.reason) from error
         except LinkLost as error:
-            raise LinkLost(self.vehicle_id, error.reason) from error
+            raise LinkLost(self.vehicle_id, error.reason) from None
+        self._counter_base = self._link_totals()
+        self._withdraw_rival = self._link.on_rival(self._on_rival)
         loop = asyncio.get_running_loop()
         self._first_heartbeat = loop.create_future()
         if self._system_id is not None:
@@ -313,8 +338,8 @@ class MavlinkDriver(Driver):
         try:
             await wait_for(self.context.clock, asyncio.shield(self._first_heartbeat), timeout_s)
         except ClockTimeout:
-            who = f"system {self._system_id}" if self._system_id is not None else "any vehicle"
-            raise CommandTimeout(self.vehicle_id, f"connect (no heartbeat from {who} on {self.spec.address})", timeout_s) from None
+            who = f" (system {self._system_id})" if self._system_id is not None else ""
+            raise NoHeartbeat(self.vehicle_id, self.spec.address, who, timeout_s) from None
         if self._flavour is None:
             heartbeat = self._first_heartbeat.result()
             raise MavlinkConfigError(self.vehicle_id, f"system {self._system_id} runs an unsupported autopilot (MAV_AUTOPILOT {heartbeat.autopilot}); PX4 and ArduPilot are supported")
@@ -332,7 +357,9 @@ class MavlinkDriver(Driver):
             log.info("%s: no AUTOPILOT_VERSION: %s", self.vehicle_id, error)
         if self.options.request_streams:
             attitude = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION if self._flavour.is_px4 else mavlink.MAVLINK_MSG_ID_ATTITUDE
+            estimator = mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS if self._flavour.is_px4 else mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT
             rates = {
+                estimator: 1.0,
                 mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self.options.telemetry_rate_hz,
                 attitude: self.options.attitude_rate_hz,
                 mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
@@ -384,6 +411,9 @@ class MavlinkDriver(Driver):
         if self._withdraw_claim is not None:
             self._withdraw_claim()
             self._withdraw_claim = None
+        if self._withdraw_rival is not None:
+            self._withdraw_rival()
+            self._withdraw_rival = None
         link, self._link = self._link, None
         if link is not None:
             if self._subscribed:
@@ -404,6 +434,7 @@ class MavlinkDriver(Driver):
             return
         if self._state.flight_state.airborne:
             self._refuse("arm", "the vehicle is in the air")
+        self._refuse_if_rival("arm")
         flavour = self._flavour
         try:
             wanted = frozenset({ModeKind.HOLD, ModeKind.OFFBOARD}) if flavour.is_px4 else frozenset({ModeKind.OFFBOARD})
@@ -431,6 +462,7 @@ class MavlinkDriver(Driver):
             self._refuse("takeoff", "already in the air")
         if not self._telemetry.has_position:
             self._refuse("takeoff", "no position from the vehicle yet")
+        self._refuse_if_rival("takeoff")
         start_m = self._telemetry.position_m.copy()
         target_m = start_m + np.array([0.0, 0.0, height_m])
         flavour = self._flavour
@@ -593,6 +625,57 @@ class MavlinkDriver(Driver):
             message = mavlink.MAVLink_att_pos_mocap_message(usec, [float(v) for v in q_ned], x, y, z, covariance)
         self._send(message)
         self.external_poses_sent += 1
+
+    # ---------------------------------------------------------- readiness
+
+    async def preflight(self) -> list[CheckResult]:
+        """Firmware known and supported, position estimate valid (:mod:`drivers.mavlink.readiness`);
+        and, when another GCS with our system id was heard, a failed CONNECTED check."""
+        telemetry = self._telemetry
+        view = EstimatorView(
+            position_time_s=telemetry.position_time_s if telemetry.position_time_s is not None else math.nan,
+            estimator_flags=telemetry.estimator_flags,
+            estimator_time_s=telemetry.estimator_time_s,
+            sensors_present=telemetry.sensors_present,
+            sensors_enabled=telemetry.sensors_enabled,
+            sensors_health=telemetry.sensors_health,
+        )
+        results = [firmware_check(self._firmware, self._flavour), estimate_check(view, self.context.clock.now_s())]
+        if self._rival is not None:
+            results.insert(0, CheckResult(CheckName.CONNECTED, False, self._rival_error().reason))
+        return results
+
+    def _on_rival(self, system_id: int, source: tuple[int, int]) -> None:
+        self._rival = source
+        self._emit(VehicleMessage(self.context.clock.now_s(), self.vehicle_id, self._rival_error().reason, severity=Severity.CRITICAL))
+
+    def _rival_error(self) -> AnotherGcs:
+        return AnotherGcs(self.vehicle_id, self.options.gcs_system_id, self.spec.address)
+
+    def _refuse_if_rival(self, command: str | None = None) -> None:
+        if self._rival is None:
+            return
+        error = self._rival_error()
+        if command is not None:
+            self._command_event(command, type(error).__name__, error.reason)
+        raise error
+
+    def _link_totals(self) -> dict[LinkCounter, int]:
+        link = self._link
+        if link is None:
+            return {}
+        stats = link.stats
+        lost = link.health(self._system_id).lost_total if self._system_id is not None else 0
+        return {
+            LinkCounter.MALFORMED: stats.malformed + stats.bad_signature,
+            LinkCounter.TRUNCATED: stats.truncated,
+            LinkCounter.UNKNOWN: stats.unknown_message + stats.unclaimed,
+            LinkCounter.LOST: lost,
+        }
+
+    def _link_counters(self) -> dict[LinkCounter, int]:
+        base = self._counter_base
+        return {counter: total - base.get(counter, 0) for counter, total in self._link_totals().items()}
 
     # ------------------------------------------------------------ helpers
 
@@ -797,6 +880,12 @@ class MavlinkDriver(Driver):
 
     def _on_autopilot_version(self, message) -> None:
         self._capabilities = int(message.capabilities)
+        if self._flavour is not None:
+            self._firmware = Firmware.of(self._flavour, message.flight_sw_version)
+            self._publish()
+
+    def _on_estimator_status(self, message) -> None:
+        self._telemetry.estimator(message.flags, self.context.clock.now_s())
 
     def _on_command_ack(self, message) -> None:
         if self._commands is not None:
@@ -851,6 +940,7 @@ class MavlinkDriver(Driver):
         if link_state is not None:
             self._link_state = link_state
         telemetry = self._telemetry
+        health = self._link.health(self._system_id) if self._link is not None and self._system_id is not None else None
         state = VehicleState(
             vehicle_id=self.vehicle_id,
             time_s=telemetry.position_time_s if telemetry.position_time_s is not None else now_s,
@@ -863,6 +953,10 @@ class MavlinkDriver(Driver):
             link_state=self._link_state,
             armed=telemetry.armed,
             mode=telemetry.mode.name,
+            link_quality=health.link_quality(now_s) if health is not None else math.nan,
+            packet_loss=health.packet_loss(now_s) if health is not None else math.nan,
+            link_counters=self._link_counters() if self._link is not None else self._state.link_counters,
+            firmware=str(self._firmware) if self._firmware is not None else "",
         )
         self._state = state
         self.context.on_state(state)
@@ -880,6 +974,8 @@ _HANDLERS = {
     "EXTENDED_SYS_STATE": MavlinkDriver._on_extended_sys_state,
     "HOME_POSITION": MavlinkDriver._on_home_position,
     "AUTOPILOT_VERSION": MavlinkDriver._on_autopilot_version,
+    "ESTIMATOR_STATUS": MavlinkDriver._on_estimator_status,
+    "EKF_STATUS_REPORT": MavlinkDriver._on_estimator_status,
     "COMMAND_ACK": MavlinkDriver._on_command_ack,
     "PARAM_VALUE": MavlinkDriver._on_param_value,
     "STATUSTEXT": MavlinkDriver._on_statustext,

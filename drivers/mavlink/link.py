@@ -10,6 +10,19 @@ go to the driver of their source system (several vehicles can share a link,
 told apart by system id). The link sends the GCS heartbeat at 1 Hz and
 records every frame, both ways, to its ``.tlog``.
 
+One owner per vehicle: a listening UDP address (``udpin:``, ``udp:``) is
+bound without SO_REUSEADDR (pymavlink sets it, so a second GCS would bind
+too and steal half the telemetry); a second GCS on the same address gets
+:class:`~drivers.mavlink.errors.AddressInUse` before anything is sent. A
+heartbeat of another GCS with this GCS's system id on the link is recorded
+(:attr:`MavlinkLink.rival`) and told to the drivers, which then refuse to
+arm (:class:`~drivers.mavlink.errors.AnotherGcs`).
+
+Link health: every vehicle frame's sequence number goes into that system's
+:class:`~drivers.mavlink.health.LinkHealth` (:meth:`MavlinkLink.health`);
+a RADIO_STATUS (from the vehicle or its telemetry radio) goes into every
+vehicle's health on the link.
+
 A TCP connection or a serial port is a byte stream: one parser keeps a
 frame split across reads, and the link reads and writes the stream's fd
 itself, never blocking (a frame the peer's buffer cannot take is dropped
@@ -27,6 +40,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import errno
 import logging
 import os
 import select
@@ -44,7 +58,8 @@ from drivers.mavlink.dialect import (
     mavutil,
     new_encoder,
 )
-from drivers.mavlink.errors import MavlinkConfigError
+from drivers.mavlink.errors import AddressInUse, MavlinkConfigError
+from drivers.mavlink.health import LinkHealth, RadioReading
 from drivers.mavlink.tlog import TlogWriter
 from sim.clock import Clock, ClockTimeout, wait_for
 
@@ -61,6 +76,7 @@ CONNECT_TIMEOUT_S = 2.0
 _SIGNING_EPOCH_S = 1_420_070_400
 
 MessageHandler = Callable[[object], None]
+RivalListener = Callable[[int, tuple[int, int]], None]
 
 
 @dataclass
@@ -79,6 +95,7 @@ class LinkStats:
     sent: int = 0
     unsent: int = 0
     reconnects: int = 0
+    radio_status: int = 0
     lost_by_source: dict[tuple[int, int], int] = field(default_factory=dict)
 
     @property
@@ -117,7 +134,11 @@ class MavlinkLink:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._handlers: dict[int, MessageHandler] = {}
         self._claimers: list[Callable[[object], bool]] = []
-        self._last_seq: dict[tuple[int, int], int] = {}
+        self._health: dict[int, LinkHealth] = {}
+        self._radio: RadioReading | None = None
+        self._rival_listeners: list[RivalListener] = []
+        self.rival: tuple[int, int] | None = None
+        """(system, component) of another GCS heard with this GCS's system id, if any."""
         self._tlog: TlogWriter | None = None
         self._heartbeat_task: asyncio.Task[None] | None = None
         self._open = False
@@ -144,11 +165,19 @@ class MavlinkLink:
             connection = await asyncio.to_thread(
                 mavutil.mavlink_connection, settings.address, baud=settings.baud,
                 source_system=settings.gcs_system_id, source_component=settings.gcs_component_id,
+                retries=0,  # a refused TCP connect fails at once (pymavlink prints and sleeps between retries)
             )
         except ImportError as error:
             raise MavlinkConfigError("link", f"address {settings.address!r}: {error} (install pyserial for serial links)") from error
-        except (OSError, ValueError) as error:
-            raise LinkLost("link", f"cannot open {settings.address!r}: {error}") from error
+        except OSError as error:
+            if error.errno == errno.EADDRINUSE:
+                host, port = _host_port(settings.address)
+                raise AddressInUse("link", host, port) from None
+            raise LinkLost("link", f"cannot open {settings.address!r}: {_one_line(error)}") from None
+        except ValueError as error:
+            raise LinkLost("link", f"cannot open {settings.address!r}: {_one_line(error)}") from None
+        if isinstance(connection, mavutil.mavudp) and connection.udp_server:
+            _bind_exclusively(connection)
         fd = getattr(connection, "fd", None)
         if fd is None:
             connection.close()
@@ -212,6 +241,23 @@ class MavlinkLink:
 
     def unsubscribe(self, system_id: int) -> None:
         self._handlers.pop(system_id, None)
+
+    def health(self, system_id: int) -> LinkHealth:
+        """The link health of vehicle ``system_id`` (created on first use)."""
+        health = self._health.get(system_id)
+        if health is None:
+            health = self._health[system_id] = LinkHealth()
+            if self._radio is not None:
+                health.observe_radio(self._radio)
+        return health
+
+    def on_rival(self, listener: RivalListener) -> Callable[[], None]:
+        """Call ``listener(system_id, (system, component))`` when another GCS with our system id
+        is heard (at once if one was already). Returns a function removing the listener."""
+        self._rival_listeners.append(listener)
+        if self.rival is not None:
+            listener(self.settings.gcs_system_id, self.rival)
+        return lambda: self._rival_listeners.remove(listener) if listener in self._rival_listeners else None
 
     def claim_first(self, claimer: Callable[[object], bool]) -> Callable[[], None]:
         """Offer ``claimer`` every vehicle heartbeat of a system nobody drives; it returns
@@ -386,14 +432,18 @@ class MavlinkLink:
             return
         if message_id < 0:
             stats.unknown_message += 1
+            self._track_unknown(message)
             return
         header = message.get_header()
         source = (header.srcSystem, header.srcComponent)
         settings = self.settings
-        if source == (settings.gcs_system_id, settings.gcs_component_id):
+        if header.srcSystem == settings.gcs_system_id:
+            self._check_rival(message, source)
             return
         self._track_sequence(source, header.seq)
         stats.messages += 1
+        if message_id == mavlink.MAVLINK_MSG_ID_RADIO_STATUS:
+            self._on_radio_status(message)
         if self._tlog is not None:
             self._tlog.write(bytes(message.get_msgbuf()))
         target_system = getattr(message, "target_system", None)
@@ -424,13 +474,49 @@ class MavlinkLink:
         return False
 
     def _track_sequence(self, source: tuple[int, int], seq: int) -> None:
-        last = self._last_seq.get(source)
-        if last is not None:
-            gap = (seq - last - 1) % 256
-            if gap:
-                self.stats.lost += gap
-                self.stats.lost_by_source[source] = self.stats.lost_by_source.get(source, 0) + gap
-        self._last_seq[source] = seq
+        health = self.health(source[0])
+        before = health.lost_total
+        health.observe(source[1], seq, self.clock.now_s())
+        gap = health.lost_total - before
+        if gap:
+            self.stats.lost += gap
+            self.stats.lost_by_source[source] = self.stats.lost_by_source.get(source, 0) + gap
+
+    def _track_unknown(self, message) -> None:
+        """A frame of an unknown message id still took a sequence number of its sender."""
+        frame = bytes(getattr(message, "_msgbuf", b""))
+        if len(frame) >= 10 and frame[0] == mavlink.PROTOCOL_MARKER_V2:
+            seq, system_id, component_id = frame[4], frame[5], frame[6]
+        elif len(frame) >= 6 and frame[0] == mavlink.PROTOCOL_MARKER_V1:
+            seq, system_id, component_id = frame[2], frame[3], frame[4]
+        else:
+            return
+        if system_id != self.settings.gcs_system_id:
+            self._track_sequence((system_id, component_id), seq)
+
+    def _on_radio_status(self, message) -> None:
+        self.stats.radio_status += 1
+        reading = RadioReading(
+            self.clock.now_s(), int(message.rssi), int(message.remrssi), int(message.rxerrors), int(message.fixed),
+            int(message.noise), int(message.remnoise),
+        )
+        self._radio = reading
+        for health in self._health.values():
+            health.observe_radio(reading)
+
+    def _check_rival(self, message, source: tuple[int, int]) -> None:
+        """A frame with our own system id: our echo (multicast), or another GCS using our id."""
+        if message.get_type() != "HEARTBEAT" or message.type != GCS_TYPE:
+            return
+        own = (self.settings.gcs_system_id, self.settings.gcs_component_id)
+        if source == own and isinstance(self._connection, mavutil.mavmcast):
+            return
+        first = self.rival is None
+        self.rival = source
+        if first:
+            log.warning("%s: another GCS with system id %d (component %d) is on this link", self.address, source[0], source[1])
+            for listener in tuple(self._rival_listeners):
+                listener(source[0], source)
 
 
 class _StreamWriter:
@@ -441,6 +527,35 @@ class _StreamWriter:
 
     def write(self, frame: bytes) -> None:
         self._link._write_stream(bytes(frame))
+
+
+def _host_port(address: str) -> tuple[str, int]:
+    """HOST and PORT of a ``udpin:HOST:PORT``-style address."""
+    host, _, port = address.split(":", 1)[1].rpartition(":")
+    return host or "0.0.0.0", int(port) if port.isdigit() else 0
+
+
+def _one_line(error: BaseException) -> str:
+    return " ".join(str(error).split()) or type(error).__name__
+
+
+def _bind_exclusively(connection) -> None:
+    """Rebind a pymavlink listening UDP socket without SO_REUSEADDR, so no other program
+    can bind the address while the link has it (and this fails if one already has)."""
+    address = connection.port.getsockname()
+    connection.port.close()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind(address)
+    except OSError as error:
+        sock.close()
+        if error.errno == errno.EADDRINUSE:
+            raise AddressInUse("link", address[0], int(address[1])) from None
+        raise LinkLost("link", f"cannot bind {address[0]}:{address[1]}: {_one_line(error)}") from None
+    sock.setblocking(False)
+    mavutil.set_close_on_exec(sock.fileno())
+    connection.port = sock
+    connection.fd = sock.fileno()
 
 
 def _hung_up(fd: int) -> bool:

@@ -2,7 +2,9 @@
 
 Positions come from LOCAL_POSITION_NED, attitude from ATTITUDE_QUATERNION
 (or ATTITUDE), battery from BATTERY_STATUS / SYS_STATUS, armed state and
-mode from HEARTBEAT, the landed state from EXTENDED_SYS_STATE. All frame
+mode from HEARTBEAT, the landed state from EXTENDED_SYS_STATE, the
+estimator's flags from ESTIMATOR_STATUS (PX4) or EKF_STATUS_REPORT
+(ArduPilot) and sensor health from SYS_STATUS. All frame
 conversion goes through :mod:`drivers.mavlink.frames`.
 """
 
@@ -46,6 +48,11 @@ class Telemetry:
     system_status: int = 0
     landed_state: int = LANDED_UNDEFINED
     home_m: np.ndarray | None = None
+    estimator_flags: int | None = None
+    estimator_time_s: float = math.nan
+    sensors_present: int = 0
+    sensors_enabled: int = 0
+    sensors_health: int = 0
     counts: dict[str, int] = field(default_factory=dict)
 
     @property
@@ -71,7 +78,15 @@ class Telemetry:
         if all(math.isfinite(angle) for angle in angles):
             self.orientation_wxyz = tuple(float(v) for v in attitude_ned_to_enu(euler_to_quaternion(*angles)))
 
+    def estimator(self, flags: int, time_s: float) -> None:
+        """ESTIMATOR_STATUS / EKF_STATUS_REPORT flags (the same bits)."""
+        self.estimator_flags = int(flags)
+        self.estimator_time_s = time_s
+
     def sys_status(self, message) -> None:
+        self.sensors_present = int(message.onboard_control_sensors_present)
+        self.sensors_enabled = int(message.onboard_control_sensors_enabled)
+        self.sensors_health = int(message.onboard_control_sensors_health)
         if message.voltage_battery not in (0, UINT16_MAX):
             self.battery_v = message.voltage_battery / 1000.0
         if message.battery_remaining >= 0:

@@ -94,7 +94,7 @@ async def test_connect_times_out_without_a_heartbeat() -> None:
     port = free_udp_ports(1)[0]
     recorder = Recorder()
     driver = MavlinkDriver(spec(f"udpin:127.0.0.1:{port}", system_id=1), DriverContext(clock, recorder.on_state, recorder.on_event))
-    with pytest.raises(CommandTimeout, match="no heartbeat from system 1"):
+    with pytest.raises(CommandTimeout, match=rf"^mav1: no heartbeat from udpin:127.0.0.1:{port} \(system 1\) within 2 s$"):
         await driver.connect(timeout_s=2.0)
     assert clock.now_s() == pytest.approx(2.0, abs=0.05)
     assert driver.state.link_state is LinkState.DISCONNECTED
