@@ -239,6 +239,14 @@ class SimWorld:
         self._load = np.append(self._load, 0.0 if on_floor else 1.0)
         return index
 
+    def set_battery_fraction(self, index: int, fraction: float) -> None:
+        """Set one vehicle's charge (0..1): a simulation that starts with a part-used battery."""
+        index = self._checked(index)
+        value = float(fraction)
+        if not 0.0 <= value <= 1.0:
+            raise SimConfigError(f"battery fraction of {self._ids[index]!r} must be within 0..1, got {fraction!r}")
+        self._battery_fraction[index] = value
+
     def index_of(self, vehicle_id: str) -> int:
         try:
             return self._index[vehicle_id]

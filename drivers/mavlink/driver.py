@@ -636,6 +636,7 @@ class MavlinkDriver(Driver):
             position_time_s=telemetry.position_time_s if telemetry.position_time_s is not None else math.nan,
             estimator_flags=telemetry.estimator_flags,
             estimator_time_s=telemetry.estimator_time_s,
+            ardupilot_flags=telemetry.estimator_ardupilot,
             sensors_present=telemetry.sensors_present,
             sensors_enabled=telemetry.sensors_enabled,
             sensors_health=telemetry.sensors_health,
@@ -885,7 +886,7 @@ class MavlinkDriver(Driver):
             self._publish()
 
     def _on_estimator_status(self, message) -> None:
-        self._telemetry.estimator(message.flags, self.context.clock.now_s())
+        self._telemetry.estimator(message, self.context.clock.now_s())
 
     def _on_command_ack(self, message) -> None:
         if self._commands is not None:

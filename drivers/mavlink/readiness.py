@@ -14,10 +14,12 @@ checked against.
 
 Estimate: LOCAL_POSITION_NED must be arriving (one within
 :data:`POSITION_FRESH_S`). Where the vehicle reports its estimator (PX4:
-ESTIMATOR_STATUS, ArduPilot: EKF_STATUS_REPORT; the same flag bits), the
-flags must say attitude, horizontal and vertical velocity, a horizontal
-position (relative or absolute) and a vertical position are good, and
-neither a constant-position mode nor a GPS glitch. Where SYS_STATUS says the
+ESTIMATOR_STATUS, ArduPilot: EKF_STATUS_REPORT; the same low flag bits),
+the flags must say attitude, horizontal and vertical velocity, a horizontal
+position (relative or absolute) and a vertical position are good, and none
+of the bad ones is set: a constant-position mode, and on PX4 a GPS glitch
+(1024) or an accelerometer error (2048), on ArduPilot an uninitialised EKF
+(1024) or GPS glitching (32768). Where SYS_STATUS says the
 AHRS is present and enabled, its health bit must be set.
 """
 
@@ -44,7 +46,16 @@ _NEEDED_FLAGS = {
 }
 _HORIZONTAL = mavlink.ESTIMATOR_POS_HORIZ_REL | mavlink.ESTIMATOR_POS_HORIZ_ABS
 _VERTICAL = mavlink.ESTIMATOR_POS_VERT_ABS | mavlink.ESTIMATOR_POS_VERT_AGL
-_BAD_FLAGS = {mavlink.ESTIMATOR_CONST_POS_MODE: "constant position mode", mavlink.ESTIMATOR_GPS_GLITCH: "GPS glitch"}
+_BAD_PX4_FLAGS = {
+    mavlink.ESTIMATOR_CONST_POS_MODE: "constant position mode",
+    mavlink.ESTIMATOR_GPS_GLITCH: "GPS glitch",
+    mavlink.ESTIMATOR_ACCEL_ERROR: "accelerometer error",
+}
+_BAD_ARDUPILOT_FLAGS = {
+    mavlink.EKF_CONST_POS_MODE: "constant position mode",
+    mavlink.EKF_UNINITIALIZED: "uninitialised state",
+    mavlink.EKF_GPS_GLITCHING: "GPS glitch",
+}
 
 
 @dataclass(frozen=True)
@@ -98,6 +109,7 @@ class EstimatorView:
     position_time_s: float = math.nan
     estimator_flags: int | None = None
     estimator_time_s: float = math.nan
+    ardupilot_flags: bool = False  # EKF_STATUS_REPORT's meaning of the high bits, not ESTIMATOR_STATUS's
     sensors_present: int = 0
     sensors_enabled: int = 0
     sensors_health: int = 0
@@ -119,7 +131,8 @@ def estimate_check(view: EstimatorView, now_s: float) -> CheckResult:
             missing.append("vertical position")
         if missing:
             problems.append("estimator lacks " + ", ".join(missing))
-        problems.extend(f"estimator in {name}" for bit, name in _BAD_FLAGS.items() if flags & bit)
+        bad = _BAD_ARDUPILOT_FLAGS if view.ardupilot_flags else _BAD_PX4_FLAGS
+        problems.extend(f"estimator reports {name}" for bit, name in bad.items() if flags & bit)
     ahrs = mavlink.MAV_SYS_STATUS_AHRS
     if view.sensors_present & view.sensors_enabled & ahrs and not view.sensors_health & ahrs:
         problems.append("AHRS unhealthy (SYS_STATUS)")

@@ -50,6 +50,7 @@ class Telemetry:
     home_m: np.ndarray | None = None
     estimator_flags: int | None = None
     estimator_time_s: float = math.nan
+    estimator_ardupilot: bool = False
     sensors_present: int = 0
     sensors_enabled: int = 0
     sensors_health: int = 0
@@ -78,10 +79,11 @@ class Telemetry:
         if all(math.isfinite(angle) for angle in angles):
             self.orientation_wxyz = tuple(float(v) for v in attitude_ned_to_enu(euler_to_quaternion(*angles)))
 
-    def estimator(self, flags: int, time_s: float) -> None:
-        """ESTIMATOR_STATUS / EKF_STATUS_REPORT flags (the same bits)."""
-        self.estimator_flags = int(flags)
+    def estimator(self, message, time_s: float) -> None:
+        """ESTIMATOR_STATUS / EKF_STATUS_REPORT flags (the same low bits)."""
+        self.estimator_flags = int(message.flags)
         self.estimator_time_s = time_s
+        self.estimator_ardupilot = message.get_type() == "EKF_STATUS_REPORT"
 
     def sys_status(self, message) -> None:
         self.sensors_present = int(message.onboard_control_sensors_present)

@@ -18,6 +18,14 @@ pseudo-terminal a client opens as a serial port
 (:mod:`sim.mavlink_sitl.stream_transport`); :meth:`SitlFleet.gcs_address`
 says where a GCS connects.
 
+A poor radio link, for tests: ``drop_probability`` drops each frame, both
+ways, with that probability (per vehicle: :meth:`SitlFleet.set_link_drop`),
+drawn from the fleet's seeded ``rng``; ``radio_status=True`` adds a SiK-style
+telemetry radio on each vehicle that sends RADIO_STATUS at 1 Hz from system
+51, component 68 (its rssi and noise set with :meth:`SitlFleet.set_radio`;
+``rxerrors`` counts the uplink frames it lost). ``battery_fraction`` starts
+the vehicles with part-used batteries (one number, or one per vehicle).
+
 Usage (inside a running asyncio loop)::
 
     world = SimWorld(clock, (0, 0, 0), (10, 10, 5), rng=np.random.default_rng(1))
@@ -32,7 +40,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Mapping, Sequence
-from typing import ClassVar
+from typing import ClassVar, Union
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -67,6 +75,13 @@ from sim.world import FailsafeRecord, SimWorld
 log = logging.getLogger(__name__)
 
 AUTOPILOT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
+RADIO_SYSTEM_ID = 51
+"""System id a SiK telemetry radio sends RADIO_STATUS from ('3')."""
+RADIO_COMPONENT = mavlink.MAV_COMP_ID_TELEMETRY_RADIO
+RADIO_PERIOD_S = 1.0
+RADIO_RSSI = 200
+RADIO_NOISE = 40
+PerVehicle = Union[float, Sequence[float]]
 STATUSTEXT_CHUNK = 50
 _STREAM_COMMANDS = {
     mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
@@ -84,8 +99,10 @@ class _EndpointWriter:
         self._index = index
 
     def write(self, frame: bytes) -> None:
-        if not self._fleet.downlink_paused[self._index]:
-            self._fleet.endpoint_of(self._index).send(frame)
+        fleet = self._fleet
+        if fleet.downlink_paused[self._index] or fleet._drops(self._index, fleet.drop_downlink):
+            return
+        fleet.endpoint_of(self._index).send(frame)
 
 
 class SitlFleet(SitlFleetLifecycle):
@@ -111,6 +128,10 @@ class SitlFleet(SitlFleetLifecycle):
         tick_rate_hz: rate of timers and streams (default: the physics rate).
         transport: ``"udp"`` (default), ``"tcp"`` (a TCP server per endpoint,
             one client at a time) or ``"serial"`` (a pseudo-terminal per endpoint).
+        drop_probability: chance each frame is lost, both ways (0: none).
+        rng: the generator of the drops (default: seeded with 0).
+        radio_status: each vehicle has a telemetry radio sending RADIO_STATUS.
+        battery_fraction: starting charge, 0..1 (default full).
     """
 
     def __init__(
@@ -128,6 +149,10 @@ class SitlFleet(SitlFleetLifecycle):
         id_prefix: str = "mav",
         tick_rate_hz: float | None = None,
         transport: str = "udp",
+        drop_probability: PerVehicle = 0.0,
+        rng: np.random.Generator | None = None,
+        radio_status: bool = False,
+        battery_fraction: PerVehicle | None = None,
     ) -> None:
         positions = np.asarray(positions_m, dtype=float).reshape(-1, 3)
         count = len(positions)
@@ -143,12 +168,16 @@ class SitlFleet(SitlFleetLifecycle):
         if len(ports) != count:
             raise SimConfigError(f"{len(ports)} port pairs for {count} vehicles")
         check_endpoint_options(transport, ports)
+        drops = _per_vehicle(drop_probability, count, "drop_probability")
+        charges = _per_vehicle(1.0 if battery_fraction is None else battery_fraction, count, "battery_fraction")
         self.world = world
         self.autopilot = Autopilot(autopilot)
         self.count = count
         self.system_ids = np.arange(first_system_id, first_system_id + count)
         self.vehicle_ids = tuple(f"{id_prefix}{system_id}" for system_id in self.system_ids)
         self.world_indices = np.array([world.add_vehicle(vehicle_id, position) for vehicle_id, position in zip(self.vehicle_ids, positions)])
+        for world_index, charge in zip(self.world_indices.tolist(), charges.tolist()):
+            world.set_battery_fraction(world_index, charge)
         origins = world.positions_m[self.world_indices] if origin == "spawn" else np.zeros((count, 3))
         self.state = FleetState(self.autopilot, count, self.system_ids, origins, MODES[self.autopilot][BOOT_MODE[self.autopilot]])
         self.state.home_enu_m = world.positions_m[self.world_indices].copy()
@@ -161,6 +190,14 @@ class SitlFleet(SitlFleetLifecycle):
         self.messages = MessageFactory(self.autopilot, world.battery_params.cell_count)
         self.uplink_paused = np.zeros(count, dtype=bool)
         self.downlink_paused = np.zeros(count, dtype=bool)
+        self.drop_downlink = drops.copy()
+        self.drop_uplink = drops.copy()
+        self._rng = rng if rng is not None else np.random.default_rng(0)
+        self.dropped_downlink = np.zeros(count, dtype=np.int64)
+        self.dropped_uplink = np.zeros(count, dtype=np.int64)
+        self.radio_status = bool(radio_status)
+        self.radio_rssi = np.full((count, 2), RADIO_RSSI, dtype=int)  # local (vehicle) end, remote (GCS) end
+        self.radio_noise = np.full((count, 2), RADIO_NOISE, dtype=int)
         self._signing_key = signing_key
         self.transport = transport
         self._endpoints: list[Endpoint]
@@ -175,11 +212,18 @@ class SitlFleet(SitlFleetLifecycle):
             sender = mavlink.MAVLink(_EndpointWriter(self, index), srcSystem=int(system_id), srcComponent=AUTOPILOT_COMPONENT)
             configure_signing(sender, signing_key, link_id=index % 256)
             self._senders.append(sender)
+        self._radios = []
+        if self.radio_status:
+            for index in range(count):
+                radio = mavlink.MAVLink(_EndpointWriter(self, index), srcSystem=RADIO_SYSTEM_ID, srcComponent=RADIO_COMPONENT)
+                configure_signing(radio, signing_key, link_id=index % 256)
+                self._radios.append(radio)
         self._sequences = [SequenceTracker() for _ in self._endpoints]
         self._gaps = [GapRecorder() for _ in range(count)]
         self._vehicle_counts = [VehicleStats(vehicle_id, int(system_id), 0) for vehicle_id, system_id in zip(self.vehicle_ids, self.system_ids)]
         self._statustext_id = 0
         self._tick_rate_hz = tick_rate_hz or world.physics_rate_hz
+        self._next_radio_s = self._boot_s
 
     # ----------------------------------------------------------- lifecycle
 
@@ -251,6 +295,34 @@ class SitlFleet(SitlFleetLifecycle):
         self.uplink_paused[index] = False
         self.downlink_paused[index] = False
 
+    def set_link_drop(self, index: int, downlink: float, uplink: float | None = None) -> None:
+        """Drop vehicle ``index``'s frames with probability ``downlink`` (vehicle to GCS) and
+        ``uplink`` (GCS to vehicle; default the same)."""
+        down = _probability(downlink, "downlink")
+        up = down if uplink is None else _probability(uplink, "uplink")
+        self.drop_downlink[index] = down
+        self.drop_uplink[index] = up
+
+    def set_radio(self, index: int, rssi: int, noise: int = RADIO_NOISE, remote_rssi: int | None = None, remote_noise: int | None = None) -> None:
+        """The signal (SiK units, 0..254) vehicle ``index``'s radio reports in RADIO_STATUS."""
+        values = (rssi, noise, rssi if remote_rssi is None else remote_rssi, noise if remote_noise is None else remote_noise)
+        for value in values:
+            if not (isinstance(value, (int, np.integer)) and 0 <= value <= 254):
+                raise SimConfigError(f"radio rssi and noise must be whole numbers within 0..254, got {value!r}")
+        self.radio_rssi[index] = (values[0], values[2])
+        self.radio_noise[index] = (values[1], values[3])
+
+    def _drops(self, index: int, probabilities: np.ndarray) -> bool:
+        """Whether the radio loses this frame of vehicle ``index`` (counted)."""
+        probability = probabilities[index]
+        if probability <= 0.0 or self._rng.random() >= probability:
+            return False
+        if probabilities is self.drop_downlink:
+            self.dropped_downlink[index] += 1
+        else:
+            self.dropped_uplink[index] += 1
+        return True
+
     def stats(self) -> FleetStats:
         vehicles = []
         for index, counts in enumerate(self._vehicle_counts):
@@ -265,6 +337,8 @@ class SitlFleet(SitlFleetLifecycle):
             counts.bad_signature = endpoint.stats.bad_signature
             counts.truncated = endpoint.stats.truncated
             counts.vision_poses = int(self.state.vision_count[index])
+            counts.dropped_downlink = int(self.dropped_downlink[index])
+            counts.dropped_uplink = int(self.dropped_uplink[index])
             vehicles.append(VehicleStats(**vars(counts)))
         return FleetStats(self.autopilot.value, self.collision_count, vehicles)
 
@@ -316,6 +390,9 @@ class SitlFleet(SitlFleetLifecycle):
     def _tick(self, frame: TelemetryFrame) -> None:
         now_s = frame.time_s
         self.autopilot_logic.tick(now_s)
+        if self._radios and now_s >= self._next_radio_s:
+            self._next_radio_s = max(self._next_radio_s + RADIO_PERIOD_S, now_s)
+            self._send_radio_status()
         rows, columns = self.schedule.due(now_s, ~self.downlink_paused)
         if not rows.size:
             return
@@ -324,6 +401,13 @@ class SitlFleet(SitlFleetLifecycle):
             message = self.messages.build(STREAMS[column].message_id, self.state, index, tick)
             if message is not None:
                 self.send(index, message)
+
+    def _send_radio_status(self) -> None:
+        for index, radio in enumerate(self._radios):
+            local_rssi, remote_rssi = self.radio_rssi[index].tolist()
+            local_noise, remote_noise = self.radio_noise[index].tolist()
+            rxerrors = int(self.dropped_uplink[index]) & 0xFFFF
+            radio.send(mavlink.MAVLink_radio_status_message(local_rssi, remote_rssi, 100, local_noise, remote_noise, rxerrors, 0))
 
     def _on_world_failsafe(self, record: FailsafeRecord) -> None:
         if record.vehicle_id in self.vehicle_ids:
@@ -334,12 +418,16 @@ class SitlFleet(SitlFleetLifecycle):
 
     def _vehicle_handler(self, index: int):
         def handle(message) -> None:
+            if self._drops(index, self.drop_uplink):
+                return
             self._track(self._endpoint_of[index], message)
             self._handle(index, message)
 
         return handle
 
     def _on_shared_message(self, message) -> None:
+        if self._drops(0, self.drop_uplink):
+            return
         self._track(0, message)
         target = getattr(message, "target_system", None)
         for index, system_id in enumerate(self.system_ids.tolist()):
@@ -476,3 +564,25 @@ def _param_name(raw: object) -> str:
     if isinstance(raw, bytes):
         return raw.split(b"\0", 1)[0].decode("ascii", "replace")
     return str(raw).split("\0", 1)[0]
+
+
+def _probability(value: object, name: str) -> float:
+    try:
+        probability = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise SimConfigError(f"{name} drop probability must be a number within 0..1, got {value!r}") from None
+    if not 0.0 <= probability <= 1.0:
+        raise SimConfigError(f"{name} drop probability must be within 0..1, got {value!r}")
+    return probability
+
+
+def _per_vehicle(value: PerVehicle, count: int, name: str) -> np.ndarray:
+    """One number for every vehicle, or one per vehicle, each within 0..1."""
+    try:
+        values = np.broadcast_to(np.asarray(value, dtype=float), (count,)).copy()
+    except (TypeError, ValueError):
+        raise SimConfigError(f"{name} must be a number or one number per vehicle ({count}), got {value!r}") from None
+    bad = ~((values >= 0.0) & (values <= 1.0))
+    if bad.any():
+        raise SimConfigError(f"{name} must be within 0..1, got {values[bad][0]!r} (vehicle {int(np.flatnonzero(bad)[0])})")
+    return values

@@ -40,6 +40,8 @@ class VehicleStats:
     bad_signature: int = 0
     truncated: int = 0
     vision_poses: int = 0
+    dropped_downlink: int = 0
+    dropped_uplink: int = 0
 
 
 @dataclass

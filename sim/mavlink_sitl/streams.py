@@ -4,9 +4,20 @@ Rates follow what each autopilot sends a companion link by default, thinned
 where Python would waste time on messages nobody here reads: PX4 (MAVLink
 "onboard" mode) LOCAL_POSITION_NED 30 Hz, ATTITUDE_QUATERNION 10 Hz,
 EXTENDED_SYS_STATE 5 Hz, GLOBAL_POSITION_INT 5 Hz, SYS_STATUS and
-BATTERY_STATUS 1 Hz, HOME_POSITION 0.5 Hz; ArduCopter streams at its
-``SRn_`` defaults (a few hertz) until a client raises them with
-MAV_CMD_SET_MESSAGE_INTERVAL. HEARTBEAT is always 1 Hz.
+BATTERY_STATUS 1 Hz, HOME_POSITION 0.5 Hz, ESTIMATOR_STATUS 0.5 Hz;
+ArduCopter streams at its ``SRn_`` defaults (a few hertz; EKF_STATUS_REPORT
+1 Hz) until a client raises them with MAV_CMD_SET_MESSAGE_INTERVAL.
+HEARTBEAT is always 1 Hz.
+
+Health as the autopilots report it: SYS_STATUS marks gyro, accelerometer,
+magnetometer, AHRS and the pre-arm check present and enabled, and AHRS and
+pre-arm healthy only with a valid position estimate. ESTIMATOR_STATUS (PX4)
+and EKF_STATUS_REPORT (ArduPilot) carry the same flag bits: attitude,
+vertical velocity and position always; horizontal velocity and a relative
+horizontal position (absolute too when GPS is the source) with a valid
+estimate, else the constant-position mode an EKF falls back to without one.
+Battery: SYS_STATUS and BATTERY_STATUS report the world's charge and
+terminal voltage (:mod:`sim.battery`: it drains with the motors' load).
 
 Which streams are due is worked out for all vehicles at once
 (:class:`StreamSchedule`); building a message is per vehicle by nature.
@@ -36,6 +47,14 @@ from sim.mavlink_sitl.modes import (
 from sim.mavlink_sitl.state import FleetState
 
 UINT16_MAX = 65535
+_SENSORS = (
+    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | mavlink.MAV_SYS_STATUS_AHRS | mavlink.MAV_SYS_STATUS_PREARM_CHECK
+)
+_NEED_ESTIMATE = mavlink.MAV_SYS_STATUS_AHRS | mavlink.MAV_SYS_STATUS_PREARM_CHECK
+_ALWAYS_FLAGS = mavlink.ESTIMATOR_ATTITUDE | mavlink.ESTIMATOR_VELOCITY_VERT | mavlink.ESTIMATOR_POS_VERT_ABS
+_VALID_FLAGS = mavlink.ESTIMATOR_VELOCITY_HORIZ | mavlink.ESTIMATOR_POS_HORIZ_REL | mavlink.ESTIMATOR_PRED_POS_HORIZ_REL
+_GPS_FLAGS = mavlink.ESTIMATOR_POS_HORIZ_ABS | mavlink.ESTIMATOR_PRED_POS_HORIZ_ABS
 
 
 @dataclass(frozen=True)
@@ -59,6 +78,8 @@ STREAMS: tuple[StreamSpec, ...] = (
     StreamSpec(mavlink.MAVLINK_MSG_ID_ATTITUDE, "ATTITUDE", 0.0, 4.0),
     StreamSpec(mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, "GLOBAL_POSITION_INT", 5.0, 4.0),
     StreamSpec(mavlink.MAVLINK_MSG_ID_HOME_POSITION, "HOME_POSITION", 0.5, 0.0),
+    StreamSpec(mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS, "ESTIMATOR_STATUS", 0.5, 0.0),
+    StreamSpec(mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT, "EKF_STATUS_REPORT", 0.0, 1.0),
 )
 STREAM_COLUMN = {spec.message_id: column for column, spec in enumerate(STREAMS)}
 HEARTBEAT_COLUMN = STREAM_COLUMN[mavlink.MAVLINK_MSG_ID_HEARTBEAT]
@@ -155,6 +176,8 @@ class MessageFactory:
             mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self.global_position_int,
             mavlink.MAVLINK_MSG_ID_HOME_POSITION: self.home_position,
             mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.autopilot_version,
+            mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS: self.estimator_status,
+            mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT: self.ekf_status_report,
         }
 
     def build(self, message_id: int, state: FleetState, index: int, tick: TickData):
@@ -174,8 +197,9 @@ class MessageFactory:
         )
 
     def sys_status(self, state: FleetState, index: int, tick: TickData):
+        health = _SENSORS if tick.estimate_valid[index] else _SENSORS & ~_NEED_ESTIMATE
         return mavlink.MAVLink_sys_status_message(
-            0, 0, 0, 0,
+            _SENSORS, _SENSORS, health, 0,
             round(tick.battery_voltage_v[index] * 1000.0),
             -1,
             math.ceil(tick.battery_fraction[index] * 100.0),
@@ -189,6 +213,26 @@ class MessageFactory:
             0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767, voltages,
             -1, -1, -1, math.ceil(tick.battery_fraction[index] * 100.0),
         )
+
+    def estimator_flags(self, state: FleetState, index: int, tick: TickData) -> int:
+        """The EKF's flags (module docstring); the same bits in ESTIMATOR_STATUS and EKF_STATUS_REPORT."""
+        if not tick.estimate_valid[index]:
+            return _ALWAYS_FLAGS | mavlink.ESTIMATOR_CONST_POS_MODE
+        if self.autopilot is Autopilot.PX4:
+            gps = state.params[index, state.param_column["EKF2_GPS_CTRL"]] > 0
+        else:
+            gps = state.params[index, state.param_column["EK3_SRC1_POSXY"]] == 3
+        return _ALWAYS_FLAGS | _VALID_FLAGS | (_GPS_FLAGS if gps else 0)
+
+    def estimator_status(self, state: FleetState, index: int, tick: TickData):
+        ratio = 0.1 if tick.estimate_valid[index] else 1.5
+        return mavlink.MAVLink_estimator_status_message(
+            int(tick.time_s * 1e6), self.estimator_flags(state, index, tick), ratio, ratio, ratio, 0.1, 0.0, 0.0, 0.05, 0.05,
+        )
+
+    def ekf_status_report(self, state: FleetState, index: int, tick: TickData):
+        variance = 0.1 if tick.estimate_valid[index] else 1.5
+        return mavlink.MAVLink_ekf_status_report_message(self.estimator_flags(state, index, tick), variance, variance, variance, 0.1, 0.0)
 
     def extended_sys_state(self, state: FleetState, index: int, tick: TickData):
         return mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED, int(tick.landed_state[index]))
