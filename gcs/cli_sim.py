@@ -11,6 +11,12 @@ prints, opened by a GCS as a serial port. It runs until Ctrl-C (or
 ``--duration``), then prints the collision count of its world, which the
 GCS cannot know for vehicles it does not simulate itself. Also runnable as
 ``python -m gcs.cli_sim sim mavlink ...``.
+
+For trying the GCS's link and battery handling: ``--battery 0.3`` (or one
+charge per vehicle, ``--battery 1,0.3``) starts the vehicles with part-used
+batteries, ``--battery-cells 4`` gives them 4S packs, ``--drop 0.2`` loses
+a fifth of the frames both ways (seeded by ``--seed``) and
+``--radio-status`` adds a telemetry radio sending RADIO_STATUS.
 """
 
 from __future__ import annotations
@@ -48,6 +54,37 @@ def _count(text: str) -> int:
         raise argparse.ArgumentTypeError(f"--count {text!r}: expected a whole number") from None
     if not 1 <= value <= 250:
         raise argparse.ArgumentTypeError(f"--count {value}: must be within 1..250")
+    return value
+
+
+def _fractions(text: str) -> tuple[float, ...]:
+    """One number within 0..1, or a comma-separated list of them (one per vehicle)."""
+    try:
+        values = tuple(float(part) for part in text.replace(",", " ").split())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a number within 0..1 or a list of them, e.g. 0.3 or 1,0.3") from None
+    if not values or not all(0.0 <= value <= 1.0 for value in values):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a number within 0..1 or a list of them, e.g. 0.3 or 1,0.3")
+    return values
+
+
+def _probability(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--drop {text!r}: expected a probability within 0..1") from None
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(f"--drop {value:g}: must be within 0..1 (1 would lose every frame)")
+    return value
+
+
+def _cells(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--battery-cells {text!r}: expected a whole number") from None
+    if not 1 <= value <= 14:
+        raise argparse.ArgumentTypeError(f"--battery-cells {value}: must be within 1..14")
     return value
 
 
@@ -91,6 +128,10 @@ def add_sim_commands(commands) -> None:
     mavlink.add_argument("--seed", type=int, default=1, help="seed of the start positions and the pose noise (default 1)")
     mavlink.add_argument("--pose-noise", type=float, default=0.01, help="standard deviation of the reported positions, metres (default 0.01: no estimator is exact)")
     mavlink.add_argument("--battery-capacity-s", type=float, default=900.0, help="hover endurance of a full battery, seconds (default 900)")
+    mavlink.add_argument("--battery", type=_fractions, default=None, help="starting charge, 0..1, for every vehicle or one per vehicle (e.g. 1,0.3) (default full)")
+    mavlink.add_argument("--battery-cells", type=_cells, default=1, help="cells in series of each vehicle's LiPo (voltage = cells x cell voltage) (default 1)")
+    mavlink.add_argument("--drop", type=_probability, default=0.0, help="probability each frame is lost, both ways, drawn from --seed (default 0)")
+    mavlink.add_argument("--radio-status", action="store_true", help="each vehicle has a telemetry radio sending RADIO_STATUS (system 51) at 1 Hz")
     mavlink.add_argument("--origin", choices=("world", "spawn"), default="world", help="local NED origin: the world origin (a shared frame) or each start point (default world)")
     mavlink.add_argument("--signing-key", type=_signing_key, default=None, help="MAVLink 2 signing: 64 hex digits or a passphrase; unsigned input is then dropped")
     mavlink.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="set an autopilot parameter on every vehicle (repeatable)")
@@ -142,8 +183,14 @@ def sitl_world(args: argparse.Namespace, wall_margin_m: float):
     from sim.placement import grid_positions, random_floor_positions
     from sim.world import SimWorld
 
+    from sim.battery import BatteryParams
+
     placement_rng, world_rng = np.random.default_rng(args.seed).spawn(2)
-    world = SimWorld(WallClock(), args.arena_min, args.arena_max, rng=world_rng, pose_noise_m=args.pose_noise, battery_capacity_s=args.battery_capacity_s)
+    battery = BatteryParams(cell_count=getattr(args, "battery_cells", 1))
+    world = SimWorld(
+        WallClock(), args.arena_min, args.arena_max, rng=world_rng, pose_noise_m=args.pose_noise,
+        battery_capacity_s=args.battery_capacity_s, battery=battery,
+    )
     if args.layout == "grid":
         positions = grid_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing)
     else:
@@ -183,9 +230,17 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
     else:
         ports = px4_ports(args.count, args.base_port)
     autopilot = Autopilot(args.autopilot)
+    charges = getattr(args, "battery", None)
+    if charges is not None and len(charges) not in (1, args.count):
+        raise ValueError(f"--battery: {len(charges)} charges for {args.count} vehicles (give one, or one per vehicle)")
+    import numpy as np
+
     fleet = SitlFleet(
         world, autopilot, positions, ports=ports, first_system_id=args.first_system_id, signing_key=args.signing_key,
         origin=args.origin, params=params, transport=transport,
+        battery_fraction=None if charges is None else (charges[0] if len(charges) == 1 else list(charges)),
+        drop_probability=getattr(args, "drop", 0.0), rng=np.random.default_rng([args.seed, 1]),
+        radio_status=getattr(args, "radio_status", False),
     )
     fleet.start()
     stop = stop_event()

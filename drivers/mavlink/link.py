@@ -442,10 +442,12 @@ class MavlinkLink:
             return
         self._track_sequence(source, header.seq)
         stats.messages += 1
-        if message_id == mavlink.MAVLINK_MSG_ID_RADIO_STATUS:
-            self._on_radio_status(message)
         if self._tlog is not None:
             self._tlog.write(bytes(message.get_msgbuf()))
+        if message_id == mavlink.MAVLINK_MSG_ID_RADIO_STATUS:
+            self._on_radio_status(message)
+            if header.srcSystem not in self._handlers:
+                return  # the telemetry radio's own (system 51): known, and about the whole link
         target_system = getattr(message, "target_system", None)
         target_component = getattr(message, "target_component", None)
         if (target_system not in (None, 0, settings.gcs_system_id)) or (target_component not in (None, 0, settings.gcs_component_id)):
