@@ -112,6 +112,9 @@ POSITION_VELOCITY_MASK = 0b1101_1100_0000  # x, y, z with vx, vy, vz feed-forwar
 STATUSTEXT_CHUNK = 50
 RECENT_TEXTS = 32
 CLOSE_HOLD_TIMEOUT_S = 0.5
+REPUBLISH_PERIOD_S = 1.0
+"""With no other reason to publish (no positions arriving), the state goes out this often, so its
+link health stays current."""
 
 _INTERVAL_COMMAND = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
 
@@ -213,6 +216,7 @@ class MavlinkDriver(Driver):
         self._assembler = _TextAssembler()
         self._last_external_pose_s = -math.inf
         self._firmware: Firmware | None = None
+        self._last_publish_s = -math.inf
         self._rival: tuple[int, int] | None = None
         self._withdraw_rival = None
         self._counter_base: dict[LinkCounter, int] = {}
@@ -754,6 +758,8 @@ class MavlinkDriver(Driver):
             now_s = clock.now_s()
             self._watch_link(now_s)
             self._watch_setpoints(now_s)
+            if self._connected and now_s - self._last_publish_s >= REPUBLISH_PERIOD_S:
+                self._publish()
             if now_s >= self._next_setpoint_s - 1e-9:
                 self._send_setpoint(now_s, due_s=self._next_setpoint_s)
             await clock.sleep_until(min(self._next_setpoint_s, now_s + period_s))
@@ -960,6 +966,7 @@ class MavlinkDriver(Driver):
             firmware=str(self._firmware) if self._firmware is not None else "",
         )
         self._state = state
+        self._last_publish_s = now_s
         self.context.on_state(state)
         if self._link_state is not old_link:
             self._emit(LinkChanged(now_s, self.vehicle_id, f"link {old_link.value} -> {self._link_state.value}", old_link, self._link_state))

@@ -178,6 +178,8 @@ class MavlinkLink:
             raise LinkLost("link", f"cannot open {settings.address!r}: {_one_line(error)}") from None
         if isinstance(connection, mavutil.mavudp) and connection.udp_server:
             _bind_exclusively(connection)
+        elif isinstance(connection, mavutil.mavudp):
+            await _resolve_destination(connection, settings.address)
         fd = getattr(connection, "fd", None)
         if fd is None:
             connection.close()
@@ -558,6 +560,19 @@ def _bind_exclusively(connection) -> None:
     mavutil.set_close_on_exec(sock.fileno())
     connection.port = sock
     connection.fd = sock.fileno()
+
+
+async def _resolve_destination(connection, address: str) -> None:
+    """Resolve a ``udpout:`` host once, off the loop (pymavlink would resolve it in every
+    send, blocking, and swallow the failure)."""
+    host, port = connection.destination_addr
+    try:
+        ip = await asyncio.to_thread(socket.gethostbyname, host)
+    except OSError as error:
+        connection.close()
+        raise LinkLost("link", f"cannot open {address!r}: cannot resolve {host!r}: {_one_line(error)}") from None
+    connection.destination_addr = (ip, int(port))
+    connection.resolved_destination_addr = ip
 
 
 def _hung_up(fd: int) -> bool:

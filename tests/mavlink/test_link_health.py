@@ -119,6 +119,10 @@ async def test_preflight_fails_without_a_position_estimate(autopilot: Autopilot,
         assert "no LOCAL_POSITION_NED" in estimate.detail
         assert "estimator lacks horizontal velocity, horizontal position" in estimate.detail
         assert "constant position mode" in estimate.detail and "AHRS unhealthy" in estimate.detail
+        published = len(rig.recorder.states)
+        await run_for(rig.clock, 2.1)
+        assert len(rig.recorder.states) - published >= 2, "without positions the state still goes out every second"
+        assert driver.state.link_quality == 1.0 and driver.state.packet_loss == 0.0
 
 
 async def test_a_vehicle_started_with_a_part_used_battery_reports_it_and_drains() -> None:
@@ -154,3 +158,17 @@ async def test_an_almost_empty_battery_refuses_to_arm() -> None:
 def test_link_health_is_unknown_before_connect() -> None:
     driver = MavlinkDriver(VehicleSpec("mav1", "mavlink", "udpin:127.0.0.1:14540"), DriverContext(clock=SimClock()))
     assert math.isnan(driver.state.link_quality) and math.isnan(driver.state.packet_loss) and driver.state.firmware == ""
+
+
+async def test_republished_states_keep_the_pose_time() -> None:
+    async with sitl_rig(Autopilot.PX4) as rig:
+        driver = rig.driver(0)
+        await driver.connect()
+        await run_for(rig.clock, 1.0)
+        rig.fleet.pause_link(0)
+        silent_s = rig.clock.now_s()
+        published = len(rig.recorder.states)
+        await run_for(rig.clock, 3.0)
+        later = rig.recorder.states[published:]
+        assert len(later) >= 2 and all(state.time_s <= silent_s for state in later), "link-health republishes keep the pose's time"
+        assert later[-1].packet_loss == 1.0 and later[-1].link_quality == 0.0, "nothing got through in the window"

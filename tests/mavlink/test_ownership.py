@@ -144,6 +144,7 @@ def one_line_error(error: DriverError, vehicle_id: str) -> str:
     [
         ("udpin:127.0.0.1:{port}", NoHeartbeat, "no heartbeat from udpin:127.0.0.1:{port} within 1 s"),
         ("udpout:127.0.0.1:{port}", NoHeartbeat, "no heartbeat from udpout:127.0.0.1:{port} within 1 s"),
+        ("udpout:localhost:{port}", NoHeartbeat, "no heartbeat from udpout:localhost:{port} within 1 s"),
         ("tcp:127.0.0.1:{port}", LinkLost, "cannot open 'tcp:127.0.0.1:{port}': [Errno 111] Connection refused"),
         ("/dev/flysafe-no-such-serial", LinkLost, "cannot open '/dev/flysafe-no-such-serial': "),
     ],
