@@ -11,11 +11,15 @@ Reported:
   received it (and the 99th percentile), from takeoff to landing;
 - messages lost each way, from MAVLink sequence numbers;
 - the telemetry rate the GCS received;
-- the CPU share of this (GCS) process over the flight, and of the SITL process.
+- the CPU share of this (GCS) process over the flight, and of the SITL process;
+- the link health the GCS measured (the states' packet_loss and link_quality,
+  averaged over the flight).
 
-Goal: no gap over 100 ms, nothing lost.
+Goal: no gap over 100 ms, nothing lost. With ``--drop P`` the SITL loses
+each frame with probability P both ways; the goal is then the measured
+packet loss within 0.03 of P and the link quality within 0.03 of 1 - P.
 
-    .venv/bin/python bench/bench_mavlink.py [--seconds 60] [--count 10] [--autopilot px4]
+    .venv/bin/python bench/bench_mavlink.py [--seconds 60] [--count 10] [--autopilot px4] [--drop 0.2]
 """
 
 from __future__ import annotations
@@ -49,12 +53,13 @@ GAP_GOAL_S = 0.100
 CALLER_RATE_HZ = 10.0
 CIRCLE_SPEED_MPS = 0.3
 CIRCLE_PERIOD_S = 20.0
+HEALTH_TOLERANCE = 0.03
 
 
-def start_sitl(count: int, autopilot: str, base_port: int, stats_path: Path) -> subprocess.Popen:
+def start_sitl(count: int, autopilot: str, base_port: int, stats_path: Path, drop: float) -> subprocess.Popen:
     command = [
         sys.executable, "-m", "gcs.cli_sim", "sim", "mavlink", "--count", str(count), "--autopilot", autopilot,
-        "--base-port", str(base_port), "--layout", "grid", "--spacing", "1.5", "--stats", str(stats_path),
+        "--base-port", str(base_port), "--layout", "grid", "--spacing", "1.5", "--stats", str(stats_path), "--drop", str(drop),
     ]
     process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     header = process.stdout.readline()
@@ -66,12 +71,12 @@ def start_sitl(count: int, autopilot: str, base_port: int, stats_path: Path) -> 
     return process
 
 
-async def fly(count: int, base_port: int, seconds: float) -> dict:
+async def fly(count: int, base_port: int, seconds: float, drop: float) -> dict:
     clock = WallClock()
     received = {"states": 0}
     context = DriverContext(clock=clock, on_state=lambda state: received.__setitem__("states", received["states"] + 1))
     drivers = [
-        MavlinkDriver(VehicleSpec(f"mav{i + 1}", "mavlink", f"udpin:127.0.0.1:{base_port + i}", {"system_id": i + 1, "stream_rate_hz": 20.0, "telemetry_rate_hz": 30.0, "tlog": False}), context)
+        MavlinkDriver(VehicleSpec(f"mav{i + 1}", "mavlink", f"udpin:127.0.0.1:{base_port + i}", {"system_id": i + 1, "stream_rate_hz": 20.0, "telemetry_rate_hz": 30.0, "tlog": False, "command_retries": 10 if drop else 3}), context)
         for i in range(count)
     ]
     await asyncio.gather(*(driver.connect(timeout_s=15.0) for driver in drivers))
@@ -83,11 +88,15 @@ async def fly(count: int, base_port: int, seconds: float) -> dict:
     wall_before = time.perf_counter()
     start_s = clock.now_s()
     step = 0
+    losses, qualities = [], []
     omega = 2.0 * math.pi / CIRCLE_PERIOD_S
     while clock.now_s() - start_s < seconds:
         phase = omega * (clock.now_s() - start_s)
         velocity = CIRCLE_SPEED_MPS * np.array([math.cos(phase), math.sin(phase), 0.0])
         await asyncio.gather(*(driver.set_velocity(velocity) for driver in drivers))
+        if clock.now_s() - start_s >= 2.0:  # a full health window into the flight
+            losses.append([driver.state.packet_loss for driver in drivers])
+            qualities.append([driver.state.link_quality for driver in drivers])
         step += 1
         await clock.sleep_until(start_s + step / CALLER_RATE_HZ)
     wall_s = time.perf_counter() - wall_before
@@ -111,10 +120,12 @@ async def fly(count: int, base_port: int, seconds: float) -> dict:
         "rejected_at_gcs": rejected_at_gcs,
         "setpoints_sent": setpoints_sent,
         "states": received["states"],
+        "packet_loss": float(np.mean(losses)) if losses else math.nan,
+        "link_quality": float(np.mean(qualities)) if qualities else math.nan,
     }
 
 
-def report(gcs: dict, sitl: dict, sitl_cpu_share: float) -> bool:
+def report(gcs: dict, sitl: dict, sitl_cpu_share: float, drop: float) -> bool:
     vehicles = sitl["vehicles"]
     print(f"MAVLink benchmark: {len(vehicles)} {sitl['autopilot']} SITL vehicles over UDP on 127.0.0.1, {gcs['flight_s']:.1f} s of formation flight")
     print("vehicle  setpoints  longest gap  p99 gap  lost GCS->vehicle  lost vehicle->GCS  telemetry")
@@ -128,7 +139,11 @@ def report(gcs: dict, sitl: dict, sitl_cpu_share: float) -> bool:
     rejected = sum(vehicle["malformed"] + vehicle["truncated"] + vehicle["bad_signature"] for vehicle in vehicles) + sum(gcs["rejected_at_gcs"])
     print(f"longest setpoint gap {longest_gap_s * 1000:.1f} ms (goal <= {GAP_GOAL_S * 1000:.0f} ms); messages lost {lost}; frames rejected {rejected}; collisions {sitl['collisions']}")
     print(f"CPU: GCS process {gcs['cpu_share'] * 100:.1f} % of one core ({gcs['cpu_share'] * 100 / len(vehicles):.2f} % per vehicle); SITL process {sitl_cpu_share * 100:.1f} %")
-    met = longest_gap_s <= GAP_GOAL_S and lost == 0
+    print(f"link health measured by the GCS: packet loss {gcs['packet_loss']:.3f}, link quality {gcs['link_quality']:.3f} (frames dropped by the SITL: {drop:g})")
+    if drop:
+        met = abs(gcs["packet_loss"] - drop) <= HEALTH_TOLERANCE and abs(gcs["link_quality"] - (1.0 - drop)) <= HEALTH_TOLERANCE
+    else:
+        met = longest_gap_s <= GAP_GOAL_S and lost == 0
     print("goal met" if met else "goal NOT met")
     return met
 
@@ -138,17 +153,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=60.0, help="flight time in formation, seconds (default 60)")
     parser.add_argument("--count", type=int, default=10, help="number of vehicles (default 10)")
     parser.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4")
+    parser.add_argument("--drop", type=float, default=0.0, help="probability the SITL loses each frame, both ways (default 0)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.ERROR)
     base_port = free_px4_base_port(args.count)
     with tempfile.TemporaryDirectory() as folder:
         stats_path = Path(folder) / "sitl-stats.json"
-        sitl = start_sitl(args.count, args.autopilot, base_port, stats_path)
+        sitl = start_sitl(args.count, args.autopilot, base_port, stats_path, args.drop)
         sitl_process = psutil.Process(sitl.pid)
         try:
             sitl_cpu_before = sitl_process.cpu_times()
             wall_before = time.perf_counter()
-            gcs = asyncio.run(fly(args.count, base_port, args.seconds))
+            gcs = asyncio.run(fly(args.count, base_port, args.seconds, args.drop))
             sitl_cpu_after = sitl_process.cpu_times()
             sitl_cpu_share = ((sitl_cpu_after.user - sitl_cpu_before.user) + (sitl_cpu_after.system - sitl_cpu_before.system)) / (time.perf_counter() - wall_before)
         finally:
@@ -158,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
             except subprocess.TimeoutExpired:
                 sitl.kill()
         sitl_stats = json.loads(stats_path.read_text())
-    return 0 if report(gcs, sitl_stats, sitl_cpu_share) else 1
+    return 0 if report(gcs, sitl_stats, sitl_cpu_share, args.drop) else 1
 
 
 if __name__ == "__main__":

@@ -23,9 +23,11 @@ a refusal raises :class:`~drivers.errors.CommandRejected` with the
 :class:`~drivers.mavlink.dialect.MavResult` and the vehicle's STATUSTEXT.
 
 Watchdogs (in the stream task): no ``set_velocity`` for ``setpoint_timeout_s``
-while tracking: the driver holds the vehicle and emits FailsafeTriggered; no
-vehicle heartbeat for ``link_timeout_s``: the link is LOST (state and
-LinkChanged event) until heartbeats return. A mode change the driver did not
+while tracking: the driver holds the vehicle and emits FailsafeTriggered;
+nothing from the vehicle's autopilot for ``link_timeout_s`` (its heartbeat
+or any other message: on a lossy radio three heartbeats in a row go missing
+long before thirty position messages a second all do): the link is LOST
+(state and LinkChanged event) until the vehicle is heard again. A mode change the driver did not
 ask for while flying is the vehicle's own failsafe: FailsafeTriggered, and
 flight state FAILSAFE until the driver is back in control.
 
@@ -202,7 +204,7 @@ class MavlinkDriver(Driver):
         self._closed = False
         self._connected = False
         self._link_state = LinkState.DISCONNECTED
-        self._last_heartbeat_s = -math.inf
+        self._last_heard_s = -math.inf
         self._intent = Intent.IDLE
         self._setpoint: _Setpoint | None = None
         self._stream_since_s = math.inf
@@ -530,7 +532,7 @@ class MavlinkDriver(Driver):
         velocity = finite_vector3(v_world_mps, "v_world_mps")
         self._usable("set_velocity")
         if self._link_state is LinkState.LOST:
-            raise LinkLost(self.vehicle_id, f"set_velocity: no heartbeat for over {self.link_timeout_s:g} s")
+            raise LinkLost(self.vehicle_id, f"set_velocity: nothing heard from the vehicle for over {self.link_timeout_s:g} s")
         self._flying_under_control("set_velocity")
         if self._intent not in (Intent.HOLD, Intent.TRACK):
             self._refuse("set_velocity", "only in the air after takeoff")
@@ -703,7 +705,7 @@ class MavlinkDriver(Driver):
 
     def _lost_or(self, error: DriverError) -> DriverError:
         if isinstance(error, CommandTimeout) and self._link_state is LinkState.LOST:
-            return LinkLost(self.vehicle_id, f"{error.command}: no answer and no heartbeat for over {self.link_timeout_s:g} s")
+            return LinkLost(self.vehicle_id, f"{error.command}: no answer and nothing heard from the vehicle for over {self.link_timeout_s:g} s")
         return error
 
     async def _set_mode(self, command: str, custom_mode: int) -> None:
@@ -788,8 +790,8 @@ class MavlinkDriver(Driver):
         self.setpoints_sent += 1
 
     def _watch_link(self, now_s: float) -> None:
-        if self._link_state is LinkState.CONNECTED and now_s - self._last_heartbeat_s > self.link_timeout_s:
-            log.warning("%s: no heartbeat for %.2f s: link lost", self.vehicle_id, now_s - self._last_heartbeat_s)
+        if self._link_state is LinkState.CONNECTED and now_s - self._last_heard_s > self.link_timeout_s:
+            log.warning("%s: nothing heard from the vehicle for %.2f s: link lost", self.vehicle_id, now_s - self._last_heard_s)
             self._publish(LinkState.LOST)
 
     def _watch_setpoints(self, now_s: float) -> None:
@@ -813,6 +815,11 @@ class MavlinkDriver(Driver):
             if kind == "STATUSTEXT":
                 self._on_statustext(message)
             return
+        if kind != "HEARTBEAT" or message.type != GCS_TYPE:
+            self._last_heard_s = self.context.clock.now_s()
+            if self._connected and self._link_state is LinkState.LOST:
+                log.info("%s: the vehicle is heard again: link restored", self.vehicle_id)
+                self._publish(LinkState.CONNECTED)
         handler = _HANDLERS.get(kind)
         if handler is not None:
             handler(self, message)
@@ -821,7 +828,6 @@ class MavlinkDriver(Driver):
         if message.type == GCS_TYPE:
             return
         now_s = self.context.clock.now_s()
-        self._last_heartbeat_s = now_s
         first = self._first_heartbeat
         if first is not None and not first.done():
             self._flavour = flavour_of(message.autopilot)
@@ -831,10 +837,6 @@ class MavlinkDriver(Driver):
         previous = (self._telemetry.armed, self._telemetry.mode, self._state.flight_state)
         self._telemetry.heartbeat(message, self._flavour)
         self._check_vehicle_mode(previous[1].kind, now_s)
-        if self._connected and self._link_state is LinkState.LOST:
-            log.info("%s: heartbeats are back: link restored", self.vehicle_id)
-            self._publish(LinkState.CONNECTED)
-            return
         if (self._telemetry.armed, self._telemetry.mode, self._flight_state()) != previous:
             self._publish()
 

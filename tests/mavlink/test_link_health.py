@@ -9,10 +9,11 @@ import pytest
 
 from drivers.base import DriverContext, VehicleSpec
 from drivers.errors import CommandRejected
+from drivers.events import LinkChanged
 from drivers.mavlink.driver import MavlinkDriver
 from drivers.mavlink.health import WINDOW_S
 from drivers.preflight import CheckName
-from drivers.state import LinkCounter
+from drivers.state import LinkCounter, LinkState
 from sim.battery import voltage_v
 from sim.clock import SimClock
 from sim.mavlink_sitl import Autopilot
@@ -41,10 +42,13 @@ async def test_a_clean_link_loses_nothing_and_says_so() -> None:
 
 async def test_twenty_percent_drop_reads_as_twenty_percent_loss() -> None:
     async with sitl_rig(Autopilot.PX4, drop_probability=0.2, rng=np.random.default_rng(42)) as rig:
-        driver = rig.driver(0, command_retries=8)
+        driver = rig.driver(0, command_retries=8, link_timeout_s=1.2)
         await driver.connect()
         await run_for(rig.clock, WINDOW_S)
         losses, qualities = await sample_link(rig, driver, 12.0)
+        assert not [event for event in rig.recorder.events_of(LinkChanged) if event.new is LinkState.LOST], (
+            "a lost heartbeat (one in five) is no lost link while the vehicle's other frames arrive"
+        )
         dropped = rig.fleet.stats().vehicles[0].dropped_downlink
         assert float(np.mean(losses)) == pytest.approx(0.2, abs=0.04)
         assert float(np.mean(qualities)) == pytest.approx(0.8, abs=0.04)

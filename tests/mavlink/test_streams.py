@@ -378,7 +378,7 @@ async def test_a_serial_link_whose_device_goes_away_is_lost_without_spinning() -
         endpoint.close()  # the adapter is unplugged: the device hangs up
         await wait_until(rig.clock, lambda: driver.state.link_state is LinkState.LOST, 2.0, "LOST")
         assert not driver.link.connected and driver.link.is_open, "a hung-up device is no longer watched"
-        with pytest.raises(Exception, match="no heartbeat"):
+        with pytest.raises(Exception, match="nothing heard from the vehicle"):
             await driver.set_velocity(np.array([0.1, 0.0, 0.0]))
 
 
