@@ -584,5 +584,5 @@ def _per_vehicle(value: PerVehicle, count: int, name: str) -> np.ndarray:
         raise SimConfigError(f"{name} must be a number or one number per vehicle ({count}), got {value!r}") from None
     bad = ~((values >= 0.0) & (values <= 1.0))
     if bad.any():
-        raise SimConfigError(f"{name} must be within 0..1, got {values[bad][0]!r} (vehicle {int(np.flatnonzero(bad)[0])})")
+        raise SimConfigError(f"{name} must be within 0..1, got {float(values[bad][0]):g} (vehicle {int(np.flatnonzero(bad)[0])})")
     return values

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import re
 import struct
 
 import numpy as np
@@ -11,9 +12,11 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sim.mavlink_sitl import Autopilot
+from sim.clock import SimClock
+from sim.errors import SimConfigError
+from sim.mavlink_sitl import Autopilot, SitlFleet
 from sim.mavlink_sitl.modes import px4_custom_mode
-from tests.mavlink.harness import RawClient, run_for, sitl_rig
+from tests.mavlink.harness import RawClient, make_world, run_for, sitl_rig
 
 ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
 SET_MODE = mavlink.MAV_CMD_DO_SET_MODE
@@ -386,3 +389,55 @@ async def test_shared_port_tells_vehicles_apart_by_target_system() -> None:
         ack = await client.ack(ARM, 1, target_system=2)
         assert ack.result == ACCEPTED and ack.get_srcSystem() == 2
         assert (rig.fleet.armed(0), rig.fleet.armed(1)) == (False, True)
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"drop_probability": 1.5}, "drop_probability must be within 0..1, got 1.5 (vehicle 0)"),
+        ({"drop_probability": "often"}, "drop_probability must be a number or one number per vehicle (1)"),
+        ({"battery_fraction": [1.0, 0.5]}, "battery_fraction must be a number or one number per vehicle (1)"),
+        ({"battery_fraction": -0.1}, "battery_fraction must be within 0..1, got -0.1 (vehicle 0)"),
+    ],
+)
+def test_bad_link_and_battery_options_are_refused(options: dict, message: str) -> None:
+    world = make_world(SimClock())
+    with pytest.raises(SimConfigError, match=re.escape(message)):
+        SitlFleet(world, Autopilot.PX4, np.array([[1.0, 1.0, 0.0]]), **options)
+
+
+async def test_radio_status_and_drops_as_a_bare_client_sees_them() -> None:
+    async with client_rig(Autopilot.ARDUPILOT, radio_status=True) as (rig, client):
+        client.heartbeat()
+        await run_for(rig.clock, 1.5)
+        radio = client.last("RADIO_STATUS")
+        assert (radio.get_srcSystem(), radio.get_srcComponent()) == (51, mavlink.MAV_COMP_ID_TELEMETRY_RADIO)
+        assert (radio.rssi, radio.remrssi, radio.noise, radio.remnoise, radio.rxerrors) == (200, 200, 40, 40, 0)
+        rig.fleet.set_radio(0, rssi=90, noise=50, remote_rssi=120)
+        rig.fleet.set_link_drop(0, downlink=0.0, uplink=1.0)
+        for _ in range(20):
+            client.heartbeat()
+        await run_for(rig.clock, 1.5)
+        radio = client.last("RADIO_STATUS")
+        assert (radio.rssi, radio.remrssi, radio.noise, radio.rxerrors) == (90, 120, 50, 20)
+        assert rig.fleet.stats().vehicles[0].dropped_uplink == 20
+        with pytest.raises(SimConfigError, match="within 0..254"):
+            rig.fleet.set_radio(0, rssi=300)
+        with pytest.raises(SimConfigError, match="uplink drop probability must be within 0..1"):
+            rig.fleet.set_link_drop(0, 0.1, 2.0)
+
+
+async def test_health_messages_follow_the_estimate() -> None:
+    async with client_rig(Autopilot.PX4, params={"EKF2_GPS_CTRL": 0, "EKF2_EV_CTRL": 15}) as (rig, client):
+        client.heartbeat()
+        await run_for(rig.clock, 2.5)
+        status, estimator = client.last("SYS_STATUS"), client.last("ESTIMATOR_STATUS")
+        assert status.onboard_control_sensors_present & mavlink.MAV_SYS_STATUS_AHRS
+        assert not status.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_AHRS
+        assert estimator.flags & mavlink.ESTIMATOR_CONST_POS_MODE and not estimator.flags & mavlink.ESTIMATOR_POS_HORIZ_REL
+        rig.fleet.set_param(0, "EKF2_GPS_CTRL", 7)
+        await run_for(rig.clock, 2.5)
+        status, estimator = client.last("SYS_STATUS"), client.last("ESTIMATOR_STATUS")
+        assert status.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_AHRS
+        wanted = mavlink.ESTIMATOR_POS_HORIZ_REL | mavlink.ESTIMATOR_POS_HORIZ_ABS | mavlink.ESTIMATOR_VELOCITY_HORIZ
+        assert estimator.flags & wanted == wanted and not estimator.flags & mavlink.ESTIMATOR_CONST_POS_MODE
