@@ -219,7 +219,6 @@ class MavlinkDriver(Driver):
         self._last_external_pose_s = -math.inf
         self._firmware: Firmware | None = None
         self._last_publish_s = -math.inf
-        self._rival: tuple[int, int] | None = None
         self._withdraw_rival = None
         self._counter_base: dict[LinkCounter, int] = {}
         self.setpoints_sent = 0
@@ -648,19 +647,18 @@ class MavlinkDriver(Driver):
             sensors_health=telemetry.sensors_health,
         )
         results = [firmware_check(self._firmware, self._flavour), estimate_check(view, self.context.clock.now_s())]
-        if self._rival is not None:
+        if self._link is not None and self._link.rival is not None:
             results.insert(0, CheckResult(CheckName.CONNECTED, False, self._rival_error().reason))
         return results
 
     def _on_rival(self, system_id: int, source: tuple[int, int]) -> None:
-        self._rival = source
         self._emit(VehicleMessage(self.context.clock.now_s(), self.vehicle_id, self._rival_error().reason, severity=Severity.CRITICAL))
 
     def _rival_error(self) -> AnotherGcs:
         return AnotherGcs(self.vehicle_id, self.options.gcs_system_id, self.spec.address)
 
     def _refuse_if_rival(self, command: str | None = None) -> None:
-        if self._rival is None:
+        if self._link is None or self._link.rival is None:
             return
         error = self._rival_error()
         if command is not None:

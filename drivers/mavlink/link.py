@@ -73,6 +73,8 @@ HEARTBEAT_PERIOD_S = 1.0
 RECONNECT_PERIOD_S = 1.0
 """A closed TCP connection is tried again this often (clock seconds)."""
 CONNECT_TIMEOUT_S = 2.0
+RIVAL_FORGET_S = 5.0
+"""Another GCS with our system id unheard for this long (five of its heartbeats) is gone."""
 _SIGNING_EPOCH_S = 1_420_070_400
 
 MessageHandler = Callable[[object], None]
@@ -137,8 +139,8 @@ class MavlinkLink:
         self._health: dict[int, LinkHealth] = {}
         self._radio: RadioReading | None = None
         self._rival_listeners: list[RivalListener] = []
-        self.rival: tuple[int, int] | None = None
-        """(system, component) of another GCS heard with this GCS's system id, if any."""
+        self._rival: tuple[int, int] | None = None
+        self._rival_heard_s = -float("inf")
         self._tlog: TlogWriter | None = None
         self._heartbeat_task: asyncio.Task[None] | None = None
         self._open = False
@@ -244,6 +246,14 @@ class MavlinkLink:
     def unsubscribe(self, system_id: int) -> None:
         self._handlers.pop(system_id, None)
 
+    @property
+    def rival(self) -> tuple[int, int] | None:
+        """(system, component) of another GCS with this GCS's system id heard within
+        :data:`RIVAL_FORGET_S`, or ``None``."""
+        if self._rival is None or self.clock.now_s() - self._rival_heard_s > RIVAL_FORGET_S:
+            return None
+        return self._rival
+
     def health(self, system_id: int) -> LinkHealth:
         """The link health of vehicle ``system_id`` (created on first use)."""
         health = self._health.get(system_id)
@@ -257,8 +267,9 @@ class MavlinkLink:
         """Call ``listener(system_id, (system, component))`` when another GCS with our system id
         is heard (at once if one was already). Returns a function removing the listener."""
         self._rival_listeners.append(listener)
-        if self.rival is not None:
-            listener(self.settings.gcs_system_id, self.rival)
+        rival = self.rival
+        if rival is not None:
+            listener(self.settings.gcs_system_id, rival)
         return lambda: self._rival_listeners.remove(listener) if listener in self._rival_listeners else None
 
     def claim_first(self, claimer: Callable[[object], bool]) -> Callable[[], None]:
@@ -516,7 +527,8 @@ class MavlinkLink:
         if source == own and isinstance(self._connection, mavutil.mavmcast):
             return
         first = self.rival is None
-        self.rival = source
+        self._rival = source
+        self._rival_heard_s = self.clock.now_s()
         if first:
             log.warning("%s: another GCS with system id %d (component %d) is on this link", self.address, source[0], source[1])
             for listener in tuple(self._rival_listeners):

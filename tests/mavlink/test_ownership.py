@@ -13,7 +13,7 @@ from drivers.errors import CommandTimeout, DriverError, LinkLost
 from drivers.events import CommandEvent, VehicleMessage
 from drivers.mavlink.driver import MavlinkDriver
 from drivers.mavlink.errors import AddressInUse, AnotherGcs, NoHeartbeat
-from drivers.mavlink.link import POOL_RESOURCE
+from drivers.mavlink.link import POOL_RESOURCE, RIVAL_FORGET_S
 from drivers.preflight import CheckName
 from drivers.state import LinkState
 from sim.clock import SimClock
@@ -97,6 +97,11 @@ async def test_another_gcs_with_our_system_id_is_detected_and_arming_refused() -
         assert rig.fleet.stats().vehicles[0].commands == commands and not rig.fleet.armed(0), "nothing was sent to arm"
         (connected,) = [result for result in await driver.preflight() if result.check is CheckName.CONNECTED]
         assert not connected.passed and connected.detail == message.removeprefix("mav1: ")
+        await run_for(rig.clock, RIVAL_FORGET_S + 0.5)  # the other GCS was stopped
+        assert driver.link.rival is None
+        assert CheckName.CONNECTED not in {result.check for result in await driver.preflight()}
+        await driver.arm()
+        assert driver.state.armed
 
 
 async def test_a_gcs_with_another_system_id_is_no_rival() -> None:
