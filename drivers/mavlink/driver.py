@@ -27,9 +27,10 @@ while tracking: the driver holds the vehicle and emits FailsafeTriggered;
 nothing from the vehicle's autopilot for ``link_timeout_s`` (its heartbeat
 or any other message: on a lossy radio three heartbeats in a row go missing
 long before thirty position messages a second all do): the link is LOST
-(state and LinkChanged event) until the vehicle is heard again. A mode change the driver did not
-ask for while flying is the vehicle's own failsafe: FailsafeTriggered, and
-flight state FAILSAFE until the driver is back in control.
+(state and LinkChanged event) until the vehicle is heard again. A mode
+change the driver did not ask for while flying is the vehicle's own
+failsafe: FailsafeTriggered, and flight state FAILSAFE until the driver is
+back in control.
 
 Frames: world ENU in, local NED on the wire, through :mod:`drivers.mavlink.frames`
 only; ``options.local_origin_m`` places the vehicle's NED origin in the world.
