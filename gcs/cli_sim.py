@@ -254,7 +254,12 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
             link = f"binds {vehicle_port}, sends to {gcs_port}"
         else:
             link = f"connect to {fleet.gcs_address(index)}"
-        print(f"  {fleet.vehicle_ids[index]}: system {fleet.system_ids[index]}, {link}, starts at ({east:.2f}, {north:.2f})")
+        charge = f", battery {world.battery_fraction[fleet.world_indices[index]]:.0%}" if charges is not None else ""
+        print(f"  {fleet.vehicle_ids[index]}: system {fleet.system_ids[index]}, {link}, starts at ({east:.2f}, {north:.2f}){charge}")
+    if fleet.drop_downlink.any():
+        print(f"  the link loses {args.drop:.0%} of the frames both ways")
+    if fleet.radio_status:
+        print("  each vehicle's radio sends RADIO_STATUS (system 51, component 68) at 1 Hz")
     sys.stdout.flush()
     stats = await serve_until_stopped(fleet, world, stop, args.duration)
     return report_sitl_run(
@@ -262,6 +267,7 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
         lambda vehicle: (
             f"{vehicle.vehicle_id}: {vehicle.setpoints} setpoints (longest gap {vehicle.setpoint_max_gap_s * 1000:.0f} ms), "
             f"{vehicle.messages_lost} lost, {vehicle.malformed + vehicle.truncated} malformed, {vehicle.bad_signature} bad signatures"
+            + (f", {vehicle.dropped_downlink} + {vehicle.dropped_uplink} dropped (--drop)" if vehicle.dropped_downlink or vehicle.dropped_uplink else "")
         ),
     )  # fmt: skip
 
