@@ -23,14 +23,26 @@ a refusal raises :class:`~drivers.errors.CommandRejected` with the
 :class:`~drivers.mavlink.dialect.MavResult` and the vehicle's STATUSTEXT.
 
 Watchdogs (in the stream task): no ``set_velocity`` for ``setpoint_timeout_s``
-while tracking: the driver holds the vehicle and emits FailsafeTriggered; no
-vehicle heartbeat for ``link_timeout_s``: the link is LOST (state and
-LinkChanged event) until heartbeats return. A mode change the driver did not
-ask for while flying is the vehicle's own failsafe: FailsafeTriggered, and
-flight state FAILSAFE until the driver is back in control.
+while tracking: the driver holds the vehicle and emits FailsafeTriggered;
+nothing from the vehicle's autopilot for ``link_timeout_s`` (its heartbeat
+or any other message: on a lossy radio three heartbeats in a row go missing
+long before thirty position messages a second all do): the link is LOST
+(state and LinkChanged event) until the vehicle is heard again. A mode
+change the driver did not ask for while flying is the vehicle's own
+failsafe: FailsafeTriggered, and flight state FAILSAFE until the driver is
+back in control.
 
 Frames: world ENU in, local NED on the wire, through :mod:`drivers.mavlink.frames`
 only; ``options.local_origin_m`` places the vehicle's NED origin in the world.
+
+Link health and readiness: every published state carries the link's
+quality, packet loss and counters (:mod:`drivers.mavlink.health`: sequence
+gaps over the last 2 s, RADIO_STATUS) and the firmware from
+AUTOPILOT_VERSION; :meth:`MavlinkDriver.preflight` checks the firmware and
+the position estimate (:mod:`drivers.mavlink.readiness`). One owner per
+vehicle: a second GCS on our listening address fails to connect
+(:class:`~drivers.mavlink.errors.AddressInUse`); another GCS heard with our
+system id makes connect and arm refuse (:class:`~drivers.mavlink.errors.AnotherGcs`).
 """
 
 from __future__ import annotations
@@ -68,7 +80,7 @@ from drivers.mavlink.dialect import (
     GCS_TYPE,
     mavlink,
 )
-from drivers.mavlink.errors import MavlinkConfigError
+from drivers.mavlink.errors import AddressInUse, AnotherGcs, MavlinkConfigError, NoHeartbeat
 from drivers.mavlink.flavours import Flavour, ModeKind, flavour_of
 from drivers.mavlink.frames import (
     attitude_enu_to_ned,
@@ -79,6 +91,7 @@ from drivers.mavlink.frames import (
 from drivers.mavlink.link import POOL_RESOURCE, LinkPool, LinkSettings, MavlinkLink
 from drivers.mavlink.options import MavlinkOptions, fleet_problems, parse_options
 from drivers.mavlink.params import ParamClient
+from drivers.mavlink.readiness import EstimatorView, Firmware, estimate_check, firmware_check
 from drivers.mavlink.telemetry import (
     LANDED_LANDING,
     LANDED_ON_GROUND,
@@ -87,7 +100,8 @@ from drivers.mavlink.telemetry import (
     Telemetry,
 )
 from drivers.mavlink.tlog import tlog_path_next_to
-from drivers.state import FlightState, LinkState, Pose, VehicleState
+from drivers.preflight import CheckName, CheckResult
+from drivers.state import FlightState, LinkCounter, LinkState, Pose, VehicleState
 from sim.clock import ClockTimeout, wait_for
 from sim.validation import finite_vector3, positive
 
@@ -102,6 +116,9 @@ POSITION_VELOCITY_MASK = 0b1101_1100_0000  # x, y, z with vx, vy, vz feed-forwar
 STATUSTEXT_CHUNK = 50
 RECENT_TEXTS = 32
 CLOSE_HOLD_TIMEOUT_S = 0.5
+REPUBLISH_PERIOD_S = 1.0
+"""With no other reason to publish (no positions arriving), the state goes out this often, so its
+link health stays current."""
 
 _INTERVAL_COMMAND = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
 
@@ -193,7 +210,7 @@ class MavlinkDriver(Driver):
         self._closed = False
         self._connected = False
         self._link_state = LinkState.DISCONNECTED
-        self._last_heartbeat_s = -math.inf
+        self._last_heard_s = -math.inf
         self._intent = Intent.IDLE
         self._setpoint: _Setpoint | None = None
         self._stream_since_s = math.inf
@@ -206,6 +223,10 @@ class MavlinkDriver(Driver):
         self._texts: collections.deque[tuple[float, int, str]] = collections.deque(maxlen=RECENT_TEXTS)
         self._assembler = _TextAssembler()
         self._last_external_pose_s = -math.inf
+        self._firmware: Firmware | None = None
+        self._last_publish_s = -math.inf
+        self._withdraw_rival = None
+        self._counter_base: dict[LinkCounter, int] = {}
         self.setpoints_sent = 0
         self.external_poses_sent = 0
         self.external_poses_dropped = 0
@@ -234,6 +255,11 @@ class MavlinkDriver(Driver):
         return self._telemetry
 
     @property
+    def firmware(self) -> Firmware | None:
+        """The firmware AUTOPILOT_VERSION reported (``None`` before)."""
+        return self._firmware
+
+    @property
     def parameters(self) -> ParamClient:
         if self._params is None:
             raise NotReady(self.vehicle_id, "parameters: not connected")
@@ -255,6 +281,7 @@ class MavlinkDriver(Driver):
             self._boot_s = self.context.clock.now_s()
             self._task = asyncio.get_running_loop().create_task(self._stream(), name=f"mavlink-stream {self.vehicle_id}")
             await self._configure()
+            self._refuse_if_rival()
         except BaseException:
             await self._release()
             self._publish(LinkState.DISCONNECTED)
@@ -280,10 +307,14 @@ class MavlinkDriver(Driver):
         )
         try:
             self._link = await pool.acquire(settings, self.context.clock)
+        except AddressInUse as error:
+            raise AddressInUse(self.vehicle_id, error.host, error.port) from None
         except MavlinkConfigError as error:
             raise MavlinkConfigError(self.vehicle_id, error.reason) from error
         except LinkLost as error:
-            raise LinkLost(self.vehicle_id, error.reason) from error
+            raise LinkLost(self.vehicle_id, error.reason) from None
+        self._counter_base = self._link_totals()
+        self._withdraw_rival = self._link.on_rival(self._on_rival)
         loop = asyncio.get_running_loop()
         self._first_heartbeat = loop.create_future()
         if self._system_id is not None:
@@ -318,8 +349,8 @@ class MavlinkDriver(Driver):
         try:
             await wait_for(self.context.clock, asyncio.shield(self._first_heartbeat), timeout_s)
         except ClockTimeout:
-            who = f"system {self._system_id}" if self._system_id is not None else "any vehicle"
-            raise CommandTimeout(self.vehicle_id, f"connect (no heartbeat from {who} on {self.spec.address})", timeout_s) from None
+            who = f" (system {self._system_id})" if self._system_id is not None else ""
+            raise NoHeartbeat(self.vehicle_id, self.spec.address, who, timeout_s) from None
         if self._flavour is None:
             heartbeat = self._first_heartbeat.result()
             raise MavlinkConfigError(self.vehicle_id, f"system {self._system_id} runs an unsupported autopilot (MAV_AUTOPILOT {heartbeat.autopilot}); PX4 and ArduPilot are supported")
@@ -337,7 +368,9 @@ class MavlinkDriver(Driver):
             log.info("%s: no AUTOPILOT_VERSION: %s", self.vehicle_id, error)
         if self.options.request_streams:
             attitude = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION if self._flavour.is_px4 else mavlink.MAVLINK_MSG_ID_ATTITUDE
+            estimator = mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS if self._flavour.is_px4 else mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT
             rates = {
+                estimator: 1.0,
                 mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self.options.telemetry_rate_hz,
                 attitude: self.options.attitude_rate_hz,
                 mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
@@ -389,6 +422,9 @@ class MavlinkDriver(Driver):
         if self._withdraw_claim is not None:
             self._withdraw_claim()
             self._withdraw_claim = None
+        if self._withdraw_rival is not None:
+            self._withdraw_rival()
+            self._withdraw_rival = None
         link, self._link = self._link, None
         if link is not None:
             if self._subscribed:
@@ -409,6 +445,7 @@ class MavlinkDriver(Driver):
             return
         if self._state.flight_state.airborne:
             self._refuse("arm", "the vehicle is in the air")
+        self._refuse_if_rival("arm")
         flavour = self._flavour
         try:
             wanted = frozenset({ModeKind.HOLD, ModeKind.OFFBOARD}) if flavour.is_px4 else frozenset({ModeKind.OFFBOARD})
@@ -436,6 +473,7 @@ class MavlinkDriver(Driver):
             self._refuse("takeoff", "already in the air")
         if not self._telemetry.has_position:
             self._refuse("takeoff", "no position from the vehicle yet")
+        self._refuse_if_rival("takeoff")
         start_m = self._telemetry.position_m.copy()
         target_m = start_m + np.array([0.0, 0.0, height_m])
         flavour = self._flavour
@@ -499,7 +537,7 @@ class MavlinkDriver(Driver):
         velocity = finite_vector3(v_world_mps, "v_world_mps")
         self._usable("set_velocity")
         if self._link_state is LinkState.LOST:
-            raise LinkLost(self.vehicle_id, f"set_velocity: no heartbeat for over {self.link_timeout_s:g} s")
+            raise LinkLost(self.vehicle_id, f"set_velocity: nothing heard from the vehicle for over {self.link_timeout_s:g} s")
         self._flying_under_control("set_velocity")
         if self._intent not in (Intent.HOLD, Intent.TRACK):
             self._refuse("set_velocity", "only in the air after takeoff")
@@ -599,6 +637,57 @@ class MavlinkDriver(Driver):
         self._send(message)
         self.external_poses_sent += 1
 
+    # ---------------------------------------------------------- readiness
+
+    async def preflight(self) -> list[CheckResult]:
+        """Firmware known and supported, position estimate valid (:mod:`drivers.mavlink.readiness`);
+        and, when another GCS with our system id was heard, a failed CONNECTED check."""
+        telemetry = self._telemetry
+        view = EstimatorView(
+            position_time_s=telemetry.position_time_s if telemetry.position_time_s is not None else math.nan,
+            estimator_flags=telemetry.estimator_flags,
+            estimator_time_s=telemetry.estimator_time_s,
+            ardupilot_flags=telemetry.estimator_ardupilot,
+            sensors_present=telemetry.sensors_present,
+            sensors_enabled=telemetry.sensors_enabled,
+            sensors_health=telemetry.sensors_health,
+        )
+        results = [firmware_check(self._firmware, self._flavour), estimate_check(view, self.context.clock.now_s())]
+        if self._link is not None and self._link.rival is not None:
+            results.insert(0, CheckResult(CheckName.CONNECTED, False, self._rival_error().reason))
+        return results
+
+    def _on_rival(self, system_id: int, source: tuple[int, int]) -> None:
+        self._emit(VehicleMessage(self.context.clock.now_s(), self.vehicle_id, self._rival_error().reason, severity=Severity.CRITICAL))
+
+    def _rival_error(self) -> AnotherGcs:
+        return AnotherGcs(self.vehicle_id, self.options.gcs_system_id, self.spec.address)
+
+    def _refuse_if_rival(self, command: str | None = None) -> None:
+        if self._link is None or self._link.rival is None:
+            return
+        error = self._rival_error()
+        if command is not None:
+            self._command_event(command, type(error).__name__, error.reason)
+        raise error
+
+    def _link_totals(self) -> dict[LinkCounter, int]:
+        link = self._link
+        if link is None:
+            return {}
+        stats = link.stats
+        lost = link.health(self._system_id).lost_total if self._system_id is not None else 0
+        return {
+            LinkCounter.MALFORMED: stats.malformed + stats.bad_signature,
+            LinkCounter.TRUNCATED: stats.truncated,
+            LinkCounter.UNKNOWN: stats.unknown_message + stats.unclaimed,
+            LinkCounter.LOST: lost,
+        }
+
+    def _link_counters(self) -> dict[LinkCounter, int]:
+        base = self._counter_base
+        return {counter: total - base.get(counter, 0) for counter, total in self._link_totals().items()}
+
     # ------------------------------------------------------------ helpers
 
     def _usable(self, command: str) -> None:
@@ -620,7 +709,7 @@ class MavlinkDriver(Driver):
 
     def _lost_or(self, error: DriverError) -> DriverError:
         if isinstance(error, CommandTimeout) and self._link_state is LinkState.LOST:
-            return LinkLost(self.vehicle_id, f"{error.command}: no answer and no heartbeat for over {self.link_timeout_s:g} s")
+            return LinkLost(self.vehicle_id, f"{error.command}: no answer and nothing heard from the vehicle for over {self.link_timeout_s:g} s")
         return error
 
     async def _set_mode(self, command: str, custom_mode: int) -> None:
@@ -675,6 +764,8 @@ class MavlinkDriver(Driver):
             now_s = clock.now_s()
             self._watch_link(now_s)
             self._watch_setpoints(now_s)
+            if self._connected and now_s - self._last_publish_s >= REPUBLISH_PERIOD_S:
+                self._publish()
             if now_s >= self._next_setpoint_s - 1e-9:
                 self._send_setpoint(now_s, due_s=self._next_setpoint_s)
             await clock.sleep_until(min(self._next_setpoint_s, now_s + period_s))
@@ -703,8 +794,8 @@ class MavlinkDriver(Driver):
         self.setpoints_sent += 1
 
     def _watch_link(self, now_s: float) -> None:
-        if self._link_state is LinkState.CONNECTED and now_s - self._last_heartbeat_s > self.link_timeout_s:
-            log.warning("%s: no heartbeat for %.2f s: link lost", self.vehicle_id, now_s - self._last_heartbeat_s)
+        if self._link_state is LinkState.CONNECTED and now_s - self._last_heard_s > self.link_timeout_s:
+            log.warning("%s: nothing heard from the vehicle for %.2f s: link lost", self.vehicle_id, now_s - self._last_heard_s)
             self._publish(LinkState.LOST)
 
     def _watch_setpoints(self, now_s: float) -> None:
@@ -728,6 +819,11 @@ class MavlinkDriver(Driver):
             if kind == "STATUSTEXT":
                 self._on_statustext(message)
             return
+        if kind != "HEARTBEAT" or message.type != GCS_TYPE:
+            self._last_heard_s = self.context.clock.now_s()
+            if self._connected and self._link_state is LinkState.LOST:
+                log.info("%s: the vehicle is heard again: link restored", self.vehicle_id)
+                self._publish(LinkState.CONNECTED)
         handler = _HANDLERS.get(kind)
         if handler is not None:
             handler(self, message)
@@ -736,7 +832,6 @@ class MavlinkDriver(Driver):
         if message.type == GCS_TYPE:
             return
         now_s = self.context.clock.now_s()
-        self._last_heartbeat_s = now_s
         first = self._first_heartbeat
         if first is not None and not first.done():
             self._flavour = flavour_of(message.autopilot)
@@ -746,10 +841,6 @@ class MavlinkDriver(Driver):
         previous = (self._telemetry.armed, self._telemetry.mode, self._state.flight_state)
         self._telemetry.heartbeat(message, self._flavour)
         self._check_vehicle_mode(previous[1].kind, now_s)
-        if self._connected and self._link_state is LinkState.LOST:
-            log.info("%s: heartbeats are back: link restored", self.vehicle_id)
-            self._publish(LinkState.CONNECTED)
-            return
         if (self._telemetry.armed, self._telemetry.mode, self._flight_state()) != previous:
             self._publish()
 
@@ -802,6 +893,12 @@ class MavlinkDriver(Driver):
 
     def _on_autopilot_version(self, message) -> None:
         self._capabilities = int(message.capabilities)
+        if self._flavour is not None:
+            self._firmware = Firmware.of(self._flavour, message.flight_sw_version)
+            self._publish()
+
+    def _on_estimator_status(self, message) -> None:
+        self._telemetry.estimator(message, self.context.clock.now_s())
 
     def _on_command_ack(self, message) -> None:
         if self._commands is not None:
@@ -856,6 +953,7 @@ class MavlinkDriver(Driver):
         if link_state is not None:
             self._link_state = link_state
         telemetry = self._telemetry
+        health = self._link.health(self._system_id) if self._link is not None and self._system_id is not None else None
         state = VehicleState(
             vehicle_id=self.vehicle_id,
             time_s=telemetry.position_time_s if telemetry.position_time_s is not None else now_s,
@@ -868,8 +966,13 @@ class MavlinkDriver(Driver):
             link_state=self._link_state,
             armed=telemetry.armed,
             mode=telemetry.mode.name,
+            link_quality=health.link_quality(now_s) if health is not None else math.nan,
+            packet_loss=health.packet_loss(now_s) if health is not None else math.nan,
+            link_counters=self._link_counters() if self._link is not None else self._state.link_counters,
+            firmware=str(self._firmware) if self._firmware is not None else "",
         )
         self._state = state
+        self._last_publish_s = now_s
         self.context.on_state(state)
         if self._link_state is not old_link:
             self._emit(LinkChanged(now_s, self.vehicle_id, f"link {old_link.value} -> {self._link_state.value}", old_link, self._link_state))
@@ -885,6 +988,8 @@ _HANDLERS = {
     "EXTENDED_SYS_STATE": MavlinkDriver._on_extended_sys_state,
     "HOME_POSITION": MavlinkDriver._on_home_position,
     "AUTOPILOT_VERSION": MavlinkDriver._on_autopilot_version,
+    "ESTIMATOR_STATUS": MavlinkDriver._on_estimator_status,
+    "EKF_STATUS_REPORT": MavlinkDriver._on_estimator_status,
     "COMMAND_ACK": MavlinkDriver._on_command_ack,
     "PARAM_VALUE": MavlinkDriver._on_param_value,
     "STATUSTEXT": MavlinkDriver._on_statustext,
