@@ -286,6 +286,13 @@ class SimWorld:
     def battery_fraction(self) -> np.ndarray:
         return self._read_only(self._battery_fraction)
 
+    def set_battery_fraction(self, index: int, fraction: float) -> None:
+        """Give vehicle ``index`` a battery charged to ``fraction`` (0..1), e.g. a half-used pack."""
+        index = self._checked(index)
+        if not (isinstance(fraction, (int, float)) and 0.0 <= float(fraction) <= 1.0):
+            raise SimConfigError(f"battery fraction must be within 0..1, got {fraction!r}")
+        self._battery_fraction[index] = float(fraction)
+
     @property
     def battery_voltage_v(self) -> np.ndarray:
         return battery_model.voltage_v(self._battery_fraction, self._load, self.battery_params)

@@ -1,8 +1,10 @@
 """SITL Crazyflies that speak real CRTP over UDP on 127.0.0.1, on the simulator's physics.
 
 Any CRTP client (cflib's ``udp://`` driver, the cfclient) connects to them as
-to a Crazyflie running crazyflie-firmware 2024.2 (CRTP protocol 7): see
-:mod:`sim.crazyflie_sitl.firmware` for the behaviour imitated and
+to a Crazyflie running crazyflie-firmware 2026.08 (CRTP protocol 12), or
+the older protocol-7 build (:mod:`sim.crazyflie_sitl.profiles`): see
+:mod:`sim.crazyflie_sitl.firmware` for the behaviour imitated,
+:mod:`sim.crazyflie_sitl.estimator` for the position estimate and
 :mod:`sim.crazyflie_sitl.services` for the ports served. This package
 imports ``sim`` and the standard library only (never cflib).
 """
@@ -11,6 +13,13 @@ from sim.crazyflie_sitl.firmware import (
     FIRMWARE_RELEASE,
     PROTOCOL_VERSION,
     SupervisorState,
+)
+from sim.crazyflie_sitl.profiles import (
+    CURRENT,
+    LEGACY,
+    PROFILES,
+    FirmwareProfile,
+    firmware_profile,
 )
 from sim.crazyflie_sitl.fleet import (
     CRAZYFLIE_BASE_PORT,
@@ -21,6 +30,11 @@ from sim.crazyflie_sitl.stats import CrazyflieFleetStats, CrazyflieStats
 
 __all__ = [
     "CRAZYFLIE_BASE_PORT",
+    "CURRENT",
+    "LEGACY",
+    "PROFILES",
+    "FirmwareProfile",
+    "firmware_profile",
     "FIRMWARE_RELEASE",
     "PROTOCOL_VERSION",
     "CrazyflieFleetStats",

@@ -1,10 +1,12 @@
 """The flight firmware of SITL Crazyflies: supervisor, commander watchdog, high-level commander.
 
-It imitates crazyflie-firmware release 2024.2 (CRTP protocol version 7)
-built with ``CONFIG_MOTORS_REQUIRE_ARMING`` (as for the Crazyflie 2.1
-Brushless; ``require_arming=False`` gives the brushed 2.1's auto-arming), on
-top of the simulated world's vehicles. Every vehicle's state lives in arrays
-and :meth:`FleetFirmware.tick` updates them all at once; packets change one
+It imitates crazyflie-firmware's supervisor as of release 2026.08 (CRTP
+protocol 12, :data:`~sim.crazyflie_sitl.profiles.CURRENT`) built with
+``CONFIG_MOTORS_REQUIRE_ARMING`` (as for the Crazyflie 2.1 Brushless);
+``require_arming=False`` gives the brushed 2.1's auto-arming of the older
+build (:data:`~sim.crazyflie_sitl.profiles.LEGACY`). It runs on top of the
+simulated world's vehicles. Every vehicle's state lives in arrays and
+:meth:`FleetFirmware.tick` updates them all at once; packets change one
 vehicle's state as they arrive.
 
 Supervisor (``supervisor.c``, ``supervisor_state_machine.c``):
@@ -39,14 +41,15 @@ from collections.abc import Callable
 
 import numpy as np
 
+from sim.crazyflie_sitl.profiles import CURRENT
 from sim.errors import SimCommandError, SimError
 from sim.modes import CONTROLLED, VehicleMode
 from sim.world import SimWorld
 
 log = logging.getLogger(__name__)
 
-FIRMWARE_RELEASE = "2024.2"
-PROTOCOL_VERSION = 7
+FIRMWARE_RELEASE = CURRENT.release
+PROTOCOL_VERSION = CURRENT.protocol_version
 WDT_STABILIZE_S = 0.5
 WDT_SHUTDOWN_S = 2.0
 EMERGENCY_STOP_WATCHDOG_S = 1.0

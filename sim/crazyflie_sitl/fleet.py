@@ -6,7 +6,15 @@ the ports cflib's UDP scan probes), and answers cflib as a Crazyflie does:
 its whole connection sequence (protocol version, log TOC, memories,
 parameter TOC and values, cached TOCs by CRC), log blocks at their periods,
 parameter writes, setpoints, the high-level commander, localization,
-emergency stops and console text. Nothing has a task of its own: the
+emergency stops and console text. Its firmware build is a
+:class:`~sim.crazyflie_sitl.profiles.FirmwareProfile` (default: the current
+release, CRTP protocol 12, arming on the supervisor port); its position
+estimate follows :mod:`sim.crazyflie_sitl.estimator` (truth, or drifting
+without external poses); ``pm.vbat`` and ``pm.batteryLevel`` follow the
+world's battery (a 1S LiPo that drains with the motors' load, from
+``battery_fraction``); ``downlink_loss`` drops that fraction of the log
+packets the vehicle sends (seeded), so a client sees packet loss as gaps in
+the log blocks' timestamps. Nothing has a task of its own: the
 world's telemetry tick runs the firmware and the log blocks, and sockets are
 read when the loop finds them readable.
 
@@ -28,15 +36,11 @@ import numpy as np
 
 from sim.crazyflie_sitl import params as param_table
 from sim.crazyflie_sitl.crtp import Packet, Port, console_packets
-from sim.crazyflie_sitl.firmware import (
-    FIRMWARE_RELEASE,
-    PROTOCOL_VERSION,
-    FleetFirmware,
-    Source,
-    SupervisorState,
-)
+from sim.crazyflie_sitl.estimator import FleetEstimator
+from sim.crazyflie_sitl.firmware import FleetFirmware, Source, SupervisorState
 from sim.crazyflie_sitl.log_blocks import DATA_CHANNEL, LogBlocks
 from sim.crazyflie_sitl.log_toc import log_values
+from sim.crazyflie_sitl.profiles import CURRENT, FirmwareProfile
 from sim.crazyflie_sitl.services import CrtpServices
 from sim.crazyflie_sitl.stats import CrazyflieFleetStats, CrazyflieStats
 from sim.crazyflie_sitl.udp import CrtpEndpoint
@@ -53,7 +57,6 @@ log = logging.getLogger(__name__)
 CRAZYFLIE_BASE_PORT = 19850
 """cflib's UDP scan probes 19850..19859."""
 
-DEVICE_TYPES = {True: "Crazyflie 2.1 Brushless", False: "Crazyflie 2.1"}
 
 
 def crazyflie_ports(count: int, base_port: int = CRAZYFLIE_BASE_PORT) -> list[int]:
@@ -72,9 +75,16 @@ class CrazyflieSitlFleet(SitlFleetLifecycle):
         world: the physics; the vehicles are added to it as ``f"{id_prefix}{i + 1}"``.
         positions_m: spawn positions, world ENU, one row per vehicle.
         ports: one UDP port per vehicle (0: the system picks); default 19850 + i.
+        firmware: the firmware build imitated (default: the current release).
         require_arming: motors need an arming request (firmware built with
-            ``CONFIG_MOTORS_REQUIRE_ARMING``); ``False`` auto-arms.
-        protocol_version: the CRTP protocol version reported (7: release 2024.2).
+            ``CONFIG_MOTORS_REQUIRE_ARMING``); ``False`` auto-arms; ``None``:
+            as the firmware profile says.
+        protocol_version: the CRTP protocol version reported; ``None``: the profile's.
+        external_positioning: the estimate needs external poses and drifts
+            without them (:mod:`~sim.crazyflie_sitl.estimator`), whatever estimator is selected.
+        battery_fraction: the charge every vehicle starts with (default: full).
+        downlink_loss: fraction of log packets lost on the way to the client (0..0.9).
+        seed: seeds the estimators' drift and the packet loss.
         params: parameter values at boot, by full name, for every vehicle.
         tick_rate_hz: rate of the firmware step and the log blocks (default:
             the physics rate; the firmware's supervisor runs at 100 Hz).
@@ -86,11 +96,16 @@ class CrazyflieSitlFleet(SitlFleetLifecycle):
         positions_m: np.ndarray,
         *,
         ports: Sequence[int] | None = None,
-        require_arming: bool = True,
-        protocol_version: int = PROTOCOL_VERSION,
+        firmware: FirmwareProfile = CURRENT,
+        require_arming: bool | None = None,
+        protocol_version: int | None = None,
         params: Mapping[str, float] | None = None,
         id_prefix: str = "cf",
         tick_rate_hz: float | None = None,
+        external_positioning: bool = False,
+        battery_fraction: float | None = None,
+        downlink_loss: float = 0.0,
+        seed: int = 0,
     ) -> None:
         positions = np.asarray(positions_m, dtype=float).reshape(-1, 3)
         count = len(positions)
@@ -99,25 +114,42 @@ class CrazyflieSitlFleet(SitlFleetLifecycle):
         ports = list(ports) if ports is not None else crazyflie_ports(count)
         if len(ports) != count:
             raise SimConfigError(f"{len(ports)} ports for {count} vehicles")
+        require_arming = firmware.require_arming if require_arming is None else bool(require_arming)
+        protocol_version = firmware.protocol_version if protocol_version is None else protocol_version
         if not 1 <= int(protocol_version) <= 255:
             raise SimConfigError(f"protocol_version must be within 1..255, got {protocol_version!r}")
+        if not 0.0 <= float(downlink_loss) <= 0.9:
+            raise SimConfigError(f"downlink_loss must be within 0..0.9, got {downlink_loss!r}")
         self.world = world
         self.count = count
         self.vehicle_ids = tuple(f"{id_prefix}{index + 1}" for index in range(count))
         self.world_indices = np.array([world.add_vehicle(vehicle_id, position) for vehicle_id, position in zip(self.vehicle_ids, positions)])
         self.protocol_version = int(protocol_version)
+        self.firmware_release = firmware.release
+        self.device_type = firmware.device_type if require_arming == firmware.require_arming else ("Crazyflie 2.1 Brushless" if require_arming else "Crazyflie 2.1")
+        if battery_fraction is not None:
+            for row in self.world_indices.tolist():
+                world.set_battery_fraction(row, battery_fraction)
+        estimator_rng, self._loss_rng = np.random.default_rng(seed).spawn(2)
+        self.estimator = FleetEstimator(count, estimator_rng, external_positioning=external_positioning)
+        self.downlink_loss = float(downlink_loss)
+        self.log_packets_lost = np.zeros(count, dtype=np.int64)
         self._clock = world.clock
         self._boot_s = self._clock.now_s()
         self.param_values = param_table.initial_values(count, dict(params or {}))
         self.firmware = FleetFirmware(world, self.world_indices, self.say, require_arming=require_arming)
+        kalman_at_boot = self.param_values[:, param_table.column_of("stabilizer.estimator")] == 2
+        for index in np.flatnonzero(kalman_at_boot).tolist():
+            self.estimator.select_kalman(index, True)
         self.log_blocks = [LogBlocks() for _ in range(count)]
         self._endpoints = [CrtpEndpoint(port, self._packet_handler(index)) for index, port in enumerate(ports)]
         self._requesters: list[Address | None] = [None] * count
         self._gaps = [GapRecorder() for _ in range(count)]
         self.services = CrtpServices(
             self.firmware, self.param_values, self.log_blocks, self._send_reply, self._clock.now_s,
-            protocol_version=self.protocol_version, device_type=DEVICE_TYPES[require_arming],
+            protocol_version=self.protocol_version, device_type=self.device_type, release=self.firmware_release,
             on_setpoint=self._setpoint_arrived, on_param_written=self._param_written,
+            on_external_position=self._external_position,
         )
         self._tick_rate_hz = tick_rate_hz or world.physics_rate_hz
         self.console_log: list[list[str]] = [[] for _ in range(count)]
@@ -170,7 +202,8 @@ class CrazyflieSitlFleet(SitlFleetLifecycle):
         self.firmware.reboot(index)
         self.log_blocks[index].blocks.clear()
         self.param_values[index] = param_table.initial_values(1)[0]
-        self.say(index, f"SYS: {DEVICE_TYPES[self.firmware.require_arming]} is up and running!\n")
+        self.estimator.select_kalman(index, False)
+        self.say(index, f"SYS: {self.device_type} is up and running!\n")
 
     def stats(self) -> CrazyflieFleetStats:
         vehicles = []
@@ -199,10 +232,11 @@ class CrazyflieSitlFleet(SitlFleetLifecycle):
                 arming_requests=counts.arming_requests,
                 external_poses=int(self.firmware.external_poses[index]),
                 log_packets=self.log_blocks[index].sent,
+                log_packets_lost=int(self.log_packets_lost[index]),
                 supervisor_state=self.firmware.state_of(index).name.lower(),
                 lock_reason=self.firmware.lock_reasons[index],
             ))
-        return CrazyflieFleetStats(FIRMWARE_RELEASE, self.protocol_version, self.collision_count, vehicles)
+        return CrazyflieFleetStats(self.firmware_release, self.protocol_version, self.collision_count, vehicles)
 
     # ------------------------------------------------------------- sending
 
@@ -234,32 +268,53 @@ class CrazyflieSitlFleet(SitlFleetLifecycle):
             self.firmware.emergency_stop(index, "Emergency stop (stabilizer.stop)")
         elif name == "kalman.resetEstimation" and value:
             self.param_values[index, param_table.column_of(name)] = 0.0  # the estimator resets and clears it
+            initial = self.param_values[index, [param_table.column_of(f"kalman.initial{axis}") for axis in "XYZ"]]
+            self.estimator.reset(index, self.position_m(index), initial)
+        elif name == "stabilizer.estimator":
+            self.estimator.select_kalman(index, int(value) == 2)
         elif name == "supervisor.infdmp" and value:
             self.param_values[index, param_table.column_of(name)] = 0.0
             firmware = self.firmware
             self.say(index, f"SUP: Supervisor info ---\nSUP: State: {firmware.state_of(index).name.lower()}\nSUP: Armed: {int(firmware.armed[index])}\n")
+
+    def _external_position(self, index: int, position_m: tuple[float, float, float]) -> None:
+        """An ``extpos`` / ``extpose`` packet: stored for ``locSrv`` and fused into the estimate."""
+        self.firmware.external_position(index, position_m)
+        if all(np.isfinite(position_m)):
+            std_dev_m = self.param_values[index, param_table.column_of("locSrv.extPosStdDev")]
+            self.estimator.fuse(index, self.position_m(index), np.asarray(position_m, dtype=float), float(std_dev_m))
+
+    def estimate_m(self, index: int) -> np.ndarray:
+        """Vehicle ``index``'s position estimate (what ``stateEstimate.x/y/z`` report, less the pose noise)."""
+        return self.position_m(index) + self.estimator.offset_m[index]
 
     # ---------------------------------------------------------------- tick
 
     def _tick(self, frame: TelemetryFrame) -> None:
         now_s = frame.time_s
         self.firmware.tick(now_s)
+        self.estimator.predict(now_s)
         if not any(blocks.has_running for blocks in self.log_blocks):
             return
         rows = self.world_indices
         values = log_values(
-            frame.positions_m[rows],
-            frame.velocities_mps[rows],
+            self.estimator.positions_m(frame.positions_m[rows]),
+            self.estimator.velocities_mps(frame.velocities_mps[rows]),
             frame.battery_voltage_v[rows],
             frame.battery_fraction[rows],
             frame.battery_fraction[rows] <= self.world.battery_params.low_fraction,
             self.firmware.info_bits(),
             self.firmware.external_position_m,
+            self.estimator.variance_m2,
         )
         for index, blocks in enumerate(self.log_blocks):
             endpoint = self._endpoints[index]
-            for data in blocks.due(now_s, values[index], self._boot_s):
-                endpoint.send(Packet(Port.LOG, DATA_CHANNEL, data))
+            packets = list(blocks.due(now_s, values[index], self._boot_s))
+            lost = self._loss_rng.random(len(packets)) < self.downlink_loss if self.downlink_loss else np.zeros(len(packets), dtype=bool)
+            self.log_packets_lost[index] += int(lost.sum())
+            for data, dropped in zip(packets, lost.tolist()):
+                if not dropped:
+                    endpoint.send(Packet(Port.LOG, DATA_CHANNEL, data))
 
     def _on_world_failsafe(self, record: FailsafeRecord) -> None:
         if record.vehicle_id in self.vehicle_ids:

@@ -66,6 +66,9 @@ LOG_SPECS: tuple[LogSpec, ...] = (
     LogSpec("locSrv", "x", LogType.FLOAT),
     LogSpec("locSrv", "y", LogType.FLOAT),
     LogSpec("locSrv", "z", LogType.FLOAT),
+    LogSpec("kalman", "varPX", LogType.FLOAT),
+    LogSpec("kalman", "varPY", LogType.FLOAT),
+    LogSpec("kalman", "varPZ", LogType.FLOAT),
 )
 
 
@@ -88,12 +91,15 @@ def log_values(
     battery_low: np.ndarray,
     supervisor_info: np.ndarray,
     external_positions_m: np.ndarray,
+    position_variance_m2: np.ndarray | None = None,
 ) -> np.ndarray:
     """Every log variable of every vehicle: ``(N, V)``, columns in TOC order.
 
     ``supervisor_info`` is the firmware's ``supervisor.info`` bitfield of
     each vehicle; the ``sys`` variables are derived from it as the firmware
-    does.
+    does. ``positions_m`` / ``velocities_mps`` are the estimates (what
+    ``stateEstimate`` reports), ``position_variance_m2`` the Kalman filter's
+    position variances (``kalman.varPX/Y/Z``; zero if not given).
     """
     count = len(positions_m)
     values = np.zeros((count, len(LOG_SPECS)))
@@ -110,4 +116,6 @@ def log_values(
     values[:, COLUMN["sys.isTumbled"]] = (info >> 5) & 1
     values[:, COLUMN["radio.rssi"]] = RSSI_DBM
     values[:, COLUMN["locSrv.x"]:COLUMN["locSrv.z"] + 1] = external_positions_m
+    if position_variance_m2 is not None:
+        values[:, COLUMN["kalman.varPX"]:COLUMN["kalman.varPZ"] + 1] = position_variance_m2
     return values

@@ -21,13 +21,11 @@ import numpy as np
 
 from sim.crazyflie_sitl import params as param_table
 from sim.crazyflie_sitl.crtp import MAX_DATA_BYTES, MalformedPacket, Packet, Port, need
-from sim.crazyflie_sitl.firmware import FIRMWARE_RELEASE, FleetFirmware, Plan, Setpoint
+from sim.crazyflie_sitl.firmware import FleetFirmware, Plan, Setpoint
 from sim.crazyflie_sitl.log_blocks import SETTINGS_CHANNEL, LogBlocks
 from sim.crazyflie_sitl.log_toc import LOG_TOC
 from sim.crazyflie_sitl.params import PARAM_TOC
-
-SUPERVISOR_PORT_PROTOCOL = 12
-"""From this CRTP protocol version on cflib arms and stops through the supervisor port."""
+from sim.crazyflie_sitl.profiles import SUPERVISOR_PORT_PROTOCOL
 
 LINK_ECHO, LINK_SOURCE, LINK_SINK, LINK_NULL = 0, 1, 2, 3
 SOURCE_TEXT = b"Bitcraze Crazyflie"
@@ -89,8 +87,10 @@ class CrtpServices:
         *,
         protocol_version: int,
         device_type: str,
+        release: str,
         on_setpoint: Callable[[int, float], None],
         on_param_written: Callable[[int, str, float], None],
+        on_external_position: Callable[[int, tuple[float, float, float]], None],
     ) -> None:
         self.firmware = firmware
         self.param_values = param_values
@@ -99,7 +99,9 @@ class CrtpServices:
         self._now_s = now_s
         self.protocol_version = protocol_version
         self.device_type = device_type
+        self.release = release
         self._on_setpoint = on_setpoint
+        self._on_external_position = on_external_position
         self._on_param_written = on_param_written
         self.counts = [ServiceCounts() for _ in log_blocks]
         self.group_masks = np.zeros(len(log_blocks), dtype=np.uint8)
@@ -143,7 +145,7 @@ class CrtpServices:
             if data[0] == VERSION_GET_PROTOCOL:
                 self._send(index, Port.PLATFORM, VERSION_COMMAND, struct.pack("<Bi", VERSION_GET_PROTOCOL, self.protocol_version))
             elif data[0] == VERSION_GET_FIRMWARE:
-                self._send(index, Port.PLATFORM, VERSION_COMMAND, bytes((VERSION_GET_FIRMWARE,)) + FIRMWARE_RELEASE.encode("ascii"))
+                self._send(index, Port.PLATFORM, VERSION_COMMAND, bytes((VERSION_GET_FIRMWARE,)) + self.release.encode("ascii"))
             elif data[0] == VERSION_GET_DEVICE_TYPE:
                 self._send(index, Port.PLATFORM, VERSION_COMMAND, bytes((VERSION_GET_DEVICE_TYPE,)) + self.device_type.encode("ascii"))
             else:
@@ -320,7 +322,7 @@ class CrtpServices:
         data = packet.data
         if packet.channel == LOC_POSITION_CHANNEL:
             self.counts[index].external_poses += 1
-            self.firmware.external_position(index, struct.unpack_from("<fff", data))
+            self._on_external_position(index, struct.unpack_from("<fff", data))
             return
         if packet.channel != LOC_GENERIC_CHANNEL:
             self._unknown(index)
@@ -334,7 +336,7 @@ class CrtpServices:
         elif kind == LOC_EXT_POSE:
             x, y, z, *_quaternion = struct.unpack_from("<fffffff", data, 1)
             self.counts[index].external_poses += 1
-            self.firmware.external_position(index, (x, y, z))
+            self._on_external_position(index, (x, y, z))
         elif kind == LOC_EXT_POSE_PACKED:
             need(data, 1 + 13, "packed external pose")
         elif kind not in LOC_IGNORED:

@@ -28,6 +28,7 @@ class CrazyflieStats:
     arming_requests: int = 0
     external_poses: int = 0
     log_packets: int = 0
+    log_packets_lost: int = 0  # dropped on purpose (downlink_loss)
     supervisor_state: str = ""
     lock_reason: str = ""
 

@@ -42,7 +42,7 @@ class RawCrtp:
 
 
 async def test_malformed_and_unknown_packets_are_counted_and_dropped() -> None:
-    async with crazyflie_rig() as rig:
+    async with crazyflie_rig(protocol_version=7) as rig:  # before protocol 12 the supervisor port is unknown
         client = RawCrtp(rig.fleet.ports[0])
         try:
             malformed = [
