@@ -1,7 +1,14 @@
 """``flysafe sim crazyflie``: SITL Crazyflies speaking CRTP over UDP on 127.0.0.1.
 
-``flysafe sim crazyflie --count N [--base-port 19850] [--duration S]``
-starts N SITL Crazyflies (:mod:`sim.crazyflie_sitl`): vehicle i binds
+``flysafe sim crazyflie --count N [--base-port 19850] [--firmware 2026.08]
+[--positioning truth|external] [--battery 0.3] [--downlink-loss 0.1]
+[--duration S]`` starts N SITL Crazyflies (:mod:`sim.crazyflie_sitl`):
+``--firmware`` picks the build imitated (``2026.08``, the default: CRTP
+protocol 12, arming on the supervisor port; ``2023.11`` alias ``2024.2``:
+protocol 7, a brushed Crazyflie 2.1 that arms itself), ``--positioning
+external`` makes every estimate drift until external poses arrive (as a
+Crazyflie under motion capture whose poses are not forwarded), ``--battery``
+the charge they start with. Vehicle i binds
 127.0.0.1:BASE+i, so cflib's UDP scan (19850..19859) finds the first ten
 and any cflib client connects to ``udp://127.0.0.1:BASE+i``. They run on
 the wall clock until Ctrl-C (or ``--duration``), then print the collision
@@ -34,7 +41,7 @@ LAB_ARENA_MAX_M = (3.9, 1.8, 2.5)
 
 def add_crazyflie_command(kinds) -> None:
     """Add ``crazyflie`` to the ``flysafe sim`` kinds (the sub-parsers of ``sim``)."""
-    from sim.crazyflie_sitl import CRAZYFLIE_BASE_PORT, PROTOCOL_VERSION
+    from sim.crazyflie_sitl import CRAZYFLIE_BASE_PORT, CURRENT, PROFILES
 
     crazyflie = kinds.add_parser("crazyflie", help="SITL Crazyflies over CRTP on UDP (cflib's udp:// driver)")
     crazyflie.add_argument("--count", type=_count, default=1, help="number of vehicles (default 1)")
@@ -46,26 +53,50 @@ def add_crazyflie_command(kinds) -> None:
     crazyflie.add_argument("--seed", type=int, default=1, help="seed of the start positions and the pose noise (default 1)")
     crazyflie.add_argument("--pose-noise", type=float, default=0.002, help="standard deviation of the estimated positions, metres (default 0.002: a Crazyflie under motion capture)")
     crazyflie.add_argument("--battery-capacity-s", type=float, default=420.0, help="hover endurance of a full battery, seconds (default 420: a Crazyflie 2.1)")
-    crazyflie.add_argument("--auto-arm", action="store_true", help="arm without an arming request (a brushed Crazyflie 2.1's firmware); by default motors need one")
-    crazyflie.add_argument("--protocol-version", type=int, default=PROTOCOL_VERSION, help=f"CRTP protocol version reported (default {PROTOCOL_VERSION}: firmware 2024.2; 12 and later serve the supervisor port)")
+    crazyflie.add_argument("--firmware", choices=tuple(PROFILES), default=CURRENT.release, help=f"the firmware build imitated (default {CURRENT.release}: CRTP protocol 12, arming on the supervisor port; 2023.11 or its alias 2024.2: protocol 7, auto-arming brushed Crazyflie 2.1)")
+    crazyflie.add_argument("--auto-arm", action="store_true", help="arm without an arming request, whatever the firmware build (a brushed Crazyflie 2.1)")
+    crazyflie.add_argument("--protocol-version", type=int, default=None, help="CRTP protocol version reported (default: the firmware build's; 12 and later serve the supervisor port)")
+    crazyflie.add_argument("--positioning", choices=("truth", "external"), default="truth", help="truth (default): the estimate is the simulated position; external: it drifts unless external poses (extpos / extpose) arrive, as under motion capture; selecting the Kalman estimator (stabilizer.estimator=2) does the same per vehicle")
+    crazyflie.add_argument("--battery", type=_fraction, default=None, help="charge the batteries start with, 0..1 (default 1: full; they drain in flight)")
+    crazyflie.add_argument("--downlink-loss", type=_loss, default=0.0, help="fraction of the log packets lost on the way to the client, 0..0.9 (default 0; seeded by --seed)")
     crazyflie.add_argument("--param", action="append", default=[], metavar="GROUP.NAME=VALUE", help="set a firmware parameter on every vehicle at boot (repeatable)")
     crazyflie.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)")
     crazyflie.add_argument("--stats", type=Path, default=None, help="write the link statistics as JSON to this file at exit")
     crazyflie.set_defaults(func=sitl_command(run_crazyflie_sitl))
 
 
+def _fraction(text: str) -> float:
+    value = float(text)
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a fraction within 0..1, got {text}")
+    return value
+
+
+def _loss(text: str) -> float:
+    value = _fraction(text)
+    if value > 0.9:
+        raise argparse.ArgumentTypeError(f"expected a loss within 0..0.9, got {text}")
+    return value
+
+
 async def run_crazyflie_sitl(args: argparse.Namespace, params: dict[str, float]) -> int:
     """Run the SITL Crazyflies on the wall clock until stopped; print what happened."""
-    from sim.crazyflie_sitl import FIRMWARE_RELEASE, CrazyflieSitlFleet, crazyflie_ports
+    from sim.crazyflie_sitl import CrazyflieSitlFleet, crazyflie_ports, firmware_profile
 
     world, positions = sitl_world(args, wall_margin_m=0.3)
     fleet = CrazyflieSitlFleet(
-        world, positions, ports=crazyflie_ports(args.count, args.base_port), require_arming=not args.auto_arm,
-        protocol_version=args.protocol_version, params=params,
+        world, positions, ports=crazyflie_ports(args.count, args.base_port), firmware=firmware_profile(args.firmware),
+        require_arming=False if args.auto_arm else None, protocol_version=args.protocol_version, params=params,
+        external_positioning=args.positioning == "external", battery_fraction=args.battery,
+        downlink_loss=args.downlink_loss, seed=args.seed,
     )
     fleet.start()
     stop = stop_event()
-    print(f"{args.count} SITL Crazyflie(s) on 127.0.0.1, firmware {FIRMWARE_RELEASE}, CRTP protocol {args.protocol_version} (Ctrl-C to stop):")
+    arming = "arming request needed" if fleet.firmware.require_arming else "auto-arming"
+    print(
+        f"{args.count} SITL Crazyflie(s) on 127.0.0.1, firmware {fleet.firmware_release}, CRTP protocol {fleet.protocol_version}, "
+        f"{arming}, positioning {args.positioning} (Ctrl-C to stop):"
+    )
     for index in range(args.count):
         east, north, _ = positions[index]
         print(f"  {fleet.vehicle_ids[index]}: {fleet.uri(index)}, starts at ({east:.2f}, {north:.2f})")

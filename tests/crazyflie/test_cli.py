@@ -23,13 +23,15 @@ def parser() -> argparse.ArgumentParser:
 def test_defaults_are_cflibs_scan_ports_and_the_papers_lab() -> None:
     args = parser().parse_args(["sim", "crazyflie"])
     assert (args.count, args.base_port, args.arena_max, args.duration, args.auto_arm) == (1, 19850, (3.9, 1.8, 2.5), None, False)
-    assert args.protocol_version == 7
+    assert (args.firmware, args.protocol_version, args.positioning, args.battery, args.downlink_loss) == ("2026.08", None, "truth", None, 0.0)
+    legacy = parser().parse_args(["sim", "crazyflie", "--firmware", "2024.2", "--battery", "0.3", "--positioning", "external"])
+    assert (legacy.firmware, legacy.battery, legacy.positioning) == ("2024.2", 0.3, "external")
 
 
 def test_the_command_runs_vehicles_that_answer_crtp_on_their_ports(tmp_path, capsys) -> None:
     base = free_port_range(2)
     stats_path = tmp_path / "stats.json"
-    args = parser().parse_args(["sim", "crazyflie", "--count", "2", "--base-port", str(base), "--duration", "1.5", "--stats", str(stats_path), "--param", "stabilizer.estimator=2"])
+    args = parser().parse_args(["sim", "crazyflie", "--count", "2", "--base-port", str(base), "--duration", "1.5", "--stats", str(stats_path), "--param", "stabilizer.estimator=2", "--firmware", "2024.2"])
     results: list[int] = []
     runner = threading.Thread(target=lambda: results.append(args.func(args)))
     runner.start()
@@ -56,10 +58,10 @@ def test_the_command_runs_vehicles_that_answer_crtp_on_their_ports(tmp_path, cap
     assert sorted(packet.is_null for packet in answers) == [False, False, True, True]
     assert all(packet.data == b"\x00\x00\x00\x02" for packet in answers if packet.port == Port.PARAM), "stabilizer.estimator (id 0) is 2 on both"
     output = capsys.readouterr().out
-    assert "2 SITL Crazyflie(s) on 127.0.0.1, firmware 2024.2, CRTP protocol 7" in output and "collisions: 0" in output
+    assert "2 SITL Crazyflie(s) on 127.0.0.1, firmware 2023.11, CRTP protocol 7, auto-arming" in output and "collisions: 0" in output
     assert f"udp://127.0.0.1:{base + 1}" in output
     stats = json.loads(stats_path.read_text())
-    assert stats["firmware"] == "2024.2" and [vehicle["port"] for vehicle in stats["vehicles"]] == [base, base + 1]
+    assert stats["firmware"] == "2023.11" and [vehicle["port"] for vehicle in stats["vehicles"]] == [base, base + 1]
 
 
 def test_bad_input_is_refused_with_a_clear_message(capsys) -> None:
@@ -68,5 +70,11 @@ def test_bad_input_is_refused_with_a_clear_message(capsys) -> None:
     assert "--count 0: must be within 1..250" in capsys.readouterr().err
     assert main(["sim", "crazyflie", "--param", "nope.nothing=1", "--duration", "0.1", "--base-port", str(free_port_range(1))]) == 2
     assert "has no parameter 'nope.nothing'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        parser().parse_args(["sim", "crazyflie", "--battery", "1.5"])
+    assert "--battery: expected a fraction within 0..1, got 1.5" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        parser().parse_args(["sim", "crazyflie", "--firmware", "2019.09"])
+    assert "invalid choice: '2019.09'" in capsys.readouterr().err
     assert main(["sim", "crazyflie", "--base-port", "80", "--duration", "0.1"]) == 2
     assert "must lie within 1024..65535" in capsys.readouterr().err
