@@ -17,6 +17,7 @@ class CheckName(str, enum.Enum):
 
     CONNECTED = "connected"
     FIRMWARE = "firmware"
+    SUPERVISOR = "supervisor"  # the vehicle's own arming checks (Crazyflie supervisor: can arm, not locked / tumbled)
     BATTERY = "battery"
     ESTIMATE = "estimate"
     MOCAP = "mocap"

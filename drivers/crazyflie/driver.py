@@ -6,14 +6,33 @@ Crazyradio, ``udp://127.0.0.1:19850`` for a SITL Crazyflie
 
 Connection: :meth:`CrazyflieDriver.connect` runs cflib's whole connection
 sequence (protocol version, log TOC, memories, parameter TOC and values;
-TOCs come from cflib's cache, keyed by their CRC, when it has them), sets
-the parameters the mission file asks for (``estimator``, ``controller``,
-``parameters``, ``reset_estimator``), starts two log blocks (position and
-velocity at ``telemetry_rate_hz``; attitude, ``supervisor.info`` and the
-battery at ``status_rate_hz``) and returns once the first sample is in.
-Every sample is a new :class:`~drivers.state.VehicleState`; the flight
-state comes from ``supervisor.info`` (armed, flying, locked) and what the
-driver is doing; console lines become :class:`~drivers.events.VehicleMessage`.
+TOCs come from cflib's cache, keyed by their CRC, when it has them), asks
+the platform service for the firmware's release (``firmware`` reads
+``crazyflie 2026.08 (protocol 12)``), sets the parameters the mission file
+asks for (``estimator``, ``controller``, ``parameters``,
+``reset_estimator``), starts its log blocks (position and velocity at
+``telemetry_rate_hz``; attitude, ``supervisor.info`` and the battery at
+``status_rate_hz``; the Kalman filter's position variances
+``kalman.varPX/Y/Z`` at ``status_rate_hz`` when the firmware has them) and
+returns once the first sample is in. A connection that fails is one typed
+line naming the vehicle and what to check (:mod:`drivers.crazyflie.failures`).
+
+Telemetry: every sample is a new :class:`~drivers.state.VehicleState`,
+whose ``time_s`` is when the last position sample arrived: a state
+published for any other reason (status, link change, a command) keeps it, so
+the pose's age grows while the link is silent. The flight state comes from
+``supervisor.info`` (armed, flying, locked) and what the driver is doing;
+console lines become :class:`~drivers.events.VehicleMessage`. Link health
+(:mod:`drivers.crazyflie.link_health`): packet loss from the gaps in the log
+blocks' firmware timestamps, link quality from cflib's radio statistics (or
+one less the loss without a radio), counters of lost, truncated, unknown and
+malformed (non-finite) packets.
+
+Preflight (:meth:`CrazyflieDriver.preflight`): the firmware is known and
+speaks CRTP protocol 12 or later (what cflib's supervisor API needs), the
+estimate has converged (Kalman position variance below
+:data:`ESTIMATE_VARIANCE_MAX_M2`), and the supervisor can arm (or has: an
+auto-arming build) and is neither locked nor tumbled.
 
 Flying: ``arm`` is the supervisor's arming request (firmware 2024 and later
 run no motor unarmed); ``takeoff`` is the high-level commander's take-off to
@@ -52,7 +71,9 @@ import numpy as np
 
 from drivers.base import Driver, DriverContext, VehicleSpec
 from drivers.crazyflie.errors import ParameterRejected
+from drivers.crazyflie.failures import connect_failure, first_line, unreachable
 from drivers.crazyflie.link import CflibLink, LinkEvents, LogStream
+from drivers.crazyflie.link_health import LinkHealth
 from drivers.crazyflie.options import CrazyflieOptions, parse_options
 from drivers.errors import (
     CommandRejected,
@@ -62,7 +83,8 @@ from drivers.errors import (
     NotReady,
 )
 from drivers.events import FailsafeTriggered, Severity, VehicleMessage
-from drivers.state import FlightState, LinkState, Pose, VehicleState
+from drivers.preflight import CheckName, CheckResult
+from drivers.state import FlightState, LinkCounter, LinkState, Pose, VehicleState
 from sim.clock import ClockTimeout, wait_for
 from sim.validation import finite_vector3, positive
 
@@ -73,6 +95,12 @@ STATUS_VARIABLES = (
     "stateEstimate.qx", "stateEstimate.qy", "stateEstimate.qz", "stateEstimate.qw",
     "supervisor.info", "pm.vbat", "pm.batteryLevel", "pm.state",
 )
+ESTIMATOR_VARIABLES = ("kalman.varPX", "kalman.varPY", "kalman.varPZ")
+
+SUPERVISOR_PROTOCOL = 12
+"""cflib's ``Supervisor`` (arming, emergency stop, state bitfield) needs CRTP protocol 12 (firmware 2026.04+)."""
+ESTIMATE_VARIANCE_MAX_M2 = 1e-3
+"""Converged: every Kalman position variance below this (Bitcraze's examples wait for 0.001)."""
 
 # supervisor.info bits (crazyflie-firmware supervisor.c)
 CAN_BE_ARMED = 1 << 0
@@ -151,6 +179,11 @@ class CrazyflieDriver(Driver):
         self._battery_fraction = math.nan
         self._console = ""
         self._last_supervisor_text = ""
+        self._pose_time_s = self._state.time_s
+        self._variance_m2 = np.full(3, math.nan)
+        self._health = LinkHealth()
+        self._earlier_links = {LinkCounter.UNKNOWN: 0, LinkCounter.TRUNCATED: 0}  # seen by links since dropped
+        self.firmware = ""
         self.protocol_version: int | None = None
         self.setpoints_sent = 0
         self.external_poses_sent = 0
@@ -183,6 +216,8 @@ class CrazyflieDriver(Driver):
             raise NotReady(self.vehicle_id, "connect after close: create a new driver")
         if self._connected:
             return
+        self._health = LinkHealth()
+        self._earlier_links = {LinkCounter.UNKNOWN: 0, LinkCounter.TRUNCATED: 0}
         self._publish(LinkState.CONNECTING)
         try:
             await self._establish(timeout_s)
@@ -202,14 +237,19 @@ class CrazyflieDriver(Driver):
         loop = asyncio.get_running_loop()
         self._ready = loop.create_future()
         self._first_sample = loop.create_future()
-        events = LinkEvents(self._on_fully_connected, self._on_failed, self._on_lost, self._on_console)
+        events = LinkEvents(self._on_fully_connected, self._on_failed, self._on_lost, self._on_console, self._health.radio)
         try:
             self._link = link = CflibLink(self.spec.address, clock, events, self.options.toc_cache_dir)
             await link.open()
         except (OSError, ValueError, RuntimeError) as error:
-            raise LinkLost(self.vehicle_id, f"cannot open {self.spec.address}: {error}") from error
-        await self._within(self._ready, deadline_s, timeout_s, f"connect to {self.spec.address} (cflib's connection sequence)")
+            raise connect_failure(self.vehicle_id, self.spec.address, str(error)) from None
+        try:
+            await self._within(self._ready, deadline_s, timeout_s, f"connect to {self.spec.address} (cflib's connection sequence)")
+        except CommandTimeout:
+            raise unreachable(self.vehicle_id, self.spec.address, timeout_s) from None
         self.protocol_version = link.protocol_version
+        release = await link.firmware_release(min(self.options.command_timeout_s, max(deadline_s - clock.now_s(), 0.05)))
+        self.firmware = f"crazyflie {release or 'unknown release'} (protocol {self.protocol_version})"
         await self._configure()
         self._start_logs(link)
         await self._within(asyncio.gather(*(stream.started for stream in self._streams)), deadline_s, timeout_s, "start the log blocks")
@@ -252,17 +292,25 @@ class CrazyflieDriver(Driver):
             self._command_event("set_parameter", "ok", f"{name} = {stored:g}")
 
     def _start_logs(self, link: CflibLink) -> None:
+        blocks = [
+            ("flysafe-state", STATE_VARIABLES, log_period_ms(self.options.telemetry_rate_hz), self._on_state_sample),
+            ("flysafe-status", STATUS_VARIABLES, log_period_ms(self.options.status_rate_hz), self._on_status_sample),
+        ]
+        if all(link.has_log_variable(name) for name in ESTIMATOR_VARIABLES):
+            blocks.append(("flysafe-estimator", ESTIMATOR_VARIABLES, log_period_ms(self.options.status_rate_hz), self._on_estimator_sample))
         try:
-            self._streams = [
-                link.start_log("flysafe-state", STATE_VARIABLES, log_period_ms(self.options.telemetry_rate_hz), self._on_state_sample),
-                link.start_log("flysafe-status", STATUS_VARIABLES, log_period_ms(self.options.status_rate_hz), self._on_status_sample),
-            ]
+            self._streams = [link.start_log(name, variables, period_ms, callback) for name, variables, period_ms, callback in blocks]
         except (KeyError, AttributeError) as error:
             raise CommandRejected(self.vehicle_id, "start the log blocks", "refused", str(error)) from error
+        for name, _, period_ms, _ in blocks:
+            self._health.add_block(name, period_ms)
 
     async def _drop_link(self, *, stop_motors: bool) -> None:
         link, self._link = self._link, None
         self._streams = []
+        if link is not None:
+            self._earlier_links[LinkCounter.UNKNOWN] += link.unknown_packets
+            self._earlier_links[LinkCounter.TRUNCATED] += link.truncated_packets
         if link is not None:
             await link.close(stop_motors=stop_motors)
 
@@ -512,7 +560,7 @@ class CrazyflieDriver(Driver):
 
     def _on_failed(self, message: str) -> None:
         if self._ready is not None and not self._ready.done():
-            self._ready.set_exception(LinkLost(self.vehicle_id, f"connection to {self.spec.address} failed: {message.strip()}"))
+            self._ready.set_exception(connect_failure(self.vehicle_id, self.spec.address, message))
 
     def _on_lost(self, message: str) -> None:
         if self._ready is not None and not self._ready.done():
@@ -520,7 +568,7 @@ class CrazyflieDriver(Driver):
             return
         if self._closed or not self._connected:
             return
-        log.warning("%s: cflib lost the link: %s", self.vehicle_id, message.strip())
+        log.warning("%s: cflib lost the link: %s", self.vehicle_id, first_line(message))
         self._cflib_lost = True
         self._publish(LinkState.LOST)
         if self.options.reconnect and (self._reconnect_task is None or self._reconnect_task.done()):
@@ -559,14 +607,27 @@ class CrazyflieDriver(Driver):
                 self._last_supervisor_text = line
             self._emit(VehicleMessage(self.context.clock.now_s(), self.vehicle_id, line, severity=severity))
 
-    def _on_state_sample(self, data: dict[str, float]) -> None:
-        self._position_m = np.array([data["stateEstimate.x"], data["stateEstimate.y"], data["stateEstimate.z"]], dtype=float)
-        self._velocity_estimate_mps = np.array([data["stateEstimate.vx"], data["stateEstimate.vy"], data["stateEstimate.vz"]], dtype=float)
+    def _on_state_sample(self, timestamp_ms: int, data: dict[str, float]) -> None:
+        self._health.sample("flysafe-state", timestamp_ms)
+        position = np.array([data["stateEstimate.x"], data["stateEstimate.y"], data["stateEstimate.z"]], dtype=float)
+        velocity = np.array([data["stateEstimate.vx"], data["stateEstimate.vy"], data["stateEstimate.vz"]], dtype=float)
+        if not (np.all(np.isfinite(position)) and np.all(np.isfinite(velocity))):
+            self._health.count(LinkCounter.MALFORMED)
+            log.debug("%s: dropped a state sample with non-finite values", self.vehicle_id)
+            return
+        self._position_m = position
+        self._velocity_estimate_mps = velocity
+        self._pose_time_s = self.context.clock.now_s()
         if self._first_sample is not None and not self._first_sample.done() and self._bits is not None:
             self._first_sample.set_result(None)
         self._publish()
 
-    def _on_status_sample(self, data: dict[str, float]) -> None:
+    def _on_estimator_sample(self, timestamp_ms: int, data: dict[str, float]) -> None:
+        self._health.sample("flysafe-estimator", timestamp_ms)
+        self._variance_m2 = np.array([data[name] for name in ESTIMATOR_VARIABLES], dtype=float)
+
+    def _on_status_sample(self, timestamp_ms: int, data: dict[str, float]) -> None:
+        self._health.sample("flysafe-status", timestamp_ms)
         was_locked = self._has(IS_LOCKED)
         self._bits = int(data["supervisor.info"])
         self._orientation_wxyz = (float(data["stateEstimate.qw"]), float(data["stateEstimate.qx"]), float(data["stateEstimate.qy"]), float(data["stateEstimate.qz"]))
@@ -607,10 +668,12 @@ class CrazyflieDriver(Driver):
     def _publish(self, link_state: LinkState | None = None) -> None:
         if link_state is not None:
             self._link_state = link_state
+        link = self._link
+        lost = self._link_state is LinkState.LOST
         self._publish_state(
             VehicleState(
                 vehicle_id=self.vehicle_id,
-                time_s=self.context.clock.now_s(),
+                time_s=self._pose_time_s,
                 position_m=self._position_m,
                 velocity_mps=self._velocity_estimate_mps,
                 orientation_wxyz=self._orientation_wxyz,
@@ -620,8 +683,62 @@ class CrazyflieDriver(Driver):
                 link_state=self._link_state,
                 armed=self._has(IS_ARMED),
                 mode=self._intent.value,
+                link_quality=0.0 if lost else self._health.link_quality,
+                packet_loss=self._health.packet_loss,
+                link_counters=self._link_counters(link),
+                firmware=self.firmware,
             )
         )
+
+    def _link_counters(self, link: CflibLink | None) -> dict[LinkCounter, int]:
+        """The totals since connect: the driver's own counts and what its links saw."""
+        counters = dict(self._health.counters)
+        counters[LinkCounter.UNKNOWN] += self._earlier_links[LinkCounter.UNKNOWN] + (link.unknown_packets if link is not None else 0)
+        counters[LinkCounter.TRUNCATED] += self._earlier_links[LinkCounter.TRUNCATED] + (link.truncated_packets if link is not None else 0)
+        return counters
+
+    # ------------------------------------------------------------ preflight
+
+    async def preflight(self) -> list[CheckResult]:
+        """Firmware supported, estimate converged, supervisor ready (see the module docstring)."""
+        return [self._firmware_check(), self._estimate_check(), self._supervisor_check()]
+
+    def _firmware_check(self) -> CheckResult:
+        if not self.firmware or self.protocol_version is None:
+            return CheckResult(CheckName.FIRMWARE, False, "unknown firmware (not connected)")
+        if self.protocol_version < SUPERVISOR_PROTOCOL:
+            return CheckResult(
+                CheckName.FIRMWARE, False,
+                f"{self.firmware}: CRTP protocol {self.protocol_version} < {SUPERVISOR_PROTOCOL}, which cflib's supervisor "
+                "(arming, emergency stop) needs: flash firmware 2026.04 or later",
+            )
+        return CheckResult(CheckName.FIRMWARE, True, self.firmware)
+
+    def _estimate_check(self) -> CheckResult:
+        if not np.all(np.isfinite(self._position_m)):
+            return CheckResult(CheckName.ESTIMATE, False, "no position estimate")
+        variance = self._variance_m2
+        if not np.all(np.isfinite(variance)):
+            return CheckResult(CheckName.ESTIMATE, True, "position known (the firmware logs no Kalman variances)")
+        worst_m2 = float(np.max(variance))
+        detail = f"Kalman position variance {worst_m2:.2g} m^2 (limit {ESTIMATE_VARIANCE_MAX_M2:g})"
+        if worst_m2 >= ESTIMATE_VARIANCE_MAX_M2:
+            return CheckResult(CheckName.ESTIMATE, False, f"not converged: {detail}; are mocap poses forwarded?")
+        return CheckResult(CheckName.ESTIMATE, True, f"converged: {detail}")
+
+    def _supervisor_check(self) -> CheckResult:
+        bits = self._bits
+        if bits is None:
+            return CheckResult(CheckName.SUPERVISOR, False, "no supervisor.info yet")
+        if bits & IS_LOCKED:
+            return CheckResult(CheckName.SUPERVISOR, False, f"supervisor locked (0x{bits:04x}): reboot the Crazyflie")
+        if bits & IS_TUMBLED:
+            return CheckResult(CheckName.SUPERVISOR, False, f"tumbled (0x{bits:04x}): set it upright")
+        if bits & IS_ARMED:
+            return CheckResult(CheckName.SUPERVISOR, True, "armed by the firmware (auto-arming)" if bits & AUTO_ARMED else "armed")
+        if not bits & CAN_BE_ARMED:
+            return CheckResult(CheckName.SUPERVISOR, False, f"cannot be armed (0x{bits:04x}): its pre-flight checks did not pass")
+        return CheckResult(CheckName.SUPERVISOR, True, "can be armed")
 
     # -------------------------------------------------------------- helpers
 

@@ -11,6 +11,12 @@ The link state cflib reports (``fully_connected``, ``connection_failed``,
 ``connection_lost``) comes through :class:`LinkEvents`; silence is measured
 here too (``seconds since the last packet``), because over UDP nothing ever
 fails, and over the radio cflib gives up only after many lost packets.
+
+cflib logs the exceptions of its threads (a missing Crazyradio, a callback
+that failed) with tracebacks at WARNING and ERROR; the driver reports what
+went wrong itself, in one line, so :func:`quiet_cflib_logging` turns every
+cflib record of WARNING and above into a DEBUG record (shown only when
+cflib's loggers are set to DEBUG).
 """
 
 from __future__ import annotations
@@ -27,6 +33,8 @@ from pathlib import Path
 import cflib.crtp
 from cflib.crazyflie import Crazyflie
 from cflib.crazyflie.log import LogConfig
+from cflib.crazyflie.platformservice import VERSION_COMMAND, VERSION_GET_FIRMWARE
+from cflib.crtp.crtpstack import CRTPPacket, CRTPPort
 
 from sim.clock import Clock
 
@@ -35,14 +43,41 @@ log = logging.getLogger(__name__)
 _drivers_ready = False
 _drivers_lock = threading.Lock()
 
+KNOWN_PORTS = frozenset(value for name, value in vars(CRTPPort).items() if name.isupper() and value != CRTPPort.ALL)
+LOG_PORT, LOG_DATA_CHANNEL = int(CRTPPort.LOGGING), 2
+LOG_DATA_HEADER_BYTES = 4  # block id and a 24-bit timestamp
+
 
 def init_cflib_drivers() -> None:
-    """``cflib.crtp.init_drivers()``, once per process."""
+    """``cflib.crtp.init_drivers()``, once per process, with cflib's logging quietened."""
     global _drivers_ready
     with _drivers_lock:
         if not _drivers_ready:
             cflib.crtp.init_drivers()
+            quiet_cflib_logging()
             _drivers_ready = True
+
+
+class _DemoteToDebug(logging.Filter):
+    """Turn a cflib WARNING / ERROR (often with a traceback) into a DEBUG record."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.levelno >= logging.WARNING:
+            record.levelno, record.levelname = logging.DEBUG, "DEBUG"
+            return logging.getLogger(record.name).isEnabledFor(logging.DEBUG)
+        return True
+
+
+_DEMOTE = _DemoteToDebug()
+
+
+def quiet_cflib_logging() -> None:
+    """Demote the warnings and errors of every cflib logger to DEBUG (see the module docstring)."""
+    names = [name for name in logging.Logger.manager.loggerDict if name == "cflib" or name.startswith("cflib.")]
+    for name in names:
+        logger = logging.getLogger(name)
+        if _DEMOTE not in logger.filters:
+            logger.addFilter(_DEMOTE)
 
 
 @dataclass
@@ -53,13 +88,15 @@ class LinkEvents:
     on_failed: Callable[[str], None]
     on_lost: Callable[[str], None]
     on_console: Callable[[str], None]
+    on_link_quality: Callable[[float], None] = lambda quality_percent: None
 
 
 class LogStream:
     """One started log block; its data arrive on the loop as dicts by full variable name."""
 
-    def __init__(self, config: LogConfig) -> None:
+    def __init__(self, config: LogConfig, period_ms: int) -> None:
         self.config = config
+        self.period_ms = period_ms
         self.started = asyncio.get_running_loop().create_future()
 
     @property
@@ -82,6 +119,8 @@ class CflibLink:
         self.cf = Crazyflie(ro_cache=cache, rw_cache=cache)
         self.last_packet_s = -math.inf
         self.packets_received = 0
+        self.unknown_packets = 0  # on a port cflib does not serve (written by cflib's thread only)
+        self.truncated_packets = 0  # log data shorter than its header
         self._open = False
         cf = self.cf
         cf.fully_connected.add_callback(lambda uri: self._to_loop(self._events.on_connected))
@@ -89,6 +128,7 @@ class CflibLink:
         cf.connection_lost.add_callback(lambda uri, message: self._to_loop(self._events.on_lost, str(message)))
         cf.console.receivedChar.add_callback(lambda text: self._to_loop(self._events.on_console, text))
         cf.packet_received.add_callback(self._packet_received)
+        cf.link_statistics.link_quality_updated.add_callback(lambda quality: self._to_loop(self._events.on_link_quality, float(quality)))
 
     # ------------------------------------------------------------ threads
 
@@ -102,6 +142,11 @@ class CflibLink:
     def _packet_received(self, packet) -> None:
         self.last_packet_s = self._clock.now_s()  # a float store: safe from cflib's thread
         self.packets_received += 1
+        port = packet.port
+        if port not in KNOWN_PORTS:
+            self.unknown_packets += 1
+        elif port == LOG_PORT and packet.channel == LOG_DATA_CHANNEL and len(packet.data) < LOG_DATA_HEADER_BYTES:
+            self.truncated_packets += 1
 
     # -------------------------------------------------------- open, close
 
@@ -125,6 +170,28 @@ class CflibLink:
     @property
     def protocol_version(self) -> int:
         return int(self.cf.platform.get_protocol_version())
+
+    async def firmware_release(self, timeout_s: float) -> str | None:
+        """The firmware's release tag (platform port, ``getFirmwareVersion``); ``None`` if it does not say."""
+        answer: asyncio.Future[str] = self._loop.create_future()
+
+        def version(packet) -> None:
+            data = bytes(packet.data)
+            if data[:1] == bytes((VERSION_GET_FIRMWARE,)):
+                text = data[1:].split(b"\0", 1)[0].decode("ascii", "replace").strip()
+                self._to_loop(lambda: answer.done() or answer.set_result(text))
+
+        self.cf.add_header_callback(version, CRTPPort.PLATFORM, VERSION_COMMAND)
+        try:
+            request = CRTPPacket()
+            request.set_header(CRTPPort.PLATFORM, VERSION_COMMAND)
+            request.data = (VERSION_GET_FIRMWARE,)
+            self.cf.send_packet(request)
+            return await asyncio.wait_for(answer, timeout_s) or None
+        except TimeoutError:
+            return None
+        finally:
+            self.cf.remove_header_callback(version, CRTPPort.PLATFORM, VERSION_COMMAND)
 
     # ------------------------------------------------------- parameters
 
@@ -156,13 +223,16 @@ class CflibLink:
 
     # -------------------------------------------------------------- log
 
-    def start_log(self, name: str, variables: Sequence[str], period_ms: int, on_data: Callable[[dict[str, float]], None]) -> LogStream:
-        """Create and start a log block; ``on_data`` runs on the loop for every sample."""
+    def has_log_variable(self, name: str) -> bool:
+        return self.cf.log.toc.get_element_by_complete_name(name) is not None
+
+    def start_log(self, name: str, variables: Sequence[str], period_ms: int, on_data: Callable[[int, dict[str, float]], None]) -> LogStream:
+        """Create and start a log block; ``on_data(timestamp_ms, values)`` runs on the loop for every sample."""
         config = LogConfig(name, period_ms)
         for variable in variables:
             config.add_variable(variable)
-        stream = LogStream(config)
-        config.data_received_cb.add_callback(lambda timestamp, data, conf: self._to_loop(on_data, data))
+        stream = LogStream(config, period_ms)
+        config.data_received_cb.add_callback(lambda timestamp, data, conf: self._to_loop(on_data, int(timestamp), data))
         config.started_cb.add_callback(lambda conf, started: self._to_loop(self._started, stream, bool(started)))
         config.error_cb.add_callback(lambda conf, message: self._to_loop(self._log_error, stream, str(message)))
         self.cf.log.add_config(config)

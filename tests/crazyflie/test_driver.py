@@ -67,7 +67,7 @@ async def test_connect_to_nothing_fails_with_a_typed_error(toc_cache_dir) -> Non
     silent_socket.bind(("127.0.0.1", 0))
     try:
         silent = CrazyflieDriver(spec(f"udp://127.0.0.1:{silent_socket.getsockname()[1]}", toc_cache_dir=str(toc_cache_dir)), DriverContext(clock=clock))
-        with pytest.raises(CommandTimeout, match="connect"):
+        with pytest.raises(CommandTimeout, match="no answer from udp://127.0.0.1:.* within 0.5 s"):
             await silent.connect(timeout_s=0.5)  # bound, never answers
         assert silent.state.link_state is LinkState.DISCONNECTED
         await silent.close()
@@ -84,7 +84,7 @@ async def test_connect_sets_the_mission_parameters(toc_cache_dir) -> None:
         assert rig.fleet.param(0, "locSrv.extPosStdDev") == pytest.approx(0.005)
         set_events = [event.reason for event in rig.recorder.events_of(CommandEvent) if event.command == "set_parameter"]
         assert set_events[:3] == ["stabilizer.estimator = 2", "stabilizer.controller = 2", "locSrv.extPosStdDev = 0.005"]
-        assert driver.protocol_version == 7
+        assert driver.protocol_version == 12 and driver.state.firmware == "crazyflie 2026.08 (protocol 12)"
         unknown = rig.driver(0, parameters={"nope.nothing": 1})
         with pytest.raises(ParameterRejected, match="nope.nothing.*not in the Crazyflie's parameter TOC"):
             await unknown.connect()
