@@ -247,6 +247,14 @@ class CrazyflieSitlFleet(SitlFleetLifecycle):
         for packet in console_packets(text):
             self._endpoints[index].send(packet)
 
+    def inject(self, index: int, packet: Packet) -> None:
+        """Fault injection: send ``packet`` to vehicle ``index``'s client as if the vehicle had."""
+        self._endpoints[index].send(packet)
+
+    def log_block_ids(self, index: int) -> list[int]:
+        """The ids of vehicle ``index``'s log blocks, in the order they were created."""
+        return list(self.log_blocks[index].blocks)
+
     def _send_reply(self, index: int, packet: Packet) -> None:
         self._endpoints[index].send(packet, self._requesters[index])
 

@@ -71,6 +71,7 @@ class ServiceCounts:
     param_writes: int = 0
     log_commands: int = 0
     arming_requests: int = 0
+    platform_arming_requests: int = 0  # of them, on the platform port (protocol < 12 clients)
     external_poses: int = 0
 
 
@@ -155,6 +156,7 @@ class CrtpServices:
             command = data[0]
             if command == PLATFORM_REQUEST_ARMING:
                 need(data, 2, "arming request")
+                self.counts[index].platform_arming_requests += 1
                 success, armed = self._arm(index, bool(data[1]))
                 self._send(index, Port.PLATFORM, PLATFORM_COMMAND, bytes((command, success, armed)))
             elif command == PLATFORM_REQUEST_CRASH_RECOVERY:
