@@ -245,7 +245,9 @@ class CrazyflieDriver(Driver):
             raise connect_failure(self.vehicle_id, self.spec.address, str(error)) from None
         try:
             await self._within(self._ready, deadline_s, timeout_s, f"connect to {self.spec.address} (cflib's connection sequence)")
-        except CommandTimeout:
+        except CommandTimeout as error:
+            if isinstance(error, LinkLost):  # cflib's own reason (a VehicleUnreachable) came first
+                raise
             raise unreachable(self.vehicle_id, self.spec.address, timeout_s) from None
         self.protocol_version = link.protocol_version
         release = await link.firmware_release(min(self.options.command_timeout_s, max(deadline_s - clock.now_s(), 0.05)))
