@@ -181,6 +181,7 @@ class CrazyflieDriver(Driver):
         self._last_supervisor_text = ""
         self._pose_time_s = self._state.time_s
         self._variance_m2 = np.full(3, math.nan)
+        self._estimator_logged = False
         self._health = LinkHealth()
         self._earlier_links = {LinkCounter.UNKNOWN: 0, LinkCounter.TRUNCATED: 0}  # seen by links since dropped
         self.firmware = ""
@@ -298,7 +299,8 @@ class CrazyflieDriver(Driver):
             ("flysafe-state", STATE_VARIABLES, log_period_ms(self.options.telemetry_rate_hz), self._on_state_sample),
             ("flysafe-status", STATUS_VARIABLES, log_period_ms(self.options.status_rate_hz), self._on_status_sample),
         ]
-        if all(link.has_log_variable(name) for name in ESTIMATOR_VARIABLES):
+        self._estimator_logged = all(link.has_log_variable(name) for name in ESTIMATOR_VARIABLES)
+        if self._estimator_logged:
             blocks.append(("flysafe-estimator", ESTIMATOR_VARIABLES, log_period_ms(self.options.status_rate_hz), self._on_estimator_sample))
         try:
             self._streams = [link.start_log(name, variables, period_ms, callback) for name, variables, period_ms, callback in blocks]
@@ -703,6 +705,9 @@ class CrazyflieDriver(Driver):
 
     async def preflight(self) -> list[CheckResult]:
         """Firmware supported, estimate converged, supervisor ready (see the module docstring)."""
+        if self._estimator_logged and not np.all(np.isfinite(self._variance_m2)) and self._connected:
+            with contextlib.suppress(DriverError):  # the variances come at the status rate: wait for the first
+                await self._wait_until(lambda: bool(np.all(np.isfinite(self._variance_m2))), lambda: False, 3.0 / self.options.status_rate_hz, "preflight")
         return [self._firmware_check(), self._estimate_check(), self._supervisor_check()]
 
     def _firmware_check(self) -> CheckResult:
@@ -720,8 +725,10 @@ class CrazyflieDriver(Driver):
         if not np.all(np.isfinite(self._position_m)):
             return CheckResult(CheckName.ESTIMATE, False, "no position estimate")
         variance = self._variance_m2
-        if not np.all(np.isfinite(variance)):
+        if not self._estimator_logged:
             return CheckResult(CheckName.ESTIMATE, True, "position known (the firmware logs no Kalman variances)")
+        if not np.all(np.isfinite(variance)):
+            return CheckResult(CheckName.ESTIMATE, False, "no finite Kalman variance (kalman.varPX/Y/Z) received")
         worst_m2 = float(np.max(variance))
         detail = f"Kalman position variance {worst_m2:.2g} m^2 (limit {ESTIMATE_VARIANCE_MAX_M2:g})"
         if worst_m2 >= ESTIMATE_VARIANCE_MAX_M2:
