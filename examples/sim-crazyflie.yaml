@@ -3,7 +3,7 @@
 # as a Crazyflie's firmware does over the radio, and the GCS flies them as it
 # would real ones.
 # Run it with two commands, in two terminals:
-#   flysafe sim crazyflie --count 3                  # the vehicles (Ctrl-C stops them, prints the collision count)
+#   flysafe sim crazyflie --count 3                  # the vehicles: firmware 2026.08 (Ctrl-C stops them, prints the collision count)
 #   flysafe run examples/sim-crazyflie.yaml          # the mission, in real time
 # For real Crazyflies see lab-crazyflie.yaml: radio:// addresses and mocap poses.
 
@@ -60,6 +60,19 @@ safety:                       # the safety supervisor, as for the real lab fligh
     radius_m: 0.3             # horizontal radius of the column
   pose_timeout_s: 0.5         # a pose older than this: the vehicle holds
   pose_loss_land_s: 2.0       # no fresh pose for this long: the vehicle lands
+  battery:                    # thresholds for the SITL's 1S LiPo (pm.vbat, pm.batteryLevel), as for the real ones
+    enabled: true             # false ignores the batteries
+    cells: 1                  # cells in series (Crazyflie: 1)
+    takeoff_v_per_cell: 3.8   # preflight refuses to arm below this (try: flysafe sim crazyflie --battery 0.3)
+    takeoff_fraction: 0.6     # or below 60 % charge
+    low_v_per_cell: 3.4       # the vehicle leaves the search and lands
+    low_fraction: 0.25        # or below 25 % charge
+    critical_v_per_cell: 3.2  # it lands at once, in any phase
+    critical_fraction: 0.1    # or below 10 % charge
+  link:                       # link health (try: flysafe sim crazyflie --downlink-loss 0.6)
+    degraded_quality: 0.5     # a link quality below this ...
+    degraded_for_s: 1.0       # ... for this long is degraded
+    degraded_action: hold     # and the vehicle holds where it is (none | hold | land)
 
 log:                          # the flight log
   enabled: true               # write an MCAP flight log (see docs/flight-log.md)
