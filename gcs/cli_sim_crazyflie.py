@@ -8,7 +8,12 @@ protocol 12, arming on the supervisor port; ``2023.11`` alias ``2024.2``:
 protocol 7, a brushed Crazyflie 2.1 that arms itself), ``--positioning
 external`` makes every estimate drift until external poses arrive (as a
 Crazyflie under motion capture whose poses are not forwarded), ``--battery``
-the charge they start with. Vehicle i binds
+the charge they start with. ``--truth-listen`` / ``--truth-connect``
+publish the vehicles' true poses over Zenoh under ``flysafe/sim/truth``
+(bodies named as the vehicles, ``cf1``..), for the simulated mocap system
+(``python -m mocap.simulated``) to turn into mocap poses: with it a lab
+mission file (pose source mocap, poses forwarded) flies against the SITL
+as against an arena. Vehicle i binds
 127.0.0.1:BASE+i, so cflib's UDP scan (19850..19859) finds the first ten
 and any cflib client connects to ``udp://127.0.0.1:BASE+i``. They run on
 the wall clock until Ctrl-C (or ``--duration``), then print the collision
@@ -60,6 +65,9 @@ def add_crazyflie_command(kinds) -> None:
     crazyflie.add_argument("--battery", type=_fraction, default=None, help="charge the batteries start with, 0..1 (default 1: full; they drain in flight)")
     crazyflie.add_argument("--downlink-loss", type=_loss, default=0.0, help="fraction of the log packets lost on the way to the client, 0..0.9 (default 0; seeded by --seed)")
     crazyflie.add_argument("--param", action="append", default=[], metavar="GROUP.NAME=VALUE", help="set a firmware parameter on every vehicle at boot (repeatable)")
+    crazyflie.add_argument("--truth-listen", action="append", default=[], metavar="ENDPOINT", help="publish the true poses over Zenoh, listening on ENDPOINT (e.g. tcp/127.0.0.1:7448; repeatable)")
+    crazyflie.add_argument("--truth-connect", action="append", default=[], metavar="ENDPOINT", help="publish the true poses over Zenoh, connecting to ENDPOINT (repeatable)")
+    crazyflie.add_argument("--truth-rate-hz", type=float, default=100.0, help="rate of the true poses (default 100)")
     crazyflie.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)")
     crazyflie.add_argument("--stats", type=Path, default=None, help="write the link statistics as JSON to this file at exit")
     crazyflie.set_defaults(func=sitl_command(run_crazyflie_sitl))
@@ -90,7 +98,12 @@ async def run_crazyflie_sitl(args: argparse.Namespace, params: dict[str, float])
         external_positioning=args.positioning == "external", battery_fraction=args.battery,
         downlink_loss=args.downlink_loss, seed=args.seed,
     )
-    fleet.start()
+    truth = _truth_feed(args, world, fleet.vehicle_ids)
+    try:
+        fleet.start()
+    except BaseException:
+        _close_truth(truth)
+        raise
     stop = stop_event()
     arming = "arming request needed" if fleet.firmware.require_arming else "auto-arming"
     print(
@@ -100,8 +113,13 @@ async def run_crazyflie_sitl(args: argparse.Namespace, params: dict[str, float])
     for index in range(args.count):
         east, north, _ = positions[index]
         print(f"  {fleet.vehicle_ids[index]}: {fleet.uri(index)}, starts at ({east:.2f}, {north:.2f})")
+    if truth is not None:
+        print(f"  true poses on Zenoh under flysafe/sim/truth at {args.truth_rate_hz:g} Hz (listen {args.truth_listen or 'none'}, connect {args.truth_connect or 'none'})")
     sys.stdout.flush()
-    stats = await serve_until_stopped(fleet, world, stop, args.duration)
+    try:
+        stats = await serve_until_stopped(fleet, world, stop, args.duration)
+    finally:
+        _close_truth(truth)
     return report_sitl_run(
         args, stats,
         lambda vehicle: (
@@ -110,6 +128,24 @@ async def run_crazyflie_sitl(args: argparse.Namespace, params: dict[str, float])
             f"supervisor {vehicle.supervisor_state}" + (f" ({vehicle.lock_reason})" if vehicle.lock_reason else "")
         ),
     )  # fmt: skip
+
+
+def _truth_feed(args: argparse.Namespace, world, vehicle_ids: Sequence[str]):
+    """The Zenoh session and truth publisher ``--truth-listen`` / ``--truth-connect`` ask for, or ``None``."""
+    if not args.truth_listen and not args.truth_connect:
+        return None
+    from gcs.mission.mocap_poses import TruthFeed
+    from mocap.transport import ZenohSettings, open_session
+
+    session = open_session(ZenohSettings(listen=tuple(args.truth_listen), connect=tuple(args.truth_connect)))
+    return TruthFeed(world, session, {vehicle_id: vehicle_id for vehicle_id in vehicle_ids}, args.truth_rate_hz), session
+
+
+def _close_truth(truth) -> None:
+    if truth is not None:
+        feed, session = truth
+        feed.close()
+        session.close()
 
 
 def main(argv: Sequence[str] | None = None) -> int:

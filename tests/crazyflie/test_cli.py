@@ -78,3 +78,49 @@ def test_bad_input_is_refused_with_a_clear_message(capsys) -> None:
     assert "invalid choice: '2019.09'" in capsys.readouterr().err
     assert main(["sim", "crazyflie", "--base-port", "80", "--duration", "0.1"]) == 2
     assert "must lie within 1024..65535" in capsys.readouterr().err
+
+
+def test_the_true_poses_go_out_over_zenoh_for_a_simulated_mocap(capsys) -> None:
+    from mocap.schema import decode_pose, is_frame_key, split_frame
+    from mocap.simulated import TRUTH_PREFIX
+    from mocap.transport import PoseSubscriber, ZenohSettings, open_session
+
+    endpoint = f"tcp/127.0.0.1:{free_port_range(1, socket.SOCK_STREAM)}"
+    args = parser().parse_args(["sim", "crazyflie", "--count", "2", "--base-port", str(free_port_range(2)), "--duration", "3", "--truth-listen", endpoint, "--truth-rate-hz", "20"])
+    bodies: dict[str, tuple[float, ...]] = {}
+    lock = threading.Lock()
+
+    def on_payload(key: str, payload: bytes) -> None:
+        records = split_frame(payload) if is_frame_key(TRUTH_PREFIX, key) else [payload]
+        with lock:
+            for record in records:
+                pose = decode_pose(record)
+                bodies[pose.body] = pose.position_m
+
+    results: list[int] = []
+    runner = threading.Thread(target=lambda: results.append(args.func(args)))
+    runner.start()
+    session = None
+    try:
+        for _ in range(40):  # until the SITL listens
+            try:
+                session = open_session(ZenohSettings(listen=(), connect=(endpoint,)))
+                break
+            except Exception:
+                threading.Event().wait(0.05)
+        assert session is not None
+        subscriber = PoseSubscriber(session, on_payload, TRUTH_PREFIX)
+        for _ in range(60):
+            with lock:
+                if set(bodies) == {"cf1", "cf2"}:
+                    break
+            threading.Event().wait(0.05)
+        subscriber.close()
+    finally:
+        if session is not None:
+            session.close()
+        runner.join(timeout=10.0)
+    assert results == [0]
+    assert set(bodies) == {"cf1", "cf2"}, bodies
+    assert all(position[2] == 0.0 for position in bodies.values()), "on the floor"
+    assert "true poses on Zenoh under flysafe/sim/truth at 20 Hz" in capsys.readouterr().out
