@@ -11,6 +11,8 @@ import pytest
 from sim.clock import SimClock
 from sim.crazyflie_sitl import CrazyflieSitlFleet
 from sim.crazyflie_sitl.crtp import Packet, Port
+from sim.crazyflie_sitl.drift_report import drift
+from sim.crazyflie_sitl.drift_report import main as drift_main
 from sim.crazyflie_sitl.estimator import INITIAL_STD_DEV_M, TRUTH_VARIANCE_M2, FleetEstimator
 from sim.crazyflie_sitl.log_blocks import CMD_CREATE_BLOCK_V2, CMD_START_LOGGING, DATA_CHANNEL, SETTINGS_CHANNEL
 from sim.crazyflie_sitl.log_toc import LOG_TOC
@@ -126,3 +128,13 @@ async def test_selecting_the_kalman_estimator_needs_external_poses_and_a_reset_f
 def test_the_estimator_refuses_an_unseeded_generator() -> None:
     with pytest.raises(TypeError, match="numpy.random.Generator"):
         FleetEstimator(2, 7)  # type: ignore[arg-type]
+
+
+def test_the_drift_report_shows_poses_hold_the_estimate(capsys) -> None:
+    alone_m, alone_var = drift(5, 5.0, None, 1)
+    held_m, held_var = drift(5, 5.0, 50.0, 1)
+    assert np.all(held_m < 0.05) and np.median(alone_m) > 5 * np.median(held_m)
+    assert np.all(held_var < 1e-3) and np.all(alone_var > 1e-3)
+    assert drift_main(["--count", "3", "--seconds", "2"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split(":")[0] for line in lines] == ["2 s, no poses", "2 s, poses at 50 Hz"]
