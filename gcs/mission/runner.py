@@ -594,15 +594,21 @@ class Mission:
         return Outcome.TIMEOUT
 
     def _search_over(self, telemetry, step: int) -> Outcome | None:
-        """The search cannot go on: no vehicle left that can be reached and steered."""
+        """The search cannot go on: no vehicle left that can be reached and steered.
+
+        A vehicle is silent when its link is lost or nothing (no telemetry
+        pose) has come from it for ``pose_loss_land_s``; when every vehicle
+        still in the air is silent, the mission ends as ``link_lost``.
+        """
         latched = self._supervisor_state.latched_commands
-        reachable = telemetry.link_ok & ~self._faulted
+        silent = ~telemetry.link_ok | (telemetry.age_s > self.config.safety.pose_loss_land_s)
+        reachable = ~silent & ~self._faulted
         searching = telemetry.airborne & reachable & (latched < Command.LAND)
         if searching.any():
             return None
-        lost = [vehicle_id for vehicle_id, ok in zip(self.vehicle_ids, telemetry.link_ok) if not ok]
-        if lost and not (telemetry.airborne & reachable).any():
-            self._notes.append(f"link lost: {', '.join(lost)} (step {step})")
+        if silent.any() and not (telemetry.airborne & reachable).any():
+            names = ", ".join(vehicle_id for vehicle_id, quiet in zip(self.vehicle_ids, silent) if quiet)
+            self._notes.append(f"link lost: {names} (step {step})")
             return Outcome.LINK_LOST
         self._notes.append(f"no vehicle left searching at step {step}")
         return Outcome.FAILED
