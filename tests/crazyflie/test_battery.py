@@ -28,6 +28,6 @@ async def test_a_low_battery_shows_and_drains_while_flying(toc_cache_dir) -> Non
 
 
 async def test_a_battery_charge_outside_0_to_1_is_refused() -> None:
-    with pytest.raises(SimConfigError, match="battery fraction must be within 0..1, got 1.5"):
+    with pytest.raises(SimConfigError, match=r"battery fraction .*must be within 0..1, got 1.5"):
         async with crazyflie_rig(battery_fraction=1.5):
             pass
