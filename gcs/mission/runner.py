@@ -154,6 +154,7 @@ class Mission:
         self._faulted = np.zeros(len(self.vehicle_ids), dtype=bool)
         self._commands_in_flight: dict[int, asyncio.Task] = {}
         self._background_tasks: set[asyncio.Task] = set()
+        self._unawaited_tasks: set[asyncio.Task] = set()
         self._timer = TickTimer(config.period_s)
         self._schedule = TickSchedule(0.0, config.period_s)
         self._manoeuvres: dict[int, asyncio.Task] = {}
@@ -601,7 +602,7 @@ class Mission:
         still in the air is silent, the mission ends as ``link_lost``.
         """
         latched = self._supervisor_state.latched_commands
-        silent = ~telemetry.link_ok | (telemetry.age_s > self.config.safety.pose_loss_land_s)
+        silent = self._silent(telemetry)
         reachable = ~silent & ~self._faulted
         searching = telemetry.airborne & reachable & (latched < Command.LAND)
         if searching.any():
@@ -718,6 +719,9 @@ class Mission:
         await self._close_all()
 
     async def _close_all(self) -> None:
+        for task in self._unawaited_tasks:
+            task.cancel()
+        await asyncio.gather(*self._unawaited_tasks, return_exceptions=True)
         await asyncio.gather(*(driver.close() for driver in self.drivers), return_exceptions=True)
         if self.mocap is not None:
             self.mocap.close()
@@ -736,17 +740,23 @@ class Mission:
         grounded_armed = [index for index, state in enumerate(states) if state.flight_state is FlightState.ARMED]
         airborne = np.array([state.flight_state.airborne for state in states], dtype=bool)
         if grounded_armed:
-            await self._commands(grounded_armed, "land")
+            await self._commands(grounded_armed, Command.LAND)
         if not airborne.any():
             return
-        positions_m = self.bus.arrays(self.vehicle_ids).positions_m
+        telemetry = self.bus.arrays(self.vehicle_ids)
+        silent = self._silent(telemetry)
+        for index in np.flatnonzero(airborne & silent).tolist():  # their own failsafe lands them; try, but wait for nothing
+            self._applied[index] = int(Command.LAND)
+            self._unawaited(self._land_faulted(self.drivers[index]))
         arena_height_m = self.config.arena.max_m[2] - self.config.arena.min_m[2]
         unconfirmed: list[str] = []
-        for wave in self._waves(positions_m, descending=True, among=airborne):
-            members = [int(index) for index in wave if airborne[int(index)]]
-            if not members:
-                continue
-            await self._commands(members, "land")
+        waves = self._waves(telemetry.positions_m, descending=True, among=airborne & ~silent)
+        later = [int(index) for wave in waves[1:] for index in wave if self._applied[int(index)] == Command.FLY]
+        if later:  # they wait their turn hovering, not on their last velocity until the driver's watchdog
+            await self._commands(later, Command.HOLD)
+        for wave in waves:
+            members = [int(index) for index in wave]
+            await self._commands(members, Command.LAND)
             deadline_s = self.clock.now_s() + arena_height_m / LANDING_SPEED_ESTIMATE_MPS + LANDING_GRACE_S
             while True:
                 await self._watch_tick_in_landing()
@@ -757,7 +767,8 @@ class Mission:
                     unconfirmed.extend(self.vehicle_ids[index] for index in waiting)
                     break
                 await self._next_tick()
-        lost = [driver.vehicle_id for driver in self.drivers if driver.state.flight_state.airborne and driver.state.link_state is not LinkState.CONNECTED]
+        silent_now = self._silent(self.bus.arrays(self.vehicle_ids))
+        lost = [driver.vehicle_id for index, driver in enumerate(self.drivers) if driver.state.flight_state.airborne and silent_now[index]]
         if unconfirmed:
             self._notes.append(f"not confirmed landed: {', '.join(unconfirmed)}")
         if lost:
@@ -765,7 +776,18 @@ class Mission:
 
     def _awaiting_touchdown(self, index: int) -> bool:
         state = self.drivers[index].state
-        return state.flight_state.airborne and state.link_state is LinkState.CONNECTED
+        quiet = state.link_state is not LinkState.CONNECTED or state.age_s(self.clock.now_s()) > self.config.safety.pose_loss_land_s
+        return state.flight_state.airborne and not quiet
+
+    def _silent(self, telemetry) -> np.ndarray:
+        """Vehicles nothing can be heard from: link lost, or no telemetry pose for ``pose_loss_land_s``."""
+        return ~telemetry.link_ok | (telemetry.age_s > self.config.safety.pose_loss_land_s)
+
+    def _unawaited(self, coroutine) -> None:
+        """A command to a silent vehicle: sent, never waited for; cancelled when the drivers close."""
+        task = asyncio.get_running_loop().create_task(coroutine)
+        self._unawaited_tasks.add(task)
+        task.add_done_callback(self._unawaited_tasks.discard)
 
     def _emergency_check_during_landing(self) -> None:
         if self._emergency:
@@ -781,17 +803,18 @@ class Mission:
             self._abort_reason = reason
         self._emergency_check_during_landing()
 
-    async def _commands(self, indices: Sequence[int], command: str) -> None:
-        """Send ``command`` (``land``) to some vehicles at once; bounded, failures reported."""
+    async def _commands(self, indices: Sequence[int], command: Command) -> None:
+        """Send ``command`` (hold or land) to some vehicles at once; bounded, failures reported."""
         async def one(index: int) -> None:
             driver = self.drivers[index]
+            call = driver.hold if command is Command.HOLD else driver.land
             try:
-                await wait_for(self.clock, getattr(driver, command)(), COMMAND_TIMEOUT_S)
+                await wait_for(self.clock, call(), COMMAND_TIMEOUT_S)
             except Exception as error:  # noqa: BLE001 - reported; the landing goes on with the others
-                self._fault_event(driver.vehicle_id, command, error)
+                self._fault_event(driver.vehicle_id, call.__name__, error)
 
         for index in indices:
-            self._applied[index] = int(Command.LAND)
+            self._applied[index] = int(command)
         await asyncio.gather(*(one(index) for index in indices))
 
     def _summary(self, outcome: Outcome) -> RunSummary:
