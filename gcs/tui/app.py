@@ -8,7 +8,8 @@ leave a vehicle uncommanded: when the app goes away mid-flight,
 and redraws at most :data:`REFRESH_HZ` times a second, only what changed.
 
 Keys: ``l`` (or Ctrl-C) lands every vehicle (the supervisor's land-all), ``e`` twice
-within :data:`EMERGENCY_CONFIRM_S` cuts every motor, ``q`` (or Ctrl-Q)
+within 3 s (:class:`~gcs.mission.confirm.ConfirmWindow`; the same key
+repeating does not count) cuts every motor, ``q`` (or Ctrl-Q)
 lands everything first and closes when the mission has ended.
 """
 
@@ -28,6 +29,7 @@ from textual.containers import Horizontal
 from textual.widgets import Footer, RichLog, Static
 
 from gcs.mission import Mission, RunSummary
+from gcs.mission.confirm import ConfirmWindow, Press
 from gcs.tui.arena_map import render_arena
 from gcs.tui.logging_capture import capture_logging
 from gcs.tui.health import HealthThresholds
@@ -41,7 +43,6 @@ VEHICLES_PER_FULL_RATE = 200
 """Up to this many vehicles the table, map and log redraw at :data:`REFRESH_HZ`; each
 further 200 divide that rate once more, down to :data:`REFRESH_HZ` / :data:`MAX_SLOWDOWN`."""
 MAX_SLOWDOWN = 5
-EMERGENCY_CONFIRM_S = 3.0
 LEVEL_STYLES = {Level.INFO: "", Level.GOOD: "bold green", Level.WARNING: "yellow", Level.ERROR: "bold red"}
 
 
@@ -160,7 +161,9 @@ class OperatorApp(App[RunSummary | None]):
         self.view.attach(mission)
         self._drawn_version = -1
         self._drawn_line = 0
-        self._emergency_armed_at: float | None = None
+        self.emergency_confirm = ConfirmWindow()
+        self.key_clock = time.monotonic  # when a key press is handled (tests set their own)
+        self._notice_serial = 0
         self._quitting = False
         self._notice = ""
         self._restore_logging = lambda: None
@@ -251,24 +254,25 @@ class OperatorApp(App[RunSummary | None]):
         self.refresh_view(everything=True)
 
     def action_emergency_stop(self) -> None:
+        """``e`` warns; ``e`` again within the window (not the same key repeating) cuts every motor."""
         if self.mission_task.done():
             return
-        now = time.monotonic()
-        if self._emergency_armed_at is None or now - self._emergency_armed_at > EMERGENCY_CONFIRM_S:
-            self._emergency_armed_at = now
-            self._notice = f"EMERGENCY STOP: e again within {EMERGENCY_CONFIRM_S:g} s"
-            self.set_timer(EMERGENCY_CONFIRM_S, self._disarm_emergency)
+        press = self.emergency_confirm.press(self.key_clock())
+        if press is Press.REPEAT:
+            return
+        if press is Press.FIRST:
+            self._notice = f"EMERGENCY STOP: e again within {self.emergency_confirm.window_s:g} s"
+            self._notice_serial += 1
+            self.set_timer(self.emergency_confirm.window_s, lambda serial=self._notice_serial: self._clear_notice(serial))
             self.refresh_view(everything=True)
             return
-        self._emergency_armed_at = None
         self._notice = "EMERGENCY STOP sent"
         self.mission.request_emergency_stop()
         self.view.note(self.mission.clock.now_s(), Level.ERROR, "operator: EMERGENCY STOP")
         self.refresh_view(everything=True)
 
-    def _disarm_emergency(self) -> None:
-        if self._emergency_armed_at is not None and time.monotonic() - self._emergency_armed_at >= EMERGENCY_CONFIRM_S - 1e-3:
-            self._emergency_armed_at = None
+    def _clear_notice(self, serial: int) -> None:
+        if serial == self._notice_serial and self._notice.startswith("EMERGENCY STOP: e again"):
             self._notice = ""
 
     def action_safe_quit(self) -> None:

@@ -41,21 +41,28 @@ def test_lag_is_measured_against_the_due_time():
 
 
 def test_a_second_press_within_the_window_confirms():
-    window = ConfirmWindow(window_s=3.0, min_gap_s=0.3)
+    window = ConfirmWindow(window_s=3.0, min_gap_s=0.8)
     assert window.press(100.0) is Press.FIRST
     assert window.press(101.0) is Press.CONFIRMED
 
 
-def test_a_repeating_key_never_confirms():
-    window = ConfirmWindow(window_s=3.0, min_gap_s=0.3)
+def test_a_held_key_never_confirms_however_long_it_is_held():
+    window = ConfirmWindow(window_s=3.0, min_gap_s=0.8)
     assert window.press(0.0) is Press.FIRST
-    for repeat in range(1, 10):  # auto-repeat at 30 Hz for 0.3 s
-        assert window.press(repeat / 33.0) is Press.REPEAT
+    presses = [0.66 + repeat / 30.0 for repeat in range(200)]  # repeat delay 0.66 s, then 30 Hz for 6.6 s
+    assert all(window.press(time_s) is Press.REPEAT for time_s in presses)
+
+
+def test_a_press_too_soon_is_ignored_and_a_later_one_still_confirms():
+    window = ConfirmWindow(window_s=3.0, min_gap_s=0.8)
+    assert window.press(0.0) is Press.FIRST
+    assert window.press(0.3) is Press.REPEAT
+    assert window.press(1.5) is Press.CONFIRMED
 
 
 def test_a_lone_second_press_later_is_a_first_press_again():
-    window = ConfirmWindow(window_s=3.0, min_gap_s=0.3)
+    window = ConfirmWindow(window_s=3.0, min_gap_s=0.8)
     assert window.press(0.0) is Press.FIRST
     assert window.press(3.5) is Press.FIRST  # another land-all, and a new warning
-    assert window.press(4.0) is Press.CONFIRMED
-    assert window.press(4.5) is Press.FIRST  # a confirmation is not a warning
+    assert window.press(4.5) is Press.CONFIRMED
+    assert window.press(5.5) is Press.FIRST  # a confirmation is not a warning

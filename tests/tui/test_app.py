@@ -18,6 +18,7 @@ from drivers.events import Event
 from drivers.state import FlightState, LinkCounter, LinkState, VehicleState
 from gcs.config.loader import load_mission
 from gcs.mission import Mission
+from gcs.mission.confirm import ConfirmWindow
 from gcs.tui.app import OperatorApp
 from gcs.tui.vehicle_table import VehicleTable
 
@@ -97,6 +98,7 @@ async def test_l_lands_every_vehicle_during_the_search() -> None:
 async def test_emergency_stop_needs_a_second_press() -> None:
     mission = fast_mission(endless=True)
     app = OperatorApp.for_mission(mission)
+    app.emergency_confirm = ConfirmWindow(min_gap_s=0.0)  # the simulated mission runs faster than a hand presses
     async with app.run_test(size=SIZE) as pilot:
         await until(pilot, lambda: searching(app), "the search")
         await pilot.press("e")
@@ -226,9 +228,27 @@ async def test_at_80x24_every_row_shows_battery_link_and_age_and_the_status_line
     assert (await app.finish()).outcome == "timeout"
 
 
+async def test_a_held_e_key_repeating_never_stops_the_motors() -> None:
+    mission = fast_mission(endless=True)
+    app = OperatorApp.for_mission(mission)
+    presses = iter([0.0, 0.5, 0.533, 0.566, 0.6])  # a held key: the repeat delay, then 30 Hz
+    app.key_clock = lambda: next(presses)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: searching(app), "the search")
+        await pilot.press("e", "e", "e", "e", "e")
+        step = app.view.progress.step
+        await until(pilot, lambda: app.view.progress.step >= step + 5, "the search going on")
+        assert not app.mission_task.done()
+        assert not any(driver.state.flight_state is FlightState.STOPPED for driver in mission.drivers)
+        await pilot.press("q")
+        await until(pilot, lambda: not app.is_running, "the app to close after the landing")
+    assert app.return_value is not None and app.return_value.outcome == "aborted"
+
+
 async def test_at_80x24_the_emergency_notice_fits_on_the_status_lines_during_the_search() -> None:
     mission = fast_mission(endless=True)
     app = OperatorApp.for_mission(mission)
+    app.emergency_confirm = ConfirmWindow(min_gap_s=0.0)
     async with app.run_test(size=SMALL) as pilot:
         await until(pilot, lambda: searching(app), "the search")
         await pilot.press("e")
