@@ -2,14 +2,16 @@
 
 - ``flysafe mocap bridge --system vicon --host 10.0.0.2 --bodies cf1,cf2``
   reads a motion-capture system (or the built-in ``mock``) and publishes
-  every rigid body on ``<prefix>/<body>``.
-- ``flysafe mocap echo --count 10`` prints poses as they arrive and exits
-  after N; refused samples are reported on stderr with their reason.
+  every rigid body on ``<prefix>/<body>``, listening on the mocap endpoint
+  ``tcp/127.0.0.1:7447`` unless endpoints are given.
+- ``flysafe mocap echo --count 10`` connects to the mocap endpoint, prints
+  poses as they arrive and exits after N; refused samples are reported on
+  stderr with their reason.
 - ``flysafe mocap sim MISSION --noise-m 0.002 --latency-ms 8 --dropout 0.01``
   is the simulated mocap system of a simulated mission run with
-  ``mocap.simulate.spawn: false``: it connects to the mission's Zenoh
-  endpoint, takes the simulator's true poses and publishes what cameras
-  would report.
+  ``mocap.simulate.spawn: false``: it takes the bridge's place (listens
+  where the mission's GCS connects), takes the simulator's true poses and
+  publishes what cameras would report.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import json
 import queue
 import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
 from mocap.cli_options import (
@@ -27,7 +30,7 @@ from mocap.cli_options import (
     run_bridge_command,
     zenoh_settings_from_args,
 )
-from mocap.errors import MocapError, PoseDecodeError, SettingsError
+from mocap.errors import ListenError, MocapError, PoseDecodeError, SettingsError
 from mocap.schema import (
     DEFAULT_PREFIX,
     MocapPose,
@@ -37,12 +40,14 @@ from mocap.schema import (
     split_frame,
     validate_prefix,
 )
+from mocap.transport import Role
 
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 
 ECHO_FUTURE_TOLERANCE_S = 0.1
+ECHO_WAIT_NOTICE_S = 5.0  # while no pose has arrived, say so this often
 
 
 def add_mocap_commands(subparsers: Any) -> None:
@@ -67,7 +72,7 @@ def add_mocap_commands(subparsers: Any) -> None:
     echo.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"key-expression prefix (default: {DEFAULT_PREFIX})")
     echo.add_argument("--timeout-s", type=float, help="give up (exit 1) if --count poses have not arrived by then")
     echo.add_argument("--print-endpoints", action="store_true", help="print the endpoints this listens on first")
-    add_zenoh_arguments(echo)
+    add_zenoh_arguments(echo, Role.SUBSCRIBER)
     echo.set_defaults(func=cmd_echo)
 
 
@@ -82,14 +87,18 @@ def _add_sim_command(commands: Any) -> None:
     sim.add_argument("--latency-ms", type=float, default=None, help="latency (default: the mission's)")
     sim.add_argument("--dropout", type=float, default=None, help="share of frames lost (default: the mission's)")
     sim.add_argument("--rate-hz", type=float, default=None, help="camera frame rate (default: the mission's)")
-    sim.add_argument("--seconds", type=float, default=None, help="stop after this long (default: until Ctrl-C)")
+    sim.add_argument(
+        "--duration-s", "--seconds", dest="duration_s", type=float, default=None, help="stop after this long (default: until Ctrl-C)"
+    )
     sim.set_defaults(func=cmd_sim)
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
+    """Handler of ``mocap sim``: 0 on a clean stop, 2 on a bad mission file, options or endpoint in use, 1 on errors."""
     from gcs.config.loader import MissionFileError, load_mission
-    from gcs.mission.mocap_poses import zenoh_settings
+    from gcs.mission.mocap_poses import MocapUnavailable, simulated_mocap_meeting_point, zenoh_settings
     from mocap.simulated import Imperfections, run
+    from mocap.transport import describe_endpoints
 
     try:
         mission = load_mission(args.mission)
@@ -97,10 +106,6 @@ def cmd_sim(args: argparse.Namespace) -> int:
         print(f"error: {error.report()}", file=sys.stderr)
         return EXIT_BAD_INPUT
     simulate = mission.mocap.simulate
-    endpoints = [endpoint for endpoint in mission.mocap.zenoh.listen if not endpoint.endswith(":0")]
-    if not endpoints:
-        print("error: mocap.zenoh.listen in the mission has no fixed port to connect to (port 0 is chosen at run time)", file=sys.stderr)
-        return EXIT_BAD_INPUT
     try:
         imperfections = Imperfections(
             rate_hz=simulate.rate_hz if args.rate_hz is None else args.rate_hz,
@@ -108,11 +113,33 @@ def cmd_sim(args: argparse.Namespace) -> int:
             latency_s=(simulate.latency_ms if args.latency_ms is None else args.latency_ms) / 1e3,
             dropout=simulate.dropout if args.dropout is None else args.dropout,
         )
-        settings = zenoh_settings(mission.mocap.zenoh.model_copy(update={"listen": [], "connect": endpoints}))
-    except (ValueError, MocapError) as error:
+        if args.duration_s is not None and not args.duration_s > 0:
+            raise SettingsError(f"--duration-s: must be positive, got {args.duration_s}")
+        gcs_settings = zenoh_settings(mission.mocap.zenoh)
+        meeting = simulated_mocap_meeting_point(gcs_settings)
+        settings = zenoh_settings(
+            mission.mocap.zenoh.model_copy(update={"listen": list(meeting.listen), "connect": list(meeting.connect), "router": None})
+        )
+    except (ValueError, MocapError, MocapUnavailable) as error:
         print(f"error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    system = run(settings, imperfections, mission.seed, mocap_prefix=mission.mocap.prefix, duration_s=args.seconds)
+    if simulate.enabled and simulate.spawn:
+        print(
+            f"note: {args.mission} has mocap.simulate.spawn: true, so the mission starts its own simulated mocap system;"
+            " set it to false to fly on this one",
+            file=sys.stderr,
+        )
+    print(f"simulated mocap: {describe_endpoints(settings)} (Ctrl-C stops)", file=sys.stderr, flush=True)
+    try:
+        system = run(settings, imperfections, mission.seed, mocap_prefix=mission.mocap.prefix, duration_s=args.duration_s)
+    except ListenError as error:
+        print(f"mocap sim: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except MocapError as error:
+        print(f"mocap sim: {error}", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        return EXIT_OK
     print(f"simulated mocap: {system.truth_received} true poses in, {system.published} published, {system.dropped} dropped")
     return EXIT_OK
 
@@ -140,8 +167,8 @@ def format_pose(pose: MocapPose) -> str:
 
 
 def cmd_echo(args: argparse.Namespace) -> int:
-    """Handler of ``mocap echo``: 0 after --count poses, 1 on timeout or error, 2 on bad options."""
-    from mocap.transport import PoseSubscriber, listening_endpoints, open_session
+    """Handler of ``mocap echo``: 0 after --count poses or Ctrl-C, 1 on timeout or error, 2 on bad options."""
+    from mocap.transport import PoseSubscriber, connected_peers, describe_endpoints, listening_endpoints, open_session
 
     try:
         prefix = validate_prefix(args.prefix)
@@ -149,7 +176,7 @@ def cmd_echo(args: argparse.Namespace) -> int:
             raise SettingsError(f"--count: must be >= 0, got {args.count}")
         if args.timeout_s is not None and args.timeout_s <= 0:
             raise SettingsError(f"--timeout-s: must be positive, got {args.timeout_s}")
-        settings = zenoh_settings_from_args(args, adminspace=args.print_endpoints)
+        settings = zenoh_settings_from_args(args, Role.SUBSCRIBER, adminspace=args.print_endpoints)
     except SettingsError as error:
         print(f"mocap echo: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -166,9 +193,21 @@ def cmd_echo(args: argparse.Namespace) -> int:
         if args.print_endpoints:
             print(json.dumps({"endpoints": listening_endpoints(session)}), flush=True)
         subscriber = PoseSubscriber(session, on_payload, prefix)
-        return _echo_loop(arrivals, prefix, args.count, args.timeout_s)
+        where = describe_endpoints(settings)
+        print(f"mocap echo: waiting for poses under {prefix}/** ({where}) ...", file=sys.stderr, flush=True)
+        live_session = session
+
+        def waiting_notice(waited_s: float) -> str:
+            if connected_peers(live_session) == 0:
+                return f"mocap echo: no pose after {waited_s:.0f} s: no peer reached yet ({where}); is a bridge running?"
+            return f"mocap echo: no pose after {waited_s:.0f} s: connected, but nothing published under {prefix}/**"
+
+        return _echo_loop(arrivals, prefix, args.count, args.timeout_s, waiting_notice, where=where)
     except KeyboardInterrupt:
         return EXIT_OK
+    except ListenError as error:
+        print(f"mocap echo: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except MocapError as error:
         print(f"mocap echo: {error}", file=sys.stderr)
         return EXIT_FAILED
@@ -179,14 +218,32 @@ def cmd_echo(args: argparse.Namespace) -> int:
             session.close()
 
 
-def _echo_loop(arrivals: queue.SimpleQueue[tuple[str, bytes, int]], prefix: str, count: int, timeout_s: float | None) -> int:
-    deadline_s = None if timeout_s is None else time.monotonic() + timeout_s
+def _echo_loop(
+    arrivals: queue.SimpleQueue[tuple[str, bytes, int]],
+    prefix: str,
+    count: int,
+    timeout_s: float | None,
+    waiting_notice: Callable[[float], str] | None = None,
+    notice_every_s: float = ECHO_WAIT_NOTICE_S,
+    where: str = "",
+) -> int:
+    """Print poses until ``count`` (0: forever); while none has come, print ``waiting_notice`` to stderr now and then."""
+    start_s = time.monotonic()
+    deadline_s = None if timeout_s is None else start_s + timeout_s
+    next_notice_s = start_s + notice_every_s
     shown = 0
     tolerance_ns = int(ECHO_FUTURE_TOLERANCE_S * 1e9)
     while count == 0 or shown < count:
-        wait_s = 0.5 if deadline_s is None else min(0.5, deadline_s - time.monotonic())
+        now_s = time.monotonic()
+        if shown == 0 and waiting_notice is not None and now_s >= next_notice_s:
+            print(waiting_notice(now_s - start_s), file=sys.stderr, flush=True)
+            next_notice_s = now_s + notice_every_s
+        wait_s = 0.5 if deadline_s is None else min(0.5, deadline_s - now_s)
         if wait_s <= 0:
-            print(f"mocap echo: timed out after {timeout_s:g} s with {shown} of {count} poses", file=sys.stderr)
+            print(
+                f"mocap echo: timed out after {timeout_s:g} s with {shown} of {count} poses" + (f" ({where})" if where else ""),
+                file=sys.stderr,
+            )
             return EXIT_FAILED
         try:
             key, payload, now_ns = arrivals.get(timeout=wait_s)

@@ -14,24 +14,25 @@ import sys
 import threading
 from typing import Any
 
-from mocap.errors import MocapError, SettingsError
+from mocap.errors import ListenError, MocapError, SettingsError
 from mocap.schema import DEFAULT_PREFIX, validate_body_name, validate_prefix
-from mocap.transport import DEFAULT_LISTEN, ZenohSettings
+from mocap.transport import DEFAULT_ENDPOINT, ENDPOINT_ENV, Role, ZenohSettings, role_endpoints
 
 log = logging.getLogger(__name__)
 
 PASSWORD_ENV = "FLYSAFE_ZENOH_PASSWORD"
 
 
-def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
-    group = parser.add_argument_group("zenoh")
-    group.add_argument("--mode", choices=("peer", "client"), default="peer", help="Zenoh mode (default: peer)")
-    group.add_argument(
-        "--listen",
-        action="append",
-        metavar="ENDPOINT",
-        help=f"listen endpoint, repeatable (default: {DEFAULT_LISTEN[0]}, an ephemeral loopback port)",
+def add_zenoh_arguments(parser: argparse.ArgumentParser, role: Role) -> None:
+    """Zenoh options; with none of --listen/--connect/--router, ``role`` picks the default endpoint."""
+    group = parser.add_argument_group(
+        "zenoh",
+        f"Without --listen, --connect or --router, a {role.value} "
+        + ("listens on" if role is Role.PUBLISHER else "connects to")
+        + f" the mocap endpoint {DEFAULT_ENDPOINT} (${ENDPOINT_ENV} overrides it).",
     )
+    group.add_argument("--mode", choices=("peer", "client"), default="peer", help="Zenoh mode (default: peer)")
+    group.add_argument("--listen", action="append", metavar="ENDPOINT", default=[], help="listen endpoint, repeatable")
     group.add_argument("--connect", action="append", metavar="ENDPOINT", default=[], help="connect endpoint, repeatable")
     group.add_argument("--router", metavar="ENDPOINT", help="Zenoh router endpoint to connect to")
     group.add_argument(
@@ -45,13 +46,14 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--password", help="Zenoh password (prefer $" + PASSWORD_ENV + ")")
 
 
-def zenoh_settings_from_args(args: argparse.Namespace, *, adminspace: bool = False) -> ZenohSettings:
+def zenoh_settings_from_args(args: argparse.Namespace, role: Role, *, adminspace: bool = False) -> ZenohSettings:
     """ZenohSettings from parsed options; raises SettingsError naming the bad option."""
     password = args.password if args.password is not None else os.environ.get(PASSWORD_ENV) if args.user else None
+    listen, connect = role_endpoints(role, args.listen, args.connect, args.router)
     return ZenohSettings(
         mode=args.mode,
-        listen=tuple(args.listen) if args.listen else DEFAULT_LISTEN,
-        connect=tuple(args.connect),
+        listen=listen,
+        connect=connect,
         router=args.router,
         multicast_scouting=args.multicast_scouting,
         tls_root_ca=args.tls_root_ca,
@@ -116,20 +118,20 @@ def add_bridge_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mocap-option", action="append", default=[], metavar="KEY=VALUE", help="extra libmotioncapture option")
     parser.add_argument("--stats-json", metavar="PATH", help="write the bridge statistics here at exit")
     parser.add_argument("--print-endpoints", action="store_true", help="print the endpoints this bridge listens on, then publish")
-    add_zenoh_arguments(parser)
+    add_zenoh_arguments(parser, Role.PUBLISHER)
 
 
 def run_bridge_command(args: argparse.Namespace) -> int:
     """Handler of ``mocap bridge``: 0 on a clean stop, 2 on bad options, 1 on errors."""
     from mocap.bridge import PoseBridge, open_source
-    from mocap.transport import PosePublisher, listening_endpoints, open_session
+    from mocap.transport import PosePublisher, describe_endpoints, listening_endpoints, open_session
 
     try:
         prefix = validate_prefix(args.prefix)
         bodies = parse_bodies(args.bodies)
         options = parse_options(args.mocap_option)
         validate_body_name(args.source_id)
-        settings = zenoh_settings_from_args(args, adminspace=args.print_endpoints)
+        settings = zenoh_settings_from_args(args, Role.PUBLISHER, adminspace=args.print_endpoints)
         if args.rate_hz < 0:
             raise SettingsError(f"--rate-hz: must be >= 0, got {args.rate_hz}")
         if args.system == "mock" and args.rate_hz == 0:
@@ -145,6 +147,7 @@ def run_bridge_command(args: argparse.Namespace) -> int:
     try:
         source = open_source(args.system, host=args.host, bodies=bodies or None, rate_hz=args.rate_hz or 120.0, options=options)
         session = open_session(settings)
+        log.info("mocap bridge %s", describe_endpoints(settings))
         if args.print_endpoints:
             print(json.dumps({"endpoints": listening_endpoints(session)}), flush=True)
         publisher = PosePublisher(session, prefix, source=args.source_id)
@@ -173,7 +176,9 @@ def run_bridge_command(args: argparse.Namespace) -> int:
                 json.dump(record, handle)
         publisher.close()
         return 0
-    except SettingsError as error:
+    except KeyboardInterrupt:
+        return 0
+    except (SettingsError, ListenError) as error:
         print(f"mocap bridge: {error}", file=sys.stderr)
         return 2
     except MocapError as error:

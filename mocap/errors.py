@@ -127,6 +127,15 @@ class TransportError(MocapError):
     """Zenoh is missing, misconfigured or a session could not be opened."""
 
 
+class ListenError(TransportError):
+    """A listen endpoint could not be opened (port in use, address not on this machine)."""
+
+    def __init__(self, endpoint: str, problem: str) -> None:
+        super().__init__(f"cannot listen on {endpoint}: {problem}")
+        self.endpoint = endpoint
+        self.problem = problem
+
+
 class SettingsError(MocapError, ValueError):
     """Transport or bridge settings are invalid; the message names the field."""
 

@@ -27,9 +27,19 @@ from typing import Sequence
 
 import numpy as np
 
-from mocap.errors import PoseDecodeError
+from mocap.errors import ListenError, MocapError, PoseDecodeError
 from mocap.schema import DEFAULT_PREFIX, MocapPose, decode_pose, encode_pose, is_frame_key, split_frame
-from mocap.transport import PosePublisher, PoseSubscriber, ZenohSettings, open_session
+from mocap.transport import (
+    DEFAULT_ENDPOINT,
+    ENDPOINT_ENV,
+    PosePublisher,
+    PoseSubscriber,
+    Role,
+    ZenohSettings,
+    describe_endpoints,
+    open_session,
+    role_endpoints,
+)
 
 log = logging.getLogger(__name__)
 
@@ -146,6 +156,7 @@ def run(
     """Run until ``duration_s`` passes, ``stop`` is set, or SIGTERM / Ctrl-C; returns the system (for its counts)."""
     stop = stop or threading.Event()
     session = open_session(settings)
+    log.info("simulated mocap %s", describe_endpoints(settings))
     try:
         publisher = PosePublisher(session, mocap_prefix, source="simulated")
         system = SimulatedMocap(publisher, imperfections, np.random.default_rng(seed), truth_prefix)
@@ -165,7 +176,12 @@ def run(
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m mocap.simulated", description=__doc__.splitlines()[0])
+    """``python -m mocap.simulated``: 0 on a clean stop, 2 on bad options or a listen endpoint in use, 1 on errors."""
+    parser = argparse.ArgumentParser(
+        prog="python -m mocap.simulated",
+        description=__doc__.splitlines()[0],
+        epilog=f"Without --listen or --connect it listens on the mocap endpoint {DEFAULT_ENDPOINT} (${ENDPOINT_ENV} overrides it).",
+    )
     parser.add_argument("--connect", action="append", default=[], help="Zenoh endpoint to connect to (repeatable)")
     parser.add_argument("--listen", action="append", default=[], help="Zenoh endpoint to listen on (repeatable)")
     parser.add_argument("--rate-hz", type=float, default=100.0)
@@ -175,18 +191,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--truth-prefix", default=TRUTH_PREFIX)
     parser.add_argument("--prefix", default=DEFAULT_PREFIX, help="mocap key prefix to publish under")
-    parser.add_argument("--seconds", type=float, default=None, help="stop after this long (default: until stopped)")
+    parser.add_argument("--duration-s", "--seconds", dest="duration_s", type=float, default=None, help="stop after this long (default: until stopped)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     try:
         imperfections = Imperfections(args.rate_hz, args.noise_m, args.latency_ms / 1e3, args.dropout)
-        settings = ZenohSettings(listen=tuple(args.listen), connect=tuple(args.connect))
+        listen, connect = role_endpoints(Role.PUBLISHER, args.listen, args.connect)
+        settings = ZenohSettings(listen=listen, connect=connect)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    system = run(settings, imperfections, args.seed, args.truth_prefix, args.prefix, args.seconds, stop)
+    try:
+        system = run(settings, imperfections, args.seed, args.truth_prefix, args.prefix, args.duration_s, stop)
+    except ListenError as error:
+        print(f"simulated mocap: {error}", file=sys.stderr)
+        return 2
+    except MocapError as error:
+        print(f"simulated mocap: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 0
     log.info(
         "simulated mocap: %d true poses in (%d refused), %d published, %d dropped",
         system.truth_received,

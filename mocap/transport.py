@@ -3,9 +3,14 @@
 ``zenoh`` is imported lazily, so :class:`ZenohSettings` can be built and
 checked (by the CLI, by config code) on a machine without it.
 
-Defaults keep traffic on the loopback interface: peer mode, listening on
-``tcp/127.0.0.1`` with an ephemeral port, multicast scouting off. Peers find
-each other only through explicit ``connect`` endpoints (or a router).
+Defaults keep traffic on the loopback interface: peer mode, multicast
+scouting off. Peers find each other only through explicit endpoints (or a
+router). The processes of one machine meet at the **mocap endpoint**,
+``tcp/127.0.0.1:7447`` (``$FLYSAFE_MOCAP_ENDPOINT`` overrides it): whoever
+publishes poses (a bridge, a simulated mocap system) listens there, whoever
+consumes them (``flysafe mocap echo``, the GCS) connects there
+(:func:`role_endpoints`). A peer keeps retrying its connect endpoints, so
+either side may start first, and reconnects when the other side restarts.
 """
 
 from __future__ import annotations
@@ -17,9 +22,10 @@ import re
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from enum import Enum
 from typing import TYPE_CHECKING, Any
 
-from mocap.errors import SettingsError, TransportError
+from mocap.errors import ListenError, SettingsError, TransportError
 from mocap.schema import (
     DEFAULT_PREFIX,
     MocapPose,
@@ -38,7 +44,13 @@ log = logging.getLogger(__name__)
 
 MODES = ("peer", "client")
 DEFAULT_LISTEN = ("tcp/127.0.0.1:0",)
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+ENDPOINT_ENV = "FLYSAFE_MOCAP_ENDPOINT"
 _ENDPOINT_RE = re.compile(r"[a-z][a-z0-9-]*/\S+")
+
+#: How a peer retries its connect endpoints until they answer (never gives up):
+#: first after 0.1 s, then doubling up to once a second.
+CONNECT_RETRY = {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}
 
 PayloadCallback = Callable[[str, bytes], None]
 """Called on a Zenoh thread with (key expression, payload bytes)."""
@@ -59,6 +71,38 @@ def _check_endpoints(name: str, endpoints: Iterable[str]) -> tuple[str, ...]:
         if not isinstance(endpoint, str) or _ENDPOINT_RE.fullmatch(endpoint) is None:
             raise SettingsError(f"{name}: {endpoint!r} is not a Zenoh endpoint like 'tcp/127.0.0.1:7447'")
     return checked
+
+
+def default_endpoint() -> str:
+    """The mocap endpoint of this machine: ``$FLYSAFE_MOCAP_ENDPOINT`` or ``tcp/127.0.0.1:7447``."""
+    value = os.environ.get(ENDPOINT_ENV, "").strip()
+    if not value:
+        return DEFAULT_ENDPOINT
+    return _check_endpoints(f"${ENDPOINT_ENV}", (value,))[0]
+
+
+class Role(Enum):
+    """Which side of the mocap endpoint a process takes when no endpoint is given."""
+
+    PUBLISHER = "publisher"  # listens on the mocap endpoint (bridge, simulated mocap)
+    SUBSCRIBER = "subscriber"  # connects to it (echo, the GCS)
+
+
+def role_endpoints(
+    role: Role, listen: Iterable[str] = (), connect: Iterable[str] = (), router: str | None = None
+) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """``(listen, connect)``: the given endpoints, or the role's default when none is given.
+
+    A publisher with no endpoints listens on :func:`default_endpoint`; a
+    subscriber with none connects to it. Any endpoint given (listen, connect
+    or a router) replaces the default entirely.
+    """
+    listen, connect = tuple(listen), tuple(connect)
+    if listen or connect or router:
+        return listen, connect
+    if role is Role.PUBLISHER:
+        return (default_endpoint(),), ()
+    return (), (default_endpoint(),)
 
 
 def _check_file(name: str, path: str | None) -> None:
@@ -128,6 +172,10 @@ class ZenohSettings:
         }
         if self.mode == "peer":
             entries["listen/endpoints"] = list(self.listen)
+            # keep retrying the connect endpoints in the background: the peer may start later
+            entries["connect/timeout_ms"] = -1
+            entries["connect/exit_on_failure"] = False
+            entries["connect/retry"] = dict(CONNECT_RETRY)
         else:
             entries["listen/endpoints"] = []
         tls = "transport/link/tls/"
@@ -156,14 +204,63 @@ class ZenohSettings:
         return config
 
 
+_LISTEN_PROBLEMS = (
+    ("Address already in use", "the port is already in use (is another bridge or mocap process listening there?)"),
+    ("Cannot assign requested address", "the address is not one of this machine's"),
+    ("Permission denied", "permission denied"),
+)
+_BOUND_RE = re.compile(r"bound to (\S+?): \[")
+
+
+def _listen_error(settings: ZenohSettings, message: str) -> ListenError | None:
+    """A ListenError naming the endpoint when Zenoh could not open a listener, else None."""
+    for marker, problem in _LISTEN_PROBLEMS:
+        if marker in message:
+            found = _BOUND_RE.search(message)
+            endpoint = found.group(1) if found else ", ".join(settings.listen)
+            return ListenError(endpoint, problem)
+    return None
+
+
 def open_session(settings: ZenohSettings) -> zenoh.Session:
-    """Open a Zenoh session (close it, or use it as a context manager)."""
+    """Open a Zenoh session (close it, or use it as a context manager).
+
+    Raises :class:`ListenError` naming the endpoint when a listen endpoint
+    cannot be opened, :class:`TransportError` otherwise.
+    """
     zenoh = import_zenoh()
     config = settings.to_zenoh_config()
     try:
         return zenoh.open(config)
     except Exception as error:
-        raise TransportError(f"could not open a Zenoh session ({settings.mode}, listen={list(settings.listen)}): {error}") from error
+        listen_error = _listen_error(settings, str(error))
+        if listen_error is not None:
+            raise listen_error from error
+        if settings.mode == "client" and "Unable to connect" in str(error):
+            raise TransportError(
+                f"client mode: nothing answers at {', '.join(settings.connect_endpoints)} "
+                "(a client does not wait; start the router or bridge first, or use peer mode, which keeps retrying)"
+            ) from error
+        raise TransportError(
+            f"could not open a Zenoh session ({settings.mode}, listen={list(settings.listen)}, "
+            f"connect={list(settings.connect_endpoints)}): {error}"
+        ) from error
+
+
+def describe_endpoints(settings: ZenohSettings) -> str:
+    """``"listening on A, connecting to B"``: where a session meets its peers, for messages."""
+    parts = []
+    if settings.mode == "peer" and settings.listen:
+        parts.append("listening on " + ", ".join(settings.listen))
+    if settings.connect_endpoints:
+        parts.append("connecting to " + ", ".join(settings.connect_endpoints))
+    return ", ".join(parts) or "no endpoints"
+
+
+def connected_peers(session: zenoh.Session) -> int:
+    """How many peers and routers the session is connected to right now."""
+    info = session.info
+    return len(list(info.peers_zid())) + len(list(info.routers_zid()))
 
 
 def listening_endpoints(session: zenoh.Session, timeout_s: float = 2.0) -> list[str]:

@@ -220,12 +220,16 @@ class SimConfig(_Strict):
 class ZenohConfig(_Strict):
     """How the GCS joins the Zenoh network (see :class:`mocap.transport.ZenohSettings`).
 
-    The default is a peer on loopback with multicast scouting off, so nothing
-    leaves the machine unless endpoints say so.
+    The default is a peer with multicast scouting off that connects to the
+    mocap endpoint ``tcp/127.0.0.1:7447``, where a bridge or simulated mocap
+    system listens: with no ``listen``, ``connect`` or ``router`` given, the
+    GCS connects there (``$FLYSAFE_MOCAP_ENDPOINT`` overrides it); any
+    endpoint given replaces that default. Nothing leaves the machine unless
+    endpoints say so.
     """
 
     mode: Literal["peer", "client"] = "peer"
-    listen: list[str] = Field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
+    listen: list[str] = Field(default_factory=list)
     connect: list[str] = Field(default_factory=list)
     router: str | None = None
     multicast_scouting: bool = False

@@ -1,44 +1,104 @@
 """Poses from motion capture over Zenoh for the mission loop.
 
 :class:`MocapPoses` opens the mocap hub on the mission's Zenoh settings and
-hands the loop the latest position and its age per vehicle. For simulated
-vehicles with ``mocap.simulate.enabled`` it also publishes the simulator's
-true poses (:class:`TruthFeed`) and, with ``spawn``, starts the simulated
-mocap system (``python -m mocap.simulated``) as a separate process, so the
-poses the mission flies on have crossed Zenoh between processes.
+hands the loop the latest position and its age per vehicle. By default the
+GCS connects to the mocap endpoint ``tcp/127.0.0.1:7447``, where the bridge
+listens (:func:`zenoh_settings`). For simulated vehicles with
+``mocap.simulate.enabled`` it also publishes the simulator's true poses
+(:class:`TruthFeed`) and, with ``spawn``, starts the simulated mocap system
+(``python -m mocap.simulated``) as a separate process that takes the
+bridge's place (:func:`simulated_mocap_meeting_point`), so the poses the
+mission flies on have crossed Zenoh between processes.
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
+import re
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import IO
 
 import numpy as np
 
 from drivers.base import Driver
 from drivers.state import Pose
 from gcs.config.models import MissionConfig, ZenohConfig
+from mocap.errors import MocapError
+from mocap.transport import Role, ZenohSettings, describe_endpoints, role_endpoints
 from sim.clock import Clock
 
 log = logging.getLogger(__name__)
 
 FIRST_POSE_POLL_S = 0.05
+_LOOPBACK_ENDPOINT_RE = re.compile(r"(?:tcp|udp)/(?:127\.\d{1,3}\.\d{1,3}\.\d{1,3}|localhost|\[::1\]):(\d{1,5})")
 
 
 class MocapUnavailable(RuntimeError):
-    """No mocap pose arrived for some vehicles before the timeout."""
+    """No mocap pose arrived for some vehicles before the timeout, or the simulated mocap system could not start."""
 
 
-def zenoh_settings(config: ZenohConfig, adminspace: bool = False):
-    """The mission's Zenoh section as the transport's settings (the same fields)."""
-    from mocap.transport import ZenohSettings
+def zenoh_settings(config: ZenohConfig, adminspace: bool = False) -> ZenohSettings:
+    """The mission's Zenoh section as the transport's settings.
 
+    With no ``listen``, ``connect`` or ``router`` the GCS, a pose subscriber,
+    connects to the mocap endpoint (:func:`mocap.transport.default_endpoint`).
+    """
     fields = config.model_dump()
-    return ZenohSettings(**{**fields, "listen": tuple(fields["listen"]), "connect": tuple(fields["connect"])}, adminspace=adminspace)
+    listen, connect = role_endpoints(Role.SUBSCRIBER, fields["listen"], fields["connect"], fields["router"])
+    return ZenohSettings(**{**fields, "listen": listen, "connect": connect}, adminspace=adminspace)
+
+
+def is_loopback_endpoint(endpoint: str, *, fixed_port: bool = True) -> bool:
+    """True for ``tcp/127.0.0.1:7447``-like endpoints (with ``fixed_port``: not port 0)."""
+    found = _LOOPBACK_ENDPOINT_RE.fullmatch(endpoint)
+    return found is not None and (not fixed_port or int(found.group(1)) != 0)
+
+
+@dataclass(frozen=True)
+class MeetingPoint:
+    """Where a simulated mocap process meets the GCS: it listens on ``listen``, or connects to ``connect``."""
+
+    listen: tuple[str, ...] = ()
+    connect: tuple[str, ...] = ()
+
+    def arguments(self) -> list[str]:
+        """``--listen E`` / ``--connect E`` options of ``python -m mocap.simulated``."""
+        options: list[str] = []
+        for endpoint in self.listen:
+            options += ["--listen", endpoint]
+        for endpoint in self.connect:
+            options += ["--connect", endpoint]
+        return options
+
+
+def simulated_mocap_meeting_point(settings: ZenohSettings, gcs_listening: Sequence[str] = ()) -> MeetingPoint:
+    """Where the simulated mocap system of a mission with these GCS ``settings`` goes.
+
+    It takes a bridge's place: when the GCS connects to loopback endpoints
+    (the default: the mocap endpoint), it listens on them. Otherwise, when
+    the GCS listens on loopback, it connects there: ``gcs_listening`` are the
+    endpoints the GCS actually bound (port 0 resolved), default the fixed
+    loopback ports of ``settings.listen``. Raises MocapUnavailable naming the
+    keys when neither exists.
+    """
+    listen = tuple(endpoint for endpoint in settings.connect if is_loopback_endpoint(endpoint))
+    if listen:
+        return MeetingPoint(listen=listen)
+    bound = tuple(gcs_listening) or settings.listen
+    connect = tuple(endpoint for endpoint in bound if is_loopback_endpoint(endpoint))
+    if connect:
+        return MeetingPoint(connect=connect)
+    raise MocapUnavailable(
+        "the simulated mocap system needs a loopback endpoint with a fixed port: mocap.zenoh.connect "
+        "(it listens there, e.g. tcp/127.0.0.1:7447) or mocap.zenoh.listen (it connects there); "
+        f"got listen={list(settings.listen)}, connect={list(settings.connect)}"
+    )
 
 
 def body_map(config: MissionConfig) -> dict[str, str]:
@@ -56,21 +116,19 @@ class TruthFeed:
         self._world = world
         self._publisher = PosePublisher(session, TRUTH_PREFIX, source="sim")
         vehicle_to_body = {vehicle_id: body for body, vehicle_id in bodies.items()}
-        self._bodies = [vehicle_to_body.get(vehicle_id) for vehicle_id in world.vehicle_ids]
+        tracked = [(index, vehicle_to_body[vehicle_id]) for index, vehicle_id in enumerate(world.vehicle_ids) if vehicle_id in vehicle_to_body]
+        self._rows = np.array([index for index, _ in tracked], dtype=np.intp)
+        self._bodies = [body for _, body in tracked]
+        self._identity_wxyz = np.tile([1.0, 0.0, 0.0, 0.0], (len(self._bodies), 1))
         self._subscription = world.add_telemetry_listener(self._on_frame, rate_hz=rate_hz)
 
     def _on_frame(self, frame) -> None:
-        from mocap.schema import MocapPose, encode_pose
+        from mocap.schema import encode_batch
 
-        stamp_ns = time.time_ns()
-        positions = self._world.positions_m
-        records = [
-            encode_pose(MocapPose(body, stamp_ns, tuple(float(value) for value in positions[index])))
-            for index, body in enumerate(self._bodies)
-            if body is not None
-        ]
-        if records:
-            self._publisher.publish_frame(records)
+        if not self._bodies:
+            return
+        positions = np.asarray(self._world.positions_m, dtype=float)[self._rows]
+        self._publisher.publish_frame(encode_batch(self._bodies, time.time_ns(), positions, self._identity_wxyz))
 
     def close(self) -> None:
         self._subscription.cancel()
@@ -98,12 +156,16 @@ class MocapPoses:
         self.link = MocapLink(self.hub, zenoh_settings(mocap.zenoh, adminspace=mocap.simulate.enabled and mocap.simulate.spawn))
         self._truth: TruthFeed | None = None
         self._process: subprocess.Popen | None = None
+        self._process_stderr: IO[bytes] | None = None
         self._forward_tasks: set[asyncio.Task] = set()
 
     async def start(self, world, drivers: Sequence[Driver]) -> None:
         """Open the link (and the simulation's feed and process); wait for a pose of every vehicle."""
         mocap = self.config.mocap
-        self.link.open(asyncio.get_running_loop())
+        try:
+            self.link.open(asyncio.get_running_loop())
+        except MocapError as error:
+            raise MocapUnavailable(f"mocap link ({describe_endpoints(self.link.settings)}): {error}") from error
         if mocap.simulate.enabled:
             if world is None:
                 raise MocapUnavailable("mocap.simulate needs simulated vehicles (driver: sim)")
@@ -115,13 +177,14 @@ class MocapPoses:
         await self._wait_for_first_poses(mocap.first_pose_timeout_s)
 
     def _spawn_simulated_mocap(self) -> subprocess.Popen:
-        endpoints = [endpoint for endpoint in self.link.endpoints() if endpoint.startswith("tcp/127.0.0.1:")]
-        if not endpoints:
-            raise MocapUnavailable("the GCS's Zenoh session listens on no tcp/127.0.0.1 endpoint for the simulated mocap process")
+        settings = self.link.settings
+        needs_bound = not any(is_loopback_endpoint(endpoint) for endpoint in settings.connect)
+        bound = [endpoint for endpoint in self.link.endpoints() if is_loopback_endpoint(endpoint)] if needs_bound else []
+        meeting = simulated_mocap_meeting_point(settings, bound)
         simulate = self.config.mocap.simulate
         command = [
             sys.executable, "-m", "mocap.simulated",
-            "--connect", endpoints[0],
+            *meeting.arguments(),
             "--rate-hz", str(simulate.rate_hz),
             "--noise-m", str(simulate.noise_m),
             "--latency-ms", str(simulate.latency_ms),
@@ -130,7 +193,17 @@ class MocapPoses:
             "--prefix", self.config.mocap.prefix,
         ]  # fmt: skip
         log.info("starting the simulated mocap system: %s", " ".join(command))
-        return subprocess.Popen(command, stdin=subprocess.DEVNULL)
+        self._process_stderr = tempfile.TemporaryFile()
+        return subprocess.Popen(command, stdin=subprocess.DEVNULL, stderr=self._process_stderr)
+
+    def _process_failure(self, returncode: int) -> str:
+        """Why the simulated mocap process stopped: its exit code and last stderr line."""
+        last_line = ""
+        if self._process_stderr is not None:
+            self._process_stderr.seek(0)
+            lines = [line.strip() for line in self._process_stderr.read().decode(errors="replace").splitlines() if line.strip()]
+            last_line = lines[-1] if lines else ""
+        return f"the simulated mocap process exited with code {returncode}" + (f": {last_line}" if last_line else "")
 
     def _forward_to(self, drivers: Sequence[Driver]) -> None:
         """Send every accepted pose on to its vehicle's estimator."""
@@ -158,9 +231,12 @@ class MocapPoses:
             if not missing:
                 return
             if self.clock.now_s() >= deadline_s:
-                raise MocapUnavailable(f"no mocap pose within {timeout_s:g} s for: {', '.join(missing)}")
+                raise MocapUnavailable(
+                    f"no mocap pose within {timeout_s:g} s for: {', '.join(missing)} "
+                    f"({describe_endpoints(self.link.settings)}; is the bridge running?)"
+                )
             if self._process is not None and self._process.poll() is not None:
-                raise MocapUnavailable(f"the simulated mocap process exited with code {self._process.returncode}")
+                raise MocapUnavailable(self._process_failure(self._process.returncode))
             await self.clock.sleep(FIRST_POSE_POLL_S)
 
     @property
@@ -189,4 +265,7 @@ class MocapPoses:
                 self._process.kill()
                 self._process.wait()
             self._process = None
+        if self._process_stderr is not None:
+            self._process_stderr.close()
+            self._process_stderr = None
         self.link.close()

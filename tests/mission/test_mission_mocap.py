@@ -1,16 +1,35 @@
 """Missions flown on motion-capture poses that crossed Zenoh from another process."""
 
 import asyncio
+import socket
 
 import pytest
 
 from drivers.state import FlightState
 from gcs.config import MissionConfig
+from gcs.config.models import ZenohConfig
 from gcs.mission import Mission, MissionSetupError
+from gcs.mission.mocap_poses import MocapUnavailable, simulated_mocap_meeting_point, zenoh_settings
+from mocap.transport import DEFAULT_ENDPOINT, ENDPOINT_ENV
 
 
-def mocap_mission(**simulate) -> MissionConfig:
-    """A small two-goal search (real time) on simulated mocap with imperfections."""
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def free_endpoint() -> str:
+    return f"tcp/127.0.0.1:{_free_port()}"
+
+
+def mocap_mission(zenoh: dict | None = None, **simulate) -> MissionConfig:
+    """A small two-goal search (real time) on simulated mocap with imperfections.
+
+    By default the GCS connects to a free loopback port, where the simulated
+    mocap process listens: the layout of the default mocap endpoint, on a
+    port no other test uses.
+    """
     return MissionConfig.model_validate(
         {
             "name": "mocap-test",
@@ -23,7 +42,7 @@ def mocap_mission(**simulate) -> MissionConfig:
             "takeoff": {"height_m": 1.0, "duration_s": 1.5},
             "pose_source": "mocap",
             "mocap": {
-                "zenoh": {"listen": ["tcp/127.0.0.1:0"]},
+                "zenoh": zenoh if zenoh is not None else {"connect": [free_endpoint()]},
                 "forward_to_vehicles": True,
                 "simulate": {"enabled": True, "noise_m": 0.003, "latency_ms": 8, "dropout": 0.02, **simulate},
             },
@@ -48,7 +67,7 @@ async def test_search_on_poses_from_another_process_finds_both_goals():
 
 @pytest.mark.timeout(120)
 async def test_stale_poses_hold_then_land():
-    config = mocap_mission()
+    config = mocap_mission(zenoh={"listen": ["tcp/127.0.0.1:0"]})  # the other layout: the GCS listens, the process connects
     config = config.model_copy(update={"safety": config.safety.model_copy(update={"pose_timeout_s": 0.3, "pose_loss_land_s": 1.0})})
     mission = Mission(config, log_path=False)
     kinds = []
@@ -71,14 +90,6 @@ def test_mocap_poses_are_not_flown_fast():
         Mission(mocap_mission(), fast=True)
 
 
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
 @pytest.mark.timeout(120)
 async def test_mocap_sim_command_feeds_a_mission_started_apart(tmp_path):
     import subprocess
@@ -86,13 +97,11 @@ async def test_mocap_sim_command_feeds_a_mission_started_apart(tmp_path):
 
     import yaml
 
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
-    config = mocap_mission(spawn=False)
-    config = config.model_copy(update={"mocap": config.mocap.model_copy(update={"zenoh": config.mocap.zenoh.model_copy(update={"listen": [endpoint]})})})
+    config = mocap_mission(spawn=False)  # the GCS connects to a free port; `mocap sim` listens there, started later
     mission_file = tmp_path / "mission.yaml"
     mission_file.write_text(yaml.safe_dump(config.model_dump(mode="json")))
     mission = Mission(config, log_path=False)
-    command = [sys.executable, "-m", "gcs.cli", "mocap", "sim", str(mission_file), "--seconds", "90"]
+    command = [sys.executable, "-m", "gcs.cli", "mocap", "sim", str(mission_file), "--duration-s", "90"]
 
     async def start_the_mocap_process_when_searching():
         while mission.phase.value == "idle":
@@ -108,3 +117,41 @@ async def test_mocap_sim_command_feeds_a_mission_started_apart(tmp_path):
         process.wait(timeout=10)
     assert summary.goals_found == 2, summary.format()
     assert summary.mocap["accepted"] > 500
+
+
+def test_the_gcs_connects_to_the_mocap_endpoint_by_default(monkeypatch):
+    monkeypatch.delenv(ENDPOINT_ENV, raising=False)
+    settings = zenoh_settings(ZenohConfig())
+    assert settings.connect == (DEFAULT_ENDPOINT,) == ("tcp/127.0.0.1:7447",) and settings.listen == ()
+    assert zenoh_settings(ZenohConfig(listen=["tcp/127.0.0.1:0"])).connect == ()  # any endpoint replaces the default
+    assert zenoh_settings(ZenohConfig(connect=["tcp/10.0.0.5:7447"])).connect == ("tcp/10.0.0.5:7447",)
+    monkeypatch.setenv(ENDPOINT_ENV, "tcp/127.0.0.1:17447")
+    assert zenoh_settings(ZenohConfig()).connect == ("tcp/127.0.0.1:17447",)
+    monkeypatch.setenv(ENDPOINT_ENV, "127.0.0.1:7447")
+    with pytest.raises(ValueError, match=ENDPOINT_ENV):
+        zenoh_settings(ZenohConfig())
+
+
+def test_the_simulated_mocap_system_takes_the_bridges_place():
+    default = simulated_mocap_meeting_point(zenoh_settings(ZenohConfig(connect=[DEFAULT_ENDPOINT])))
+    assert default.listen == (DEFAULT_ENDPOINT,) and default.connect == ()
+    assert default.arguments() == ["--listen", DEFAULT_ENDPOINT]
+    listening = zenoh_settings(ZenohConfig(listen=["tcp/127.0.0.1:0", "tcp/127.0.0.1:7500"]))
+    assert simulated_mocap_meeting_point(listening).connect == ("tcp/127.0.0.1:7500",)  # port 0 is not known yet
+    assert simulated_mocap_meeting_point(listening, ["tcp/127.0.0.1:41234"]).connect == ("tcp/127.0.0.1:41234",)
+    with pytest.raises(MocapUnavailable, match="mocap.zenoh.connect"):
+        simulated_mocap_meeting_point(zenoh_settings(ZenohConfig(connect=["tcp/10.0.0.5:7447"])))
+
+
+@pytest.mark.timeout(120)
+async def test_a_taken_mocap_port_fails_the_mission_naming_the_endpoint():
+    with socket.socket() as squatter:
+        squatter.bind(("127.0.0.1", 0))
+        squatter.listen()
+        endpoint = f"tcp/127.0.0.1:{squatter.getsockname()[1]}"
+        mission = Mission(mocap_mission(zenoh={"connect": [endpoint]}), log_path=False)
+        summary = await mission.run()
+    assert summary.outcome == "failed"
+    notes = " ".join(summary.notes)
+    assert f"cannot listen on {endpoint}" in notes and "already in use" in notes, notes
+    assert summary.mocap["accepted"] == 0
