@@ -4,6 +4,7 @@
 # adds noise, latency and dropouts and publishes them back as mocap poses,
 # and the mission flies on those.
 # Run it with:  flysafe run examples/sim-mocap.yaml      (real time: Zenoh poses arrive in real time)
+# Watch the poses meanwhile:  flysafe mocap echo
 
 name: sim-mocap               # mission name; fills {name} in the log path
 seed: 1                       # seeds the algorithm, the start positions and the simulated mocap
@@ -51,8 +52,8 @@ mocap:                        # motion capture over Zenoh (docs/mocap.md)
   prefix: flysafe/mocap       # poses arrive under <prefix>/<body>
   zenoh:                      # a peer on loopback, multicast scouting off
     mode: peer                # peer | client
-    listen: ["tcp/127.0.0.1:0"]   # port 0: any free port (the simulated mocap process is told which)
-    connect: []               # no other peers to connect to
+    # no listen / connect: the GCS connects to the mocap endpoint tcp/127.0.0.1:7447, where the
+    # simulated mocap process listens as a bridge would (so `flysafe mocap echo` shows its poses)
   forward_to_vehicles: true   # every accepted pose also goes to the vehicle's estimator (send_external_pose)
   max_speed_mps: 5.0          # a pose that moved faster than this since the last one is rejected as a jump
   jump_tolerance_m: 0.1       # plus this much, for noise

@@ -19,7 +19,9 @@ from __future__ import annotations
 import argparse
 import json
 import queue
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable
 from typing import Any
@@ -130,8 +132,10 @@ def cmd_sim(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     print(f"simulated mocap: {describe_endpoints(settings)} (Ctrl-C stops)", file=sys.stderr, flush=True)
+    stop = threading.Event()
+    previous = signal.signal(signal.SIGTERM, lambda *_: stop.set()) if threading.current_thread() is threading.main_thread() else None
     try:
-        system = run(settings, imperfections, mission.seed, mocap_prefix=mission.mocap.prefix, duration_s=args.duration_s)
+        system = run(settings, imperfections, mission.seed, mocap_prefix=mission.mocap.prefix, duration_s=args.duration_s, stop=stop)
     except ListenError as error:
         print(f"mocap sim: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -140,6 +144,9 @@ def cmd_sim(args: argparse.Namespace) -> int:
         return EXIT_FAILED
     except KeyboardInterrupt:
         return EXIT_OK
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     print(f"simulated mocap: {system.truth_received} true poses in, {system.published} published, {system.dropped} dropped")
     return EXIT_OK
 

@@ -44,6 +44,9 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser, role: Role) -> None:
     group.add_argument("--tls-mutual", action="store_true", help="mutual TLS (both sides present certificates)")
     group.add_argument("--user", help="Zenoh user name (password from --password or $" + PASSWORD_ENV + ")")
     group.add_argument("--password", help="Zenoh password (prefer $" + PASSWORD_ENV + ")")
+    group.add_argument(
+        "--credentials-file", metavar="PATH", help="user:password lines a listening peer accepts (needed to listen with --user)"
+    )
 
 
 def zenoh_settings_from_args(args: argparse.Namespace, role: Role, *, adminspace: bool = False) -> ZenohSettings:
@@ -62,6 +65,7 @@ def zenoh_settings_from_args(args: argparse.Namespace, role: Role, *, adminspace
         tls_mutual=args.tls_mutual,
         user=args.user,
         password=password,
+        credentials_file=args.credentials_file,
         adminspace=adminspace,
     )
 

@@ -1,6 +1,9 @@
 """A mocap hub fed over Zenoh: what a mission opens to get live poses.
 
-    async with MocapLink(hub, ZenohSettings(connect=("tcp/10.0.0.5:7447",))) as link:
+Without settings the link connects to the mocap endpoint (``tcp/127.0.0.1:7447``,
+where a bridge listens) and keeps retrying until the bridge is up::
+
+    async with MocapLink(hub) as link:
         await hub.wait_for_update()
         positions_m, ages_s = hub.snapshot(vehicle_ids)
 """
@@ -13,7 +16,9 @@ from typing import Any
 from mocap.hub import MocapHub
 from mocap.transport import (
     PoseSubscriber,
+    Role,
     ZenohSettings,
+    role_endpoints,
     listening_endpoints,
     open_session,
 )
@@ -23,12 +28,16 @@ class MocapLink:
     """Owns a Zenoh session and a subscriber that hands samples to ``hub``.
 
     Open inside the running asyncio loop (``async with`` or :meth:`open`);
-    the hub is attached to that loop.
+    the hub is attached to that loop. ``settings`` default: a peer that
+    connects to the mocap endpoint (:func:`mocap.transport.role_endpoints`).
     """
 
     def __init__(self, hub: MocapHub, settings: ZenohSettings | None = None) -> None:
         self.hub = hub
-        self.settings = settings or ZenohSettings()
+        if settings is None:
+            listen, connect = role_endpoints(Role.SUBSCRIBER)
+            settings = ZenohSettings(listen=listen, connect=connect)
+        self.settings = settings
         self._session: Any = None
         self._subscriber: PoseSubscriber | None = None
 

@@ -122,7 +122,11 @@ class ZenohSettings:
       explicit endpoints are used, nothing leaves the configured interfaces).
     - ``tls_root_ca`` / ``tls_cert`` / ``tls_key``: PEM paths for ``tls/``
       endpoints; ``tls_mutual`` makes both sides present certificates.
-    - ``user`` / ``password``: Zenoh user-password authentication.
+    - ``user`` / ``password``: Zenoh user-password authentication, what this
+      process presents when it connects.
+    - ``credentials_file``: the ``user:password`` lines (one per line) a
+      listening peer accepts; Zenoh checks incoming sessions only against
+      this file, so a peer that listens with ``user`` set needs it.
     - ``adminspace``: answer admin-space queries (read only), which lets
       :func:`listening_endpoints` report the ports actually bound.
     """
@@ -138,6 +142,7 @@ class ZenohSettings:
     tls_mutual: bool = False
     user: str | None = None
     password: str | None = field(default=None, repr=False)
+    credentials_file: str | None = None
     adminspace: bool = False
 
     def __post_init__(self) -> None:
@@ -157,6 +162,15 @@ class ZenohSettings:
             _check_file(name, getattr(self, name))
         if (self.user is None) != (self.password is None):
             raise SettingsError("user/password: give both, or neither")
+        _check_file("credentials_file", self.credentials_file)
+        listens = self.mode == "peer" and bool(self.listen)
+        if self.credentials_file is not None and not listens:
+            raise SettingsError("credentials_file: only a peer that listens checks credentials; this one only connects")
+        if self.user is not None and listens and self.credentials_file is None:
+            raise SettingsError(
+                "user/password: a peer that listens needs credentials_file (lines user:password) to check who connects; "
+                f"it listens on {', '.join(self.listen)}"
+            )
 
     @property
     def connect_endpoints(self) -> tuple[str, ...]:
@@ -191,6 +205,8 @@ class ZenohSettings:
         if self.user is not None:
             entries["transport/auth/usrpwd/user"] = self.user
             entries["transport/auth/usrpwd/password"] = self.password
+        if self.credentials_file is not None:
+            entries["transport/auth/usrpwd/dictionary_file"] = self.credentials_file
         return entries
 
     def to_zenoh_config(self) -> zenoh.Config:

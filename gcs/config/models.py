@@ -239,6 +239,7 @@ class ZenohConfig(_Strict):
     tls_mutual: bool = False
     user: str | None = None
     password: str | None = None
+    credentials_file: str | None = None  # user:password lines accepted when the GCS listens
 
 
 class MocapSimConfig(_Strict):
