@@ -299,6 +299,11 @@ def listening_endpoints(session: zenoh.Session, timeout_s: float = 2.0) -> list[
     raise TransportError("listening endpoints unknown: open the session with adminspace=True")
 
 
+def _is_matching(status: Any) -> bool:
+    """A publisher's matching status as a bool (zenoh-python returns a MatchingStatus, always truthy)."""
+    return bool(getattr(status, "matching", status))
+
+
 class PosePublisher:
     """Publishes MocapPose samples, one Zenoh publisher per body key.
 
@@ -362,7 +367,7 @@ class PosePublisher:
 
     def all_matched(self) -> bool:
         """True once every declared key has at least one subscriber."""
-        return bool(self._publishers) and all(p.matching_status for p in self._publishers.values())
+        return bool(self._publishers) and all(_is_matching(p.matching_status) for p in self._publishers.values())
 
     def wait_for_subscribers(self, timeout_s: float, poll_s: float = 0.01) -> bool:
         """Block (wall clock) until :meth:`all_matched`, at most ``timeout_s``."""

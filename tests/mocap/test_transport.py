@@ -8,14 +8,20 @@ import time
 
 import pytest
 
-from mocap.errors import SettingsError
+from mocap.errors import ListenError, SettingsError, TransportError
 from mocap.schema import MocapPose, decode_pose
 from mocap.transport import (
+    CONNECT_RETRY,
+    DEFAULT_ENDPOINT,
+    ENDPOINT_ENV,
     PosePublisher,
     PoseSubscriber,
+    Role,
     ZenohSettings,
+    default_endpoint,
     listening_endpoints,
     open_session,
+    role_endpoints,
 )
 
 
@@ -133,5 +139,125 @@ def test_subscriber_survives_a_failing_callback():
             time.sleep(0.005)
         assert subscriber.callback_errors == 1
         subscriber.close()
+    finally:
+        session.close()
+
+
+def _free_endpoint() -> str:
+    import socket
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{probe.getsockname()[1]}"
+
+
+def test_roles_meet_at_the_mocap_endpoint_unless_endpoints_are_given(monkeypatch):
+    monkeypatch.delenv(ENDPOINT_ENV, raising=False)
+    assert default_endpoint() == DEFAULT_ENDPOINT == "tcp/127.0.0.1:7447"
+    assert role_endpoints(Role.PUBLISHER) == ((DEFAULT_ENDPOINT,), ())
+    assert role_endpoints(Role.SUBSCRIBER) == ((), (DEFAULT_ENDPOINT,))
+    assert role_endpoints(Role.PUBLISHER, connect=["tcp/10.0.0.5:7447"]) == ((), ("tcp/10.0.0.5:7447",))
+    assert role_endpoints(Role.SUBSCRIBER, listen=["tcp/127.0.0.1:0"]) == (("tcp/127.0.0.1:0",), ())
+    assert role_endpoints(Role.SUBSCRIBER, router="tcp/127.0.0.1:7448") == ((), ())
+    monkeypatch.setenv(ENDPOINT_ENV, "tcp/127.0.0.1:17447")
+    assert role_endpoints(Role.SUBSCRIBER) == ((), ("tcp/127.0.0.1:17447",))
+    monkeypatch.setenv(ENDPOINT_ENV, "localhost")
+    with pytest.raises(SettingsError, match=ENDPOINT_ENV):
+        default_endpoint()
+
+
+def test_a_peer_keeps_retrying_its_connect_endpoints_and_a_client_does_not():
+    entries = ZenohSettings(listen=(), connect=(DEFAULT_ENDPOINT,)).json5_entries()
+    assert entries["connect/timeout_ms"] == -1 and entries["connect/exit_on_failure"] is False
+    assert entries["connect/retry"] == CONNECT_RETRY
+    config = ZenohSettings(listen=(), connect=(DEFAULT_ENDPOINT,)).to_zenoh_config()
+    assert json.loads(config.get_json("connect/retry"))["period_max_ms"] == CONNECT_RETRY["period_max_ms"]
+    assert "connect/retry" not in ZenohSettings(mode="client", connect=(DEFAULT_ENDPOINT,)).json5_entries()
+
+
+def test_a_subscriber_started_first_receives_once_the_publisher_appears():
+    endpoint = _free_endpoint()
+    arrived = threading.Event()
+    reader = open_session(ZenohSettings(listen=(), connect=(endpoint,)))  # nothing listens there yet
+    try:
+        subscriber = PoseSubscriber(reader, lambda key, payload: arrived.set(), prefix="test/late")
+        writer = open_session(ZenohSettings(listen=(endpoint,)))
+        try:
+            with PosePublisher(writer, prefix="test/late") as publisher:
+                publisher.declare(["cf1"])
+                assert publisher.wait_for_subscribers(30.0)
+                publisher.publish(MocapPose("cf1", time.time_ns(), (1.0, 2.0, 3.0)))
+                assert arrived.wait(30.0)
+        finally:
+            writer.close()
+        subscriber.close()
+    finally:
+        reader.close()
+
+
+def test_a_taken_listen_port_is_an_error_naming_the_endpoint():
+    endpoint = _free_endpoint()
+    first = open_session(ZenohSettings(listen=(endpoint,)))
+    try:
+        with pytest.raises(ListenError) as caught:
+            open_session(ZenohSettings(listen=(endpoint,)))
+    finally:
+        first.close()
+    assert caught.value.endpoint == endpoint
+    assert str(caught.value) == f"cannot listen on {endpoint}: the port is already in use (is another bridge or mocap process listening there?)"
+
+
+def test_a_client_with_nothing_to_reach_fails_at_once_saying_so():
+    with pytest.raises(TransportError, match="client mode: nothing answers at tcp/127.0.0.1:"):
+        open_session(ZenohSettings(mode="client", connect=(_free_endpoint(),)))
+
+
+def test_credentials_belong_to_the_listening_side(tmp_path):
+    users = tmp_path / "users.txt"
+    users.write_text("gcs:secret\n")
+    settings = ZenohSettings(listen=(DEFAULT_ENDPOINT,), credentials_file=str(users))
+    assert settings.json5_entries()["transport/auth/usrpwd/dictionary_file"] == str(users)
+    with pytest.raises(SettingsError, match="needs credentials_file"):
+        ZenohSettings(listen=(DEFAULT_ENDPOINT,), user="gcs", password="secret")
+    with pytest.raises(SettingsError, match="only a peer that listens"):
+        ZenohSettings(listen=(), connect=(DEFAULT_ENDPOINT,), credentials_file=str(users))
+    with pytest.raises(SettingsError, match="credentials_file: file not found"):
+        ZenohSettings(credentials_file=str(tmp_path / "missing.txt"))
+    ZenohSettings(listen=(), connect=(DEFAULT_ENDPOINT,), user="gcs", password="secret")  # a connecting side only presents them
+
+
+@pytest.mark.parametrize("password, delivered", [("secret", True), ("wrong", False)])
+def test_user_password_authentication_over_loopback(tmp_path, password, delivered):
+    users = tmp_path / "users.txt"
+    users.write_text("gcs:secret\n")
+    endpoint = _free_endpoint()
+    arrived = threading.Event()
+    writer = open_session(ZenohSettings(listen=(endpoint,), credentials_file=str(users)))
+    try:
+        reader = open_session(ZenohSettings(listen=(), connect=(endpoint,), user="gcs", password=password))
+        try:
+            PoseSubscriber(reader, lambda key, payload: arrived.set(), prefix="test/auth")
+            with PosePublisher(writer, prefix="test/auth") as publisher:
+                publisher.declare(["cf1"])
+                matched = publisher.wait_for_subscribers(30.0 if delivered else 2.0)
+                publisher.publish(MocapPose("cf1", time.time_ns(), (1.0, 2.0, 3.0)))
+                assert matched is delivered
+                assert arrived.wait(30.0 if delivered else 0.5) is delivered
+        finally:
+            reader.close()
+    finally:
+        writer.close()
+
+
+def test_a_publisher_without_subscribers_is_not_matched():
+    session = open_session(ZenohSettings(listen=()))
+    try:
+        with PosePublisher(session, prefix="test/alone") as publisher:
+            publisher.declare(["cf1"])
+            assert not publisher.all_matched()
+            assert publisher.wait_for_subscribers(0.05) is False
+            subscriber = PoseSubscriber(session, lambda key, payload: None, prefix="test/alone")
+            assert publisher.wait_for_subscribers(30.0)
+            subscriber.close()
     finally:
         session.close()
