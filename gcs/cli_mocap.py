@@ -245,15 +245,19 @@ def _echo_loop(
         if shown == 0 and waiting_notice is not None and now_s >= next_notice_s:
             print(waiting_notice(now_s - start_s), file=sys.stderr, flush=True)
             next_notice_s = now_s + notice_every_s
-        wait_s = 0.5 if deadline_s is None else min(0.5, deadline_s - now_s)
-        if wait_s <= 0:
+        if deadline_s is not None and deadline_s - now_s <= 0:
             print(
                 f"mocap echo: timed out after {timeout_s:g} s with {shown} of {count} poses" + (f" ({where})" if where else ""),
                 file=sys.stderr,
             )
             return EXIT_FAILED
+        waits_s = [0.5]  # wake up for the deadline and the next notice, at least twice a second
+        if deadline_s is not None:
+            waits_s.append(deadline_s - now_s)
+        if shown == 0 and waiting_notice is not None:
+            waits_s.append(next_notice_s - now_s)
         try:
-            key, payload, now_ns = arrivals.get(timeout=wait_s)
+            key, payload, now_ns = arrivals.get(timeout=max(min(waits_s), 0.001))
         except queue.Empty:
             continue
         for pose in _poses_of(prefix, key, payload, now_ns, tolerance_ns):

@@ -19,6 +19,7 @@ import json
 import logging
 import os
 import re
+import socket
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -261,6 +262,22 @@ def open_session(settings: ZenohSettings) -> zenoh.Session:
             f"could not open a Zenoh session ({settings.mode}, listen={list(settings.listen)}, "
             f"connect={list(settings.connect_endpoints)}): {error}"
         ) from error
+
+
+_TCP_ENDPOINT_RE = re.compile(r"tcp/(\[[^\]]+\]|[^:/\[\]]+):(\d{1,5})")
+
+
+def tcp_endpoint_taken(endpoint: str, timeout_s: float = 0.5) -> bool:
+    """True when something already accepts TCP connections at ``endpoint`` (``tcp/host:port``; other links: False)."""
+    found = _TCP_ENDPOINT_RE.fullmatch(endpoint)
+    if found is None or int(found.group(2)) == 0:
+        return False
+    host = found.group(1).strip("[]")
+    try:
+        with socket.create_connection((host, int(found.group(2))), timeout=timeout_s):
+            return True
+    except OSError:
+        return False
 
 
 def describe_endpoints(settings: ZenohSettings) -> str:

@@ -30,7 +30,7 @@ from drivers.base import Driver
 from drivers.state import Pose
 from gcs.config.models import MissionConfig, ZenohConfig
 from mocap.errors import MocapError
-from mocap.transport import Role, ZenohSettings, describe_endpoints, role_endpoints
+from mocap.transport import Role, ZenohSettings, describe_endpoints, role_endpoints, tcp_endpoint_taken
 from sim.clock import Clock
 
 log = logging.getLogger(__name__)
@@ -181,6 +181,12 @@ class MocapPoses:
         needs_bound = not any(is_loopback_endpoint(endpoint) for endpoint in settings.connect)
         bound = [endpoint for endpoint in self.link.endpoints() if is_loopback_endpoint(endpoint)] if needs_bound else []
         meeting = simulated_mocap_meeting_point(settings, bound)
+        taken = [endpoint for endpoint in meeting.listen if tcp_endpoint_taken(endpoint)]
+        if taken:  # the GCS itself only connects there: another process listens, and its poses would mix in
+            raise MocapUnavailable(
+                f"{taken[0]} is already taken by another process (a bridge, or another mission's simulated mocap?), "
+                "so the simulated mocap system cannot listen there; stop it, or give this mission other mocap.zenoh.connect endpoints"
+            )
         simulate = self.config.mocap.simulate
         command = [
             sys.executable, "-m", "mocap.simulated",

@@ -153,5 +153,5 @@ async def test_a_taken_mocap_port_fails_the_mission_naming_the_endpoint():
         summary = await mission.run()
     assert summary.outcome == "failed"
     notes = " ".join(summary.notes)
-    assert f"cannot listen on {endpoint}" in notes and "already in use" in notes, notes
+    assert f"{endpoint} is already taken by another process" in notes, notes
     assert summary.mocap["accepted"] == 0

@@ -122,3 +122,46 @@ def test_echo_reads_frame_samples_and_reports_refusals(capsys):
     assert _poses_of("flysafe/mocap", frame_key("flysafe/mocap"), b"xx", now_ns, 0) == []
     err = capsys.readouterr().err
     assert "future_timestamp" in err and "key_mismatch" in err and "bad_size" in err
+
+
+def test_echo_without_endpoints_says_where_it_waits_and_ends_cleanly_on_ctrl_c(stop_children):
+    import os
+    import select
+    import socket
+    import subprocess
+    import sys
+
+    from tests.mocap.conftest import DEADLINE_S, REPO_ROOT
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        endpoint = f"tcp/127.0.0.1:{probe.getsockname()[1]}"  # nothing listens there
+    env = {**os.environ, "FLYSAFE_MOCAP_ENDPOINT": endpoint}
+    echo = subprocess.Popen(
+        [sys.executable, "-m", "gcs.cli", "mocap", "echo"], cwd=REPO_ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    stop_children.append(echo)
+    ready, _, _ = select.select([echo.stderr], [], [], DEADLINE_S)
+    first_line = echo.stderr.readline() if ready else ""
+    assert first_line.strip() == f"mocap echo: waiting for poses under flysafe/mocap/** (connecting to {endpoint}) ..."
+    echo.send_signal(signal.SIGINT)
+    stdout, stderr = echo.communicate(timeout=DEADLINE_S)
+    assert echo.returncode == 0 and stdout == "" and "Traceback" not in stderr, stderr
+
+
+def test_echo_keeps_saying_why_nothing_arrives(capsys):
+    import queue
+
+    from gcs.cli_mocap import _echo_loop
+
+    waited = []
+
+    def notice(waited_s: float) -> str:
+        waited.append(waited_s)
+        return f"no pose after {waited_s:.2f} s: no peer reached yet"
+
+    code = _echo_loop(queue.SimpleQueue(), "flysafe/mocap", 1, 0.3, notice, notice_every_s=0.05, where="connecting to tcp/127.0.0.1:7447")
+    err = capsys.readouterr().err
+    assert code == 1 and waited and waited == sorted(waited)
+    assert "no peer reached yet" in err
+    assert err.strip().splitlines()[-1] == "mocap echo: timed out after 0.3 s with 0 of 1 poses (connecting to tcp/127.0.0.1:7447)"

@@ -19,6 +19,7 @@ from mocap.service import MocapLink
 from mocap.transport import ZenohSettings
 from sim.clock import WallClock
 from tests.mocap.conftest import (
+    DEADLINE_S,
     raw_pose,
     spawn_module,
     spawn_script,
@@ -160,3 +161,21 @@ async def test_link_session_is_shared_and_closed():
         link.session.put("flysafe/mocap/cf1", encode_pose(MocapPose("cf1", time.time_ns(), (0.0, 0.0, 1.0))))
         assert await wait_until(lambda: hub.accepted == 1)
     assert not link.is_open
+
+
+def test_simulated_mocap_on_a_taken_port_exits_2_naming_the_endpoint():
+    import socket
+    import subprocess
+
+    with socket.socket() as squatter:
+        squatter.bind(("127.0.0.1", 0))
+        squatter.listen()
+        endpoint = f"tcp/127.0.0.1:{squatter.getsockname()[1]}"
+        process = spawn_module("mocap.simulated", "--listen", endpoint, "--duration-s", "30")
+        try:
+            _, stderr = process.communicate(timeout=DEADLINE_S)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            _, stderr = process.communicate()
+    assert process.returncode == 2, stderr
+    assert f"simulated mocap: cannot listen on {endpoint}: the port is already in use" in stderr
