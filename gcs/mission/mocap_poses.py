@@ -178,6 +178,11 @@ class MocapPoses:
 
     def _spawn_simulated_mocap(self) -> subprocess.Popen:
         settings = self.link.settings
+        if settings.user is not None or settings.tls_cert is not None or settings.tls_root_ca is not None:
+            raise MocapUnavailable(
+                "mocap.simulate.spawn starts a process on plain loopback TCP without credentials; with mocap.zenoh user or "
+                "TLS set spawn: false and run `flysafe mocap sim MISSION`, which takes the mission's Zenoh settings"
+            )
         needs_bound = not any(is_loopback_endpoint(endpoint) for endpoint in settings.connect)
         bound = [endpoint for endpoint in self.link.endpoints() if is_loopback_endpoint(endpoint)] if needs_bound else []
         meeting = simulated_mocap_meeting_point(settings, bound)

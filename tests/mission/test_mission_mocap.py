@@ -155,3 +155,10 @@ async def test_a_taken_mocap_port_fails_the_mission_naming_the_endpoint():
     notes = " ".join(summary.notes)
     assert f"{endpoint} is already taken by another process" in notes, notes
     assert summary.mocap["accepted"] == 0
+
+
+async def test_a_spawned_simulated_mocap_refuses_credentials_it_cannot_carry():
+    mission = Mission(mocap_mission(zenoh={"connect": [free_endpoint()], "user": "gcs", "password": "secret"}), log_path=False)
+    summary = await mission.run()
+    assert summary.outcome == "failed"
+    assert any("spawn: false" in note and "flysafe mocap sim" in note for note in summary.notes), summary.notes
