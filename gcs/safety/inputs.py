@@ -4,7 +4,11 @@
   none: the vehicle then takes part in no pairwise rule);
 * a NaN or negative pose age, or a non-finite position, makes the age count
   from the last valid pose the supervisor saw (``+inf`` if it never saw one);
-  an age of ``+inf`` is a valid way to say "no pose yet";
+  an age of ``+inf`` is a valid way to say "no pose yet", and with it a
+  non-finite position is expected, not malformed. An age a hair below
+  zero (down to ``-POSE_AGE_TOLERANCE_S``) is floating-point rounding of
+  ``now - stamp`` for a pose stamped this instant: it is taken as zero, while
+  a stamp really in the future is refused;
 * a non-finite measured velocity is taken as zero;
 * a non-finite desired velocity is taken as zero (hover).
 """
@@ -17,6 +21,9 @@ import numpy as np
 
 from gcs.safety.events import MalformedInput
 from gcs.safety.snapshot import SwarmSnapshot
+
+POSE_AGE_TOLERANCE_S = 1e-6
+"""Pose ages down to minus this are rounding (taken as 0 s); below it, a future stamp (malformed)."""
 
 
 @dataclass(frozen=True)
@@ -39,8 +46,9 @@ def clean_inputs(
 ) -> CleanInputs:
     time_s = snapshot.time_s
     position_ok = np.all(np.isfinite(snapshot.positions_m), axis=1)
-    age = snapshot.pose_age_s
-    age_ok = ~np.isnan(age) & (age >= 0.0)
+    raw_age = snapshot.pose_age_s
+    age_ok = ~np.isnan(raw_age) & (raw_age >= -POSE_AGE_TOLERANCE_S)
+    age = np.where(age_ok, np.maximum(raw_age, 0.0), raw_age)
     velocity_ok = np.all(np.isfinite(snapshot.velocities_mps), axis=1)
     desired_ok = np.all(np.isfinite(desired_mps), axis=1)
     pose_ok = position_ok & age_ok
@@ -54,8 +62,9 @@ def clean_inputs(
     velocities = np.where(velocity_ok[:, None], snapshot.velocities_mps, 0.0)
     desired = np.where(desired_ok[:, None], desired_mps, 0.0)
 
-    checks = (("position", position_ok), ("pose_age", age_ok), ("velocity", velocity_ok), ("desired", desired_ok))
-    malformed = ~(position_ok & age_ok & velocity_ok & desired_ok)
+    position_as_said = position_ok | np.isposinf(raw_age)  # no pose yet: no position either
+    checks = (("position", position_as_said), ("pose_age", age_ok), ("velocity", velocity_ok), ("desired", desired_ok))
+    malformed = ~(position_as_said & age_ok & velocity_ok & desired_ok)
     events = tuple(
         MalformedInput(
             time_s,

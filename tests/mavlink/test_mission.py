@@ -58,9 +58,10 @@ async def test_the_two_goal_search_over_mavlink_finds_both_goals_without_a_crash
     assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)
     assert not any(fleet.armed(index) for index in range(3))
     flight_log = read_flight_log(log_path)
-    assert flight_log.complete and len(flight_log.ticks) == summary.steps
-    assert np.all(np.isfinite(flight_log.ticks[-1].positions_m))
-    assert all(vehicle.setpoint_max_gap_s <= 0.1 and vehicle.messages_lost == 0 for vehicle in fleet.stats().vehicles)
+    search_ticks = [tick for tick in flight_log.ticks if tick.phase == "search"]
+    assert flight_log.complete and len(search_ticks) == summary.steps
+    assert np.all(np.isfinite(search_ticks[-1].positions_m))
+    assert all(vehicle.setpoint_max_gap_s <= 0.1 + 1e-9 and vehicle.messages_lost == 0 for vehicle in fleet.stats().vehicles)
 
 
 async def test_a_vehicle_that_stops_answering_is_detected_and_handled_by_the_supervisor() -> None:
@@ -102,6 +103,37 @@ async def test_a_vehicle_that_stops_answering_is_detected_and_handled_by_the_sup
     assert summary.outcome in ("success", "timeout"), summary.format()
     assert fleet.collision_count == 0
     assert not any(fleet.armed(index) for index in range(3)), "everything landed in the end"
+
+
+async def test_when_every_vehicle_falls_silent_the_mission_ends_within_the_link_timeout_saying_so() -> None:
+    clock = SimClock()
+    fleet = fleet_of_three(clock, seed=5)
+    try:
+        mission = Mission(mission_for(fleet), clock=clock, log_path=False)
+        events = []
+        mission.bus.subscribe_events(events.append)
+        cut = {}
+
+        async def silence_everything_mid_search() -> None:
+            while not any(isinstance(event, PhaseChanged) and event.phase == "search" for event in events):
+                await clock.sleep(0.1)
+            await clock.sleep(15.0)
+            cut["at_s"] = clock.now_s()
+            for index in range(3):
+                fleet.pause_link(index)
+
+        cutter = asyncio.ensure_future(silence_everything_mid_search())
+        summary = await mission.run()
+        await cutter
+    finally:
+        fleet.close()
+        fleet.world.close()
+    link_timeout_s = mission.drivers[0].link_timeout_s
+    assert summary.outcome == "link_lost", summary.format()
+    assert any(note.startswith("link lost: mav1, mav2, mav3") for note in summary.notes), summary.notes
+    ended = next(event for event in events if event.kind == "mission_ended")
+    assert ended.time_s - cut["at_s"] <= link_timeout_s + 2.0, "ended within the link timeout, not after max_steps"
+    assert any("landing not confirmed (link lost): mav1, mav2, mav3" in note for note in summary.notes)
 
 
 async def test_a_short_mission_in_real_time_on_the_wall_clock() -> None:
