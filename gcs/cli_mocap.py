@@ -98,7 +98,8 @@ def _add_sim_command(commands: Any) -> None:
 def cmd_sim(args: argparse.Namespace) -> int:
     """Handler of ``mocap sim``: 0 on a clean stop, 2 on a bad mission file, options or endpoint in use, 1 on errors."""
     from gcs.config.loader import MissionFileError, load_mission
-    from gcs.mission.mocap_poses import MocapUnavailable, simulated_mocap_meeting_point, zenoh_settings
+    from gcs.mission.mocap_poses import zenoh_settings
+    from mocap.meeting import simulated_mocap_meeting_point
     from mocap.simulated import Imperfections, run
     from mocap.transport import describe_endpoints
 
@@ -122,7 +123,10 @@ def cmd_sim(args: argparse.Namespace) -> int:
         settings = zenoh_settings(
             mission.mocap.zenoh.model_copy(update={"listen": list(meeting.listen), "connect": list(meeting.connect), "router": None})
         )
-    except (ValueError, MocapError, MocapUnavailable) as error:
+    except SettingsError as error:
+        print(f"error: mocap.zenoh.{error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except (ValueError, MocapError) as error:
         print(f"error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if simulate.enabled and simulate.spawn:

@@ -52,7 +52,7 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser, role: Role) -> None:
 def zenoh_settings_from_args(args: argparse.Namespace, role: Role, *, adminspace: bool = False) -> ZenohSettings:
     """ZenohSettings from parsed options; raises SettingsError naming the bad option."""
     password = args.password if args.password is not None else os.environ.get(PASSWORD_ENV) if args.user else None
-    listen, connect = role_endpoints(role, args.listen, args.connect, args.router)
+    listen, connect = role_endpoints(role, args.listen, args.connect, args.router, args.mode)
     return ZenohSettings(
         mode=args.mode,
         listen=listen,

@@ -90,16 +90,17 @@ class Role(Enum):
 
 
 def role_endpoints(
-    role: Role, listen: Iterable[str] = (), connect: Iterable[str] = (), router: str | None = None
+    role: Role, listen: Iterable[str] = (), connect: Iterable[str] = (), router: str | None = None, mode: str = "peer"
 ) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """``(listen, connect)``: the given endpoints, or the role's default when none is given.
 
-    A publisher with no endpoints listens on :func:`default_endpoint`; a
-    subscriber with none connects to it. Any endpoint given (listen, connect
-    or a router) replaces the default entirely.
+    A peer publisher with no endpoints listens on :func:`default_endpoint`;
+    a peer subscriber with none connects to it. Any endpoint given (listen,
+    connect or a router) replaces the default entirely. A client gets no
+    default: it must be told its router.
     """
     listen, connect = tuple(listen), tuple(connect)
-    if listen or connect or router:
+    if listen or connect or router or mode != "peer":
         return listen, connect
     if role is Role.PUBLISHER:
         return (default_endpoint(),), ()
@@ -237,6 +238,12 @@ def _listen_error(settings: ZenohSettings, message: str) -> ListenError | None:
             endpoint = found.group(1) if found else ", ".join(settings.listen)
             return ListenError(endpoint, problem)
     return None
+
+
+def settings_for(role: Role, fields: dict[str, Any], *, adminspace: bool = False) -> ZenohSettings:
+    """ZenohSettings from plain fields (a mission file's ``mocap.zenoh``), the role's default endpoint applied."""
+    listen, connect = role_endpoints(role, fields.get("listen") or (), fields.get("connect") or (), fields.get("router"), fields.get("mode", "peer"))
+    return ZenohSettings(**{**fields, "listen": listen, "connect": connect, "adminspace": adminspace})
 
 
 def open_session(settings: ZenohSettings) -> zenoh.Session:

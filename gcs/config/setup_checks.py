@@ -18,7 +18,8 @@ from gcs.safety.errors import SafetySetupError
 from gcs.safety.supervisor import Supervisor
 from mocap.errors import PoseEncodeError, SettingsError
 from mocap.schema import validate_body_name, validate_prefix
-from mocap.transport import ZenohSettings
+from mocap.meeting import simulated_mocap_meeting_point
+from mocap.transport import Role, settings_for
 from sim.battery import BatteryParams, voltage_v
 from sim.placement import PlacementError, random_floor_positions
 
@@ -28,7 +29,6 @@ PLACEMENT_EDGE_M = 0.2
 """Random starts keep this much beyond ``safety.geofence_margin_m`` from the arena's side."""
 PLACEMENT_SPACING = 1.5
 """Random starts are this many times the larger of the separation and the downdraft radius apart."""
-_LOOPBACK_TCP = "tcp/127.0.0.1:"
 
 
 def clock_problems(sections: MissionSections, fast: bool) -> list[str]:
@@ -104,21 +104,20 @@ def mocap_problems(sections: MissionSections) -> list[str]:
         except PoseEncodeError as error:
             key = "mocap_body" if vehicle.mocap_body else "id"
             problems.append(f"vehicles[{index}].{key}: {error} (the mocap hub's rule for the vehicle's rigid body)")
-    zenoh = mocap.zenoh
-    fields = zenoh.model_dump()
+    gcs_settings = None
     try:
-        ZenohSettings(**{**fields, "listen": tuple(fields["listen"]), "connect": tuple(fields["connect"])})
+        gcs_settings = settings_for(Role.SUBSCRIBER, mocap.zenoh.model_dump())  # as the mission's mocap link builds them
     except SettingsError as error:
         problems.append(f"mocap.zenoh.{error}")
     simulate = mocap.simulate
     if simulate.enabled:
         if sections.all_vehicles and not any(vehicle.driver == SIM_DRIVER_KIND for _, vehicle in sections.vehicles):
             problems.append("mocap.simulate.enabled: a simulated mocap system sees simulated vehicles only (driver: sim), and there are none")
-        if simulate.spawn and (zenoh.mode != "peer" or not any(endpoint.startswith(_LOOPBACK_TCP) for endpoint in zenoh.listen)):
-            problems.append(
-                "mocap.zenoh.listen: the simulated mocap process (mocap.simulate.spawn) connects to the GCS on a "
-                f"{_LOOPBACK_TCP}PORT endpoint the GCS listens on as a peer; none is listed"
-            )
+        if simulate.spawn and gcs_settings is not None:
+            try:
+                simulated_mocap_meeting_point(gcs_settings, port_known=True)
+            except SettingsError as error:
+                problems.append(f"mocap.zenoh.{error}")
     return problems
 
 

@@ -7,21 +7,19 @@ listens (:func:`zenoh_settings`). For simulated vehicles with
 ``mocap.simulate.enabled`` it also publishes the simulator's true poses
 (:class:`TruthFeed`) and, with ``spawn``, starts the simulated mocap system
 (``python -m mocap.simulated``) as a separate process that takes the
-bridge's place (:func:`simulated_mocap_meeting_point`), so the poses the
-mission flies on have crossed Zenoh between processes.
+bridge's place (:func:`mocap.meeting.simulated_mocap_meeting_point`), so the
+poses the mission flies on have crossed Zenoh between processes.
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
-import re
 import subprocess
 import sys
 import tempfile
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import IO
 
 import numpy as np
@@ -29,14 +27,14 @@ import numpy as np
 from drivers.base import Driver
 from drivers.state import Pose
 from gcs.config.models import MissionConfig, ZenohConfig
-from mocap.errors import MocapError
-from mocap.transport import Role, ZenohSettings, describe_endpoints, role_endpoints, tcp_endpoint_taken
+from mocap.errors import MocapError, SettingsError
+from mocap.meeting import is_loopback_endpoint, simulated_mocap_meeting_point
+from mocap.transport import Role, ZenohSettings, describe_endpoints, settings_for, tcp_endpoint_taken
 from sim.clock import Clock
 
 log = logging.getLogger(__name__)
 
 FIRST_POSE_POLL_S = 0.05
-_LOOPBACK_ENDPOINT_RE = re.compile(r"(?:tcp|udp)/(?:127\.\d{1,3}\.\d{1,3}\.\d{1,3}|localhost|\[::1\]):(\d{1,5})")
 
 
 class MocapUnavailable(RuntimeError):
@@ -49,56 +47,7 @@ def zenoh_settings(config: ZenohConfig, adminspace: bool = False) -> ZenohSettin
     With no ``listen``, ``connect`` or ``router`` the GCS, a pose subscriber,
     connects to the mocap endpoint (:func:`mocap.transport.default_endpoint`).
     """
-    fields = config.model_dump()
-    listen, connect = role_endpoints(Role.SUBSCRIBER, fields["listen"], fields["connect"], fields["router"])
-    return ZenohSettings(**{**fields, "listen": listen, "connect": connect}, adminspace=adminspace)
-
-
-def is_loopback_endpoint(endpoint: str, *, fixed_port: bool = True) -> bool:
-    """True for ``tcp/127.0.0.1:7447``-like endpoints (with ``fixed_port``: not port 0)."""
-    found = _LOOPBACK_ENDPOINT_RE.fullmatch(endpoint)
-    return found is not None and (not fixed_port or int(found.group(1)) != 0)
-
-
-@dataclass(frozen=True)
-class MeetingPoint:
-    """Where a simulated mocap process meets the GCS: it listens on ``listen``, or connects to ``connect``."""
-
-    listen: tuple[str, ...] = ()
-    connect: tuple[str, ...] = ()
-
-    def arguments(self) -> list[str]:
-        """``--listen E`` / ``--connect E`` options of ``python -m mocap.simulated``."""
-        options: list[str] = []
-        for endpoint in self.listen:
-            options += ["--listen", endpoint]
-        for endpoint in self.connect:
-            options += ["--connect", endpoint]
-        return options
-
-
-def simulated_mocap_meeting_point(settings: ZenohSettings, gcs_listening: Sequence[str] = ()) -> MeetingPoint:
-    """Where the simulated mocap system of a mission with these GCS ``settings`` goes.
-
-    It takes a bridge's place: when the GCS connects to loopback endpoints
-    (the default: the mocap endpoint), it listens on them. Otherwise, when
-    the GCS listens on loopback, it connects there: ``gcs_listening`` are the
-    endpoints the GCS actually bound (port 0 resolved), default the fixed
-    loopback ports of ``settings.listen``. Raises MocapUnavailable naming the
-    keys when neither exists.
-    """
-    listen = tuple(endpoint for endpoint in settings.connect if is_loopback_endpoint(endpoint))
-    if listen:
-        return MeetingPoint(listen=listen)
-    bound = tuple(gcs_listening) or settings.listen
-    connect = tuple(endpoint for endpoint in bound if is_loopback_endpoint(endpoint))
-    if connect:
-        return MeetingPoint(connect=connect)
-    raise MocapUnavailable(
-        "the simulated mocap system needs a loopback endpoint with a fixed port: mocap.zenoh.connect "
-        "(it listens there, e.g. tcp/127.0.0.1:7447) or mocap.zenoh.listen (it connects there); "
-        f"got listen={list(settings.listen)}, connect={list(settings.connect)}"
-    )
+    return settings_for(Role.SUBSCRIBER, config.model_dump(), adminspace=adminspace)
 
 
 def body_map(config: MissionConfig) -> dict[str, str]:
@@ -185,7 +134,10 @@ class MocapPoses:
             )
         needs_bound = not any(is_loopback_endpoint(endpoint) for endpoint in settings.connect)
         bound = [endpoint for endpoint in self.link.endpoints() if is_loopback_endpoint(endpoint)] if needs_bound else []
-        meeting = simulated_mocap_meeting_point(settings, bound)
+        try:
+            meeting = simulated_mocap_meeting_point(settings, bound)
+        except SettingsError as error:
+            raise MocapUnavailable(f"mocap.zenoh.{error}") from error
         taken = [endpoint for endpoint in meeting.listen if tcp_endpoint_taken(endpoint)]
         if taken:  # the GCS itself only connects there: another process listens, and its poses would mix in
             raise MocapUnavailable(

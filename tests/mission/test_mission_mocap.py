@@ -9,7 +9,9 @@ from drivers.state import FlightState
 from gcs.config import MissionConfig
 from gcs.config.models import ZenohConfig
 from gcs.mission import Mission, MissionSetupError
-from gcs.mission.mocap_poses import MocapUnavailable, simulated_mocap_meeting_point, zenoh_settings
+from gcs.mission.mocap_poses import zenoh_settings
+from mocap.errors import SettingsError
+from mocap.meeting import simulated_mocap_meeting_point
 from mocap.transport import DEFAULT_ENDPOINT, ENDPOINT_ENV
 
 
@@ -139,8 +141,11 @@ def test_the_simulated_mocap_system_takes_the_bridges_place():
     listening = zenoh_settings(ZenohConfig(listen=["tcp/127.0.0.1:0", "tcp/127.0.0.1:7500"]))
     assert simulated_mocap_meeting_point(listening).connect == ("tcp/127.0.0.1:7500",)  # port 0 is not known yet
     assert simulated_mocap_meeting_point(listening, ["tcp/127.0.0.1:41234"]).connect == ("tcp/127.0.0.1:41234",)
-    with pytest.raises(MocapUnavailable, match="mocap.zenoh.connect"):
+    assert simulated_mocap_meeting_point(zenoh_settings(ZenohConfig(listen=["tcp/127.0.0.1:0"])), port_known=True).connect == ("tcp/127.0.0.1:0",)
+    with pytest.raises(SettingsError, match=r"listen: .*tcp/127.0.0.1:PORT endpoint"):
         simulated_mocap_meeting_point(zenoh_settings(ZenohConfig(connect=["tcp/10.0.0.5:7447"])))
+    with pytest.raises(SettingsError, match="tcp/127.0.0.1:PORT"):
+        simulated_mocap_meeting_point(zenoh_settings(ZenohConfig(listen=["tcp/127.0.0.2:7447"])))
 
 
 @pytest.mark.timeout(120)

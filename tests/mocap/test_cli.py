@@ -54,7 +54,7 @@ def test_mocap_without_a_subcommand_prints_help_and_fails(capsys):
         (["mocap", "bridge", "--system", "mock", "--bodies", "cf1", "--mocap-option", "port"], "KEY=VALUE"),
         (["mocap", "bridge", "--system", "mock", "--bodies", "cf1", "--user", "gcs"], "user/password"),
         (["mocap", "echo", "--count", "-1"], "--count"),
-        (["mocap", "echo", "--mode", "client", "--listen", "tcp/127.0.0.1:0"], "client mode"),
+        (["mocap", "echo", "--mode", "client"], "client mode needs"),  # a client gets no default endpoint
     ],
 )
 def test_bad_options_exit_2_with_a_message_naming_them(argv, message, capsys, monkeypatch):
