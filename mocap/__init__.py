@@ -5,6 +5,8 @@
 - :mod:`mocap.hub`: latest pose per body for the mission loop, with checks and statistics.
 - :mod:`mocap.bridge`: motion-capture systems (libmotioncapture or the mock) to Zenoh.
 - :mod:`mocap.service`: a hub fed by a Zenoh subscriber.
+- :mod:`mocap.simulated`: a simulated motion-capture system (true poses in, camera-like poses out).
+- :mod:`mocap.meeting`: where that system meets the GCS of a simulated mission.
 
 Imports nothing else of the project; ``zenoh`` and ``motioncapture`` only
 where they are spoken, lazily.
