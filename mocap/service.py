@@ -53,14 +53,29 @@ class MocapLink:
         return self._session
 
     def open(self, loop: asyncio.AbstractEventLoop | None = None) -> None:
+        """Attach the hub to ``loop`` and open the session (blocks: Zenoh's open takes about 0.5 s)."""
         if self._session is not None:
             return
         self.hub.attach_loop(loop)
-        self._session = open_session(self.settings)
+        self._take(open_session(self.settings))
+
+    async def open_async(self) -> None:
+        """:meth:`open` on the running loop, the session opened on a worker thread so the loop keeps running."""
+        if self._session is not None:
+            return
+        self.hub.attach_loop(asyncio.get_running_loop())
+        session = await asyncio.to_thread(open_session, self.settings)
+        if self._session is not None:  # opened meanwhile
+            session.close()
+            return
+        self._take(session)
+
+    def _take(self, session: Any) -> None:
+        self._session = session
         try:
-            self._subscriber = PoseSubscriber(self._session, self.hub.on_payload, self.hub.prefix)
+            self._subscriber = PoseSubscriber(session, self.hub.on_payload, self.hub.prefix)
         except BaseException:
-            self._session.close()
+            session.close()
             self._session = None
             raise
 
@@ -81,7 +96,7 @@ class MocapLink:
         self.hub.drain()
 
     async def __aenter__(self) -> MocapLink:
-        self.open(asyncio.get_running_loop())
+        await self.open_async()
         return self
 
     async def __aexit__(self, *_exc: object) -> None:

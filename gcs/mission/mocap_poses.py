@@ -28,8 +28,12 @@ from drivers.base import Driver
 from drivers.state import Pose
 from gcs.config.models import MissionConfig, ZenohConfig
 from mocap.errors import MocapError, SettingsError
+from mocap.hub import MocapHub
 from mocap.meeting import is_loopback_endpoint, simulated_mocap_meeting_point
-from mocap.transport import Role, ZenohSettings, describe_endpoints, settings_for, tcp_endpoint_taken
+from mocap.schema import encode_batch
+from mocap.service import MocapLink
+from mocap.simulated import TRUTH_PREFIX
+from mocap.transport import PosePublisher, Role, ZenohSettings, describe_endpoints, settings_for, tcp_endpoint_taken
 from sim.clock import Clock
 
 log = logging.getLogger(__name__)
@@ -59,9 +63,6 @@ class TruthFeed:
     """Publishes the simulated world's true poses, one frame per telemetry tick."""
 
     def __init__(self, world, session, bodies: dict[str, str], rate_hz: float) -> None:
-        from mocap.simulated import TRUTH_PREFIX
-        from mocap.transport import PosePublisher
-
         self._world = world
         self._publisher = PosePublisher(session, TRUTH_PREFIX, source="sim")
         vehicle_to_body = {vehicle_id: body for body, vehicle_id in bodies.items()}
@@ -72,8 +73,6 @@ class TruthFeed:
         self._subscription = world.add_telemetry_listener(self._on_frame, rate_hz=rate_hz)
 
     def _on_frame(self, frame) -> None:
-        from mocap.schema import encode_batch
-
         if not self._bodies:
             return
         positions = np.asarray(self._world.positions_m, dtype=float)[self._rows]
@@ -88,9 +87,6 @@ class MocapPoses:
     """The mission's mocap hub, its Zenoh link and, in simulation, the truth feed and mocap process."""
 
     def __init__(self, config: MissionConfig, clock: Clock, seed: int) -> None:
-        from mocap.hub import MocapHub
-        from mocap.service import MocapLink
-
         self.config = config
         self.clock = clock
         self._seed = seed
@@ -112,7 +108,7 @@ class MocapPoses:
         """Open the link (and the simulation's feed and process); wait for a pose of every vehicle."""
         mocap = self.config.mocap
         try:
-            self.link.open(asyncio.get_running_loop())
+            await self.link.open_async()
         except MocapError as error:
             raise MocapUnavailable(f"mocap link ({describe_endpoints(self.link.settings)}): {error}") from error
         if mocap.simulate.enabled:
@@ -120,12 +116,13 @@ class MocapPoses:
                 raise MocapUnavailable("mocap.simulate needs simulated vehicles (driver: sim)")
             self._truth = TruthFeed(world, self.link.session, body_map(self.config), mocap.simulate.rate_hz)
             if mocap.simulate.spawn:
-                self._process = self._spawn_simulated_mocap()
+                self._process = await asyncio.to_thread(self._spawn_simulated_mocap)
         if mocap.forward_to_vehicles:
             self._forward_to(drivers)
         await self._wait_for_first_poses(mocap.first_pose_timeout_s)
 
     def _spawn_simulated_mocap(self) -> subprocess.Popen:
+        """Start ``python -m mocap.simulated`` where it meets the GCS (blocking: run it off the loop)."""
         settings = self.link.settings
         if settings.user is not None or settings.tls_cert is not None or settings.tls_root_ca is not None:
             raise MocapUnavailable(
