@@ -109,6 +109,9 @@ def cmd_sim(args: argparse.Namespace) -> int:
         print(f"error: {error.report()}", file=sys.stderr)
         return EXIT_BAD_INPUT
     simulate = mission.mocap.simulate
+    if args.duration_s is not None and not args.duration_s > 0:
+        print(f"error: --duration-s: must be positive, got {args.duration_s}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     try:
         imperfections = Imperfections(
             rate_hz=simulate.rate_hz if args.rate_hz is None else args.rate_hz,
@@ -116,8 +119,6 @@ def cmd_sim(args: argparse.Namespace) -> int:
             latency_s=(simulate.latency_ms if args.latency_ms is None else args.latency_ms) / 1e3,
             dropout=simulate.dropout if args.dropout is None else args.dropout,
         )
-        if args.duration_s is not None and not args.duration_s > 0:
-            raise SettingsError(f"--duration-s: must be positive, got {args.duration_s}")
         gcs_settings = zenoh_settings(mission.mocap.zenoh)
         meeting = simulated_mocap_meeting_point(gcs_settings)
         settings = zenoh_settings(

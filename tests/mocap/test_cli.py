@@ -165,3 +165,25 @@ def test_echo_keeps_saying_why_nothing_arrives(capsys):
     assert code == 1 and waited and waited == sorted(waited)
     assert "no peer reached yet" in err
     assert err.strip().splitlines()[-1] == "mocap echo: timed out after 0.3 s with 0 of 1 poses (connecting to tcp/127.0.0.1:7447)"
+
+
+@pytest.mark.parametrize(
+    "extra, zenoh, message",
+    [
+        (["--duration-s", "0"], {}, "error: --duration-s: must be positive, got 0.0"),
+        (["--dropout", "1.5"], {}, "dropout must be in [0, 1)"),
+        ([], {"connect": ["tcp/10.0.0.5:7447"]}, "error: mocap.zenoh.listen: the simulated mocap system needs a tcp/127.0.0.1:PORT endpoint"),
+    ],
+)
+def test_mocap_sim_refuses_bad_options_and_unreachable_missions(tmp_path, capsys, extra, zenoh, message):
+    import yaml
+
+    from gcs.config.loader import load_mission
+    from tests.mocap.conftest import REPO_ROOT
+
+    mission = load_mission(REPO_ROOT / "examples" / "sim-mocap.yaml").model_dump(mode="json")
+    mission["mocap"]["zenoh"].update(zenoh)
+    path = tmp_path / "mission.yaml"
+    path.write_text(yaml.safe_dump(mission))
+    assert run(["mocap", "sim", str(path), *extra]) == 2
+    assert message in capsys.readouterr().err
