@@ -63,3 +63,19 @@ def simulated_mocap_meeting_point(gcs: ZenohSettings, gcs_listening: Sequence[st
         "(it listens there, as a bridge would; the default is tcp/127.0.0.1:7447) or one the GCS listens on as a peer "
         f"(it connects there); got listen={list(gcs.listen)}, connect={list(gcs.connect)}"
     )
+
+
+def check_spawnable(gcs: ZenohSettings) -> None:
+    """Raise SettingsError when a spawned simulated mocap process could not join a GCS with settings ``gcs``.
+
+    The process is started on plain loopback TCP with no credentials or
+    certificates, so a GCS that needs them has to run it by hand
+    (``spawn: false`` and ``flysafe mocap sim MISSION``, which takes the
+    mission's Zenoh settings).
+    """
+    needs = [name for name in ("user", "tls_cert", "tls_root_ca") if getattr(gcs, name) is not None]
+    if needs:
+        raise SettingsError(
+            f"{needs[0]}: mocap.simulate.spawn starts the simulated mocap system without credentials or TLS; "
+            "set mocap.simulate.spawn: false and run `flysafe mocap sim MISSION`, which takes the mission's Zenoh settings"
+        )

@@ -18,7 +18,7 @@ from gcs.safety.errors import SafetySetupError
 from gcs.safety.supervisor import Supervisor
 from mocap.errors import PoseEncodeError, SettingsError
 from mocap.schema import validate_body_name, validate_prefix
-from mocap.meeting import simulated_mocap_meeting_point
+from mocap.meeting import check_spawnable, simulated_mocap_meeting_point
 from mocap.transport import Role, settings_for
 from sim.battery import BatteryParams, voltage_v
 from sim.placement import PlacementError, random_floor_positions
@@ -115,6 +115,7 @@ def mocap_problems(sections: MissionSections) -> list[str]:
             problems.append("mocap.simulate.enabled: a simulated mocap system sees simulated vehicles only (driver: sim), and there are none")
         if simulate.spawn and gcs_settings is not None:
             try:
+                check_spawnable(gcs_settings)
                 simulated_mocap_meeting_point(gcs_settings, port_known=True)
             except SettingsError as error:
                 problems.append(f"mocap.zenoh.{error}")

@@ -29,7 +29,7 @@ from drivers.state import Pose
 from gcs.config.models import MissionConfig, ZenohConfig
 from mocap.errors import MocapError, SettingsError
 from mocap.hub import MocapHub
-from mocap.meeting import is_loopback_endpoint, simulated_mocap_meeting_point
+from mocap.meeting import check_spawnable, is_loopback_endpoint, simulated_mocap_meeting_point
 from mocap.schema import encode_batch
 from mocap.service import MocapLink
 from mocap.simulated import TRUTH_PREFIX
@@ -124,14 +124,10 @@ class MocapPoses:
     def _spawn_simulated_mocap(self) -> subprocess.Popen:
         """Start ``python -m mocap.simulated`` where it meets the GCS (blocking: run it off the loop)."""
         settings = self.link.settings
-        if settings.user is not None or settings.tls_cert is not None or settings.tls_root_ca is not None:
-            raise MocapUnavailable(
-                "mocap.simulate.spawn starts a process on plain loopback TCP without credentials; with mocap.zenoh user or "
-                "TLS set spawn: false and run `flysafe mocap sim MISSION`, which takes the mission's Zenoh settings"
-            )
         needs_bound = not any(is_loopback_endpoint(endpoint) for endpoint in settings.connect)
         bound = [endpoint for endpoint in self.link.endpoints() if is_loopback_endpoint(endpoint)] if needs_bound else []
         try:
+            check_spawnable(settings)
             meeting = simulated_mocap_meeting_point(settings, bound)
         except SettingsError as error:
             raise MocapUnavailable(f"mocap.zenoh.{error}") from error

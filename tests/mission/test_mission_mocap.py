@@ -167,3 +167,21 @@ async def test_a_spawned_simulated_mocap_refuses_credentials_it_cannot_carry():
     summary = await mission.run()
     assert summary.outcome == "failed"
     assert any("spawn: false" in note and "flysafe mocap sim" in note for note in summary.notes), summary.notes
+
+
+def test_validate_reports_what_a_spawned_simulated_mocap_could_not_do(tmp_path, capsys):
+    import yaml
+
+    from gcs.cli import main
+
+    for zenoh, expected in (
+        ({"user": "gcs", "password": "secret"}, "mocap.zenoh.user: mocap.simulate.spawn starts the simulated mocap system without credentials"),
+        ({"connect": ["tcp/10.0.0.5:7447"]}, "mocap.zenoh.listen: the simulated mocap system needs a tcp/127.0.0.1:PORT endpoint"),
+    ):
+        config = mocap_mission(zenoh=zenoh).model_dump(mode="json")
+        path = tmp_path / "mission.yaml"
+        path.write_text(yaml.safe_dump(config))
+        assert main(["validate", str(path)]) == 2
+        assert expected in capsys.readouterr().err
+    path.write_text(yaml.safe_dump(mocap_mission().model_dump(mode="json")))
+    assert main(["validate", str(path)]) == 0
