@@ -1,6 +1,9 @@
 """A mocap hub fed over Zenoh: what a mission opens to get live poses.
 
-    async with MocapLink(hub, ZenohSettings(connect=("tcp/10.0.0.5:7447",))) as link:
+Without settings the link connects to the mocap endpoint (``tcp/127.0.0.1:7447``,
+where a bridge listens) and keeps retrying until the bridge is up::
+
+    async with MocapLink(hub) as link:
         await hub.wait_for_update()
         positions_m, ages_s = hub.snapshot(vehicle_ids)
 """
@@ -13,7 +16,9 @@ from typing import Any
 from mocap.hub import MocapHub
 from mocap.transport import (
     PoseSubscriber,
+    Role,
     ZenohSettings,
+    role_endpoints,
     listening_endpoints,
     open_session,
 )
@@ -23,12 +28,16 @@ class MocapLink:
     """Owns a Zenoh session and a subscriber that hands samples to ``hub``.
 
     Open inside the running asyncio loop (``async with`` or :meth:`open`);
-    the hub is attached to that loop.
+    the hub is attached to that loop. ``settings`` default: a peer that
+    connects to the mocap endpoint (:func:`mocap.transport.role_endpoints`).
     """
 
     def __init__(self, hub: MocapHub, settings: ZenohSettings | None = None) -> None:
         self.hub = hub
-        self.settings = settings or ZenohSettings()
+        if settings is None:
+            listen, connect = role_endpoints(Role.SUBSCRIBER)
+            settings = ZenohSettings(listen=listen, connect=connect)
+        self.settings = settings
         self._session: Any = None
         self._subscriber: PoseSubscriber | None = None
 
@@ -44,14 +53,29 @@ class MocapLink:
         return self._session
 
     def open(self, loop: asyncio.AbstractEventLoop | None = None) -> None:
+        """Attach the hub to ``loop`` and open the session (blocks: Zenoh's open takes about 0.5 s)."""
         if self._session is not None:
             return
         self.hub.attach_loop(loop)
-        self._session = open_session(self.settings)
+        self._take(open_session(self.settings))
+
+    async def open_async(self) -> None:
+        """:meth:`open` on the running loop, the session opened on a worker thread so the loop keeps running."""
+        if self._session is not None:
+            return
+        self.hub.attach_loop(asyncio.get_running_loop())
+        session = await asyncio.to_thread(open_session, self.settings)
+        if self._session is not None:  # opened meanwhile
+            session.close()
+            return
+        self._take(session)
+
+    def _take(self, session: Any) -> None:
+        self._session = session
         try:
-            self._subscriber = PoseSubscriber(self._session, self.hub.on_payload, self.hub.prefix)
+            self._subscriber = PoseSubscriber(session, self.hub.on_payload, self.hub.prefix)
         except BaseException:
-            self._session.close()
+            session.close()
             self._session = None
             raise
 
@@ -72,7 +96,7 @@ class MocapLink:
         self.hub.drain()
 
     async def __aenter__(self) -> MocapLink:
-        self.open(asyncio.get_running_loop())
+        await self.open_async()
         return self
 
     async def __aexit__(self, *_exc: object) -> None:

@@ -3,9 +3,14 @@
 ``zenoh`` is imported lazily, so :class:`ZenohSettings` can be built and
 checked (by the CLI, by config code) on a machine without it.
 
-Defaults keep traffic on the loopback interface: peer mode, listening on
-``tcp/127.0.0.1`` with an ephemeral port, multicast scouting off. Peers find
-each other only through explicit ``connect`` endpoints (or a router).
+Defaults keep traffic on the loopback interface: peer mode, multicast
+scouting off. Peers find each other only through explicit endpoints (or a
+router). The processes of one machine meet at the **mocap endpoint**,
+``tcp/127.0.0.1:7447`` (``$FLYSAFE_MOCAP_ENDPOINT`` overrides it): whoever
+publishes poses (a bridge, a simulated mocap system) listens there, whoever
+consumes them (``flysafe mocap echo``, the GCS) connects there
+(:func:`role_endpoints`). A peer keeps retrying its connect endpoints, so
+either side may start first, and reconnects when the other side restarts.
 """
 
 from __future__ import annotations
@@ -14,12 +19,14 @@ import json
 import logging
 import os
 import re
+import socket
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from enum import Enum
 from typing import TYPE_CHECKING, Any
 
-from mocap.errors import SettingsError, TransportError
+from mocap.errors import ListenError, SettingsError, TransportError
 from mocap.schema import (
     DEFAULT_PREFIX,
     MocapPose,
@@ -38,7 +45,13 @@ log = logging.getLogger(__name__)
 
 MODES = ("peer", "client")
 DEFAULT_LISTEN = ("tcp/127.0.0.1:0",)
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+ENDPOINT_ENV = "FLYSAFE_MOCAP_ENDPOINT"
 _ENDPOINT_RE = re.compile(r"[a-z][a-z0-9-]*/\S+")
+
+#: How a peer retries its connect endpoints until they answer (never gives up):
+#: first after 0.1 s, then doubling up to once a second.
+CONNECT_RETRY = {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}
 
 PayloadCallback = Callable[[str, bytes], None]
 """Called on a Zenoh thread with (key expression, payload bytes)."""
@@ -61,6 +74,39 @@ def _check_endpoints(name: str, endpoints: Iterable[str]) -> tuple[str, ...]:
     return checked
 
 
+def default_endpoint() -> str:
+    """The mocap endpoint of this machine: ``$FLYSAFE_MOCAP_ENDPOINT`` or ``tcp/127.0.0.1:7447``."""
+    value = os.environ.get(ENDPOINT_ENV, "").strip()
+    if not value:
+        return DEFAULT_ENDPOINT
+    return _check_endpoints(f"${ENDPOINT_ENV}", (value,))[0]
+
+
+class Role(Enum):
+    """Which side of the mocap endpoint a process takes when no endpoint is given."""
+
+    PUBLISHER = "publisher"  # listens on the mocap endpoint (bridge, simulated mocap)
+    SUBSCRIBER = "subscriber"  # connects to it (echo, the GCS)
+
+
+def role_endpoints(
+    role: Role, listen: Iterable[str] = (), connect: Iterable[str] = (), router: str | None = None, mode: str = "peer"
+) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """``(listen, connect)``: the given endpoints, or the role's default when none is given.
+
+    A peer publisher with no endpoints listens on :func:`default_endpoint`;
+    a peer subscriber with none connects to it. Any endpoint given (listen,
+    connect or a router) replaces the default entirely. A client gets no
+    default: it must be told its router.
+    """
+    listen, connect = tuple(listen), tuple(connect)
+    if listen or connect or router or mode != "peer":
+        return listen, connect
+    if role is Role.PUBLISHER:
+        return (default_endpoint(),), ()
+    return (), (default_endpoint(),)
+
+
 def _check_file(name: str, path: str | None) -> None:
     if path is not None and not os.path.isfile(path):
         raise SettingsError(f"{name}: file not found: {path}")
@@ -78,7 +124,11 @@ class ZenohSettings:
       explicit endpoints are used, nothing leaves the configured interfaces).
     - ``tls_root_ca`` / ``tls_cert`` / ``tls_key``: PEM paths for ``tls/``
       endpoints; ``tls_mutual`` makes both sides present certificates.
-    - ``user`` / ``password``: Zenoh user-password authentication.
+    - ``user`` / ``password``: Zenoh user-password authentication, what this
+      process presents when it connects.
+    - ``credentials_file``: the ``user:password`` lines (one per line) a
+      listening peer accepts; Zenoh checks incoming sessions only against
+      this file, so a peer that listens with ``user`` set needs it.
     - ``adminspace``: answer admin-space queries (read only), which lets
       :func:`listening_endpoints` report the ports actually bound.
     """
@@ -94,6 +144,7 @@ class ZenohSettings:
     tls_mutual: bool = False
     user: str | None = None
     password: str | None = field(default=None, repr=False)
+    credentials_file: str | None = None
     adminspace: bool = False
 
     def __post_init__(self) -> None:
@@ -113,6 +164,15 @@ class ZenohSettings:
             _check_file(name, getattr(self, name))
         if (self.user is None) != (self.password is None):
             raise SettingsError("user/password: give both, or neither")
+        _check_file("credentials_file", self.credentials_file)
+        listens = self.mode == "peer" and bool(self.listen)
+        if self.credentials_file is not None and not listens:
+            raise SettingsError("credentials_file: only a peer that listens checks credentials; this one only connects")
+        if self.user is not None and listens and self.credentials_file is None:
+            raise SettingsError(
+                "user/password: a peer that listens needs credentials_file (lines user:password) to check who connects; "
+                f"it listens on {', '.join(self.listen)}"
+            )
 
     @property
     def connect_endpoints(self) -> tuple[str, ...]:
@@ -128,6 +188,10 @@ class ZenohSettings:
         }
         if self.mode == "peer":
             entries["listen/endpoints"] = list(self.listen)
+            # keep retrying the connect endpoints in the background: the peer may start later
+            entries["connect/timeout_ms"] = -1
+            entries["connect/exit_on_failure"] = False
+            entries["connect/retry"] = dict(CONNECT_RETRY)
         else:
             entries["listen/endpoints"] = []
         tls = "transport/link/tls/"
@@ -143,6 +207,8 @@ class ZenohSettings:
         if self.user is not None:
             entries["transport/auth/usrpwd/user"] = self.user
             entries["transport/auth/usrpwd/password"] = self.password
+        if self.credentials_file is not None:
+            entries["transport/auth/usrpwd/dictionary_file"] = self.credentials_file
         return entries
 
     def to_zenoh_config(self) -> zenoh.Config:
@@ -156,14 +222,85 @@ class ZenohSettings:
         return config
 
 
+_LISTEN_PROBLEMS = (
+    ("Address already in use", "the port is already in use (is another bridge or mocap process listening there?)"),
+    ("Cannot assign requested address", "the address is not one of this machine's"),
+    ("Permission denied", "permission denied"),
+)
+_BOUND_RE = re.compile(r"bound to (\S+?): \[")
+
+
+def _listen_error(settings: ZenohSettings, message: str) -> ListenError | None:
+    """A ListenError naming the endpoint when Zenoh could not open a listener, else None."""
+    for marker, problem in _LISTEN_PROBLEMS:
+        if marker in message:
+            found = _BOUND_RE.search(message)
+            endpoint = found.group(1) if found else ", ".join(settings.listen)
+            return ListenError(endpoint, problem)
+    return None
+
+
+def settings_for(role: Role, fields: dict[str, Any], *, adminspace: bool = False) -> ZenohSettings:
+    """ZenohSettings from plain fields (a mission file's ``mocap.zenoh``), the role's default endpoint applied."""
+    listen, connect = role_endpoints(role, fields.get("listen") or (), fields.get("connect") or (), fields.get("router"), fields.get("mode", "peer"))
+    return ZenohSettings(**{**fields, "listen": listen, "connect": connect, "adminspace": adminspace})
+
+
 def open_session(settings: ZenohSettings) -> zenoh.Session:
-    """Open a Zenoh session (close it, or use it as a context manager)."""
+    """Open a Zenoh session (close it, or use it as a context manager).
+
+    Raises :class:`ListenError` naming the endpoint when a listen endpoint
+    cannot be opened, :class:`TransportError` otherwise.
+    """
     zenoh = import_zenoh()
     config = settings.to_zenoh_config()
     try:
         return zenoh.open(config)
     except Exception as error:
-        raise TransportError(f"could not open a Zenoh session ({settings.mode}, listen={list(settings.listen)}): {error}") from error
+        listen_error = _listen_error(settings, str(error))
+        if listen_error is not None:
+            raise listen_error from error
+        if settings.mode == "client" and "Unable to connect" in str(error):
+            raise TransportError(
+                f"client mode: nothing answers at {', '.join(settings.connect_endpoints)} "
+                "(a client does not wait; start the router or bridge first, or use peer mode, which keeps retrying)"
+            ) from error
+        raise TransportError(
+            f"could not open a Zenoh session ({settings.mode}, listen={list(settings.listen)}, "
+            f"connect={list(settings.connect_endpoints)}): {error}"
+        ) from error
+
+
+_TCP_ENDPOINT_RE = re.compile(r"tcp/(\[[^\]]+\]|[^:/\[\]]+):(\d{1,5})")
+
+
+def tcp_endpoint_taken(endpoint: str, timeout_s: float = 0.5) -> bool:
+    """True when something already accepts TCP connections at ``endpoint`` (``tcp/host:port``; other links: False)."""
+    found = _TCP_ENDPOINT_RE.fullmatch(endpoint)
+    if found is None or int(found.group(2)) == 0:
+        return False
+    host = found.group(1).strip("[]")
+    try:
+        with socket.create_connection((host, int(found.group(2))), timeout=timeout_s):
+            return True
+    except OSError:
+        return False
+
+
+def describe_endpoints(settings: ZenohSettings) -> str:
+    """``"listening on A, connecting to B"``: where a session meets its peers, for messages."""
+    parts = []
+    if settings.mode == "peer" and settings.listen:
+        parts.append("listening on " + ", ".join(settings.listen))
+    if settings.connect_endpoints:
+        parts.append("connecting to " + ", ".join(settings.connect_endpoints))
+    return ", ".join(parts) or "no endpoints"
+
+
+def connected_peers(session: zenoh.Session) -> int:
+    """How many peers and routers the session is connected to right now."""
+    info = session.info
+    return len(list(info.peers_zid())) + len(list(info.routers_zid()))
 
 
 def listening_endpoints(session: zenoh.Session, timeout_s: float = 2.0) -> list[str]:
@@ -184,6 +321,11 @@ def listening_endpoints(session: zenoh.Session, timeout_s: float = 2.0) -> list[
         if isinstance(info, dict) and isinstance(info.get("locators"), list):
             return [str(locator) for locator in info["locators"]]
     raise TransportError("listening endpoints unknown: open the session with adminspace=True")
+
+
+def _is_matching(status: Any) -> bool:
+    """A publisher's matching status as a bool (zenoh-python returns a MatchingStatus, always truthy)."""
+    return bool(getattr(status, "matching", status))
 
 
 class PosePublisher:
@@ -249,7 +391,7 @@ class PosePublisher:
 
     def all_matched(self) -> bool:
         """True once every declared key has at least one subscriber."""
-        return bool(self._publishers) and all(p.matching_status for p in self._publishers.values())
+        return bool(self._publishers) and all(_is_matching(p.matching_status) for p in self._publishers.values())
 
     def wait_for_subscribers(self, timeout_s: float, poll_s: float = 0.01) -> bool:
         """Block (wall clock) until :meth:`all_matched`, at most ``timeout_s``."""

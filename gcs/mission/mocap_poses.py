@@ -1,10 +1,13 @@
 """Poses from motion capture over Zenoh for the mission loop.
 
 :class:`MocapPoses` opens the mocap hub on the mission's Zenoh settings and
-hands the loop the latest position and its age per vehicle. For simulated
-vehicles with ``mocap.simulate.enabled`` it also publishes the simulator's
-true poses (:class:`TruthFeed`) and, with ``spawn``, starts the simulated
-mocap system (``python -m mocap.simulated``) as a separate process, so the
+hands the loop the latest position and its age per vehicle. By default the
+GCS connects to the mocap endpoint ``tcp/127.0.0.1:7447``, where the bridge
+listens (:func:`zenoh_settings`). For simulated vehicles with
+``mocap.simulate.enabled`` it also publishes the simulator's true poses
+(:class:`TruthFeed`) and, with ``spawn``, starts the simulated mocap system
+(``python -m mocap.simulated``) as a separate process that takes the
+bridge's place (:func:`mocap.meeting.simulated_mocap_meeting_point`), so the
 poses the mission flies on have crossed Zenoh between processes.
 """
 
@@ -14,14 +17,23 @@ import asyncio
 import logging
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Sequence
+from typing import IO
 
 import numpy as np
 
 from drivers.base import Driver
 from drivers.state import Pose
 from gcs.config.models import MissionConfig, ZenohConfig
+from mocap.errors import MocapError, SettingsError
+from mocap.hub import MocapHub
+from mocap.meeting import check_spawnable, is_loopback_endpoint, simulated_mocap_meeting_point
+from mocap.schema import encode_batch
+from mocap.service import MocapLink
+from mocap.simulated import TRUTH_PREFIX
+from mocap.transport import PosePublisher, Role, ZenohSettings, describe_endpoints, settings_for, tcp_endpoint_taken
 from sim.clock import Clock
 
 log = logging.getLogger(__name__)
@@ -30,15 +42,16 @@ FIRST_POSE_POLL_S = 0.05
 
 
 class MocapUnavailable(RuntimeError):
-    """No mocap pose arrived for some vehicles before the timeout."""
+    """No mocap pose arrived for some vehicles before the timeout, or the simulated mocap system could not start."""
 
 
-def zenoh_settings(config: ZenohConfig, adminspace: bool = False):
-    """The mission's Zenoh section as the transport's settings (the same fields)."""
-    from mocap.transport import ZenohSettings
+def zenoh_settings(config: ZenohConfig, adminspace: bool = False) -> ZenohSettings:
+    """The mission's Zenoh section as the transport's settings.
 
-    fields = config.model_dump()
-    return ZenohSettings(**{**fields, "listen": tuple(fields["listen"]), "connect": tuple(fields["connect"])}, adminspace=adminspace)
+    With no ``listen``, ``connect`` or ``router`` the GCS, a pose subscriber,
+    connects to the mocap endpoint (:func:`mocap.transport.default_endpoint`).
+    """
+    return settings_for(Role.SUBSCRIBER, config.model_dump(), adminspace=adminspace)
 
 
 def body_map(config: MissionConfig) -> dict[str, str]:
@@ -50,27 +63,20 @@ class TruthFeed:
     """Publishes the simulated world's true poses, one frame per telemetry tick."""
 
     def __init__(self, world, session, bodies: dict[str, str], rate_hz: float) -> None:
-        from mocap.simulated import TRUTH_PREFIX
-        from mocap.transport import PosePublisher
-
         self._world = world
         self._publisher = PosePublisher(session, TRUTH_PREFIX, source="sim")
         vehicle_to_body = {vehicle_id: body for body, vehicle_id in bodies.items()}
-        self._bodies = [vehicle_to_body.get(vehicle_id) for vehicle_id in world.vehicle_ids]
+        tracked = [(index, vehicle_to_body[vehicle_id]) for index, vehicle_id in enumerate(world.vehicle_ids) if vehicle_id in vehicle_to_body]
+        self._rows = np.array([index for index, _ in tracked], dtype=np.intp)
+        self._bodies = [body for _, body in tracked]
+        self._identity_wxyz = np.tile([1.0, 0.0, 0.0, 0.0], (len(self._bodies), 1))
         self._subscription = world.add_telemetry_listener(self._on_frame, rate_hz=rate_hz)
 
     def _on_frame(self, frame) -> None:
-        from mocap.schema import MocapPose, encode_pose
-
-        stamp_ns = time.time_ns()
-        positions = self._world.positions_m
-        records = [
-            encode_pose(MocapPose(body, stamp_ns, tuple(float(value) for value in positions[index])))
-            for index, body in enumerate(self._bodies)
-            if body is not None
-        ]
-        if records:
-            self._publisher.publish_frame(records)
+        if not self._bodies:
+            return
+        positions = np.asarray(self._world.positions_m, dtype=float)[self._rows]
+        self._publisher.publish_frame(encode_batch(self._bodies, time.time_ns(), positions, self._identity_wxyz))
 
     def close(self) -> None:
         self._subscription.cancel()
@@ -81,9 +87,6 @@ class MocapPoses:
     """The mission's mocap hub, its Zenoh link and, in simulation, the truth feed and mocap process."""
 
     def __init__(self, config: MissionConfig, clock: Clock, seed: int) -> None:
-        from mocap.hub import MocapHub
-        from mocap.service import MocapLink
-
         self.config = config
         self.clock = clock
         self._seed = seed
@@ -98,30 +101,46 @@ class MocapPoses:
         self.link = MocapLink(self.hub, zenoh_settings(mocap.zenoh, adminspace=mocap.simulate.enabled and mocap.simulate.spawn))
         self._truth: TruthFeed | None = None
         self._process: subprocess.Popen | None = None
+        self._process_stderr: IO[bytes] | None = None
         self._forward_tasks: set[asyncio.Task] = set()
 
     async def start(self, world, drivers: Sequence[Driver]) -> None:
         """Open the link (and the simulation's feed and process); wait for a pose of every vehicle."""
         mocap = self.config.mocap
-        self.link.open(asyncio.get_running_loop())
+        try:
+            await self.link.open_async()
+        except MocapError as error:
+            raise MocapUnavailable(f"mocap link ({describe_endpoints(self.link.settings)}): {error}") from error
         if mocap.simulate.enabled:
             if world is None:
                 raise MocapUnavailable("mocap.simulate needs simulated vehicles (driver: sim)")
             self._truth = TruthFeed(world, self.link.session, body_map(self.config), mocap.simulate.rate_hz)
             if mocap.simulate.spawn:
-                self._process = self._spawn_simulated_mocap()
+                self._process = await asyncio.to_thread(self._spawn_simulated_mocap)
         if mocap.forward_to_vehicles:
             self._forward_to(drivers)
         await self._wait_for_first_poses(mocap.first_pose_timeout_s)
 
     def _spawn_simulated_mocap(self) -> subprocess.Popen:
-        endpoints = [endpoint for endpoint in self.link.endpoints() if endpoint.startswith("tcp/127.0.0.1:")]
-        if not endpoints:
-            raise MocapUnavailable("the GCS's Zenoh session listens on no tcp/127.0.0.1 endpoint for the simulated mocap process")
+        """Start ``python -m mocap.simulated`` where it meets the GCS (blocking: run it off the loop)."""
+        settings = self.link.settings
+        needs_bound = not any(is_loopback_endpoint(endpoint) for endpoint in settings.connect)
+        bound = [endpoint for endpoint in self.link.endpoints() if is_loopback_endpoint(endpoint)] if needs_bound else []
+        try:
+            check_spawnable(settings)
+            meeting = simulated_mocap_meeting_point(settings, bound)
+        except SettingsError as error:
+            raise MocapUnavailable(f"mocap.zenoh.{error}") from error
+        taken = [endpoint for endpoint in meeting.listen if tcp_endpoint_taken(endpoint)]
+        if taken:  # the GCS itself only connects there: another process listens, and its poses would mix in
+            raise MocapUnavailable(
+                f"{taken[0]} is already taken by another process (a bridge, or another mission's simulated mocap?), "
+                "so the simulated mocap system cannot listen there; stop it, or give this mission other mocap.zenoh.connect endpoints"
+            )
         simulate = self.config.mocap.simulate
         command = [
             sys.executable, "-m", "mocap.simulated",
-            "--connect", endpoints[0],
+            *meeting.arguments(),
             "--rate-hz", str(simulate.rate_hz),
             "--noise-m", str(simulate.noise_m),
             "--latency-ms", str(simulate.latency_ms),
@@ -130,7 +149,17 @@ class MocapPoses:
             "--prefix", self.config.mocap.prefix,
         ]  # fmt: skip
         log.info("starting the simulated mocap system: %s", " ".join(command))
-        return subprocess.Popen(command, stdin=subprocess.DEVNULL)
+        self._process_stderr = tempfile.TemporaryFile()
+        return subprocess.Popen(command, stdin=subprocess.DEVNULL, stderr=self._process_stderr)
+
+    def _process_failure(self, returncode: int) -> str:
+        """Why the simulated mocap process stopped: its exit code and last stderr line."""
+        last_line = ""
+        if self._process_stderr is not None:
+            self._process_stderr.seek(0)
+            lines = [line.strip() for line in self._process_stderr.read().decode(errors="replace").splitlines() if line.strip()]
+            last_line = lines[-1] if lines else ""
+        return f"the simulated mocap process exited with code {returncode}" + (f": {last_line}" if last_line else "")
 
     def _forward_to(self, drivers: Sequence[Driver]) -> None:
         """Send every accepted pose on to its vehicle's estimator."""
@@ -158,9 +187,12 @@ class MocapPoses:
             if not missing:
                 return
             if self.clock.now_s() >= deadline_s:
-                raise MocapUnavailable(f"no mocap pose within {timeout_s:g} s for: {', '.join(missing)}")
+                raise MocapUnavailable(
+                    f"no mocap pose within {timeout_s:g} s for: {', '.join(missing)} "
+                    f"({describe_endpoints(self.link.settings)}; is the bridge running?)"
+                )
             if self._process is not None and self._process.poll() is not None:
-                raise MocapUnavailable(f"the simulated mocap process exited with code {self._process.returncode}")
+                raise MocapUnavailable(self._process_failure(self._process.returncode))
             await self.clock.sleep(FIRST_POSE_POLL_S)
 
     @property
@@ -189,4 +221,7 @@ class MocapPoses:
                 self._process.kill()
                 self._process.wait()
             self._process = None
+        if self._process_stderr is not None:
+            self._process_stderr.close()
+            self._process_stderr = None
         self.link.close()
