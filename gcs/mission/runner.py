@@ -302,7 +302,7 @@ class Mission:
         except PhaseFailed as error:
             outcome = Outcome.FAILED
             self._notes.extend(f"{error.phase.value} failed: {failure}" for failure in error.failures)
-            log.error("mission failed in %s: %s", error.phase.value, "; ".join(error.failures))
+            log.error("mission failed in %s (%d of %d vehicles; the summary lists them)", error.phase.value, len(error.failures), len(self.vehicle_ids))
         except (TimeoutError, DriverError, MocapUnavailable) as error:
             outcome = Outcome.FAILED
             self._notes.append(f"failed: {error}")
@@ -324,7 +324,7 @@ class Mission:
         self._enter(Phase.CONNECT)
         await self._manoeuvre(Phase.CONNECT, {index: driver.connect for index, driver in enumerate(self.drivers)})
         if self.mocap is not None:
-            await self.mocap.start(self.world, self.drivers)
+            await self._while_ticking(self.mocap.start(self.world, self.drivers))
         self._check_abort()
         if self.config.preflight.enabled:
             report = await self.preflight()
@@ -358,7 +358,7 @@ class Mission:
             self._enter(Phase.CONNECT)
             await self._manoeuvre(Phase.CONNECT, {index: driver.connect for index, driver in enumerate(self.drivers)})
             if self.mocap is not None:
-                await self.mocap.start(self.world, self.drivers)
+                await self._while_ticking(self.mocap.start(self.world, self.drivers))
             return await self.preflight()
         finally:
             await self._close_all()
@@ -399,11 +399,26 @@ class Mission:
         for index, task in tasks.items():
             error = None if task.cancelled() else task.exception()
             if error is not None:
-                self._fault_event(self.vehicle_ids[index], phase.value, error)
-                failures.append(f"{self.vehicle_ids[index]}: {error}")
+                vehicle_id = self.vehicle_ids[index]
+                self._fault_event(vehicle_id, phase.value, error)
+                text = str(error).splitlines()[0] if str(error) else type(error).__name__
+                failures.append(text if text.startswith(f"{vehicle_id}:") else f"{vehicle_id}: {text}")
         self._check_abort()
         if failures:
             raise PhaseFailed(phase, failures)
+
+    async def _while_ticking(self, awaitable: Awaitable[object]) -> None:
+        """Await one set-up step (the mocap link's first poses) while the loop ticks; an abort cancels it."""
+        task: asyncio.Future[object] = asyncio.ensure_future(awaitable)
+        try:
+            while not task.done():
+                await self._watch_tick()
+                await self._next_tick()
+        finally:
+            if not task.done():
+                task.cancel()
+                await asyncio.gather(task, return_exceptions=True)
+        task.result()
 
     async def _takeoff(self) -> None:
         """Take off in waves that keep every vehicle out of another's downdraft column."""

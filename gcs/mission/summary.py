@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -55,14 +56,14 @@ class RunSummary:
             f"outcome      {self.outcome} after {self.steps} steps, {self.mission_time_s:.1f} s of mission time",
             f"goals found  {self.goals_found}/{self.goals_total}: {goals}",
             f"crashes      {crashes}",
-            f"min sep.     {self.min_separation_m:.3f} m",
+            f"min sep.     {self.min_separation_m:.3f} m" if math.isfinite(self.min_separation_m) else "min sep.     n/a (never two vehicles in the air)",
             f"safety       {interventions}",
             (
                 f"tick time    mean {self.tick.mean_ms:.2f} ms, p50 {self.tick.p50_ms:.2f}, p95 {self.tick.p95_ms:.2f}, "
                 f"p99 {self.tick.p99_ms:.2f}, max {self.tick.max_ms:.2f} ms; {self.tick.overruns} of {self.tick.ticks} ticks overran"
             ),
         ]
-        if self.tick.late_ticks or self.tick.max_lag_ms > 0:
+        if self.tick.late_ticks:
             skipped = f", {self.tick.skipped_ticks} skipped after a stall" if self.tick.skipped_ticks else ""
             lines.append(f"real time    {self.tick.late_ticks} ticks late{skipped}, at most {self.tick.max_lag_ms:.1f} ms behind schedule")
         if self.link_counters:
