@@ -285,3 +285,31 @@ async def test_after_a_3_s_stall_the_loop_skips_the_missed_ticks_without_a_burst
     assert gaps.max() >= 3.0
     assert np.sum(gaps < 0.05) <= 1  # after the stall, one catch-up tick at most, never a burst
     assert summary.crashes == 0
+
+
+class _PoseGap(Mission):
+    """A mission whose pose source goes silent for ``gap_s`` from ``gap_at_s``: the last poses, ageing."""
+
+    gap_at_s = math.inf
+    gap_s = 1.5
+
+    def _poses(self, telemetry):
+        positions_m, ages_s = super()._poses(telemetry)
+        now_s = self.clock.now_s()
+        if self.gap_at_s <= now_s < self.gap_at_s + self.gap_s:
+            if not hasattr(self, "_frozen_m"):
+                self._frozen_m = positions_m.copy()
+            return self._frozen_m, ages_s + (now_s - self.gap_at_s)
+        return positions_m, ages_s
+
+
+async def test_a_1_5_s_pose_gap_brakes_then_holds_every_vehicle_and_nothing_collides():
+    mission = _PoseGap(_config(), fast=True, log_path=False)
+    _at_phase(mission, Phase.SEARCH, 10.0, lambda: setattr(mission, "gap_at_s", mission.clock.now_s()))
+    stale = []
+    mission.bus.subscribe_events(lambda event: stale.append(event) if event.kind == "pose_stale" else None)
+    summary = await mission.run()
+    actions = {event.action for event in stale}
+    assert {"brake", "hold"} <= actions and "land" not in actions  # 1.5 s is under pose_loss_land_s
+    assert summary.crashes == 0
+    assert summary.outcome == Outcome.SUCCESS.value
