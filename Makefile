@@ -17,7 +17,7 @@ demo: $(STAMP)
 	$(VENV)/bin/flysafe run examples/sim-search.yaml --fast
 
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto --dist loadfile
 
 bench: $(STAMP)
 	for b in bench/bench_*.py; do $(PY) $$b || exit 1; done
