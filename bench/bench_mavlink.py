@@ -40,14 +40,13 @@ from pathlib import Path
 import numpy as np
 import psutil
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
 from drivers.base import DriverContext, VehicleSpec
 from drivers.mavlink.driver import MavlinkDriver
 from drivers.state import FlightState
 from sim.clock import WallClock
 from sim.mavlink_sitl.placement import free_px4_base_port
+
+ROOT = Path(__file__).resolve().parents[1]
 
 GAP_GOAL_S = 0.100
 CALLER_RATE_HZ = 10.0
@@ -101,7 +100,7 @@ async def fly(count: int, base_port: int, seconds: float, drop: float) -> dict:
         await clock.sleep_until(start_s + step / CALLER_RATE_HZ)
     wall_s = time.perf_counter() - wall_before
     cpu_after = process.cpu_times()
-    telemetry_rates = [(driver.telemetry.counts.get("LOCAL_POSITION_NED", 0) - before) / wall_s for driver, before in zip(drivers, telemetry_before)]
+    telemetry_rates = [(driver.telemetry.counts.get("LOCAL_POSITION_NED", 0) - before) / wall_s for driver, before in zip(drivers, telemetry_before, strict=True)]
     cpu_share = ((cpu_after.user - cpu_before.user) + (cpu_after.system - cpu_before.system)) / wall_s
     await asyncio.gather(*(driver.land() for driver in drivers))
     deadline_s = clock.now_s() + 20.0

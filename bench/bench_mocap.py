@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
 import os
 import subprocess
@@ -99,10 +100,8 @@ async def run(args: argparse.Namespace, frame_batch: bool) -> int:
             child_cpu_at_first_s: float | None = None
             while bridge.poll() is None:
                 await asyncio.sleep(0.05)
-                try:
+                with contextlib.suppress(psutil.Error):
                     child_cpu_s = cpu_s(child)
-                except psutil.Error:
-                    pass
                 if first_pose and child_cpu_at_first_s is None:
                     child_cpu_at_first_s = child_cpu_s
                 if not warmup_done and first_pose and time.monotonic() - first_pose["wall_s"] >= args.warmup_s:

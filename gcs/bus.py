@@ -137,7 +137,7 @@ class TelemetryBus:
 
     def _grow(self, capacity: int) -> None:
         def grown(array: np.ndarray, fill: object) -> np.ndarray:
-            bigger = np.full((capacity,) + array.shape[1:], fill, dtype=array.dtype)
+            bigger = np.full((capacity, *array.shape[1:]), fill, dtype=array.dtype)
             bigger[: len(array)] = array
             return bigger
 

@@ -16,6 +16,7 @@ outside the arena; these checks do not say it again.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -126,8 +127,10 @@ def takeoff_problems(sections: MissionSections) -> list[str]:
         return [f"{fence.top_key}: the geofence top, {how}, is below takeoff.height_m ({height_m:g} m): the vehicles would climb out of the fence"]
     if height_m < bottom_m - 1e-9:
         return [
-            f"takeoff.height_m: {height_m:g} m is below the geofence bottom ({_n(bottom_m)} m above the arena floor, set by {fence.bottom_key}): "
-            "the vehicles would end their take-off under the fence"
+            (
+                f"takeoff.height_m: {height_m:g} m is below the geofence bottom ({_n(bottom_m)} m above the arena floor, set by {fence.bottom_key}): "
+                "the vehicles would end their take-off under the fence"
+            )
         ]
     return []
 
@@ -179,11 +182,11 @@ def start_problems(sections: MissionSections) -> list[str]:
         if not fence.empty:
             in_arena = np.array([sections.arena.contains(tuple(point)) for point in positions_m])
             inside_xy = np.all((positions_m[:, :2] >= fence.low_m[:2]) & (positions_m[:, :2] <= fence.high_m[:2]), axis=-1)
-            for k in np.flatnonzero(in_arena & ~inside_xy):
-                problems.append(
-                    f"vehicles[{indices[k]}].initial_position_m: {_point(positions_m[k])} is outside the geofence in x/y "
-                    f"({_box(fence.low_m[:2], fence.high_m[:2])}, the arena less safety.geofence_margin_m): it would take off outside the fence"
-                )
+            problems.extend(
+                f"vehicles[{indices[k]}].initial_position_m: {_point(positions_m[k])} is outside the geofence in x/y "
+                f"({_box(fence.low_m[:2], fence.high_m[:2])}, the arena less safety.geofence_margin_m): it would take off outside the fence"
+                for k in np.flatnonzero(in_arena & ~inside_xy)
+            )
     return problems
 
 
@@ -223,7 +226,7 @@ def battery_problems(sections: MissionSections) -> list[str]:
     for measure, unit in (("v_per_cell", " V"), ("fraction", "")):
         levels = [(name, getattr(battery, f"{name}_{measure}")) for name in ("critical", "low", "takeoff")]
         given = [(name, value) for name, value in levels if value is not None]
-        for (lower, low_value), (higher, high_value) in zip(given, given[1:]):
+        for (lower, low_value), (higher, high_value) in itertools.pairwise(given):
             if not low_value < high_value:
                 problems.append(
                     f"safety.battery.{lower}_{measure}: {low_value:g}{unit} must be below {higher}_{measure} ({high_value:g}{unit}): "

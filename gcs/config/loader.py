@@ -17,8 +17,9 @@ import enum
 import inspect
 import types
 import typing
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable, Literal
+from typing import Any, Literal
 
 import yaml
 from pydantic import BaseModel, TypeAdapter, ValidationError
@@ -153,7 +154,7 @@ def _yaml_problem(error: yaml.YAMLError) -> str:
 
 def _read_yaml(text: str, source: str) -> dict[str, Any]:
     try:
-        data = yaml.load(text, Loader=UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+        data = yaml.load(text, Loader=UniqueKeyLoader)
     except _DuplicateKeyError as error:
         raise MissionFileError([error.problem], source) from None
     except yaml.YAMLError as error:
@@ -180,7 +181,7 @@ def _format_path(parts: Iterable[str | int]) -> str:
     return text or _TOP_LEVEL
 
 
-def _num(value: float | int) -> str:
+def _num(value: float) -> str:
     if isinstance(value, float) and value.is_integer():
         return str(int(value))
     return repr(value) if isinstance(value, float) else str(value)

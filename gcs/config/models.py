@@ -10,7 +10,8 @@ name the key path.
 from __future__ import annotations
 
 import enum
-from typing import Annotated, Any, Literal, Sequence
+from collections.abc import Sequence
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -32,10 +33,10 @@ class ArenaConfig(_Strict):
     max_m: Vector3
 
     @model_validator(mode="after")
-    def _ordered(self) -> "ArenaConfig":
+    def _ordered(self) -> ArenaConfig:
         problems = [
             f"arena.max_m[{axis}]: must be greater than arena.min_m[{axis}] ({_number(low)}), got {_number(high)}"
-            for axis, (low, high) in enumerate(zip(self.min_m, self.max_m))
+            for axis, (low, high) in enumerate(zip(self.min_m, self.max_m, strict=True))
             if not high > low
         ]
         if problems:
@@ -43,7 +44,7 @@ class ArenaConfig(_Strict):
         return self
 
     def contains(self, point: Vector3) -> bool:
-        return all(low <= value <= high for low, value, high in zip(self.min_m, point, self.max_m))
+        return all(low <= value <= high for low, value, high in zip(self.min_m, point, self.max_m, strict=True))
 
 
 class VehicleConfig(_Strict):
@@ -183,7 +184,7 @@ class SafetyConfig(_Strict):
     link: LinkHealthConfig = Field(default_factory=LinkHealthConfig)
 
     @model_validator(mode="after")
-    def _pose_ages_ordered(self) -> "SafetyConfig":
+    def _pose_ages_ordered(self) -> SafetyConfig:
         problems = []
         if not self.pose_brake_s < self.pose_timeout_s:
             problems.append(
@@ -314,7 +315,7 @@ class MissionConfig(_Strict):
     log: LogConfig = Field(default_factory=LogConfig)
 
     @model_validator(mode="after")
-    def _cross_checks(self) -> "MissionConfig":
+    def _cross_checks(self) -> MissionConfig:
         problems = rule_problems(self.arena, self.goals, list(enumerate(self.vehicles)), self.takeoff)
         if problems:
             raise ValueError("\n".join(problems))

@@ -17,8 +17,8 @@ from gcs.config.sections import MissionSections
 from gcs.safety.errors import SafetySetupError
 from gcs.safety.supervisor import Supervisor
 from mocap.errors import PoseEncodeError, SettingsError
-from mocap.schema import validate_body_name, validate_prefix
 from mocap.meeting import check_spawnable, simulated_mocap_meeting_point
+from mocap.schema import validate_body_name, validate_prefix
 from mocap.transport import Role, settings_for
 from sim.battery import BatteryParams, voltage_v
 from sim.placement import PlacementError, random_floor_positions

@@ -28,7 +28,7 @@ def finite_or_none(array: np.ndarray) -> list[Any]:
 
 def json_value(value: Any) -> Any:
     """``value`` made of dicts, lists, str, int, finite float, bool and None only."""
-    if value is None or isinstance(value, (bool, str, int)) and not isinstance(value, enum.Enum):
+    if value is None or (isinstance(value, (bool, str, int)) and not isinstance(value, enum.Enum)):
         return value
     if isinstance(value, float):
         return value if math.isfinite(value) else None

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 import string
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 PLACEHOLDERS: tuple[str, ...] = ("name", "time")
@@ -52,8 +52,8 @@ def expand_log_path(template: str, mission_name: str, now_utc: datetime | None =
     problems = template_problems(template)
     if problems:
         raise ValueError(f"log path {template!r}: " + "; ".join(problems))
-    moment = now_utc if now_utc is not None else datetime.now(timezone.utc)
+    moment = now_utc if now_utc is not None else datetime.now(UTC)
     if moment.tzinfo is None:
         raise ValueError("now_utc must be timezone-aware (UTC)")
-    stamp = moment.astimezone(timezone.utc).strftime(TIME_FORMAT)
+    stamp = moment.astimezone(UTC).strftime(TIME_FORMAT)
     return Path(template.format(name=safe_file_part(mission_name), time=stamp))

@@ -97,7 +97,7 @@ class _Collector:
         if isinstance(record, Chunk):
             try:
                 inner = breakup_chunk(record, validate_crc=True)
-            except Exception as error:  # a damaged chunk: drop it, keep reading
+            except Exception as error:  # noqa: BLE001 - a damaged chunk (CRC, zstd, struct, decode...): drop it, keep reading
                 self._drop(f"a damaged chunk was skipped ({type(error).__name__}: {error})")
                 return
             for item in inner:
@@ -200,7 +200,7 @@ def read_flight_log(path: str | Path) -> FlightLog:
         try:
             for record in StreamReader(stream, emit_chunks=True).records:
                 collector.take(record)
-        except Exception as error:  # a cut-off or damaged file: keep what was read
+        except Exception as error:  # noqa: BLE001 - a cut-off or damaged file fails in many ways: keep what was read
             log.info("%s: stopped reading at a damaged or cut-off record (%s: %s)", log_path, type(error).__name__, error)
             collector.complete = False
     return collector.result()

@@ -15,9 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from sim.validation import frozen_array
-
 from gcs.log.jsonvalue import finite_or_none
+from sim.validation import frozen_array
 
 _AXES = ("x", "y", "z")
 
@@ -117,12 +116,12 @@ class TickRecord:
         """The record as strict JSON values (non-finite floats as ``None``)."""
         vehicles: list[dict[str, Any]] = [{"id": vehicle_id} for vehicle_id in self.vehicle_ids]
         for name, key in _VEHICLE_VECTORS.items():
-            for vehicle, row in zip(vehicles, finite_or_none(getattr(self, name))):
-                vehicle[key] = dict(zip(_AXES, row))
+            for vehicle, row in zip(vehicles, finite_or_none(getattr(self, name)), strict=True):
+                vehicle[key] = dict(zip(_AXES, row, strict=True))
         for name, key in _VEHICLE_SCALARS.items():
-            for vehicle, value in zip(vehicles, finite_or_none(getattr(self, name))):
+            for vehicle, value in zip(vehicles, finite_or_none(getattr(self, name)), strict=True):
                 vehicle[key] = value
-        for vehicle, command in zip(vehicles, self.commands.tolist()):
+        for vehicle, command in zip(vehicles, self.commands.tolist(), strict=True):
             vehicle["command"] = command
         return {
             "time_s": _json_float(self.time_s),
@@ -130,13 +129,13 @@ class TickRecord:
             "phase": self.phase,
             "goal_index": self.goal_index,
             "tick_duration_s": _json_float(self.tick_duration_s),
-            "global_best_position_m": dict(zip(_AXES, finite_or_none(self.global_best_position_m))),
+            "global_best_position_m": dict(zip(_AXES, finite_or_none(self.global_best_position_m), strict=True)),
             "global_best_fitness": _json_float(self.global_best_fitness),
             "vehicles": vehicles,
         }
 
     @classmethod
-    def from_json_dict(cls, data: dict[str, Any]) -> "TickRecord":
+    def from_json_dict(cls, data: dict[str, Any]) -> TickRecord:
         """The record :meth:`to_json_dict` wrote; ``None`` floats become NaN.
 
         Raises :class:`TickRecordFormatError` naming the first missing or bad field.

@@ -33,7 +33,7 @@ def _vector(description: str) -> dict[str, Any]:
     return {
         "type": "object",
         "description": description,
-        "properties": {axis: _NUMBER_OR_NULL for axis in ("x", "y", "z")},
+        "properties": dict.fromkeys(("x", "y", "z"), _NUMBER_OR_NULL),
         "required": ["x", "y", "z"],
     }
 

@@ -14,7 +14,7 @@ import math
 from collections.abc import Mapping
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
-from typing import IO, Any, Protocol
+from typing import IO, Any, Protocol, Self
 
 from mcap.writer import CompressionType, Writer
 
@@ -111,7 +111,7 @@ class FlightLogWriter:
         self.summary_written = False
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._stream: IO[bytes] = open(self.path, "wb")
+            self._stream: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - the writer owns the stream until close()
         except OSError as error:
             raise FlightLogError(f"{self.path}: cannot create the flight log: {error.strerror or error}") from error
         try:
@@ -137,7 +137,7 @@ class FlightLogWriter:
             self._stream.close()
             raise
 
-    def __enter__(self) -> "FlightLogWriter":
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc_info: object) -> None:
@@ -202,7 +202,7 @@ class FlightLogWriter:
             self.bad_time_count += 1
             log.warning("%s: message time %r is not a finite time >= 0; logged at the previous time", self.path, time_s)
             return self._last_time_ns
-        return min(int(round(seconds * 1e9)), _MAX_LOG_TIME_NS)
+        return min(round(seconds * 1e9), _MAX_LOG_TIME_NS)
 
     def _write(self, topic: str, payload: Any, time_s: float) -> None:
         self._write_bytes(topic, encode_message(payload), time_s)

@@ -149,7 +149,7 @@ class MocapPoses:
             "--prefix", self.config.mocap.prefix,
         ]  # fmt: skip
         log.info("starting the simulated mocap system: %s", " ".join(command))
-        self._process_stderr = tempfile.TemporaryFile()
+        self._process_stderr = tempfile.TemporaryFile()  # noqa: SIM115 - kept open for the process; closed in close()
         return subprocess.Popen(command, stdin=subprocess.DEVNULL, stderr=self._process_stderr)
 
     def _process_failure(self, returncode: int) -> str:
@@ -183,7 +183,7 @@ class MocapPoses:
         deadline_s = self.clock.now_s() + timeout_s
         while True:
             positions, _ = self.hub.snapshot(vehicle_ids)
-            missing = [vehicle_id for vehicle_id, known in zip(vehicle_ids, np.all(np.isfinite(positions), axis=-1)) if not known]
+            missing = [vehicle_id for vehicle_id, known in zip(vehicle_ids, np.all(np.isfinite(positions), axis=-1), strict=True) if not known]
             if not missing:
                 return
             if self.clock.now_s() >= deadline_s:

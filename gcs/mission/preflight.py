@@ -88,11 +88,11 @@ class PreflightReport:
         checks = [check for check in CheckName if any(vehicle.result_of(check) for vehicle in self.vehicles)]
         id_width = max([len("vehicle"), *(len(vehicle.vehicle_id) for vehicle in self.vehicles)])
         widths = [max(len(check.value), 4) for check in checks]
-        header = "  ".join([f"{'vehicle':<{id_width}}", *(f"{check.value:<{width}}" for check, width in zip(checks, widths)), "result"])
+        header = "  ".join([f"{'vehicle':<{id_width}}", *(f"{check.value:<{width}}" for check, width in zip(checks, widths, strict=True)), "result"])
         lines = [header]
         for vehicle in self.vehicles:
             cells = []
-            for check, width in zip(checks, widths):
+            for check, width in zip(checks, widths, strict=True):
                 result = vehicle.result_of(check)
                 cell = "-" if result is None else ("ok" if result.passed else "FAIL")
                 cells.append(f"{cell:<{width}}")
@@ -207,7 +207,7 @@ class Preflight:
         pairs = pairs_within(ground, downdraft.radius_m)
         first, second = pairs.first, pairs.second
         neighbours: list[list[int]] = [[] for _ in range(count)]
-        for a, b in zip(first.tolist(), second.tolist()):
+        for a, b in zip(first.tolist(), second.tolist(), strict=True):
             neighbours[a].append(b)
             neighbours[b].append(a)
         ids = [vehicle.id for vehicle in self.config.vehicles]
@@ -259,7 +259,7 @@ async def _one_round(checks: Preflight, drivers: Sequence[Driver], mocap: MocapS
     own = [await driver.preflight() if driver.state.link_state is LinkState.CONNECTED else [] for driver in drivers]
     order = list(CheckName)
     vehicles = []
-    for driver, common, specific in zip(drivers, shared, own):
+    for driver, common, specific in zip(drivers, shared, own, strict=True):
         results = sorted([*common, *specific], key=lambda result: order.index(result.check))
         vehicles.append(VehicleReport(driver.vehicle_id, tuple(results)))
     return PreflightReport(tuple(vehicles))

@@ -49,12 +49,12 @@ from gcs.log.writer import FlightLogWriter
 from gcs.mission.mocap_poses import MocapPoses, MocapUnavailable
 from gcs.mission.outcome import Outcome, Phase
 from gcs.mission.preflight import PreflightReport, run_preflight
-from gcs.mission.schedule import TickSchedule
 from gcs.mission.progress import (
     MissionProgress,
     ProgressListener,
     interventions_by_rule,
 )
+from gcs.mission.schedule import TickSchedule
 from gcs.mission.summary import RunSummary
 from gcs.mission.timing import TickTimer
 from gcs.safety import Command, Supervisor, SwarmSnapshot, landing_waves, takeoff_waves
@@ -168,7 +168,7 @@ class Mission:
 
     # -- set-up ---------------------------------------------------------------
 
-    def _resolve_log_path(self, log_path: str | Path | None | bool) -> Path | None:
+    def _resolve_log_path(self, log_path: str | Path | bool | None) -> Path | None:
         if log_path is False or (log_path is None and not self.config.log.enabled):
             return None
         template = self.config.log.path if log_path in (None, True) else str(log_path)
@@ -187,7 +187,7 @@ class Mission:
         placed = random_floor_positions(
             len(unplaced), np.array(arena.min_m), np.array(arena.max_m), spacing_m, self.config.safety.geofence_margin_m + 0.2, placement_rng
         )
-        positions = {vehicle.id: position for vehicle, position in zip(unplaced, placed)}
+        positions = {vehicle.id: position for vehicle, position in zip(unplaced, placed, strict=True)}
         context = self.bus.driver_context(resources)
         drivers = []
         for vehicle in self.config.vehicles:
@@ -256,7 +256,7 @@ class Mission:
     async def _stop_all(self) -> None:
         results = await asyncio.gather(*(driver.emergency_stop() for driver in self.drivers), return_exceptions=True)
         self._applied[:] = int(Command.STOP)
-        for driver, result in zip(self.drivers, results):
+        for driver, result in zip(self.drivers, results, strict=True):
             if isinstance(result, BaseException):
                 self._fault_event(driver.vehicle_id, "emergency_stop", result)
 
@@ -623,7 +623,7 @@ class Mission:
         if searching.any():
             return None
         if silent.any() and not (telemetry.airborne & reachable).any():
-            names = ", ".join(vehicle_id for vehicle_id, quiet in zip(self.vehicle_ids, silent) if quiet)
+            names = ", ".join(vehicle_id for vehicle_id, quiet in zip(self.vehicle_ids, silent, strict=True) if quiet)
             self._notes.append(f"link lost: {names} (step {step})")
             return Outcome.LINK_LOST
         self._notes.append(f"no vehicle left searching at step {step}")
@@ -663,9 +663,9 @@ class Mission:
             for driver_class, members in flying.items()
         ]
         results = await asyncio.gather(*batches, return_exceptions=True)
-        for members, errors in zip(flying.values(), results):
+        for members, errors in zip(flying.values(), results, strict=True):
             per_vehicle = errors if isinstance(errors, list) else [errors] * len(members)
-            for index, error in zip(members, per_vehicle):
+            for index, error in zip(members, per_vehicle, strict=True):
                 if error is not None:
                     self._fail_safe(index, "set_velocity", error)
 

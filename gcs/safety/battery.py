@@ -111,7 +111,7 @@ class BatteryMonitor:
 
     @staticmethod
     def _event(
-        kind: type[BatteryLow] | type[BatteryCritical], index: int, vehicle_ids: tuple[str, ...], time_s: float,
+        kind: type[BatteryLow | BatteryCritical], index: int, vehicle_ids: tuple[str, ...], time_s: float,
         by_voltage: bool, v_per_cell: np.ndarray, fraction: np.ndarray, threshold: float | None, consequence: str,
     ) -> Event:
         measure = BatteryMeasure.V_PER_CELL if by_voltage else BatteryMeasure.FRACTION

@@ -79,31 +79,39 @@ class HealthMonitor:
         newly_held = stale & ~previous_stale & ~pose_lost
         recovered = (previous_stale | previous_braked) & ~stale & ~braked & airborne & (latched == Command.FLY)
         link_lost = ~link_ok
-        events: list[Event] = []
-        for index in np.flatnonzero(link_lost & ~previous_link_lost).tolist():
-            events.append(LinkLostEvent(time_s, vehicle_ids[index], "link lost; the vehicle is now an obstacle only"))
-        for index in np.flatnonzero(~link_lost & previous_link_lost).tolist():
-            events.append(LinkRestored(time_s, vehicle_ids[index], "link restored"))
-        for index in np.flatnonzero(newly_braked).tolist():
-            events.append(PoseStale(
-                time_s, vehicle_ids[index],
-                f"pose {pose_age_s[index]:.2f} s old, over pose_brake_s {self.pose_brake_s} s: braking",
-                age_s=_age_or_none(pose_age_s[index]), action="brake",
-            ))
-        for index in np.flatnonzero(newly_held).tolist():
-            events.append(PoseStale(
-                time_s, vehicle_ids[index],
-                f"pose {pose_age_s[index]:.2f} s old, over pose_timeout_s {self.pose_timeout_s} s: holding",
-                age_s=_age_or_none(pose_age_s[index]), action="hold",
-            ))
-        for index in np.flatnonzero(newly_landed).tolist():
-            events.append(PoseStale(
-                time_s, vehicle_ids[index],
-                f"pose {pose_age_s[index]:.2f} s old, over pose_loss_land_s {self.pose_loss_land_s} s: landing",
-                age_s=_age_or_none(pose_age_s[index]), action="land",
-            ))
-        for index in np.flatnonzero(recovered).tolist():
-            events.append(PoseRecovered(
-                time_s, vehicle_ids[index], "pose fresh again: flying on", age_s=float(pose_age_s[index]),
-            ))
+        events: list[Event] = [
+            *(
+                LinkLostEvent(time_s, vehicle_ids[index], "link lost; the vehicle is now an obstacle only")
+                for index in np.flatnonzero(link_lost & ~previous_link_lost).tolist()
+            ),
+            *(LinkRestored(time_s, vehicle_ids[index], "link restored") for index in np.flatnonzero(~link_lost & previous_link_lost).tolist()),
+            *(
+                PoseStale(
+                    time_s, vehicle_ids[index],
+                    f"pose {pose_age_s[index]:.2f} s old, over pose_brake_s {self.pose_brake_s} s: braking",
+                    age_s=_age_or_none(pose_age_s[index]), action="brake",
+                )
+                for index in np.flatnonzero(newly_braked).tolist()
+            ),
+            *(
+                PoseStale(
+                    time_s, vehicle_ids[index],
+                    f"pose {pose_age_s[index]:.2f} s old, over pose_timeout_s {self.pose_timeout_s} s: holding",
+                    age_s=_age_or_none(pose_age_s[index]), action="hold",
+                )
+                for index in np.flatnonzero(newly_held).tolist()
+            ),
+            *(
+                PoseStale(
+                    time_s, vehicle_ids[index],
+                    f"pose {pose_age_s[index]:.2f} s old, over pose_loss_land_s {self.pose_loss_land_s} s: landing",
+                    age_s=_age_or_none(pose_age_s[index]), action="land",
+                )
+                for index in np.flatnonzero(newly_landed).tolist()
+            ),
+            *(
+                PoseRecovered(time_s, vehicle_ids[index], "pose fresh again: flying on", age_s=float(pose_age_s[index]))
+                for index in np.flatnonzero(recovered).tolist()
+            ),
+        ]
         return HealthResult(braked, stale, latched, link_lost, tuple(events))

@@ -114,7 +114,7 @@ class SeparationMonitor:
                 other_id=vehicle_ids[second],
                 distance_m=distance_m,
             )
-            for first, second, distance_m in zip(firsts, seconds, entering_m)
+            for first, second, distance_m in zip(firsts, seconds, entering_m, strict=True)
         )
         if distances.size:
             closest = float(distances.min())

@@ -107,7 +107,7 @@ class SupervisorState:
             link_lost=np.zeros(count, dtype=bool),
             last_pose_time_s=np.full(count, np.nan),
             last_positions_m=np.full((count, 3), np.nan),
-            intervention_counts={rule: 0 for rule in rules},
+            intervention_counts=dict.fromkeys(rules, 0),
             operator_mode=OperatorMode.NONE,
             malformed=np.zeros(count, dtype=bool),
         )

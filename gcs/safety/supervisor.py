@@ -404,7 +404,7 @@ class Supervisor:
                 setpoint_before=(setpoint_before[0], setpoint_before[1], setpoint_before[2]),
                 setpoint_after=(setpoint_after[0], setpoint_after[1], setpoint_after[2]),
             )
-            for index, setpoint_before, setpoint_after in zip(indices.tolist(), befores, afters)
+            for index, setpoint_before, setpoint_after in zip(indices.tolist(), befores, afters, strict=True)
         ]
 
     # ------------------------------------------------- takeoff and landing
@@ -493,7 +493,7 @@ class Supervisor:
                 f"{ids[other]} is in the downdraft column {height:.2f} m below, {horizontal:.2f} m off its axis: holding until it is clear",
                 other_id=ids[other], horizontal_m=horizontal, height_m=height,
             )
-            for upper, other, horizontal, height in zip(uppers.tolist(), lower.tolist(), horizontal_m.tolist(), height_m.tolist())
+            for upper, other, horizontal, height in zip(uppers.tolist(), lower.tolist(), horizontal_m.tolist(), height_m.tolist(), strict=True)
         ]
 
     # ------------------------------------------------------- operator actions

@@ -31,8 +31,8 @@ from textual.widgets import Footer, RichLog, Static
 from gcs.mission import Mission, RunSummary
 from gcs.mission.confirm import ConfirmWindow, Press
 from gcs.tui.arena_map import render_arena
-from gcs.tui.logging_capture import capture_logging
 from gcs.tui.health import HealthThresholds
+from gcs.tui.logging_capture import capture_logging
 from gcs.tui.vehicle_table import TABLE_WIDTH, VehicleTable, cells_of
 from gcs.tui.view import Level, LogLine, OperatorView
 

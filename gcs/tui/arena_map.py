@@ -15,7 +15,7 @@ import string
 import numpy as np
 from rich.text import Text
 
-LABELS = np.array(list(string.digits[1:] + string.ascii_lowercase) + ["•"], dtype="<U1")
+LABELS = np.array([*string.digits[1:], *string.ascii_lowercase, "•"], dtype="<U1")
 """Labels by table row; every row past the last letter is drawn ``•``."""
 CROWDED = "*"
 GOAL = "◎"

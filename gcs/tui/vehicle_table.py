@@ -61,7 +61,7 @@ def cells_of(index: int, state: VehicleState | None, now_s: float, thresholds: H
 def line_text(cells: list[tuple[str, str]]) -> Text:
     """Cells laid out in their columns, one space apart."""
     text = Text(no_wrap=True, overflow="crop")
-    for number, ((value, style), column, width) in enumerate(zip(cells, COLUMNS, WIDTHS)):
+    for number, ((value, style), column, width) in enumerate(zip(cells, COLUMNS, WIDTHS, strict=True)):
         value = value[:width]
         padded = value.rjust(width) if column in RIGHT_ALIGNED else value.ljust(width)
         text.append(padded, style=style or None)

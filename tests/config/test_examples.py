@@ -49,7 +49,7 @@ def test_lab_crazyflie_is_the_papers_lab_set_up() -> None:
     assert mission.takeoff.height_m == 1.0
     first, second = mission.goals.positions_m
     assert first[2] == second[2] == 1.0
-    assert sum((a - b) ** 2 for a, b in zip(first, second)) ** 0.5 == pytest.approx(2.0)
+    assert sum((a - b) ** 2 for a, b in zip(first, second, strict=True)) ** 0.5 == pytest.approx(2.0)
     assert mission.algorithm.name is AlgorithmName.FFPSO_LIN
     assert (mission.params.omega, mission.params.safety_distance_m) == (0.6, 0.5)
     assert mission.safety.downdraft.vertical_m == 1.0

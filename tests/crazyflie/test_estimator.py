@@ -16,9 +16,9 @@ from sim.crazyflie_sitl.drift_report import main as drift_main
 from sim.crazyflie_sitl.estimator import INITIAL_STD_DEV_M, TRUTH_VARIANCE_M2, FleetEstimator
 from sim.crazyflie_sitl.log_blocks import CMD_CREATE_BLOCK_V2, CMD_START_LOGGING, DATA_CHANNEL, SETTINGS_CHANNEL
 from sim.crazyflie_sitl.log_toc import LOG_TOC
-from sim.crazyflie_sitl.toc import LogType
 from sim.crazyflie_sitl.params import PARAM_INDEX
 from sim.crazyflie_sitl.services import LOC_EXT_POSE, LOC_GENERIC_CHANNEL
+from sim.crazyflie_sitl.toc import LogType
 from tests.crazyflie.harness import make_world
 from tests.crazyflie.test_firmware import fly_for
 from tests.crazyflie.test_malformed import RawCrtp
@@ -126,7 +126,7 @@ async def test_selecting_the_kalman_estimator_needs_external_poses_and_a_reset_f
 
 
 def test_the_estimator_refuses_an_unseeded_generator() -> None:
-    with pytest.raises(TypeError, match="numpy.random.Generator"):
+    with pytest.raises(TypeError, match=r"numpy\.random\.Generator"):
         FleetEstimator(2, 7)  # type: ignore[arg-type]
 
 

@@ -7,8 +7,8 @@ import struct
 
 import pytest
 
-from drivers.crazyflie.link_health import MAX_GAP_SAMPLES, TIMESTAMP_WRAP_MS, WINDOW_SAMPLES, LinkHealth
 from drivers.crazyflie.driver import CrazyflieDriver
+from drivers.crazyflie.link_health import MAX_GAP_SAMPLES, TIMESTAMP_WRAP_MS, WINDOW_SAMPLES, LinkHealth
 from drivers.events import CommandEvent
 from drivers.state import LinkCounter, LinkState
 from sim.crazyflie_sitl.crtp import Packet, Port

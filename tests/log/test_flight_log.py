@@ -48,7 +48,7 @@ def test_round_trip_of_ticks_events_and_summary(tmp_path: Path, mission: Mission
     assert flight_log.mission == mission.model_dump(mode="json")
     assert flight_log.mission_config() == mission
     assert len(flight_log.ticks) == TICK_COUNT
-    for read, tick in zip(flight_log.ticks, written):
+    for read, tick in zip(flight_log.ticks, written, strict=True):
         assert_same_tick(read, tick)
     assert flight_log.events == [event.to_record() for event in events()[:2]] + [
         {"kind": "failsafe", "time_s": None, "vehicle_id": None, "reason": "pose lost", "action": "land"}
@@ -122,7 +122,7 @@ def test_a_log_cut_short_keeps_what_was_flushed(tmp_path: Path, mission: Mission
     flight_log = read_flight_log(path)
     assert not flight_log.complete
     assert 20 <= len(flight_log.ticks) < 25
-    for read, tick in zip(flight_log.ticks, written):
+    for read, tick in zip(flight_log.ticks, written[: len(flight_log.ticks)], strict=True):
         assert_same_tick(read, tick)
     assert any("ends early" in warning for warning in flight_log.warnings)
     writer.close()

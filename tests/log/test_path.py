@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from datetime import datetime, timedelta, timezone
+from datetime import UTC, datetime, timedelta, timezone
 from pathlib import Path
 
 import pytest
 
 from gcs.log.path import expand_log_path, template_problems
 
-MOMENT = datetime(2024, 1, 31, 14, 25, 1, tzinfo=timezone.utc)
+MOMENT = datetime(2024, 1, 31, 14, 25, 1, tzinfo=UTC)
 
 
 def test_name_and_time_are_filled_in() -> None:

@@ -55,8 +55,8 @@ def test_json_layout_is_one_object_per_vehicle() -> None:
     data = tick.to_json_dict()
     assert [vehicle["id"] for vehicle in data["vehicles"]] == ["sim1", "sim2", "sim3"]
     second = data["vehicles"][1]
-    assert second["position_m"] == dict(zip("xyz", tick.positions_m[1].tolist()))
-    assert second["setpoint_filtered_mps"] == dict(zip("xyz", tick.setpoints_filtered_mps[1].tolist()))
+    assert second["position_m"] == dict(zip("xyz", tick.positions_m[1].tolist(), strict=True))
+    assert second["setpoint_filtered_mps"] == dict(zip("xyz", tick.setpoints_filtered_mps[1].tolist(), strict=True))
     assert second["command"] == int(tick.commands[1])
     assert type(second["command"]) is int
 

@@ -25,7 +25,7 @@ def test_it_is_the_papers_search_over_mavlink() -> None:
 
 def test_its_addresses_meet_the_sitl_ports() -> None:
     mission = load_mission(EXAMPLE)
-    for index, (vehicle, (vehicle_port, gcs_port)) in enumerate(zip(mission.vehicles, px4_ports(3))):
+    for index, (vehicle, (vehicle_port, gcs_port)) in enumerate(zip(mission.vehicles, px4_ports(3), strict=True)):
         assert vehicle.address == f"udpin:127.0.0.1:{gcs_port}" and vehicle_port == gcs_port + 40
         options = parse_options(vehicle.id, vehicle.address, vehicle.options)
         assert options.system_id == index + 1

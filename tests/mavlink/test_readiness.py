@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 

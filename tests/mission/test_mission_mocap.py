@@ -144,7 +144,7 @@ def test_the_simulated_mocap_system_takes_the_bridges_place():
     assert simulated_mocap_meeting_point(zenoh_settings(ZenohConfig(listen=["tcp/127.0.0.1:0"])), port_known=True).connect == ("tcp/127.0.0.1:0",)
     with pytest.raises(SettingsError, match=r"listen: .*tcp/127.0.0.1:PORT endpoint"):
         simulated_mocap_meeting_point(zenoh_settings(ZenohConfig(connect=["tcp/10.0.0.5:7447"])))
-    with pytest.raises(SettingsError, match="tcp/127.0.0.1:PORT"):
+    with pytest.raises(SettingsError, match=r"tcp/127\.0\.0\.1:PORT"):
         simulated_mocap_meeting_point(zenoh_settings(ZenohConfig(listen=["tcp/127.0.0.2:7447"])))
 
 

@@ -4,6 +4,7 @@ supervised takeoff and landing, preflight, battery and link reactions, faults th
 import asyncio
 import math
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -261,7 +262,7 @@ class _StallsOnce(SimDriver):
 
     stall_at_s = math.inf
     stall_s = 3.0
-    batches: list[float] = []
+    batches: ClassVar[list[float]] = []
 
     @classmethod
     async def set_velocities(cls, drivers, v_world_mps):

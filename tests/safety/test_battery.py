@@ -141,7 +141,7 @@ def test_in_the_supervisor_a_battery_landing_stays_latched_and_the_other_vehicle
     decisions = fly(make_supervisor(battery={"low_for_s": 0.2}), [list(pair) for pair in volts])
     latched = np.array([decision.state.latched_commands for decision in decisions])
     assert np.all(np.diff(latched, axis=0) >= 0)
-    for decision, (first, second) in zip(decisions, volts):
+    for decision, (first, second) in zip(decisions, volts, strict=True):
         critical = np.array([first, second]) < 3.3
         assert np.all(decision.commands[critical] == Command.LAND)
         flying = decision.commands == Command.FLY

@@ -63,13 +63,13 @@ def test_a_braked_vehicle_is_an_obstacle_at_its_last_position_like_a_held_one():
 
 
 def test_pose_brake_s_must_be_below_pose_timeout_s():
-    with pytest.raises(ValidationError, match="safety.pose_brake_s: must be less than safety.pose_timeout_s"):
+    with pytest.raises(ValidationError, match=r"safety\.pose_brake_s: must be less than safety\.pose_timeout_s"):
         SafetyConfig(pose_brake_s=0.5, pose_timeout_s=0.5)
     text = EXAMPLE.read_text().replace("pose_timeout_s: 0.5", "pose_timeout_s: 0.2")
     with pytest.raises(MissionFileError) as error:
         parse_mission(text)
     assert "safety.pose_brake_s: must be less than safety.pose_timeout_s (0.2), got 0.25" in error.value.report()
-    with pytest.raises(ValidationError, match="safety.pose_loss_land_s: must be at least safety.pose_timeout_s"):
+    with pytest.raises(ValidationError, match=r"safety\.pose_loss_land_s: must be at least safety\.pose_timeout_s"):
         SafetyConfig(pose_timeout_s=0.5, pose_loss_land_s=0.4)
 
 
@@ -79,7 +79,7 @@ def test_brake_window_is_fly_with_zero_setpoint_and_one_event_per_onset(ages, br
     supervisor = make_supervisor(pose_brake_s=brake_s, pose_timeout_s=0.5, pose_loss_land_s=2.0)
     decisions = fly(supervisor, ages)
     braked_before, landed = False, False
-    for age, decision in zip(ages, decisions):
+    for age, decision in zip(ages, decisions, strict=True):
         command = Command(int(decision.commands[0]))
         landed = landed or age > 2.0
         braking = brake_s < age <= 0.5

@@ -28,7 +28,7 @@ def predicted(decision, positions):
 
 def violating_set(positions, column):
     pairs = violating_pairs(np.asarray(positions, dtype=float), column)
-    return set(zip(pairs.first.tolist(), pairs.second.tolist()))
+    return set(zip(pairs.first.tolist(), pairs.second.tolist(), strict=True))
 
 
 def test_violation_means_inside_the_column_below():
@@ -147,7 +147,7 @@ def test_outward_directions_are_antisymmetric_unit_vectors():
     positions = np.array([[1.0, 1.0, 1.0], [1.0, 1.0, 0.5], [1.2, 1.3, 0.2], [1.2, 1.3, 0.2]])
     row, other = np.nonzero(~np.eye(4, dtype=bool))
     normals = outward_directions(entry_geometry(positions, row, other), centre_directions(positions, np.array([2.0, 2.0])))
-    by_entry = {(a, b): normal for a, b, normal in zip(row.tolist(), other.tolist(), normals)}
+    by_entry = {(a, b): normal for a, b, normal in zip(row.tolist(), other.tolist(), normals, strict=True)}
     for (a, b), normal in by_entry.items():
         np.testing.assert_allclose(normal, -by_entry[(b, a)])
     np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0)
@@ -174,7 +174,7 @@ def test_constraint_entries_stay_sorted_by_vehicle_then_partner():
     none = np.full(3, np.inf)
     constraints.add(np.array([3, 0, 1]), np.array([0, 2, 3]), np.zeros((3, 2)), np.zeros(3, bool), np.zeros(3), -none, none)
     constraints.add(np.array([0, 3]), np.array([1, 1]), np.zeros((2, 2)), np.zeros(2, bool), np.zeros(2), -none[:2], none[:2])
-    assert list(zip(constraints.row.tolist(), constraints.other.tolist())) == [(0, 1), (0, 2), (1, 3), (3, 0), (3, 1)]
+    assert list(zip(constraints.row.tolist(), constraints.other.tolist(), strict=True)) == [(0, 1), (0, 2), (1, 3), (3, 0), (3, 1)]
 
 
 def test_vertical_constraints_tighten_the_velocity_box_per_vehicle():

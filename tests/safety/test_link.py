@@ -65,13 +65,11 @@ def reference(qualities, airborne, threshold, for_s, period_s):
     """The rule written plainly for one vehicle: degraded per tick."""
     degraded, since, result = False, None, []
     recovery = min(threshold + LINK_RECOVERY_MARGIN, 1.0)
-    for tick, (quality, up) in enumerate(zip(qualities, airborne)):
+    for tick, (quality, up) in enumerate(zip(qualities, airborne, strict=True)):
         time_s = tick * period_s
         below = up and quality < threshold  # NaN compares False
         since = (time_s if since is None else since) if below else None
-        if not up:
-            degraded = False
-        elif degraded and quality >= recovery:
+        if not up or (degraded and quality >= recovery):
             degraded = False
         elif below and time_s - since >= for_s:
             degraded = True
@@ -90,7 +88,7 @@ def test_link_rule_matches_its_plain_statement_and_never_weakens_a_latch(ticks, 
     expected = reference([quality for quality, _ in ticks], [up for _, up in ticks], threshold, for_s, period_s)
     since, degraded, latched = np.full(1, np.nan), np.zeros(1, dtype=bool), np.zeros(1, dtype=np.int8)
     was_degraded = False
-    for tick, ((quality, up), want) in enumerate(zip(ticks, expected)):
+    for tick, ((quality, up), want) in enumerate(zip(ticks, expected, strict=True)):
         result = monitor.update(np.array([quality]), np.array([up]), np.ones(1, dtype=bool), since, degraded, latched, ("v0",), tick * period_s)
         assert bool(result.degraded[0]) == want
         assert bool(result.hold[0]) == (want and action is LinkAction.HOLD)

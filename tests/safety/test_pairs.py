@@ -48,8 +48,8 @@ def test_cross_pairs_are_every_source_target_pair_within_the_radius():
         targets = rng.random((targets_count, 3)) * 4.0
         source_index, target_index, distances = cross_pairs(sources, targets, radius_m)
         all_distances = np.linalg.norm(sources[:, None] - targets[None, :], axis=-1)
-        expected = set(zip(*(index.tolist() for index in np.nonzero(all_distances <= radius_m))))
-        assert set(zip(source_index.tolist(), target_index.tolist())) == expected
+        expected = set(zip(*(index.tolist() for index in np.nonzero(all_distances <= radius_m)), strict=True))
+        assert set(zip(source_index.tolist(), target_index.tolist(), strict=True)) == expected
         assert len(source_index) == len(expected)
         np.testing.assert_allclose(distances, all_distances[source_index, target_index])
 

@@ -74,4 +74,4 @@ def pairs_in_violation(positions_m, column, margin_m):
     horizontal = np.hypot(offsets[:, 0], offsets[:, 1])
     height = np.abs(offsets[:, 2])
     inside = (horizontal < column.radius_m - margin_m) & (height > margin_m) & (height < column.vertical_m - margin_m)
-    return set(zip(first[inside].tolist(), second[inside].tolist()))
+    return set(zip(first[inside].tolist(), second[inside].tolist(), strict=True))

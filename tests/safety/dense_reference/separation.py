@@ -62,7 +62,7 @@ class SeparationMonitor:
                 other_id=vehicle_ids[second],
                 distance_m=float(distances[first, second]),
             )
-            for first, second in zip(firsts.tolist(), seconds.tolist())
+            for first, second in zip(firsts.tolist(), seconds.tolist(), strict=True)
         )
         closest = float(distances[monitored].min(initial=np.inf))
         return SeparationResult(close, min(previous_min_m, closest), events)

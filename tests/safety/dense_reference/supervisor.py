@@ -53,7 +53,6 @@ from drivers.events import Event
 from gcs.config.models import ArenaConfig, BreachAction, SafetyConfig
 from gcs.safety.commands import Command, OperatorMode
 from gcs.safety.errors import SafetyInputError, SafetySetupError
-from gcs.safety.supervisor import INTERVENTION_TOLERANCE_MPS
 from gcs.safety.events import (
     GeofenceBreach,
     OperatorAction,
@@ -64,6 +63,7 @@ from gcs.safety.geofence import Geofence
 from gcs.safety.inputs import clean_inputs
 from gcs.safety.limits import limit_acceleration, limit_speed
 from gcs.safety.snapshot import SwarmSnapshot, frozen_array
+from gcs.safety.supervisor import INTERVENTION_TOLERANCE_MPS
 from gcs.safety.vehicle_rules import VehicleRules
 
 from .downdraft import Column, DowndraftFilter
@@ -192,7 +192,7 @@ class Supervisor:
         stages = self._setpoint_stages(inputs.desired_mps, state.setpoints_mps, positions, known, inputs.velocities_mps, steered, returning)
         setpoints = np.where(steered[:, None], stages[-1], 0.0)
         counts = dict(state.intervention_counts)
-        for rule, before, after in zip(RULES, stages[:-1], stages[1:]):
+        for rule, before, after in zip(RULES, stages[:-1], stages[1:], strict=True):
             changed = steered & np.any(np.abs(before - after) > INTERVENTION_TOLERANCE_MPS, axis=1)
             counts[rule] = counts.get(rule, 0) + int(changed.sum())
             events.extend(self._intervention_events(rule, changed, before, after, ids, time_s))
