@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,11 +67,11 @@ def _n(value: float) -> str:
     return f"{value:.3g}" if abs(value) < 1000 else f"{value:g}"
 
 
-def _point(point: Sequence[float]) -> str:
+def _point(point: Iterable[float]) -> str:
     return "[" + ", ".join(f"{value:g}" for value in point) + "]"
 
 
-def _box(low: Sequence[float], high: Sequence[float]) -> str:
+def _box(low: Iterable[float], high: Iterable[float]) -> str:
     return f"{_point(low)}..{_point(high)}"
 
 

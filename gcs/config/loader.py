@@ -23,6 +23,7 @@ from typing import Any, Literal
 
 import yaml
 from pydantic import BaseModel, TypeAdapter, ValidationError
+from pydantic_core import ErrorDetails
 
 from gcs.config.models import ArenaConfig, GoalsConfig, MissionConfig, TakeoffConfig, Vector3, VehicleConfig, rule_problems
 from gcs.log.path import template_problems
@@ -358,7 +359,7 @@ def _with_suggestion(text: str, value: Any, choices: list[str] | None) -> str:
 # --------------------------------------------------------------------------- pydantic errors
 
 
-def _describe(error: dict[str, Any]) -> str | None:
+def _describe(error: ErrorDetails) -> str | None:
     """One problem line for one pydantic error; ``None`` for a rule error the checks below cover."""
     loc: Loc = tuple(error["loc"])
     kind: str = error["type"]
@@ -409,7 +410,7 @@ def _describe(error: dict[str, Any]) -> str | None:
     return f"{path}: {message[:1].lower()}{message[1:]}, got {_show(value)}"
 
 
-def _rule_lines(error: dict[str, Any]) -> list[str]:
+def _rule_lines(error: ErrorDetails) -> list[str]:
     """A model's cross-field rule failure: one problem per line, each already naming its key path."""
     return str(error["msg"]).removeprefix("Value error, ").splitlines()
 

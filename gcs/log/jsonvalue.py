@@ -23,7 +23,9 @@ log = logging.getLogger(__name__)
 def finite_or_none(array: np.ndarray) -> list[Any]:
     """``array`` as nested lists of floats, with every non-finite entry ``None``."""
     values = np.asarray(array, dtype=float)
-    return np.where(np.isfinite(values), values, None).tolist()
+    entries = values.astype(object)
+    entries[~np.isfinite(values)] = None
+    return entries.tolist()
 
 
 def json_value(value: Any) -> Any:

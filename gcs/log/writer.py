@@ -44,7 +44,8 @@ _MAX_LOG_TIME_NS = 2**64 - 1
 class LoggableEvent(Protocol):
     """Anything with a time and a JSON-ready record (see :mod:`drivers.events`)."""
 
-    time_s: float
+    @property
+    def time_s(self) -> float: ...
 
     def to_record(self) -> dict[str, Any]: ...
 

@@ -127,12 +127,13 @@ class Preflight:
         positions = np.array([state.position_m for state in states], dtype=float).reshape(len(states), 3)
         columns = self._downdraft(positions)
         fence = self._fence(positions)
-        mocap_results = self._mocap(ids, positions, mocap) if mocap is not None else [None] * len(states)
+        mocap_results: Sequence[CheckResult | None] = self._mocap(ids, positions, mocap) if mocap is not None else [None] * len(states)
         rows = []
         for index, state in enumerate(states):
             row = [self._connected(state), self._battery(state, self.cells[index])]
-            if mocap_results[index] is not None:
-                row.append(mocap_results[index])
+            mocap_result = mocap_results[index]
+            if mocap_result is not None:
+                row.append(mocap_result)
             row.extend([fence[index], columns[index], self._link(state)])
             rows.append(row)
         return rows

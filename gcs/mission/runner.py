@@ -28,10 +28,12 @@ Scripting use::
 from __future__ import annotations
 
 import asyncio
+import functools
 import logging
 import time
-from collections.abc import Awaitable, Callable, Sequence
+from collections.abc import Awaitable, Callable, Coroutine, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -366,7 +368,7 @@ class Mission:
     # -- manoeuvres: one call per vehicle, supervised tick by tick -------------
 
     async def _manoeuvre(
-        self, phase: Phase, calls: dict[int, Callable[[], Awaitable[object]]], *, timeout_s: float | None = None,
+        self, phase: Phase, calls: Mapping[int, Callable[[], Coroutine[Any, Any, object]]], *, timeout_s: float | None = None,
     ) -> None:
         """Run one call per vehicle concurrently while the loop ticks (supervised, logged).
 
@@ -376,8 +378,8 @@ class Mission:
         the failures (one line per vehicle) raise :class:`PhaseFailed`.
         """
         loop = asyncio.get_running_loop()
-        tasks = {
-            index: loop.create_task(call(), name=f"{self.vehicle_ids[index]}.{phase.value}")  # type: ignore[arg-type]
+        tasks: dict[int, asyncio.Task[object]] = {
+            index: loop.create_task(call(), name=f"{self.vehicle_ids[index]}.{phase.value}")
             for index, call in calls.items()
         }
         self._manoeuvres = tasks
@@ -426,7 +428,7 @@ class Mission:
         positions_m = self.bus.arrays(self.vehicle_ids).positions_m
         for wave in self._waves(positions_m, descending=False):
             calls = {
-                int(index): (lambda driver=self.drivers[int(index)]: driver.takeoff(takeoff.height_m, takeoff.duration_s))
+                int(index): functools.partial(self.drivers[int(index)].takeoff, takeoff.height_m, takeoff.duration_s)
                 for index in wave
                 if not self._faulted[int(index)] and self._supervisor_state.latched_commands[int(index)] == Command.FLY
             }
@@ -523,7 +525,7 @@ class Mission:
                 time_s=now_s,
                 step=step,
                 phase=self.phase.value,
-                goal_index=int(observation.goal_index) if observation is not None else (self._search.goal_index if self._search else 0),
+                goal_index=int(observation.goal_index) if observation is not None else (int(self._search.goal_index) if self._search else 0),
                 vehicle_ids=self.vehicle_ids,
                 positions_m=positions_m,
                 velocities_mps=velocities_mps,
@@ -678,8 +680,9 @@ class Mission:
 
         def finished(done: asyncio.Task) -> None:
             self._commands_in_flight.pop(index, None)
-            if not done.cancelled() and done.exception() is not None:
-                self._fail_safe(index, action.__name__, done.exception())
+            error = None if done.cancelled() else done.exception()
+            if error is not None:
+                self._fail_safe(index, action.__name__, error)
 
         task.add_done_callback(finished)
 

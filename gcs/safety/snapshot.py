@@ -14,7 +14,7 @@ from gcs.safety.errors import SafetyInputError
 def frozen_array(values: object, name: str, shape: tuple[int, ...], dtype: type = float) -> np.ndarray:
     """``values`` as a read-only array of ``shape``; a clear error when the shape differs."""
     try:
-        array = np.array(values, dtype=dtype)
+        array: np.ndarray = np.array(values, dtype=dtype)
     except (TypeError, ValueError) as error:
         raise SafetyInputError(f"{name} cannot be read as {dtype.__name__} values: {error}") from error
     if array.shape != shape:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import types
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -120,6 +121,6 @@ class SupervisorState:
         """The close pairs as index arrays ``(a, b)``, ``a < b``, in key order."""
         return pairs_of_keys(self.close_pairs, self.vehicle_count)
 
-    def with_changes(self, **changes: object) -> SupervisorState:
-        """A copy with some fields replaced."""
+    def with_changes(self, **changes: Any) -> SupervisorState:
+        """A copy with some fields replaced (field types are checked by ``__post_init__``)."""
         return replace(self, **changes)

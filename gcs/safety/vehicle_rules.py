@@ -25,16 +25,31 @@ from gcs.safety.snapshot import SwarmSnapshot
 
 
 class RuleMemory(Protocol):
-    """The fields of :class:`~gcs.safety.state.SupervisorState` the per-vehicle rules read."""
+    """The fields of :class:`~gcs.safety.state.SupervisorState` the per-vehicle rules read (read-only)."""
 
-    latched_commands: np.ndarray
-    pose_stale: np.ndarray
-    pose_braked: np.ndarray
-    link_lost: np.ndarray
-    battery_low_since_s: np.ndarray
-    battery_alarm: np.ndarray
-    link_low_since_s: np.ndarray
-    link_degraded: np.ndarray
+    @property
+    def latched_commands(self) -> np.ndarray: ...
+
+    @property
+    def pose_stale(self) -> np.ndarray: ...
+
+    @property
+    def pose_braked(self) -> np.ndarray: ...
+
+    @property
+    def link_lost(self) -> np.ndarray: ...
+
+    @property
+    def battery_low_since_s(self) -> np.ndarray: ...
+
+    @property
+    def battery_alarm(self) -> np.ndarray: ...
+
+    @property
+    def link_low_since_s(self) -> np.ndarray: ...
+
+    @property
+    def link_degraded(self) -> np.ndarray: ...
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ from typing import ClassVar
 import numpy as np
 from rich.text import Text
 from textual.app import App, ComposeResult
-from textual.binding import Binding
+from textual.binding import Binding, BindingType
 from textual.containers import Horizontal
 from textual.widgets import Footer, RichLog, Static
 
@@ -132,7 +132,7 @@ class OperatorApp(App[RunSummary | None]):
     #map {{ width: 1fr; height: 1fr; min-width: 12; }}
     #log {{ height: 12; max-height: 40%; border-top: solid $accent; }}
     """
-    BINDINGS: ClassVar[list[Binding]] = [
+    BINDINGS: ClassVar[list[BindingType]] = [
         Binding("l", "land_all", "land all"),
         Binding("e", "emergency_stop", "EMERGENCY STOP (twice)"),
         Binding("q", "safe_quit", "land and quit"),
