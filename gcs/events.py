@@ -8,11 +8,12 @@ from typing import ClassVar
 import numpy as np
 
 from drivers.events import Event
+from gcs.outcome import Outcome, Phase
 
 
 @dataclass(frozen=True)
 class PhaseChanged(Event):
-    phase: str = ""
+    phase: Phase
 
     kind: ClassVar[str] = "phase"
 
@@ -50,6 +51,6 @@ class DriverFault(Event):
 
 @dataclass(frozen=True)
 class MissionEnded(Event):
-    outcome: str = ""
+    outcome: Outcome
 
     kind: ClassVar[str] = "mission_ended"

@@ -8,6 +8,7 @@ file up to its last complete chunk.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import logging
 import math
@@ -58,11 +59,8 @@ def _software_version() -> str:
 
 
 def _best_compression() -> CompressionType:
-    try:
-        import zstandard  # noqa: F401
-    except ImportError:
-        return CompressionType.NONE
-    return CompressionType.ZSTD
+    """zstd when the optional ``zstandard`` package is installed, else none."""
+    return CompressionType.ZSTD if importlib.util.find_spec("zstandard") is not None else CompressionType.NONE
 
 
 def _strict_json_bytes(value: Any) -> bytes:

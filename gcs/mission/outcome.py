@@ -1,29 +1,5 @@
-"""How a mission ended: one name per ending, shared by the runner, the summary, the CLI and the UI."""
+"""The mission's :class:`Outcome` and :class:`Phase` (defined in :mod:`gcs.outcome`, below the events)."""
 
-from __future__ import annotations
+from gcs.outcome import Outcome, Phase
 
-import enum
-
-
-class Outcome(str, enum.Enum):
-    """The ending of a mission. Only ``SUCCESS`` exits 0."""
-
-    SUCCESS = "success"  # every goal found
-    TIMEOUT = "timeout"  # loop.max_steps reached first
-    ABORTED = "aborted"  # the operator (or a signal) asked to land
-    FAILED = "failed"  # a driver, the mocap or the swarm failed
-    LINK_LOST = "link_lost"  # no vehicle could be reached any more
-    PREFLIGHT_FAILED = "preflight_failed"  # a preflight check failed: nothing armed
-
-
-class Phase(str, enum.Enum):
-    """The phases of a mission, in order."""
-
-    IDLE = "idle"
-    CONNECT = "connect"
-    PREFLIGHT = "preflight"
-    ARM = "arm"
-    TAKEOFF = "takeoff"
-    SEARCH = "search"
-    LAND = "land"
-    DONE = "done"
+__all__ = ["Outcome", "Phase"]

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 from drivers.events import Event
 from gcs.safety.events import SafetyIntervention
+from gcs.safety.rules import Rule
 
 
 @dataclass(frozen=True)
@@ -29,12 +30,12 @@ class MissionProgress:
     global_best_fitness: float
     min_separation_m: float  # closest approach of any two vehicles so far
     tick_duration_s: float
-    interventions: Mapping[str, int] = field(default_factory=dict)  # this tick, per rule
+    interventions: Mapping[Rule, int] = field(default_factory=dict)  # this tick, per rule
 
 
 ProgressListener = Callable[[MissionProgress], None]
 
 
-def interventions_by_rule(events: Iterable[Event]) -> dict[str, int]:
+def interventions_by_rule(events: Iterable[Event]) -> dict[Rule, int]:
     """How many setpoints each supervisor rule changed among ``events``."""
     return dict(Counter(event.rule for event in events if isinstance(event, SafetyIntervention)))

@@ -271,7 +271,7 @@ class Mission:
     def _enter(self, phase: Phase) -> None:
         self.phase = phase
         self._phase_ticks = 0
-        self.bus.publish_event(PhaseChanged(self.clock.now_s(), None, f"phase {phase.value}", phase.value))
+        self.bus.publish_event(PhaseChanged(self.clock.now_s(), None, f"phase {phase.value}", phase))
         log.info("phase %s", phase.value)
 
     def _check_abort(self) -> None:
@@ -312,7 +312,7 @@ class Mission:
         finally:
             await self._wind_down()
             self._enter(Phase.DONE)
-            self.bus.publish_event(MissionEnded(self.clock.now_s(), None, f"mission {outcome.value}", outcome.value))
+            self.bus.publish_event(MissionEnded(self.clock.now_s(), None, f"mission {outcome.value}", outcome))
             summary = self._summary(outcome)
             if writer:
                 writer.write_summary(summary.to_record(), self.clock.now_s())
@@ -844,7 +844,7 @@ class Mission:
             mission=self.config.name,
             algorithm=self.config.algorithm.name.value,
             vehicles=len(self.vehicle_ids),
-            outcome=outcome.value,
+            outcome=outcome,
             steps=int(steps),
             mission_time_s=float(self.clock.now_s()),
             goals_total=len(self.config.goals.positions_m),

@@ -7,6 +7,8 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from gcs.mission.timing import TickStats
+from gcs.outcome import Outcome
+from gcs.safety.rules import Rule
 
 
 @dataclass(frozen=True)
@@ -21,14 +23,14 @@ class RunSummary:
     mission: str
     algorithm: str
     vehicles: int
-    outcome: str  # an Outcome value: success, timeout, aborted, failed, link_lost, preflight_failed
+    outcome: Outcome
     steps: int
     mission_time_s: float
     goals_total: int
     steps_to_goal: list[int]
     crashes: int | None
     min_separation_m: float
-    interventions_by_rule: dict[str, int]
+    interventions_by_rule: dict[Rule, int]
     events_by_kind: dict[str, int]
     tick: TickStats
     log_path: str | None = None
@@ -43,6 +45,8 @@ class RunSummary:
 
     def to_record(self) -> dict[str, Any]:
         record = asdict(self)
+        record["outcome"] = self.outcome.value
+        record["interventions_by_rule"] = {rule.value: count for rule, count in self.interventions_by_rule.items()}
         record["goals_found"] = self.goals_found
         return record
 
@@ -53,7 +57,7 @@ class RunSummary:
         crashes = "n/a (no ground truth)" if self.crashes is None else str(self.crashes)
         lines = [
             f"mission      {self.mission} ({self.algorithm}, {self.vehicles} vehicles)",
-            f"outcome      {self.outcome} after {self.steps} steps, {self.mission_time_s:.1f} s of mission time",
+            f"outcome      {self.outcome.value} after {self.steps} steps, {self.mission_time_s:.1f} s of mission time",
             f"goals found  {self.goals_found}/{self.goals_total}: {goals}",
             f"crashes      {crashes}",
             f"min sep.     {self.min_separation_m:.3f} m" if math.isfinite(self.min_separation_m) else "min sep.     n/a (never two vehicles in the air)",

@@ -31,13 +31,15 @@ from gcs.safety.events import (
 )
 from gcs.safety.geofence import Geofence
 from gcs.safety.guard import SeparationGuard
+from gcs.safety.rules import RULES, SHAPING_RULES, Rule
 from gcs.safety.snapshot import SwarmSnapshot
-from gcs.safety.state import RULES, SupervisorState
+from gcs.safety.state import SupervisorState
 from gcs.safety.supervisor import Decision, Supervisor
 from gcs.safety.waves import conflict_distance_m, landing_waves, plan_waves, takeoff_waves
 
 __all__ = [
     "RULES",
+    "SHAPING_RULES",
     "BatteryAlarm",
     "BatteryCritical",
     "BatteryLow",
@@ -56,6 +58,7 @@ __all__ = [
     "OperatorMode",
     "PoseRecovered",
     "PoseStale",
+    "Rule",
     "SafetyError",
     "SafetyInputError",
     "SafetyIntervention",

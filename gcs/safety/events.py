@@ -14,6 +14,7 @@ import numpy as np
 
 from drivers.events import Event
 from gcs.config.models import BreachAction, LinkAction
+from gcs.safety.rules import Rule
 
 Vector3 = tuple[float, float, float]
 
@@ -28,7 +29,7 @@ def as_vector3(values: np.ndarray) -> Vector3:
 class SafetyIntervention(Event):
     """A rule changed a vehicle's setpoint this tick (one event per vehicle, rule and tick)."""
 
-    rule: str
+    rule: Rule
     setpoint_before: Vector3
     setpoint_after: Vector3
 

@@ -12,16 +12,7 @@ import numpy as np
 from gcs.safety.battery import BatteryAlarm
 from gcs.safety.commands import Command, OperatorMode
 from gcs.safety.pairs import pairs_of_keys
-
-RULES = (
-    "speed_limit",
-    "accel_limit",
-    "separation_guard",
-    "geofence",
-    "downdraft",
-)
-"""The rules that can change a setpoint, in the order they run (a supervisor
-built with ``separation_guard=False`` runs all but ``separation_guard``)."""
+from gcs.safety.rules import RULES, Rule
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:
@@ -63,7 +54,7 @@ class SupervisorState:
     link_lost: np.ndarray
     last_pose_time_s: np.ndarray
     last_positions_m: np.ndarray
-    intervention_counts: Mapping[str, int]
+    intervention_counts: Mapping[Rule, int]
     operator_mode: OperatorMode
     malformed: np.ndarray
     dropped_inputs: int = 0
@@ -93,7 +84,7 @@ class SupervisorState:
         object.__setattr__(self, "operator_mode", OperatorMode(self.operator_mode))
 
     @classmethod
-    def initial(cls, vehicle_count: int, rules: Sequence[str] = RULES) -> SupervisorState:
+    def initial(cls, vehicle_count: int, rules: Sequence[Rule] = RULES) -> SupervisorState:
         """The state before the first tick: nothing latched, nothing seen, no intervention of ``rules`` counted."""
         count = int(vehicle_count)
         if count < 0:

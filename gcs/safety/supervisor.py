@@ -106,9 +106,10 @@ from gcs.safety.guard import SeparationGuard
 from gcs.safety.inputs import clean_inputs
 from gcs.safety.limits import limit_acceleration, limit_speed
 from gcs.safety.pairs import Pairs, pairs_within
+from gcs.safety.rules import RULES, Rule
 from gcs.safety.separation import SeparationMonitor
 from gcs.safety.snapshot import SwarmSnapshot, frozen_array
-from gcs.safety.state import RULES, SupervisorState
+from gcs.safety.state import SupervisorState
 from gcs.safety.vehicle_rules import VehicleRules
 
 log = logging.getLogger(__name__)
@@ -129,11 +130,11 @@ a small multirotor's velocity loop); the guard's default response time ``T`` is
 one supervisor period (the setpoint acts only after the next tick) plus this."""
 
 _RULE_REASONS = {
-    "speed_limit": "speed clipped to max_speed_mps",
-    "accel_limit": "change clipped to max_accel_mps2",
-    "separation_guard": "closing speed limited to what the pair can still brake",
-    "geofence": "setpoint kept inside the geofence",
-    "downdraft": "setpoint kept out of the downdraft columns",
+    Rule.SPEED_LIMIT: "speed clipped to max_speed_mps",
+    Rule.ACCEL_LIMIT: "change clipped to max_accel_mps2",
+    Rule.SEPARATION_GUARD: "closing speed limited to what the pair can still brake",
+    Rule.GEOFENCE: "setpoint kept inside the geofence",
+    Rule.DOWNDRAFT: "setpoint kept out of the downdraft columns",
 }
 
 
@@ -230,7 +231,7 @@ class Supervisor:
                 settings.response_s if guard_response_s is None else guard_response_s,
                 int(guard_rounds),
             )
-        self.rules: tuple[str, ...] = tuple(rule for rule in RULES if rule != "separation_guard" or self.guard is not None)
+        self.rules: tuple[Rule, ...] = tuple(rule for rule in RULES if rule is not Rule.SEPARATION_GUARD or self.guard is not None)
         self.vehicle_rules = VehicleRules(safety)
         if safety.pose_brake_s < self.period_s:
             log.warning(
@@ -393,7 +394,7 @@ class Supervisor:
 
     @staticmethod
     def _intervention_events(
-        rule: str, changed: np.ndarray, before: np.ndarray, after: np.ndarray, ids: tuple[str, ...], time_s: float,
+        rule: Rule, changed: np.ndarray, before: np.ndarray, after: np.ndarray, ids: tuple[str, ...], time_s: float,
     ) -> list[Event]:
         indices = np.flatnonzero(changed)
         befores, afters = before[indices].tolist(), after[indices].tolist()

@@ -30,6 +30,7 @@ from textual.widgets import Footer, RichLog, Static
 
 from gcs.mission import Mission, RunSummary
 from gcs.mission.confirm import ConfirmWindow, Press
+from gcs.outcome import Outcome
 from gcs.tui.arena_map import render_arena
 from gcs.tui.health import HealthThresholds
 from gcs.tui.logging_capture import capture_logging
@@ -60,10 +61,10 @@ def status_text(mission: Mission, view: OperatorView, now_s: float, notice: str)
     text.append(f" {mission.config.algorithm.name.value}  ")
     if view.outcome is not None:
         text.append("mission ")
-        text.append(view.outcome.upper(), style="bold green" if view.outcome == "success" else "bold yellow")
+        text.append(view.outcome.value.upper(), style="bold green" if view.outcome is Outcome.SUCCESS else "bold yellow")
     else:
         text.append("phase ")
-        text.append(view.phase.upper(), style="bold")
+        text.append(view.phase.value.upper(), style="bold")
     goals_total = len(mission.config.goals.positions_m)
     text.append(f"  goals {view.goals_found}/{goals_total}", style="bold green" if view.goals_found == goals_total else "")
     if progress is not None:
@@ -300,7 +301,7 @@ class OperatorApp(App[RunSummary | None]):
             self.view.note(now_s, Level.ERROR, f"mission stopped: {error!r}" if error else "mission cancelled")
         else:
             for line in summary.format().splitlines():
-                self.view.note(now_s, Level.GOOD if summary.outcome == "success" else Level.WARNING, line)
+                self.view.note(now_s, Level.GOOD if summary.outcome is Outcome.SUCCESS else Level.WARNING, line)
         self._notice = "mission over: q to close" if not self._quitting else ""
         self.refresh_view(everything=True)
         if self._quitting:

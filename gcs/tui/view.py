@@ -36,6 +36,7 @@ from drivers.events import (
 from drivers.state import LinkCounter, LinkState, VehicleState
 from gcs.events import Collision, DriverFault, GoalFound, MissionEnded, PhaseChanged
 from gcs.mission.progress import MissionProgress
+from gcs.outcome import Outcome, Phase
 from gcs.safety.events import (
     GeofenceBreach,
     LinkLostEvent,
@@ -45,9 +46,8 @@ from gcs.safety.events import (
     SafetyIntervention,
     SeparationWarning,
 )
+from gcs.safety.rules import SHAPING_RULES, Rule
 
-SHAPING_RULES = frozenset({"speed_limit", "accel_limit"})
-"""Rules that only smooth the algorithm's request: counted, not logged."""
 NAMED_VEHICLES_PER_LINE = 4
 LINES_PER_KIND = 5
 """Lines one event kind may write per tick (or per phase before the search); the rest are
@@ -101,7 +101,7 @@ def level_of(event: Event) -> Level:
     if isinstance(event, GoalFound):
         return Level.GOOD
     if isinstance(event, MissionEnded):
-        return Level.GOOD if event.outcome == "success" else Level.WARNING
+        return Level.GOOD if event.outcome is Outcome.SUCCESS else Level.WARNING
     if isinstance(event, LinkChanged):
         return Level.ERROR if event.new is LinkState.LOST else Level.INFO
     if isinstance(event, CommandEvent):
@@ -133,17 +133,17 @@ class OperatorView:
         self.vehicle_ids: tuple[str, ...] = tuple(vehicle_ids)
         self.states: dict[str, VehicleState] = {}
         self.state_versions: dict[str, int] = dict.fromkeys(self.vehicle_ids, 0)
-        self.phase = "idle"
-        self.outcome: str | None = None
+        self.phase = Phase.IDLE
+        self.outcome: Outcome | None = None
         self.progress: MissionProgress | None = None
         self.goals_found = 0
         self.event_counts: collections.Counter[str] = collections.Counter()
-        self.interventions: collections.Counter[str] = collections.Counter()
+        self.interventions: collections.Counter[Rule] = collections.Counter()
         self.link_totals: dict[LinkCounter, int] = dict.fromkeys(LinkCounter, 0)
         self.lines: collections.deque[LogLine] = collections.deque(maxlen=log_lines)
         self.version = 0
         self._line_count = 0
-        self._tick_interventions: dict[str, list[str]] = {}
+        self._tick_interventions: dict[Rule, list[str]] = {}
         self._lines_this_tick: collections.Counter[str] = collections.Counter()
         self._folded: collections.Counter[str] = collections.Counter()
         self._unsubscribe: list[Callable[[], None]] = []
@@ -220,7 +220,7 @@ class OperatorView:
     def _end_of_tick(self, time_s: float) -> None:
         """The folded lines of the tick (or phase) that has ended."""
         for rule, vehicles in self._tick_interventions.items():
-            self._write(time_s, Level.WARNING if rule == "geofence" else Level.INFO, None, f"{rule}: {folded_vehicles(vehicles)}")
+            self._write(time_s, Level.WARNING if rule is Rule.GEOFENCE else Level.INFO, None, f"{rule}: {folded_vehicles(vehicles)}")
         self._tick_interventions.clear()
         for kind, count in self._folded.items():
             self._write(time_s, Level.INFO, None, f"{kind}: {count} more")

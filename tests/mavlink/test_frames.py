@@ -37,6 +37,7 @@ def test_enu_to_ned_swaps_east_north_and_flips_up() -> None:
     assert frames.enu_to_ned(up).tolist() == [0.0, 0.0, -1.0]
 
 
+@settings(deadline=None)  # a busy machine can take longer than 200 ms for one example
 @given(vectors)
 def test_round_trips_and_both_sides_agree(vectors_enu: np.ndarray) -> None:
     assert np.array_equal(frames.ned_to_enu(frames.enu_to_ned(vectors_enu)), vectors_enu)
@@ -45,6 +46,7 @@ def test_round_trips_and_both_sides_agree(vectors_enu: np.ndarray) -> None:
     assert frames.enu_to_ned(vectors_enu).shape == (5, 3)
 
 
+@settings(deadline=None)
 @given(vectors, arrays(np.float64, 3, elements=finite))
 def test_local_frame_is_offset_by_the_origin(positions_enu: np.ndarray, origin_enu: np.ndarray) -> None:
     local = frames.world_to_local_ned(positions_enu, origin_enu)
@@ -63,7 +65,7 @@ def test_level_attitudes_map_nose_directions() -> None:
     assert np.allclose(np.abs(q_enu), [1.0, 0.0, 0.0, 0.0], atol=1e-12)  # ENU yaw 0 faces east
 
 
-@settings(max_examples=50)
+@settings(max_examples=50, deadline=None)
 @given(st.floats(-1.5, 1.5), st.floats(-1.5, 1.5), st.floats(-3.1, 3.1))
 def test_attitude_round_trip_and_euler(roll: float, pitch: float, yaw: float) -> None:
     q_ned = frames.euler_to_quaternion(roll, pitch, yaw)

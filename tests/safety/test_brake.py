@@ -11,6 +11,7 @@ from pydantic import ValidationError
 from gcs.config.loader import MissionFileError, parse_mission
 from gcs.config.models import SafetyConfig
 from gcs.safety import Command
+from gcs.safety.rules import Rule
 
 from .builders import events_of, make_supervisor, snapshot
 
@@ -58,7 +59,7 @@ def test_a_braked_vehicle_is_an_obstacle_at_its_last_position_like_a_held_one():
     held = supervisor.filter(snapshot(positions, time_s=0.1, pose_age_s=[0.6, 0.0]), desired, state)
     assert braked.commands.tolist() == [Command.FLY, Command.FLY] and held.commands.tolist() == [Command.HOLD, Command.FLY]
     np.testing.assert_array_equal(braked.setpoints_mps, held.setpoints_mps)
-    guarded = braked.state.intervention_counts["separation_guard"] - state.intervention_counts["separation_guard"]
+    guarded = braked.state.intervention_counts[Rule.SEPARATION_GUARD] - state.intervention_counts[Rule.SEPARATION_GUARD]
     assert guarded == 1 and braked.setpoints_mps[1, 0] > -0.4  # the other one is slowed down for it (the accel limit alone would allow about -0.7)
 
 

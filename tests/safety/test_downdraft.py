@@ -10,6 +10,7 @@ from gcs.safety.downdraft import (
     outward_directions,
     violating_pairs,
 )
+from gcs.safety.rules import Rule
 
 from .builders import PERIOD_S, events_of, exact_violations, make_supervisor, snapshot
 
@@ -59,8 +60,8 @@ def test_flying_over_a_lower_vehicle_is_stopped_at_the_column_edge():
     # the lower one stays put, so the upper one may close the whole gap of 0.1 m, and no more
     assert after[0, 0] == pytest.approx(1.1, abs=1e-6)
     rules = {event.rule for event in events_of(decision, "safety_intervention")}
-    assert "downdraft" in rules
-    assert decision.state.intervention_counts["downdraft"] >= 1
+    assert Rule.DOWNDRAFT in rules
+    assert decision.state.intervention_counts[Rule.DOWNDRAFT] >= 1
 
 
 def test_descending_onto_a_column_is_stopped_at_the_column_top():

@@ -3,6 +3,7 @@ import pytest
 
 from gcs.config.models import ArenaConfig, BreachAction
 from gcs.safety import Command, Geofence, SafetySetupError
+from gcs.safety.rules import Rule
 
 from .builders import ARENA, events_of, make_safety, make_supervisor, snapshot
 
@@ -32,7 +33,7 @@ def test_setpoint_toward_a_wall_is_clipped_per_axis_to_stop_at_the_wall():
     decision = supervisor.filter(snapshot([[3.75, 2.0, 1.0]]), np.array([[0.8, 0.5, 0.0]]), state)
     np.testing.assert_allclose(decision.setpoints_mps, [[0.5, 0.5, 0.0]])
     (event,) = events_of(decision, "safety_intervention")
-    assert event.rule == "geofence"
+    assert event.rule == Rule.GEOFENCE
     assert decision.commands.tolist() == [Command.FLY]
 
 

@@ -6,6 +6,7 @@ import pytest
 from gcs.config.models import ArenaConfig, BreachAction
 from gcs.safety import Command, SafetySetupError, Supervisor, pairs
 from gcs.safety.guard import SeparationGuard, closing_speeds_mps, pair_units
+from gcs.safety.rules import Rule
 from gcs.safety.supervisor import GUARD_VEHICLE_RESPONSE_S
 
 from .builders import (
@@ -107,11 +108,11 @@ def test_a_head_on_pair_is_slowed_to_the_envelope_half_each():
     limit = np.sqrt(2.0 * BRAKE_MPS2 * (1.2 - GUARD_DISTANCE_M - 2.0 * RESPONSE_S))  # the measured closing decides
     np.testing.assert_allclose(decision.setpoints_mps, east(limit / 2.0, -limit / 2.0), atol=1e-9)
     assert closing_of(decision.setpoints_mps, on_a_line(*xs), 0, 1) <= limit + 1e-9
-    guard_events = [event for event in events_of(decision, "safety_intervention") if event.rule == "separation_guard"]
+    guard_events = [event for event in events_of(decision, "safety_intervention") if event.rule == Rule.SEPARATION_GUARD]
     assert [event.vehicle_id for event in guard_events] == ["v0", "v1"]
     assert guard_events[0].setpoint_before == (1.0, 0.0, 0.0)
     assert guard_events[0].setpoint_after == pytest.approx((limit / 2.0, 0.0, 0.0))
-    assert decision.state.intervention_counts["separation_guard"] == 2
+    assert decision.state.intervention_counts[Rule.SEPARATION_GUARD] == 2
 
 
 def test_a_pair_starting_from_rest_gets_the_commanded_envelope():
@@ -126,8 +127,8 @@ def test_a_pair_starting_from_rest_gets_the_commanded_envelope():
 def test_a_receding_pair_is_untouched():
     decision = flying((1.9, 2.1), east(-1.0, 1.0))
     np.testing.assert_array_equal(decision.setpoints_mps, east(-1.0, 1.0))
-    assert not [event for event in decision.events if getattr(event, "rule", None) == "separation_guard"]
-    assert decision.state.intervention_counts["separation_guard"] == 0
+    assert not [event for event in decision.events if getattr(event, "rule", None) == Rule.SEPARATION_GUARD]
+    assert decision.state.intervention_counts[Rule.SEPARATION_GUARD] == 0
 
 
 def test_a_pair_inside_the_guard_distance_is_pushed_apart():
@@ -221,15 +222,15 @@ def test_vehicles_at_different_heights_are_guarded_in_three_dimensions():
 
 def test_separation_guard_false_switches_the_rule_off():
     supervisor = make_supervisor(downdraft={"enabled": False}, separation_guard=False)
-    assert supervisor.guard is None and "separation_guard" not in supervisor.rules
+    assert supervisor.guard is None and Rule.SEPARATION_GUARD not in supervisor.rules
     decision = flying((1.6, 2.4), east(1.0, -1.0), supervisor=supervisor)
     np.testing.assert_array_equal(decision.setpoints_mps, east(1.0, -1.0))
-    assert "separation_guard" not in decision.state.intervention_counts
+    assert Rule.SEPARATION_GUARD not in decision.state.intervention_counts
 
 
 def test_the_guard_runs_between_the_acceleration_limit_and_the_geofence():
     supervisor = make_supervisor()
-    assert supervisor.rules == ("speed_limit", "accel_limit", "separation_guard", "geofence", "downdraft")
+    assert supervisor.rules == (Rule.SPEED_LIMIT, Rule.ACCEL_LIMIT, Rule.SEPARATION_GUARD, Rule.GEOFENCE, Rule.DOWNDRAFT)
 
 
 def test_defaults_follow_the_settings():
@@ -255,7 +256,7 @@ def test_grounded_pairs_are_left_alone():
     shot = snapshot(on_a_line(1.9, 2.0), airborne=[False, False])
     decision = supervisor.filter(shot, east(1.0, -1.0), supervisor.initial_state(2))
     np.testing.assert_array_equal(decision.setpoints_mps, 0.0)
-    assert decision.state.intervention_counts["separation_guard"] == 0
+    assert decision.state.intervention_counts[Rule.SEPARATION_GUARD] == 0
 
 
 # -------------------------------------------------------------------- pairs
@@ -320,4 +321,4 @@ def test_the_guard_does_not_depend_on_which_pair_search_ran(monkeypatch):
     neighbour, everything = decisions
     np.testing.assert_array_equal(neighbour.setpoints_mps, everything.setpoints_mps)
     assert neighbour.events == everything.events
-    assert neighbour.state.intervention_counts["separation_guard"] > 10
+    assert neighbour.state.intervention_counts[Rule.SEPARATION_GUARD] > 10

@@ -16,6 +16,7 @@ import pytest
 
 from gcs.config.models import ArenaConfig, SafetyConfig
 from gcs.safety import Supervisor, SwarmSnapshot
+from gcs.safety.rules import Rule
 from gcs.swarm.params import SIMULATION_PRESET
 from sim.collisions import neighbour_pairs
 from sim.vehicle_model import MultirotorParams, step_velocity_first_order
@@ -107,7 +108,7 @@ def test_with_the_guard_no_head_on_swarm_reaches_contact(flight):
     closest, counts = closest_per_group(head_on, separation_guard=True)
     assert np.all(np.isfinite(closest)), "every group came within 1 m"
     assert closest.min() > CONTACT_M, f"closest approach {closest.min():.3f} m, contact below {CONTACT_M} m"
-    assert counts["separation_guard"] > 0
+    assert counts[Rule.SEPARATION_GUARD] > 0
 
 
 def test_without_the_guard_the_same_swarms_reach_contact(flight):

@@ -10,6 +10,7 @@ from gcs.safety import (
     Supervisor,
     SwarmSnapshot,
 )
+from gcs.safety.rules import Rule
 
 from .builders import ARENA, events_of, make_safety, make_supervisor, snapshot
 
@@ -88,7 +89,7 @@ def test_state_and_decision_arrays_are_read_only():
         with pytest.raises(ValueError):
             array[0] = 1
     with pytest.raises(TypeError):
-        decision.state.intervention_counts["speed_limit"] = 5
+        decision.state.intervention_counts[Rule.SPEED_LIMIT] = 5
 
 
 def test_empty_swarm_is_fine():

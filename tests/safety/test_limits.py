@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from gcs.safety.limits import clip_norm, limit_acceleration, limit_speed
+from gcs.safety.rules import Rule
 
 from .builders import events_of, make_supervisor, snapshot
 
@@ -30,10 +31,10 @@ def test_supervisor_applies_speed_then_accel_and_reports_both():
     decision = supervisor.filter(snapshot([[2.0, 2.0, 1.0]]), np.array([[3.0, 0.0, 0.0]]), state)
     np.testing.assert_allclose(decision.setpoints_mps, [[0.4, 0.0, 0.0]])
     speed, accel = events_of(decision, "safety_intervention")
-    assert (speed.rule, speed.setpoint_before, speed.setpoint_after) == ("speed_limit", (3.0, 0.0, 0.0), (1.0, 0.0, 0.0))
-    assert (accel.rule, accel.setpoint_after) == ("accel_limit", pytest.approx((0.4, 0.0, 0.0)))
-    assert decision.state.intervention_counts["speed_limit"] == 1
-    assert decision.state.intervention_counts["accel_limit"] == 1
+    assert (speed.rule, speed.setpoint_before, speed.setpoint_after) == (Rule.SPEED_LIMIT, (3.0, 0.0, 0.0), (1.0, 0.0, 0.0))
+    assert (accel.rule, accel.setpoint_after) == (Rule.ACCEL_LIMIT, pytest.approx((0.4, 0.0, 0.0)))
+    assert decision.state.intervention_counts[Rule.SPEED_LIMIT] == 1
+    assert decision.state.intervention_counts[Rule.ACCEL_LIMIT] == 1
 
 
 def test_accel_limit_ramps_up_over_ticks_from_the_stored_setpoint():
@@ -45,7 +46,7 @@ def test_accel_limit_ramps_up_over_ticks_from_the_stored_setpoint():
         state = decision.state
         speeds.append(decision.setpoints_mps[0, 0])
     np.testing.assert_allclose(speeds, [0.4, 0.8, 1.0, 1.0])
-    assert state.intervention_counts["accel_limit"] == 2
+    assert state.intervention_counts[Rule.ACCEL_LIMIT] == 2
 
 
 def test_no_intervention_event_when_nothing_changes():

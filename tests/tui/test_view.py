@@ -7,21 +7,23 @@ from typing import ClassVar
 
 import numpy as np
 
-from drivers.events import Event, FailsafeTriggered, LinkChanged, Severity, VehicleMessage
+from drivers.events import CommandEvent, Event, FailsafeTriggered, LinkChanged, Severity, VehicleMessage
 from drivers.state import FlightState, LinkCounter, LinkState, VehicleState
 from gcs.events import Collision, GoalFound, MissionEnded, PhaseChanged
 from gcs.mission.progress import MissionProgress, interventions_by_rule
+from gcs.outcome import Outcome, Phase
 from gcs.safety.events import SafetyIntervention
-from gcs.tui.view import Level, OperatorView, folded_vehicles, level_of
+from gcs.safety.rules import Rule
+from gcs.tui.view import LINES_PER_KIND, Level, OperatorView, folded_vehicles, level_of
 
 ZERO = (0.0, 0.0, 0.0)
 
 
-def intervention(vehicle_id: str, rule: str, time_s: float = 1.0) -> SafetyIntervention:
+def intervention(vehicle_id: str, rule: Rule, time_s: float = 1.0) -> SafetyIntervention:
     return SafetyIntervention(time_s, vehicle_id, f"{rule} changed it", rule=rule, setpoint_before=ZERO, setpoint_after=ZERO)
 
 
-def progress(step: int, interventions: dict[str, int] | None = None, time_s: float = 1.0) -> MissionProgress:
+def progress(step: int, interventions: dict[Rule, int] | None = None, time_s: float = 1.0) -> MissionProgress:
     return MissionProgress(time_s, step, 100, 0, 2, -1.5, 0.4, 0.002, interventions or {})
 
 
@@ -38,10 +40,10 @@ def test_states_are_kept_per_vehicle_with_a_version_each():
 def test_setpoint_shaping_is_counted_but_not_logged():
     view = OperatorView(["a", "b"])
     for vehicle_id in ("a", "b"):
-        view.on_event(intervention(vehicle_id, "accel_limit"))
-        view.on_event(intervention(vehicle_id, "speed_limit"))
-    view.on_progress(progress(1, {"accel_limit": 2, "speed_limit": 2}))
-    assert view.interventions == {"accel_limit": 2, "speed_limit": 2}
+        view.on_event(intervention(vehicle_id, Rule.ACCEL_LIMIT))
+        view.on_event(intervention(vehicle_id, Rule.SPEED_LIMIT))
+    view.on_progress(progress(1, {Rule.ACCEL_LIMIT: 2, Rule.SPEED_LIMIT: 2}))
+    assert view.interventions == {Rule.ACCEL_LIMIT: 2, Rule.SPEED_LIMIT: 2}
     assert list(view.lines) == []
 
 
@@ -49,8 +51,8 @@ def test_protective_rules_make_one_line_per_rule_and_tick_naming_the_first_vehic
     ids = [f"v{index}" for index in range(7)]
     view = OperatorView(ids)
     for vehicle_id in ids:
-        view.on_event(intervention(vehicle_id, "separation_guard"))
-    view.on_event(intervention("v3", "geofence"))
+        view.on_event(intervention(vehicle_id, Rule.SEPARATION_GUARD))
+    view.on_event(intervention("v3", Rule.GEOFENCE))
     view.on_progress(progress(1))
     texts = [(line.level, line.text) for line in view.lines]
     assert texts == [(Level.INFO, "separation_guard: v0, v1, v2, v3 +3"), (Level.WARNING, "geofence: v3")]
@@ -60,11 +62,11 @@ def test_protective_rules_make_one_line_per_rule_and_tick_naming_the_first_vehic
 
 def test_phase_goals_and_outcome_follow_the_events():
     view = OperatorView(["a"])
-    view.on_event(PhaseChanged(0.0, None, "phase search", "search"))
+    view.on_event(PhaseChanged(0.0, None, "phase search", Phase.SEARCH))
     view.on_event(GoalFound(3.0, "a", "a found goal 1 at step 30", 0, 30))
-    assert (view.phase, view.goals_found, view.outcome) == ("search", 1, None)
-    view.on_event(MissionEnded(9.0, None, "mission success", "success"))
-    assert view.outcome == "success"
+    assert (view.phase, view.goals_found, view.outcome) == (Phase.SEARCH, 1, None)
+    view.on_event(MissionEnded(9.0, None, "mission success", Outcome.SUCCESS))
+    assert view.outcome is Outcome.SUCCESS
     assert [line.level for line in view.lines] == [Level.INFO, Level.GOOD, Level.GOOD]
 
 
@@ -75,7 +77,7 @@ def test_levels_say_what_needs_the_operator():
     assert level_of(FailsafeTriggered(1.0, "a", "held")) is Level.WARNING
     assert level_of(VehicleMessage(1.0, "a", "Battery critical", severity=Severity.CRITICAL)) is Level.ERROR
     assert level_of(VehicleMessage(1.0, "a", "Takeoff detected", severity=Severity.INFO)) is Level.INFO
-    assert level_of(MissionEnded(9.0, None, "mission timeout", "timeout")) is Level.WARNING
+    assert level_of(MissionEnded(9.0, None, "mission timeout", Outcome.TIMEOUT)) is Level.WARNING
 
 
 def test_new_lines_are_read_after_a_line_number_even_past_the_kept_window():
@@ -93,20 +95,17 @@ def test_folded_vehicles_names_each_once():
 
 
 def test_interventions_by_rule_counts_only_interventions():
-    events = [intervention("a", "downdraft"), intervention("b", "downdraft"), Collision(1.0, "a", "x", "b", 0.1)]
-    assert interventions_by_rule(events) == {"downdraft": 2}
+    events = [intervention("a", Rule.DOWNDRAFT), intervention("b", Rule.DOWNDRAFT), Collision(1.0, "a", "x", "b", 0.1)]
+    assert interventions_by_rule(events) == {Rule.DOWNDRAFT: 2}
 
 
 def test_a_flood_of_one_kind_is_folded_after_a_few_lines_per_tick():
-    from drivers.events import CommandEvent
-    from gcs.tui.view import LINES_PER_KIND
-
     ids = [f"v{index}" for index in range(40)]
     view = OperatorView(ids)
     for vehicle_id in ids:
         view.on_event(CommandEvent(1.0, vehicle_id, "armed", command="arm", outcome="ok"))
     assert len(view.lines) == LINES_PER_KIND
-    view.on_event(PhaseChanged(2.0, None, "phase takeoff", "takeoff"))
+    view.on_event(PhaseChanged(2.0, None, "phase takeoff", Phase.TAKEOFF))
     texts = [line.text for line in view.lines]
     assert texts[LINES_PER_KIND:] == [f"command: {40 - LINES_PER_KIND} more", "phase takeoff"]
     view.on_event(CommandEvent(3.0, "v0", "reached", command="takeoff", outcome="reached"))

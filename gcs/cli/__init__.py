@@ -1,0 +1,41 @@
+"""The ``flysafe`` command line: one module per command group, gathered here.
+
+``flysafe`` is :func:`main`; ``python -m gcs.cli`` runs it too. The ``sim``
+and ``mocap`` groups live in :mod:`gcs.cli_sim` (with
+:mod:`gcs.cli_sim_crazyflie`) and :mod:`gcs.cli_mocap`.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+
+from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK, configure_logging
+from gcs.cli.experiment import add_experiment_commands
+from gcs.cli.log import add_log_command
+from gcs.cli.mission import add_mission_commands
+from gcs.cli.validate import add_validate_command
+from gcs.cli_mocap import add_mocap_commands
+from gcs.cli_sim import add_sim_commands
+
+__all__ = ["EXIT_BAD_INPUT", "EXIT_MISSION_UNSUCCESSFUL", "EXIT_OK", "build_parser", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Every ``flysafe`` sub-command, in the order ``--help`` lists them."""
+    parser = argparse.ArgumentParser(prog="flysafe", description="Ground-control station for aerial swarms (FFPSO).")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging (-v info, -vv debug)")
+    commands = parser.add_subparsers(dest="command", required=True)
+    add_mission_commands(commands)
+    add_validate_command(commands)
+    add_log_command(commands)
+    add_experiment_commands(commands)
+    add_mocap_commands(commands)
+    add_sim_commands(commands)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    configure_logging(args.verbose)
+    return int(args.func(args))
