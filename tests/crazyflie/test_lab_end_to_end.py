@@ -22,6 +22,7 @@ from drivers.preflight import CheckName
 from drivers.state import FlightState
 from gcs.config.loader import load_mission
 from gcs.mission import Mission, Phase
+from gcs.outcome import Outcome
 from sim.ports import free_port_range
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -99,7 +100,7 @@ async def test_the_lab_file_flies_sitl_crazyflies_on_forwarded_mocap_poses(toc_c
     assert mission.preflight_report is not None, summary.format()
     assert mission.preflight_report.passed, mission.preflight_report.format()
     assert all(vehicle.result_of(CheckName.MOCAP).passed for vehicle in mission.preflight_report.vehicles)
-    assert summary.outcome == "success", summary.format()
+    assert summary.outcome is Outcome.SUCCESS, summary.format()
     assert summary.mocap is not None and summary.mocap["accepted"] > 1000
     assert gaps_m and float(np.median(gaps_m)) < 0.03, "the Crazyflies' estimates follow the forwarded mocap poses"
     assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)

@@ -11,6 +11,7 @@ from drivers.state import FlightState
 from gcs.config.loader import load_mission
 from gcs.events import GoalFound
 from gcs.mission import Mission
+from gcs.outcome import Outcome
 from sim.clock import SimClock
 from sim.crazyflie_sitl import CrazyflieSitlFleet, SupervisorState
 from tests.crazyflie.harness import close_while_ticking, make_world
@@ -59,11 +60,12 @@ async def test_three_crazyflies_find_both_goals_over_crtp_without_a_collision(to
         await close_while_ticking(clock)
         fleet.close()
         world.close()
-    assert summary.outcome == "success", summary.format()
+    assert summary.outcome is Outcome.SUCCESS, summary.format()
     assert [event.goal_index for event in found] == [0, 1]
     assert fleet.collision_count == 0, f"{fleet.collision_count} collisions in the SITL world"
     assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)
     assert all(fleet.supervisor_state(index) is SupervisorState.PRE_FLIGHT and not fleet.armed(index) for index in range(3)), "landed and disarmed, none locked"
     stats = fleet.stats().vehicles
-    assert all(vehicle.setpoints > 0 and vehicle.setpoint_max_gap_s < 0.25 for vehicle in stats), [v.setpoint_max_gap_s for v in stats]
+    # the stream's timing in real time is measured by bench/bench_crazyflie.py; here: every search tick's setpoint arrived
+    assert all(vehicle.setpoints >= summary.steps for vehicle in stats), [vehicle.setpoints for vehicle in stats]
     assert all(vehicle.malformed == 0 and vehicle.handler_errors == 0 for vehicle in stats)

@@ -13,6 +13,7 @@ from gcs.config.loader import load_mission
 from gcs.events import GoalFound, PhaseChanged
 from gcs.log import read_flight_log
 from gcs.mission import Mission
+from gcs.outcome import Outcome, Phase
 from gcs.safety.events import LinkLostEvent
 from sim.clock import SimClock, WallClock
 from sim.mavlink_sitl import Autopilot, SitlFleet
@@ -51,7 +52,7 @@ async def test_the_two_goal_search_over_mavlink_finds_both_goals_without_a_crash
     finally:
         fleet.close()
         fleet.world.close()
-    assert summary.outcome == "success", summary.format()
+    assert summary.outcome is Outcome.SUCCESS, summary.format()
     assert len(found) == 2 and summary.goals_found == 2
     assert summary.crashes is None, "the GCS has no ground truth for MAVLink vehicles"
     assert fleet.collision_count == 0, f"{fleet.collision_count} collisions in the SITL world"
@@ -68,13 +69,15 @@ async def test_a_vehicle_that_stops_answering_is_detected_and_handled_by_the_sup
     clock = SimClock()
     fleet = fleet_of_three(clock, seed=3)
     try:
-        mission = Mission(mission_for(fleet, loop={"rate_hz": 10.0, "max_steps": 400}), clock=clock, log_path=False)
+        # goals too small to find: the search runs to max_steps, so the outcome says the link loss did not end it
+        config = mission_for(fleet, loop={"rate_hz": 10.0, "max_steps": 250}, goals={"detection_radius_m": 1e-6})
+        mission = Mission(config, clock=clock, log_path=False)
         events = []
         mission.bus.subscribe_events(events.append)
         cut = {}
 
         async def cut_link_mid_flight() -> None:
-            while not any(isinstance(event, PhaseChanged) and event.phase == "search" for event in events):
+            while not any(isinstance(event, PhaseChanged) and event.phase is Phase.SEARCH for event in events):
                 await clock.sleep(0.1)
             await clock.sleep(5.0)
             cut["at_s"] = clock.now_s()
@@ -100,7 +103,7 @@ async def test_a_vehicle_that_stops_answering_is_detected_and_handled_by_the_sup
     # sent the silent vehicle when its pose went stale (the runner awaits commands in the tick)
     assert lost[0].time_s <= supervisor_lost[0].time_s <= lost[0].time_s + command_wait_s + 0.2
     assert any(isinstance(event, LinkChanged) and event.old is LinkState.LOST and event.new is LinkState.CONNECTED for event in events)
-    assert summary.outcome in ("success", "timeout"), summary.format()
+    assert summary.outcome is Outcome.TIMEOUT and summary.steps == 250, summary.format()
     assert fleet.collision_count == 0
     assert not any(fleet.armed(index) for index in range(3)), "everything landed in the end"
 
@@ -115,7 +118,7 @@ async def test_when_every_vehicle_falls_silent_the_mission_ends_within_the_link_
         cut = {}
 
         async def silence_everything_mid_search() -> None:
-            while not any(isinstance(event, PhaseChanged) and event.phase == "search" for event in events):
+            while not any(isinstance(event, PhaseChanged) and event.phase is Phase.SEARCH for event in events):
                 await clock.sleep(0.1)
             await clock.sleep(15.0)
             cut["at_s"] = clock.now_s()
@@ -129,7 +132,7 @@ async def test_when_every_vehicle_falls_silent_the_mission_ends_within_the_link_
         fleet.close()
         fleet.world.close()
     link_timeout_s = mission.drivers[0].link_timeout_s
-    assert summary.outcome == "link_lost", summary.format()
+    assert summary.outcome is Outcome.LINK_LOST, summary.format()
     assert any(note.startswith("link lost: mav1, mav2, mav3") for note in summary.notes), summary.notes
     ended = next(event for event in events if event.kind == "mission_ended")
     assert ended.time_s - cut["at_s"] <= link_timeout_s + 2.0, "ended within the link timeout, not after max_steps"
@@ -154,7 +157,8 @@ async def test_a_short_mission_in_real_time_on_the_wall_clock() -> None:
     finally:
         fleet.close()
         world.close()
-    assert summary.outcome == "success", summary.format()
+    assert summary.outcome is Outcome.SUCCESS, summary.format()
     assert fleet.collision_count == 0
     assert not any(fleet.armed(index) for index in range(3))
-    assert all(vehicle.setpoint_max_gap_s < 0.2 for vehicle in fleet.stats().vehicles)
+    # the setpoint stream's timing on the wall clock is measured by bench/bench_mavlink.py; here: every tick's setpoint arrived
+    assert all(vehicle.setpoints >= summary.steps and vehicle.messages_lost == 0 for vehicle in fleet.stats().vehicles)

@@ -69,7 +69,6 @@ def test_sigterm_lands_everything_and_writes_the_summary(tmp_path):
     process = _start_real_time_mission(log_path)
     try:
         before = _wait_for_search(process)
-        time.sleep(1.0)
         process.send_signal(signal.SIGTERM)
         out, err = process.communicate(timeout=90)
         err = "".join(before) + err

@@ -13,8 +13,9 @@ from gcs.cli import main
 from gcs.config.loader import load_mission
 from gcs.events import DriverFault, GoalFound, PhaseChanged
 from gcs.log import read_flight_log
-from gcs.mission import Mission, MissionSetupError
+from gcs.mission import Mission, MissionSetupError, Outcome
 from gcs.mission.timing import TickTimer
+from gcs.outcome import Phase
 from sim.placement import PlacementError, random_floor_positions
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-search.yaml"
@@ -31,7 +32,7 @@ async def test_the_paper_search_finds_both_goals_with_no_crash(tmp_path):
     goals = []
     mission.bus.subscribe_events(lambda event: goals.append(event) if isinstance(event, GoalFound) else None)
     summary = await mission.run()
-    assert summary.outcome == "success"
+    assert summary.outcome is Outcome.SUCCESS
     assert summary.goals_found == 2 and len(goals) == 2
     assert summary.steps_to_goal[0] < summary.steps_to_goal[1]
     assert summary.crashes == 0
@@ -59,12 +60,12 @@ async def test_operator_abort_lands_everything():
     mission = Mission(_config(), fast=True, log_path=False)
 
     def abort_when_searching(event):
-        if isinstance(event, PhaseChanged) and event.phase == "search":
+        if isinstance(event, PhaseChanged) and event.phase is Phase.SEARCH:
             asyncio.get_running_loop().call_soon(mission.request_abort, "test abort")
 
     mission.bus.subscribe_events(abort_when_searching)
     summary = await mission.run()
-    assert summary.outcome == "aborted"
+    assert summary.outcome is Outcome.ABORTED
     assert summary.steps < 5
     assert all(not driver.state.flight_state.airborne for driver in mission.drivers)
     assert mission.bus.event_counts["operator_action"] >= 1
@@ -75,7 +76,7 @@ async def test_step_limit_ends_in_timeout_and_lands():
     config = config.model_copy(update={"loop": config.loop.model_copy(update={"max_steps": 20})})
     mission = Mission(config, fast=True, log_path=False)
     summary = await mission.run()
-    assert summary.outcome == "timeout" and summary.steps == 20
+    assert summary.outcome is Outcome.TIMEOUT and summary.steps == 20
     assert summary.tick.ticks == 20
     assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)
 
@@ -102,7 +103,7 @@ async def test_a_failing_driver_is_landed_and_the_rest_fly_on():
     assert faults and faults[0].vehicle_id == faulty.vehicle_id and faults[0].error == "LinkLost"
     assert RadioSilentAfter.calls == 11  # never commanded again after the fault
     assert faulty.state.flight_state is FlightState.LANDED
-    assert summary.outcome in ("success", "timeout")
+    assert summary.outcome is Outcome.SUCCESS and summary.goals_found == 2, "the other vehicles fly on and find both goals"
 
 
 def test_fast_needs_simulated_vehicles():

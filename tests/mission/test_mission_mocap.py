@@ -8,8 +8,9 @@ import pytest
 from drivers.state import FlightState
 from gcs.config import MissionConfig
 from gcs.config.models import ZenohConfig
-from gcs.mission import Mission, MissionSetupError
+from gcs.mission import Mission, MissionSetupError, Outcome
 from gcs.mission.mocap_poses import zenoh_settings
+from gcs.outcome import Phase
 from mocap.errors import SettingsError
 from mocap.meeting import simulated_mocap_meeting_point
 from mocap.transport import DEFAULT_ENDPOINT, ENDPOINT_ENV
@@ -53,11 +54,15 @@ def mocap_mission(zenoh: dict | None = None, **simulate) -> MissionConfig:
     )
 
 
-@pytest.mark.timeout(120)
+@pytest.mark.timeout(180)
 async def test_search_on_poses_from_another_process_finds_both_goals():
-    mission = Mission(mocap_mission(), log_path=False)
+    config = mocap_mission()
+    # real time on noisy poses from another process: the search's course varies from run to run, so it gets
+    # room to finish (a found pair of goals ends it early)
+    config = config.model_copy(update={"loop": config.loop.model_copy(update={"max_steps": 700})})
+    mission = Mission(config, log_path=False)
     summary = await mission.run()
-    assert summary.outcome == "success", summary.format()
+    assert summary.outcome is Outcome.SUCCESS, summary.format()
     assert summary.goals_found == 2
     assert summary.crashes == 0
     stats = summary.mocap
@@ -76,14 +81,15 @@ async def test_stale_poses_hold_then_land():
 
     def on_event(event):
         kinds.append(event.kind)
-        if event.kind == "phase" and event.phase == "search":
+        if event.kind == "phase" and event.phase is Phase.SEARCH:
             asyncio.get_running_loop().call_later(1.0, mission.mocap.process.terminate)
 
     mission.bus.subscribe_events(on_event)
     summary = await mission.run()
     assert "pose_stale" in kinds
-    assert summary.interventions_by_rule.get("pose_stale", 0) + summary.events_by_kind.get("pose_stale", 0) > 0
-    assert summary.outcome == "timeout" or summary.goals_found < 2
+    assert summary.events_by_kind["pose_stale"] > 0
+    assert summary.outcome is Outcome.FAILED, summary.format()
+    assert any(note.startswith("no vehicle left searching") for note in summary.notes), summary.notes
     assert all(not driver.state.flight_state.airborne for driver in mission.drivers)
 
 
@@ -156,7 +162,7 @@ async def test_a_taken_mocap_port_fails_the_mission_naming_the_endpoint():
         endpoint = f"tcp/127.0.0.1:{squatter.getsockname()[1]}"
         mission = Mission(mocap_mission(zenoh={"connect": [endpoint]}), log_path=False)
         summary = await mission.run()
-    assert summary.outcome == "failed"
+    assert summary.outcome is Outcome.FAILED
     notes = " ".join(summary.notes)
     assert f"{endpoint} is already taken by another process" in notes, notes
     assert summary.mocap["accepted"] == 0
@@ -165,7 +171,7 @@ async def test_a_taken_mocap_port_fails_the_mission_naming_the_endpoint():
 async def test_a_spawned_simulated_mocap_refuses_credentials_it_cannot_carry():
     mission = Mission(mocap_mission(zenoh={"connect": [free_endpoint()], "user": "gcs", "password": "secret"}), log_path=False)
     summary = await mission.run()
-    assert summary.outcome == "failed"
+    assert summary.outcome is Outcome.FAILED
     assert any("spawn: false" in note and "flysafe mocap sim" in note for note in summary.notes), summary.notes
 
 

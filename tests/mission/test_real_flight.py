@@ -68,7 +68,7 @@ async def test_an_abort_during_a_long_takeoff_has_every_vehicle_descending_withi
     seen: dict = {}
     _record_states_at(mission, Phase.TAKEOFF, 0.5 + period_s + 0.05, seen)
     summary = await mission.run()
-    assert summary.outcome == Outcome.ABORTED.value
+    assert summary.outcome is Outcome.ABORTED
     states = seen["states"]
     assert all(state.flight_state in (FlightState.LANDING, FlightState.LANDED) for state in states), [s.flight_state for s in states]
     assert all(state.velocity_mps[2] <= 0.05 for state in states)
@@ -83,7 +83,7 @@ async def test_an_abort_before_takeoff_arms_nothing_or_disarms_it(phase):
     phases = []
     mission.bus.subscribe_events(lambda event: phases.append(event.phase) if isinstance(event, PhaseChanged) else None)
     summary = await mission.run()
-    assert summary.outcome == Outcome.ABORTED.value
+    assert summary.outcome is Outcome.ABORTED
     assert Phase.TAKEOFF.value not in phases
     assert all(not driver.state.armed and not driver.state.flight_state.airborne for driver in mission.drivers)
 
@@ -92,7 +92,7 @@ async def test_an_emergency_stop_during_takeoff_cuts_the_motors_and_nothing_land
     mission = Mission(_config(takeoff={"duration_s": 4.0}), fast=True, log_path=False)
     _at_phase(mission, Phase.TAKEOFF, 1.0, mission.request_emergency_stop)
     summary = await mission.run()
-    assert summary.outcome == Outcome.ABORTED.value
+    assert summary.outcome is Outcome.ABORTED
     assert all(driver.state.flight_state is FlightState.STOPPED for driver in mission.drivers)
     assert mission.bus.event_counts["operator_action"] >= 1
 
@@ -140,7 +140,7 @@ async def test_a_failed_preflight_arms_nothing_and_names_vehicle_and_reason():
     healthy = mission.drivers[2]
     mission.drivers[2] = _Unsupported(healthy.spec, healthy.context)
     summary = await mission.run()
-    assert summary.outcome == Outcome.PREFLIGHT_FAILED.value
+    assert summary.outcome is Outcome.PREFLIGHT_FAILED
     assert any("sim3 firmware: firmware 2019.1" in note for note in summary.notes)
     assert all(not driver.state.armed for driver in mission.drivers)
     assert mission.preflight_report is not None and mission.preflight_report.failed_ids == ("sim3",)
@@ -181,7 +181,7 @@ async def test_a_low_battery_lands_that_vehicle_while_the_others_find_both_goals
     events = []
     mission.bus.subscribe_events(lambda event: events.append(event) if event.kind.startswith("battery") else None)
     summary = await mission.run()
-    assert summary.outcome == Outcome.SUCCESS.value and summary.goals_found == 2
+    assert summary.outcome is Outcome.SUCCESS and summary.goals_found == 2
     assert events and events[0].vehicle_id == "sim1"
     assert summary.crashes == 0
 
@@ -248,7 +248,7 @@ async def test_when_every_link_is_lost_the_mission_ends_at_once_saying_so():
 
     _at_phase(mission, Phase.SEARCH, 15.0, kill)
     summary = await mission.run()
-    assert summary.outcome == Outcome.LINK_LOST.value
+    assert summary.outcome is Outcome.LINK_LOST
     assert any(note.startswith("link lost: sim1, sim2, sim3, sim4, sim5") for note in summary.notes)
     assert summary.mission_time_s - kill_at["time_s"] < 10.0
     assert any("link lost" in note and "landing not confirmed" in note for note in summary.notes)
@@ -313,4 +313,4 @@ async def test_a_1_5_s_pose_gap_brakes_then_holds_every_vehicle_and_nothing_coll
     actions = {event.action for event in stale}
     assert {"brake", "hold"} <= actions and "land" not in actions  # 1.5 s is under pose_loss_land_s
     assert summary.crashes == 0
-    assert summary.outcome == Outcome.SUCCESS.value
+    assert summary.outcome is Outcome.SUCCESS

@@ -19,6 +19,7 @@ from drivers.state import FlightState, LinkCounter, LinkState, VehicleState
 from gcs.config.loader import load_mission
 from gcs.mission import Mission
 from gcs.mission.confirm import ConfirmWindow
+from gcs.outcome import Outcome
 from gcs.tui.app import OperatorApp
 from gcs.tui.vehicle_table import VehicleTable
 
@@ -78,8 +79,8 @@ async def test_a_whole_mission_shows_vehicles_goals_and_the_summary() -> None:
         app.view.on_state(VehicleState("sim2", now_s - 5.0, flight_state=FlightState.LANDED))  # telemetry that stopped 5 s ago
         await until(pilot, lambda: table.row_cells(1)[-1] == ("5.0", "bold red"), "the stale age in red")
         await pilot.press("q")
-    assert app.return_value is not None and app.return_value.outcome == "success"
-    assert (await app.finish()).outcome == "success"
+    assert app.return_value is not None and app.return_value.outcome is Outcome.SUCCESS
+    assert (await app.finish()).outcome is Outcome.SUCCESS
 
 
 async def test_l_lands_every_vehicle_during_the_search() -> None:
@@ -91,7 +92,7 @@ async def test_l_lands_every_vehicle_during_the_search() -> None:
         await until(pilot, app.mission_task.done, "the landing")
         await until(pilot, lambda: any("operator: land all" in line for line in log_lines(app)), "the operator's line in the log")
     summary = await app.finish()
-    assert summary.outcome == "aborted"
+    assert summary.outcome is Outcome.ABORTED
     assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)
 
 
@@ -109,7 +110,7 @@ async def test_emergency_stop_needs_a_second_press() -> None:
         await pilot.press("e")
         await until(pilot, app.mission_task.done, "the mission's end")
     summary = await app.finish()
-    assert summary.outcome == "aborted"
+    assert summary.outcome is Outcome.ABORTED
     assert all(driver.state.flight_state is FlightState.STOPPED for driver in mission.drivers)
 
 
@@ -121,7 +122,7 @@ async def test_q_in_flight_lands_everything_before_closing() -> None:
         await pilot.press("q")
         await until(pilot, lambda: not app.is_running, "the app to close after the landing")
     assert app.mission_task.done()
-    assert app.return_value is not None and app.return_value.outcome == "aborted", "closed with the summary of the landed mission"
+    assert app.return_value is not None and app.return_value.outcome is Outcome.ABORTED, "closed with the summary of the landed mission"
     assert any("operator: quit (landing first)" in line.text for line in app.view.lines)
     assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)
 
@@ -134,7 +135,7 @@ async def test_a_ui_that_goes_away_mid_flight_still_lands_the_swarm() -> None:
         app.exit()  # the UI closes (a crash, a lost terminal) without the operator's quit
     assert not app.mission_task.done(), "the mission outlives the UI"
     summary = await app.finish()
-    assert summary.outcome == "aborted" and "operator UI closed" in " ".join(summary.notes)
+    assert summary.outcome is Outcome.ABORTED and "operator UI closed" in " ".join(summary.notes)
     assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)
 
 
@@ -148,7 +149,7 @@ async def test_warnings_logged_during_the_flight_show_in_the_log_not_on_the_term
         await until(pilot, lambda: any("drivers.test: battery sagging on sim3" in line for line in log_lines(app)), "the record in the log")
         await until(pilot, app.mission_task.done, "the mission's end")
         await pilot.press("q")
-    assert (await app.finish()).outcome == "timeout"
+    assert (await app.finish()).outcome is Outcome.TIMEOUT
 
 
 SMALL = (80, 24)
@@ -225,7 +226,7 @@ async def test_at_80x24_every_row_shows_battery_link_and_age_and_the_status_line
         assert any("sim3: battery low: 3.45 V per cell" in row for row in alarms)
         assert any("sim3: link quality 0.30 for 1.0 s" in row for row in alarms)
         await pilot.press("q")
-    assert (await app.finish()).outcome == "timeout"
+    assert (await app.finish()).outcome is Outcome.TIMEOUT
 
 
 async def test_a_held_e_key_repeating_never_stops_the_motors() -> None:
@@ -242,7 +243,7 @@ async def test_a_held_e_key_repeating_never_stops_the_motors() -> None:
         assert not any(driver.state.flight_state is FlightState.STOPPED for driver in mission.drivers)
         await pilot.press("q")
         await until(pilot, lambda: not app.is_running, "the app to close after the landing")
-    assert app.return_value is not None and app.return_value.outcome == "aborted"
+    assert app.return_value is not None and app.return_value.outcome is Outcome.ABORTED
 
 
 async def test_at_80x24_the_emergency_notice_fits_on_the_status_lines_during_the_search() -> None:
@@ -265,4 +266,4 @@ async def test_at_80x24_the_emergency_notice_fits_on_the_status_lines_during_the
             assert f"{cells[8][0]:>9} {cells[9][0]:>4}" in row, row
         await pilot.press("e")
         await until(pilot, app.mission_task.done, "the mission's end")
-    assert (await app.finish()).outcome == "aborted"
+    assert (await app.finish()).outcome is Outcome.ABORTED
