@@ -39,7 +39,7 @@ def mocap_mission(zenoh: dict | None = None, **simulate) -> MissionConfig:
             "seed": 4,
             "arena": {"min_m": [0, 0, 0], "max_m": [6, 6, 3]},
             "vehicles": [{"id": f"sim{k}", "driver": "sim", "mocap_body": f"cf{k}"} for k in range(1, 4)],
-            "goals": {"positions_m": [[2.0, 3.0, 1.5], [4.0, 3.0, 1.5]], "detection_radius_m": 0.3},
+            "goals": {"positions_m": [[2.0, 3.0, 1.5], [4.0, 3.0, 1.5]], "detection_radius_m": 0.5},
             "algorithm": {"name": "ffpso-grav", "preset": "simulation"},
             "loop": {"rate_hz": 10, "max_steps": 400},
             "takeoff": {"height_m": 1.0, "duration_s": 1.5},
