@@ -7,8 +7,10 @@ from pathlib import Path
 
 import pytest
 
+from drivers.crazyflie.options import parse_options
 from gcs.config.loader import load_mission
-from gcs.config.models import AlgorithmName
+from gcs.config.models import AlgorithmName, SafetyConfig
+from sim.crazyflie_sitl import CRAZYFLIE_BASE_PORT
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
@@ -33,8 +35,6 @@ def test_sim_search_is_the_papers_simulation() -> None:
 
 
 def test_sim_search_writes_out_the_safety_defaults() -> None:
-    from gcs.config.models import SafetyConfig
-
     assert load_mission(EXAMPLES / "sim-search.yaml").safety == SafetyConfig()
 
 
@@ -56,9 +56,6 @@ def test_lab_crazyflie_is_the_papers_lab_set_up() -> None:
 
 
 def test_sim_crazyflie_is_the_lab_set_up_addressed_to_the_sitl() -> None:
-    from drivers.crazyflie.options import parse_options
-    from sim.crazyflie_sitl import CRAZYFLIE_BASE_PORT
-
     mission = load_mission(EXAMPLES / "sim-crazyflie.yaml")
     lab = load_mission(EXAMPLES / "lab-crazyflie.yaml")
     assert (mission.arena, mission.goals, mission.algorithm, mission.takeoff, mission.safety) == (lab.arena, lab.goals, lab.algorithm, lab.takeoff, lab.safety)

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -220,10 +223,6 @@ def test_events_with_numpy_and_odd_values_are_written(tmp_path: Path, mission: M
 
 
 def test_the_documented_snippet_reads_a_log_in_a_fresh_interpreter(tmp_path: Path, mission: MissionConfig) -> None:
-    import re
-    import subprocess
-    import sys
-
     doc = (Path(__file__).resolve().parents[2] / "docs" / "flight-log.md").read_text(encoding="utf-8")
     section = doc[doc.index("**Python with only the `mcap` package**"):]
     snippet = re.search(r"```python\n(.*?)```", section, re.S).group(1)

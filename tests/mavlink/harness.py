@@ -7,8 +7,11 @@ flight takes a second or two.
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
+import os
 import socket
+import time
 from collections.abc import AsyncIterator, Mapping
 from dataclasses import dataclass, field
 
@@ -89,9 +92,6 @@ class RawClient:
     """A bare MAVLink GCS (pymavlink only, not our driver) on 127.0.0.1, read from the loop."""
 
     def __init__(self, clock: Clock, vehicle_port: int, system_id: int = 255, component_id: int = 190, signing_key: bytes | None = None) -> None:
-        import asyncio
-        import time
-
         from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
         self.mavlink = mavlink
@@ -202,9 +202,6 @@ class RawStreamClient(RawClient):
     serial device (a pty's path), read from the loop. Same helpers as :class:`RawClient`."""
 
     def __init__(self, clock: Clock, address: str, system_id: int = 255, component_id: int = 190) -> None:
-        import asyncio
-        import os
-
         from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
         self.mavlink = mavlink
@@ -232,8 +229,6 @@ class RawStreamClient(RawClient):
         self._loop.add_reader(self.fd, self._readable)
 
     def _readable(self) -> None:
-        import os
-
         while True:
             try:
                 data = os.read(self.fd, 65536)
@@ -249,15 +244,11 @@ class RawStreamClient(RawClient):
                 self.messages.append((self.clock.now_s(), message))
 
     def send_raw(self, data: bytes) -> None:
-        import os
-
         view = memoryview(bytes(data))
         while view:
             view = view[os.write(self.fd, view):]
 
     def close(self) -> None:
-        import os
-
         if not self.hung_up:
             self._loop.remove_reader(self.fd)
         if self.sock is not None:

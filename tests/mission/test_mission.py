@@ -49,10 +49,23 @@ async def test_the_paper_search_finds_both_goals_with_no_crash(tmp_path):
     assert tick.goal_index == 1
 
 
+async def _fly_recording_progress(config):
+    mission = Mission(config, fast=True, log_path=False)
+    ticks = []
+    mission.subscribe_progress(lambda progress: ticks.append((progress.step, progress.goal_index, progress.global_best_fitness, progress.min_separation_m)))
+    summary = await mission.run()
+    positions_m = mission.bus.arrays(mission.vehicle_ids).positions_m
+    return summary, ticks, positions_m
+
+
 async def test_same_seed_flies_the_same_mission():
-    first = await Mission(_config(), fast=True, log_path=False).run()
-    second = await Mission(_config(), fast=True, log_path=False).run()
-    assert first.steps_to_goal == second.steps_to_goal
+    config = _config()
+    config = config.model_copy(update={"loop": config.loop.model_copy(update={"max_steps": 340})})  # past the first goal (step 317)
+    first, first_ticks, first_positions_m = await _fly_recording_progress(config)
+    second, second_ticks, second_positions_m = await _fly_recording_progress(config)
+    assert first.steps_to_goal and first.steps_to_goal == second.steps_to_goal
+    assert len(first_ticks) == first.steps and first_ticks == second_ticks, "tick by tick the same best fitness and separation"
+    assert np.array_equal(first_positions_m, second_positions_m)
     assert first.min_separation_m == second.min_separation_m
 
 

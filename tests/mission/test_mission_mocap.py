@@ -2,10 +2,14 @@
 
 import asyncio
 import socket
+import subprocess
+import sys
 
 import pytest
+import yaml
 
 from drivers.state import FlightState
+from gcs.cli import main
 from gcs.config import MissionConfig
 from gcs.config.models import ZenohConfig
 from gcs.mission import Mission, MissionSetupError, Outcome
@@ -100,10 +104,7 @@ def test_mocap_poses_are_not_flown_fast():
 
 @pytest.mark.timeout(120)
 async def test_mocap_sim_command_feeds_a_mission_started_apart(tmp_path):
-    import subprocess
-    import sys
 
-    import yaml
 
     config = mocap_mission(spawn=False)  # the GCS connects to a free port; `mocap sim` listens there, started later
     mission_file = tmp_path / "mission.yaml"
@@ -176,9 +177,6 @@ async def test_a_spawned_simulated_mocap_refuses_credentials_it_cannot_carry():
 
 
 def test_validate_reports_what_a_spawned_simulated_mocap_could_not_do(tmp_path, capsys):
-    import yaml
-
-    from gcs.cli import main
 
     for zenoh, expected in (
         ({"user": "gcs", "password": "secret"}, "mocap.zenoh.user: mocap.simulate.spawn starts the simulated mocap system without credentials"),

@@ -3,6 +3,7 @@ import math
 import numpy as np
 import pytest
 
+from drivers.state import FlightState, LinkState, VehicleState
 from gcs.safety import (
     Command,
     SafetyInputError,
@@ -99,8 +100,6 @@ def test_empty_swarm_is_fine():
 
 
 def test_snapshot_from_driver_states():
-    from drivers.state import FlightState, LinkState, VehicleState
-
     states = [
         VehicleState("a", time_s=9.8, position_m=(1.0, 2.0, 1.0), velocity_mps=(0.1, 0.0, 0.0), flight_state=FlightState.FLYING, link_state=LinkState.CONNECTED),
         VehicleState("b", time_s=9.0, flight_state=FlightState.LANDED, link_state=LinkState.LOST),

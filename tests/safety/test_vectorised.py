@@ -1,7 +1,10 @@
+import tracemalloc
+
 import numpy as np
 
 from gcs.config.models import ArenaConfig
 from gcs.safety import Command
+from sim.collisions import neighbour_pairs
 
 from .builders import (
     exact_violations,
@@ -41,8 +44,6 @@ def test_a_thousand_vehicles_in_one_tick():
 
 def test_ten_thousand_vehicles_in_one_tick_without_pairwise_matrices():
     """One (N, N) float array alone would take 800 MB here; the whole tick stays far below that."""
-    import tracemalloc
-
     count = 10_000
     supervisor = make_supervisor(arena=ArenaConfig(max_m=(101.0, 101.0, 3.6)))
     rng = np.random.default_rng(8)
@@ -67,8 +68,6 @@ def test_ten_thousand_vehicles_in_one_tick_without_pairwise_matrices():
 
 def pairs_in_violation(positions_m, column, margin_m):
     """Pairs (either way round) in violation by more than ``margin_m``, from the simulator's neighbour search."""
-    from sim.collisions import neighbour_pairs
-
     first, second, _ = neighbour_pairs(positions_m, float(np.hypot(column.radius_m, column.vertical_m)))
     offsets = positions_m[first] - positions_m[second]
     horizontal = np.hypot(offsets[:, 0], offsets[:, 1])

@@ -7,6 +7,7 @@ the machine allows; the UI runs headless at a fixed terminal size.
 from __future__ import annotations
 
 import asyncio
+import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -140,7 +141,6 @@ async def test_a_ui_that_goes_away_mid_flight_still_lands_the_swarm() -> None:
 
 
 async def test_warnings_logged_during_the_flight_show_in_the_log_not_on_the_terminal() -> None:
-    import logging
 
     mission = fast_mission(max_steps=20)
     app = OperatorApp.for_mission(mission)
