@@ -12,7 +12,7 @@ import collections
 import logging
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Generic, TypeVar
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 
@@ -83,7 +83,7 @@ class TelemetryBus:
         self.events: collections.deque[Event] = collections.deque(maxlen=event_history)
         self.event_counts: collections.Counter[str] = collections.Counter()
 
-    def driver_context(self, resources: dict | None = None) -> DriverContext:
+    def driver_context(self, resources: dict[str, Any] | None = None) -> DriverContext:
         """A context whose sinks publish into this bus."""
         return DriverContext(clock=self.clock, on_state=self.publish_state, on_event=self.publish_event, resources=resources or {})
 
