@@ -1,16 +1,23 @@
 """The commands an operator types: preflight, signals, a log that cannot be written."""
 
+import asyncio
 import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 from drivers.preflight import CheckName, CheckResult
 from drivers.sim import SimDriver
+from drivers.state import FlightState
 from gcs.cli import main
+from gcs.cli.signals import install_operator_signals
+from gcs.config.loader import load_mission
+from gcs.events import PhaseChanged
 from gcs.log import read_flight_log
+from gcs.mission import Mission
+from gcs.outcome import Outcome, Phase
+from gcs.safety.events import OperatorAction
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "sim-search.yaml"
@@ -82,21 +89,30 @@ def test_sigterm_lands_everything_and_writes_the_summary(tmp_path):
     assert flight_log.ticks[-1].phase == "land"
 
 
-def test_a_lone_second_ctrl_c_much_later_is_another_land_all_not_an_emergency_stop(tmp_path):
-    log_path = tmp_path / "interrupted.mcap"
-    process = _start_real_time_mission(log_path)
+async def test_a_lone_second_ctrl_c_much_later_is_another_land_all_not_an_emergency_stop(capsys):
+    """Two real SIGINTs to this process, 3.5 s apart on the handler's clock (past the 3 s window): two land-alls."""
+    mission = Mission(load_mission(EXAMPLE), fast=True, log_path=False)
+    now_s = [100.0]
+    install_operator_signals(mission, clock=lambda: now_s[0])
+    actions: list[str] = []
+
+    def on_event(event) -> None:
+        if isinstance(event, PhaseChanged) and event.phase is Phase.SEARCH:
+            os.kill(os.getpid(), signal.SIGINT)
+        elif isinstance(event, OperatorAction):
+            actions.append(event.action)
+            if len(actions) == 1:
+                now_s[0] += 3.5
+                os.kill(os.getpid(), signal.SIGINT)
+
+    mission.bus.subscribe_events(on_event)
     try:
-        before = _wait_for_search(process)
-        process.send_signal(signal.SIGINT)
-        time.sleep(3.5)
-        if process.poll() is None:
-            process.send_signal(signal.SIGINT)
-        out, err = process.communicate(timeout=90)
-        err = "".join(before) + err
+        summary = await mission.run()
     finally:
-        process.kill()
-    assert "EMERGENCY STOP" not in err.replace("for EMERGENCY STOP", "")
-    assert "outcome      aborted" in out
-    flight_log = read_flight_log(log_path)
-    assert flight_log.summary["interventions_by_rule"] is not None
-    assert not any(event["kind"] == "operator_action" and event.get("action") == "emergency_stop" for event in flight_log.events)
+        asyncio.get_running_loop().remove_signal_handler(signal.SIGINT)
+    err = capsys.readouterr().err
+    assert err.count("landing all vehicles (Ctrl-C again within 3 s") == 2, "each press is a first press: a land-all"
+    assert "EMERGENCY STOP: cutting" not in err
+    assert len(actions) >= 2 and set(actions) == {"land_all"}, actions
+    assert summary.outcome is Outcome.ABORTED
+    assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)
