@@ -38,7 +38,6 @@ from gcs.cli_sim import (
     sitl_world,
     stop_event,
 )
-from gcs.cli_sim import main as sim_main
 
 log = logging.getLogger("flysafe.sim")
 
@@ -151,7 +150,9 @@ def _close_truth(truth) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m gcs.cli_sim_crazyflie sim crazyflie ...``: the same as ``flysafe sim crazyflie ...``."""
-    return sim_main(argv)
+    from gcs.cli import main as flysafe_main
+
+    return flysafe_main(argv)
 
 
 if __name__ == "__main__":

@@ -1,8 +1,8 @@
 """The ``flysafe`` command line: one module per command group, gathered here.
 
-``flysafe`` is :func:`main`; ``python -m gcs.cli`` runs it too. The ``sim``
-and ``mocap`` groups live in :mod:`gcs.cli_sim` (with
-:mod:`gcs.cli_sim_crazyflie`) and :mod:`gcs.cli_mocap`.
+``flysafe`` is :func:`main`; ``python -m gcs.cli`` runs it too. The
+``experiment``, ``sim`` and ``mocap`` groups live in :mod:`gcs.cli_experiment`,
+:mod:`gcs.cli_sim` (with :mod:`gcs.cli_sim_crazyflie`) and :mod:`gcs.cli_mocap`.
 """
 
 from __future__ import annotations
@@ -11,10 +11,10 @@ import argparse
 from collections.abc import Sequence
 
 from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK, configure_logging
-from gcs.cli.experiment import add_experiment_commands
 from gcs.cli.log import add_log_command
 from gcs.cli.mission import add_mission_commands
 from gcs.cli.validate import add_validate_command
+from gcs.cli_experiment import add_experiment_commands
 from gcs.cli_mocap import add_mocap_commands
 from gcs.cli_sim import add_sim_commands
 

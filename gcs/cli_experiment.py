@@ -1,9 +1,4 @@
-"""``flysafe experiment``: the paper's study and hyperparameter sweeps.
-
-The optional progress bar (tqdm) and cluster client (Dask ``distributed``)
-are imported only when a command needs them, so the rest of the CLI runs
-without them installed.
-"""
+"""``flysafe experiment``: the paper's study and hyperparameter sweeps."""
 
 from __future__ import annotations
 
@@ -14,11 +9,6 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from gcs.cli.common import Commands
-from gcs.experiments.protocol import StudyProtocol
-from gcs.experiments.report import write_outputs
-from gcs.experiments.study import make_cells, run_cells
-from gcs.experiments.sweep import SweepSpecError, parse_param, run_sweep, sweep_points, write_sweep
 from gcs.swarm.params import AlgorithmName
 
 
@@ -44,13 +34,15 @@ def parse_algorithms(text: str) -> list[AlgorithmName]:
         raise argparse.ArgumentTypeError(f"--algorithms {text!r}: choose from {known}") from None
 
 
-def _protocol(args: argparse.Namespace) -> StudyProtocol:
+def _protocol(args: argparse.Namespace):
+    from gcs.experiments.protocol import StudyProtocol
+
     return StudyProtocol(vehicle_model=args.model)
 
 
 @contextmanager
 def _progress(total: float, description: str) -> Iterator:
-    from tqdm import tqdm  # optional: only the experiment commands draw a progress bar
+    from tqdm import tqdm
 
     with tqdm(total=total, desc=description, unit="run", file=sys.stderr, dynamic_ncols=True) as bar:
         yield lambda cell, result: bar.update(cell.runs)
@@ -61,13 +53,16 @@ def _executor(cluster: str | None) -> Iterator:
     if cluster is None:
         yield None
         return
-    from distributed import Client  # optional: only a run on a Dask cluster needs it
+    from distributed import Client
 
     with Client(cluster) as client:
         yield client.get_executor()
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
+    from gcs.experiments.report import write_outputs
+    from gcs.experiments.study import make_cells, run_cells
+
     protocol = _protocol(args)
     cells = make_cells(protocol, args.algorithms, args.sizes, args.runs, args.seed)
     started = time.perf_counter()
@@ -82,6 +77,8 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
+    from gcs.experiments.sweep import SweepSpecError, parse_param, run_sweep, sweep_points, write_sweep
+
     try:
         specs = [parse_param(spec) for spec in args.param]
     except SweepSpecError as error:
@@ -108,7 +105,7 @@ def _common(parser: argparse.ArgumentParser, runs: int, sizes: str, out: str) ->
     parser.add_argument("--cluster", default=None, help="Dask scheduler address (e.g. tcp://127.0.0.1:8786) to run on a cluster")
 
 
-def add_experiment_commands(commands: Commands) -> None:
+def add_experiment_commands(commands) -> None:
     experiment = commands.add_parser("experiment", help="the paper's simulation study and sweeps")
     kinds = experiment.add_subparsers(dest="experiment", required=True)
     paper = kinds.add_parser("paper", help="reproduce Table I and Fig. 4 of the paper")
