@@ -5,9 +5,10 @@ so another package can add one without touching this one.
 from __future__ import annotations
 
 import functools
+from collections.abc import Iterable, Sequence
 from importlib.metadata import EntryPoint, entry_points
 
-from drivers.base import Driver, DriverContext, VehicleSpec
+from drivers.base import Driver, DriverContext, FleetSetup, VehicleSpec
 
 ENTRY_POINT_GROUP = "flysafe.drivers"
 
@@ -39,3 +40,28 @@ def load_driver_class(kind: str) -> type[Driver]:
 
 def create_driver(spec: VehicleSpec, context: DriverContext) -> Driver:
     return load_driver_class(spec.kind)(spec, context)
+
+
+def runs_on_simulated_time(kinds: Iterable[str]) -> bool:
+    """Whether every kind's vehicles can fly on a simulated clock (none is real hardware)."""
+    try:
+        return all(load_driver_class(kind).simulated_time for kind in kinds)
+    except UnknownDriverKind:
+        return False
+
+
+def create_fleet(specs: Sequence[VehicleSpec], context: DriverContext, setup: FleetSetup) -> list[Driver]:
+    """Every vehicle's driver, in order, each kind's shared resources set up first.
+
+    Each kind's :meth:`Driver.shared_resources` is called once with its own
+    vehicles; what it returns joins ``context.resources`` (which all the
+    drivers share) and the specs it rewrote in ``setup.specs`` are the ones
+    its drivers get.
+    """
+    setup.specs.update((spec.vehicle_id, spec) for spec in specs)
+    by_kind: dict[str, list[VehicleSpec]] = {}
+    for spec in specs:
+        by_kind.setdefault(spec.kind, []).append(spec)
+    for kind, kind_specs in by_kind.items():
+        context.resources.update(load_driver_class(kind).shared_resources(kind_specs, setup))
+    return [create_driver(setup.specs[spec.vehicle_id], context) for spec in specs]

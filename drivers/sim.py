@@ -14,22 +14,25 @@ every setpoint; every other command emits one each time.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
-import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from drivers.base import Driver, DriverContext, VehicleSpec
-from drivers.errors import CommandRejected, CommandTimeout, DriverError, NotReady
+from drivers.base import Driver, DriverContext, FleetSetup, VehicleSpec
+from drivers.errors import CommandRejected, DriverError, NotReady
 from drivers.events import FailsafeTriggered
 from drivers.options import parse_options, vector3
 from drivers.state import FlightState, LinkState, VehicleState
 from sim.errors import SimCommandError, SimError
 from sim.modes import VehicleMode
+from sim.placement import random_floor_positions
 from sim.telemetry import TelemetryFrame, TelemetrySubscription, VehicleSnapshot
 from sim.validation import finite_vector3, positive
+from sim.vehicle_model import MultirotorParams
 from sim.world import FailsafeRecord, SimWorld
 
 log = logging.getLogger(__name__)
@@ -51,6 +54,8 @@ FLIGHT_STATES: dict[VehicleMode, FlightState] = {
 _MODES = tuple(VehicleMode)
 _MODE_NAMES = {mode: mode.name.lower() for mode in VehicleMode}
 _TAKEOFF_MODES = (VehicleMode.TAKING_OFF, VehicleMode.HOLD)
+_WORLD_SETTINGS = frozenset({"physics_rate_hz", "telemetry_rate_hz", "pose_noise_m", "battery_capacity_s"})
+_PARAM_SETTINGS = frozenset({"max_speed_mps", "max_accel_mps2"})
 SIM_FIRMWARE = "flysafe-sim"
 """What a simulated vehicle reports as its firmware."""
 
@@ -66,6 +71,25 @@ class SimOptions:
     initial_position_m: tuple[float, float, float] | None = None
 
 
+def flight_state(mode: VehicleMode) -> FlightState:
+    """The flight state of a simulated vehicle in ``mode`` (a pure table: :data:`FLIGHT_STATES`)."""
+    return FLIGHT_STATES[mode]
+
+
+def build_world(setup: FleetSetup) -> SimWorld:
+    """The mission's shared world: its arena, the ``sim`` settings, on the mission's clock.
+
+    On a :class:`~sim.clock.SimClock` the clock steps it; on any other (the
+    wall clock, beside real vehicles) it steps itself once a driver connects.
+    """
+    settings = dict(setup.settings.get("sim", {}))
+    params = MultirotorParams(**{name: float(settings.pop(name)) for name in sorted(_PARAM_SETTINGS) if name in settings})
+    unknown = sorted(set(settings) - _WORLD_SETTINGS)
+    if unknown:
+        raise SimDriverConfigError("sim", f"unknown sim settings: {', '.join(unknown)}; known: {', '.join(sorted(_WORLD_SETTINGS | _PARAM_SETTINGS))}")
+    return SimWorld(setup.clock, np.array(setup.arena_min_m), np.array(setup.arena_max_m), params=params, rng=setup.rng, **settings)
+
+
 class SimDriver(Driver):
     """A simulated multirotor. Options: ``initial_position_m`` (3 numbers, world ENU).
 
@@ -74,6 +98,7 @@ class SimDriver(Driver):
     """
 
     kind = "sim"
+    simulated_time = True
     takeoff_tolerance_m: float = 0.1
 
     @classmethod
@@ -81,13 +106,31 @@ class SimDriver(Driver):
         """Only ``initial_position_m`` (3 numbers) is an option; any other key is refused."""
         parse_options(spec.vehicle_id, spec.options, SimOptions, {"initial_position_m": vector3}, SimDriverConfigError)
 
+    @classmethod
+    def shared_resources(cls, specs: Sequence[VehicleSpec], setup: FleetSetup) -> dict[str, Any]:
+        """The shared :class:`SimWorld` (key :data:`WORLD_RESOURCE`), and every vehicle's start
+        (``initial_position_m``): the one its spec or the mission names, else a spot on the floor
+        drawn from ``setup.placement_rng``."""
+        for spec in specs:
+            named = setup.start_positions_m.get(spec.vehicle_id)
+            if named is not None and spec.options.get("initial_position_m") is None:
+                setup.specs[spec.vehicle_id] = dataclasses.replace(spec, options={**spec.options, "initial_position_m": tuple(named)})
+        specs = [setup.specs.get(spec.vehicle_id, spec) for spec in specs]
+        unplaced = [spec for spec in specs if spec.options.get("initial_position_m") is None]
+        placed = random_floor_positions(
+            len(unplaced), np.array(setup.arena_min_m), np.array(setup.arena_max_m), setup.floor_spacing_m, setup.floor_margin_m, setup.placement_rng
+        )
+        for spec, position_m in zip(unplaced, placed, strict=True):
+            options = {**spec.options, "initial_position_m": tuple(float(value) for value in position_m)}
+            setup.specs[spec.vehicle_id] = dataclasses.replace(spec, options=options)
+        return {WORLD_RESOURCE: build_world(setup)} if specs else {}
+
     def __init__(self, spec: VehicleSpec, context: DriverContext) -> None:
         super().__init__(spec, context)
         self._world: SimWorld | None = None
         self._index: int | None = None
         self._subscription: TelemetrySubscription | None = None
-        self._closed = False
-        self._last_setpoint_s = -math.inf
+        self._frame_mode = VehicleMode.IDLE
 
     # ------------------------------------------------------------------ link
 
@@ -97,26 +140,16 @@ class SimDriver(Driver):
             raise NotReady(self.vehicle_id, "not connected")
         return self._world
 
-    async def connect(self, timeout_s: float = 10.0) -> None:
+    async def _open(self, timeout_s: float) -> None:
         """Place the vehicle in the world (or take it over) and start its telemetry."""
-        if self._closed:
-            raise NotReady(self.vehicle_id, "connect after close: create a new driver")
-        if self._index is not None:
-            return
         world = self.context.resources.get(WORLD_RESOURCE)
         if not isinstance(world, SimWorld):
             raise SimDriverConfigError(self.vehicle_id, f"context.resources[{WORLD_RESOURCE!r}] must hold the shared SimWorld, found {type(world).__name__}")
-        self._set_link(LinkState.CONNECTING)
-        try:
-            index = self._place(world)
-        except BaseException:
-            self._set_link(LinkState.DISCONNECTED)
-            raise
+        index = self._place(world)
         self._world, self._index = world, index
         world.ensure_running()
         self._subscription = world.add_telemetry_listener(self._on_frame)
         world.on_failsafe(self._on_world_failsafe)
-        self._publish_snapshot(world.snapshot(index))
 
     def _place(self, world: SimWorld) -> int:
         if self.vehicle_id in world.vehicle_ids:
@@ -129,27 +162,24 @@ class SimDriver(Driver):
         except SimError as error:
             raise SimDriverConfigError(self.vehicle_id, f"cannot place the vehicle: {error}") from error
 
-    async def close(self) -> None:
-        """Stop telemetry and release the vehicle; one tracking a velocity holds."""
-        if self._closed:
-            return
-        self._closed = True
+    async def _before_close(self) -> None:
+        """A vehicle tracking a velocity holds (and says so)."""
         world, index = self._world, self._index
-        if world is None or index is None:
-            return
+        if world is not None and index is not None and world.mode(index) is VehicleMode.VELOCITY:
+            world.hold(index)
+            self._emit(FailsafeTriggered(world.time_s, self.vehicle_id, "driver closed while tracking a velocity", action="hold"))
+
+    async def _release(self) -> None:
+        """Stop telemetry and release the vehicle (it stays in the world)."""
         if self._subscription is not None:
             self._subscription.cancel()
             self._subscription = None
-        world.remove_failsafe_listener(self._on_world_failsafe)
-        if world.mode(index) is VehicleMode.VELOCITY:
-            world.hold(index)
-            self._emit(FailsafeTriggered(world.time_s, self.vehicle_id, "driver closed while tracking a velocity", action="hold"))
-        self._publish_snapshot(world.snapshot(index), LinkState.DISCONNECTED)
+        if self._world is not None:
+            self._world.remove_failsafe_listener(self._on_world_failsafe)
         self._world = self._index = None
 
-    def _connected(self, command: str) -> tuple[SimWorld, int]:
-        if self._closed:
-            raise NotReady(self.vehicle_id, f"{command}: the driver is closed")
+    def _connected_to(self, command: str) -> tuple[SimWorld, int]:
+        self._usable(command)
         if self._world is None or self._index is None:
             raise NotReady(self.vehicle_id, f"{command}: not connected")
         return self._world, self._index
@@ -157,12 +187,12 @@ class SimDriver(Driver):
     # -------------------------------------------------------------- commands
 
     async def arm(self) -> None:
-        world, index = self._connected("arm")
+        world, index = self._connected_to("arm")
         mode = world.mode(index)
         if mode.armed:
             return
         if mode is not VehicleMode.IDLE:
-            self._refuse("arm", "the vehicle is stopped (emergency stop or crash)", FLIGHT_STATES[mode])
+            self._refuse("arm", "the vehicle is stopped (emergency stop or crash)", flight_state(mode))
         try:
             world.arm(index)
         except SimCommandError as error:
@@ -175,10 +205,10 @@ class SimDriver(Driver):
         """Climb to ``height_m`` above the floor; returns within ``takeoff_tolerance_m`` of it."""
         positive(height_m, "height_m")
         positive(duration_s, "duration_s")
-        world, index = self._connected("takeoff")
+        world, index = self._connected_to("takeoff")
         mode = world.mode(index)
         if mode is not VehicleMode.ARMED:
-            self._refuse("takeoff", "already in the air" if mode.airborne else "arm the vehicle on the floor first", FLIGHT_STATES[mode])
+            self._refuse("takeoff", "already in the air" if mode.airborne else "arm the vehicle on the floor first", flight_state(mode))
         try:
             world.takeoff(index, height_m, duration_s)
         except SimError as error:
@@ -206,12 +236,12 @@ class SimDriver(Driver):
 
     async def set_velocity(self, v_world_mps: np.ndarray) -> None:
         velocity = finite_vector3(v_world_mps, "v_world_mps")
-        world, index = self._connected("set_velocity")
+        world, index = self._connected_to("set_velocity")
         mode = world.mode(index)
         if mode not in (VehicleMode.HOLD, VehicleMode.VELOCITY):
-            self._refuse("set_velocity", "only in the air after takeoff", FLIGHT_STATES[mode])
+            self._refuse("set_velocity", "only in the air after takeoff", flight_state(mode))
         world.set_velocity(index, velocity)
-        self._last_setpoint_s = world.time_s
+        self._last_set_velocity_s = world.time_s
         if mode is VehicleMode.HOLD:
             self._command_event("set_velocity", "ok", "velocity tracking started")
 
@@ -225,30 +255,27 @@ class SimDriver(Driver):
         behave exactly as it does.
         """
         velocities = np.asarray(v_world_mps, dtype=float).reshape(len(drivers), 3)
-        world = getattr(drivers[0], "_world", None) if drivers else None
-        ready = np.array(
-            [
-                type(driver).set_velocity is SimDriver.set_velocity
-                and driver._world is world
-                and driver._index is not None
-                and not driver._closed
-                for driver in drivers
-            ],
-            dtype=bool,
-        )
+        sims = [driver if isinstance(driver, SimDriver) else None for driver in drivers]
+        world = sims[0]._world if sims and sims[0] is not None else None
+        batched = [
+            sim is not None and type(sim).set_velocity is SimDriver.set_velocity and sim._world is world and sim._index is not None and not sim._closed
+            for sim in sims
+        ]
+        ready = np.array(batched, dtype=np.bool_)
         errors: list[BaseException | None] = [None] * len(drivers)
         if world is not None and ready.any():
-            indices = np.fromiter((driver._index if ok else 0 for driver, ok in zip(drivers, ready)), dtype=np.intp, count=len(drivers))
+            indices = np.array([sim._index if ok and sim is not None and sim._index is not None else 0 for sim, ok in zip(sims, batched, strict=True)], dtype=np.intp)
             modes = world.modes[indices]
             ready &= np.all(np.isfinite(velocities), axis=1) & ((modes == VehicleMode.VELOCITY) | (modes == VehicleMode.HOLD))
             world.set_velocities(indices[ready], velocities[ready])
             now_s = world.time_s
-            for position in np.flatnonzero(ready):
-                driver = drivers[position]
-                driver._last_setpoint_s = now_s
+            for position in np.flatnonzero(ready).tolist():
+                sim = sims[position]
+                assert sim is not None  # ready only for SimDrivers
+                sim._last_set_velocity_s = now_s
                 if modes[position] == VehicleMode.HOLD:
-                    driver._command_event("set_velocity", "ok", "velocity tracking started")
-        for position in np.flatnonzero(~ready):
+                    sim._command_event("set_velocity", "ok", "velocity tracking started")
+        for position in np.flatnonzero(~ready).tolist():
             try:
                 await drivers[position].set_velocity(velocities[position])
             except Exception as error:  # noqa: BLE001 - returned to the caller, per the contract
@@ -256,25 +283,25 @@ class SimDriver(Driver):
         return errors
 
     async def hold(self) -> None:
-        world, index = self._connected("hold")
+        world, index = self._connected_to("hold")
         mode = world.mode(index)
         if not mode.controlled:
-            self._refuse("hold", "only in the air with the motors on", FLIGHT_STATES[mode])
+            self._refuse("hold", "only in the air with the motors on", flight_state(mode))
         world.hold(index)
         self._command_event("hold", "ok", "holding position")
         self._publish_snapshot(world.snapshot(index))
 
     async def land(self) -> None:
-        world, index = self._connected("land")
+        world, index = self._connected_to("land")
         mode = world.mode(index)
         if mode in (VehicleMode.FALLING, VehicleMode.STOPPED):
-            self._refuse("land", "the motors are off", FLIGHT_STATES[mode])
+            self._refuse("land", "the motors are off", flight_state(mode))
         world.land(index)
         self._command_event("land", "ok", "landing" if mode.airborne else "disarmed on the floor")
         self._publish_snapshot(world.snapshot(index))
 
     async def emergency_stop(self) -> None:
-        world, index = self._connected("emergency_stop")
+        world, index = self._connected_to("emergency_stop")
         world.emergency_stop(index)
         self._command_event("emergency_stop", "ok", "motors off")
         self._publish_snapshot(world.snapshot(index))
@@ -285,45 +312,48 @@ class SimDriver(Driver):
         world, index = self._world, self._index
         if world is None or index is None:
             return
-        mode = _MODES[frame.modes[index]]
-        if mode is VehicleMode.VELOCITY and frame.time_s - self._last_setpoint_s > self.setpoint_timeout_s:
-            self._setpoint_timeout(world, index, frame.time_s)
-            self._publish_snapshot(world.snapshot(index))
+        self._frame_mode = _MODES[frame.modes[index]]
+        if self._watch_setpoints(frame.time_s):
             return
-        self._publish_snapshot(frame.vehicle(index))
+        self._publish_state(self._state_of(frame.vehicle(index)))
 
-    def _setpoint_timeout(self, world: SimWorld, index: int, time_s: float) -> None:
-        """The watchdog: no setpoint for ``setpoint_timeout_s``; hold and say so."""
-        silence_s = time_s - self._last_setpoint_s
-        if world.mode(index) is not VehicleMode.VELOCITY:
-            return
-        world.hold(index)
-        reason = f"no velocity setpoint for {silence_s:.2f} s (limit {self.setpoint_timeout_s:g} s)"
-        log.warning("%s: %s; holding", self.vehicle_id, reason)
-        self._emit(FailsafeTriggered(time_s, self.vehicle_id, reason, action="hold"))
+    def _tracking(self) -> bool:
+        world, index = self._world, self._index
+        return self._frame_mode is VehicleMode.VELOCITY and world is not None and index is not None and world.mode(index) is VehicleMode.VELOCITY
+
+    def _hold_here(self) -> None:
+        if self._world is not None and self._index is not None:
+            self._world.hold(self._index)
 
     def _on_world_failsafe(self, record: FailsafeRecord) -> None:
         if record.vehicle_id == self.vehicle_id:
             log.warning("%s: vehicle failsafe: %s (%s)", self.vehicle_id, record.reason, record.action)
             self._emit(FailsafeTriggered(record.time_s, self.vehicle_id, record.reason, action=record.action))
 
-    def _publish_snapshot(self, snapshot: VehicleSnapshot, link_state: LinkState = LinkState.CONNECTED) -> None:
-        self._publish_state(
-            VehicleState(
-                vehicle_id=self.vehicle_id,
-                time_s=snapshot.time_s,
-                position_m=snapshot.position_m,
-                velocity_mps=snapshot.velocity_mps,
-                battery_v=snapshot.battery_voltage_v,
-                battery_fraction=snapshot.battery_fraction,
-                flight_state=FLIGHT_STATES[snapshot.mode],
-                link_state=link_state,
-                armed=snapshot.armed,
-                mode=_MODE_NAMES[snapshot.mode],
-                link_quality=1.0 if link_state is LinkState.CONNECTED else 0.0,
-                packet_loss=0.0,
-                firmware=SIM_FIRMWARE,
-            )
+    def _publish_snapshot(self, snapshot: VehicleSnapshot) -> None:
+        self._publish_state(self._state_of(snapshot))
+
+    def _compose_state(self) -> VehicleState:
+        if self._world is None or self._index is None:
+            return self._state.updated(link_state=self._link_state, link_quality=1.0 if self._link_state is LinkState.CONNECTED else 0.0)
+        return self._state_of(self._world.snapshot(self._index))
+
+    def _state_of(self, snapshot: VehicleSnapshot) -> VehicleState:
+        link_state = self._link_state
+        return VehicleState(
+            vehicle_id=self.vehicle_id,
+            time_s=snapshot.time_s,
+            position_m=snapshot.position_m,
+            velocity_mps=snapshot.velocity_mps,
+            battery_v=snapshot.battery_voltage_v,
+            battery_fraction=snapshot.battery_fraction,
+            flight_state=flight_state(snapshot.mode),
+            link_state=link_state,
+            armed=snapshot.armed,
+            mode=_MODE_NAMES[snapshot.mode],
+            link_quality=1.0 if link_state is LinkState.CONNECTED else 0.0,
+            packet_loss=0.0,
+            firmware=SIM_FIRMWARE,
         )
 
     # -------------------------------------------------------------- helpers
@@ -331,21 +361,7 @@ class SimDriver(Driver):
     def _event_time_s(self) -> float:
         return self._world.time_s if self._world is not None else self.context.clock.now_s()
 
-    async def _wait_until(self, reached: Callable[[], bool], aborted: Callable[[], bool], timeout_s: float, command: str) -> None:
-        """Poll ``reached`` on the clock at the stream rate; typed errors on abort or timeout."""
-        clock = self.context.clock
-        deadline_s = clock.now_s() + timeout_s
-        poll_s = 1.0 / self.stream_rate_hz
-        while True:
-            if self._closed:
-                raise NotReady(self.vehicle_id, f"{command}: the driver was closed")
-            if reached():
-                return
-            world, index = self._connected(command)
-            if aborted():
-                mode = world.mode(index)
-                raise CommandRejected(self.vehicle_id, command, mode.name.lower(), "interrupted")
-            remaining_s = deadline_s - clock.now_s()
-            if remaining_s <= 0:
-                raise CommandTimeout(self.vehicle_id, command, timeout_s)
-            await clock.sleep(min(poll_s, remaining_s))
+    def _interrupted_state(self) -> str:
+        if self._world is None or self._index is None:
+            return super()._interrupted_state()
+        return self._world.mode(self._index).name.lower()

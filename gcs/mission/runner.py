@@ -35,9 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
-from drivers.base import Driver, VehicleSpec
+from drivers.base import Driver, FleetSetup, VehicleSpec
 from drivers.errors import DriverError
-from drivers.registry import create_driver
+from drivers.registry import create_fleet, runs_on_simulated_time
+from drivers.sim import WORLD_RESOURCE
 from drivers.state import FlightState, LinkState
 from gcs.bus import Fanout, TelemetryBus
 from gcs.config.models import MissionConfig
@@ -62,11 +63,10 @@ from gcs.safety.supervisor import Decision
 from gcs.swarm.fitness import NegativeDistance
 from gcs.swarm.search import FitnessFactory, SwarmSearch
 from sim.clock import Clock, SimClock, WallClock, wait_for
-from sim.placement import random_floor_positions
+from sim.world import SimWorld
 
 log = logging.getLogger(__name__)
 
-SIM_DRIVER_KIND = "sim"
 LANDING_SPEED_ESTIMATE_MPS = 0.25
 """The slowest descent the landing wait allows for (metres of height per second)."""
 LANDING_GRACE_S = 10.0
@@ -125,7 +125,7 @@ class Mission:
         drivers: Sequence[Driver] | None = None,
     ) -> None:
         self.config = config
-        all_simulated = all(vehicle.driver == SIM_DRIVER_KIND for vehicle in config.vehicles)
+        all_simulated = runs_on_simulated_time(vehicle.driver for vehicle in config.vehicles)
         if fast and not all_simulated and clock is None:
             raise MissionSetupError("--fast needs every vehicle to be simulated (driver: sim)")
         if clock is None:
@@ -178,46 +178,25 @@ class Mission:
         resources: dict[str, object] = {}
         if self._log_path is not None:
             resources["flight_log_path"] = str(self._log_path)  # drivers write their own logs (MAVLink .tlog) beside it
-        sim_vehicles = [vehicle for vehicle in self.config.vehicles if vehicle.driver == SIM_DRIVER_KIND]
-        if sim_vehicles:
-            resources["sim_world"] = self.world = self._build_world()
-        unplaced = [vehicle for vehicle in sim_vehicles if vehicle.initial_position_m is None]
         arena = self.config.arena
-        spacing_m = max(self.config.separation_m, self.config.safety.downdraft.radius_m) * 1.5
-        placed = random_floor_positions(
-            len(unplaced), np.array(arena.min_m), np.array(arena.max_m), spacing_m, self.config.safety.geofence_margin_m + 0.2, placement_rng
-        )
-        positions = {vehicle.id: position for vehicle, position in zip(unplaced, placed)}
-        context = self.bus.driver_context(resources)
-        drivers = []
-        for vehicle in self.config.vehicles:
-            options = dict(vehicle.options)
-            if vehicle.driver == SIM_DRIVER_KIND:
-                options["initial_position_m"] = tuple(vehicle.initial_position_m or positions[vehicle.id])
-            spec = VehicleSpec(vehicle.id, vehicle.driver, vehicle.address, options, vehicle.radius_m)
-            drivers.append(create_driver(spec, context))
-        return drivers
-
-    def _build_world(self):
-        from sim.vehicle_model import MultirotorParams
-        from sim.world import SimWorld
-
-        if not isinstance(self.clock, SimClock):
-            raise MissionSetupError("simulated vehicles need a SimClock")
-        sim = self.config.sim
-        world = SimWorld(
-            self.clock,
-            np.array(self.config.arena.min_m),
-            np.array(self.config.arena.max_m),
-            physics_rate_hz=sim.physics_rate_hz,
-            params=MultirotorParams(max_speed_mps=sim.max_speed_mps, max_accel_mps2=sim.max_accel_mps2),
+        setup = FleetSetup(
+            clock=self.clock,
+            arena_min_m=tuple(arena.min_m),
+            arena_max_m=tuple(arena.max_m),
+            placement_rng=placement_rng,
             rng=self._world_rng,
-            pose_noise_m=sim.pose_noise_m,
-            battery_capacity_s=sim.battery_capacity_s,
-            telemetry_rate_hz=sim.telemetry_rate_hz,
+            settings={"sim": self.config.sim.model_dump()},
+            floor_spacing_m=max(self.config.separation_m, self.config.safety.downdraft.radius_m) * 1.5,
+            floor_margin_m=self.config.safety.geofence_margin_m + 0.2,
+            start_positions_m={vehicle.id: tuple(vehicle.initial_position_m) for vehicle in self.config.vehicles if vehicle.initial_position_m is not None},
         )
-        world.on_collision(self._on_collision)
-        return world
+        specs = [VehicleSpec(vehicle.id, vehicle.driver, vehicle.address, dict(vehicle.options), vehicle.radius_m) for vehicle in self.config.vehicles]
+        context = self.bus.driver_context(resources)
+        drivers = create_fleet(specs, context, setup)
+        self.world = context.resources.get(WORLD_RESOURCE)
+        if isinstance(self.world, SimWorld):
+            self.world.on_collision(self._on_collision)
+        return drivers
 
     def _on_collision(self, record) -> None:
         self.bus.publish_event(
