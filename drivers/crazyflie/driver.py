@@ -62,16 +62,28 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import enum
 import logging
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Awaitable, Sequence
+from typing import TypeVar
 
 import numpy as np
 
 from drivers.base import Driver, DriverContext, VehicleSpec
 from drivers.crazyflie.errors import ParameterRejected
 from drivers.crazyflie.failures import connect_failure, first_line, unreachable
+from drivers.crazyflie.flight_state import (
+    AUTO_ARMED,
+    CAN_BE_ARMED,
+    IN_THE_AIR,
+    IS_ARMED,
+    IS_FLYING,
+    IS_LOCKED,
+    IS_TUMBLED,
+    STREAMED,
+    Intent,
+    flight_state,
+)
 from drivers.crazyflie.link import CflibLink, LinkEvents, LogStream
 from drivers.crazyflie.link_health import LinkHealth
 from drivers.crazyflie.options import CrazyflieOptions, fleet_problems, parse_options
@@ -90,6 +102,10 @@ from sim.validation import finite_vector3, positive
 
 log = logging.getLogger(__name__)
 
+T = TypeVar("T")
+
+__all__ = ["CrazyflieDriver", "Intent", "log_period_ms"]
+
 STATE_VARIABLES = ("stateEstimate.x", "stateEstimate.y", "stateEstimate.z", "stateEstimate.vx", "stateEstimate.vy", "stateEstimate.vz")
 STATUS_VARIABLES = (
     "stateEstimate.qx", "stateEstimate.qy", "stateEstimate.qz", "stateEstimate.qw",
@@ -102,33 +118,9 @@ SUPERVISOR_PROTOCOL = 12
 ESTIMATE_VARIANCE_MAX_M2 = 1e-3
 """Converged: every Kalman position variance below this (Bitcraze's examples wait for 0.001)."""
 
-# supervisor.info bits (crazyflie-firmware supervisor.c)
-CAN_BE_ARMED = 1 << 0
-IS_ARMED = 1 << 1
-AUTO_ARMED = 1 << 2
-IS_FLYING = 1 << 4
-IS_TUMBLED = 1 << 5
-IS_LOCKED = 1 << 6
-
 LOG_PERIOD_UNIT_MS = 10
 LOG_PERIOD_MAX_MS = 2540
 STATUS_WAIT_S = 1.0
-
-
-class Intent(enum.Enum):
-    """What the driver is making the vehicle do."""
-
-    IDLE = "idle"
-    TAKEOFF = "takeoff"
-    HOVER = "hover"  # the high-level commander hovers it (after take-off)
-    TRACK = "track"  # streaming velocity setpoints
-    HOLD = "hold"  # streaming hover setpoints
-    LAND = "land"
-    STOPPED = "stopped"
-
-
-_STREAMED = (Intent.TRACK, Intent.HOLD)
-_IN_THE_AIR = (Intent.TAKEOFF, Intent.HOVER, Intent.TRACK, Intent.HOLD)
 
 
 def log_period_ms(rate_hz: float) -> int:
@@ -160,11 +152,8 @@ class CrazyflieDriver(Driver):
         self._ready: asyncio.Future[None] | None = None
         self._first_sample: asyncio.Future[None] | None = None
         self._streams: list[LogStream] = []
-        self._task: asyncio.Task[None] | None = None
         self._reconnect_task: asyncio.Task[None] | None = None
-        self._closed = False
-        self._connected = False
-        self._link_state = LinkState.DISCONNECTED
+        self._stop_motors_on_release = True
         self._cflib_lost = False
         self._intent = Intent.IDLE
         self._velocity_mps = np.zeros(3)
@@ -172,7 +161,6 @@ class CrazyflieDriver(Driver):
         self._hold_z_m = math.nan
         self._ground_z_m = math.nan
         self._low_level = False
-        self._last_set_velocity_s = -math.inf
         self._last_sent_s = -math.inf
         self._last_pose_s = -math.inf
         self._bits: int | None = None
@@ -214,26 +202,16 @@ class CrazyflieDriver(Driver):
 
     # --------------------------------------------------------------- link
 
-    async def connect(self, timeout_s: float = 10.0) -> None:
-        """Open the link and wait until cflib is fully connected and telemetry flows."""
-        positive(timeout_s, "timeout_s")
-        if self._closed:
-            raise NotReady(self.vehicle_id, "connect after close: create a new driver")
-        if self._connected:
-            return
+    async def _open(self, timeout_s: float) -> None:
+        """Open the link, wait until cflib is fully connected and telemetry flows; start the beat."""
         self._health = LinkHealth()
         self._earlier_links = {LinkCounter.UNKNOWN: 0, LinkCounter.TRUNCATED: 0}
-        self._publish(LinkState.CONNECTING)
-        try:
-            await self._establish(timeout_s)
-        except BaseException:
-            await self._drop_link(stop_motors=True)
-            self._publish(LinkState.DISCONNECTED)
-            raise
-        self._connected = True
-        self._task = asyncio.get_running_loop().create_task(self._stream(), name=f"crazyflie-stream {self.vehicle_id}")
-        self._publish(LinkState.CONNECTED)
-        self._command_event("connect", "ok", f"CRTP protocol {self.protocol_version} on {self.spec.address}")
+        self._stop_motors_on_release = True
+        await self._establish(timeout_s)
+        self._start_beat()
+
+    def _connect_detail(self) -> str:
+        return f"CRTP protocol {self.protocol_version} on {self.spec.address}"
 
     async def _establish(self, timeout_s: float) -> None:
         """Open cflib's link, configure the vehicle and start its telemetry."""
@@ -257,12 +235,12 @@ class CrazyflieDriver(Driver):
         self.protocol_version = link.protocol_version
         release = await link.firmware_release(min(self.options.command_timeout_s, max(deadline_s - clock.now_s(), 0.05)))
         self.firmware = f"crazyflie {release or 'unknown release'} (protocol {self.protocol_version})"
-        await self._configure()
+        await self._configure(link)
         self._start_logs(link)
         await self._within(asyncio.gather(*(stream.started for stream in self._streams)), deadline_s, timeout_s, "start the log blocks")
         await self._within(self._first_sample, deadline_s, timeout_s, "the first telemetry sample")
 
-    async def _within(self, awaitable, deadline_s: float, timeout_s: float, what: str):
+    async def _within(self, awaitable: Awaitable[T], deadline_s: float, timeout_s: float, what: str) -> T:
         remaining_s = max(deadline_s - self.context.clock.now_s(), 0.01)
         try:
             return await wait_for(self.context.clock, asyncio.shield(awaitable) if isinstance(awaitable, asyncio.Future) else awaitable, remaining_s)
@@ -283,8 +261,7 @@ class CrazyflieDriver(Driver):
             wanted += [("kalman.resetEstimation", 1.0), ("kalman.resetEstimation", 0.0)]
         return wanted
 
-    async def _configure(self) -> None:
-        link = self._link
+    async def _configure(self, link: CflibLink) -> None:
         for name, value in self._wanted_parameters():
             if not link.has_parameter(name):
                 raise ParameterRejected(self.vehicle_id, name, "not in the Crazyflie's parameter TOC")
@@ -322,34 +299,27 @@ class CrazyflieDriver(Driver):
         if link is not None:
             await link.close(stop_motors=stop_motors)
 
-    async def close(self) -> None:
-        """Stop streaming and release the link. Safe to call twice.
-
-        A vehicle still in the air is handed to its high-level commander to
-        land (FailsafeTriggered says so), and the link closes without cflib's
-        zero-thrust setpoint.
-        """
-        if self._closed:
-            return
-        self._closed = True
-        for task in (self._task, self._reconnect_task):
-            if task is not None:
-                task.cancel()
-                with contextlib.suppress(asyncio.CancelledError):
-                    await task
-        self._task = self._reconnect_task = None
-        airborne = self._link is not None and self._link.is_open and self._intent in _IN_THE_AIR
-        if airborne:
-            self._hand_over_to_land()
+    async def _before_close(self) -> None:
+        """Stop reconnecting; a vehicle still in the air is handed to its high-level commander to
+        land (FailsafeTriggered says so), and the link then closes without cflib's zero-thrust setpoint."""
+        task, self._reconnect_task = self._reconnect_task, None
+        if task is not None:
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+        link = self._link
+        if link is not None and link.is_open and self._intent in IN_THE_AIR:
+            self._hand_over_to_land(link)
+            self._stop_motors_on_release = False
             self._emit(FailsafeTriggered(self.context.clock.now_s(), self.vehicle_id, "driver closed while airborne: the Crazyflie lands on its high-level commander", action="land"))
-        await self._drop_link(stop_motors=not airborne)
-        self._connected = False
-        self._publish(LinkState.DISCONNECTED)
 
-    def _usable(self, command: str) -> CflibLink:
-        if self._closed:
-            raise NotReady(self.vehicle_id, f"{command}: the driver is closed")
-        if not self._connected or self._link is None:
+    async def _release(self) -> None:
+        await self._drop_link(stop_motors=self._stop_motors_on_release)
+
+    def _link_for(self, command: str) -> CflibLink:
+        """The open link, or NotReady (closed, not connected)."""
+        self._usable(command)
+        if self._link is None:
             raise NotReady(self.vehicle_id, f"{command}: not connected")
         return self._link
 
@@ -357,7 +327,7 @@ class CrazyflieDriver(Driver):
 
     async def arm(self) -> None:
         """The supervisor's arming request; returns once ``supervisor.info`` says armed."""
-        link = self._usable("arm")
+        link = self._link_for("arm")
         await self._await_status("arm")
         if self._has(IS_LOCKED) or self._intent is Intent.STOPPED:
             self._command_event("arm", "rejected", "the supervisor is locked")
@@ -383,10 +353,10 @@ class CrazyflieDriver(Driver):
         """The high-level commander's take-off to ``height_m`` above where the vehicle stands."""
         positive(height_m, "height_m")
         positive(duration_s, "duration_s")
-        link = self._usable("takeoff")
+        link = self._link_for("takeoff")
         if self._has(IS_LOCKED) or self._intent is Intent.STOPPED:
             self._refuse("takeoff", "the motors are off (the supervisor is locked): reboot the Crazyflie")
-        if self._state.flight_state.airborne or self._intent in _IN_THE_AIR:
+        if self._state.flight_state.airborne or self._intent in IN_THE_AIR:
             self._refuse("takeoff", "already in the air")
         if not self._has(IS_ARMED):
             self._refuse("takeoff", "arm the vehicle on the floor first")
@@ -440,7 +410,7 @@ class CrazyflieDriver(Driver):
         self._usable("hold")
         if self._has(IS_LOCKED) or self._intent is Intent.STOPPED:
             self._refuse("hold", "the motors are off")
-        if not self._state.flight_state.airborne and self._intent not in _IN_THE_AIR:
+        if not self._state.flight_state.airborne and self._intent not in IN_THE_AIR:
             self._refuse("hold", "only in the air")
         if self._intent is Intent.HOVER:
             self._command_event("hold", "ok", "holding position (the high-level commander hovers)")
@@ -457,10 +427,10 @@ class CrazyflieDriver(Driver):
 
     async def land(self) -> None:
         """Land where the vehicle is (on the floor armed: disarm); returns once sent."""
-        link = self._usable("land")
+        link = self._link_for("land")
         if self._has(IS_LOCKED) or self._intent is Intent.STOPPED:
             self._refuse("land", "the motors are off")
-        if not self._state.flight_state.airborne and self._intent not in _IN_THE_AIR:
+        if not self._state.flight_state.airborne and self._intent not in IN_THE_AIR:
             if self._has(IS_ARMED) and not self._has(AUTO_ARMED):
                 link.request_arming(False)
                 self._command_event("land", "ok", "disarmed on the floor")
@@ -469,13 +439,12 @@ class CrazyflieDriver(Driver):
             self._intent = Intent.IDLE
             self._publish()
             return
-        self._hand_over_to_land()
+        self._hand_over_to_land(link)
         self._command_event("land", "ok" if self._link_state is not LinkState.LOST else "sent, link lost", "landing")
         self._publish()
 
-    def _hand_over_to_land(self) -> None:
+    def _hand_over_to_land(self, link: CflibLink) -> None:
         """Stop the stream and have the high-level commander land (notify setpoint stop first)."""
-        link = self._link
         ground_z_m = self._ground_z_m if math.isfinite(self._ground_z_m) else 0.0
         height_m = float(self._position_m[2]) - ground_z_m
         duration_s = max(height_m / self.options.landing_speed_mps if math.isfinite(height_m) else 0.0, 1.0)
@@ -486,7 +455,7 @@ class CrazyflieDriver(Driver):
 
     async def emergency_stop(self) -> None:
         """Stop the motors now (the supervisor's emergency stop); the vehicle falls and locks."""
-        link = self._usable("emergency_stop")
+        link = self._link_for("emergency_stop")
         link.emergency_stop()
         self._intent = Intent.STOPPED
         self._command_event("emergency_stop", "ok" if self._link_state is not LinkState.LOST else "sent, link lost", "motors off")
@@ -527,38 +496,22 @@ class CrazyflieDriver(Driver):
         self._last_sent_s = now_s
         self.setpoints_sent += 1
 
-    async def _stream(self) -> None:
-        """The keepalive and the watchdogs, at ``stream_rate_hz`` on the driver's clock."""
-        clock = self.context.clock
+    def _keepalive(self, now_s: float) -> float:
+        """The setpoint stream while streaming (at least half a period after the last send)."""
         period_s = 1.0 / self.stream_rate_hz
-        while not self._closed:
-            now_s = clock.now_s()
-            self._watch_link(now_s)
-            if self._intent is Intent.TRACK and now_s - self._last_set_velocity_s > self.setpoint_timeout_s:
-                self._setpoint_timeout(now_s)
-            if self._intent in _STREAMED and now_s - self._last_sent_s >= 0.5 * period_s:
-                self._send_setpoint(now_s)
-            await clock.sleep(period_s)
+        if self._intent in STREAMED and now_s - self._last_sent_s >= 0.5 * period_s:
+            self._send_setpoint(now_s)
+        return now_s + period_s
 
-    def _setpoint_timeout(self, now_s: float) -> None:
-        silence_s = now_s - self._last_set_velocity_s
-        reason = f"no velocity setpoint for {silence_s:.2f} s (limit {self.setpoint_timeout_s:g} s)"
-        log.warning("%s: %s; holding", self.vehicle_id, reason)
-        self._hold_here()
-        self._emit(FailsafeTriggered(now_s, self.vehicle_id, reason, action="hold"))
-        self._publish()
+    def _tracking(self) -> bool:
+        return self._intent is Intent.TRACK
 
-    def _watch_link(self, now_s: float) -> None:
+    def _last_heard_s(self) -> float | None:
+        """The last packet (log data, console, ping echo), unless cflib itself lost the link."""
         link = self._link
-        if link is None or self._cflib_lost or not self._connected:
-            return
-        silent = now_s - link.last_packet_s > self.link_timeout_s
-        if silent and self._link_state is LinkState.CONNECTED:
-            log.warning("%s: no packet for over %g s: link lost", self.vehicle_id, self.link_timeout_s)
-            self._publish(LinkState.LOST)
-        elif not silent and self._link_state is LinkState.LOST:
-            log.info("%s: packets again: link back", self.vehicle_id)
-            self._publish(LinkState.CONNECTED)
+        if link is None or self._cflib_lost:
+            return None
+        return link.last_packet_s
 
     # ----------------------------------------------------- cflib callbacks
 
@@ -646,7 +599,7 @@ class CrazyflieDriver(Driver):
             reason = self._last_supervisor_text or "the Crazyflie's supervisor locked"
             self._intent = Intent.STOPPED
             self._emit(FailsafeTriggered(now_s, self.vehicle_id, f"{reason} (motors off, reboot required)", action="motors off"))
-        elif not self._has(IS_FLYING) and not self._has(IS_ARMED) and self._intent in (Intent.LAND, *_IN_THE_AIR) and self._intent is not Intent.TAKEOFF:
+        elif not self._has(IS_FLYING) and not self._has(IS_ARMED) and self._intent in (Intent.LAND, *IN_THE_AIR) and self._intent is not Intent.TAKEOFF:
             if self._intent is Intent.LAND:
                 self._command_event("land", "landed", f"down at {self._position_m[2]:.2f} m, disarmed")
             self._intent = Intent.IDLE
@@ -656,46 +609,24 @@ class CrazyflieDriver(Driver):
 
     # ------------------------------------------------------------ telemetry
 
-    def _flight_state(self) -> FlightState:
-        if self._bits is None:
-            return FlightState.UNKNOWN
-        if self._has(IS_LOCKED) or self._intent is Intent.STOPPED:
-            return FlightState.STOPPED
-        if self._has(IS_FLYING):
-            return {
-                Intent.TAKEOFF: FlightState.TAKING_OFF,
-                Intent.TRACK: FlightState.FLYING,
-                Intent.LAND: FlightState.LANDING,
-            }.get(self._intent, FlightState.HOLDING)
-        if self._intent is Intent.TAKEOFF:
-            return FlightState.TAKING_OFF
-        if self._has(IS_ARMED):
-            return FlightState.ARMED
-        return FlightState.LANDED
-
-    def _publish(self, link_state: LinkState | None = None) -> None:
-        if link_state is not None:
-            self._link_state = link_state
-        link = self._link
+    def _compose_state(self) -> VehicleState:
         lost = self._link_state is LinkState.LOST
-        self._publish_state(
-            VehicleState(
-                vehicle_id=self.vehicle_id,
-                time_s=self._pose_time_s,
-                position_m=self._position_m,
-                velocity_mps=self._velocity_estimate_mps,
-                orientation_wxyz=self._orientation_wxyz,
-                battery_v=self._battery_v,
-                battery_fraction=self._battery_fraction,
-                flight_state=self._flight_state(),
-                link_state=self._link_state,
-                armed=self._has(IS_ARMED),
-                mode=self._intent.value,
-                link_quality=0.0 if lost else self._health.link_quality,
-                packet_loss=self._health.packet_loss,
-                link_counters=self._link_counters(link),
-                firmware=self.firmware,
-            )
+        return VehicleState(
+            vehicle_id=self.vehicle_id,
+            time_s=self._pose_time_s,
+            position_m=self._position_m,
+            velocity_mps=self._velocity_estimate_mps,
+            orientation_wxyz=self._orientation_wxyz,
+            battery_v=self._battery_v,
+            battery_fraction=self._battery_fraction,
+            flight_state=flight_state(self._bits, self._intent),
+            link_state=self._link_state,
+            armed=self._has(IS_ARMED),
+            mode=self._intent.value,
+            link_quality=0.0 if lost else self._health.link_quality,
+            packet_loss=self._health.packet_loss,
+            link_counters=self._link_counters(self._link),
+            firmware=self.firmware,
         )
 
     def _link_counters(self, link: CflibLink | None) -> dict[LinkCounter, int]:
@@ -759,18 +690,5 @@ class CrazyflieDriver(Driver):
         if self._bits is None:
             await self._wait_until(lambda: self._bits is not None, lambda: False, STATUS_WAIT_S, f"{command} (no supervisor status yet)")
 
-    async def _wait_until(self, reached: Callable[[], bool], aborted: Callable[[], bool], timeout_s: float, command: str) -> None:
-        """Poll ``reached`` on the clock; typed errors on abort, close or timeout."""
-        clock = self.context.clock
-        deadline_s = clock.now_s() + timeout_s
-        poll_s = min(0.02, 1.0 / self.stream_rate_hz)
-        while True:
-            if self._closed:
-                raise NotReady(self.vehicle_id, f"{command}: the driver was closed")
-            if reached():
-                return
-            if aborted():
-                raise CommandRejected(self.vehicle_id, command, self._state.flight_state.value, "interrupted")
-            if clock.now_s() >= deadline_s:
-                raise CommandTimeout(self.vehicle_id, command, timeout_s)
-            await clock.sleep(poll_s)
+    def _poll_period_s(self) -> float:
+        return min(0.02, 1.0 / self.stream_rate_hz)
