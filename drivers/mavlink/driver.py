@@ -32,6 +32,14 @@ change the driver did not ask for while flying is the vehicle's own
 failsafe: FailsafeTriggered, and flight state FAILSAFE until the driver is
 back in control.
 
+The driver's jobs sit in their own modules: the link share and the
+connected session (:mod:`~drivers.mavlink.session`), the setpoint stream
+(:mod:`~drivers.mavlink.setpoints`), the receiving side
+(:mod:`~drivers.mavlink.messages`) and the flight state
+(:mod:`~drivers.mavlink.flight_state`); the lifecycle (connect and its
+rollback, close, the beat and its watchdogs, publishing) is the
+:class:`~drivers.base.Driver` base's.
+
 Frames: world ENU in, local NED on the wire, through :mod:`drivers.mavlink.frames`
 only; ``options.local_origin_m`` places the vehicle's NED origin in the world.
 
@@ -49,18 +57,14 @@ from __future__ import annotations
 
 import asyncio
 import collections
-import contextlib
-import enum
 import logging
 import math
-import time
 from collections.abc import Sequence
-from dataclasses import dataclass
-from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from drivers.base import Driver, DriverContext, VehicleSpec
+from drivers.base import DriverContext, VehicleSpec
 from drivers.errors import (
     CommandRejected,
     CommandTimeout,
@@ -68,53 +72,35 @@ from drivers.errors import (
     LinkLost,
     NotReady,
 )
-from drivers.events import (
-    FailsafeTriggered,
-    LinkChanged,
-    Severity,
-    VehicleMessage,
-)
+from drivers.events import FailsafeTriggered, Severity, VehicleMessage
 from drivers.mavlink.commands import CommandClient, CommandTarget
-from drivers.mavlink.dialect import (
-    FORCE_DISARM_MAGIC,
-    GCS_TYPE,
-    mavlink,
-)
-from drivers.mavlink.errors import AddressInUse, AnotherGcs, MavlinkConfigError, NoHeartbeat
-from drivers.mavlink.flavours import Flavour, ModeKind, flavour_of
+from drivers.mavlink.dialect import FORCE_DISARM_MAGIC, mavlink
+from drivers.mavlink.errors import AnotherGcs, MavlinkConfigError, NoHeartbeat
+from drivers.mavlink.flavours import Flavour, ModeKind
+from drivers.mavlink.flight_state import Intent, flight_state
 from drivers.mavlink.frames import (
     attitude_enu_to_ned,
     enu_to_ned,
     quaternion_to_euler,
     world_to_local_ned,
 )
-from drivers.mavlink.link import POOL_RESOURCE, LinkPool, LinkSettings, MavlinkLink
+from drivers.mavlink.link import LinkSettings, MavlinkLink
+from drivers.mavlink.messages import RECENT_TEXTS, MessageHandling, _TextAssembler
 from drivers.mavlink.options import MavlinkOptions, fleet_problems, parse_options
 from drivers.mavlink.params import ParamClient
 from drivers.mavlink.readiness import EstimatorView, Firmware, estimate_check, firmware_check
-from drivers.mavlink.telemetry import (
-    LANDED_LANDING,
-    LANDED_ON_GROUND,
-    LANDED_TAKEOFF,
-    LANDED_UNDEFINED,
-    Telemetry,
-)
-from drivers.mavlink.tlog import tlog_path_next_to
+from drivers.mavlink.session import FLIGHT_LOG_RESOURCE, LinkShare, Session, link_pool, tlog_path
+from drivers.mavlink.setpoints import Setpoint, SetpointStream
+from drivers.mavlink.telemetry import LANDED_ON_GROUND, Telemetry
 from drivers.preflight import CheckName, CheckResult
-from drivers.state import FlightState, LinkCounter, LinkState, Pose, VehicleState
+from drivers.state import FlightState, LinkState, Pose, VehicleState
 from sim.clock import ClockTimeout, wait_for
 from sim.validation import finite_vector3, positive
 
 log = logging.getLogger(__name__)
 
-FLIGHT_LOG_RESOURCE = "flight_log_path"
-"""Key in ``DriverContext.resources`` of the mission's flight log path (the tlog goes beside it)."""
+__all__ = ["FLIGHT_LOG_RESOURCE", "Intent", "MavlinkDriver"]
 
-POSITION_MASK = 0b1101_1111_1000  # use x, y, z only
-VELOCITY_MASK = 0b1101_1100_0111  # use vx, vy, vz only
-POSITION_VELOCITY_MASK = 0b1101_1100_0000  # x, y, z with vx, vy, vz feed-forward
-STATUSTEXT_CHUNK = 50
-RECENT_TEXTS = 32
 CLOSE_HOLD_TIMEOUT_S = 0.5
 REPUBLISH_PERIOD_S = 1.0
 """With no other reason to publish (no positions arriving), the state goes out this often, so its
@@ -123,63 +109,11 @@ link health stays current."""
 _INTERVAL_COMMAND = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
 
 
-class Intent(enum.Enum):
-    """What the driver is making the vehicle do."""
-
-    IDLE = "idle"
-    TAKEOFF = "takeoff"
-    TRACK = "track"
-    HOLD = "hold"
-    LAND = "land"
-    STOPPED = "stopped"
-
-
-@dataclass
-class _Setpoint:
-    """What the stream sends: a velocity, or a position (optionally a ramp between two)."""
-
-    velocity_ned_mps: np.ndarray | None = None
-    position_ned_m: np.ndarray | None = None
-    ramp_from_ned_m: np.ndarray | None = None
-    ramp_start_s: float = 0.0
-    ramp_duration_s: float = 0.0
-
-    def message_fields(self, now_s: float) -> tuple[int, np.ndarray, np.ndarray]:
-        if self.velocity_ned_mps is not None:
-            return VELOCITY_MASK, np.zeros(3), self.velocity_ned_mps
-        target = self.position_ned_m
-        if self.ramp_from_ned_m is not None and self.ramp_duration_s > 0:
-            fraction = min(max((now_s - self.ramp_start_s) / self.ramp_duration_s, 0.0), 1.0)
-            if fraction < 1.0:
-                rate = (target - self.ramp_from_ned_m) / self.ramp_duration_s
-                return POSITION_VELOCITY_MASK, self.ramp_from_ned_m + fraction * (target - self.ramp_from_ned_m), rate
-        return POSITION_VELOCITY_MASK, target, np.zeros(3)
-
-
-class _TextAssembler:
-    """Joins the chunks of a long STATUSTEXT (MAVLink 2 ``id`` / ``chunk_seq``)."""
-
-    def __init__(self) -> None:
-        self._parts: dict[int, list[str]] = {}
-
-    def add(self, message) -> str | None:
-        text = _text(message.text)
-        chunk_id = getattr(message, "id", 0)
-        if not chunk_id:
-            return text
-        parts = self._parts.setdefault(chunk_id, [])
-        parts.append(text)
-        if len(text) < STATUSTEXT_CHUNK:
-            return "".join(self._parts.pop(chunk_id))
-        if len(parts) > 50:
-            self._parts.pop(chunk_id)
-        return None
-
-
-class MavlinkDriver(Driver):
+class MavlinkDriver(MessageHandling):
     """A PX4 or ArduPilot multirotor over MAVLink 2 (see the module docstring)."""
 
     kind = "mavlink"
+    republish_period_s = REPUBLISH_PERIOD_S
 
     @classmethod
     def check_spec(cls, spec: VehicleSpec) -> None:
@@ -197,25 +131,13 @@ class MavlinkDriver(Driver):
         self.link_timeout_s = self.options.link_timeout_s
         self._origin_m = np.array(self.options.local_origin_m, dtype=float)
         self._telemetry = Telemetry()
-        self._link: MavlinkLink | None = None
-        self._pool: LinkPool | None = None
+        self._share: LinkShare | None = None
+        self._session: Session | None = None
         self._flavour: Flavour | None = None
-        self._system_id: int | None = self.options.system_id
-        self._commands: CommandClient | None = None
-        self._params: ParamClient | None = None
-        self._withdraw_claim = None
-        self._subscribed = False
-        self._first_heartbeat: asyncio.Future | None = None
-        self._task: asyncio.Task[None] | None = None
-        self._closed = False
-        self._connected = False
-        self._link_state = LinkState.DISCONNECTED
-        self._last_heard_s = -math.inf
+        self._first_heartbeat: asyncio.Future[Any] | None = None
+        self._heard_at_s = -math.inf
         self._intent = Intent.IDLE
-        self._setpoint: _Setpoint | None = None
-        self._stream_since_s = math.inf
-        self._next_setpoint_s = -math.inf
-        self._last_set_velocity_s = -math.inf
+        self._stream = SetpointStream(self.stream_rate_hz, lambda: self.system_id, self.options.component_id)
         self._vehicle_failsafe = False
         self._expected_kinds: frozenset[ModeKind] = frozenset()
         self._capabilities = 0
@@ -224,10 +146,6 @@ class MavlinkDriver(Driver):
         self._assembler = _TextAssembler()
         self._last_external_pose_s = -math.inf
         self._firmware: Firmware | None = None
-        self._last_publish_s = -math.inf
-        self._withdraw_rival = None
-        self._counter_base: dict[LinkCounter, int] = {}
-        self.setpoints_sent = 0
         self.external_poses_sent = 0
         self.external_poses_dropped = 0
 
@@ -240,11 +158,11 @@ class MavlinkDriver(Driver):
 
     @property
     def system_id(self) -> int | None:
-        return self._system_id
+        return self._share.system_id if self._share is not None else self.options.system_id
 
     @property
     def link(self) -> MavlinkLink | None:
-        return self._link
+        return self._share.link if self._share is not None else None
 
     @property
     def intent(self) -> Intent:
@@ -261,40 +179,19 @@ class MavlinkDriver(Driver):
 
     @property
     def parameters(self) -> ParamClient:
-        if self._params is None:
+        if self._session is None:
             raise NotReady(self.vehicle_id, "parameters: not connected")
-        return self._params
+        return self._session.params
+
+    @property
+    def setpoints_sent(self) -> int:
+        """SET_POSITION_TARGET_LOCAL_NED messages sent since the driver was made."""
+        return self._stream.sent
 
     # --------------------------------------------------------------- link
 
-    async def connect(self, timeout_s: float = 10.0) -> None:
+    async def _open(self, timeout_s: float) -> None:
         """Open (or share) the link, wait for the vehicle's heartbeat, set its streams up."""
-        positive(timeout_s, "timeout_s")
-        if self._closed:
-            raise NotReady(self.vehicle_id, "connect after close: create a new driver")
-        if self._connected:
-            return
-        self._publish(LinkState.CONNECTING)
-        try:
-            await self._open_link()
-            await self._await_heartbeat(timeout_s)
-            self._boot_s = self.context.clock.now_s()
-            self._task = asyncio.get_running_loop().create_task(self._stream(), name=f"mavlink-stream {self.vehicle_id}")
-            await self._configure()
-            self._refuse_if_rival()
-        except BaseException:
-            await self._release()
-            self._publish(LinkState.DISCONNECTED)
-            raise
-        self._connected = True
-        self._publish(LinkState.CONNECTED)
-        self._command_event("connect", "ok", f"{self._flavour.name} system {self._system_id} on {self.spec.address}")
-
-    async def _open_link(self) -> None:
-        pool = self.context.resources.get(POOL_RESOURCE)
-        if not isinstance(pool, LinkPool):
-            pool = self.context.resources[POOL_RESOURCE] = LinkPool()
-        self._pool = pool
         options = self.options
         settings = LinkSettings(
             address=self.spec.address,
@@ -303,72 +200,52 @@ class MavlinkDriver(Driver):
             baud=options.baud,
             signing_key=options.signing_key,
             signing_link_id=options.signing_link_id,
-            tlog_path=self._tlog_path(),
+            tlog_path=tlog_path(options, self.vehicle_id, self.spec.address, self.context.resources),
         )
+        self._first_heartbeat = asyncio.get_running_loop().create_future()
+        self._share = LinkShare(self.vehicle_id, link_pool(self.context.resources), options.system_id)
+        await self._share.open(settings, self.context.clock, self._on_message, self._on_rival)
+        session = self._session = await self._await_heartbeat(self._share, self._first_heartbeat, timeout_s)
+        self._boot_s = self.context.clock.now_s()
+        self._start_beat()
+        await self._configure(session)
+        self._refuse_if_rival()
+
+    def _connect_detail(self) -> str:
+        flavour = self._flavour.name if self._flavour is not None else "unknown autopilot"
+        return f"{flavour} system {self.system_id} on {self.spec.address}"
+
+    async def _await_heartbeat(self, share: LinkShare, first: asyncio.Future[Any], timeout_s: float) -> Session:
         try:
-            self._link = await pool.acquire(settings, self.context.clock)
-        except AddressInUse as error:
-            raise AddressInUse(self.vehicle_id, error.host, error.port) from None
-        except MavlinkConfigError as error:
-            raise MavlinkConfigError(self.vehicle_id, error.reason) from error
-        except LinkLost as error:
-            raise LinkLost(self.vehicle_id, error.reason) from None
-        self._counter_base = self._link_totals()
-        self._withdraw_rival = self._link.on_rival(self._on_rival)
-        loop = asyncio.get_running_loop()
-        self._first_heartbeat = loop.create_future()
-        if self._system_id is not None:
-            try:
-                self._link.subscribe(self._system_id, self._on_message)
-            except MavlinkConfigError as error:
-                raise MavlinkConfigError(self.vehicle_id, error.reason) from error
-            self._subscribed = True
-        else:
-            self._withdraw_claim = self._link.claim_first(self._claim)
-
-    def _tlog_path(self) -> Path | None:
-        tlog = self.options.tlog
-        if tlog is False:
-            return None
-        if isinstance(tlog, str):
-            return Path(tlog.replace("{vehicle}", self.vehicle_id).replace("{time}", time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())))
-        flight_log = self.context.resources.get(FLIGHT_LOG_RESOURCE)
-        return tlog_path_next_to(flight_log, self.spec.address) if flight_log else None
-
-    def _claim(self, heartbeat) -> bool:
-        link = self._link
-        system_id = heartbeat.get_srcSystem()
-        if link is None or system_id in link.claimed_systems:
-            return False
-        self._system_id = system_id
-        link.subscribe(system_id, self._on_message)
-        self._subscribed = True
-        return True
-
-    async def _await_heartbeat(self, timeout_s: float) -> None:
-        try:
-            await wait_for(self.context.clock, asyncio.shield(self._first_heartbeat), timeout_s)
+            heartbeat = await wait_for(self.context.clock, asyncio.shield(first), timeout_s)
         except ClockTimeout:
-            who = f" (system {self._system_id})" if self._system_id is not None else ""
+            who = f" (system {share.system_id})" if share.system_id is not None else ""
             raise NoHeartbeat(self.vehicle_id, self.spec.address, who, timeout_s) from None
+        system_id = share.system_id
+        if system_id is None:
+            system_id = int(heartbeat.get_srcSystem())
         if self._flavour is None:
-            heartbeat = self._first_heartbeat.result()
-            raise MavlinkConfigError(self.vehicle_id, f"system {self._system_id} runs an unsupported autopilot (MAV_AUTOPILOT {heartbeat.autopilot}); PX4 and ArduPilot are supported")
-        target = CommandTarget(self._system_id, self.options.component_id)
-        send = self._send
-        self._commands = CommandClient(self.vehicle_id, target, self.context.clock, send, self._explain, self.options.ack_timeout_s, self.options.command_retries)
-        self._params = ParamClient(self.vehicle_id, target, self.context.clock, send, self._params_bytewise, self.options.ack_timeout_s, self.options.command_retries)
+            raise MavlinkConfigError(self.vehicle_id, f"system {system_id} runs an unsupported autopilot (MAV_AUTOPILOT {heartbeat.autopilot}); PX4 and ArduPilot are supported")
+        target = CommandTarget(system_id, self.options.component_id)
+        clock, send, options = self.context.clock, self._send, self.options
+        return Session(
+            share=share,
+            system_id=system_id,
+            flavour=self._flavour,
+            commands=CommandClient(self.vehicle_id, target, clock, send, self._explain, options.ack_timeout_s, options.command_retries),
+            params=ParamClient(self.vehicle_id, target, clock, send, self._params_bytewise, options.ack_timeout_s, options.command_retries),
+        )
 
-    async def _configure(self) -> None:
+    async def _configure(self, session: Session) -> None:
         """AUTOPILOT_VERSION, telemetry rates and the mission's parameters."""
-        commands = self._commands
+        commands, flavour = session.commands, session.flavour
         try:
             await commands.run("request AUTOPILOT_VERSION", mavlink.MAV_CMD_REQUEST_MESSAGE, (mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,))
         except (CommandRejected, CommandTimeout) as error:
             log.info("%s: no AUTOPILOT_VERSION: %s", self.vehicle_id, error)
         if self.options.request_streams:
-            attitude = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION if self._flavour.is_px4 else mavlink.MAVLINK_MSG_ID_ATTITUDE
-            estimator = mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS if self._flavour.is_px4 else mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT
+            attitude = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION if flavour.is_px4 else mavlink.MAVLINK_MSG_ID_ATTITUDE
+            estimator = mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS if flavour.is_px4 else mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT
             rates = {
                 estimator: 1.0,
                 mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self.options.telemetry_rate_hz,
@@ -388,57 +265,37 @@ class MavlinkDriver(Driver):
             except (CommandRejected, CommandTimeout) as error:
                 log.info("%s: no HOME_POSITION: %s", self.vehicle_id, error)
         for name, value in self.options.parameters.items():
-            confirmed = await self._params.set(name, value)
+            confirmed = await session.params.set(name, value)
             self._command_event("set_parameter", "ok", f"{name} = {confirmed:g}")
 
-    async def close(self) -> None:
-        """Stop streaming and release the link; a vehicle flying in offboard is switched
-        to its own hold mode first (best effort). Safe to call twice."""
-        if self._closed:
+    async def _before_close(self) -> None:
+        """A vehicle flying in offboard is switched to its own hold mode first (best effort)."""
+        session = self._session
+        if session is None or self._link_state is not LinkState.CONNECTED or not self._telemetry.armed:
             return
-        self._closed = True
-        if self._connected and self._link_state is LinkState.CONNECTED and self._telemetry.armed and self._intent in (Intent.TRACK, Intent.HOLD, Intent.TAKEOFF):
-            await self._hold_in_vehicle_mode()
-        self._connected = False
-        await self._release()
-        self._publish(LinkState.DISCONNECTED)
-
-    async def _hold_in_vehicle_mode(self) -> None:
-        flavour = self._flavour
+        if self._intent not in (Intent.TRACK, Intent.HOLD, Intent.TAKEOFF):
+            return
+        flavour = session.flavour
         self._expected_kinds = frozenset({ModeKind.HOLD})
         try:
-            await self._commands.run("hold (closing)", mavlink.MAV_CMD_DO_SET_MODE, flavour.set_mode_params(flavour.hold_custom), ack_timeout_s=CLOSE_HOLD_TIMEOUT_S, retries=1)
+            await session.commands.run("hold (closing)", mavlink.MAV_CMD_DO_SET_MODE, flavour.set_mode_params(flavour.hold_custom), ack_timeout_s=CLOSE_HOLD_TIMEOUT_S, retries=1)
         except (CommandRejected, CommandTimeout) as error:
             log.warning("%s: could not switch to the vehicle's hold mode on close: %s", self.vehicle_id, error)
             return
         self._emit(FailsafeTriggered(self.context.clock.now_s(), self.vehicle_id, "driver closed while flying: vehicle holds in its own hold mode", action="hold"))
 
     async def _release(self) -> None:
-        task, self._task = self._task, None
-        if task is not None:
-            task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
-        if self._withdraw_claim is not None:
-            self._withdraw_claim()
-            self._withdraw_claim = None
-        if self._withdraw_rival is not None:
-            self._withdraw_rival()
-            self._withdraw_rival = None
-        link, self._link = self._link, None
-        if link is not None:
-            if self._subscribed:
-                link.unsubscribe(self._system_id)
-                self._subscribed = False
-            if self._pool is not None:
-                await self._pool.release(link)
-        self._setpoint = None
+        share, self._share = self._share, None
+        self._session = None
+        if share is not None:
+            await share.release()
+        self._stream.stop()
 
     # ----------------------------------------------------------- commands
 
     async def arm(self) -> None:
         """Arm on the ground (PX4: in Hold; ArduPilot: in GUIDED); PX4's setpoint stream starts."""
-        self._usable("arm")
+        session = self._session_for("arm")
         if self._intent is Intent.STOPPED:
             self._refuse("arm", "emergency stopped: create a new driver after checking the vehicle")
         if self._telemetry.armed:
@@ -446,19 +303,19 @@ class MavlinkDriver(Driver):
         if self._state.flight_state.airborne:
             self._refuse("arm", "the vehicle is in the air")
         self._refuse_if_rival("arm")
-        flavour = self._flavour
+        flavour = session.flavour
         try:
             wanted = frozenset({ModeKind.HOLD, ModeKind.OFFBOARD}) if flavour.is_px4 else frozenset({ModeKind.OFFBOARD})
             if self._telemetry.mode.kind not in wanted:
                 await self._set_mode("arm", flavour.hold_custom if flavour.is_px4 else flavour.offboard_custom)
-            await self._commands.run("arm", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))
+            await session.commands.run("arm", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))
         except DriverError as error:
             self._command_event("arm", type(error).__name__, error.reason)
             raise
         self._telemetry.armed = True
         self._intent = Intent.IDLE
         if flavour.is_px4:
-            self._start_stream(_Setpoint(position_ned_m=self._here_ned()))
+            self._start_stream(Setpoint(position_ned_m=self._here_ned()))
         self._command_event("arm", "ok", "armed")
         self._publish()
 
@@ -466,7 +323,7 @@ class MavlinkDriver(Driver):
         """Climb ``height_m`` above where the vehicle stands in about ``duration_s``; returns there, holding."""
         positive(height_m, "height_m")
         positive(duration_s, "duration_s")
-        self._usable("takeoff")
+        session = self._session_for("takeoff")
         if not self._telemetry.armed:
             self._refuse("takeoff", "arm the vehicle on the ground first")
         if self._state.flight_state.airborne:
@@ -476,7 +333,7 @@ class MavlinkDriver(Driver):
         self._refuse_if_rival("takeoff")
         start_m = self._telemetry.position_m.copy()
         target_m = start_m + np.array([0.0, 0.0, height_m])
-        flavour = self._flavour
+        flavour = session.flavour
         self._intent = Intent.TAKEOFF
         self._publish()
         try:
@@ -485,7 +342,7 @@ class MavlinkDriver(Driver):
             else:
                 await self._set_mode("takeoff", flavour.offboard_custom)
                 self._expected_kinds = frozenset({ModeKind.OFFBOARD})
-                await self._commands.run("takeoff", mavlink.MAV_CMD_NAV_TAKEOFF, (0.0, 0.0, 0.0, math.nan, math.nan, math.nan, height_m))
+                await session.commands.run("takeoff", mavlink.MAV_CMD_NAV_TAKEOFF, (0.0, 0.0, 0.0, math.nan, math.nan, math.nan, height_m))
             self._command_event("takeoff", "accepted", f"to {height_m:g} m in {duration_s:g} s")
             await self._wait_for_height(target_m[2], max(2.0 * duration_s, duration_s + 5.0))
         except DriverError as error:
@@ -494,67 +351,61 @@ class MavlinkDriver(Driver):
             self._command_event("takeoff", type(error).__name__, error.reason)
             raise
         position_m = self._telemetry.position_m
-        self._start_stream(_Setpoint(position_ned_m=world_to_local_ned(np.array([position_m[0], position_m[1], target_m[2]]), self._origin_m)))
+        self._start_stream(Setpoint(position_ned_m=world_to_local_ned(np.array([position_m[0], position_m[1], target_m[2]]), self._origin_m)))
         self._intent = Intent.HOLD
         self._command_event("takeoff", "reached", f"at {position_m[2]:.2f} m")
         self._publish()
 
     async def _px4_takeoff(self, start_m: np.ndarray, target_m: np.ndarray, duration_s: float) -> None:
         clock = self.context.clock
-        if self._setpoint is None:
-            self._start_stream(_Setpoint(position_ned_m=world_to_local_ned(start_m, self._origin_m)))
-        warm_until_s = self._stream_since_s + self.options.offboard_warmup_s
+        if self._stream.setpoint is None:
+            self._start_stream(Setpoint(position_ned_m=world_to_local_ned(start_m, self._origin_m)))
+        warm_until_s = self._stream.since_s + self.options.offboard_warmup_s
         if clock.now_s() < warm_until_s:
             await clock.sleep_until(warm_until_s)
-        self._usable("takeoff")
+        session = self._session_for("takeoff")
         now_s = clock.now_s()
-        self._setpoint = _Setpoint(
+        self._stream.setpoint = Setpoint(
             position_ned_m=world_to_local_ned(target_m, self._origin_m),
             ramp_from_ned_m=world_to_local_ned(start_m, self._origin_m),
             ramp_start_s=now_s,
             ramp_duration_s=duration_s,
         )
         self._send_setpoint(now_s)
-        await self._set_mode("takeoff", self._flavour.offboard_custom)
+        await self._set_mode("takeoff", session.flavour.offboard_custom)
 
     async def _wait_for_height(self, target_z_m: float, timeout_s: float) -> None:
-        clock = self.context.clock
-        deadline_s = clock.now_s() + timeout_s
-        poll_s = 1.0 / self.stream_rate_hz
-        while True:
-            self._usable("takeoff")
-            telemetry = self._telemetry
-            if abs(telemetry.position_m[2] - target_z_m) <= self.options.takeoff_tolerance_m:
-                return
-            if self._intent is not Intent.TAKEOFF or not telemetry.armed or self._vehicle_failsafe:
-                raise CommandRejected(self.vehicle_id, "takeoff", telemetry.mode.name or "disarmed", "interrupted")
-            if clock.now_s() >= deadline_s:
-                raise CommandTimeout(self.vehicle_id, "takeoff", timeout_s)
-            await clock.sleep(poll_s)
+        telemetry = self._telemetry
+        await self._wait_until(
+            lambda: abs(telemetry.position_m[2] - target_z_m) <= self.options.takeoff_tolerance_m,
+            lambda: self._intent is not Intent.TAKEOFF or not telemetry.armed or self._vehicle_failsafe,
+            timeout_s,
+            "takeoff",
+        )
 
     async def set_velocity(self, v_world_mps: np.ndarray) -> None:
         """Track a world ENU velocity; streamed by the driver until changed or timed out."""
         velocity = finite_vector3(v_world_mps, "v_world_mps")
-        self._usable("set_velocity")
+        session = self._session_for("set_velocity")
         if self._link_state is LinkState.LOST:
             raise LinkLost(self.vehicle_id, f"set_velocity: nothing heard from the vehicle for over {self.link_timeout_s:g} s")
         self._flying_under_control("set_velocity")
         if self._intent not in (Intent.HOLD, Intent.TRACK):
             self._refuse("set_velocity", "only in the air after takeoff")
         started = self._intent is not Intent.TRACK
-        self._setpoint = _Setpoint(velocity_ned_mps=enu_to_ned(velocity))
+        self._stream.setpoint = Setpoint(velocity_ned_mps=enu_to_ned(velocity))
         self._last_set_velocity_s = self.context.clock.now_s()
         self._intent = Intent.TRACK
         self._send_setpoint(self._last_set_velocity_s)
         if self._telemetry.mode.kind is not ModeKind.OFFBOARD:
-            await self._set_mode("set_velocity", self._flavour.offboard_custom)
+            await self._set_mode("set_velocity", session.flavour.offboard_custom)
         if started:
             self._command_event("set_velocity", "ok", "velocity tracking started")
             self._publish()
 
     async def hold(self) -> None:
         """Stop and hover where the vehicle is (a position setpoint in offboard / GUIDED)."""
-        self._usable("hold")
+        session = self._session_for("hold")
         self._flying_under_control("hold")
         self._hold_here()
         if self._link_state is LinkState.LOST:
@@ -562,24 +413,24 @@ class MavlinkDriver(Driver):
             self._publish()
             return
         if self._telemetry.mode.kind is not ModeKind.OFFBOARD:
-            await self._set_mode("hold", self._flavour.offboard_custom)
+            await self._set_mode("hold", session.flavour.offboard_custom)
         self._command_event("hold", "ok", "holding position")
         self._publish()
 
     async def land(self) -> None:
         """Land where the vehicle is (on the ground armed: disarm); returns once accepted."""
-        self._usable("land")
+        session = self._session_for("land")
         if self._intent is Intent.STOPPED:
             self._refuse("land", "the motors are off")
         telemetry = self._telemetry
         if not telemetry.armed:
             self._command_event("land", "ok", "already on the ground, disarmed")
             return
-        flavour = self._flavour
+        flavour = session.flavour
         try:
             if not self._state.flight_state.airborne and telemetry.landed_state == LANDED_ON_GROUND:
-                await self._commands.run("land (disarm on the ground)", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0.0,))
-                self._setpoint = None
+                await session.commands.run("land (disarm on the ground)", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0.0,))
+                self._stream.stop()
                 self._intent = Intent.IDLE
                 telemetry.armed = False
                 self._command_event("land", "ok", "disarmed on the ground")
@@ -587,35 +438,35 @@ class MavlinkDriver(Driver):
                 return
             self._expected_kinds = frozenset({ModeKind.LAND})
             if flavour.is_px4:
-                await self._commands.run("land", mavlink.MAV_CMD_NAV_LAND, (0.0, 0.0, 0.0, math.nan, math.nan, math.nan, math.nan))
+                await session.commands.run("land", mavlink.MAV_CMD_NAV_LAND, (0.0, 0.0, 0.0, math.nan, math.nan, math.nan, math.nan))
             else:
                 await self._set_mode("land", flavour.land_custom)
         except DriverError as error:
             self._command_event("land", type(error).__name__, error.reason)
             raise self._lost_or(error) from error
         self._intent = Intent.LAND
-        self._setpoint = None
+        self._stream.stop()
         self._vehicle_failsafe = False
         self._command_event("land", "ok", "landing")
         self._publish()
 
     async def emergency_stop(self) -> None:
         """Cut the motors now: a forced disarm (the vehicle falls)."""
-        self._usable("emergency_stop")
+        session = self._session_for("emergency_stop")
         try:
-            await self._commands.run("emergency_stop", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0.0, float(FORCE_DISARM_MAGIC)))
+            await session.commands.run("emergency_stop", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0.0, float(FORCE_DISARM_MAGIC)))
         except DriverError as error:
             self._command_event("emergency_stop", type(error).__name__, error.reason)
             raise self._lost_or(error) from error
         self._intent = Intent.STOPPED
-        self._setpoint = None
+        self._stream.stop()
         self._telemetry.armed = False
         self._command_event("emergency_stop", "ok", "motors off")
         self._publish()
 
     async def send_external_pose(self, pose: Pose) -> None:
         """Forward a motion-capture pose to the vehicle's estimator (rate-limited)."""
-        self._usable("send_external_pose")
+        self._session_for("send_external_pose")
         kind = self.options.external_pose
         if kind == "off":
             return
@@ -653,7 +504,8 @@ class MavlinkDriver(Driver):
             sensors_health=telemetry.sensors_health,
         )
         results = [firmware_check(self._firmware, self._flavour), estimate_check(view, self.context.clock.now_s())]
-        if self._link is not None and self._link.rival is not None:
+        link = self.link
+        if link is not None and link.rival is not None:
             results.insert(0, CheckResult(CheckName.CONNECTED, False, self._rival_error().reason))
         return results
 
@@ -664,37 +516,22 @@ class MavlinkDriver(Driver):
         return AnotherGcs(self.vehicle_id, self.options.gcs_system_id, self.spec.address)
 
     def _refuse_if_rival(self, command: str | None = None) -> None:
-        if self._link is None or self._link.rival is None:
+        link = self.link
+        if link is None or link.rival is None:
             return
         error = self._rival_error()
         if command is not None:
             self._command_event(command, type(error).__name__, error.reason)
         raise error
 
-    def _link_totals(self) -> dict[LinkCounter, int]:
-        link = self._link
-        if link is None:
-            return {}
-        stats = link.stats
-        lost = link.health(self._system_id).lost_total if self._system_id is not None else 0
-        return {
-            LinkCounter.MALFORMED: stats.malformed + stats.bad_signature,
-            LinkCounter.TRUNCATED: stats.truncated,
-            LinkCounter.UNKNOWN: stats.unknown_message + stats.unclaimed,
-            LinkCounter.LOST: lost,
-        }
-
-    def _link_counters(self) -> dict[LinkCounter, int]:
-        base = self._counter_base
-        return {counter: total - base.get(counter, 0) for counter, total in self._link_totals().items()}
-
     # ------------------------------------------------------------ helpers
 
-    def _usable(self, command: str) -> None:
-        if self._closed:
-            raise NotReady(self.vehicle_id, f"{command}: the driver is closed")
-        if self._commands is None or self._link is None:
+    def _session_for(self, command: str) -> Session:
+        """The connected session, or NotReady (closed, not connected)."""
+        self._usable(command)
+        if self._session is None:
             raise NotReady(self.vehicle_id, f"{command}: not connected")
+        return self._session
 
     def _flying_under_control(self, command: str) -> None:
         flight_state = self._state.flight_state
@@ -713,30 +550,29 @@ class MavlinkDriver(Driver):
         return error
 
     async def _set_mode(self, command: str, custom_mode: int) -> None:
-        flavour = self._flavour
+        session = self._session_for(command)
+        flavour = session.flavour
         self._expected_kinds = frozenset({flavour.decode_mode(custom_mode).kind})
-        await self._commands.run(f"{command}: switch to {flavour.decode_mode(custom_mode).name}", mavlink.MAV_CMD_DO_SET_MODE, flavour.set_mode_params(custom_mode))
+        await session.commands.run(f"{command}: switch to {flavour.decode_mode(custom_mode).name}", mavlink.MAV_CMD_DO_SET_MODE, flavour.set_mode_params(custom_mode))
         self._telemetry.mode = flavour.decode_mode(custom_mode)
         self._vehicle_failsafe = False
 
     def _hold_here(self) -> None:
-        self._setpoint = _Setpoint(position_ned_m=self._here_ned())
+        self._stream.setpoint = Setpoint(position_ned_m=self._here_ned())
         self._intent = Intent.HOLD
         self._send_setpoint(self.context.clock.now_s())
 
     def _here_ned(self) -> np.ndarray:
         return world_to_local_ned(self._telemetry.position_m, self._origin_m)
 
-    def _start_stream(self, setpoint: _Setpoint) -> None:
-        if self._setpoint is None or not math.isfinite(self._stream_since_s):
-            self._stream_since_s = self.context.clock.now_s()
-        self._setpoint = setpoint
+    def _start_stream(self, setpoint: Setpoint) -> None:
+        self._stream.start(setpoint, self.context.clock.now_s())
 
-    def _send(self, message) -> None:
-        link = self._link
-        if link is None:
+    def _send(self, message: object) -> None:
+        share = self._share
+        if share is None or share.link is None:
             raise NotReady(self.vehicle_id, "not connected")
-        link.send(message)
+        share.send(message)
 
     def _params_bytewise(self) -> bool:
         if self._capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE:
@@ -745,216 +581,48 @@ class MavlinkDriver(Driver):
             return False
         return bool(self._flavour and self._flavour.params_bytewise)
 
-    def _explain(self, since_s: float) -> str:
-        texts = [text for time_s, severity, text in self._texts if time_s >= since_s - 0.1 and severity <= mavlink.MAV_SEVERITY_WARNING]
-        return "; ".join(texts)
 
     # ------------------------------------------------------------- stream
 
-    async def _stream(self) -> None:
-        """The driver's own beat: setpoints at ``stream_rate_hz`` and both watchdogs.
-
-        A new setpoint goes out at once (:meth:`set_velocity`, :meth:`hold`)
-        and restarts the period, so the stream never has a gap longer than
-        one period and a change never waits for the next beat.
-        """
-        clock = self.context.clock
-        period_s = 1.0 / self.stream_rate_hz
-        while True:
-            now_s = clock.now_s()
-            self._watch_link(now_s)
-            self._watch_setpoints(now_s)
-            if self._connected and now_s - self._last_publish_s >= REPUBLISH_PERIOD_S:
-                self._publish()
-            if now_s >= self._next_setpoint_s - 1e-9:
-                self._send_setpoint(now_s, due_s=self._next_setpoint_s)
-            await clock.sleep_until(min(self._next_setpoint_s, now_s + period_s))
+    def _keepalive(self, now_s: float) -> float:
+        """The setpoint stream: the current setpoint whenever one is due."""
+        if now_s >= self._stream.next_s - 1e-9:
+            self._send_setpoint(now_s, due_s=self._stream.next_s)
+        return self._stream.next_s
 
     def _send_setpoint(self, now_s: float, due_s: float | None = None) -> None:
-        """Send the current setpoint; the next is due one period after this one was due
-        (so late wake-ups do not slow the stream) or, for a send out of turn, after now."""
-        period_s = 1.0 / self.stream_rate_hz
-        on_time = due_s is not None and now_s - due_s < period_s
-        self._next_setpoint_s = (due_s if on_time else now_s) + period_s
-        setpoint = self._setpoint
-        link = self._link
-        if setpoint is None or link is None or not link.is_open:
-            return
-        mask, position, velocity = setpoint.message_fields(now_s)
-        boot_ms = int(max(now_s - self._boot_s, 0.0) * 1000) & 0xFFFFFFFF
-        x, y, z = (float(value) for value in position)
-        vx, vy, vz = (float(value) for value in velocity)
-        message = mavlink.MAVLink_set_position_target_local_ned_message(
-            boot_ms, self._system_id, self.options.component_id, mavlink.MAV_FRAME_LOCAL_NED, mask, x, y, z, vx, vy, vz, 0.0, 0.0, 0.0, 0.0, 0.0
-        )
-        try:
-            link.send(message)
-        except LinkLost:
-            return
-        self.setpoints_sent += 1
+        link = self.link
+        self._stream.send(now_s, self._boot_s, link.send if link is not None and link.is_open else None, due_s)
 
-    def _watch_link(self, now_s: float) -> None:
-        if self._link_state is LinkState.CONNECTED and now_s - self._last_heard_s > self.link_timeout_s:
-            log.warning("%s: nothing heard from the vehicle for %.2f s: link lost", self.vehicle_id, now_s - self._last_heard_s)
-            self._publish(LinkState.LOST)
+    def _last_heard_s(self) -> float | None:
+        return self._heard_at_s
 
-    def _watch_setpoints(self, now_s: float) -> None:
-        if self._intent is not Intent.TRACK:
-            return
-        silence_s = now_s - self._last_set_velocity_s
-        if silence_s <= self.setpoint_timeout_s:
-            return
-        self._hold_here()
-        reason = f"no velocity setpoint for {silence_s:.2f} s (limit {self.setpoint_timeout_s:g} s)"
-        log.warning("%s: %s; holding", self.vehicle_id, reason)
-        self._emit(FailsafeTriggered(now_s, self.vehicle_id, reason, action="hold"))
-        self._publish()
+    def _tracking(self) -> bool:
+        return self._intent is Intent.TRACK
 
-    # ----------------------------------------------------------- receiving
-
-    def _on_message(self, message) -> None:
-        kind = message.get_type()
-        self._telemetry.count(kind)
-        if message.get_srcComponent() != self.options.component_id:
-            if kind == "STATUSTEXT":
-                self._on_statustext(message)
-            return
-        if kind != "HEARTBEAT" or message.type != GCS_TYPE:
-            self._last_heard_s = self.context.clock.now_s()
-            if self._connected and self._link_state is LinkState.LOST:
-                log.info("%s: the vehicle is heard again: link restored", self.vehicle_id)
-                self._publish(LinkState.CONNECTED)
-        handler = _HANDLERS.get(kind)
-        if handler is not None:
-            handler(self, message)
-
-    def _on_heartbeat(self, message) -> None:
-        if message.type == GCS_TYPE:
-            return
-        now_s = self.context.clock.now_s()
-        first = self._first_heartbeat
-        if first is not None and not first.done():
-            self._flavour = flavour_of(message.autopilot)
-            first.set_result(message)
-        if self._flavour is None:
-            return
-        previous = (self._telemetry.armed, self._telemetry.mode, self._state.flight_state)
-        self._telemetry.heartbeat(message, self._flavour)
-        self._check_vehicle_mode(previous[1].kind, now_s)
-        if (self._telemetry.armed, self._telemetry.mode, self._flight_state()) != previous:
-            self._publish()
-
-    def _check_vehicle_mode(self, previous_kind: ModeKind, now_s: float) -> None:
-        """Leaving the mode the driver put the vehicle in, by itself, in the air, is the
-        vehicle's own failsafe (a stale heartbeat before a switch is not)."""
-        telemetry = self._telemetry
-        kind = telemetry.mode.kind
-        controlling = self._intent in (Intent.TAKEOFF, Intent.TRACK, Intent.HOLD, Intent.LAND)
-        if not controlling or not telemetry.armed or not self._expected_kinds:
-            return
-        if kind in self._expected_kinds:
-            if self._vehicle_failsafe:
-                self._vehicle_failsafe = False
-                log.info("%s: back in %s", self.vehicle_id, telemetry.mode.name)
-            return
-        if self._vehicle_failsafe or previous_kind not in self._expected_kinds:
-            return
-        self._vehicle_failsafe = True
-        action = {ModeKind.HOLD: "hold", ModeKind.LAND: "land", ModeKind.RETURN: "return"}.get(kind, kind.value)
-        why = self._explain(now_s - 2.0)
-        reason = f"the vehicle switched to {telemetry.mode.name} by itself" + (f": {why}" if why else "")
-        log.warning("%s: %s", self.vehicle_id, reason)
-        self._emit(FailsafeTriggered(now_s, self.vehicle_id, reason, action=action))
-
-    def _on_local_position(self, message) -> None:
-        self._telemetry.local_position(message, self._origin_m, self.context.clock.now_s())
-        self._publish()
-
-    def _on_attitude_quaternion(self, message) -> None:
-        self._telemetry.attitude_quaternion(message)
-
-    def _on_attitude(self, message) -> None:
-        self._telemetry.attitude(message)
-
-    def _on_sys_status(self, message) -> None:
-        self._telemetry.sys_status(message)
-
-    def _on_battery_status(self, message) -> None:
-        self._telemetry.battery_status(message)
-
-    def _on_extended_sys_state(self, message) -> None:
-        previous = self._telemetry.landed_state
-        self._telemetry.landed_state = message.landed_state
-        if message.landed_state != previous and self._flight_state() is not self._state.flight_state:
-            self._publish()
-
-    def _on_home_position(self, message) -> None:
-        self._telemetry.home_position(message, self._origin_m)
-
-    def _on_autopilot_version(self, message) -> None:
-        self._capabilities = int(message.capabilities)
-        if self._flavour is not None:
-            self._firmware = Firmware.of(self._flavour, message.flight_sw_version)
-            self._publish()
-
-    def _on_estimator_status(self, message) -> None:
-        self._telemetry.estimator(message, self.context.clock.now_s())
-
-    def _on_command_ack(self, message) -> None:
-        if self._commands is not None:
-            self._commands.on_ack(message)
-
-    def _on_param_value(self, message) -> None:
-        if self._params is not None:
-            self._params.on_param_value(message)
-
-    def _on_statustext(self, message) -> None:
-        text = self._assembler.add(message)
-        if text is None:
-            return
-        now_s = self.context.clock.now_s()
-        severity = int(message.severity)
-        self._texts.append((now_s, severity, text))
-        self._emit(VehicleMessage(now_s, self.vehicle_id, text, severity=Severity(min(max(severity, 0), 7))))
+    def _interrupted_state(self) -> str:
+        return self._telemetry.mode.name or "disarmed"
 
     # ------------------------------------------------------------ publish
 
     def _flight_state(self) -> FlightState:
         """The flight state from the vehicle's armed state, mode and landed state, and the driver's intent."""
         telemetry = self._telemetry
-        if self._intent is Intent.STOPPED and not telemetry.armed:
-            return FlightState.STOPPED
-        if not telemetry.armed:
-            return FlightState.LANDED if self._flavour is not None else FlightState.UNKNOWN
-        kind = telemetry.mode.kind
-        landed_state = telemetry.landed_state
-        if kind is ModeKind.LAND:
-            return FlightState.LANDING
-        if self._vehicle_failsafe:
-            return FlightState.FAILSAFE
-        if self._intent is Intent.TAKEOFF:
-            return FlightState.TAKING_OFF
-        if landed_state == LANDED_ON_GROUND or (landed_state == LANDED_UNDEFINED and self._intent is Intent.IDLE):
-            return FlightState.ARMED
-        if landed_state == LANDED_LANDING:
-            return FlightState.LANDING
-        if kind is ModeKind.OFFBOARD:
-            return FlightState.FLYING if self._intent is Intent.TRACK else FlightState.HOLDING
-        if kind is ModeKind.HOLD:
-            return FlightState.HOLDING
-        if kind is ModeKind.TAKEOFF or landed_state == LANDED_TAKEOFF:
-            return FlightState.TAKING_OFF
-        return FlightState.FAILSAFE
+        return flight_state(
+            armed=telemetry.armed,
+            kind=telemetry.mode.kind,
+            landed_state=telemetry.landed_state,
+            intent=self._intent,
+            vehicle_failsafe=self._vehicle_failsafe,
+            autopilot_known=self._flavour is not None,
+        )
 
-    def _publish(self, link_state: LinkState | None = None) -> None:
-        """Publish the state now; a link change also emits LinkChanged (at the present time)."""
+    def _compose_state(self) -> VehicleState:
         now_s = self.context.clock.now_s()
-        old_link = self._link_state
-        if link_state is not None:
-            self._link_state = link_state
         telemetry = self._telemetry
-        health = self._link.health(self._system_id) if self._link is not None and self._system_id is not None else None
-        state = VehicleState(
+        share = self._share
+        health = share.health() if share is not None else None
+        return VehicleState(
             vehicle_id=self.vehicle_id,
             time_s=telemetry.position_time_s if telemetry.position_time_s is not None else now_s,
             position_m=telemetry.position_m,
@@ -968,35 +636,6 @@ class MavlinkDriver(Driver):
             mode=telemetry.mode.name,
             link_quality=health.link_quality(now_s) if health is not None else math.nan,
             packet_loss=health.packet_loss(now_s) if health is not None else math.nan,
-            link_counters=self._link_counters() if self._link is not None else self._state.link_counters,
+            link_counters=share.counters() if share is not None and share.link is not None else self._state.link_counters,
             firmware=str(self._firmware) if self._firmware is not None else "",
         )
-        self._state = state
-        self._last_publish_s = now_s
-        self.context.on_state(state)
-        if self._link_state is not old_link:
-            self._emit(LinkChanged(now_s, self.vehicle_id, f"link {old_link.value} -> {self._link_state.value}", old_link, self._link_state))
-
-
-_HANDLERS = {
-    "HEARTBEAT": MavlinkDriver._on_heartbeat,
-    "LOCAL_POSITION_NED": MavlinkDriver._on_local_position,
-    "ATTITUDE_QUATERNION": MavlinkDriver._on_attitude_quaternion,
-    "ATTITUDE": MavlinkDriver._on_attitude,
-    "SYS_STATUS": MavlinkDriver._on_sys_status,
-    "BATTERY_STATUS": MavlinkDriver._on_battery_status,
-    "EXTENDED_SYS_STATE": MavlinkDriver._on_extended_sys_state,
-    "HOME_POSITION": MavlinkDriver._on_home_position,
-    "AUTOPILOT_VERSION": MavlinkDriver._on_autopilot_version,
-    "ESTIMATOR_STATUS": MavlinkDriver._on_estimator_status,
-    "EKF_STATUS_REPORT": MavlinkDriver._on_estimator_status,
-    "COMMAND_ACK": MavlinkDriver._on_command_ack,
-    "PARAM_VALUE": MavlinkDriver._on_param_value,
-    "STATUSTEXT": MavlinkDriver._on_statustext,
-}
-
-
-def _text(raw: object) -> str:
-    if isinstance(raw, bytes):
-        return raw.split(b"\0", 1)[0].decode("utf-8", "replace")
-    return str(raw).split("\0", 1)[0]

@@ -179,10 +179,10 @@ async def test_commands_retry_then_time_out_and_say_link_lost_when_it_is() -> No
         await fly(driver)
         commands_before = rig.fleet.stats().vehicles[0].commands
         rig.fleet.pause_link(0, downlink=False)
-        sent_before = driver._commands.sent
+        sent_before = driver._session.commands.sent
         with pytest.raises(CommandTimeout) as timed_out:
             await driver.emergency_stop()
-        assert driver._commands.sent - sent_before == 3 and timed_out.value.timeout_s == pytest.approx(0.6)
+        assert driver._session.commands.sent - sent_before == 3 and timed_out.value.timeout_s == pytest.approx(0.6)
         assert rig.fleet.stats().vehicles[0].commands == commands_before
         rig.fleet.pause_link(0)
         await run_for(rig.clock, 1.2)
