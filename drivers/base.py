@@ -89,14 +89,14 @@ class FleetSetup:
     """
 
     clock: Clock
-    arena_min_m: tuple[float, float, float]
-    arena_max_m: tuple[float, float, float]
+    arena_min_m: Sequence[float]
+    arena_max_m: Sequence[float]
     placement_rng: np.random.Generator
     rng: np.random.Generator
     settings: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     floor_spacing_m: float = 0.5
     floor_margin_m: float = 0.2
-    start_positions_m: Mapping[str, tuple[float, float, float]] = field(default_factory=dict)
+    start_positions_m: Mapping[str, Sequence[float]] = field(default_factory=dict)
     specs: dict[str, VehicleSpec] = field(default_factory=dict)
 
 
@@ -201,7 +201,7 @@ class Driver(abc.ABC):
     async def _release(self) -> None:
         """Give back what ``_open`` took (also after a failed ``_open``); idempotent."""
 
-    async def _before_close(self) -> None:
+    async def _before_close(self) -> None:  # noqa: B027 - an optional hook, a no-op unless a protocol needs it
         """Make a connected vehicle safe before the link goes (hold, land); none by default."""
 
     def _connect_detail(self) -> str:
@@ -272,7 +272,7 @@ class Driver(abc.ABC):
         """Whether the vehicle is tracking a ``set_velocity`` setpoint (the watchdog applies)."""
         return False
 
-    def _hold_here(self) -> None:
+    def _hold_here(self) -> None:  # noqa: B027 - an optional hook: only drivers that track setpoints hold
         """Hold the vehicle where it is (the setpoint watchdog's action)."""
 
     def _watch_setpoints(self, now_s: float) -> bool:
@@ -360,7 +360,7 @@ class Driver(abc.ABC):
         self._command_event(command, "not_ready", f"{state}: {why}")
         raise NotReady(self.vehicle_id, f"{command} refused while {state}: {why}")
 
-    @classmethod
+    @classmethod  # noqa: B027 - accepting every spec is the default
     def check_spec(cls, spec: VehicleSpec) -> None:
         """Refuse a vehicle this driver could not fly (a bad address or option) with a typed
         error naming the key, opening nothing; ``flysafe validate`` calls it. Accepts all by default."""
@@ -399,7 +399,7 @@ class Driver(abc.ABC):
         """Track a world-frame ENU velocity; kept alive by the driver (module docstring)."""
 
     @classmethod
-    async def set_velocities(cls, drivers: Sequence["Driver"], v_world_mps: np.ndarray) -> list[BaseException | None]:
+    async def set_velocities(cls, drivers: Sequence[Driver], v_world_mps: np.ndarray) -> list[BaseException | None]:
         """Send one setpoint (row of ``v_world_mps``, shape (K, 3)) to each of ``drivers``.
 
         Every driver is of this class. Returns, per driver, the error its
@@ -408,7 +408,7 @@ class Driver(abc.ABC):
         one call for all.
         """
         results = await asyncio.gather(
-            *(driver.set_velocity(velocity) for driver, velocity in zip(drivers, v_world_mps)), return_exceptions=True
+            *(driver.set_velocity(velocity) for driver, velocity in zip(drivers, v_world_mps, strict=True)), return_exceptions=True
         )
         return [result if isinstance(result, BaseException) else None for result in results]
 
@@ -424,7 +424,7 @@ class Driver(abc.ABC):
     async def emergency_stop(self) -> None:
         """Cut the motors at once. The vehicle falls."""
 
-    async def send_external_pose(self, pose: Pose) -> None:
+    async def send_external_pose(self, pose: Pose) -> None:  # noqa: B027 - a no-op for vehicles without use for it
         """Forward an external (motion-capture) pose to the vehicle's estimator.
 
         Drivers whose vehicle has no use for it keep this default (no-op).

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import difflib
 import math
-import numbers
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import fields
 from typing import Any, TypeVar
@@ -49,7 +48,7 @@ def parse_options(
 
 def checked_values(options: Mapping[Any, Any], options_type: type, checkers: Mapping[str, Checker]) -> tuple[dict[str, Any], list[str]]:
     """The checked values of ``options`` and one problem line per unknown or bad key."""
-    known = tuple(item.name for item in fields(options_type))  # type: ignore[arg-type]
+    known = tuple(item.name for item in fields(options_type))
     values: dict[str, Any] = {}
     problems: list[str] = []
     for key, value in options.items():
@@ -73,7 +72,7 @@ def unknown_option(key: Any, known: Sequence[str]) -> str:
 
 def number(value: Any, low: float, high: float) -> float:
     """A finite number (not a boolean) within ``low..high``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise TypeError(f"expected a finite number, got {value!r}")
     if not low <= value <= high:
         raise ValueError(f"must be within {low:g}..{high:g}, got {value!r}")
@@ -82,7 +81,7 @@ def number(value: Any, low: float, high: float) -> float:
 
 def integer(value: Any, low: int, high: int) -> int:
     """A whole number (not a boolean) within ``low..high``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+    if isinstance(value, bool) or not isinstance(value, int):
         raise TypeError(f"expected an integer, got {value!r}")
     if not low <= value <= high:
         raise ValueError(f"must be within {low}..{high}, got {value!r}")

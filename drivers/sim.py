@@ -83,7 +83,12 @@ def build_world(setup: FleetSetup) -> SimWorld:
     wall clock, beside real vehicles) it steps itself once a driver connects.
     """
     settings = dict(setup.settings.get("sim", {}))
-    params = MultirotorParams(**{name: float(settings.pop(name)) for name in sorted(_PARAM_SETTINGS) if name in settings})
+    defaults = MultirotorParams()
+    params = dataclasses.replace(
+        defaults,
+        max_speed_mps=float(settings.pop("max_speed_mps", defaults.max_speed_mps)),
+        max_accel_mps2=float(settings.pop("max_accel_mps2", defaults.max_accel_mps2)),
+    )
     unknown = sorted(set(settings) - _WORLD_SETTINGS)
     if unknown:
         raise SimDriverConfigError("sim", f"unknown sim settings: {', '.join(unknown)}; known: {', '.join(sorted(_WORLD_SETTINGS | _PARAM_SETTINGS))}")

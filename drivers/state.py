@@ -10,6 +10,7 @@ import enum
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -110,6 +111,6 @@ class VehicleState:
     def has_position(self) -> bool:
         return bool(np.all(np.isfinite(self.position_m)))
 
-    def updated(self, **changes: object) -> "VehicleState":
+    def updated(self, **changes: Any) -> VehicleState:
         """A copy with ``changes`` applied."""
         return replace(self, **changes)

@@ -96,7 +96,7 @@ from drivers.errors import (
 )
 from drivers.events import FailsafeTriggered, Severity, VehicleMessage
 from drivers.preflight import CheckName, CheckResult
-from drivers.state import FlightState, LinkCounter, LinkState, Pose, VehicleState
+from drivers.state import LinkCounter, LinkState, Pose, VehicleState
 from sim.clock import ClockTimeout, wait_for
 from sim.validation import finite_vector3, positive
 

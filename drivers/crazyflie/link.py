@@ -22,6 +22,7 @@ cflib's loggers are set to DEBUG).
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 import math
 import threading
@@ -29,6 +30,7 @@ import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeVar
 
 import cflib.crtp
 from cflib.crazyflie import Crazyflie
@@ -37,6 +39,8 @@ from cflib.crazyflie.platformservice import VERSION_COMMAND, VERSION_GET_FIRMWAR
 from cflib.crtp.crtpstack import CRTPPacket, CRTPPort
 
 from sim.clock import Clock
+
+T = TypeVar("T")
 
 log = logging.getLogger(__name__)
 
@@ -134,10 +138,8 @@ class CflibLink:
 
     def _to_loop(self, callback: Callable, *args) -> None:
         """Run ``callback(*args)`` on the loop (called from cflib's threads)."""
-        try:
+        with contextlib.suppress(RuntimeError):  # the loop is closed: the GCS is gone
             self._loop.call_soon_threadsafe(callback, *args)
-        except RuntimeError:  # the loop is closed: the GCS is gone
-            pass
 
     def _packet_received(self, packet) -> None:
         self.last_packet_s = self._clock.now_s()  # a float store: safe from cflib's thread
@@ -179,7 +181,7 @@ class CflibLink:
             data = bytes(packet.data)
             if data[:1] == bytes((VERSION_GET_FIRMWARE,)):
                 text = data[1:].split(b"\0", 1)[0].decode("ascii", "replace").strip()
-                self._to_loop(lambda: answer.done() or answer.set_result(text))
+                self._to_loop(lambda: _settle(answer, text))
 
         self.cf.add_header_callback(version, CRTPPort.PLATFORM, VERSION_COMMAND)
         try:
@@ -212,7 +214,7 @@ class CflibLink:
         answer: asyncio.Future[float] = self._loop.create_future()
 
         def updated(full_name: str, text: str) -> None:
-            self._to_loop(lambda: answer.done() or answer.set_result(float(text)))
+            self._to_loop(lambda: _settle(answer, float(text)))
 
         self.cf.param.add_update_callback(group=group, name=short, cb=updated)
         try:
@@ -323,3 +325,9 @@ class _quiet(warnings.catch_warnings):
         warnings.simplefilter("ignore", DeprecationWarning)
         warnings.simplefilter("ignore", UserWarning)
         return result
+
+
+def _settle(future: asyncio.Future[T], value: T) -> None:
+    """Give ``future`` its result unless it has one (or was cancelled)."""
+    if not future.done():
+        future.set_result(value)

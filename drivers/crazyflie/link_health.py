@@ -53,7 +53,7 @@ class LinkHealth:
 
     def __init__(self) -> None:
         self._blocks: dict[str, _BlockGaps] = {}
-        self._counters = {counter: 0 for counter in LinkCounter}
+        self._counters = dict.fromkeys(LinkCounter, 0)
         self.radio_quality = math.nan
 
     def add_block(self, name: str, period_ms: int) -> None:

@@ -125,7 +125,7 @@ class MavlinkLink:
         self.settings = settings
         self.clock = clock
         self.stats = LinkStats()
-        self._connection = None
+        self._connection: mavutil.mavfile | None = None
         self._encoder: mavlink.MAVLink | None = None
         self._parser: mavlink.MAVLink | None = None
         self._datagrams = False
@@ -229,10 +229,8 @@ class MavlinkLink:
             self._loop.remove_reader(self._fd)
         self._fd = None
         if self._connection is not None:
-            try:
+            with contextlib.suppress(OSError):
                 self._connection.close()
-            except OSError:
-                pass
         if self._tlog is not None:
             self._tlog.close()
 
@@ -340,7 +338,7 @@ class MavlinkLink:
     def _read(self) -> bytes:
         connection = self._connection
         fd = self._fd
-        if fd is None:
+        if fd is None or connection is None:
             return b""
         try:
             if self._datagrams:
@@ -372,15 +370,19 @@ class MavlinkLink:
             log.warning("%s: %s; no longer read", self.address, reason)
             return
         log.warning("%s: %s; connecting again every %g s", self.address, reason, RECONNECT_PERIOD_S)
-        with contextlib.suppress(OSError):
-            self._connection.port.close()
+        if self._connection is not None:
+            with contextlib.suppress(OSError):
+                self._connection.port.close()
         if self._reconnect_task is None or self._reconnect_task.done():
             self._reconnect_task = self._loop.create_task(self._reconnect(), name=f"mavlink-reconnect {self.address}")
 
     async def _reconnect(self) -> None:
         """Connect to the vehicle again, one attempt every RECONNECT_PERIOD_S, never blocking the loop."""
         loop = asyncio.get_running_loop()
-        destination = self._connection.destination_addr
+        connection = self._connection
+        if connection is None:
+            return
+        destination = connection.destination_addr
         while self._open:
             wait_s = self._last_connect_s + RECONNECT_PERIOD_S - self.clock.now_s()
             if wait_s > 0:
@@ -397,18 +399,22 @@ class MavlinkLink:
             except BaseException:
                 sock.close()
                 raise
-            if not self._open:
+            if self._closed_meanwhile():
                 sock.close()
                 return
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-            self._connection.port = sock
-            self._connection.fd = sock.fileno()
+            connection.port = sock
+            connection.fd = sock.fileno()
             self._forget_partial_frame()
             self._fd = sock.fileno()
             loop.add_reader(self._fd, self._readable)
             self.stats.reconnects += 1
             log.warning("%s: connected again", self.address)
             return
+
+    def _closed_meanwhile(self) -> bool:
+        """Whether the link was closed (while a coroutine of it waited)."""
+        return not self._open
 
     def _forget_partial_frame(self) -> bool:
         """Drop the parser's partial frame (a datagram's broken tail, a closed stream's); True if there was one."""
@@ -423,6 +429,8 @@ class MavlinkLink:
     def _received(self, data: bytes) -> None:
         stats = self.stats
         parser = self._parser
+        if parser is None:
+            return
         stats.bytes_received += len(data)
         try:
             messages = parser.parse_buffer(data) or []

@@ -72,12 +72,12 @@ class Telemetry:
         q = np.array([message.q1, message.q2, message.q3, message.q4], dtype=float)
         norm = float(np.linalg.norm(q))
         if math.isfinite(norm) and norm > 1e-6:
-            self.orientation_wxyz = tuple(float(v) for v in attitude_ned_to_enu(q / norm))
+            self.orientation_wxyz = _wxyz(attitude_ned_to_enu(q / norm))
 
     def attitude(self, message) -> None:
         angles = (message.roll, message.pitch, message.yaw)
         if all(math.isfinite(angle) for angle in angles):
-            self.orientation_wxyz = tuple(float(v) for v in attitude_ned_to_enu(euler_to_quaternion(*angles)))
+            self.orientation_wxyz = _wxyz(attitude_ned_to_enu(euler_to_quaternion(*angles)))
 
     def estimator(self, message, time_s: float) -> None:
         """ESTIMATOR_STATUS / EKF_STATUS_REPORT flags (the same low bits)."""
@@ -108,3 +108,9 @@ class Telemetry:
 
     def home_position(self, message, origin_enu_m: np.ndarray) -> None:
         self.home_m = local_ned_to_world(np.array([message.x, message.y, message.z]), origin_enu_m)
+
+
+def _wxyz(q: np.ndarray) -> tuple[float, float, float, float]:
+    """A quaternion array as the (w, x, y, z) tuple a state carries."""
+    w, x, y, z = (float(value) for value in q)
+    return (w, x, y, z)

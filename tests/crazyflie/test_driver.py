@@ -67,7 +67,7 @@ async def test_connect_to_nothing_fails_with_a_typed_error(toc_cache_dir) -> Non
     silent_socket.bind(("127.0.0.1", 0))
     try:
         silent = CrazyflieDriver(spec(f"udp://127.0.0.1:{silent_socket.getsockname()[1]}", toc_cache_dir=str(toc_cache_dir)), DriverContext(clock=clock))
-        with pytest.raises(CommandTimeout, match="no answer from udp://127.0.0.1:.* within 0.5 s"):
+        with pytest.raises(CommandTimeout, match=r"no answer from udp://127\.0\.0\.1:.* within 0\.5 s"):
             await silent.connect(timeout_s=0.5)  # bound, never answers
         assert silent.state.link_state is LinkState.DISCONNECTED
         await silent.close()
@@ -86,7 +86,7 @@ async def test_connect_sets_the_mission_parameters(toc_cache_dir) -> None:
         assert set_events[:3] == ["stabilizer.estimator = 2", "stabilizer.controller = 2", "locSrv.extPosStdDev = 0.005"]
         assert driver.protocol_version == 12 and driver.state.firmware == "crazyflie 2026.08 (protocol 12)"
         unknown = rig.driver(0, parameters={"nope.nothing": 1})
-        with pytest.raises(ParameterRejected, match="nope.nothing.*not in the Crazyflie's parameter TOC"):
+        with pytest.raises(ParameterRejected, match=r"nope\.nothing.*not in the Crazyflie's parameter TOC"):
             await unknown.connect()
         read_only = rig.driver(0, parameters={"firmware.revision0": 1})
         with pytest.raises(ParameterRejected, match="read-only"):

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from drivers.mavlink.driver import MavlinkDriver
 from drivers.crazyflie.driver import CrazyflieDriver
+from drivers.mavlink.driver import MavlinkDriver
 from drivers.sim import WORLD_RESOURCE, SimDriver
 from drivers.state import FlightState
 from gcs.config.loader import load_mission

@@ -157,7 +157,7 @@ async def test_a_refused_arm_is_a_typed_error_with_the_result_and_the_reason() -
         assert any("Arming denied" in event.reason for event in rig.recorder.events_of(VehicleMessage))
         where = rig.fleet.position_m(0)
         for _ in range(10):
-            await driver.send_external_pose(Pose(where + [0.0, 0.0, 0.01], (1.0, 0.0, 0.0, 0.0)))
+            await driver.send_external_pose(Pose(where + np.array([0.0, 0.0, 0.01]), (1.0, 0.0, 0.0, 0.0)))
             await run_for(rig.clock, 0.03)
         assert rig.fleet.state.vision_ned_m[0] == pytest.approx([where[1], where[0], -0.01])
         await driver.arm()
@@ -392,7 +392,7 @@ async def test_mocap_poses_as_att_pos_mocap_in_the_vehicles_frame_and_thinned() 
         await driver.connect()
         quarter_turn = (np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4))  # ENU yaw 90 degrees: facing north
         for _ in range(20):
-            await driver.send_external_pose(Pose(spawn + [0.5, 0.2, 1.0], quarter_turn))
+            await driver.send_external_pose(Pose(spawn + np.array([0.5, 0.2, 1.0]), quarter_turn))
             await run_for(rig.clock, 0.02)
         assert rig.fleet.state.vision_ned_m[0] == pytest.approx([0.2, 0.5, -1.0])
         assert 3 <= driver.external_poses_sent <= 5 and driver.external_poses_dropped >= 15
