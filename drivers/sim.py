@@ -1,7 +1,11 @@
 """The simulator as just another driver: one vehicle of the shared SimWorld.
 
 Every ``SimDriver`` of a mission flies one vehicle of the world found in
-``context.resources["sim_world"]``. Telemetry and the setpoint watchdog run
+``context.resources["sim_world"]``, which the kind creates for itself once
+per mission (:meth:`SimDriver.shared_resources`, called by
+:func:`drivers.registry.create_fleet`) on the mission's clock: a
+:class:`~sim.clock.SimClock` steps it, on the wall clock (beside real
+vehicles) it steps itself. Telemetry and the setpoint watchdog run
 from the world's own telemetry ticks (one shared frame per tick for all
 drivers), so a thousand simulated vehicles need no task or timer each.
 Waiting (takeoff) goes through ``context.clock``.
