@@ -32,28 +32,19 @@ PLACEMENT_SPACING = 1.5
 
 
 def clock_problems(sections: MissionSections, fast: bool) -> list[str]:
-    """``--fast`` only with simulated vehicles and telemetry poses; simulated vehicles never with real ones.
+    """``--fast`` only with simulated vehicles and telemetry poses.
 
-    Simulated vehicles run on the simulated clock, real ones on the wall
-    clock; one mission has one clock.
+    Without ``--fast`` any mix of kinds flies: simulated vehicles step their
+    world on whichever clock the mission runs on.
     """
     problems = []
-    kinds = [(index, vehicle) for index, vehicle in sections.vehicles]
-    real = [(index, vehicle) for index, vehicle in kinds if vehicle.driver != SIM_DRIVER_KIND]
-    simulated = [(index, vehicle) for index, vehicle in kinds if vehicle.driver == SIM_DRIVER_KIND]
+    real = [(index, vehicle) for index, vehicle in sections.vehicles if vehicle.driver != SIM_DRIVER_KIND]
     if fast:
         problems += [
             f"vehicles[{index}].driver: --fast flies simulated vehicles only (driver: sim), got {vehicle.driver!r}" for index, vehicle in real
         ]
         if sections.pose_source == "mocap":
             problems.append("pose_source: mocap poses arrive over Zenoh in real time: fly pose_source mocap without --fast")
-    elif real and simulated:
-        index, vehicle = simulated[0]
-        real_index, real_vehicle = real[0]
-        problems.append(
-            f"vehicles[{index}].driver: a simulated vehicle ({vehicle.id}) cannot fly with real ones (vehicles[{real_index}] ({real_vehicle.id}) "
-            f"is {real_vehicle.driver!r}): simulated vehicles need the simulated clock, real ones the wall clock"
-        )
     return problems
 
 
