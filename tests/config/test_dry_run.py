@@ -193,13 +193,15 @@ def test_fast_with_mocap_poses(tmp_path, capsys) -> None:
     assert "without --fast" in line
 
 
-def test_simulated_vehicles_cannot_fly_with_real_ones(tmp_path, capsys) -> None:
+def test_simulated_vehicles_may_fly_beside_real_ones_but_not_fast(tmp_path, capsys) -> None:
     mission = base_mission()
     mission["vehicles"].append(mavlink("m1", "udpin:127.0.0.1:14540"))
-    code, lines, _ = validate(tmp_path, capsys, mission)
+    code, _, _ = validate(tmp_path, capsys, mission)
+    assert code == 0
+    code, lines, _ = validate(tmp_path, capsys, mission, "--fast")
     assert code == 2
-    (line,) = lines_at(lines, "vehicles[0].driver")
-    assert "vehicles[2] (m1) is 'mavlink'" in line and "simulated clock" in line
+    (line,) = lines_at(lines, "vehicles[2].driver")
+    assert "--fast flies simulated vehicles only" in line
 
 
 def test_random_starts_that_do_not_fit_on_the_floor(tmp_path, capsys) -> None:
