@@ -179,11 +179,10 @@ def sitl_world(args: argparse.Namespace, wall_margin_m: float):
     options every kind shares (arena, seed, pose noise, battery, layout, spacing)."""
     import numpy as np
 
-    from sim.clock import WallClock
+    from sim.battery import BatteryParams
+    from sim.kernel.clock import WallClock
     from sim.placement import grid_positions, random_floor_positions
     from sim.world import SimWorld
-
-    from sim.battery import BatteryParams
 
     placement_rng, world_rng = np.random.default_rng(args.seed).spawn(2)
     battery = BatteryParams(cell_count=getattr(args, "battery_cells", 1))

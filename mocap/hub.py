@@ -56,6 +56,7 @@ from mocap.schema import (
 )
 from mocap.stats import LogHistogram
 from mocap.tracks import ACCEPTED, JUMP, OUT_OF_ORDER, BodyTable
+from sim.kernel.fanout import Fanout
 
 log = logging.getLogger(__name__)
 
@@ -207,7 +208,7 @@ class MocapHub:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._drain_pending = False
         self._update_event: asyncio.Event | None = None
-        self._listeners: list[Listener] = []
+        self._listeners: Fanout[AcceptedPoses] = Fanout("mocap hub")
 
         self._table = BodyTable(max_speed_mps=self._max_speed_mps, jump_tolerance_m=self._jump_tolerance_m, rate_alpha=rate_alpha)
         self._slot_of_body: dict[str, int] = {}
@@ -293,11 +294,7 @@ class MocapHub:
             return 0
         accepted = self._process(items)
         if accepted is not None:
-            for listener in tuple(self._listeners):
-                try:
-                    listener(accepted)
-                except Exception:
-                    log.exception("mocap hub listener failed")
+            self._listeners.emit(accepted)
             if self._update_event is not None:
                 self._update_event.set()
                 self._update_event = asyncio.Event()
@@ -312,11 +309,10 @@ class MocapHub:
 
     def add_listener(self, listener: Listener) -> None:
         """Call ``listener(accepted_poses)`` on the loop after every drain that accepted any."""
-        self._listeners.append(listener)
+        self._listeners.add(listener)
 
     def remove_listener(self, listener: Listener) -> None:
-        if listener in self._listeners:
-            self._listeners.remove(listener)
+        self._listeners.remove(listener)
 
     # ----------------------------------------------------------- processing
 

@@ -18,9 +18,9 @@ from mocap.transport import (
     PoseSubscriber,
     Role,
     ZenohSettings,
-    role_endpoints,
     listening_endpoints,
     open_session,
+    role_endpoints,
 )
 
 

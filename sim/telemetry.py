@@ -9,7 +9,6 @@ timer of its own. Ticks fall on whole multiples of the period.
 
 from __future__ import annotations
 
-import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -17,9 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.errors import SimConfigError
+from sim.kernel.fanout import Fanout
 from sim.modes import VehicleMode
-
-log = logging.getLogger(__name__)
 
 _TIME_EPSILON_S = 1e-9
 
@@ -74,7 +72,7 @@ FrameListener = Callable[[TelemetryFrame], None]
 class _Group:
     def __init__(self, rate_hz: float, time_s: float) -> None:
         self.period_s = 1.0 / rate_hz
-        self.listeners: list[FrameListener] = []
+        self.listeners: Fanout[TelemetryFrame] = Fanout("telemetry")
         self.next_tick_s = self._tick_after(time_s)
 
     def _tick_after(self, time_s: float) -> float:
@@ -115,15 +113,14 @@ class TelemetrySchedule:
         group = self._groups.get(rate_hz)
         if group is None:
             group = self._groups[rate_hz] = _Group(rate_hz, time_s)
-        group.listeners.append(listener)
+        group.listeners.add(listener)
         return TelemetrySubscription(self, rate_hz, listener)
 
     def _remove(self, subscription: TelemetrySubscription) -> None:
         group = self._groups.get(subscription.rate_hz)
         if group is None:
             return
-        if subscription.listener in group.listeners:
-            group.listeners.remove(subscription.listener)
+        group.listeners.remove(subscription.listener)
         if not group.listeners:
             del self._groups[subscription.rate_hz]
 
@@ -140,9 +137,6 @@ class TelemetrySchedule:
             group.advance(time_s)
             if frame is None:
                 frame = make_frame()
-            for listener in tuple(group.listeners):
-                try:
-                    listener(frame)
-                except Exception:
-                    self.listener_errors += 1
-                    log.exception("telemetry listener %r failed at t=%.3f s", listener, time_s)
+            errors_before = group.listeners.errors
+            group.listeners.emit(frame)
+            self.listener_errors += group.listeners.errors - errors_before

@@ -4,7 +4,7 @@ All vehicles live in ``(N, 3)`` arrays and one :meth:`SimWorld.step` moves
 them all with a handful of numpy operations (no loop over vehicles), so a
 thousand vehicles step at 100 Hz far faster than real time.
 
-Time: on a :class:`~sim.clock.SimClock` the world registers itself as a
+Time: on a :class:`~sim.kernel.clock.SimClock` the world registers itself as a
 stepper, so it advances exactly when the clock does, in fixed physics steps
 (an accumulator carries the remainder). On any other clock, :meth:`run` (or
 :meth:`ensure_running`) steps it from a task.
@@ -37,9 +37,11 @@ import numpy as np
 
 from sim import battery as battery_model
 from sim.battery import BatteryParams
-from sim.clock import Clock, SimClock
 from sim.collisions import CollisionRecord, ContactTracker
 from sim.errors import SimCommandError, SimConfigError, UnknownVehicle
+from sim.kernel.clock import Clock, SimClock
+from sim.kernel.fanout import Fanout
+from sim.kernel.validation import finite_vector3, positive
 from sim.modes import ARMED, CONTROLLED, VehicleMode
 from sim.telemetry import (
     FrameListener,
@@ -48,7 +50,6 @@ from sim.telemetry import (
     TelemetrySubscription,
     VehicleSnapshot,
 )
-from sim.validation import finite_vector3, positive
 from sim.vehicle_model import MultirotorParams, velocity_model
 
 log = logging.getLogger(__name__)
@@ -172,9 +173,8 @@ class SimWorld:
         self._pending_failsafes: list[FailsafeRecord] = []
         self._contacts = ContactTracker(_positive(separation_watch_m, "separation_watch_m"))
         self._telemetry = TelemetrySchedule()
-        self._collision_listeners: list[CollisionListener] = []
-        self._failsafe_listeners: list[FailsafeListener] = []
-        self.listener_errors = 0
+        self._collision_fanout: Fanout[CollisionRecord] = Fanout("collision")
+        self._failsafe_fanout: Fanout[FailsafeRecord] = Fanout("failsafe")
         self._runner: asyncio.Task[None] | None = None
         self._closed = False
         if isinstance(clock, SimClock):
@@ -456,21 +456,19 @@ class SimWorld:
 
     def on_collision(self, listener: CollisionListener) -> CollisionListener:
         """Call ``listener(CollisionRecord)`` at every contact onset; returns it."""
-        self._collision_listeners.append(listener)
+        self._collision_fanout.add(listener)
         return listener
 
     def remove_collision_listener(self, listener: CollisionListener) -> None:
-        if listener in self._collision_listeners:
-            self._collision_listeners.remove(listener)
+        self._collision_fanout.remove(listener)
 
     def on_failsafe(self, listener: FailsafeListener) -> FailsafeListener:
         """Call ``listener(FailsafeRecord)`` whenever a vehicle's own failsafe acts."""
-        self._failsafe_listeners.append(listener)
+        self._failsafe_fanout.add(listener)
         return listener
 
     def remove_failsafe_listener(self, listener: FailsafeListener) -> None:
-        if listener in self._failsafe_listeners:
-            self._failsafe_listeners.remove(listener)
+        self._failsafe_fanout.remove(listener)
 
     def add_telemetry_listener(self, listener: FrameListener, rate_hz: float | None = None) -> TelemetrySubscription:
         """Call ``listener(TelemetryFrame)`` at ``rate_hz`` (default: the world's telemetry rate)."""
@@ -480,13 +478,10 @@ class SimWorld:
     def telemetry_listener_count(self) -> int:
         return self._telemetry.listener_count
 
-    def _notify(self, listeners: list[Callable[[object], None]], record: object) -> None:
-        for listener in tuple(listeners):
-            try:
-                listener(record)
-            except Exception:
-                self.listener_errors += 1
-                log.exception("listener %r failed on %r", listener, record)
+    @property
+    def listener_errors(self) -> int:
+        """Collision and failsafe listener calls that raised (each was logged and skipped)."""
+        return self._collision_fanout.errors + self._failsafe_fanout.errors
 
     # -------------------------------------------------------------- collisions
 
@@ -523,9 +518,9 @@ class SimWorld:
             self._modes[struck] = VehicleMode.FALLING
             crashed = [FailsafeRecord(time_s, self._ids[i], "collision", "motors off") for i in struck.tolist()]
         for a, b, distance in zip(index_a.tolist(), index_b.tolist(), distances_m.tolist()):
-            self._notify(self._collision_listeners, CollisionRecord(time_s, self._ids[a], self._ids[b], distance))
+            self._collision_fanout.emit(CollisionRecord(time_s, self._ids[a], self._ids[b], distance))
         for record in crashed:
-            self._notify(self._failsafe_listeners, record)
+            self._failsafe_fanout.emit(record)
 
     # -------------------------------------------------------------------- time
 
@@ -558,7 +553,7 @@ class SimWorld:
             self._steps_since_collision_check = 0
             self._check_collisions()
         for record in self._pending_failsafes:
-            self._notify(self._failsafe_listeners, record)
+            self._failsafe_fanout.emit(record)
         self._pending_failsafes = []
         self._telemetry.fire_due(self.time_s, self.telemetry_frame)
 

@@ -14,17 +14,17 @@ from sim.crazyflie_sitl.firmware import (
     PROTOCOL_VERSION,
     SupervisorState,
 )
+from sim.crazyflie_sitl.fleet import (
+    CRAZYFLIE_BASE_PORT,
+    CrazyflieSitlFleet,
+    crazyflie_ports,
+)
 from sim.crazyflie_sitl.profiles import (
     CURRENT,
     LEGACY,
     PROFILES,
     FirmwareProfile,
     firmware_profile,
-)
-from sim.crazyflie_sitl.fleet import (
-    CRAZYFLIE_BASE_PORT,
-    CrazyflieSitlFleet,
-    crazyflie_ports,
 )
 from sim.crazyflie_sitl.stats import CrazyflieFleetStats, CrazyflieStats
 

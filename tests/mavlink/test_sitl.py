@@ -12,8 +12,8 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sim.clock import SimClock
 from sim.errors import SimConfigError
+from sim.kernel.clock import SimClock
 from sim.mavlink_sitl import Autopilot, SitlFleet
 from sim.mavlink_sitl.modes import px4_custom_mode
 from tests.mavlink.harness import RawClient, make_world, run_for, sitl_rig

@@ -31,8 +31,8 @@ from drivers.events import LinkChanged
 from drivers.mavlink.link import RECONNECT_PERIOD_S, LinkSettings, MavlinkLink
 from drivers.state import FlightState, LinkState
 from gcs.cli_sim import add_sim_commands
-from sim.clock import SimClock
 from sim.errors import SimConfigError
+from sim.kernel.clock import SimClock
 from sim.mavlink_sitl import Autopilot, tcp_ports
 from sim.mavlink_sitl.placement import free_tcp_base_port
 from sim.mavlink_sitl.stream_transport import (

@@ -12,7 +12,7 @@ import pytest
 from mocap.errors import RejectReason, SettingsError
 from mocap.hub import BATCH_DECODE_MIN, MocapHub, UnknownVehicleError, bodies_from_pairs
 from mocap.schema import MocapPose, encode_pose
-from sim.clock import SimClock
+from sim.kernel.clock import SimClock
 from tests.mocap.conftest import raw_pose, wait_until
 
 PREFIX = "flysafe/mocap"

@@ -17,7 +17,7 @@ from mocap.hub import MocapHub
 from mocap.schema import MocapPose, encode_pose
 from mocap.service import MocapLink
 from mocap.transport import ZenohSettings
-from sim.clock import WallClock
+from sim.kernel.clock import WallClock
 from tests.mocap.conftest import (
     DEADLINE_S,
     raw_pose,

@@ -7,7 +7,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from sim.collisions import ContactTracker, neighbour_pairs
+from sim.collisions import ContactTracker
+from sim.kernel.neighbours import neighbour_pairs
 
 
 def brute_force_pairs(positions_m: np.ndarray, max_distance_m: float) -> set[tuple[int, int]]:

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from sim.battery import BatteryParams
-from sim.clock import SimClock
 from sim.collisions import CollisionRecord
 from sim.errors import SimCommandError, SimConfigError, UnknownVehicle
+from sim.kernel.clock import SimClock
 from sim.modes import VehicleMode
 from sim.telemetry import TelemetryFrame
 from sim.vehicle_model import MultirotorParams

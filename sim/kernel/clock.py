@@ -1,0 +1,188 @@
+"""One clock abstraction for wall time and simulated time.
+
+Everything that waits (the mission loop, drivers, simulated vehicles) waits
+through a :class:`Clock`, never through ``asyncio.sleep`` or ``time`` directly,
+so the same code runs in real time and on a simulated clock.
+
+:class:`SimClock` is a discrete-event scheduler: simulated time only advances
+while some task is sleeping on it and every other ready task has had its turn.
+Time then jumps to the earliest pending deadline, stepping the registered
+*steppers* (the physics) up to it on the way. With ``realtime=True`` the same
+schedule is paced against the wall clock, so a simulated flight can be watched.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import heapq
+import itertools
+import logging
+import time
+from typing import Awaitable, Callable, Protocol, TypeVar
+
+log = logging.getLogger(__name__)
+
+T = TypeVar("T")
+
+Stepper = Callable[[float], None]
+"""Called with the new time in seconds each time the clock advances."""
+
+
+class ClockTimeout(Exception):
+    """A :meth:`Clock.wait_for` ran out of time."""
+
+
+class Clock(Protocol):
+    """Time in seconds and the means to wait for it."""
+
+    def now_s(self) -> float:
+        """Current time in seconds (monotonic)."""
+
+    async def sleep(self, duration_s: float) -> None:
+        """Wait ``duration_s`` seconds of this clock's time."""
+
+    async def sleep_until(self, time_s: float) -> None:
+        """Wait until this clock reads at least ``time_s``."""
+
+
+async def wait_for(clock: Clock, awaitable: Awaitable[T], timeout_s: float) -> T:
+    """Await ``awaitable`` for at most ``timeout_s`` seconds of ``clock`` time.
+
+    Raises :class:`ClockTimeout` when time runs out; the awaitable is cancelled.
+    """
+    task = asyncio.ensure_future(awaitable)
+    timer = asyncio.ensure_future(clock.sleep(timeout_s))
+    try:
+        done, _ = await asyncio.wait({task, timer}, return_when=asyncio.FIRST_COMPLETED)
+    except BaseException:
+        task.cancel()
+        timer.cancel()
+        raise
+    if task in done:
+        timer.cancel()
+        return task.result()
+    task.cancel()
+    raise ClockTimeout(f"timed out after {timeout_s:g} s")
+
+
+class WallClock:
+    """Real time from ``time.monotonic``."""
+
+    def __init__(self) -> None:
+        self._origin = time.monotonic()
+
+    def now_s(self) -> float:
+        return time.monotonic() - self._origin
+
+    async def sleep(self, duration_s: float) -> None:
+        await asyncio.sleep(max(0.0, duration_s))
+
+    async def sleep_until(self, time_s: float) -> None:
+        await asyncio.sleep(max(0.0, time_s - self.now_s()))
+
+
+class SimClock:
+    """Simulated time that advances only when every ready task is waiting on it.
+
+    Args:
+        start_s: initial time.
+        realtime: pace simulated time against the wall clock (for watching a
+            simulated flight); ``False`` runs as fast as the machine allows.
+        realtime_step_s: in real time, time moves in steps of at most this,
+            so steppers (the physics, its telemetry) run at an even pace
+            instead of in bursts between far-apart deadlines.
+        max_settle_yields: bound on the event-loop turns given to ready tasks
+            before time jumps (guards against a task that never waits).
+    """
+
+    def __init__(
+        self, start_s: float = 0.0, *, realtime: bool = False, realtime_step_s: float = 0.005, max_settle_yields: int = 1000
+    ) -> None:
+        self._now_s = float(start_s)
+        self._realtime = realtime
+        self._realtime_step_s = realtime_step_s
+        self._max_settle_yields = max_settle_yields
+        self._waiters: list[tuple[float, int, asyncio.Future[None]]] = []
+        self._sequence = itertools.count()
+        self._steppers: list[Stepper] = []
+        self._runner: asyncio.Task[None] | None = None
+        self._wall_origin: float | None = None
+
+    @property
+    def realtime(self) -> bool:
+        return self._realtime
+
+    def now_s(self) -> float:
+        return self._now_s
+
+    def add_stepper(self, stepper: Stepper) -> None:
+        """Register a callback stepped (with the new time) on every advance."""
+        self._steppers.append(stepper)
+
+    def remove_stepper(self, stepper: Stepper) -> None:
+        if stepper in self._steppers:
+            self._steppers.remove(stepper)
+
+    def advance_to(self, time_s: float) -> None:
+        """Move time forward to ``time_s`` at once, stepping the steppers.
+
+        For tests and tools that drive time by hand; sleeping tasks whose
+        deadline has passed wake on their next turn.
+        """
+        if time_s < self._now_s:
+            return
+        self._now_s = time_s
+        for stepper in tuple(self._steppers):
+            stepper(time_s)
+        self._wake_due()
+
+    async def sleep(self, duration_s: float) -> None:
+        await self.sleep_until(self._now_s + max(0.0, duration_s))
+
+    async def sleep_until(self, time_s: float) -> None:
+        loop = asyncio.get_running_loop()
+        future: asyncio.Future[None] = loop.create_future()
+        heapq.heappush(self._waiters, (max(time_s, self._now_s), next(self._sequence), future))
+        if self._runner is None or self._runner.done():
+            self._runner = loop.create_task(self._run(), name="SimClock")
+        await future
+
+    async def _settle(self) -> None:
+        """Give every ready task its turn, so all sleepers are registered."""
+        loop = asyncio.get_running_loop()
+        ready = getattr(loop, "_ready", None)
+        for _ in range(self._max_settle_yields):
+            await asyncio.sleep(0)
+            if ready is not None and len(ready) == 0:
+                return
+        if ready is not None:
+            log.debug("SimClock: tasks still ready after %d turns", self._max_settle_yields)
+
+    def _wake_due(self) -> None:
+        while self._waiters and self._waiters[0][0] <= self._now_s:
+            _, _, future = heapq.heappop(self._waiters)
+            if not future.done():
+                future.set_result(None)
+
+    async def _run(self) -> None:
+        while True:
+            await self._settle()
+            self._drop_cancelled()
+            if not self._waiters:
+                return
+            deadline_s = self._waiters[0][0]
+            if self._realtime:
+                deadline_s = min(deadline_s, self._now_s + self._realtime_step_s)
+                await self._pace_to(deadline_s)
+            self.advance_to(deadline_s)
+
+    def _drop_cancelled(self) -> None:
+        while self._waiters and self._waiters[0][2].done():
+            heapq.heappop(self._waiters)
+
+    async def _pace_to(self, deadline_s: float) -> None:
+        if self._wall_origin is None:
+            self._wall_origin = time.monotonic() - self._now_s
+        delay_s = self._wall_origin + deadline_s - time.monotonic()
+        if delay_s > 0:
+            await asyncio.sleep(delay_s)
