@@ -28,8 +28,37 @@ import json
 import logging
 import signal
 import sys
-from collections.abc import Awaitable, Callable, Sequence
+from collections.abc import Callable, Coroutine, Sequence
 from pathlib import Path
+from typing import Any, Protocol, TypeVar
+
+VehicleT = TypeVar("VehicleT")
+VehicleT_co = TypeVar("VehicleT_co", covariant=True)
+StatsT_co = TypeVar("StatsT_co", covariant=True)
+
+
+class RunStats(Protocol[VehicleT_co]):
+    """A SITL fleet's final statistics: collisions, one record per vehicle, a JSON record."""
+
+    @property
+    def collisions(self) -> int: ...
+
+    @property
+    def vehicles(self) -> Sequence[VehicleT_co]: ...
+
+    def to_record(self) -> dict: ...
+
+
+class ServedFleet(Protocol[StatsT_co]):
+    """A started SITL fleet: its statistics, and close."""
+
+    def stats(self) -> StatsT_co: ...
+
+    def close(self) -> None: ...
+
+
+class Closable(Protocol):
+    def close(self) -> None: ...
 
 log = logging.getLogger("flysafe.sim")
 
@@ -44,7 +73,7 @@ def _vector3(text: str) -> tuple[float, float, float]:
         raise argparse.ArgumentTypeError(f"{text!r}: expected 3 numbers, e.g. 10,10,5") from None
     if len(values) != 3:
         raise argparse.ArgumentTypeError(f"{text!r}: expected 3 numbers, e.g. 10,10,5")
-    return values  # type: ignore[return-value]
+    return (values[0], values[1], values[2])
 
 
 def _count(text: str) -> int:
@@ -157,7 +186,7 @@ def _parse_params(pairs: Sequence[str]) -> dict[str, float]:
     return params
 
 
-def sitl_command(runner: Callable[[argparse.Namespace, dict[str, float]], Awaitable[int]]) -> Callable[[argparse.Namespace], int]:
+def sitl_command(runner: Callable[[argparse.Namespace, dict[str, float]], Coroutine[Any, Any, int]]) -> Callable[[argparse.Namespace], int]:
     """The ``func`` of a ``flysafe sim KIND`` parser: ``runner(args, params)`` on a new event
     loop, with the ``--param`` values parsed; bad input says why and exits 2."""
 
@@ -197,7 +226,7 @@ def sitl_world(args: argparse.Namespace, wall_margin_m: float):
     return world, positions
 
 
-def report_sitl_run(args: argparse.Namespace, stats, vehicle_line: Callable[[object], str]) -> int:
+def report_sitl_run(args: argparse.Namespace, stats: RunStats[VehicleT], vehicle_line: Callable[[VehicleT], str]) -> int:
     """Print a finished run's collisions and one line per vehicle; write ``--stats`` if asked."""
     print(f"collisions: {stats.collisions}")
     for vehicle in stats.vehicles:
@@ -222,6 +251,7 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
         raise ValueError("--base-port: a serial (pseudo-terminal) vehicle has no port")
 
     world, positions = sitl_world(args, wall_margin_m=0.5)
+    ports: list[tuple[int, int]] | list[tuple[int, None]] | None
     if transport == "tcp":
         ports = tcp_ports(args.count, args.base_port if args.base_port_given else ARDUPILOT_TCP_BASE_PORT)
     elif transport == "serial":
@@ -248,7 +278,7 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
     print(f"{args.count} {name} SITL vehicle(s) {where} (Ctrl-C to stop):")
     for index in range(args.count):
         east, north, _ = positions[index]
-        if transport == "udp":
+        if transport == "udp" and ports is not None:
             vehicle_port, gcs_port = ports[index]
             link = f"binds {vehicle_port}, sends to {gcs_port}"
         else:
@@ -278,7 +308,10 @@ def stop_event() -> asyncio.Event:
     return stop
 
 
-async def serve_until_stopped(fleet, world, stop: asyncio.Event, duration_s: float | None):
+StatsT = TypeVar("StatsT")
+
+
+async def serve_until_stopped(fleet: ServedFleet[StatsT], world: Closable, stop: asyncio.Event, duration_s: float | None) -> StatsT:
     """Let a started SITL fleet serve until ``stop`` is set or ``duration_s`` has passed; then
     close it and its world and return the fleet's final statistics."""
     try:
@@ -297,10 +330,8 @@ async def serve_until_stopped(fleet, world, stop: asyncio.Event, duration_s: flo
 def _install_stop_signals(stop: asyncio.Event) -> None:
     loop = asyncio.get_running_loop()
     for signal_number in (signal.SIGINT, signal.SIGTERM):
-        try:
+        with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):  # not the main thread, or no signals here
             loop.add_signal_handler(signal_number, stop.set)
-        except (NotImplementedError, RuntimeError, ValueError):  # not the main thread, or no signals here
-            pass
 
 
 def main(argv: Sequence[str] | None = None) -> int:

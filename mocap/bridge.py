@@ -34,7 +34,7 @@ from mocap.schema import encode_batch, validate_body_name, with_stamp
 log = logging.getLogger(__name__)
 
 MOTIONCAPTURE_SYSTEMS = ("vicon", "optitrack", "qualisys", "vrpn")
-SYSTEMS = MOTIONCAPTURE_SYSTEMS + ("mock",)
+SYSTEMS = (*MOTIONCAPTURE_SYSTEMS, "mock")
 STAMP_MODES = ("frame", "publish")
 
 
@@ -101,7 +101,7 @@ class MockSystem:
         self._omega = angular_rate_radps
         self._height_m = height_m
         count = len(self.bodies)
-        columns = int(math.ceil(math.sqrt(count)))
+        columns = math.ceil(math.sqrt(count))
         index = np.arange(count)
         grid = np.stack([index % columns, index // columns], axis=1).astype(float)
         self._centres_m = (grid - grid.mean(axis=0)) * spacing_m
@@ -207,7 +207,7 @@ class MotionCaptureSystem:
         finite &= np.linalg.norm(orientations, axis=1) > 1e-6
         if not finite.all():
             self.skipped += int((~finite).sum())
-            names = [n for n, ok in zip(names, finite.tolist()) if ok]
+            names = [n for n, ok in zip(names, finite.tolist(), strict=False) if ok]
             positions, orientations = positions[finite], orientations[finite]
         return Frame(stamp_ns, tuple(names), positions, orientations)
 
@@ -295,10 +295,13 @@ class PoseBridge:
         """Read one frame and publish it; returns the number of poses sent."""
         frame = self._source.next_frame()
         self.stats.frames += 1
-        if self._min_interval_ns and self._last_published_ns is not None:
-            if frame.stamp_ns - self._last_published_ns < self._min_interval_ns * 0.999:
-                self.stats.throttled_frames += 1
-                return 0
+        if (
+            self._min_interval_ns
+            and self._last_published_ns is not None
+            and frame.stamp_ns - self._last_published_ns < self._min_interval_ns * 0.999
+        ):
+            self.stats.throttled_frames += 1
+            return 0
         self._last_published_ns = frame.stamp_ns
         if not frame.bodies:
             return 0
@@ -312,9 +315,9 @@ class PoseBridge:
             self._sink.publish_frame(payloads)
         else:
             payloads = encode_batch(frame.bodies, frame.stamp_ns, frame.positions_m, frame.orientations_wxyz, seq)
-            for body, payload in zip(frame.bodies, payloads):
+            for body, payload in zip(frame.bodies, payloads, strict=False):
                 self._sink.publish_payload(body, with_stamp(payload, self._wall_time_ns()) if self._restamp else payload)
-        for body, number in zip(frame.bodies, seq.tolist()):
+        for body, number in zip(frame.bodies, seq.tolist(), strict=False):
             self._seq[body] = number + 1
             per_body[body] = per_body.get(body, 0) + 1
         self.stats.published += len(payloads)

@@ -159,9 +159,8 @@ def run_bridge_command(args: argparse.Namespace) -> int:
             publisher.declare_frame()
         elif bodies:
             publisher.declare(bodies)
-        if args.wait_subscribers_s > 0 and (bodies or args.frame_batch):
-            if not publisher.wait_for_subscribers(args.wait_subscribers_s):
-                log.warning("not every body key has a subscriber after %.1f s; publishing anyway", args.wait_subscribers_s)
+        if args.wait_subscribers_s > 0 and (bodies or args.frame_batch) and not publisher.wait_for_subscribers(args.wait_subscribers_s):
+            log.warning("not every body key has a subscriber after %.1f s; publishing anyway", args.wait_subscribers_s)
         bridge = PoseBridge(
             source,
             publisher,

@@ -153,6 +153,16 @@ class AcceptedPoses:
 Listener = Callable[[AcceptedPoses], None]
 
 
+def _vector3(row: np.ndarray) -> tuple[float, float, float]:
+    x, y, z = row.tolist()
+    return (x, y, z)
+
+
+def _quaternion(row: np.ndarray) -> tuple[float, float, float, float]:
+    w, x, y, z = row.tolist()
+    return (w, x, y, z)
+
+
 class MocapHub:
     """Latest pose per rigid body, mapped to vehicles, with statistics.
 
@@ -199,7 +209,7 @@ class MocapHub:
         self._frame_head = f"{self._prefix}/{FRAME_CHUNK}/"
         self._max_speed_mps = float(max_speed_mps)
         self._jump_tolerance_m = float(jump_tolerance_m)
-        self._future_tolerance_ns = int(round(future_tolerance_s * 1e9))
+        self._future_tolerance_ns = round(future_tolerance_s * 1e9)
         self._rate_alpha = rate_alpha
         self._inbox_limit = inbox_limit
         self._wall_time_ns = wall_time_ns
@@ -221,7 +231,7 @@ class MocapHub:
         self._received = 0
         self._accepted = 0
         self._inbox_overflow = 0
-        self._rejected = {reason: 0 for reason in RejectReason}
+        self._rejected = dict.fromkeys(RejectReason, 0)
         self._latency_histogram = LogHistogram()
         self._latency_max_s = -math.inf
         self._pending_latency_s: list[np.ndarray] = []
@@ -355,7 +365,7 @@ class MocapHub:
         keys = [items[row][0] for row in rows]
         suspects = [
             position
-            for position, (key, body, slot) in enumerate(zip(keys, bodies, slots_list))
+            for position, (key, body, slot) in enumerate(zip(keys, bodies, slots_list, strict=False))
             if slot == 0 or (key is not None and key != head + body)
         ]
         for position in suspects:
@@ -459,15 +469,15 @@ class MocapHub:
     def latest(self, vehicle_id: str) -> TrackedPose | None:
         """The vehicle's latest accepted pose, or None if none yet."""
         slot = self._slot_of(vehicle_id)
-        table = self._table
+        table = self._table.columns
         if slot == 0 or not table.has_pose[slot]:
             return None
         quality = float(table.quality[slot])
         pose = MocapPose(
             self._body_of_slot[slot],
             int(table.stamp_ns[slot]),
-            tuple(table.position_m[slot].tolist()),  # type: ignore[arg-type]
-            tuple(table.orientation_wxyz[slot].tolist()),  # type: ignore[arg-type]
+            _vector3(table.position_m[slot]),
+            _quaternion(table.orientation_wxyz[slot]),
             None if math.isnan(quality) else quality,
             int(table.seq[slot]),
         )
@@ -476,7 +486,7 @@ class MocapHub:
     def age_s(self, vehicle_id: str) -> float:
         """Hub-clock seconds since the vehicle's latest accepted pose arrived (inf if none)."""
         slot = self._slot_of(vehicle_id)
-        return float(self._clock.now_s() - self._table.receive_s[slot])
+        return float(self._clock.now_s() - self._table.columns.receive_s[slot])
 
     def snapshot(self, vehicle_ids: Sequence[str]) -> PoseSnapshot:
         """Positions (N, 3) and ages (N,) for ``vehicle_ids``, in that order."""
@@ -485,7 +495,7 @@ class MocapHub:
         if index is None:
             index = np.fromiter((self._slot_of(v) for v in key), dtype=np.intp, count=len(key))
             self._index_cache[key] = index
-        table = self._table
+        table = self._table.columns
         return PoseSnapshot(table.position_m[index], self._clock.now_s() - table.receive_s[index])
 
     def _slot_of(self, vehicle_id: str) -> int:
@@ -521,7 +531,7 @@ class MocapHub:
         return self._stats_of(slot, self._clock.now_s())
 
     def _stats_of(self, slot: int, now_s: float) -> BodyStats:
-        t = self._table
+        t = self._table.columns
         intervals = int(t.interval_count[slot])
         mean_interval_s = float(t.interval_mean_s[slot])
         received = bool(t.has_pose[slot])

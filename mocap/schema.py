@@ -53,6 +53,7 @@ from mocap.errors import (
     NonFiniteError,
     NonUnitQuaternionError,
     PayloadSizeError,
+    PoseDecodeError,
     PoseEncodeError,
     RejectReason,
     SettingsError,
@@ -392,12 +393,17 @@ class PoseBatch:
         reason = self.reason(index)
         if reason is not None:
             raise ERROR_FOR_REASON[reason](f"record {index} refused")
+        body = self.bodies[index]
+        if body is None:  # a record without a body always has a refusal reason
+            raise PoseDecodeError(f"record {index} has no body name")
         quality = float(self.quality[index])
+        x, y, z = self.positions_m[index].tolist()
+        qw, qx, qy, qz = self.orientations_wxyz[index].tolist()
         return MocapPose(
-            body=self.bodies[index],  # type: ignore[arg-type]
+            body=body,
             stamp_ns=int(self.stamp_ns[index]),
-            position_m=tuple(self.positions_m[index].tolist()),  # type: ignore[arg-type]
-            orientation_wxyz=tuple(self.orientations_wxyz[index].tolist()),  # type: ignore[arg-type]
+            position_m=(float(x), float(y), float(z)),
+            orientation_wxyz=(float(qw), float(qx), float(qy), float(qz)),
             quality=None if math.isnan(quality) else quality,
             seq=int(self.seq[index]),
         )
@@ -474,7 +480,7 @@ def decode_batch(
     orientations[rows] = valid.orientations_wxyz
     quality[rows] = valid.quality
     seq[rows] = valid.seq
-    for row, name in zip(rows.tolist(), valid.bodies):
+    for row, name in zip(rows.tolist(), valid.bodies, strict=False):
         bodies[row] = name
     return PoseBatch(bodies, stamp_ns, positions, orientations, quality, seq, valid.codes)
 
@@ -495,7 +501,7 @@ def _decode_buffer(buffer: bytes, now_ns: int | np.ndarray | None, future_tolera
     name_len = raw[:, 4]
     name = raw[:, 5:32]
     has_quality = (flags & FLAG_QUALITY) != 0
-    inside = _ARANGE_NAME < name_len[:, None]
+    inside = name_len[:, None] > _ARANGE_NAME
     name_ok = np.where(inside, _NAME_CHARS[name], name == 0).all(axis=1) & _NAME_FIRST_CHARS[name[:, 0]]
     values = floats.astype(np.float64)
     finite_each = np.isfinite(values)

@@ -11,7 +11,7 @@ where a bridge listens) and keeps retrying until the bridge is up::
 from __future__ import annotations
 
 import asyncio
-from typing import Any
+from typing import Any, Self
 
 from mocap.hub import MocapHub
 from mocap.transport import (
@@ -65,7 +65,7 @@ class MocapLink:
             return
         self.hub.attach_loop(asyncio.get_running_loop())
         session = await asyncio.to_thread(open_session, self.settings)
-        if self._session is not None:  # opened meanwhile
+        if self.is_open:  # opened meanwhile
             session.close()
             return
         self._take(session)
@@ -95,7 +95,7 @@ class MocapLink:
         self.hub.detach_loop()
         self.hub.drain()
 
-    async def __aenter__(self) -> MocapLink:
+    async def __aenter__(self) -> Self:
         await self.open_async()
         return self
 

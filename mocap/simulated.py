@@ -22,8 +22,8 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Sequence
 
 import numpy as np
 
@@ -72,7 +72,7 @@ class SimulatedMocap:
         self._imperfections = imperfections
         self._rng = rng
         self._truth_prefix = truth_prefix
-        self._period_ns = int(round(1e9 / imperfections.rate_hz))
+        self._period_ns = round(1e9 / imperfections.rate_hz)
         self._last_frame: dict[str, int] = {}
         self._sequence: dict[str, itertools.count] = {}
         self._due: list[tuple[int, int, bytes, str]] = []
@@ -122,8 +122,8 @@ class SimulatedMocap:
         position = np.asarray(truth.position_m, dtype=float)
         if imperfections.noise_m:
             position = position + self._rng.normal(0.0, imperfections.noise_m, 3)
-        pose = replace(truth, position_m=tuple(float(value) for value in position), seq=seq)
-        due_ns = time.monotonic_ns() + int(round(imperfections.latency_s * 1e9))
+        pose = replace(truth, position_m=(float(position[0]), float(position[1]), float(position[2])), seq=seq)
+        due_ns = time.monotonic_ns() + round(imperfections.latency_s * 1e9)
         with self._lock:
             heapq.heappush(self._due, (due_ns, next(self._order), encode_pose(pose), pose.body))
             self._lock.notify()
@@ -140,7 +140,7 @@ class SimulatedMocap:
             try:
                 self._publisher.publish_payload(body, payload)
                 self.published += 1
-            except Exception as error:  # the session is closing; nothing to do but say so
+            except Exception as error:  # noqa: BLE001 - zenoh raises ZError or RuntimeError as the session closes; nothing to do but say so
                 log.debug("publish failed: %s", error)
 
 

@@ -43,7 +43,7 @@ class EwmaStats:
 class RunningStats:
     """Whole-run count, mean, standard deviation, min and max (Welford)."""
 
-    __slots__ = ("count", "mean", "_m2", "min", "max")
+    __slots__ = ("_m2", "count", "max", "mean", "min")
 
     def __init__(self) -> None:
         self.count = 0
@@ -81,7 +81,7 @@ class LogHistogram:
     def __init__(self, low: float = 1e-6, high: float = 100.0, ratio: float = 1.02) -> None:
         if not (0.0 < low < high) or ratio <= 1.0:
             raise ValueError("LogHistogram needs 0 < low < high and ratio > 1")
-        bin_count = int(math.ceil(math.log(high / low) / math.log(ratio)))
+        bin_count = math.ceil(math.log(high / low) / math.log(ratio))
         self._log_low = math.log(low)
         self._log_ratio = math.log(ratio)
         self._counts = np.zeros(bin_count + 2, dtype=np.int64)  # + underflow and overflow bins

@@ -14,6 +14,8 @@ by the previous round.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from mocap.schema import SEQUENCE_MODULUS
@@ -23,25 +25,72 @@ _HALF_SEQUENCE = SEQUENCE_MODULUS // 2
 #: Outcome codes of :meth:`BodyTable.accept`.
 ACCEPTED, OUT_OF_ORDER, JUMP = 0, 1, 2
 
-_FIELDS: dict[str, tuple[tuple[int, ...], object, float | int | bool]] = {
-    # name: (trailing shape, dtype, fill)
-    "has_pose": ((), bool, False),
-    "stamp_ns": ((), np.int64, 0),
-    "position_m": ((3,), np.float64, np.nan),
-    "orientation_wxyz": ((4,), np.float64, np.nan),
-    "quality": ((), np.float64, np.nan),
-    "seq": ((), np.int64, 0),
-    "receive_s": ((), np.float64, -np.inf),
-    "accepted": ((), np.int64, 0),
-    "rejected": ((), np.int64, 0),
-    "lost": ((), np.int64, 0),
-    "interval_count": ((), np.int64, 0),
-    "interval_mean_s": ((), np.float64, np.nan),
-    "interval_var_s2": ((), np.float64, 0.0),
-    "latency_count": ((), np.int64, 0),
-    "latency_sum_s": ((), np.float64, 0.0),
-    "latency_max_s": ((), np.float64, -np.inf),
+
+@dataclass(frozen=True)
+class _Column:
+    """How one per-body array is laid out: trailing shape, dtype and the value of an empty row."""
+
+    shape: tuple[int, ...]
+    dtype: type
+    fill: float | int | bool
+
+    def filled(self, capacity: int) -> np.ndarray:
+        return np.full((capacity, *self.shape), self.fill, dtype=self.dtype)
+
+
+_COLUMNS: dict[str, _Column] = {
+    "has_pose": _Column((), bool, False),
+    "stamp_ns": _Column((), np.int64, 0),
+    "position_m": _Column((3,), np.float64, np.nan),
+    "orientation_wxyz": _Column((4,), np.float64, np.nan),
+    "quality": _Column((), np.float64, np.nan),
+    "seq": _Column((), np.int64, 0),
+    "receive_s": _Column((), np.float64, -np.inf),
+    "accepted": _Column((), np.int64, 0),
+    "rejected": _Column((), np.int64, 0),
+    "lost": _Column((), np.int64, 0),
+    "interval_count": _Column((), np.int64, 0),
+    "interval_mean_s": _Column((), np.float64, np.nan),
+    "interval_var_s2": _Column((), np.float64, 0.0),
+    "latency_count": _Column((), np.int64, 0),
+    "latency_sum_s": _Column((), np.float64, 0.0),
+    "latency_max_s": _Column((), np.float64, -np.inf),
 }
+
+
+@dataclass
+class BodyColumns:
+    """One array per tracked quantity, one row per slot (see :data:`_COLUMNS` for shapes and fills)."""
+
+    has_pose: np.ndarray
+    stamp_ns: np.ndarray
+    position_m: np.ndarray
+    orientation_wxyz: np.ndarray
+    quality: np.ndarray
+    seq: np.ndarray
+    receive_s: np.ndarray
+    accepted: np.ndarray
+    rejected: np.ndarray
+    lost: np.ndarray
+    interval_count: np.ndarray
+    interval_mean_s: np.ndarray
+    interval_var_s2: np.ndarray
+    latency_count: np.ndarray
+    latency_sum_s: np.ndarray
+    latency_max_s: np.ndarray
+
+    @classmethod
+    def filled(cls, capacity: int) -> BodyColumns:
+        """Every row empty (no pose, statistics at their starting values)."""
+        return cls(**{name: column.filled(capacity) for name, column in _COLUMNS.items()})
+
+    def grown(self, capacity: int) -> BodyColumns:
+        """A copy with ``capacity`` rows: the existing rows kept, the new ones empty."""
+        grown = BodyColumns.filled(capacity)
+        for name in _COLUMNS:
+            old: np.ndarray = getattr(self, name)
+            getattr(grown, name)[: old.shape[0]] = old
+        return grown
 
 
 class BodyTable:
@@ -52,21 +101,14 @@ class BodyTable:
         self.jump_tolerance_m = jump_tolerance_m
         self.rate_alpha = rate_alpha
         self.size = 1  # the sentinel
-        self._allocate(max(capacity, 2))
-
-    def _allocate(self, capacity: int) -> None:
-        for name, (shape, dtype, fill) in _FIELDS.items():
-            array = np.full((capacity, *shape), fill, dtype=dtype)
-            old = getattr(self, name, None)
-            if old is not None:
-                array[: old.shape[0]] = old
-            setattr(self, name, array)
-        self.capacity = capacity
+        self.capacity = max(capacity, 2)
+        self.columns = BodyColumns.filled(self.capacity)
 
     def add(self) -> int:
         """A new slot for a body; arrays grow by doubling."""
         if self.size == self.capacity:
-            self._allocate(2 * self.capacity)
+            self.capacity *= 2
+            self.columns = self.columns.grown(self.capacity)
         slot = self.size
         self.size += 1
         return slot
@@ -104,51 +146,63 @@ class BodyTable:
             )
         return outcome
 
-    def _accept_round(self, s, stamp_ns, positions_m, orientations_wxyz, quality, seq, receive_s) -> np.ndarray:
+    def _accept_round(
+        self,
+        s: np.ndarray,
+        stamp_ns: np.ndarray,
+        positions_m: np.ndarray,
+        orientations_wxyz: np.ndarray,
+        quality: np.ndarray,
+        seq: np.ndarray,
+        receive_s: np.ndarray,
+    ) -> np.ndarray:
         """One round: every slot in ``s`` is distinct."""
-        has = self.has_pose[s]
-        dt_s = (stamp_ns - self.stamp_ns[s]) * 1e-9
+        c = self.columns
+        has = c.has_pose[s]
+        dt_s = (stamp_ns - c.stamp_ns[s]) * 1e-9
         out_of_order = has & (dt_s <= 0.0)
-        step_m = positions_m - self.position_m[s]
+        step_m = positions_m - c.position_m[s]
         distance_m = np.sqrt(np.einsum("ij,ij->i", step_m, step_m))
         jump = has & ~out_of_order & (distance_m > self.max_speed_mps * dt_s + self.jump_tolerance_m)
         outcome = np.where(out_of_order, OUT_OF_ORDER, np.where(jump, JUMP, ACCEPTED)).astype(np.int8)
         ok = outcome == ACCEPTED
         if not ok.all():
-            self.rejected[s[~ok]] += 1
+            c.rejected[s[~ok]] += 1
         a = s[ok]
         if a.size == 0:
             return outcome
         had = has[ok]
         seq_a = seq[ok]
-        gap = (seq_a - self.seq[a]) % SEQUENCE_MODULUS
-        self.lost[a] += np.where(had & (gap > 1) & (gap < _HALF_SEQUENCE), gap - 1, 0)
-        self._add_intervals(a[had], receive_s[ok][had] - self.receive_s[a[had]])
-        self.has_pose[a] = True
-        self.stamp_ns[a] = stamp_ns[ok]
-        self.position_m[a] = positions_m[ok]
-        self.orientation_wxyz[a] = orientations_wxyz[ok]
-        self.quality[a] = quality[ok]
-        self.seq[a] = seq_a
-        self.receive_s[a] = receive_s[ok]
-        self.accepted[a] += 1
+        gap = (seq_a - c.seq[a]) % SEQUENCE_MODULUS
+        c.lost[a] += np.where(had & (gap > 1) & (gap < _HALF_SEQUENCE), gap - 1, 0)
+        self._add_intervals(a[had], receive_s[ok][had] - c.receive_s[a[had]])
+        c.has_pose[a] = True
+        c.stamp_ns[a] = stamp_ns[ok]
+        c.position_m[a] = positions_m[ok]
+        c.orientation_wxyz[a] = orientations_wxyz[ok]
+        c.quality[a] = quality[ok]
+        c.seq[a] = seq_a
+        c.receive_s[a] = receive_s[ok]
+        c.accepted[a] += 1
         return outcome
 
     def _add_intervals(self, s: np.ndarray, interval_s: np.ndarray) -> None:
         """Exponentially weighted mean and variance of arrival intervals (distinct slots)."""
+        c = self.columns
         if s.size == 0:
             return
         alpha = self.rate_alpha
-        first = self.interval_count[s] == 0
-        mean = self.interval_mean_s[s]
+        first = c.interval_count[s] == 0
+        mean = c.interval_mean_s[s]
         diff = interval_s - mean
         increment = alpha * diff
-        self.interval_mean_s[s] = np.where(first, interval_s, mean + increment)
-        self.interval_var_s2[s] = np.where(first, 0.0, (1.0 - alpha) * (self.interval_var_s2[s] + diff * increment))
-        self.interval_count[s] += 1
+        c.interval_mean_s[s] = np.where(first, interval_s, mean + increment)
+        c.interval_var_s2[s] = np.where(first, 0.0, (1.0 - alpha) * (c.interval_var_s2[s] + diff * increment))
+        c.interval_count[s] += 1
 
     def record_latency(self, slots: np.ndarray, latency_s: np.ndarray) -> None:
         """Per-body latency sums and maxima (slots may repeat)."""
-        np.add.at(self.latency_count, slots, 1)
-        np.add.at(self.latency_sum_s, slots, latency_s)
-        np.maximum.at(self.latency_max_s, slots, latency_s)
+        c = self.columns
+        np.add.at(c.latency_count, slots, 1)
+        np.add.at(c.latency_sum_s, slots, latency_s)
+        np.maximum.at(c.latency_max_s, slots, latency_s)

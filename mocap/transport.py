@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Self
 
 from mocap.errors import ListenError, SettingsError, TransportError
 from mocap.schema import (
@@ -409,11 +409,11 @@ class PosePublisher:
         for publisher in self._publishers.values():
             try:
                 publisher.undeclare()
-            except Exception as error:  # session already closed
+            except Exception as error:  # noqa: BLE001 - the session already closed: zenoh raises ZError or RuntimeError
                 log.debug("undeclare publisher: %s", error)
         self._publishers.clear()
 
-    def __enter__(self) -> PosePublisher:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *_exc: object) -> None:
@@ -429,13 +429,12 @@ class PoseSubscriber:
     """
 
     def __init__(self, session: zenoh.Session, on_payload: PayloadCallback, prefix: str = DEFAULT_PREFIX) -> None:
-        zenoh = import_zenoh()
-        self._put_kind = zenoh.SampleKind.PUT
+        self._put_kind = import_zenoh().SampleKind.PUT
         self._on_payload = on_payload
         self._prefix = validate_prefix(prefix)
         self.callback_errors = 0
         self.deletes_ignored = 0
-        self._subscriber = session.declare_subscriber(subscription_key(self._prefix), self._on_sample)
+        self._subscriber: zenoh.Subscriber[None] | None = session.declare_subscriber(subscription_key(self._prefix), self._on_sample)
 
     @property
     def prefix(self) -> str:
@@ -456,11 +455,11 @@ class PoseSubscriber:
             return
         try:
             self._subscriber.undeclare()
-        except Exception as error:  # session already closed
+        except Exception as error:  # noqa: BLE001 - the session already closed: zenoh raises ZError or RuntimeError
             log.debug("undeclare subscriber: %s", error)
         self._subscriber = None
 
-    def __enter__(self) -> PoseSubscriber:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *_exc: object) -> None:

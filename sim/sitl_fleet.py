@@ -11,7 +11,7 @@ and leaves the world running.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Protocol
+from typing import Generic, Protocol, TypeVar
 
 from sim.errors import SimConfigError
 from sim.telemetry import TelemetryFrame, TelemetrySubscription
@@ -24,12 +24,15 @@ class Endpoint(Protocol):
     def close(self) -> None: ...
 
 
-class SitlFleetLifecycle:
+EndpointT = TypeVar("EndpointT", bound=Endpoint)
+
+
+class SitlFleetLifecycle(Generic[EndpointT]):
     """Start and close for a fleet; subclasses set ``world``, ``_endpoints`` and ``_tick_rate_hz``
     and implement ``_tick`` and ``_on_world_failsafe``."""
 
     world: SimWorld
-    _endpoints: Sequence[Endpoint]
+    _endpoints: Sequence[EndpointT]
     _tick_rate_hz: float
     _subscription: TelemetrySubscription | None = None
     _started: bool = False
@@ -38,7 +41,7 @@ class SitlFleetLifecycle:
         """Open the endpoints and start ticking (call from the running loop)."""
         if self._started:
             return
-        opened: list[Endpoint] = []
+        opened: list[EndpointT] = []
         try:
             for endpoint in self._endpoints:
                 endpoint.open()

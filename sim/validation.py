@@ -2,6 +2,6 @@
 
 from __future__ import annotations
 
-from sim.kernel.validation import finite_vector3, frozen_array, positive
+from sim.kernel.validation import finite_vector3, frozen_array, non_negative, positive
 
-__all__ = ["finite_vector3", "frozen_array", "positive"]
+__all__ = ["finite_vector3", "frozen_array", "non_negative", "positive"]

@@ -29,7 +29,6 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
-import numbers
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -41,7 +40,7 @@ from sim.collisions import CollisionRecord, ContactTracker
 from sim.errors import SimCommandError, SimConfigError, UnknownVehicle
 from sim.kernel.clock import Clock, SimClock
 from sim.kernel.fanout import Fanout
-from sim.kernel.validation import finite_vector3, positive
+from sim.kernel.validation import finite_vector3, non_negative, positive
 from sim.modes import ARMED, CONTROLLED, VehicleMode
 from sim.telemetry import (
     FrameListener,
@@ -132,9 +131,7 @@ class SimWorld:
         self.arena_max_m.flags.writeable = False
         self.physics_rate_hz = _positive(physics_rate_hz, "physics_rate_hz")
         self.physics_dt_s = 1.0 / self.physics_rate_hz
-        if not (isinstance(pose_noise_m, numbers.Real) and math.isfinite(pose_noise_m) and pose_noise_m >= 0):
-            raise SimConfigError(f"pose_noise_m must be a finite number >= 0, got {pose_noise_m!r}")
-        self.pose_noise_m = float(pose_noise_m)
+        self.pose_noise_m = non_negative(pose_noise_m, "pose_noise_m", SimConfigError)
         self.params = params
         self.battery_params = BatteryParams(
             capacity_s=_positive(battery_capacity_s, "battery_capacity_s"),
@@ -502,7 +499,7 @@ class SimWorld:
 
     def contact_pairs(self) -> list[tuple[str, str]]:
         index_a, index_b = self._contacts.contact_pairs
-        return [(self._ids[a], self._ids[b]) for a, b in zip(index_a.tolist(), index_b.tolist())]
+        return [(self._ids[a], self._ids[b]) for a, b in zip(index_a.tolist(), index_b.tolist(), strict=True)]
 
     def _check_collisions(self) -> None:
         if self.count < 2:
@@ -517,7 +514,7 @@ class SimWorld:
             struck = struck[CONTROLLED[self._modes[struck]] & (self._positions_m[struck, 2] > self.floor_z_m + _FLOOR_EPSILON_M)]
             self._modes[struck] = VehicleMode.FALLING
             crashed = [FailsafeRecord(time_s, self._ids[i], "collision", "motors off") for i in struck.tolist()]
-        for a, b, distance in zip(index_a.tolist(), index_b.tolist(), distances_m.tolist()):
+        for a, b, distance in zip(index_a.tolist(), index_b.tolist(), distances_m.tolist(), strict=True):
             self._collision_fanout.emit(CollisionRecord(time_s, self._ids[a], self._ids[b], distance))
         for record in crashed:
             self._failsafe_fanout.emit(record)

@@ -31,15 +31,15 @@ from sim.crazyflie_sitl.stats import CrazyflieFleetStats, CrazyflieStats
 __all__ = [
     "CRAZYFLIE_BASE_PORT",
     "CURRENT",
+    "FIRMWARE_RELEASE",
     "LEGACY",
     "PROFILES",
-    "FirmwareProfile",
-    "firmware_profile",
-    "FIRMWARE_RELEASE",
     "PROTOCOL_VERSION",
     "CrazyflieFleetStats",
     "CrazyflieSitlFleet",
     "CrazyflieStats",
+    "FirmwareProfile",
     "SupervisorState",
     "crazyflie_ports",
+    "firmware_profile",
 ]

@@ -68,7 +68,7 @@ def crazyflie_ports(count: int, base_port: int = CRAZYFLIE_BASE_PORT) -> list[in
     return [base_port + index for index in range(count)]
 
 
-class CrazyflieSitlFleet(SitlFleetLifecycle):
+class CrazyflieSitlFleet(SitlFleetLifecycle[CrtpEndpoint]):
     """SITL Crazyflies speaking CRTP over UDP on 127.0.0.1.
 
     Args:
@@ -123,7 +123,7 @@ class CrazyflieSitlFleet(SitlFleetLifecycle):
         self.world = world
         self.count = count
         self.vehicle_ids = tuple(f"{id_prefix}{index + 1}" for index in range(count))
-        self.world_indices = np.array([world.add_vehicle(vehicle_id, position) for vehicle_id, position in zip(self.vehicle_ids, positions)])
+        self.world_indices = np.array([world.add_vehicle(vehicle_id, position) for vehicle_id, position in zip(self.vehicle_ids, positions, strict=False)])
         self.protocol_version = int(protocol_version)
         self.firmware_release = firmware.release
         self.device_type = firmware.device_type if require_arming == firmware.require_arming else ("Crazyflie 2.1 Brushless" if require_arming else "Crazyflie 2.1")
@@ -320,7 +320,7 @@ class CrazyflieSitlFleet(SitlFleetLifecycle):
             packets = list(blocks.due(now_s, values[index], self._boot_s))
             lost = self._loss_rng.random(len(packets)) < self.downlink_loss if self.downlink_loss else np.zeros(len(packets), dtype=bool)
             self.log_packets_lost[index] += int(lost.sum())
-            for data, dropped in zip(packets, lost.tolist()):
+            for data, dropped in zip(packets, lost.tolist(), strict=False):
                 if not dropped:
                     endpoint.send(Packet(Port.LOG, DATA_CHANNEL, data))
 

@@ -152,6 +152,6 @@ class LogBlocks:
             block.next_s += block.period_s
             if block.next_s <= now_s:
                 block.next_s = now_s + block.period_s  # fell behind: do not burst
-            payload = b"".join(pack_value(float(values[column]), fmt) for column, fmt in zip(block.columns, block.formats))
+            payload = b"".join(pack_value(float(values[column]), fmt) for column, fmt in zip(block.columns, block.formats, strict=False))
             self.sent += 1
             yield bytes((block.block_id,)) + stamp + payload

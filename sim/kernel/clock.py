@@ -18,7 +18,8 @@ import heapq
 import itertools
 import logging
 import time
-from typing import Awaitable, Callable, Protocol, TypeVar
+from collections.abc import Awaitable, Callable
+from typing import Protocol, TypeVar
 
 log = logging.getLogger(__name__)
 

@@ -47,7 +47,7 @@ def all_pairs_within(positions_m: np.ndarray, radius_m: float) -> tuple[np.ndarr
     """
     x = np.asarray(positions_m, dtype=float)
     n = x.shape[-2]
-    squared = np.zeros(x.shape[:-1] + (n,))
+    squared = np.zeros((*x.shape[:-1], n))
     for axis in range(3):  # three coordinates, not agents
         coordinate = x[..., axis]
         difference = coordinate[..., :, None] - coordinate[..., None, :]

@@ -7,7 +7,6 @@ typed error while the rule itself is written once.
 from __future__ import annotations
 
 import math
-import numbers
 
 import numpy as np
 
@@ -17,7 +16,7 @@ def frozen_array(
 ) -> np.ndarray:
     """``values`` as a read-only array of ``shape``; ``error`` names ``name`` when it is not."""
     try:
-        array = np.array(values, dtype=dtype)
+        array: np.ndarray = np.array(values, dtype=dtype)
     except (TypeError, ValueError):
         raise error(f"{name}: expected numbers of shape {shape}, got {values!r:.80}") from None
     if array.shape != shape:
@@ -37,8 +36,27 @@ def finite_vector3(value: object, name: str, error: type[Exception] = ValueError
     return array
 
 
+def _finite_real(value: object, name: str, rule: str, error: type[Exception]) -> float:
+    """``value`` as float when it is a finite real number (Python or numpy), not a bool."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise error(f"{name} must be a finite number {rule}, got {value!r}")
+    number = float(value)
+    if not math.isfinite(number):
+        raise error(f"{name} must be a finite number {rule}, got {value!r}")
+    return number
+
+
 def positive(value: object, name: str, error: type[Exception] = ValueError) -> float:
     """A finite number > 0 (not a bool), as float; ``error`` names ``name`` when it is not."""
-    if isinstance(value, bool) or not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
+    number = _finite_real(value, name, "> 0", error)
+    if not number > 0:
         raise error(f"{name} must be a finite number > 0, got {value!r}")
-    return float(value)
+    return number
+
+
+def non_negative(value: object, name: str, error: type[Exception] = ValueError) -> float:
+    """A finite number >= 0 (not a bool), as float; ``error`` names ``name`` when it is not."""
+    number = _finite_real(value, name, ">= 0", error)
+    if not number >= 0:
+        raise error(f"{name} must be a finite number >= 0, got {value!r}")
+    return number

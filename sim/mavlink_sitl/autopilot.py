@@ -598,7 +598,7 @@ class FleetAutopilot:
             by_landing = state.armed & landed & in_land & (landed_for >= ARDUPILOT_LAND_DISARM_S)
             by_preflight = state.armed & landed & ~in_land & (delay > 0) & (waiting_for >= delay)
             reasons = ("landing", "disarm delay")
-        for mask, reason in zip((by_landing, by_preflight), reasons):
+        for mask, reason in zip((by_landing, by_preflight), reasons, strict=False):
             for index in np.flatnonzero(mask).tolist():
                 self.disarm(index, now_s, forced=False, reason=reason)
 

@@ -40,7 +40,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Mapping, Sequence
-from typing import ClassVar, Union
+from typing import ClassVar
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -81,7 +81,7 @@ RADIO_COMPONENT = mavlink.MAV_COMP_ID_TELEMETRY_RADIO
 RADIO_PERIOD_S = 1.0
 RADIO_RSSI = 200
 RADIO_NOISE = 40
-PerVehicle = Union[float, Sequence[float]]
+PerVehicle = float | Sequence[float]
 STATUSTEXT_CHUNK = 50
 _STREAM_COMMANDS = {
     mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
@@ -105,7 +105,7 @@ class _EndpointWriter:
         fleet.endpoint_of(self._index).send(frame)
 
 
-class SitlFleet(SitlFleetLifecycle):
+class SitlFleet(SitlFleetLifecycle[Endpoint]):
     """SITL vehicles speaking MAVLink 2 over UDP, TCP or a pseudo-terminal on 127.0.0.1.
 
     Args:
@@ -175,8 +175,8 @@ class SitlFleet(SitlFleetLifecycle):
         self.count = count
         self.system_ids = np.arange(first_system_id, first_system_id + count)
         self.vehicle_ids = tuple(f"{id_prefix}{system_id}" for system_id in self.system_ids)
-        self.world_indices = np.array([world.add_vehicle(vehicle_id, position) for vehicle_id, position in zip(self.vehicle_ids, positions)])
-        for world_index, charge in zip(self.world_indices.tolist(), charges.tolist()):
+        self.world_indices = np.array([world.add_vehicle(vehicle_id, position) for vehicle_id, position in zip(self.vehicle_ids, positions, strict=False)])
+        for world_index, charge in zip(self.world_indices.tolist(), charges.tolist(), strict=False):
             world.set_battery_fraction(world_index, charge)
         origins = world.positions_m[self.world_indices] if origin == "spawn" else np.zeros((count, 3))
         self.state = FleetState(self.autopilot, count, self.system_ids, origins, MODES[self.autopilot][BOOT_MODE[self.autopilot]])
@@ -220,7 +220,7 @@ class SitlFleet(SitlFleetLifecycle):
                 self._radios.append(radio)
         self._sequences = [SequenceTracker() for _ in self._endpoints]
         self._gaps = [GapRecorder() for _ in range(count)]
-        self._vehicle_counts = [VehicleStats(vehicle_id, int(system_id), 0) for vehicle_id, system_id in zip(self.vehicle_ids, self.system_ids)]
+        self._vehicle_counts = [VehicleStats(vehicle_id, int(system_id), 0) for vehicle_id, system_id in zip(self.vehicle_ids, self.system_ids, strict=False)]
         self._statustext_id = 0
         self._tick_rate_hz = tick_rate_hz or world.physics_rate_hz
         self._next_radio_s = self._boot_s
@@ -397,7 +397,7 @@ class SitlFleet(SitlFleetLifecycle):
         if not rows.size:
             return
         tick = self._tick_data(now_s)
-        for index, column in zip(rows.tolist(), columns.tolist()):
+        for index, column in zip(rows.tolist(), columns.tolist(), strict=False):
             message = self.messages.build(STREAMS[column].message_id, self.state, index, tick)
             if message is not None:
                 self.send(index, message)

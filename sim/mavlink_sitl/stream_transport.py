@@ -95,6 +95,7 @@ class StreamEndpoint(abc.ABC):
         """The fd of a peer that appeared without the loop noticing (default: none)."""
         return None
 
+    @abc.abstractmethod
     def _release_peer(self, fd: int) -> None:
         """The peer on ``fd`` is gone: close what belongs to it."""
 

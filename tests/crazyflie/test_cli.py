@@ -81,6 +81,7 @@ def test_bad_input_is_refused_with_a_clear_message(capsys) -> None:
 
 
 def test_the_true_poses_go_out_over_zenoh_for_a_simulated_mocap(capsys) -> None:
+    from mocap.errors import TransportError
     from mocap.schema import decode_pose, is_frame_key, split_frame
     from mocap.simulated import TRUTH_PREFIX
     from mocap.transport import PoseSubscriber, ZenohSettings, open_session
@@ -106,7 +107,7 @@ def test_the_true_poses_go_out_over_zenoh_for_a_simulated_mocap(capsys) -> None:
             try:
                 session = open_session(ZenohSettings(listen=(), connect=(endpoint,)))
                 break
-            except Exception:
+            except TransportError:
                 threading.Event().wait(0.05)
         assert session is not None
         subscriber = PoseSubscriber(session, on_payload, TRUTH_PREFIX)

@@ -421,9 +421,9 @@ async def test_radio_status_and_drops_as_a_bare_client_sees_them() -> None:
         radio = client.last("RADIO_STATUS")
         assert (radio.rssi, radio.remrssi, radio.noise, radio.rxerrors) == (90, 120, 50, 20)
         assert rig.fleet.stats().vehicles[0].dropped_uplink == 20
-        with pytest.raises(SimConfigError, match="within 0..254"):
+        with pytest.raises(SimConfigError, match=r"within 0\.\.254"):
             rig.fleet.set_radio(0, rssi=300)
-        with pytest.raises(SimConfigError, match="uplink drop probability must be within 0..1"):
+        with pytest.raises(SimConfigError, match=r"uplink drop probability must be within 0\.\.1"):
             rig.fleet.set_link_drop(0, 0.1, 2.0)
 
 

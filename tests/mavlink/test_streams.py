@@ -110,7 +110,7 @@ async def test_addresses_name_the_transport() -> None:
 def test_tcp_ports_follow_ardupilots_instance_numbering() -> None:
     assert tcp_ports(3) == [(5760, None), (5770, None), (5780, None)]
     assert tcp_ports(2, 6000) == [(6000, None), (6010, None)]
-    with pytest.raises(SimConfigError, match="within 1024..65535"):
+    with pytest.raises(SimConfigError, match=r"within 1024\.\.65535"):
         tcp_ports(2, 65530)
 
 
@@ -135,7 +135,7 @@ async def test_a_frame_split_across_writes_is_put_together(transport: str, cuts)
     async with stream_client_rig(transport) as (rig, client):
         data = arm_frame()
         cuts = list(range(1, len(data))) if cuts == "every byte" else cuts
-        pieces = [data[start:end] for start, end in zip([0, *cuts], [*cuts, len(data)])]
+        pieces = [data[start:end] for start, end in zip([0, *cuts], [*cuts, len(data)], strict=False)]
         for piece in pieces[:-1]:
             client.send_raw(piece)
             await run_for(rig.clock, 0.05)

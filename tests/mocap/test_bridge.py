@@ -29,7 +29,7 @@ class FakeTime:
         self.now_s += duration_s
 
     def wall_ns(self) -> int:
-        return 1_800_000_000_000_000_000 + int(round(self.now_s * 1e9))
+        return 1_800_000_000_000_000_000 + round(self.now_s * 1e9)
 
 
 class ListSink:
@@ -99,7 +99,7 @@ def test_bridge_publishes_every_body_with_per_body_sequence_numbers():
     assert stats.published_per_body == {"cf1": 10, "cf2": 10, "cf3": 10}
     poses = [decode_pose(payload) for _, payload in sink.sent]
     assert [p.seq for p in poses if p.body == "cf2"] == list(range(10))
-    assert all(body == pose.body for (body, _), pose in zip(sink.sent, poses))
+    assert all(body == pose.body for (body, _), pose in zip(sink.sent, poses, strict=False))
     first_frame = {p.stamp_ns for p in poses[:3]}
     assert len(first_frame) == 1  # frame stamping: one time per frame
 

@@ -182,8 +182,8 @@ def test_batched_and_single_decoding_give_the_same_hub_state():
             items.append((f"{PREFIX}/{body}", raw_pose(position=(math.nan, 0, 0), name=body.encode())))
         if rng.uniform() < 0.1:
             items.append((f"{PREFIX}/{body}", b"junk"))
-    single, clock_a, wall_a = make_hub()
-    batched, clock_b, wall_b = make_hub()
+    single, _clock_a, wall_a = make_hub()
+    batched, _clock_b, wall_b = make_hub()
     wall_a.now_ns = wall_b.now_ns = T0_NS + 10**9
     for key, data in items:
         single.on_payload(key, data)
@@ -213,7 +213,7 @@ def test_settings_are_validated():
 
 
 def test_inbox_overflow_is_counted_not_grown():
-    hub, clock, wall = make_hub(inbox_limit=5)
+    hub, _clock, _wall = make_hub(inbox_limit=5)
     for k in range(8):
         hub.on_payload(f"{PREFIX}/cf1", payload("cf1", k))
     assert hub.pending == 5
@@ -222,7 +222,7 @@ def test_inbox_overflow_is_counted_not_grown():
 
 
 async def test_thread_hand_off_drains_on_the_loop_without_blocking():
-    hub, clock, wall = make_hub(future_tolerance_s=3600.0)
+    hub, _clock, wall = make_hub(future_tolerance_s=3600.0)
     wall.now_ns = T0_NS + 10**12
     hub.attach_loop()
     loop_thread = threading.get_ident()
@@ -265,7 +265,7 @@ async def test_thread_hand_off_drains_on_the_loop_without_blocking():
 
 
 async def test_wait_for_update_wakes_on_accepted_pose_only():
-    hub, clock, wall = make_hub()
+    hub, _clock, wall = make_hub()
     hub.attach_loop()
     waiter = asyncio.ensure_future(hub.wait_for_update())
     hub.on_payload(f"{PREFIX}/cf1", b"bad")
@@ -281,7 +281,7 @@ async def test_wait_for_update_wakes_on_accepted_pose_only():
 def test_frame_samples_are_split_into_records_and_checked_one_by_one():
     from mocap.schema import encode_frame, frame_key
 
-    hub, clock, wall = make_hub({"cf1": "cf1", "cf2": "cf2"})
+    hub, _clock, wall = make_hub({"cf1": "cf1", "cf2": "cf2"})
     wall.now_ns = T0_NS + PERIOD_NS
     key = frame_key(PREFIX, "vicon")
     hub.on_payload(key, encode_frame([payload("cf1", 0), payload("cf2", 0, (3.0, 0.0, 1.0)), payload("zz", 0), raw_pose(version=3)]))

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from mocap.hub import MocapHub
 from mocap.schema import MocapPose, encode_pose
@@ -150,12 +151,8 @@ async def test_frame_batched_bridge_process_feeds_the_hub(tmp_path, stop_childre
 async def test_link_session_is_shared_and_closed():
     hub = MocapHub(WallClock())
     link = MocapLink(hub)
-    try:
-        link.session
-    except RuntimeError:
-        pass
-    else:
-        raise AssertionError("a closed link has no session")
+    with pytest.raises(RuntimeError):
+        _ = link.session  # a closed link has no session
     async with link:
         assert link.is_open
         link.session.put("flysafe/mocap/cf1", encode_pose(MocapPose("cf1", time.time_ns(), (0.0, 0.0, 1.0))))

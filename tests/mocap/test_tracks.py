@@ -46,17 +46,17 @@ def test_repeated_bodies_in_one_batch_are_taken_in_arrival_order():
         )
     )
     assert outcome.tolist() == [ACCEPTED, ACCEPTED, ACCEPTED, JUMP, OUT_OF_ORDER, ACCEPTED]
-    assert t.position_m[1, 0] == 0.015 and t.seq[1] == 3
-    assert t.accepted[1:4].tolist() == [3, 1, 0] and t.rejected[1:4].tolist() == [1, 1, 0]
-    assert t.lost[1] == 1  # seq 2 was refused
-    assert t.interval_count[1] == 2  # two intervals between three accepted poses
-    np.testing.assert_allclose(t.interval_mean_s[1], 0.5 * 0.01 + 0.5 * 0.02)
-    assert not t.has_pose[0] and np.isnan(t.position_m[0]).all() and t.receive_s[0] == -np.inf
+    assert t.columns.position_m[1, 0] == 0.015 and t.columns.seq[1] == 3
+    assert t.columns.accepted[1:4].tolist() == [3, 1, 0] and t.columns.rejected[1:4].tolist() == [1, 1, 0]
+    assert t.columns.lost[1] == 1  # seq 2 was refused
+    assert t.columns.interval_count[1] == 2  # two intervals between three accepted poses
+    np.testing.assert_allclose(t.columns.interval_mean_s[1], 0.5 * 0.01 + 0.5 * 0.02)
+    assert not t.columns.has_pose[0] and np.isnan(t.columns.position_m[0]).all() and t.columns.receive_s[0] == -np.inf
 
 
 def test_latency_sums_and_maxima_with_repeated_slots():
     t = table()
     t.record_latency(np.array([1, 1, 3]), np.array([0.001, 0.003, 0.002]))
-    assert t.latency_count[1:4].tolist() == [2, 0, 1]
-    np.testing.assert_allclose(t.latency_sum_s[1], 0.004)
-    assert t.latency_max_s[1] == 0.003 and t.latency_max_s[3] == 0.002
+    assert t.columns.latency_count[1:4].tolist() == [2, 0, 1]
+    np.testing.assert_allclose(t.columns.latency_sum_s[1], 0.004)
+    assert t.columns.latency_max_s[1] == 0.003 and t.columns.latency_max_s[3] == 0.002

@@ -208,7 +208,7 @@ def test_a_taken_listen_port_is_an_error_naming_the_endpoint():
 
 
 def test_a_client_with_nothing_to_reach_fails_at_once_saying_so():
-    with pytest.raises(TransportError, match="client mode: nothing answers at tcp/127.0.0.1:"):
+    with pytest.raises(TransportError, match=r"client mode: nothing answers at tcp/127\.0\.0\.1:"):
         open_session(ZenohSettings(mode="client", connect=(_free_endpoint(),)))
 
 

@@ -15,7 +15,7 @@ def brute_force_pairs(positions_m: np.ndarray, max_distance_m: float) -> set[tup
     index_a, index_b = np.triu_indices(len(positions_m), 1)
     distances_m = np.linalg.norm(positions_m[index_a] - positions_m[index_b], axis=-1)
     close = distances_m <= max_distance_m
-    return set(zip(index_a[close].tolist(), index_b[close].tolist()))
+    return set(zip(index_a[close].tolist(), index_b[close].tolist(), strict=True))
 
 
 @settings(max_examples=150, deadline=None)
@@ -26,15 +26,15 @@ def brute_force_pairs(positions_m: np.ndarray, max_distance_m: float) -> set[tup
 def test_neighbour_pairs_match_brute_force(positions_m: np.ndarray, max_distance_m: float) -> None:
     index_a, index_b, distances_m = neighbour_pairs(positions_m, max_distance_m)
     assert np.all(index_a < index_b)
-    assert set(zip(index_a.tolist(), index_b.tolist())) == brute_force_pairs(positions_m, max_distance_m)
-    assert len(set(zip(index_a.tolist(), index_b.tolist()))) == len(index_a)
+    assert set(zip(index_a.tolist(), index_b.tolist(), strict=True)) == brute_force_pairs(positions_m, max_distance_m)
+    assert len(set(zip(index_a.tolist(), index_b.tolist(), strict=True))) == len(index_a)
     assert np.allclose(distances_m, np.linalg.norm(positions_m[index_a] - positions_m[index_b], axis=-1))
 
 
 def test_neighbour_pairs_on_a_grid_and_in_a_plane() -> None:
     grid = np.array([(x, y, 1.0) for x in range(0, 30, 3) for y in range(0, 30, 3)], dtype=float)
     assert neighbour_pairs(grid, 2.9)[0].size == 0
-    assert set(zip(*map(np.ndarray.tolist, neighbour_pairs(grid, 3.0)[:2]))) == brute_force_pairs(grid, 3.0)
+    assert set(zip(*map(np.ndarray.tolist, neighbour_pairs(grid, 3.0)[:2]), strict=False)) == brute_force_pairs(grid, 3.0)
     spread = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [1e7, 0.0, 0.0]])  # coarse cells still exact
     assert neighbour_pairs(spread, 0.1)[0].tolist() == [0]
 

@@ -56,7 +56,7 @@ def test_rejects_bad_arena_and_rates() -> None:
         SimWorld(clock, (0, 0, 0), (1, 1, 1), rng=rng, physics_rate_hz=0.0)
     with pytest.raises(SimConfigError, match="pose_noise_m"):
         SimWorld(clock, (0, 0, 0), (1, 1, 1), rng=rng, pose_noise_m=-0.1)
-    with pytest.raises(SimConfigError, match="numpy.random.Generator"):
+    with pytest.raises(SimConfigError, match=r"numpy\.random\.Generator"):
         SimWorld(clock, (0, 0, 0), (1, 1, 1), rng=np.random.RandomState(0))  # type: ignore[arg-type]
 
 
@@ -457,7 +457,7 @@ def test_telemetry_listeners_tick_at_their_rate_and_share_a_frame() -> None:
     world.add_telemetry_listener(slow.append, rate_hz=4.0)
     world.step_to(1.0)
     assert len(first) == 20 and len(slow) == 4
-    assert all(a is b for a, b in zip(first, second))
+    assert all(a is b for a, b in zip(first, second, strict=False))
     assert [round(frame.time_s, 9) for frame in first] == [round(0.05 * k, 9) for k in range(1, 21)]
     assert first[0].vehicle_ids == ("a",) and first[0].positions_m.shape == (1, 3)
     assert not first[0].positions_m.flags.writeable
