@@ -5,10 +5,20 @@ through a :class:`Clock`, never through ``asyncio.sleep`` or ``time`` directly,
 so the same code runs in real time and on a simulated clock.
 
 :class:`SimClock` is a discrete-event scheduler: simulated time only advances
-while some task is sleeping on it and every other ready task has had its turn.
+while some task is sleeping on it and every other task has had its turn.
 Time then jumps to the earliest pending deadline, stepping the registered
 *steppers* (the physics) up to it on the way. With ``realtime=True`` the same
 schedule is paced against the wall clock, so a simulated flight can be watched.
+
+"Every other task has had its turn" is judged from the clock's own
+bookkeeping, not from the event loop's internals: every sleeper the clock
+woke must have resumed, and then the clock must have seen no activity (no new
+sleeper, no sleeper resuming or cancelled) for ``quiet_yields`` consecutive
+event-loop turns. A turn is one ``asyncio.sleep(0)``, and each turn also
+polls the loop's sockets, so a chain of up to ``quiet_yields`` hand-offs
+outside the clock (a datagram answered, an event set and awaited) finishes
+before time moves on. asyncio runs ready callbacks in FIFO order, so the
+schedule is as deterministic as the tasks themselves.
 """
 
 from __future__ import annotations
@@ -24,6 +34,9 @@ from typing import Protocol, TypeVar
 log = logging.getLogger(__name__)
 
 T = TypeVar("T")
+
+DEFAULT_QUIET_YIELDS = 4
+"""Event-loop turns without clock activity before :class:`SimClock` lets time jump."""
 
 Stepper = Callable[[float], None]
 """Called with the new time in seconds each time the clock advances."""
@@ -92,17 +105,32 @@ class SimClock:
         realtime_step_s: in real time, time moves in steps of at most this,
             so steppers (the physics, its telemetry) run at an even pace
             instead of in bursts between far-apart deadlines.
-        max_settle_yields: bound on the event-loop turns given to ready tasks
+        quiet_yields: event-loop turns without clock activity after which
+            every task counts as waiting (see the module docstring).
+        max_settle_yields: bound on the event-loop turns given to tasks
             before time jumps (guards against a task that never waits).
     """
 
     def __init__(
-        self, start_s: float = 0.0, *, realtime: bool = False, realtime_step_s: float = 0.005, max_settle_yields: int = 1000
+        self,
+        start_s: float = 0.0,
+        *,
+        realtime: bool = False,
+        realtime_step_s: float = 0.005,
+        quiet_yields: int = DEFAULT_QUIET_YIELDS,
+        max_settle_yields: int = 1000,
     ) -> None:
+        if not 1 <= quiet_yields <= max_settle_yields:
+            raise ValueError(f"quiet_yields must be within 1..max_settle_yields ({max_settle_yields}), got {quiet_yields!r}")
         self._now_s = float(start_s)
         self._realtime = realtime
         self._realtime_step_s = realtime_step_s
+        self._quiet_yields = quiet_yields
         self._max_settle_yields = max_settle_yields
+        self._activity = 0
+        """Counts clock events: a sleeper registered, resumed or cancelled."""
+        self._woken_unresumed = 0
+        """Sleepers woken by an advance that have not run yet."""
         self._waiters: list[tuple[float, int, asyncio.Future[None]]] = []
         self._sequence = itertools.count()
         self._steppers: list[Stepper] = []
@@ -144,26 +172,37 @@ class SimClock:
         loop = asyncio.get_running_loop()
         future: asyncio.Future[None] = loop.create_future()
         heapq.heappush(self._waiters, (max(time_s, self._now_s), next(self._sequence), future))
+        self._activity += 1
         if self._runner is None or self._runner.done():
             self._runner = loop.create_task(self._run(), name="SimClock")
-        await future
+        try:
+            await future
+        finally:
+            self._activity += 1
+            if future.done() and not future.cancelled():
+                self._woken_unresumed -= 1
 
     async def _settle(self) -> None:
-        """Give every ready task its turn, so all sleepers are registered."""
-        loop = asyncio.get_running_loop()
-        ready = getattr(loop, "_ready", None)
+        """Give every task its turn, so all sleepers are registered (see the module docstring)."""
+        seen = self._activity
+        quiet = 0
         for _ in range(self._max_settle_yields):
             await asyncio.sleep(0)
-            if ready is not None and len(ready) == 0:
-                return
-        if ready is not None:
-            log.debug("SimClock: tasks still ready after %d turns", self._max_settle_yields)
+            if self._activity != seen:
+                seen = self._activity
+                quiet = 0
+            elif self._woken_unresumed == 0:
+                quiet += 1
+                if quiet >= self._quiet_yields:
+                    return
+        log.debug("SimClock: tasks still busy after %d turns", self._max_settle_yields)
 
     def _wake_due(self) -> None:
         while self._waiters and self._waiters[0][0] <= self._now_s:
             _, _, future = heapq.heappop(self._waiters)
             if not future.done():
                 future.set_result(None)
+                self._woken_unresumed += 1
 
     async def _run(self) -> None:
         while True:
