@@ -25,7 +25,9 @@ imitated autopilot drives its motors, and answers as it does:
 - Forced disarm (param2 = 21196) stops the motors in the air: the vehicle
   falls.
 
-Timers run for all vehicles at once in :meth:`FleetAutopilot.tick`.
+Timers run for all vehicles at once in :meth:`FleetAutopilot.tick`. Where the
+flavours differ the autopilot asks its policy
+(:mod:`sim.mavlink_sitl.flavours`); this module has no branch on the flavour.
 """
 
 from __future__ import annotations
@@ -38,17 +40,9 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim.errors import SimError
+from sim.mavlink_sitl.flavours import AutopilotPolicy, policy_for
 from sim.mavlink_sitl.frames import WORLD_ORIGIN_ALT_M, ned_to_enu
-from sim.mavlink_sitl.modes import (
-    FAILSAFE_MODE,
-    MODES,
-    Autopilot,
-    Behaviour,
-    ModeSpec,
-    mode_for_custom,
-    px4_mode,
-)
-from sim.mavlink_sitl.params import SYSTEM_ID_PARAM
+from sim.mavlink_sitl.modes import Behaviour, ModeSpec
 from sim.mavlink_sitl.state import FailsafeCause, FleetState, Reaction, SetpointKind
 from sim.modes import VehicleMode
 from sim.world import SimWorld
@@ -57,8 +51,6 @@ log = logging.getLogger(__name__)
 
 FORCE_MAGIC = 21196
 """param2 of MAV_CMD_COMPONENT_ARM_DISARM that forces the action (PX4; ArduPilot for disarming)."""
-ARDUPILOT_FORCE_ARM_MAGIC = 2989
-"""param2 with which ArduPilot arms without its pre-arm checks."""
 
 OFFBOARD_WARMUP_S = 1.0
 LAND_DETECT_S = 0.5
@@ -66,7 +58,6 @@ VISION_TIMEOUT_S = 0.5
 FLOOR_MARGIN_M = 0.03
 LANDED_SPEED_MPS = 0.2
 AIRBORNE_HEIGHT_M = 0.1
-ARDUPILOT_LAND_DISARM_S = 1.0
 RETURN_ARRIVAL_M = 0.3
 PX4_TAKEOFF_SPEED_MPS = 1.5
 
@@ -74,13 +65,6 @@ ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
 UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
 
-_PX4_NAMES = {
-    "MANUAL": "Manual", "ALTCTL": "Altitude", "POSCTL": "Position", "TAKEOFF": "Takeoff", "HOLD": "Hold",
-    "MISSION": "Mission", "RTL": "Return", "LAND": "Land", "ACRO": "Acro", "OFFBOARD": "Offboard", "STABILIZED": "Stabilized",
-}
-_PX4_OFFBOARD_LOSS = {0: Reaction.RETURN, 1: Reaction.RETURN, 2: Reaction.RETURN, 3: Reaction.RETURN, 4: Reaction.LAND, 5: Reaction.HOLD, 6: Reaction.TERMINATE, 7: Reaction.DISARM}
-_PX4_DATALINK_LOSS = {1: Reaction.HOLD, 2: Reaction.RETURN, 3: Reaction.LAND, 5: Reaction.TERMINATE, 6: Reaction.DISARM}
-_ARDUPILOT_GCS_LOSS = {1: Reaction.RETURN, 2: Reaction.RETURN, 3: Reaction.RETURN, 4: Reaction.RETURN, 5: Reaction.LAND, 6: Reaction.RETURN, 7: Reaction.HOLD}
 _REACTION_BEHAVIOUR = {Reaction.HOLD: Behaviour.HOLD, Reaction.LAND: Behaviour.LAND, Reaction.RETURN: Behaviour.RETURN}
 
 _WORLD_IDLE, _WORLD_ARMED, _WORLD_TAKING_OFF, _WORLD_VELOCITY, _WORLD_HOLD, _WORLD_LANDING, _WORLD_FALLING, _WORLD_STOPPED = (int(mode) for mode in VehicleMode)
@@ -96,23 +80,24 @@ class FleetAutopilot:
         self.world = world
         self.state = state
         self.autopilot = state.autopilot
+        self.policy: AutopilotPolicy = policy_for(state.autopilot)
         self.world_indices = np.asarray(world_indices, dtype=int)
         self._say = say
         self._on_home_changed = on_home_changed
-        self.refused = mavlink.MAV_RESULT_TEMPORARILY_REJECTED if self.autopilot is Autopilot.PX4 else mavlink.MAV_RESULT_FAILED
+        self.refused = self.policy.refused
         self.world_errors = 0
         self.setpoints_ignored = 0
         self.landed = world.positions_m[self.world_indices, 2] <= world.floor_z_m + FLOOR_MARGIN_M
         for index in range(state.count):
-            state.params[index, state.param_column[SYSTEM_ID_PARAM[self.autopilot]]] = state.system_ids[index]
+            state.params[index, state.param_column[self.policy.system_id_param]] = state.system_ids[index]
 
     # ------------------------------------------------------------ helpers
 
     def _mode(self, name: str) -> ModeSpec:
-        return MODES[self.autopilot][name]
+        return self.policy.mode(name)
 
     def _mode_name(self, mode: ModeSpec) -> str:
-        return _PX4_NAMES.get(mode.name, mode.name.title()) if self.autopilot is Autopilot.PX4 else mode.name
+        return self.policy.mode_name(mode)
 
     def _param(self, index: int, name: str) -> float:
         return float(self.state.params[index, self.state.param_column[name]])
@@ -141,16 +126,12 @@ class FleetAutopilot:
     def estimate_valid(self, now_s: float) -> np.ndarray:
         """Which vehicles have a position estimate (GPS on, or vision poses arriving)."""
         state = self.state
-        vision_fresh = now_s - state.vision_last_s <= VISION_TIMEOUT_S
-        if self.autopilot is Autopilot.PX4:
-            return (state.param("EKF2_GPS_CTRL") > 0) | ((state.param("EKF2_EV_CTRL") > 0) & vision_fresh)
-        source = state.param("EK3_SRC1_POSXY")
-        return (source == 3) | ((source == 6) & vision_fresh)
+        return self.policy.estimate_valid(state, now_s - state.vision_last_s <= VISION_TIMEOUT_S)
 
     def offboard_signal(self, now_s: float) -> np.ndarray:
         """PX4's offboard signal: setpoints fresh within COM_OF_LOSS_T and streaming for over a second."""
         state = self.state
-        timeout_s = state.param("COM_OF_LOSS_T") if self.autopilot is Autopilot.PX4 else np.full(state.count, np.inf)
+        timeout_s = self.policy.offboard_timeouts_s(state)
         fresh = now_s - state.last_setpoint_s <= np.maximum(timeout_s, 0.0)
         return fresh & (now_s - state.stream_start_s >= OFFBOARD_WARMUP_S)
 
@@ -165,14 +146,9 @@ class FleetAutopilot:
             return None
         if not self.estimate_valid(now_s)[index]:
             return "no valid position estimate"
-        if behaviour is Behaviour.OFFBOARD and self.autopilot is Autopilot.PX4 and not self.offboard_signal(now_s)[index]:
+        if behaviour is Behaviour.OFFBOARD and self.policy.offboard_needs_signal and not self.offboard_signal(now_s)[index]:
             return "no offboard setpoint stream"
         return None
-
-    def _reject_mode_text(self, mode: ModeSpec, why: str) -> str:
-        if self.autopilot is Autopilot.PX4:
-            return f"Switching to {self._mode_name(mode)} is currently not available"
-        return f"Mode change to {mode.name} failed: {why}"
 
     # -------------------------------------------------------------- modes
 
@@ -185,10 +161,10 @@ class FleetAutopilot:
         state = self.state
         if user:
             armed = bool(state.armed[index])
-            if armed or (self.autopilot is Autopilot.ARDUPILOT and mode.behaviour is not Behaviour.MANUAL):
+            if armed or (self.policy.checks_modes_disarmed and mode.behaviour is not Behaviour.MANUAL):
                 why = self.can_run(index, mode, now_s)
                 if why is not None:
-                    self._say(index, mavlink.MAV_SEVERITY_CRITICAL, self._reject_mode_text(mode, why))
+                    self._say(index, mavlink.MAV_SEVERITY_CRITICAL, self.policy.reject_mode_text(mode, why))
                     return self.refused
             state.clear_failsafe(index)
         state.set_mode(index, mode, user=user)
@@ -233,15 +209,11 @@ class FleetAutopilot:
         state = self.state
         if state.armed[index]:
             return ACCEPTED
-        skip_checks = forced and self.autopilot is Autopilot.ARDUPILOT
-        if not skip_checks:
+        if not self.policy.skips_arming_checks(forced):
             why = self._arming_problem(index, now_s)
             if why is not None:
-                if self.autopilot is Autopilot.PX4:
-                    self._say(index, mavlink.MAV_SEVERITY_CRITICAL, f"Preflight Fail: {why}")
-                    self._say(index, mavlink.MAV_SEVERITY_CRITICAL, "Arming denied: Resolve system health failures first")
-                else:
-                    self._say(index, mavlink.MAV_SEVERITY_CRITICAL, f"PreArm: {why}")
+                for text in self.policy.arming_refusal_texts(why):
+                    self._say(index, mavlink.MAV_SEVERITY_CRITICAL, text)
                 return self.refused
         world_index = int(self.world_indices[index])
         if self._world_mode(index) is VehicleMode.STOPPED:
@@ -254,7 +226,7 @@ class FleetAutopilot:
         state.taken_off[index] = False
         state.home_enu_m[index] = self._position(index)
         self._on_home_changed(index)
-        self._say(index, mavlink.MAV_SEVERITY_INFO, "Armed by external command" if self.autopilot is Autopilot.PX4 else "Arming motors")
+        self._say(index, mavlink.MAV_SEVERITY_INFO, self.policy.armed_text)
         self._enter(index, state.behaviour_of(index), now_s)
         return ACCEPTED
 
@@ -263,9 +235,9 @@ class FleetAutopilot:
         if self.world.battery_fraction[world_index] <= self.world.battery_params.low_fraction:
             return "battery low"
         if not self.estimate_valid(now_s)[index]:
-            return "no valid position estimate" if self.autopilot is Autopilot.PX4 else "Need Position Estimate"
+            return self.policy.no_estimate_text
         mode = self.state.modes[index]
-        if self.autopilot is Autopilot.ARDUPILOT and mode.behaviour in (Behaviour.LAND, Behaviour.RETURN):
+        if self.policy.mode_not_armable(mode):
             return "Mode not armable"
         why = self.can_run(index, mode, now_s)
         if why is not None:
@@ -286,10 +258,10 @@ class FleetAutopilot:
         elif forced:
             self._world_call(self.world.emergency_stop, world_index)
         else:
-            self._say(index, mavlink.MAV_SEVERITY_CRITICAL, "Disarming denied: not landed" if self.autopilot is Autopilot.PX4 else "Disarm: not landed")
+            self._say(index, mavlink.MAV_SEVERITY_CRITICAL, self.policy.disarm_denied_text)
             return self.refused
         self._mark_disarmed(index)
-        self._say(index, mavlink.MAV_SEVERITY_INFO, f"Disarmed by {reason}" if self.autopilot is Autopilot.PX4 else "Disarming motors")
+        self._say(index, mavlink.MAV_SEVERITY_INFO, self.policy.disarmed_text(reason))
         return ACCEPTED
 
     def _mark_disarmed(self, index: int) -> None:
@@ -298,7 +270,7 @@ class FleetAutopilot:
         state.armed_at_s[index] = np.inf
         state.taken_off[index] = False
         state.clear_failsafe(index)
-        if self.autopilot is Autopilot.PX4 and state.behaviour_of(index) in (Behaviour.LAND, Behaviour.TAKEOFF, Behaviour.RETURN):
+        if self.policy.holds_after_disarm_in_auto and state.behaviour_of(index) in (Behaviour.LAND, Behaviour.TAKEOFF, Behaviour.RETURN):
             state.set_mode(index, self._mode("HOLD"), user=True)
 
     def _kill_motors(self, index: int, reason: str) -> None:
@@ -315,7 +287,7 @@ class FleetAutopilot:
         if command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             if not math.isfinite(p1) or round(p1) not in (0, 1):
                 return DENIED
-            forced = math.isfinite(p2) and (round(p2) == FORCE_MAGIC or (self.autopilot is Autopilot.ARDUPILOT and round(p1) == 1 and round(p2) == ARDUPILOT_FORCE_ARM_MAGIC))
+            forced = math.isfinite(p2) and (round(p2) == FORCE_MAGIC or self.policy.is_forced_arm(p1, p2))
             return self.arm(index, now_s, forced) if round(p1) == 1 else self.disarm(index, now_s, forced, "external command (forced)" if forced else "external command")
         if command == mavlink.MAV_CMD_DO_SET_MODE:
             mode = self._mode_from_command(p1, p2, p3)
@@ -326,8 +298,9 @@ class FleetAutopilot:
             return self.takeoff(index, p7, now_s)
         if command == mavlink.MAV_CMD_NAV_LAND:
             result = self.set_mode(index, self._mode("LAND"), now_s)
-            if result == ACCEPTED and self.autopilot is Autopilot.PX4:
-                self._say(index, mavlink.MAV_SEVERITY_INFO, "Landing at current position")
+            land_text = self.policy.land_text
+            if result == ACCEPTED and land_text is not None:
+                self._say(index, mavlink.MAV_SEVERITY_INFO, land_text)
             return result
         if command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             return self.set_mode(index, self._mode("RTL"), now_s)
@@ -345,27 +318,35 @@ class FleetAutopilot:
             return None
         if not int(base_mode) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return None
-        if self.autopilot is Autopilot.PX4:
-            return px4_mode(int(custom_main), int(custom_sub))
-        return mode_for_custom(self.autopilot, int(custom_main))
+        return self.policy.mode_from_command(int(custom_main), int(custom_sub))
 
     def set_mode_message(self, index: int, base_mode: int, custom_mode: int, now_s: float) -> int:
         """The legacy SET_MODE message."""
         if not base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return DENIED
-        mode = mode_for_custom(self.autopilot, custom_mode)
+        mode = self.policy.mode_for_custom(custom_mode)
         return DENIED if mode is None else self.set_mode(index, mode, now_s)
 
     def takeoff(self, index: int, altitude_m: float, now_s: float) -> int:
+        """MAV_CMD_NAV_TAKEOFF to ``altitude_m`` (AMSL for PX4, above home for ArduCopter)."""
+        if self.policy.takeoff_by_mode:
+            return self._takeoff_by_mode(index, altitude_m, now_s)
+        return self._takeoff_in_guided(index, altitude_m)
+
+    def _takeoff_by_mode(self, index: int, altitude_m: float, now_s: float) -> int:
+        """PX4: the Takeoff mode climbs to MIS_TAKEOFF_ALT, which the command may set."""
         state = self.state
-        if self.autopilot is Autopilot.PX4:
-            if math.isfinite(altitude_m):
-                home_amsl_m = WORLD_ORIGIN_ALT_M + float(state.home_enu_m[index, 2])
-                height_m = altitude_m - home_amsl_m
-                if height_m <= 0:
-                    return DENIED
-                state.params[index, state.param_column["MIS_TAKEOFF_ALT"]] = height_m
-            return self.set_mode(index, self._mode("TAKEOFF"), now_s)
+        if math.isfinite(altitude_m):
+            home_amsl_m = WORLD_ORIGIN_ALT_M + float(state.home_enu_m[index, 2])
+            height_m = altitude_m - home_amsl_m
+            if height_m <= 0:
+                return DENIED
+            state.params[index, state.param_column["MIS_TAKEOFF_ALT"]] = height_m
+        return self.set_mode(index, self._mode("TAKEOFF"), now_s)
+
+    def _takeoff_in_guided(self, index: int, altitude_m: float) -> int:
+        """ArduCopter: armed in GUIDED on the ground, climb to ``altitude_m`` at WPNAV_SPEED_UP."""
+        state = self.state
         if not (math.isfinite(altitude_m) and altitude_m > 0):
             return DENIED
         if not state.armed[index]:
@@ -418,7 +399,7 @@ class FleetAutopilot:
             self.apply_setpoint(index)
 
     def _signal_timeout_s(self, index: int) -> float:
-        return max(self._param(index, "COM_OF_LOSS_T"), 0.0) if self.autopilot is Autopilot.PX4 else 1.0
+        return self.policy.signal_timeout_s(self.state, index)
 
     def apply_setpoint(self, index: int) -> None:
         """Fly the latest setpoint (lifting off first if PX4 is on the ground and it climbs)."""
@@ -430,7 +411,7 @@ class FleetAutopilot:
         world_mode = self._world_mode(index)
         values = state.setpoint_enu[index]
         if world_mode is VehicleMode.ARMED:
-            if self.autopilot is not Autopilot.PX4:
+            if not self.policy.lifts_off_from_setpoint:
                 return
             climbs = values[2] > self.world.floor_z_m + 0.05 if kind is SetpointKind.POSITION else values[2] > 0.05
             if not climbs or not self._world_call(self.world.takeoff, world_index, 0.05, 0.05):
@@ -485,7 +466,7 @@ class FleetAutopilot:
         self._offboard_failsafe(now_s, on_floor)
         self._datalink_failsafe(now_s)
         self._failsafe_reactions(now_s)
-        if self.autopilot is Autopilot.ARDUPILOT:
+        if self.policy.forgets_stale_velocity:
             self._guided_timeout(now_s, on_floor)
         self._auto_disarm(now_s, landed)
 
@@ -506,14 +487,14 @@ class FleetAutopilot:
             self._say(index, mavlink.MAV_SEVERITY_CRITICAL, "Low battery: landing")
 
     def _offboard_failsafe(self, now_s: float, on_floor: np.ndarray) -> None:
-        if self.autopilot is not Autopilot.PX4:
+        if not self.policy.has_offboard_loss_failsafe:
             return
         state = self.state
         signal = self.offboard_signal(now_s)
         fresh = now_s - state.last_setpoint_s <= np.maximum(state.param("COM_OF_LOSS_T"), 0.0)
         lost = state.armed & (state.behaviour == Behaviour.OFFBOARD) & ~fresh & (state.failsafe_cause == FailsafeCause.NONE)
         for index in np.flatnonzero(lost).tolist():
-            reaction = _PX4_OFFBOARD_LOSS.get(int(self._param(index, "COM_OBL_RC_ACT")), Reaction.RETURN)
+            reaction = self.policy.offboard_loss_reaction(int(self._param(index, "COM_OBL_RC_ACT")))
             self._trigger_failsafe(index, FailsafeCause.OFFBOARD_LOSS, reaction, self._param(index, "COM_FAIL_ACT_T"), "no offboard signal", now_s)
         user_offboard = np.array([mode.behaviour is Behaviour.OFFBOARD for mode in state.user_modes])
         regained = (state.failsafe_cause == FailsafeCause.OFFBOARD_LOSS) & signal & user_offboard & state.armed & ~on_floor
@@ -525,14 +506,8 @@ class FleetAutopilot:
 
     def _datalink_failsafe(self, now_s: float) -> None:
         state = self.state
-        if self.autopilot is Autopilot.PX4:
-            actions = state.param("NAV_DLL_ACT")
-            timeouts = state.param("COM_DL_LOSS_T")
-            table, delay = _PX4_DATALINK_LOSS, state.param("COM_FAIL_ACT_T")
-        else:
-            actions = state.param("FS_GCS_ENABLE")
-            timeouts = state.param("FS_GCS_TIMEOUT")
-            table, delay = _ARDUPILOT_GCS_LOSS, np.zeros(state.count)
+        loss = self.policy.datalink_loss(state)
+        actions, timeouts, table, delay = loss.actions, loss.timeouts_s, loss.reactions, loss.delays_s
         lost = (
             state.armed & state.taken_off & (actions > 0) & np.isfinite(state.last_gcs_heartbeat_s)
             & (now_s - state.last_gcs_heartbeat_s > timeouts) & (state.failsafe_cause == FailsafeCause.NONE)
@@ -548,7 +523,7 @@ class FleetAutopilot:
         state.failsafe_cause[index] = cause
         state.failsafe_reaction[index] = reaction
         delay_s = max(float(delay_s), 0.0)
-        hold = self._mode(FAILSAFE_MODE[self.autopilot][Behaviour.HOLD])
+        hold = self.policy.failsafe_mode(Behaviour.HOLD)
         if delay_s > 0 and reaction is not Reaction.HOLD:
             state.set_mode(index, hold, user=False)
             self._enter(index, Behaviour.HOLD, now_s)
@@ -568,7 +543,7 @@ class FleetAutopilot:
                 self._kill_motors(index, "Failsafe: motors stopped")
                 continue
             behaviour = _REACTION_BEHAVIOUR[reaction]
-            state.set_mode(index, self._mode(FAILSAFE_MODE[self.autopilot][behaviour]), user=False)
+            state.set_mode(index, self.policy.failsafe_mode(behaviour), user=False)
             self._enter(index, behaviour, now_s)
 
     def _guided_timeout(self, now_s: float, on_floor: np.ndarray) -> None:
@@ -586,19 +561,10 @@ class FleetAutopilot:
         state = self.state
         landed_for = now_s - (state.landed_since_s + LAND_DETECT_S)
         waiting_for = now_s - np.maximum(state.armed_at_s, state.landed_since_s)
-        if self.autopilot is Autopilot.PX4:
-            after_landing = state.param("COM_DISARM_LAND")
-            preflight = state.param("COM_DISARM_PRFLT")
-            by_landing = state.armed & landed & state.taken_off & (after_landing > 0) & (landed_for >= after_landing)
-            by_preflight = state.armed & landed & ~state.taken_off & (preflight > 0) & (waiting_for >= preflight)
-            reasons = ("landing", "auto preflight disarming")
-        else:
-            delay = state.param("DISARM_DELAY")
-            in_land = state.behaviour == Behaviour.LAND
-            by_landing = state.armed & landed & in_land & (landed_for >= ARDUPILOT_LAND_DISARM_S)
-            by_preflight = state.armed & landed & ~in_land & (delay > 0) & (waiting_for >= delay)
-            reasons = ("landing", "disarm delay")
-        for mask, reason in zip((by_landing, by_preflight), reasons, strict=False):
+        disarming = self.policy.auto_disarm(state, landed, landed_for, waiting_for)
+        masks = (disarming.by_landing, disarming.by_waiting)
+        reasons = (disarming.landing_reason, disarming.waiting_reason)
+        for mask, reason in zip(masks, reasons, strict=True):
             for index in np.flatnonzero(mask).tolist():
                 self.disarm(index, now_s, forced=False, reason=reason)
 
