@@ -22,69 +22,25 @@ a fifth of the frames both ways (seeded by ``--seed``) and
 from __future__ import annotations
 
 import argparse
-import asyncio
-import contextlib
-import json
 import logging
-import signal
 import sys
-from collections.abc import Callable, Coroutine, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Protocol, TypeVar
 
-VehicleT = TypeVar("VehicleT")
-VehicleT_co = TypeVar("VehicleT_co", covariant=True)
-StatsT_co = TypeVar("StatsT_co", covariant=True)
-
-
-class RunStats(Protocol[VehicleT_co]):
-    """A SITL fleet's final statistics: collisions, one record per vehicle, a JSON record."""
-
-    @property
-    def collisions(self) -> int: ...
-
-    @property
-    def vehicles(self) -> Sequence[VehicleT_co]: ...
-
-    def to_record(self) -> dict: ...
-
-
-class ServedFleet(Protocol[StatsT_co]):
-    """A started SITL fleet: its statistics, and close."""
-
-    def stats(self) -> StatsT_co: ...
-
-    def close(self) -> None: ...
-
-
-class Closable(Protocol):
-    def close(self) -> None: ...
+from gcs.cli_sim_crazyflie import add_crazyflie_command
+from gcs.cli_sitl import (
+    add_sim_parser,
+    count_arg,
+    report_sitl_run,
+    run_standalone,
+    serve_until_stopped,
+    sitl_command,
+    sitl_world,
+    stop_event,
+    vector3_arg,
+)
 
 log = logging.getLogger("flysafe.sim")
-
-EXIT_OK = 0
-EXIT_BAD_INPUT = 2
-
-
-def _vector3(text: str) -> tuple[float, float, float]:
-    try:
-        values = tuple(float(part) for part in text.replace(",", " ").split())
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected 3 numbers, e.g. 10,10,5") from None
-    if len(values) != 3:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected 3 numbers, e.g. 10,10,5")
-    return (values[0], values[1], values[2])
-
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--count {text!r}: expected a whole number") from None
-    if not 1 <= value <= 250:
-        raise argparse.ArgumentTypeError(f"--count {value}: must be within 1..250")
-    return value
-
 
 def _fractions(text: str) -> tuple[float, ...]:
     """One number within 0..1, or a comma-separated list of them (one per vehicle)."""
@@ -138,11 +94,10 @@ def add_sim_commands(commands) -> None:
     """Add ``sim mavlink`` and ``sim crazyflie`` to the ``flysafe`` sub-command parsers."""
     from sim.mavlink_sitl.placement import ARDUPILOT_TCP_BASE_PORT, PX4_GCS_BASE_PORT
 
-    sim = commands.add_parser("sim", help="simulated vehicles speaking real protocols on 127.0.0.1")
-    kinds = sim.add_subparsers(dest="sim", required=True)
+    kinds = add_sim_parser(commands)
     mavlink = kinds.add_parser("mavlink", help="PX4 / ArduPilot SITL vehicles over MAVLink 2 on UDP, TCP or a serial pty")
     mavlink.add_argument("--transport", choices=("udp", "tcp", "serial"), default="udp", help="udp (PX4's SITL ports), tcp (a server per vehicle, as ArduPilot's SITL) or serial (a pseudo-terminal per vehicle) (default udp)")
-    mavlink.add_argument("--count", type=_count, default=1, help="number of vehicles (default 1)")
+    mavlink.add_argument("--count", type=count_arg, default=1, help="number of vehicles (default 1)")
     mavlink.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4", help="the autopilot they imitate (default px4)")
     mavlink.add_argument(
         "--base-port", type=int, default=PX4_GCS_BASE_PORT, action=_BasePort,
@@ -150,8 +105,8 @@ def add_sim_commands(commands) -> None:
         f"tcp: port of vehicle 0; vehicle i listens on BASE+10*i (default {ARDUPILOT_TCP_BASE_PORT})",
     )
     mavlink.add_argument("--first-system-id", type=int, default=1, help="MAVLink system id of vehicle 0, then one more each (default 1)")
-    mavlink.add_argument("--arena-min", type=_vector3, default=(0.0, 0.0, 0.0), help="lowest arena corner, world ENU metres (default 0,0,0)")
-    mavlink.add_argument("--arena-max", type=_vector3, default=(10.0, 10.0, 5.0), help="highest arena corner (default 10,10,5: the paper's arena)")
+    mavlink.add_argument("--arena-min", type=vector3_arg, default=(0.0, 0.0, 0.0), help="lowest arena corner, world ENU metres (default 0,0,0)")
+    mavlink.add_argument("--arena-max", type=vector3_arg, default=(10.0, 10.0, 5.0), help="highest arena corner (default 10,10,5: the paper's arena)")
     mavlink.add_argument("--layout", choices=("random", "grid"), default="random", help="where the vehicles start on the floor (default random, from --seed)")
     mavlink.add_argument("--spacing", type=float, default=1.5, help="least distance between start positions, metres (default 1.5)")
     mavlink.add_argument("--seed", type=int, default=1, help="seed of the start positions and the pose noise (default 1)")
@@ -168,72 +123,8 @@ def add_sim_commands(commands) -> None:
     mavlink.add_argument("--stats", type=Path, default=None, help="write the link statistics as JSON to this file at exit")
     mavlink.set_defaults(func=sitl_command(run_mavlink_sitl), base_port_given=False)
 
-    from gcs.cli_sim_crazyflie import add_crazyflie_command
 
     add_crazyflie_command(kinds)
-
-
-def _parse_params(pairs: Sequence[str]) -> dict[str, float]:
-    params = {}
-    for pair in pairs:
-        name, equals, value = pair.partition("=")
-        try:
-            params[name.strip()] = float(value)
-        except ValueError:
-            raise ValueError(f"--param {pair!r}: expected NAME=NUMBER") from None
-        if not equals or not name.strip():
-            raise ValueError(f"--param {pair!r}: expected NAME=NUMBER")
-    return params
-
-
-def sitl_command(runner: Callable[[argparse.Namespace, dict[str, float]], Coroutine[Any, Any, int]]) -> Callable[[argparse.Namespace], int]:
-    """The ``func`` of a ``flysafe sim KIND`` parser: ``runner(args, params)`` on a new event
-    loop, with the ``--param`` values parsed; bad input says why and exits 2."""
-
-    def command(args: argparse.Namespace) -> int:
-        from sim.errors import SimError
-
-        try:
-            params = _parse_params(args.param)
-            return asyncio.run(runner(args, params))
-        except (SimError, ValueError) as error:
-            print(f"error: {error}", file=sys.stderr)
-            return EXIT_BAD_INPUT
-
-    return command
-
-
-def sitl_world(args: argparse.Namespace, wall_margin_m: float):
-    """The wall-clock world of a ``flysafe sim`` run and where its vehicles start, from the
-    options every kind shares (arena, seed, pose noise, battery, layout, spacing)."""
-    import numpy as np
-
-    from sim.battery import BatteryParams
-    from sim.kernel.clock import WallClock
-    from sim.placement import grid_positions, random_floor_positions
-    from sim.world import SimWorld
-
-    placement_rng, world_rng = np.random.default_rng(args.seed).spawn(2)
-    battery = BatteryParams(cell_count=getattr(args, "battery_cells", 1))
-    world = SimWorld(
-        WallClock(), args.arena_min, args.arena_max, rng=world_rng, pose_noise_m=args.pose_noise,
-        battery_capacity_s=args.battery_capacity_s, battery=battery,
-    )
-    if args.layout == "grid":
-        positions = grid_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing)
-    else:
-        positions = random_floor_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing, wall_margin_m, placement_rng)
-    return world, positions
-
-
-def report_sitl_run(args: argparse.Namespace, stats: RunStats[VehicleT], vehicle_line: Callable[[VehicleT], str]) -> int:
-    """Print a finished run's collisions and one line per vehicle; write ``--stats`` if asked."""
-    print(f"collisions: {stats.collisions}")
-    for vehicle in stats.vehicles:
-        print(f"  {vehicle_line(vehicle)}")
-    if args.stats is not None:
-        args.stats.write_text(json.dumps(stats.to_record(), indent=2))
-    return EXIT_OK
 
 
 async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -> int:
@@ -301,48 +192,9 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
     )  # fmt: skip
 
 
-def stop_event() -> asyncio.Event:
-    """An event set by Ctrl-C (or SIGTERM)."""
-    stop = asyncio.Event()
-    _install_stop_signals(stop)
-    return stop
-
-
-StatsT = TypeVar("StatsT")
-
-
-async def serve_until_stopped(fleet: ServedFleet[StatsT], world: Closable, stop: asyncio.Event, duration_s: float | None) -> StatsT:
-    """Let a started SITL fleet serve until ``stop`` is set or ``duration_s`` has passed; then
-    close it and its world and return the fleet's final statistics."""
-    try:
-        if duration_s is None:
-            await stop.wait()
-        else:
-            with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(stop.wait(), timeout=duration_s)
-    finally:
-        stats = fleet.stats()
-        fleet.close()
-        world.close()
-    return stats
-
-
-def _install_stop_signals(stop: asyncio.Event) -> None:
-    loop = asyncio.get_running_loop()
-    for signal_number in (signal.SIGINT, signal.SIGTERM):
-        with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):  # not the main thread, or no signals here
-            loop.add_signal_handler(signal_number, stop.set)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m gcs.cli_sim sim mavlink ...`` (the same as ``flysafe sim mavlink ...``)."""
-    parser = argparse.ArgumentParser(prog="flysafe")
-    parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging (-v info, -vv debug)")
-    commands = parser.add_subparsers(dest="command", required=True)
-    add_sim_commands(commands)
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=max(logging.DEBUG, logging.WARNING - 10 * args.verbose), format="%(asctime)s %(levelname)-7s %(name)s: %(message)s")
-    return args.func(args)
+    return run_standalone(argv, add_sim_commands)
 
 
 if __name__ == "__main__":

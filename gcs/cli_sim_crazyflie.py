@@ -29,14 +29,16 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from gcs.cli_sim import (
-    _count,
-    _vector3,
+from gcs.cli_sitl import (
+    add_sim_parser,
+    count_arg,
     report_sitl_run,
+    run_standalone,
     serve_until_stopped,
     sitl_command,
     sitl_world,
     stop_event,
+    vector3_arg,
 )
 
 log = logging.getLogger("flysafe.sim")
@@ -49,10 +51,10 @@ def add_crazyflie_command(kinds) -> None:
     from sim.crazyflie_sitl import CRAZYFLIE_BASE_PORT, CURRENT, PROFILES
 
     crazyflie = kinds.add_parser("crazyflie", help="SITL Crazyflies over CRTP on UDP (cflib's udp:// driver)")
-    crazyflie.add_argument("--count", type=_count, default=1, help="number of vehicles (default 1)")
+    crazyflie.add_argument("--count", type=count_arg, default=1, help="number of vehicles (default 1)")
     crazyflie.add_argument("--base-port", type=int, default=CRAZYFLIE_BASE_PORT, help=f"UDP port of vehicle 0; vehicle i binds BASE+i (default {CRAZYFLIE_BASE_PORT}, the ports cflib's scan probes)")
-    crazyflie.add_argument("--arena-min", type=_vector3, default=(0.0, 0.0, 0.0), help="lowest arena corner, world ENU metres (default 0,0,0)")
-    crazyflie.add_argument("--arena-max", type=_vector3, default=LAB_ARENA_MAX_M, help="highest arena corner (default 3.9,1.8,2.5: the paper's lab)")
+    crazyflie.add_argument("--arena-min", type=vector3_arg, default=(0.0, 0.0, 0.0), help="lowest arena corner, world ENU metres (default 0,0,0)")
+    crazyflie.add_argument("--arena-max", type=vector3_arg, default=LAB_ARENA_MAX_M, help="highest arena corner (default 3.9,1.8,2.5: the paper's lab)")
     crazyflie.add_argument("--layout", choices=("random", "grid"), default="grid", help="where the vehicles start on the floor (default grid)")
     crazyflie.add_argument("--spacing", type=float, default=0.6, help="least distance between start positions, metres (default 0.6)")
     crazyflie.add_argument("--seed", type=int, default=1, help="seed of the start positions and the pose noise (default 1)")
@@ -150,9 +152,7 @@ def _close_truth(truth) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m gcs.cli_sim_crazyflie sim crazyflie ...``: the same as ``flysafe sim crazyflie ...``."""
-    from gcs.cli import main as flysafe_main
-
-    return flysafe_main(argv)
+    return run_standalone(argv, lambda commands: add_crazyflie_command(add_sim_parser(commands)))
 
 
 if __name__ == "__main__":

@@ -12,11 +12,23 @@ import os
 import signal
 import sys
 import threading
+from collections.abc import Sequence
 from typing import Any
 
+from mocap.bridge import STAMP_MODES, SYSTEMS, PoseBridge, open_source
 from mocap.errors import ListenError, MocapError, SettingsError
 from mocap.schema import DEFAULT_PREFIX, validate_body_name, validate_prefix
-from mocap.transport import DEFAULT_ENDPOINT, ENDPOINT_ENV, Role, ZenohSettings, role_endpoints
+from mocap.transport import (
+    DEFAULT_ENDPOINT,
+    ENDPOINT_ENV,
+    PosePublisher,
+    Role,
+    ZenohSettings,
+    describe_endpoints,
+    listening_endpoints,
+    open_session,
+    role_endpoints,
+)
 
 log = logging.getLogger(__name__)
 
@@ -97,8 +109,6 @@ def parse_options(items: list[str]) -> dict[str, str]:
 
 
 def add_bridge_arguments(parser: argparse.ArgumentParser) -> None:
-    from mocap.bridge import STAMP_MODES, SYSTEMS
-
     parser.add_argument("--system", choices=SYSTEMS, required=True, help="motion-capture system ('mock' needs no hardware)")
     parser.add_argument("--host", default="localhost", help="motion-capture server host name or address")
     parser.add_argument("--bodies", help="comma-separated rigid-body names (required for mock; a filter otherwise)")
@@ -127,9 +137,6 @@ def add_bridge_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_bridge_command(args: argparse.Namespace) -> int:
     """Handler of ``mocap bridge``: 0 on a clean stop, 2 on bad options, 1 on errors."""
-    from mocap.bridge import PoseBridge, open_source
-    from mocap.transport import PosePublisher, describe_endpoints, listening_endpoints, open_session
-
     try:
         prefix = validate_prefix(args.prefix)
         bodies = parse_bodies(args.bodies)
@@ -208,3 +215,13 @@ def _install_stop_handler(stop: threading.Event) -> Any:
 def _restore_stop_handler(previous: Any) -> None:
     if previous is not None and threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, previous)
+
+
+def bridge_main(argv: Sequence[str] | None = None) -> int:
+    """``python -m mocap.bridge``: the same options as ``flysafe mocap bridge``."""
+    parser = argparse.ArgumentParser(prog="python -m mocap.bridge", description="Publish motion-capture poses over Zenoh.")
+    add_bridge_arguments(parser)
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    return run_bridge_command(args)

@@ -342,21 +342,3 @@ class PoseBridge:
                 break
             self.step()
         return self.stats
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m mocap.bridge``: the same options as ``flysafe mocap bridge``."""
-    import argparse
-
-    from mocap.cli_options import add_bridge_arguments, run_bridge_command
-
-    parser = argparse.ArgumentParser(prog="python -m mocap.bridge", description="Publish motion-capture poses over Zenoh.")
-    add_bridge_arguments(parser)
-    parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    return run_bridge_command(args)
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
