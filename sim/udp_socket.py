@@ -19,7 +19,12 @@ Address = tuple[str, int]
 
 
 class LoopbackUdpSocket:
-    """One bound UDP port on 127.0.0.1 (``port`` 0: one the system picks)."""
+    """One bound UDP port on 127.0.0.1.
+
+    ``port`` 0 asks the system for a free one when opened (no race: the socket
+    that got it keeps it); :attr:`port` tells which. Reopened after a close,
+    the endpoint binds the port it had, as a restarted vehicle would.
+    """
 
     def __init__(self, port: int, max_datagram_bytes: int, *, reuse_address: bool = False) -> None:
         self._requested_port = int(port)
@@ -50,6 +55,7 @@ class LoopbackUdpSocket:
             sock.close()
             raise
         self._socket = sock
+        self._requested_port = int(sock.getsockname()[1])
         self._loop = asyncio.get_running_loop()
         self._loop.add_reader(sock.fileno(), self._readable)
 

@@ -81,13 +81,13 @@ def test_bad_input_is_refused_with_a_clear_message(capsys) -> None:
 
 
 def test_the_true_poses_go_out_over_zenoh_for_a_simulated_mocap(capsys) -> None:
-    from mocap.errors import TransportError
     from mocap.schema import decode_pose, is_frame_key, split_frame
     from mocap.simulated import TRUTH_PREFIX
-    from mocap.transport import PoseSubscriber, ZenohSettings, open_session
+    from mocap.transport import PoseSubscriber, ZenohSettings, listening_endpoints, open_session
 
-    endpoint = f"tcp/127.0.0.1:{free_port_range(1, socket.SOCK_STREAM)}"
-    args = parser().parse_args(["sim", "crazyflie", "--count", "2", "--base-port", str(free_port_range(2)), "--duration", "3", "--truth-listen", endpoint, "--truth-rate-hz", "20"])
+    session = open_session(ZenohSettings(listen=("tcp/127.0.0.1:0",), adminspace=True))  # the system picks the port, the session keeps it
+    (endpoint,) = listening_endpoints(session)
+    args = parser().parse_args(["sim", "crazyflie", "--count", "2", "--base-port", str(free_port_range(2)), "--duration", "3", "--truth-connect", endpoint, "--truth-rate-hz", "20"])
     bodies: dict[str, tuple[float, ...]] = {}
     lock = threading.Lock()
 
@@ -101,15 +101,7 @@ def test_the_true_poses_go_out_over_zenoh_for_a_simulated_mocap(capsys) -> None:
     results: list[int] = []
     runner = threading.Thread(target=lambda: results.append(args.func(args)))
     runner.start()
-    session = None
     try:
-        for _ in range(40):  # until the SITL listens
-            try:
-                session = open_session(ZenohSettings(listen=(), connect=(endpoint,)))
-                break
-            except TransportError:
-                threading.Event().wait(0.05)
-        assert session is not None
         subscriber = PoseSubscriber(session, on_payload, TRUTH_PREFIX)
         for _ in range(60):
             with lock:
@@ -118,8 +110,7 @@ def test_the_true_poses_go_out_over_zenoh_for_a_simulated_mocap(capsys) -> None:
             threading.Event().wait(0.05)
         subscriber.close()
     finally:
-        if session is not None:
-            session.close()
+        session.close()
         runner.join(timeout=10.0)
     assert results == [0]
     assert set(bodies) == {"cf1", "cf2"}, bodies

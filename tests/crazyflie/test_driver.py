@@ -153,8 +153,7 @@ async def test_a_radio_cut_while_tracking_is_lost_then_the_firmware_locks_and_th
 
 
 async def test_cflib_losing_the_link_reconnects_when_the_vehicle_is_back(toc_cache_dir) -> None:
-    port, = free_udp_ports(1)
-    async with crazyflie_rig(cache_dir=toc_cache_dir, ports=[port]) as rig:
+    async with crazyflie_rig(cache_dir=toc_cache_dir, ports=[0]) as rig:  # restarted, the vehicle binds the port it got
         driver = rig.driver(0, reconnect_interval_s=0.3)
         await driver.connect()
         rig.fleet.close()  # the port goes away: cflib's pings come back unreachable

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import socket
 import threading
 import time
 
@@ -23,6 +24,7 @@ from mocap.transport import (
     open_session,
     role_endpoints,
 )
+from sim.ports import bound_port, bound_socket
 
 
 def test_defaults_stay_on_loopback_with_scouting_off():
@@ -143,9 +145,12 @@ def test_subscriber_survives_a_failing_callback():
         session.close()
 
 
-def _free_endpoint() -> str:
-    import socket
+EPHEMERAL_ENDPOINT = "tcp/127.0.0.1:0"
+"""A listener on it gets a port from the system and keeps it (ask :func:`listening_endpoints` which)."""
 
+
+def _free_endpoint() -> str:
+    """A port free a moment ago: only for a listener that must come *after* a peer dialling it."""
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         return f"tcp/127.0.0.1:{probe.getsockname()[1]}"
@@ -196,9 +201,9 @@ def test_a_subscriber_started_first_receives_once_the_publisher_appears():
 
 
 def test_a_taken_listen_port_is_an_error_naming_the_endpoint():
-    endpoint = _free_endpoint()
-    first = open_session(ZenohSettings(listen=(endpoint,)))
+    first = open_session(ZenohSettings(listen=(EPHEMERAL_ENDPOINT,), adminspace=True))
     try:
+        (endpoint,) = listening_endpoints(first)
         with pytest.raises(ListenError) as caught:
             open_session(ZenohSettings(listen=(endpoint,)))
     finally:
@@ -208,8 +213,10 @@ def test_a_taken_listen_port_is_an_error_naming_the_endpoint():
 
 
 def test_a_client_with_nothing_to_reach_fails_at_once_saying_so():
-    with pytest.raises(TransportError, match=r"client mode: nothing answers at tcp/127\.0\.0\.1:"):
-        open_session(ZenohSettings(mode="client", connect=(_free_endpoint(),)))
+    with bound_socket(socket.SOCK_STREAM) as closed_port:  # bound, never listening: connections are refused
+        endpoint = f"tcp/127.0.0.1:{bound_port(closed_port)}"
+        with pytest.raises(TransportError, match=r"client mode: nothing answers at tcp/127\.0\.0\.1:"):
+            open_session(ZenohSettings(mode="client", connect=(endpoint,)))
 
 
 def test_credentials_belong_to_the_listening_side(tmp_path):
@@ -230,10 +237,10 @@ def test_credentials_belong_to_the_listening_side(tmp_path):
 def test_user_password_authentication_over_loopback(tmp_path, password, delivered):
     users = tmp_path / "users.txt"
     users.write_text("gcs:secret\n")
-    endpoint = _free_endpoint()
     arrived = threading.Event()
-    writer = open_session(ZenohSettings(listen=(endpoint,), credentials_file=str(users)))
+    writer = open_session(ZenohSettings(listen=(EPHEMERAL_ENDPOINT,), credentials_file=str(users), adminspace=True))
     try:
+        (endpoint,) = listening_endpoints(writer)
         reader = open_session(ZenohSettings(listen=(), connect=(endpoint,), user="gcs", password=password))
         try:
             PoseSubscriber(reader, lambda key, payload: arrived.set(), prefix="test/auth")
