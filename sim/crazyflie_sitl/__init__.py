@@ -14,6 +14,11 @@ from sim.crazyflie_sitl.firmware import (
     PROTOCOL_VERSION,
     SupervisorState,
 )
+from sim.crazyflie_sitl.fleet import (
+    CRAZYFLIE_BASE_PORT,
+    CrazyflieSitlFleet,
+    crazyflie_ports,
+)
 from sim.crazyflie_sitl.profiles import (
     CURRENT,
     LEGACY,
@@ -21,25 +26,20 @@ from sim.crazyflie_sitl.profiles import (
     FirmwareProfile,
     firmware_profile,
 )
-from sim.crazyflie_sitl.fleet import (
-    CRAZYFLIE_BASE_PORT,
-    CrazyflieSitlFleet,
-    crazyflie_ports,
-)
 from sim.crazyflie_sitl.stats import CrazyflieFleetStats, CrazyflieStats
 
 __all__ = [
     "CRAZYFLIE_BASE_PORT",
     "CURRENT",
+    "FIRMWARE_RELEASE",
     "LEGACY",
     "PROFILES",
-    "FirmwareProfile",
-    "firmware_profile",
-    "FIRMWARE_RELEASE",
     "PROTOCOL_VERSION",
     "CrazyflieFleetStats",
     "CrazyflieSitlFleet",
     "CrazyflieStats",
+    "FirmwareProfile",
     "SupervisorState",
     "crazyflie_ports",
+    "firmware_profile",
 ]
