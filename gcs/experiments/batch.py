@@ -20,6 +20,8 @@ from gcs.experiments.protocol import StudyProtocol
 from gcs.swarm.fields import close_pairs
 from gcs.swarm.params import AlgorithmName
 from gcs.swarm.search import NOT_FOUND, SwarmSearch
+from gcs.swarm.streams import RunStreams
+from gcs.swarm.update import wall_velocity_memory
 from sim.swept import contact_onsets
 from sim.vehicle_model import MultirotorParams, velocity_model
 
@@ -56,13 +58,15 @@ class BatchResult:
         return np.where(self.found_all, self.steps_to_goal[:, -1], max_steps)
 
 
-def _initial_state(protocol: StudyProtocol, runs: int, agents: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def _initial_state(protocol: StudyProtocol, agents: int, streams: RunStreams) -> tuple[np.ndarray, np.ndarray]:
+    """Positions uniform in the inset arena; velocities of uniform direction and speed in [0, limit]."""
+    runs = streams.runs
     low = np.asarray(protocol.arena_min_m) + protocol.collision_radius_m
     high = np.asarray(protocol.arena_max_m) - protocol.collision_radius_m
-    position = rng.uniform(low, high, size=(runs, agents, 3))
-    direction = rng.normal(size=(runs, agents, 3))
+    position = streams.uniform(low, high, (runs, agents, 3))
+    direction = streams.normal((runs, agents, 3))
     direction /= np.maximum(np.linalg.norm(direction, axis=-1, keepdims=True), 1e-12)
-    speed = rng.uniform(0.0, protocol.params.speed_limit_mps, size=(runs, agents, 1))
+    speed = streams.uniform(0.0, protocol.params.speed_limit_mps, (runs, agents, 1))
     return position, direction * speed
 
 
@@ -73,29 +77,40 @@ def run_batch(
     runs: int,
     seed: int,
     on_step: StepCallback | None = None,
+    first_run: int = 0,
 ) -> BatchResult:
-    """Simulate ``runs`` independent runs of ``algorithm`` with ``swarm_size`` vehicles."""
-    rng = np.random.default_rng(seed)
-    params = protocol.params
+    """Simulate runs ``first_run .. first_run + runs - 1`` of ``algorithm`` with ``swarm_size`` vehicles.
+
+    Each run draws from its own random stream (:mod:`gcs.swarm.streams`), so
+    run ``k`` of a cell gives the same result however many runs share its batch.
+    """
+    if swarm_size < 1:
+        raise ValueError(f"run_batch: swarm_size must be >= 1, got {swarm_size}")
+    if runs < 1:
+        raise ValueError(f"run_batch: runs must be >= 1, got {runs}")
+    streams = RunStreams.for_runs(seed, runs, first_run)
+    params = protocol.algorithm_params
     dt_s = protocol.dt_s
-    position, command = _initial_state(protocol, runs, swarm_size, rng)
+    position, command = _initial_state(protocol, swarm_size, streams)
     velocity = command.copy()
     model = velocity_model(protocol.vehicle_model)
     model_params = MultirotorParams(model=protocol.vehicle_model, max_speed_mps=params.speed_limit_mps)
-    substeps = 1 if protocol.vehicle_model == "kinematic" else max(1, round(protocol.physics_rate_hz / protocol.rate_hz))
+    kinematic = protocol.vehicle_model == "kinematic"
+    substeps = 1 if kinematic else max(1, round(protocol.physics_rate_hz / protocol.rate_hz))
     substep_s = dt_s / substeps
     low = np.asarray(protocol.arena_min_m) + protocol.collision_radius_m
     high = np.asarray(protocol.arena_max_m) - protocol.collision_radius_m
     contact_m = 2.0 * protocol.collision_radius_m
     watch_m = max(params.safety_distance_m, contact_m + 2.0 * params.speed_limit_mps * dt_s)
 
-    search = SwarmSearch(algorithm, params, np.array(protocol.goals_m), protocol.detection_radius_m, rng, batch_shape=(runs,))
+    search = SwarmSearch(algorithm, params, np.array(protocol.goals_m), protocol.detection_radius_m, streams, batch_shape=(runs,))
     steps_to_goal = np.full((runs, len(protocol.goals_m)), NOT_FOUND)
     steps_run = np.full(runs, protocol.max_steps)
     crashes = np.zeros(runs, dtype=np.int64)
     min_separation = np.full(runs, watch_m)
     active = np.arange(runs)
     contact_keys = np.empty(0, dtype=np.int64)
+    memory = command
 
     for step in range(protocol.max_steps):
         search.observe(step, position)
@@ -105,18 +120,24 @@ def run_batch(
             steps_to_goal[done] = search.found_at_step[finished]
             steps_run[done] = step
             keep = ~finished
-            active, position, velocity, command = active[keep], position[keep], velocity[keep], command[keep]
+            active, position, velocity, memory = active[keep], position[keep], velocity[keep], memory[keep]
             search.select(keep)
+            streams.select(keep)
             if len(active) == 0:
                 break
         pairs = close_pairs(position, watch_m)
-        command = search.desired_velocity(position, command, pairs)
+        command = search.desired_velocity(position, memory, pairs)
         start = position
-        for _ in range(substeps):
-            velocity = model(velocity, command, substep_s, model_params)
-            moved = position + velocity * substep_s
-            position = np.clip(moved, low, high)
-            velocity = np.where(position != moved, 0.0, velocity)
+        if kinematic:
+            # The kinematic model flies the (already speed-limited) command: one clamp, no substeps.
+            position = np.clip(position + command * dt_s, low, high)
+        else:
+            for _ in range(substeps):
+                velocity = model(velocity, command, substep_s, model_params)
+                moved = position + velocity * substep_s
+                position = np.clip(moved, low, high)
+                velocity = np.where(position != moved, 0.0, velocity)
+        memory = wall_velocity_memory(command, position, low, high)
         contact_keys = _count_contacts(
             pairs.first, pairs.second, start, position, active, swarm_size, contact_m, contact_keys, crashes, min_separation
         )

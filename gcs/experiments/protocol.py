@@ -24,9 +24,17 @@ What it leaves open, and what we chose:
 - Initial state: positions uniform in the arena inset by the collision
   radius; velocities of uniform random direction and a speed uniform in
   [0, speed limit].
+- Units of equation 1 (``units``, see :class:`EquationUnits`): the paper
+  writes ``x(t+1) = x(t) + v(t+1)``, a velocity in metres per *step*; the
+  GCS flies velocities in metres per *second* with ``x += v dt``. Read
+  per step, every theta acts ``rate_hz`` times as strongly as read per
+  second. :data:`READINGS` names the readings compared in REPORT.md.
 - Arena walls: a vehicle stops at the box (its position is clamped to it).
 - Velocity memory: ``v_i(t)`` in equation 1 is the velocity commanded at the
-  previous step (what the live mission loop uses too).
+  previous step, less any component a wall stopped
+  (:func:`gcs.swarm.update.wall_velocity_memory`): the memory follows what
+  the vehicle actually did, so an agent is not pinned to a wall by the
+  memory of a command it could not fly.
 - PSO-CA: see :func:`gcs.swarm.update.collision_avoidance` (move apart at
   0.5 m/s along the sum of unit vectors from close neighbours).
 - Success: both goals found within 1,200 steps; for mean steps, a run that
@@ -38,6 +46,7 @@ What it leaves open, and what we chose:
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass, field, replace
 
 from gcs.swarm.params import SIMULATION_PRESET, AlgorithmName, SwarmParams
@@ -45,6 +54,20 @@ from gcs.swarm.params import SIMULATION_PRESET, AlgorithmName, SwarmParams
 PAPER_ALGORITHMS = (AlgorithmName.PSO, AlgorithmName.PSO_CA, AlgorithmName.FFPSO_LIN, AlgorithmName.FFPSO_GRAV)
 PAPER_SIZES = tuple(range(2, 11))
 PAPER_RUNS = 500
+
+
+class EquationUnits(str, enum.Enum):
+    """How the paper's equation 2 is read.
+
+    ``PER_SECOND``: velocities are m/s and ``x(t+1) = x(t) + v(t+1) dt``
+    (the live GCS's convention); the thetas act as given.
+    ``PER_STEP``: ``x(t+1) = x(t) + v(t+1)`` literally, a velocity in metres
+    per step; in m/s this is every theta multiplied by ``rate_hz``
+    (``1 / dt``), the inertia weight unchanged.
+    """
+
+    PER_SECOND = "per-second"
+    PER_STEP = "per-step"
 
 
 @dataclass(frozen=True)
@@ -61,13 +84,45 @@ class StudyProtocol:
     vehicle_model: str = "kinematic"
     physics_rate_hz: float = 100.0
     params: SwarmParams = field(default_factory=lambda: SIMULATION_PRESET)
+    units: EquationUnits = EquationUnits.PER_STEP
+
+    def __post_init__(self) -> None:
+        low, high = self.arena_min_m, self.arena_max_m
+        if len(low) != 3 or len(high) != 3 or not all(a < b for a, b in zip(low, high)):
+            raise ValueError(f"StudyProtocol: arena_min_m {low} must lie below arena_max_m {high} on every axis")
+        if not self.goals_m:
+            raise ValueError("StudyProtocol.goals_m: at least one goal is needed")
+        for index, goal in enumerate(self.goals_m):
+            if len(goal) != 3 or not all(a <= g <= b for a, g, b in zip(low, goal, high)):
+                raise ValueError(f"StudyProtocol.goals_m[{index}] = {goal}: must be x,y,z inside the arena {low}-{high}")
+        if self.max_steps < 1 or self.rate_hz <= 0 or self.detection_radius_m <= 0 or self.collision_radius_m <= 0:
+            raise ValueError("StudyProtocol: max_steps, rate_hz, detection_radius_m and collision_radius_m must be > 0")
+        object.__setattr__(self, "units", EquationUnits(self.units))
 
     @property
     def dt_s(self) -> float:
         return 1.0 / self.rate_hz
+
+    @property
+    def algorithm_params(self) -> SwarmParams:
+        """The hyperparameters in the GCS's m/s convention under this protocol's reading of equation 2."""
+        if self.units is EquationUnits.PER_SECOND:
+            return self.params
+        scale = self.rate_hz
+        return self.params.with_changes(theta1=self.params.theta1 * scale, theta2=self.params.theta2 * scale, theta3=self.params.theta3 * scale)
 
     def with_params(self, **changes: float) -> "StudyProtocol":
         return replace(self, params=self.params.with_changes(**changes))
 
     def with_changes(self, **changes: object) -> "StudyProtocol":
         return replace(self, **changes)
+
+
+READINGS: dict[str, StudyProtocol] = {
+    "per-step": StudyProtocol(units=EquationUnits.PER_STEP),
+    "per-second": StudyProtocol(units=EquationUnits.PER_SECOND),
+    "per-second-small-body": StudyProtocol(units=EquationUnits.PER_SECOND, collision_radius_m=0.01),
+}
+"""The readings of the paper's protocol compared in REPORT.md (the study's default is ``DEFAULT_READING``)."""
+
+DEFAULT_READING = "per-step"

@@ -18,6 +18,7 @@ from gcs.swarm.bests import Bests, goal_found, update_bests
 from gcs.swarm.fields import ClosePairs
 from gcs.swarm.fitness import FitnessField, NegativeDistance
 from gcs.swarm.params import AlgorithmName, SwarmParams
+from gcs.swarm.streams import UniformSource
 from gcs.swarm.update import next_velocity
 
 FitnessFactory = Callable[[np.ndarray], FitnessField]
@@ -59,7 +60,7 @@ class SwarmSearch:
         params: SwarmParams,
         goals_m: np.ndarray,
         detection_radius_m: float,
-        rng: np.random.Generator,
+        rng: UniformSource,
         fitness_factory: FitnessFactory = NegativeDistance,
         batch_shape: tuple[int, ...] = (),
     ) -> None:

@@ -15,9 +15,31 @@ import numpy as np
 
 from gcs.swarm.fields import ClosePairs, close_pairs, grav_field_magnitude, linear_field_magnitude
 from gcs.swarm.params import AlgorithmName, SwarmParams
+from gcs.swarm.streams import UniformSource
 
 
-def draw_coefficients(rng: np.random.Generator, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+class SwarmShapeError(ValueError):
+    """Arrays of an update whose shapes do not fit together (they would broadcast into nonsense)."""
+
+
+def check_agent_shapes(position_m: np.ndarray, velocity_mps: np.ndarray, personal_best_m: np.ndarray, global_best_m: np.ndarray) -> None:
+    """Positions, velocities and personal bests ``(..., N, 3)`` alike, the global best ``(..., 3)``.
+
+    Without this a per-agent array passed as the global best (``(N, 3)``
+    for one swarm) broadcasts silently to ``(N, N, 3)``.
+    """
+    shape = np.shape(position_m)
+    if len(shape) < 2 or shape[-1] != 3:
+        raise SwarmShapeError(f"position_m must be (..., N, 3), got {shape}")
+    for name, value in (("velocity_mps", velocity_mps), ("personal_best_m", personal_best_m)):
+        if np.shape(value) != shape:
+            raise SwarmShapeError(f"{name} must have the shape of position_m {shape}, got {np.shape(value)}")
+    expected = shape[:-2] + (3,)
+    if np.shape(global_best_m) != expected:
+        raise SwarmShapeError(f"global_best_m must be one point per swarm {expected}, got {np.shape(global_best_m)}")
+
+
+def draw_coefficients(rng: UniformSource, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
     """``r1`` and ``r2`` of equation 1: uniform on [0, 1), per agent and component."""
     return rng.random(shape), rng.random(shape)
 
@@ -33,8 +55,10 @@ def pso_velocity(
 ) -> np.ndarray:
     """Equation 1: ``w v + theta1 r1 (p - x) + theta2 r2 (g - x)``.
 
-    ``global_best_m`` is ``(..., 3)`` (one per swarm) and broadcasts over agents.
+    ``global_best_m`` is ``(..., 3)`` (one per swarm) and broadcasts over
+    agents; shapes are checked (:func:`check_agent_shapes`).
     """
+    check_agent_shapes(position_m, velocity_mps, personal_best_m, global_best_m)
     global_best = np.asarray(global_best_m, dtype=float)[..., None, :]
     return (
         params.omega * velocity_mps
@@ -106,6 +130,28 @@ def collision_avoidance(
     return avoiding, np.where(avoiding[..., None], velocity, 0.0)
 
 
+def wall_velocity_memory(command_mps: np.ndarray, position_m: np.ndarray, low_m: np.ndarray, high_m: np.ndarray, tolerance_m: float = 1e-9) -> np.ndarray:
+    """The velocity to remember as ``v_i(t)`` for equation 1: the command less what a wall stopped.
+
+    A vehicle at a wall of the box ``[low_m, high_m]`` (within
+    ``tolerance_m``) did not fly the component of its command that points
+    out through that wall, so that component is zeroed; every other
+    component is kept. Remembering the unclamped command instead makes the
+    inertia term ``omega v`` push the agent into the wall again each step,
+    so it stays pinned there.
+
+    ``command_mps`` and ``position_m`` are ``(..., N, 3)``; the bounds ``(3,)``.
+    """
+    command = np.asarray(command_mps, dtype=float)
+    position = np.asarray(position_m, dtype=float)
+    if command.shape != position.shape:
+        raise SwarmShapeError(f"command_mps {command.shape} and position_m {position.shape} must have the same shape")
+    low = np.asarray(low_m, dtype=float)
+    high = np.asarray(high_m, dtype=float)
+    blocked = ((position <= low + tolerance_m) & (command < 0.0)) | ((position >= high - tolerance_m) & (command > 0.0))
+    return np.where(blocked, 0.0, command)
+
+
 def clip_speed(velocity_mps: np.ndarray, speed_limit_mps: float) -> np.ndarray:
     """Scale each velocity down to at most ``speed_limit_mps``, keeping its direction."""
     speed = np.linalg.norm(velocity_mps, axis=-1, keepdims=True)
@@ -120,7 +166,7 @@ def next_velocity(
     personal_best_m: np.ndarray,
     global_best_m: np.ndarray,
     params: SwarmParams,
-    rng: np.random.Generator,
+    rng: UniformSource,
     pairs: ClosePairs | None = None,
 ) -> np.ndarray:
     """One velocity update of ``algorithm`` for every agent, speed-limited.
