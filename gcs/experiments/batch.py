@@ -33,7 +33,9 @@ class BatchResult:
     """Per-run outcomes of one (algorithm, swarm size) batch.
 
     ``steps_to_goal[:, g]`` is the step at which goal ``g`` was found, or -1;
-    ``min_separation_m`` is capped at the pair search radius ``watch_radius_m``.
+    ``min_separation_m`` is the closest approach of any pair, capped at
+    ``watch_radius_m`` (the contact distance plus two steps' travel: pairs
+    starting a step farther apart cannot touch within it and are not measured).
     """
 
     algorithm: AlgorithmName
@@ -101,15 +103,17 @@ def run_batch(
     low = np.asarray(protocol.arena_min_m) + protocol.collision_radius_m
     high = np.asarray(protocol.arena_max_m) - protocol.collision_radius_m
     contact_m = 2.0 * protocol.collision_radius_m
-    watch_m = max(params.safety_distance_m, contact_m + 2.0 * params.speed_limit_mps * dt_s)
+    # A pair can touch within one step only if it starts within reach: contact plus both vehicles' travel.
+    reach_m = contact_m + 2.0 * params.speed_limit_mps * dt_s
+    watch_m = max(params.safety_distance_m, reach_m)
 
     search = SwarmSearch(algorithm, params, np.array(protocol.goals_m), protocol.detection_radius_m, streams, batch_shape=(runs,))
     steps_to_goal = np.full((runs, len(protocol.goals_m)), NOT_FOUND)
     steps_run = np.full(runs, protocol.max_steps)
     crashes = np.zeros(runs, dtype=np.int64)
-    min_separation = np.full(runs, watch_m)
+    min_separation = np.full(runs, reach_m)
     active = np.arange(runs)
-    contact_keys = np.empty(0, dtype=np.int64)
+    contact_keys = _initial_contacts(position, contact_m)
     memory = command
 
     for step in range(protocol.max_steps):
@@ -138,14 +142,29 @@ def run_batch(
                 position = np.clip(moved, low, high)
                 velocity = np.where(position != moved, 0.0, velocity)
         memory = wall_velocity_memory(command, position, low, high)
-        contact_keys = _count_contacts(
-            pairs.first, pairs.second, start, position, active, swarm_size, contact_m, contact_keys, crashes, min_separation
-        )
+        half = len(pairs.first) // 2  # close_pairs lists each pair with i < k first
+        near = pairs.distance_m[:half] <= reach_m
+        if len(contact_keys) or near.any():
+            contact_keys = _count_contacts(
+                pairs.first[:half][near], pairs.second[:half][near], start, position, active, swarm_size, contact_m, contact_keys, crashes, min_separation
+            )
         if on_step is not None:
             on_step(step)
     if len(active):
         steps_to_goal[active] = search.found_at_step
-    return BatchResult(algorithm, swarm_size, seed, steps_to_goal, crashes, min_separation, steps_run, watch_m)
+    return BatchResult(algorithm, swarm_size, seed, steps_to_goal, crashes, min_separation, steps_run, reach_m)
+
+
+def _initial_contacts(position_m: np.ndarray, contact_m: float) -> np.ndarray:
+    """Keys of the pairs already in contact at the start (not crashes until they have separated)."""
+    runs, agents = position_m.shape[:2]
+    pairs = close_pairs(position_m, contact_m)
+    half = len(pairs.first) // 2
+    first, second = pairs.first[:half], pairs.second[:half]
+    inside = pairs.distance_m[:half] < contact_m
+    first, second = first[inside], second[inside]
+    run = first // agents
+    return np.sort((run * agents + first % agents) * agents + second % agents)
 
 
 def _count_contacts(
@@ -163,7 +182,8 @@ def _count_contacts(
     """Count contact onsets over one step (in place) and return the pairs in contact at its end.
 
     Pairs are those found within the watch radius at the start of the step,
-    which every pair that can touch within the step is.
+    which every pair that can touch within the step is; each unordered pair
+    is taken once (``first < second``).
     """
     upper = first < second
     first, second = first[upper], second[upper]
@@ -172,6 +192,11 @@ def _count_contacts(
     run = active[first // agents]
     keys = (run * agents + first % agents) * agents + second % agents
     onset, closest, in_contact = contact_onsets(start[first] - start[second], end[first] - end[second], contact_m, keys, contact_keys)
-    crashes += np.bincount(run[onset], minlength=len(crashes))
-    np.minimum.at(min_separation, run, closest)
+    if onset.any():
+        crashes += np.bincount(run[onset], minlength=len(crashes))
+    if len(run):
+        # Pairs come grouped by run (close_pairs orders them swarm by swarm): one minimum per group.
+        boundaries = np.flatnonzero(np.concatenate(([True], run[1:] != run[:-1])))
+        groups = run[boundaries]
+        min_separation[groups] = np.minimum(min_separation[groups], np.minimum.reduceat(closest, boundaries))
     return in_contact

@@ -22,11 +22,12 @@ Conventions:
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
-from sim.collisions import NEIGHBOUR_SEARCH_MIN_POINTS, all_pairs_within, neighbour_pairs
+from sim.collisions import NEIGHBOUR_SEARCH_MIN_POINTS, neighbour_pairs
 
 COINCIDENT_DISTANCE_M = 1e-9
 """Pairs closer than this are treated as coincident."""
@@ -39,7 +40,9 @@ class ClosePairs:
 
     Agents are numbered by their flat index in the ``(..., N)`` agent shape,
     so pairs of a batch of runs never mix runs. Each unordered pair appears
-    twice, once as (i, k) and once as (k, i).
+    twice, once as (i, k) and once as (k, i): the first half of the arrays
+    holds the pairs with i < k, the second the same pairs reversed. From the
+    all-pairs search (batches), each half is ordered swarm by swarm.
 
     Attributes:
         agent_shape: the ``(..., N)`` shape the flat indices refer to.
@@ -65,11 +68,27 @@ class ClosePairs:
         return np.stack(columns, axis=-1).reshape(self.agent_shape + (3,))
 
 
-def _upper_pairs_all(x: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """Flat indices (i < k within each swarm) of pairs within ``radius_m``, from all pairs."""
-    swarm, first, second = all_pairs_within(x, radius_m)
+@functools.lru_cache(maxsize=64)
+def _upper_indices(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Agent indices ``(i, k)``, ``i < k``, of every pair of an ``n``-swarm, row by row."""
+    first, second = np.triu_indices(n, k=1)
+    return first.astype(np.intp), second.astype(np.intp)
+
+
+def _close_pairs_dense(x: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Flat indices (i < k within each swarm) and offsets ``x_i - x_k`` of pairs within ``radius_m``, from all pairs.
+
+    The same pairs, in the same order (swarm, then i, then k), as
+    :func:`sim.collisions.all_pairs_within`; each pair's offset is computed
+    once, over the ``N (N - 1) / 2`` pairs of each swarm only.
+    """
     n = x.shape[-2]
-    return swarm * n + first, swarm * n + second
+    upper_i, upper_k = _upper_indices(n)
+    flat = x.reshape(-1, n, 3)
+    offset = flat[:, upper_i] - flat[:, upper_k]
+    squared = np.einsum("spi,spi->sp", offset, offset)
+    swarm, pair = np.nonzero(squared <= radius_m * radius_m)
+    return swarm * n + upper_i[pair], swarm * n + upper_k[pair], offset[swarm, pair]
 
 
 def _upper_pairs_neighbour_search(x: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
@@ -91,11 +110,15 @@ def close_pairs(positions_m: np.ndarray, radius_m: float, *, neighbour_search: b
         neighbour_search = x.ndim == 2 and n >= NEIGHBOUR_SEARCH_MIN_POINTS
     if neighbour_search and x.ndim != 2:
         raise ValueError("the neighbour search takes one swarm of shape (N, 3)")
-    upper_first, upper_second = (_upper_pairs_neighbour_search if neighbour_search else _upper_pairs_all)(x, radius_m)
+    if neighbour_search:
+        upper_first, upper_second = _upper_pairs_neighbour_search(x, radius_m)
+        flat = x.reshape(-1, 3)
+        upper_offset = flat[upper_first] - flat[upper_second]
+    else:
+        upper_first, upper_second, upper_offset = _close_pairs_dense(x, radius_m)
     first = np.concatenate([upper_first, upper_second])
     second = np.concatenate([upper_second, upper_first])
-    flat = x.reshape(-1, 3)
-    offset = flat[first] - flat[second]
+    offset = np.concatenate([upper_offset, -upper_offset])
     distance = np.sqrt(np.einsum("pi,pi->p", offset, offset))
     coincident = distance < COINCIDENT_DISTANCE_M
     unit = offset / np.where(coincident, 1.0, distance)[:, None]

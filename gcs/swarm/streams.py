@@ -18,6 +18,7 @@ passed wherever :mod:`gcs.swarm.update` takes an ``rng``.
 
 from __future__ import annotations
 
+import math
 from typing import Protocol
 
 import numpy as np
@@ -26,6 +27,7 @@ GAMMA = np.uint64(0x9E3779B97F4A7C15)
 _MIX_1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX_2 = np.uint64(0x94D049BB133111EB)
 _TO_UNIT = 2.0**-53
+_SHIFT = np.uint64(11)
 
 
 class UniformSource(Protocol):
@@ -36,7 +38,6 @@ class UniformSource(Protocol):
 
 def mix64(z: np.ndarray) -> np.ndarray:
     """SplitMix64's finaliser over a ``uint64`` array (wrapping arithmetic)."""
-    z = np.asarray(z, dtype=np.uint64)
     z = (z ^ (z >> np.uint64(30))) * _MIX_1
     z = (z ^ (z >> np.uint64(27))) * _MIX_2
     return z ^ (z >> np.uint64(31))
@@ -80,16 +81,16 @@ class RunStreams:
     def _words(self, per_run: int) -> np.ndarray:
         offsets = np.arange(self.position + 1, self.position + 1 + per_run, dtype=np.uint64) * GAMMA
         self.position += per_run
-        with np.errstate(over="ignore"):
-            return mix64(self.keys[:, None] + offsets[None, :])
+        # Array arithmetic on uint64 wraps modulo 2**64 without a warning, as SplitMix64 needs.
+        return mix64(self.keys[:, None] + offsets[None, :])
 
     def random(self, size: tuple[int, ...]) -> np.ndarray:
         """Uniform on [0, 1), ``size[0]`` must be the number of runs."""
-        shape = tuple(int(n) for n in np.atleast_1d(size))
-        if not shape or shape[0] != self.runs:
-            raise ValueError(f"RunStreams.random: the leading axis must be the {self.runs} runs, got shape {shape}")
-        per_run = int(np.prod(shape[1:], dtype=np.int64))
-        return ((self._words(per_run) >> np.uint64(11)) * _TO_UNIT).reshape(shape)
+        shape = tuple(size)
+        if not shape or shape[0] != len(self.keys):
+            raise ValueError(f"RunStreams.random: the leading axis must be the {len(self.keys)} runs, got shape {shape}")
+        per_run = math.prod(shape[1:])
+        return ((self._words(per_run) >> _SHIFT) * _TO_UNIT).reshape(shape)
 
     def uniform(self, low: np.ndarray | float, high: np.ndarray | float, size: tuple[int, ...]) -> np.ndarray:
         """Uniform on [low, high) (broadcast against ``size``)."""

@@ -40,8 +40,13 @@ def check_agent_shapes(position_m: np.ndarray, velocity_mps: np.ndarray, persona
 
 
 def draw_coefficients(rng: UniformSource, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
-    """``r1`` and ``r2`` of equation 1: uniform on [0, 1), per agent and component."""
-    return rng.random(shape), rng.random(shape)
+    """``r1`` and ``r2`` of equation 1: uniform on [0, 1), per agent and component.
+
+    Both come from one draw of shape ``(..., N, 6)`` (leading axes kept, as
+    :class:`gcs.swarm.streams.RunStreams` needs), split in two.
+    """
+    both = rng.random(tuple(shape[:-1]) + (2 * shape[-1],))
+    return both[..., : shape[-1]], both[..., shape[-1] :]
 
 
 def pso_velocity(
@@ -119,13 +124,16 @@ def collision_avoidance(
     size = int(np.prod(pairs.agent_shape))
     avoiding = (np.bincount(pairs.first, minlength=size) > 0).reshape(pairs.agent_shape)
     direction = pairs.sum_per_agent(np.ones_like(pairs.distance_m)).reshape(-1, 3)
-    order = np.lexsort((pairs.distance_m, pairs.first))
-    agents, first_of_agent = np.unique(pairs.first[order], return_index=True)
-    nearest_unit = np.zeros((size, 3))
-    nearest_unit[agents] = pairs.unit[order][first_of_agent]
-    norm = np.linalg.norm(direction, axis=-1, keepdims=True)
-    cancelled = norm < 1e-9
-    direction = np.where(cancelled, nearest_unit, direction / np.where(cancelled, 1.0, norm))
+    norm = np.sqrt(np.einsum("ai,ai->a", direction, direction))[:, None]
+    cancelled = (norm < 1e-9) & avoiding.reshape(-1, 1)
+    direction = direction / np.where(norm < 1e-9, 1.0, norm)
+    if cancelled.any():
+        # The unit vectors cancel (e.g. an agent midway between two): move away from the nearest alone.
+        order = np.lexsort((pairs.distance_m, pairs.first))
+        agents, first_of_agent = np.unique(pairs.first[order], return_index=True)
+        nearest_unit = np.zeros((size, 3))
+        nearest_unit[agents] = pairs.unit[order][first_of_agent]
+        direction = np.where(cancelled, nearest_unit, direction)
     velocity = params.avoidance_speed_mps * direction.reshape(pairs.agent_shape + (3,))
     return avoiding, np.where(avoiding[..., None], velocity, 0.0)
 
