@@ -80,11 +80,11 @@ class StudyProtocol:
     max_steps: int = 1200
     rate_hz: float = 10.0
     detection_radius_m: float = 0.25
-    collision_radius_m: float = 0.05
+    collision_radius_m: float = 0.015
     vehicle_model: str = "kinematic"
     physics_rate_hz: float = 100.0
     params: SwarmParams = field(default_factory=lambda: SIMULATION_PRESET)
-    units: EquationUnits = EquationUnits.PER_STEP
+    units: EquationUnits = EquationUnits.PER_SECOND
 
     def __post_init__(self) -> None:
         low, high = self.arena_min_m, self.arena_max_m
@@ -106,10 +106,7 @@ class StudyProtocol:
     @property
     def algorithm_params(self) -> SwarmParams:
         """The hyperparameters in the GCS's m/s convention under this protocol's reading of equation 2."""
-        if self.units is EquationUnits.PER_SECOND:
-            return self.params
-        scale = self.rate_hz
-        return self.params.with_changes(theta1=self.params.theta1 * scale, theta2=self.params.theta2 * scale, theta3=self.params.theta3 * scale)
+        return self.params if self.units is EquationUnits.PER_SECOND else self.params.from_per_step(self.rate_hz)
 
     def with_params(self, **changes: float) -> "StudyProtocol":
         return replace(self, params=self.params.with_changes(**changes))
@@ -118,11 +115,57 @@ class StudyProtocol:
         return replace(self, **changes)
 
 
-READINGS: dict[str, StudyProtocol] = {
-    "per-step": StudyProtocol(units=EquationUnits.PER_STEP),
-    "per-second": StudyProtocol(units=EquationUnits.PER_SECOND),
-    "per-second-small-body": StudyProtocol(units=EquationUnits.PER_SECOND, collision_radius_m=0.01),
-}
-"""The readings of the paper's protocol compared in REPORT.md (the study's default is ``DEFAULT_READING``)."""
+PAPER_BODY_RADIUS_M = 0.015
+"""Half the side of the paper's "9 cm^2" vehicle (a 3 cm square)."""
 
-DEFAULT_READING = "per-step"
+CRAZYFLIE_BODY_RADIUS_M = 0.05
+"""A real Crazyflie 2.x: 92 mm motor to motor, so about 0.05 m to the propeller tips."""
+
+READINGS: dict[str, StudyProtocol] = {
+    "per-second-paper-body": StudyProtocol(units=EquationUnits.PER_SECOND, collision_radius_m=PAPER_BODY_RADIUS_M),
+    "per-second": StudyProtocol(units=EquationUnits.PER_SECOND, collision_radius_m=CRAZYFLIE_BODY_RADIUS_M),
+    "per-step": StudyProtocol(units=EquationUnits.PER_STEP, collision_radius_m=CRAZYFLIE_BODY_RADIUS_M),
+    "per-step-paper-body": StudyProtocol(units=EquationUnits.PER_STEP, collision_radius_m=PAPER_BODY_RADIUS_M),
+}
+"""The readings of the paper's protocol compared in REPORT.md: units of equation 2 x body size."""
+
+DEFAULT_READING = "per-second-paper-body"
+"""The study's default, chosen by measurement (docs/paper-study.md): it is ``StudyProtocol()``."""
+
+READING_NOTES: dict[str, str] = {
+    "per-second-paper-body": "v in m/s (x += v dt), theta as given; body radius 0.015 m (the paper's 9 cm^2 vehicle)",
+    "per-second": "v in m/s (x += v dt), theta as given; body radius 0.05 m (a real Crazyflie)",
+    "per-step": "eq. 2 literally (x += v per step): every theta x rate_hz; body radius 0.05 m",
+    "per-step-paper-body": "eq. 2 literally (x += v per step): every theta x rate_hz; body radius 0.015 m",
+}
+
+GOAL_SETS: dict[str, tuple[tuple[float, float, float], ...]] = {
+    "paper": ((3.0, 5.0, 2.5), (7.0, 5.0, 2.5)),
+    "near-walls": ((2.0, 2.0, 1.0), (8.0, 8.0, 4.0)),
+    "corners": ((8.0, 2.0, 4.0), (1.0, 9.0, 1.0)),
+    "high-low": ((5.0, 5.0, 4.5), (5.0, 5.0, 0.5)),
+}
+"""Named goal sequences: the paper's, and held-out ones near the walls, in opposite corners, high then low."""
+
+
+class GoalSpecError(ValueError):
+    """A --goals value that names no goal set and is not ``x,y,z;x,y,z``."""
+
+
+def parse_goals(text: str) -> tuple[str, tuple[tuple[float, float, float], ...]]:
+    """``(name, goals)`` from a goal-set name or ``"x,y,z;x,y,z"`` (the name is then the text itself)."""
+    text = text.strip()
+    if text in GOAL_SETS:
+        return text, GOAL_SETS[text]
+    goals = []
+    for index, part in enumerate(filter(None, (item.strip() for item in text.split(";")))):
+        try:
+            values = tuple(float(value) for value in part.split(","))
+        except ValueError:
+            raise GoalSpecError(f"--goals {text!r}: goal {index + 1} ({part!r}) must be three numbers x,y,z") from None
+        if len(values) != 3:
+            raise GoalSpecError(f"--goals {text!r}: goal {index + 1} ({part!r}) has {len(values)} numbers, expected x,y,z")
+        goals.append((values[0], values[1], values[2]))
+    if not goals:
+        raise GoalSpecError(f"--goals {text!r}: expected a goal set ({', '.join(GOAL_SETS)}) or x,y,z;x,y,z")
+    return text, tuple(goals)

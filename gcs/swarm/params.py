@@ -52,6 +52,18 @@ class SwarmParams:
     def with_changes(self, **changes: float) -> "SwarmParams":
         return replace(self, **changes)
 
+    def from_per_step(self, rate_hz: float) -> "SwarmParams":
+        """These gains read per step (``x(t+1) = x(t) + v(t+1)``), as m/s gains for an update at ``rate_hz``.
+
+        A per-step velocity is metres per step, ``rate_hz`` times smaller
+        than the same motion in m/s, so each theta scales by ``rate_hz``
+        (omega is a ratio of velocities and keeps its value). For example
+        the paper's theta = 1 read per step at 10 Hz is theta = 10 /s here.
+        """
+        if not rate_hz > 0:
+            raise ValueError(f"from_per_step: rate_hz must be > 0, got {rate_hz!r}")
+        return replace(self, theta1=self.theta1 * rate_hz, theta2=self.theta2 * rate_hz, theta3=self.theta3 * rate_hz)
+
 
 SIMULATION_PRESET = SwarmParams(omega=1.0, theta1=1.0, theta2=1.0, theta3=1.0, safety_distance_m=0.4, p=1.5, contact_distance_m=0.0)
 """Section IV-A: the ARGoS simulation study."""
