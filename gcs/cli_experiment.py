@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from contextlib import contextmanager
@@ -60,19 +61,31 @@ def _executor(cluster: str | None) -> Iterator:
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
-    from gcs.experiments.report import write_outputs
-    from gcs.experiments.study import make_cells, run_cells
+    from gcs.experiments.protocol import GoalSpecError, parse_goals
+    from gcs.experiments.report import RunFacts, write_outputs
+    from gcs.experiments.study import default_workers
+    from gcs.experiments.variants import VariantError, goal_set_names, plan_variants, reading_names, run_variants
 
-    protocol = _protocol(args)
-    cells = make_cells(protocol, args.algorithms, args.sizes, args.runs, args.seed)
+    try:
+        goal_name, goals = parse_goals(args.goals)
+        readings = reading_names(args.compare_readings) if args.compare_readings else []
+        goal_sets = goal_set_names(args.goal_sets) if args.goal_sets else []
+        variants = plan_variants(args.reading, goal_name, goals, readings, goal_sets, base=_protocol(args))
+    except (GoalSpecError, VariantError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    total = len(variants) * len(args.algorithms) * len(args.sizes) * args.runs
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     started = time.perf_counter()
-    with _progress(sum(cell.runs for cell in cells), "paper study") as on_done, _executor(args.cluster) as executor:
-        results = run_cells(cells, workers=args.workers, executor=executor, on_done=on_done)
+    with _progress(total, f"paper study ({len(variants)} variant(s))") as on_done, _executor(args.cluster) as executor:
+        grouped = run_variants(variants, args.algorithms, args.sizes, args.runs, args.seed, args.workers, executor, on_done)
     elapsed_s = time.perf_counter() - started
     out_dir = Path(args.out)
-    write_outputs(out_dir, protocol, results, elapsed_s)
+    workers = args.workers if args.workers is not None else default_workers()
+    write_outputs(out_dir, grouped, RunFacts(elapsed_s, workers, load), runs_csv=not args.no_runs_csv)
+    print(f"Table I, reading {variants[0].reading}, goals {variants[0].goal_set}: mean crashes per run, ours (paper)")
     print((out_dir / "table1.md").read_text())
-    print(f"{sum(cell.runs for cell in cells)} runs in {elapsed_s:.1f} s; results in {out_dir}/ (REPORT.md, summary.json, runs.csv, table1.md, fig4.png)")
+    print(f"{total} runs in {elapsed_s:.1f} s; results in {out_dir}/ (REPORT.md, summary.json, table1.md, fig4.png{'' if args.no_runs_csv else ', runs.csv'})")
     return 0
 
 
@@ -110,6 +123,13 @@ def add_experiment_commands(commands) -> None:
     kinds = experiment.add_subparsers(dest="experiment", required=True)
     paper = kinds.add_parser("paper", help="reproduce Table I and Fig. 4 of the paper")
     _common(paper, runs=500, sizes="2-10", out="results/paper")
+    from gcs.experiments.protocol import DEFAULT_READING, GOAL_SETS, READINGS
+
+    paper.add_argument("--reading", default=DEFAULT_READING, choices=list(READINGS), help=f"reading of the paper's protocol (default {DEFAULT_READING})")
+    paper.add_argument("--goals", default="paper", help=f"goal set ({', '.join(GOAL_SETS)}) or x,y,z;x,y,z (default paper)")
+    paper.add_argument("--compare-readings", default="", help="other readings to compare beside it, comma-separated or all")
+    paper.add_argument("--goal-sets", default="", help="held-out goal sets to check the claims on, comma-separated or all")
+    paper.add_argument("--no-runs-csv", action="store_true", help="do not write runs.csv")
     paper.set_defaults(func=_cmd_paper)
     sweep = kinds.add_parser("sweep", help="sweep hyperparameters over the batched engine")
     sweep.add_argument("--param", action="append", required=True, help="name=start:stop:step or name=v1,v2 (repeatable)")

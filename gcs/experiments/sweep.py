@@ -24,7 +24,7 @@ import numpy as np
 
 from gcs.experiments.batch import BatchResult
 from gcs.experiments.protocol import StudyProtocol
-from gcs.experiments.report import summarise
+from gcs.experiments.summary import summarise
 from gcs.experiments.study import Cell, make_cells, run_cells
 from gcs.swarm.params import AlgorithmName, SwarmParams
 
