@@ -78,3 +78,50 @@ def test_a_contact_counts_once_per_onset():
     keys = _count_contacts(first, second, apart, touching, active, agents, contact_m, keys, crashes, separation)
     assert crashes[0] == 2
     assert separation[0] == pytest.approx(0.05)
+
+
+def test_run_k_is_the_same_whether_10_or_500_runs_are_batched():
+    small = run_batch(PROTOCOL, AlgorithmName.FFPSO_LIN, 3, 10, seed=21)
+    large = run_batch(PROTOCOL, AlgorithmName.FFPSO_LIN, 3, 500, seed=21)
+    np.testing.assert_array_equal(small.steps_to_goal, large.steps_to_goal[:10])
+    np.testing.assert_array_equal(small.crashes, large.crashes[:10])
+    np.testing.assert_array_equal(small.min_separation_m, large.min_separation_m[:10])
+
+
+def test_one_run_at_a_time_reproduces_the_batch():
+    batch = run_batch(PROTOCOL, AlgorithmName.PSO, 4, 12, seed=8)
+    for k in (0, 5, 11):
+        alone = run_batch(PROTOCOL, AlgorithmName.PSO, 4, 1, seed=8, first_run=k)
+        np.testing.assert_array_equal(alone.steps_to_goal[0], batch.steps_to_goal[k])
+        assert alone.crashes[0] == batch.crashes[k]
+
+
+def test_pairs_touching_at_the_start_are_not_crashes():
+    from gcs.experiments.batch import _initial_contacts
+
+    position = np.array([[[1.0, 1.0, 1.0], [1.01, 1.0, 1.0], [5.0, 5.0, 2.0]], [[1.0, 1.0, 1.0], [3.0, 1.0, 1.0], [3.0, 1.0, 1.02]]])
+    keys = _initial_contacts(position, contact_m=0.03)
+    # Run 0: agents 0-1; run 1: agents 1-2, keyed as in _count_contacts.
+    assert keys.tolist() == [(0 * 3 + 0) * 3 + 1, (1 * 3 + 1) * 3 + 2]
+    crashes = np.zeros(2, dtype=np.int64)
+    separation = np.full(2, 1.0)
+    first, second = np.array([0, 4]), np.array([1, 5])
+    _count_contacts(first, second, position, position, np.arange(2), 3, 0.03, keys, crashes, separation)
+    assert crashes.tolist() == [0, 0]
+
+
+def test_bad_batch_arguments_are_named():
+    with pytest.raises(ValueError, match="swarm_size"):
+        run_batch(PROTOCOL, AlgorithmName.PSO, 0, 5, seed=1)
+    with pytest.raises(ValueError, match="runs"):
+        run_batch(PROTOCOL, AlgorithmName.PSO, 3, 0, seed=1)
+
+
+def test_safe_algorithms_do_not_crash_near_the_walls_and_are_not_pinned():
+    from gcs.experiments.protocol import GOAL_SETS
+
+    protocol = PROTOCOL.with_changes(goals_m=GOAL_SETS["corners"])
+    for algorithm in (AlgorithmName.PSO_CA, AlgorithmName.FFPSO_GRAV):
+        result = run_batch(protocol, algorithm, 5, 40, seed=12)
+        assert result.crashes.sum() == 0
+        assert result.found_all.mean() > 0.9

@@ -43,7 +43,21 @@ def test_paper_command_writes_every_output(tmp_path):
     assert record["runs"] == 6
     assert (out / "fig4.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert len((out / "runs.csv").read_text().splitlines()) == 1 + 6 * 6
-    assert "| claim | verdict | evidence |" in (out / "REPORT.md").read_text()
+    report = (out / "REPORT.md").read_text()
+    assert "| source | claim | verdict | evidence |" in report
+    assert "| Table I | PSO-CA never crashes | not tested |" in report
+
+
+def test_paper_command_with_goal_sets_and_readings(tmp_path):
+    out = tmp_path / "paper"
+    code = main(["experiment", "paper", "--runs", "4", "--sizes", "2,3", "--goals", "near-walls", "--goal-sets", "paper", "--compare-readings", "per-step", "--out", str(out), "--workers", "1", "--no-runs-csv"])
+    assert code == 0
+    assert not (out / "runs.csv").exists()
+    records = json.loads((out / "summary.json").read_text())
+    assert {(r["reading"], r["goal_set"]) for r in records} == {("per-second-paper-body", "near-walls"), ("per-step", "near-walls"), ("per-second-paper-body", "paper")}
+    report = (out / "REPORT.md").read_text()
+    assert "## Readings of the protocol, side by side" in report and "## Held-out goal sets" in report
+    assert "| claim | `near-walls` | `paper` |" in report
 
 
 def test_param_specs_parse_ranges_and_lists():
