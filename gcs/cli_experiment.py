@@ -6,9 +6,9 @@ import argparse
 import os
 import sys
 import time
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
 
 from gcs.swarm.params import AlgorithmName
 
@@ -43,7 +43,7 @@ def _protocol(args: argparse.Namespace):
 
 @contextmanager
 def _progress(total: float, description: str) -> Iterator:
-    from tqdm import tqdm
+    from tqdm import tqdm  # type: ignore[import-untyped]
 
     with tqdm(total=total, desc=description, unit="run", file=sys.stderr, dynamic_ncols=True) as bar:
         yield lambda cell, result: bar.update(cell.runs)
@@ -64,7 +64,13 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     from gcs.experiments.protocol import GoalSpecError, parse_goals
     from gcs.experiments.report import RunFacts, write_outputs
     from gcs.experiments.study import default_workers
-    from gcs.experiments.variants import VariantError, goal_set_names, plan_variants, reading_names, run_variants
+    from gcs.experiments.variants import (
+        VariantError,
+        goal_set_names,
+        plan_variants,
+        reading_names,
+        run_variants,
+    )
 
     try:
         goal_name, goals = parse_goals(args.goals)
@@ -90,7 +96,13 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from gcs.experiments.sweep import SweepSpecError, parse_param, run_sweep, sweep_points, write_sweep
+    from gcs.experiments.sweep import (
+        SweepSpecError,
+        parse_param,
+        run_sweep,
+        sweep_points,
+        write_sweep,
+    )
 
     try:
         specs = [parse_param(spec) for spec in args.param]

@@ -11,8 +11,8 @@ arrays at once, so they stop costing work. The protocol's choices are in
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -157,7 +157,7 @@ def run_batch(
 
 def _initial_contacts(position_m: np.ndarray, contact_m: float) -> np.ndarray:
     """Keys of the pairs already in contact at the start (not crashes until they have separated)."""
-    runs, agents = position_m.shape[:2]
+    agents = position_m.shape[1]
     pairs = close_pairs(position_m, contact_m)
     half = len(pairs.first) // 2
     first, second = pairs.first[:half], pairs.second[:half]

@@ -8,8 +8,8 @@ claim carries the reason: the sizes and numbers where it fails.
 from __future__ import annotations
 
 import enum
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Callable, Mapping, Sequence
 
 import numpy as np
 

@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 from gcs.swarm.params import SIMULATION_PRESET, AlgorithmName, SwarmParams
 
@@ -108,10 +109,10 @@ class StudyProtocol:
         """The hyperparameters in the GCS's m/s convention under this protocol's reading of equation 2."""
         return self.params if self.units is EquationUnits.PER_SECOND else self.params.from_per_step(self.rate_hz)
 
-    def with_params(self, **changes: float) -> "StudyProtocol":
+    def with_params(self, **changes: float) -> StudyProtocol:
         return replace(self, params=self.params.with_changes(**changes))
 
-    def with_changes(self, **changes: object) -> "StudyProtocol":
+    def with_changes(self, **changes: Any) -> StudyProtocol:
         return replace(self, **changes)
 
 

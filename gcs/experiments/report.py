@@ -9,14 +9,22 @@ from __future__ import annotations
 import csv
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
 from gcs.experiments.batch import BatchResult
-from gcs.experiments.claims import TABLE_FACTOR, Claim, Verdict, by_algorithm, check_claims, lin_speedup, lin_table_factors
+from gcs.experiments.claims import (
+    TABLE_FACTOR,
+    Claim,
+    Verdict,
+    by_algorithm,
+    check_claims,
+    lin_speedup,
+    lin_table_factors,
+)
 from gcs.experiments.protocol import DEFAULT_READING, READING_NOTES, StudyProtocol
 from gcs.experiments.study import Cell
 from gcs.experiments.summary import CellSummary, paper_table1
@@ -169,9 +177,9 @@ def readings_section(readings: Sequence[VariantResult], default_reading: str) ->
     default_within, default_compared, default_worst = _reading_score(next(i.summaries for i in readings if i.variant.reading == default_reading))
     lines += [
         "",
-        "Rule for the default: the reading that puts FFPSO-LIN within a factor of "
+        ("Rule for the default: the reading that puts FFPSO-LIN within a factor of "
         f"{TABLE_FACTOR:g} of Table I at the most sizes of 3 and more, ties broken by the smaller worst factor "
-        "(Table I is the study's main result; Fig. 4 has no numbers in the paper's text to compare with).",
+        "(Table I is the study's main result; Fig. 4 has no numbers in the paper's text to compare with)."),
         f"The default, `{default_reading}`, is within the factor at {default_within} of {default_compared} sizes"
         + (f" (worst x{math.exp(default_worst):.2f})." if np.isfinite(default_worst) else "."),
     ]
@@ -233,11 +241,11 @@ def two_drones_section(main: VariantResult, readings: Sequence[VariantResult]) -
     lines = [
         "## Two drones",
         "",
-        "With two agents the global best is always one of the two personal bests. The agent that holds it has "
+        ("With two agents the global best is always one of the two personal bests. The agent that holds it has "
         "p = g, so its update is v <- "
         f"{omega:g} v + (theta1 r1 + theta2 r2)(g - x): with omega = {omega:g} nothing damps it, and it swings through "
         "g with an amplitude that only the speed limit bounds. g improves only when a swing happens to pass closer "
-        "to the goal, and the other agent is pulled towards the same point. Measured:",
+        "to the goal, and the other agent is pulled towards the same point. Measured:"),
         "",
     ]
     for name, table in (("PSO", pso), ("FFPSO-LIN", lin), ("PSO-CA", ca), ("FFPSO-GRAV", grav)):
@@ -321,8 +329,8 @@ def report_markdown(main: VariantResult, readings: Sequence[VariantResult], goal
     lines = [
         "# Reproduction of the FFPSO simulation study",
         "",
-        f"{runs} simulated runs in {facts.elapsed_s:.1f} s on {facts.workers} worker process(es){load}. "
-        "Regenerate with `flysafe experiment paper --compare-readings all --goal-sets all --out docs/paper-study`.",
+        (f"{runs} simulated runs in {facts.elapsed_s:.1f} s on {facts.workers} worker process(es){load}. "
+        "Regenerate with `flysafe experiment paper --compare-readings all --goal-sets all --out docs/paper-study`."),
         "",
         f"Main study: reading `{main.variant.reading}` ({READING_NOTES.get(main.variant.reading, 'custom')}), goals `{main.variant.goal_set}` "
         + " then ".join(f"({g[0]:g}, {g[1]:g}, {g[2]:g})" for g in protocol.goals_m)
@@ -348,8 +356,8 @@ def report_markdown(main: VariantResult, readings: Sequence[VariantResult], goal
     lines += two_drones_section(main, readings)
     lines += differences_section(main)
     lines += [
-        "Files: `runs.csv` (every run of the main study), `summary.json` (every cell of every variant, with 95 % confidence "
-        "intervals: normal approximation for means, Wilson for the success rate), `table1.md`, `fig4.png`.",
+        ("Files: `runs.csv` (every run of the main study), `summary.json` (every cell of every variant, with 95 % confidence "
+        "intervals: normal approximation for means, Wilson for the success rate), `table1.md`, `fig4.png`."),
         "",
     ]
     return "\n".join(lines)

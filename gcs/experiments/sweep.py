@@ -15,17 +15,17 @@ import csv
 import dataclasses
 import itertools
 import json
+from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
 
 import numpy as np
 
 from gcs.experiments.batch import BatchResult
 from gcs.experiments.protocol import StudyProtocol
-from gcs.experiments.summary import summarise
 from gcs.experiments.study import Cell, make_cells, run_cells
+from gcs.experiments.summary import summarise
 from gcs.swarm.params import AlgorithmName, SwarmParams
 
 UNIT_SUFFIXES = ("", "_m", "_mps", "_s", "_hz")
@@ -81,7 +81,8 @@ def sweep_points(specs: Sequence[tuple[str, list[float]]]) -> list[dict[str, flo
 
 
 def apply_point(protocol: StudyProtocol, point: dict[str, float]) -> StudyProtocol:
-    param_changes, protocol_changes = {}, {}
+    param_changes: dict[str, float] = {}
+    protocol_changes: dict[str, float] = {}
     for name, value in point.items():
         where, field_name = resolve_name(name)
         (param_changes if where == "params" else protocol_changes)[field_name] = value

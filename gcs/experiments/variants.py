@@ -8,9 +8,9 @@ variants come from the protocol, not from the draw.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 from gcs.experiments.batch import BatchResult
 from gcs.experiments.protocol import GOAL_SETS, READINGS, StudyProtocol

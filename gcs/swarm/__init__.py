@@ -5,9 +5,22 @@ Pure numpy over arrays of shape ``(..., N, 3)``.
 
 from gcs.swarm.bests import Bests, goal_found, update_bests
 from gcs.swarm.fitness import FitnessField, NegativeDistance
-from gcs.swarm.params import LAB_PRESET, PRESETS, SIMULATION_PRESET, AlgorithmName, SwarmParams
+from gcs.swarm.params import (
+    LAB_PRESET,
+    PRESETS,
+    SIMULATION_PRESET,
+    AlgorithmName,
+    SwarmParams,
+)
 from gcs.swarm.search import Observation, SwarmSearch
-from gcs.swarm.update import clip_speed, collision_avoidance, force_field, integrate_position, next_velocity, pso_velocity
+from gcs.swarm.update import (
+    clip_speed,
+    collision_avoidance,
+    force_field,
+    integrate_position,
+    next_velocity,
+    pso_velocity,
+)
 
 __all__ = [
     "LAB_PRESET",

@@ -20,7 +20,7 @@ class Bests:
     global_position_m: np.ndarray
 
     @classmethod
-    def empty(cls, position_m: np.ndarray) -> "Bests":
+    def empty(cls, position_m: np.ndarray) -> Bests:
         """No best yet; positions start at the agents' own positions."""
         position = np.array(position_m, dtype=float)
         shape = position.shape[:-1]

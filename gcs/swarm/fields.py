@@ -58,7 +58,7 @@ class ClosePairs:
     distance_m: np.ndarray
     unit: np.ndarray
 
-    def select(self, mask: np.ndarray) -> "ClosePairs":
+    def select(self, mask: np.ndarray) -> ClosePairs:
         return ClosePairs(self.agent_shape, self.first[mask], self.second[mask], self.distance_m[mask], self.unit[mask])
 
     def sum_per_agent(self, magnitude: np.ndarray) -> np.ndarray:

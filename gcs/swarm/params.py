@@ -49,10 +49,10 @@ class SwarmParams:
     speed_limit_mps: float = 1.0
     avoidance_speed_mps: float = 0.5
 
-    def with_changes(self, **changes: float) -> "SwarmParams":
+    def with_changes(self, **changes: float) -> SwarmParams:
         return replace(self, **changes)
 
-    def from_per_step(self, rate_hz: float) -> "SwarmParams":
+    def from_per_step(self, rate_hz: float) -> SwarmParams:
         """These gains read per step (``x(t+1) = x(t) + v(t+1)``), as m/s gains for an update at ``rate_hz``.
 
         A per-step velocity is metres per step, ``rate_hz`` times smaller

@@ -67,7 +67,7 @@ class RunStreams:
         self.position = 0  # words drawn so far from every stream
 
     @classmethod
-    def for_runs(cls, seed: int, runs: int, first_run: int = 0) -> "RunStreams":
+    def for_runs(cls, seed: int, runs: int, first_run: int = 0) -> RunStreams:
         return cls(run_keys(seed, first_run, runs))
 
     @property

@@ -13,7 +13,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcs.swarm.fields import ClosePairs, close_pairs, grav_field_magnitude, linear_field_magnitude
+from gcs.swarm.fields import (
+    ClosePairs,
+    close_pairs,
+    grav_field_magnitude,
+    linear_field_magnitude,
+)
 from gcs.swarm.params import AlgorithmName, SwarmParams
 from gcs.swarm.streams import UniformSource
 

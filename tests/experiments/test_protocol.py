@@ -3,8 +3,21 @@
 import pytest
 
 from gcs.cli import main
-from gcs.experiments.protocol import DEFAULT_READING, GOAL_SETS, READINGS, EquationUnits, GoalSpecError, StudyProtocol, parse_goals
-from gcs.experiments.variants import VariantError, goal_set_names, plan_variants, reading_names
+from gcs.experiments.protocol import (
+    DEFAULT_READING,
+    GOAL_SETS,
+    READINGS,
+    EquationUnits,
+    GoalSpecError,
+    StudyProtocol,
+    parse_goals,
+)
+from gcs.experiments.variants import (
+    VariantError,
+    goal_set_names,
+    plan_variants,
+    reading_names,
+)
 
 
 def test_the_default_protocol_is_the_default_reading():

@@ -8,7 +8,13 @@ import pytest
 from gcs.cli import main
 from gcs.experiments.protocol import StudyProtocol
 from gcs.experiments.study import cell_seed, make_cells, run_cells
-from gcs.experiments.sweep import SweepSpecError, apply_point, parse_param, run_sweep, sweep_points
+from gcs.experiments.sweep import (
+    SweepSpecError,
+    apply_point,
+    parse_param,
+    run_sweep,
+    sweep_points,
+)
 from gcs.swarm.params import AlgorithmName
 
 SMALL = StudyProtocol(max_steps=300)

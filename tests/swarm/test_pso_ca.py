@@ -2,7 +2,13 @@
 
 import numpy as np
 
-from gcs.swarm import AlgorithmName, SwarmParams, collision_avoidance, integrate_position, next_velocity
+from gcs.swarm import (
+    AlgorithmName,
+    SwarmParams,
+    collision_avoidance,
+    integrate_position,
+    next_velocity,
+)
 
 PARAMS = SwarmParams(safety_distance_m=0.4, avoidance_speed_mps=0.5, speed_limit_mps=1.0)
 

@@ -2,7 +2,14 @@
 
 import numpy as np
 
-from gcs.swarm import SIMULATION_PRESET, AlgorithmName, Bests, SwarmSearch, goal_found, update_bests
+from gcs.swarm import (
+    SIMULATION_PRESET,
+    AlgorithmName,
+    Bests,
+    SwarmSearch,
+    goal_found,
+    update_bests,
+)
 
 
 def test_personal_and_global_bests_keep_the_maximum():

@@ -4,7 +4,12 @@ import numpy as np
 import pytest
 
 from gcs.swarm.params import LAB_PRESET, SIMULATION_PRESET, AlgorithmName
-from gcs.swarm.update import SwarmShapeError, next_velocity, pso_velocity, wall_velocity_memory
+from gcs.swarm.update import (
+    SwarmShapeError,
+    next_velocity,
+    pso_velocity,
+    wall_velocity_memory,
+)
 
 
 def test_a_per_agent_global_best_raises_instead_of_broadcasting_to_n_n_3():

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
+from gcs.swarm.params import SIMULATION_PRESET, AlgorithmName
 from gcs.swarm.streams import RunStreams, run_keys
 from gcs.swarm.update import next_velocity
-from gcs.swarm.params import SIMULATION_PRESET, AlgorithmName
 
 
 def test_a_run_draws_the_same_numbers_in_any_batch_and_after_others_leave():
