@@ -23,11 +23,14 @@ Conventions:
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from sim.collisions import NEIGHBOUR_SEARCH_MIN_POINTS, neighbour_pairs
+
+_AXES = np.arange(3)
 
 COINCIDENT_DISTANCE_M = 1e-9
 """Pairs closer than this are treated as coincident."""
@@ -63,9 +66,12 @@ class ClosePairs:
 
     def sum_per_agent(self, magnitude: np.ndarray) -> np.ndarray:
         """Equation 4: ``sum_k magnitude_ik * r_hat_ik`` for every agent -> ``(..., N, 3)``."""
-        size = int(np.prod(self.agent_shape))
-        columns = [np.bincount(self.first, weights=magnitude * self.unit[:, axis], minlength=size) for axis in range(3)]
-        return np.stack(columns, axis=-1).reshape(self.agent_shape + (3,))
+        size = math.prod(self.agent_shape)
+        if not len(self.first):
+            return np.zeros(self.agent_shape + (3,))
+        slots = (self.first[:, None] * 3 + _AXES).ravel()
+        weights = (np.asarray(magnitude, dtype=float)[:, None] * self.unit).ravel()
+        return np.bincount(slots, weights=weights, minlength=3 * size).reshape(self.agent_shape + (3,))
 
 
 @functools.lru_cache(maxsize=64)
@@ -116,16 +122,20 @@ def close_pairs(positions_m: np.ndarray, radius_m: float, *, neighbour_search: b
         upper_offset = flat[upper_first] - flat[upper_second]
     else:
         upper_first, upper_second, upper_offset = _close_pairs_dense(x, radius_m)
+    if not len(upper_first):
+        empty = np.empty(0, dtype=np.intp)
+        return ClosePairs(x.shape[:-1], empty, empty, np.empty(0), np.empty((0, 3)))
+    # Distances and unit vectors of the i < k pairs; the reversed pairs have the same distance and -unit.
+    upper_distance = np.sqrt(np.einsum("pi,pi->p", upper_offset, upper_offset))
+    coincident = upper_distance < COINCIDENT_DISTANCE_M
+    upper_unit = upper_offset / np.where(coincident, 1.0, upper_distance)[:, None]
+    if coincident.any():
+        # sign(k - i) e_x for (i, k) with i < k: +e_x, and -e_x for the reversed pair (antisymmetric).
+        upper_unit[coincident] = (1.0, 0.0, 0.0)
     first = np.concatenate([upper_first, upper_second])
     second = np.concatenate([upper_second, upper_first])
-    offset = np.concatenate([upper_offset, -upper_offset])
-    distance = np.sqrt(np.einsum("pi,pi->p", offset, offset))
-    coincident = distance < COINCIDENT_DISTANCE_M
-    unit = offset / np.where(coincident, 1.0, distance)[:, None]
-    if np.any(coincident):
-        fallback = np.zeros((int(coincident.sum()), 3))
-        fallback[:, 0] = np.sign((second[coincident] % n) - (first[coincident] % n))
-        unit[coincident] = fallback
+    distance = np.concatenate([upper_distance, upper_distance])
+    unit = np.concatenate([upper_unit, -upper_unit])
     return ClosePairs(x.shape[:-1], first, second, distance, unit)
 
 
