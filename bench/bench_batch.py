@@ -1,54 +1,97 @@
-"""Batched engine vs one run at a time, on the same subset of the paper's protocol.
+"""The batched engine against one run at a time, and the full 18,000-run protocol.
 
-    .venv/bin/python bench/bench_batch.py [--runs 50] [--sizes 3,6,10]
+    .venv/bin/python bench/bench_batch.py [--runs 500] [--sizes 3,6,10] [--sample-every 10] [--skip-full]
 
-Both sides run the same engine (``run_batch``): the batched side with all
-runs of a cell in one batch, the straightforward side one run per call.
-Prints both times and the ratio; then the full protocol's time on every core.
+Both sides run the same engine (``run_batch``) on the same runs: each run has
+its own random stream, so run ``k`` alone (``first_run=k``) is run ``k`` of
+the batch, and the bench checks that the results are equal. The batched side
+runs each (algorithm, size) cell as the study does, ``--runs`` runs in one
+batch; the one-at-a-time side runs every ``--sample-every``-th of those runs
+alone and scales its time by the sampling factor (``--sample-every 1`` runs
+them all). Both in this one process, so CPU times compare directly.
+
+Then the whole protocol (4 algorithms x sizes 2-10 x 500 runs) on every core,
+with the wall time, the CPU time of all processes, and the machine's load
+average before it started: the machine is shared, so a busy one stretches
+the wall time.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import resource
 import time
+
+import numpy as np
 
 from gcs.cli_experiment import parse_sizes
 from gcs.experiments.batch import run_batch
-from gcs.experiments.protocol import PAPER_ALGORITHMS, StudyProtocol
-from gcs.experiments.study import make_cells, run_cells
+from gcs.experiments.protocol import PAPER_ALGORITHMS, PAPER_RUNS, PAPER_SIZES, StudyProtocol
+from gcs.experiments.study import cell_seed, default_workers, make_cells, run_cells
+
+
+def _cpu_s() -> float:
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def batched_vs_single(protocol: StudyProtocol, sizes: list[int], runs: int, sample_every: int) -> None:
+    batched_s = single_s = 0.0
+    batched_cpu = single_cpu = 0.0
+    sampled = 0
+    for algorithm in PAPER_ALGORITHMS:
+        for size in sizes:
+            seed = cell_seed(1, algorithm, size)
+            wall, cpu = time.perf_counter(), time.process_time()
+            batch = run_batch(protocol, algorithm, size, runs, seed)
+            batched_s += time.perf_counter() - wall
+            batched_cpu += time.process_time() - cpu
+            wall, cpu = time.perf_counter(), time.process_time()
+            for k in range(0, runs, sample_every):
+                alone = run_batch(protocol, algorithm, size, 1, seed, first_run=k)
+                if not (np.array_equal(alone.steps_to_goal[0], batch.steps_to_goal[k]) and alone.crashes[0] == batch.crashes[k]):
+                    raise SystemExit(f"run {k} of {algorithm.value} N={size} differs alone and in the batch")
+                sampled += 1
+            single_s += time.perf_counter() - wall
+            single_cpu += time.process_time() - cpu
+    scale = runs * len(sizes) * len(PAPER_ALGORITHMS) / sampled
+    total = runs * len(sizes) * len(PAPER_ALGORITHMS)
+    print(f"batched vs one run at a time: 4 algorithms x sizes {sizes} x {runs} runs = {total} runs, one process")
+    print(f"  one run at a time : {single_s * scale:8.2f} s wall, {single_cpu * scale:8.2f} s CPU  ({sampled} runs timed alone, x{scale:g}; each equal to its batched twin)")
+    print(f"  batched           : {batched_s:8.2f} s wall, {batched_cpu:8.2f} s CPU")
+    print(f"  speed-up          : {single_s * scale / batched_s:8.1f} x wall, {single_cpu * scale / batched_cpu:8.1f} x CPU")
+
+
+def full_protocol(protocol: StudyProtocol) -> None:
+    cells = make_cells(protocol, PAPER_ALGORITHMS, PAPER_SIZES, PAPER_RUNS, seed=1)
+    load = os.getloadavg()[0]
+    cpu = _cpu_s()
+    started = time.perf_counter()
+    run_cells(cells)
+    wall_s = time.perf_counter() - started
+    cpu_s = _cpu_s() - cpu
+    runs = sum(cell.runs for cell in cells)
+    print(
+        f"full protocol ({runs} runs: 4 algorithms x sizes 2-10 x {PAPER_RUNS}, <= {protocol.max_steps} steps) on {default_workers()} workers: "
+        f"{wall_s:.1f} s wall, {cpu_s:.1f} s CPU in all processes; 1-minute load average {load:.2f} before it started on {os.cpu_count()} cores"
+    )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=50)
+    parser.add_argument("--runs", type=int, default=PAPER_RUNS, help=f"runs per cell, batched together (default {PAPER_RUNS}, the study's)")
     parser.add_argument("--sizes", type=parse_sizes, default=parse_sizes("3,6,10"))
+    parser.add_argument("--sample-every", type=int, default=10, help="time every n-th run alone (default 10; 1 = all)")
     parser.add_argument("--skip-full", action="store_true", help="do not time the full protocol")
+    parser.add_argument("--skip-single", action="store_true", help="do not time batched against one at a time")
     args = parser.parse_args()
     protocol = StudyProtocol()
-
-    started = time.perf_counter()
-    for algorithm in PAPER_ALGORITHMS:
-        for size in args.sizes:
-            run_batch(protocol, algorithm, size, args.runs, seed=1)
-    batched_s = time.perf_counter() - started
-
-    started = time.perf_counter()
-    for algorithm in PAPER_ALGORITHMS:
-        for size in args.sizes:
-            for run in range(args.runs):
-                run_batch(protocol, algorithm, size, 1, seed=run)
-    single_s = time.perf_counter() - started
-
-    runs = len(PAPER_ALGORITHMS) * len(args.sizes) * args.runs
-    print(f"subset: 4 algorithms x sizes {args.sizes} x {args.runs} runs = {runs} runs, one process")
-    print(f"  one run at a time : {single_s:8.2f} s")
-    print(f"  batched           : {batched_s:8.2f} s")
-    print(f"  speed-up          : {single_s / batched_s:8.1f} x")
     if not args.skip_full:
-        cells = make_cells(protocol, PAPER_ALGORITHMS, range(2, 11), 500, seed=1)
-        started = time.perf_counter()
-        run_cells(cells)
-        print(f"full protocol (4 x 9 sizes x 500 runs, <= 1200 steps), every core: {time.perf_counter() - started:.1f} s")
+        full_protocol(protocol)
+    if not args.skip_single:
+        batched_vs_single(protocol, args.sizes, args.runs, max(1, args.sample_every))
 
 
 if __name__ == "__main__":
