@@ -13,8 +13,10 @@ What it leaves open, and what we chose:
   particle of equation 2); ``"first_order"`` adds the multirotor's
   bounded-acceleration lag, integrated at ``physics_rate_hz``.
 - Speed limit: 1 m/s on every commanded velocity (``SwarmParams.speed_limit_mps``).
-- Collision radius: 0.05 m per vehicle (a Crazyflie-class body), so two
-  vehicles touch when their centres are closer than 0.1 m.
+- Body (collision) radius: by default 0.015 m, half the side of the paper's
+  "9 cm^2" vehicle, so two vehicles touch when their centres are closer
+  than 0.03 m; the ``per-second`` and ``per-step`` readings use a real
+  Crazyflie's 0.05 m.
 - Crash: a *contact onset*, counted once: a pair whose centres come closer
   than the sum of their radii, having been apart. Motion between samples is
   taken as straight, and the closest approach along it is checked, so a pair
@@ -28,7 +30,9 @@ What it leaves open, and what we chose:
   writes ``x(t+1) = x(t) + v(t+1)``, a velocity in metres per *step*; the
   GCS flies velocities in metres per *second* with ``x += v dt``. Read
   per step, every theta acts ``rate_hz`` times as strongly as read per
-  second. :data:`READINGS` names the readings compared in REPORT.md.
+  second. :data:`READINGS` names the readings compared in REPORT.md; the
+  default (:data:`DEFAULT_READING`, per second with the paper's body) was
+  chosen by measurement, see docs/paper-study.md.
 - Arena walls: a vehicle stops at the box (its position is clamped to it).
 - Velocity memory: ``v_i(t)`` in equation 1 is the velocity commanded at the
   previous step, less any component a wall stopped
