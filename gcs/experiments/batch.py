@@ -5,8 +5,12 @@ live mission loop (:class:`gcs.swarm.search.SwarmSearch`: fitness, bests,
 goals and the velocity update of :mod:`gcs.swarm.update`) and flies the
 commands through a velocity model of :mod:`sim.vehicle_model`, the one the
 simulator uses, selected by name. Runs that have found both goals leave the
-arrays at once, so they stop costing work. The protocol's choices are in
-:mod:`gcs.experiments.protocol`.
+arrays at once, so they stop costing work. Each run draws from its own
+random stream (:mod:`gcs.swarm.streams`), so run ``k`` gives the same result
+alone (``first_run=k``) as in a batch of any size. The velocity remembered
+for equation 1 is the command less what a wall stopped
+(:func:`gcs.swarm.update.wall_velocity_memory`). The protocol's choices are
+in :mod:`gcs.experiments.protocol`.
 """
 
 from __future__ import annotations
@@ -27,6 +31,9 @@ from sim.vehicle_model import MultirotorParams, velocity_model
 
 StepCallback = Callable[[int], None]
 
+WALL_TOLERANCE_M = 1e-9
+"""A vehicle this close to a wall of the box is at it (positions are clamped to the box exactly)."""
+
 
 @dataclass(frozen=True)
 class BatchResult:
@@ -46,6 +53,7 @@ class BatchResult:
     min_separation_m: np.ndarray  # (R,) float
     steps_run: np.ndarray  # (R,) int
     watch_radius_m: float
+    wall_crashes: np.ndarray | None = None  # (R,) int: crashes with a vehicle of the pair at a wall
 
     @property
     def runs(self) -> int:
@@ -111,6 +119,7 @@ def run_batch(
     steps_to_goal = np.full((runs, len(protocol.goals_m)), NOT_FOUND)
     steps_run = np.full(runs, protocol.max_steps)
     crashes = np.zeros(runs, dtype=np.int64)
+    wall_crashes = np.zeros(runs, dtype=np.int64)
     min_separation = np.full(runs, reach_m)
     active = np.arange(runs)
     contact_keys = _initial_contacts(position, contact_m)
@@ -141,18 +150,19 @@ def run_batch(
                 moved = position + velocity * substep_s
                 position = np.clip(moved, low, high)
                 velocity = np.where(position != moved, 0.0, velocity)
-        memory = wall_velocity_memory(command, position, low, high)
+        memory = wall_velocity_memory(command, position, low, high) if protocol.wall_memory else command
         half = len(pairs.first) // 2  # close_pairs lists each pair with i < k first
         near = pairs.distance_m[:half] <= reach_m
         if len(contact_keys) or near.any():
             contact_keys = _count_contacts(
-                pairs.first[:half][near], pairs.second[:half][near], start, position, active, swarm_size, contact_m, contact_keys, crashes, min_separation
+                pairs.first[:half][near], pairs.second[:half][near], start, position, active, swarm_size, contact_m, contact_keys, crashes, min_separation,
+                walls=(low, high, wall_crashes),
             )
         if on_step is not None:
             on_step(step)
     if len(active):
         steps_to_goal[active] = search.found_at_step
-    return BatchResult(algorithm, swarm_size, seed, steps_to_goal, crashes, min_separation, steps_run, reach_m)
+    return BatchResult(algorithm, swarm_size, seed, steps_to_goal, crashes, min_separation, steps_run, reach_m, wall_crashes)
 
 
 def _initial_contacts(position_m: np.ndarray, contact_m: float) -> np.ndarray:
@@ -178,8 +188,13 @@ def _count_contacts(
     contact_keys: np.ndarray,
     crashes: np.ndarray,
     min_separation: np.ndarray,
+    walls: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """Count contact onsets over one step (in place) and return the pairs in contact at its end.
+
+    ``walls`` = ``(low_m, high_m, wall_crashes)``: onsets with either vehicle
+    at a wall of that box at the end of the step are also counted in
+    ``wall_crashes`` (in place).
 
     Pairs are those found within the watch radius at the start of the step,
     which every pair that can touch within the step is; each unordered pair
@@ -194,6 +209,11 @@ def _count_contacts(
     onset, closest, in_contact = contact_onsets(start[first] - start[second], end[first] - end[second], contact_m, keys, contact_keys)
     if onset.any():
         crashes += np.bincount(run[onset], minlength=len(crashes))
+        if walls is not None:
+            low, high, wall_crashes = walls
+            at_wall = np.any((end <= low + WALL_TOLERANCE_M) | (end >= high - WALL_TOLERANCE_M), axis=-1)
+            both = at_wall[first[onset]] | at_wall[second[onset]]
+            wall_crashes += np.bincount(run[onset][both], minlength=len(wall_crashes))
     if len(run):
         # Pairs come grouped by run (close_pairs orders them swarm by swarm): one minimum per group.
         boundaries = np.flatnonzero(np.concatenate(([True], run[1:] != run[:-1])))

@@ -90,6 +90,7 @@ class StudyProtocol:
     physics_rate_hz: float = 100.0
     params: SwarmParams = field(default_factory=lambda: SIMULATION_PRESET)
     units: EquationUnits = EquationUnits.PER_SECOND
+    wall_memory: bool = True  # False: remember the unclamped command (the old rule, kept for comparison)
 
     def __post_init__(self) -> None:
         low, high = self.arena_min_m, self.arena_max_m

@@ -155,7 +155,7 @@ def readings_section(readings: Sequence[VariantResult], default_reading: str) ->
         ratio, _ = lin_speedup(by_algorithm(summaries, AlgorithmName.PSO), by_algorithm(summaries, AlgorithmName.FFPSO_LIN))
         grav = by_algorithm(summaries, AlgorithmName.FFPSO_GRAV)
         grav3 = f"{grav[3].mean_steps:.0f}" if 3 in grav else "n/a"
-        worst_text = f"x{math.exp(worst):.2f}" if np.isfinite(worst) else "n/a"
+        worst_text = f"x{math.exp(worst):.2f}" if np.isfinite(worst) else "x0 (no crash at some size)"
         lines.append(
             f"| `{item.variant.reading}` | {READING_NOTES.get(item.variant.reading, '')} | {within} of {compared} | {worst_text} | {ratio:.2f} | {grav3} | {_agree_count(check_claims(summaries))} |"
         )
@@ -213,6 +213,11 @@ def goal_sets_section(goal_sets: Sequence[VariantResult]) -> list[str]:
         for algorithm in _algorithms(item.summaries):
             table = by_algorithm(item.summaries, algorithm)
             lines.append(f"| `{item.variant.goal_set}` | {SHORT[algorithm]} | " + " | ".join(f"{table[n].mean_crashes:.3f}" if n in table else "" for n in sizes) + " |")
+    lines += ["", "Share of crashes with a vehicle of the pair at a wall (all sizes pooled; walls stop a vehicle, and it cannot yield to a push into them):", ""]
+    crashing = [a for a in _algorithms(goal_sets[0].summaries) if a in (AlgorithmName.PSO, AlgorithmName.FFPSO_LIN)]
+    lines += ["| goal set | " + " | ".join(f"{SHORT[a]}" for a in crashing) + " |", "|---|" + "---:|" * len(crashing)]
+    for item in goal_sets:
+        lines.append(f"| `{item.variant.goal_set}` | " + " | ".join(_wall_share_text(by_algorithm(item.summaries, a)) for a in crashing) + " |")
     lines += ["", "Success rate (both goals within the step limit) by goal set:", ""]
     lines += ["| goal set | algorithm | " + " | ".join(f"N={n}" for n in sizes) + " |", "|---|---|" + "---:|" * len(sizes)]
     for item in goal_sets:
@@ -220,6 +225,14 @@ def goal_sets_section(goal_sets: Sequence[VariantResult]) -> list[str]:
             table = by_algorithm(item.summaries, algorithm)
             lines.append(f"| `{item.variant.goal_set}` | {SHORT[algorithm]} | " + " | ".join(f"{table[n].success_rate:.0%}" if n in table else "" for n in sizes) + " |")
     return lines + [""]
+
+
+def _wall_share_text(table: dict[int, CellSummary]) -> str:
+    crashes = sum(s.mean_crashes * s.runs for s in table.values())
+    at_walls = sum(s.wall_crash_share * s.mean_crashes * s.runs for s in table.values() if s.wall_crash_share is not None)
+    if crashes <= 0:
+        return "no crashes"
+    return f"{at_walls / crashes:.0%} of {crashes:.0f}"
 
 
 def _compare(ours: float, paper: float) -> str:
@@ -330,7 +343,7 @@ def report_markdown(main: VariantResult, readings: Sequence[VariantResult], goal
         "# Reproduction of the FFPSO simulation study",
         "",
         (f"{runs} simulated runs in {facts.elapsed_s:.1f} s on {facts.workers} worker process(es){load}. "
-        "Regenerate with `flysafe experiment paper --compare-readings all --goal-sets all --out docs/paper-study`."),
+        "The committed copy is regenerated with `flysafe experiment paper --compare-readings all --goal-sets all --out docs/paper-study --no-runs-csv`."),
         "",
         f"Main study: reading `{main.variant.reading}` ({READING_NOTES.get(main.variant.reading, 'custom')}), goals `{main.variant.goal_set}` "
         + " then ".join(f"({g[0]:g}, {g[1]:g}, {g[2]:g})" for g in protocol.goals_m)

@@ -72,6 +72,7 @@ class CellSummary:
     mean_min_separation_m: float
     paper_mean_crashes: float | None
     found_first_rate: float = float("nan")  # fraction of runs that found the first goal
+    wall_crash_share: float | None = None  # fraction of crashes with a vehicle at a wall (None: no crash)
 
     def to_record(self) -> dict[str, Any]:
         return {key: (list(value) if isinstance(value, tuple) else value) for key, value in self.__dict__.items()}
@@ -97,6 +98,14 @@ def summarise(cell: Cell, result: BatchResult, paper: dict[tuple[AlgorithmName, 
         mean_min_separation_m=float(result.min_separation_m.mean()),
         paper_mean_crashes=(paper or {}).get((cell.algorithm, cell.swarm_size)),
         found_first_rate=float(np.mean(result.steps_to_goal[:, 0] != NOT_FOUND)),
+        wall_crash_share=_wall_share(result),
     )
+
+
+def _wall_share(result: BatchResult) -> float | None:
+    total = int(result.crashes.sum())
+    if result.wall_crashes is None or total == 0:
+        return None
+    return float(result.wall_crashes.sum()) / total
 
 

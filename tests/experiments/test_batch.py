@@ -125,3 +125,26 @@ def test_safe_algorithms_do_not_crash_near_the_walls_and_are_not_pinned():
         result = run_batch(protocol, algorithm, 5, 40, seed=12)
         assert result.crashes.sum() == 0
         assert result.found_all.mean() > 0.9
+
+
+def test_crashes_at_walls_are_counted_apart():
+    crashes = np.zeros(1, dtype=np.int64)
+    at_walls = np.zeros(1, dtype=np.int64)
+    separation = np.full(1, 1.0)
+    low, high = np.zeros(3), np.full(3, 10.0)
+    first, second = np.array([0, 2]), np.array([1, 3])
+    apart = np.array([[[5.0, 5, 5], [5.5, 5, 5], [0.0, 2, 2], [0.5, 2, 2]]])
+    touching = np.array([[[5.0, 5, 5], [5.05, 5, 5], [0.0, 2, 2], [0.05, 2, 2]]])
+    keys = np.empty(0, dtype=np.int64)
+    _count_contacts(first, second, apart, touching, np.array([0]), 4, 0.1, keys, crashes, separation, walls=(low, high, at_walls))
+    assert crashes[0] == 2 and at_walls[0] == 1
+
+
+def test_the_old_memory_rule_is_kept_for_comparison():
+    from gcs.experiments.protocol import GOAL_SETS
+
+    protocol = PROTOCOL.with_changes(goals_m=GOAL_SETS["near-walls"])
+    new = run_batch(protocol, AlgorithmName.PSO, 4, 30, seed=3)
+    old = run_batch(protocol.with_changes(wall_memory=False), AlgorithmName.PSO, 4, 30, seed=3)
+    assert not np.array_equal(new.steps_to_goal, old.steps_to_goal)
+    assert new.wall_crashes is not None and np.all(new.wall_crashes <= new.crashes)
