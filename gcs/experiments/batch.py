@@ -204,9 +204,11 @@ def _count_contacts(
     first, second = first[upper], second[upper]
     start = start_m.reshape(-1, 3)
     end = end_m.reshape(-1, 3)
-    run = active[first // agents]
+    run = np.take(active, first // agents)
     keys = (run * agents + first % agents) * agents + second % agents
-    onset, closest, in_contact = contact_onsets(start[first] - start[second], end[first] - end[second], contact_m, keys, contact_keys)
+    offset_start = np.take(start, first, axis=0) - np.take(start, second, axis=0)
+    offset_end = np.take(end, first, axis=0) - np.take(end, second, axis=0)
+    onset, closest, in_contact = contact_onsets(offset_start, offset_end, contact_m, keys, contact_keys)
     if onset.any():
         crashes += np.bincount(run[onset], minlength=len(crashes))
         if walls is not None:

@@ -45,8 +45,9 @@ def update_bests(bests: Bests, fitness: np.ndarray, position_m: np.ndarray, vali
     personal_position = np.where(improved[..., None], position_m, bests.personal_position_m)
     best_agent = np.argmax(personal_fitness, axis=-1)
     candidate_fitness = np.max(personal_fitness, axis=-1)
-    flat_position = personal_position.reshape(-1, *personal_position.shape[-2:])
-    candidate_position = flat_position[np.arange(len(flat_position)), best_agent.ravel()].reshape(personal_position.shape[:-2] + (3,))
+    agents = personal_position.shape[-2]
+    rows = np.arange(best_agent.size) * agents + best_agent.ravel()
+    candidate_position = np.take(personal_position.reshape(-1, 3), rows, axis=0).reshape(personal_position.shape[:-2] + (3,))
     better = candidate_fitness > bests.global_fitness
     return Bests(
         personal_fitness=personal_fitness,

@@ -91,10 +91,12 @@ def _close_pairs_dense(x: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.n
     n = x.shape[-2]
     upper_i, upper_k = _upper_indices(n)
     flat = x.reshape(-1, n, 3)
-    offset = flat[:, upper_i] - flat[:, upper_k]
+    # np.take is several times faster than fancy indexing for these gathers.
+    offset = np.take(flat, upper_i, axis=1) - np.take(flat, upper_k, axis=1)
     squared = np.einsum("spi,spi->sp", offset, offset)
     swarm, pair = np.nonzero(squared <= radius_m * radius_m)
-    return swarm * n + upper_i[pair], swarm * n + upper_k[pair], offset[swarm, pair]
+    chosen = np.take(offset.reshape(-1, 3), swarm * len(upper_i) + pair, axis=0)
+    return swarm * n + np.take(upper_i, pair), swarm * n + np.take(upper_k, pair), chosen
 
 
 def _upper_pairs_neighbour_search(x: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
@@ -119,7 +121,7 @@ def close_pairs(positions_m: np.ndarray, radius_m: float, *, neighbour_search: b
     if neighbour_search:
         upper_first, upper_second = _upper_pairs_neighbour_search(x, radius_m)
         flat = x.reshape(-1, 3)
-        upper_offset = flat[upper_first] - flat[upper_second]
+        upper_offset = np.take(flat, upper_first, axis=0) - np.take(flat, upper_second, axis=0)
     else:
         upper_first, upper_second, upper_offset = _close_pairs_dense(x, radius_m)
     if not len(upper_first):
