@@ -44,9 +44,9 @@ def update_bests(bests: Bests, fitness: np.ndarray, position_m: np.ndarray, vali
     personal_fitness = np.where(improved, fitness, bests.personal_fitness)
     personal_position = np.where(improved[..., None], position_m, bests.personal_position_m)
     best_agent = np.argmax(personal_fitness, axis=-1)
-    candidate_fitness = np.max(personal_fitness, axis=-1)
     agents = personal_position.shape[-2]
     rows = np.arange(best_agent.size) * agents + best_agent.ravel()
+    candidate_fitness = np.take(personal_fitness.reshape(-1), rows).reshape(best_agent.shape)
     candidate_position = np.take(personal_position.reshape(-1, 3), rows, axis=0).reshape(personal_position.shape[:-2] + (3,))
     better = candidate_fitness > bests.global_fitness
     return Bests(

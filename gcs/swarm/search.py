@@ -108,14 +108,16 @@ class SwarmSearch:
         if self._bests is None:
             self._bests = Bests.empty(position_m)
         searching = ~self.finished
-        found = searching & goal_found(position_m, self.current_goal_m(), self.detection_radius_m, valid)
+        goal_m = self.current_goal_m()
+        found = searching & goal_found(position_m, goal_m, self.detection_radius_m, valid)
         if np.any(found):
             slot = np.minimum(self.goal_index, self.goal_count - 1)[..., None]
             recorded = np.take_along_axis(self.found_at_step, slot, axis=-1)[..., 0]
             np.put_along_axis(self.found_at_step, slot, np.where(found, step, recorded)[..., None], axis=-1)
             self.goal_index = self.goal_index + found
             self._bests = _reset_where(self._bests, found, position_m)
-        fitness = self._fitness_factory(self.current_goal_m()).evaluate(position_m)
+            goal_m = self.current_goal_m()
+        fitness = self._fitness_factory(goal_m).evaluate(position_m)
         self._bests = update_bests(self._bests, fitness, position_m, valid)
         return Observation(fitness=fitness, bests=self._bests, goal_index=self.goal_index.copy(), found=found)
 

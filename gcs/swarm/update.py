@@ -159,15 +159,14 @@ def wall_velocity_memory(command_mps: np.ndarray, position_m: np.ndarray, low_m:
     position = np.asarray(position_m, dtype=float)
     if command.shape != position.shape:
         raise SwarmShapeError(f"command_mps {command.shape} and position_m {position.shape} must have the same shape")
-    low = np.asarray(low_m, dtype=float)
-    high = np.asarray(high_m, dtype=float)
-    blocked = ((position <= low + tolerance_m) & (command < 0.0)) | ((position >= high - tolerance_m) & (command > 0.0))
-    return np.where(blocked, 0.0, command)
+    # The room left in the direction each component points (a zero component is zero either way).
+    room = np.where(command < 0.0, position - np.asarray(low_m, dtype=float), np.asarray(high_m, dtype=float) - position)
+    return np.where(room <= tolerance_m, 0.0, command)
 
 
 def clip_speed(velocity_mps: np.ndarray, speed_limit_mps: float) -> np.ndarray:
     """Scale each velocity down to at most ``speed_limit_mps``, keeping its direction."""
-    speed = np.linalg.norm(velocity_mps, axis=-1, keepdims=True)
+    speed = np.sqrt(np.einsum("...i,...i->...", velocity_mps, velocity_mps))[..., None]
     scale = np.minimum(1.0, speed_limit_mps / np.maximum(speed, 1e-12))
     return velocity_mps * scale
 
