@@ -27,7 +27,12 @@ import numpy as np
 
 from gcs.cli_experiment import parse_sizes
 from gcs.experiments.batch import run_batch
-from gcs.experiments.protocol import PAPER_ALGORITHMS, PAPER_RUNS, PAPER_SIZES, StudyProtocol
+from gcs.experiments.protocol import (
+    PAPER_ALGORITHMS,
+    PAPER_RUNS,
+    PAPER_SIZES,
+    StudyProtocol,
+)
 from gcs.experiments.study import cell_seed, default_workers, make_cells, run_cells
 
 
