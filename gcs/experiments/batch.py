@@ -5,14 +5,18 @@ live mission loop (:class:`gcs.swarm.search.SwarmSearch`: fitness, bests,
 goals and the velocity update of :mod:`gcs.swarm.update`) and flies the
 commands through a velocity model of :mod:`sim.vehicle_model`, the one the
 simulator uses, selected by name. Runs that have found both goals leave the
-arrays at once, so they stop costing work. The protocol's choices are in
-:mod:`gcs.experiments.protocol`.
+arrays at once, so they stop costing work. Each run draws from its own
+random stream (:mod:`gcs.swarm.streams`), so run ``k`` gives the same result
+alone (``first_run=k``) as in a batch of any size. The velocity remembered
+for equation 1 is the command less what a wall stopped
+(:func:`gcs.swarm.update.wall_velocity_memory`). The protocol's choices are
+in :mod:`gcs.experiments.protocol`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -20,10 +24,15 @@ from gcs.experiments.protocol import StudyProtocol
 from gcs.swarm.fields import close_pairs
 from gcs.swarm.params import AlgorithmName
 from gcs.swarm.search import NOT_FOUND, SwarmSearch
+from gcs.swarm.streams import RunStreams
+from gcs.swarm.update import wall_velocity_memory
 from sim.swept import contact_onsets
 from sim.vehicle_model import MultirotorParams, velocity_model
 
 StepCallback = Callable[[int], None]
+
+WALL_TOLERANCE_M = 1e-9
+"""A vehicle this close to a wall of the box is at it (positions are clamped to the box exactly)."""
 
 
 @dataclass(frozen=True)
@@ -31,7 +40,9 @@ class BatchResult:
     """Per-run outcomes of one (algorithm, swarm size) batch.
 
     ``steps_to_goal[:, g]`` is the step at which goal ``g`` was found, or -1;
-    ``min_separation_m`` is capped at the pair search radius ``watch_radius_m``.
+    ``min_separation_m`` is the closest approach of any pair, capped at
+    ``watch_radius_m`` (the contact distance plus two steps' travel: pairs
+    starting a step farther apart cannot touch within it and are not measured).
     """
 
     algorithm: AlgorithmName
@@ -42,6 +53,7 @@ class BatchResult:
     min_separation_m: np.ndarray  # (R,) float
     steps_run: np.ndarray  # (R,) int
     watch_radius_m: float
+    wall_crashes: np.ndarray | None = None  # (R,) int: crashes with a vehicle of the pair at a wall
 
     @property
     def runs(self) -> int:
@@ -56,13 +68,15 @@ class BatchResult:
         return np.where(self.found_all, self.steps_to_goal[:, -1], max_steps)
 
 
-def _initial_state(protocol: StudyProtocol, runs: int, agents: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def _initial_state(protocol: StudyProtocol, agents: int, streams: RunStreams) -> tuple[np.ndarray, np.ndarray]:
+    """Positions uniform in the inset arena; velocities of uniform direction and speed in [0, limit]."""
+    runs = streams.runs
     low = np.asarray(protocol.arena_min_m) + protocol.collision_radius_m
     high = np.asarray(protocol.arena_max_m) - protocol.collision_radius_m
-    position = rng.uniform(low, high, size=(runs, agents, 3))
-    direction = rng.normal(size=(runs, agents, 3))
+    position = streams.uniform(low, high, (runs, agents, 3))
+    direction = streams.normal((runs, agents, 3))
     direction /= np.maximum(np.linalg.norm(direction, axis=-1, keepdims=True), 1e-12)
-    speed = rng.uniform(0.0, protocol.params.speed_limit_mps, size=(runs, agents, 1))
+    speed = streams.uniform(0.0, protocol.params.speed_limit_mps, (runs, agents, 1))
     return position, direction * speed
 
 
@@ -73,29 +87,43 @@ def run_batch(
     runs: int,
     seed: int,
     on_step: StepCallback | None = None,
+    first_run: int = 0,
 ) -> BatchResult:
-    """Simulate ``runs`` independent runs of ``algorithm`` with ``swarm_size`` vehicles."""
-    rng = np.random.default_rng(seed)
-    params = protocol.params
+    """Simulate runs ``first_run .. first_run + runs - 1`` of ``algorithm`` with ``swarm_size`` vehicles.
+
+    Each run draws from its own random stream (:mod:`gcs.swarm.streams`), so
+    run ``k`` of a cell gives the same result however many runs share its batch.
+    """
+    if swarm_size < 1:
+        raise ValueError(f"run_batch: swarm_size must be >= 1, got {swarm_size}")
+    if runs < 1:
+        raise ValueError(f"run_batch: runs must be >= 1, got {runs}")
+    streams = RunStreams.for_runs(seed, runs, first_run)
+    params = protocol.algorithm_params
     dt_s = protocol.dt_s
-    position, command = _initial_state(protocol, runs, swarm_size, rng)
+    position, command = _initial_state(protocol, swarm_size, streams)
     velocity = command.copy()
     model = velocity_model(protocol.vehicle_model)
     model_params = MultirotorParams(model=protocol.vehicle_model, max_speed_mps=params.speed_limit_mps)
-    substeps = 1 if protocol.vehicle_model == "kinematic" else max(1, round(protocol.physics_rate_hz / protocol.rate_hz))
+    kinematic = protocol.vehicle_model == "kinematic"
+    substeps = 1 if kinematic else max(1, round(protocol.physics_rate_hz / protocol.rate_hz))
     substep_s = dt_s / substeps
     low = np.asarray(protocol.arena_min_m) + protocol.collision_radius_m
     high = np.asarray(protocol.arena_max_m) - protocol.collision_radius_m
     contact_m = 2.0 * protocol.collision_radius_m
-    watch_m = max(params.safety_distance_m, contact_m + 2.0 * params.speed_limit_mps * dt_s)
+    # A pair can touch within one step only if it starts within reach: contact plus both vehicles' travel.
+    reach_m = contact_m + 2.0 * params.speed_limit_mps * dt_s
+    watch_m = max(params.safety_distance_m, reach_m)
 
-    search = SwarmSearch(algorithm, params, np.array(protocol.goals_m), protocol.detection_radius_m, rng, batch_shape=(runs,))
+    search = SwarmSearch(algorithm, params, np.array(protocol.goals_m), protocol.detection_radius_m, streams, batch_shape=(runs,))
     steps_to_goal = np.full((runs, len(protocol.goals_m)), NOT_FOUND)
     steps_run = np.full(runs, protocol.max_steps)
     crashes = np.zeros(runs, dtype=np.int64)
-    min_separation = np.full(runs, watch_m)
+    wall_crashes = np.zeros(runs, dtype=np.int64)
+    min_separation = np.full(runs, reach_m)
     active = np.arange(runs)
-    contact_keys = np.empty(0, dtype=np.int64)
+    contact_keys = _initial_contacts(position, contact_m)
+    memory = command
 
     for step in range(protocol.max_steps):
         search.observe(step, position)
@@ -105,26 +133,48 @@ def run_batch(
             steps_to_goal[done] = search.found_at_step[finished]
             steps_run[done] = step
             keep = ~finished
-            active, position, velocity, command = active[keep], position[keep], velocity[keep], command[keep]
+            active, position, velocity, memory = active[keep], position[keep], velocity[keep], memory[keep]
             search.select(keep)
+            streams.select(keep)
             if len(active) == 0:
                 break
         pairs = close_pairs(position, watch_m)
-        command = search.desired_velocity(position, command, pairs)
+        command = search.desired_velocity(position, memory, pairs)
         start = position
-        for _ in range(substeps):
-            velocity = model(velocity, command, substep_s, model_params)
-            moved = position + velocity * substep_s
-            position = np.clip(moved, low, high)
-            velocity = np.where(position != moved, 0.0, velocity)
-        contact_keys = _count_contacts(
-            pairs.first, pairs.second, start, position, active, swarm_size, contact_m, contact_keys, crashes, min_separation
-        )
+        if kinematic:
+            # The kinematic model flies the (already speed-limited) command: one clamp, no substeps.
+            position = np.clip(position + command * dt_s, low, high)
+        else:
+            for _ in range(substeps):
+                velocity = model(velocity, command, substep_s, model_params)
+                moved = position + velocity * substep_s
+                position = np.clip(moved, low, high)
+                velocity = np.where(position != moved, 0.0, velocity)
+        memory = wall_velocity_memory(command, position, low, high) if protocol.wall_memory else command
+        half = len(pairs.first) // 2  # close_pairs lists each pair with i < k first
+        near = pairs.distance_m[:half] <= reach_m
+        if len(contact_keys) or near.any():
+            contact_keys = _count_contacts(
+                pairs.first[:half][near], pairs.second[:half][near], start, position, active, swarm_size, contact_m, contact_keys, crashes, min_separation,
+                walls=(low, high, wall_crashes),
+            )
         if on_step is not None:
             on_step(step)
     if len(active):
         steps_to_goal[active] = search.found_at_step
-    return BatchResult(algorithm, swarm_size, seed, steps_to_goal, crashes, min_separation, steps_run, watch_m)
+    return BatchResult(algorithm, swarm_size, seed, steps_to_goal, crashes, min_separation, steps_run, reach_m, wall_crashes)
+
+
+def _initial_contacts(position_m: np.ndarray, contact_m: float) -> np.ndarray:
+    """Keys of the pairs already in contact at the start (not crashes until they have separated)."""
+    agents = position_m.shape[1]
+    pairs = close_pairs(position_m, contact_m)
+    half = len(pairs.first) // 2
+    first, second = pairs.first[:half], pairs.second[:half]
+    inside = pairs.distance_m[:half] < contact_m
+    first, second = first[inside], second[inside]
+    run = first // agents
+    return np.sort((run * agents + first % agents) * agents + second % agents)
 
 
 def _count_contacts(
@@ -138,19 +188,37 @@ def _count_contacts(
     contact_keys: np.ndarray,
     crashes: np.ndarray,
     min_separation: np.ndarray,
+    walls: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """Count contact onsets over one step (in place) and return the pairs in contact at its end.
 
+    ``walls`` = ``(low_m, high_m, wall_crashes)``: onsets with either vehicle
+    at a wall of that box at the end of the step are also counted in
+    ``wall_crashes`` (in place).
+
     Pairs are those found within the watch radius at the start of the step,
-    which every pair that can touch within the step is.
+    which every pair that can touch within the step is; each unordered pair
+    is taken once (``first < second``).
     """
     upper = first < second
     first, second = first[upper], second[upper]
     start = start_m.reshape(-1, 3)
     end = end_m.reshape(-1, 3)
-    run = active[first // agents]
+    run = np.take(active, first // agents)
     keys = (run * agents + first % agents) * agents + second % agents
-    onset, closest, in_contact = contact_onsets(start[first] - start[second], end[first] - end[second], contact_m, keys, contact_keys)
-    crashes += np.bincount(run[onset], minlength=len(crashes))
-    np.minimum.at(min_separation, run, closest)
+    offset_start = np.take(start, first, axis=0) - np.take(start, second, axis=0)
+    offset_end = np.take(end, first, axis=0) - np.take(end, second, axis=0)
+    onset, closest, in_contact = contact_onsets(offset_start, offset_end, contact_m, keys, contact_keys)
+    if onset.any():
+        crashes += np.bincount(run[onset], minlength=len(crashes))
+        if walls is not None:
+            low, high, wall_crashes = walls
+            at_wall = np.any((end <= low + WALL_TOLERANCE_M) | (end >= high - WALL_TOLERANCE_M), axis=-1)
+            both = at_wall[first[onset]] | at_wall[second[onset]]
+            wall_crashes += np.bincount(run[onset][both], minlength=len(wall_crashes))
+    if len(run):
+        # Pairs come grouped by run (close_pairs orders them swarm by swarm): one minimum per group.
+        boundaries = np.flatnonzero(np.concatenate(([True], run[1:] != run[:-1])))
+        groups = run[boundaries]
+        min_separation[groups] = np.minimum(min_separation[groups], np.minimum.reduceat(closest, boundaries))
     return in_contact

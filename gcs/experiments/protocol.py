@@ -13,8 +13,10 @@ What it leaves open, and what we chose:
   particle of equation 2); ``"first_order"`` adds the multirotor's
   bounded-acceleration lag, integrated at ``physics_rate_hz``.
 - Speed limit: 1 m/s on every commanded velocity (``SwarmParams.speed_limit_mps``).
-- Collision radius: 0.05 m per vehicle (a Crazyflie-class body), so two
-  vehicles touch when their centres are closer than 0.1 m.
+- Body (collision) radius: by default 0.015 m, half the side of the paper's
+  "9 cm^2" vehicle, so two vehicles touch when their centres are closer
+  than 0.03 m; the ``per-second`` and ``per-step`` readings use a real
+  Crazyflie's 0.05 m.
 - Crash: a *contact onset*, counted once: a pair whose centres come closer
   than the sum of their radii, having been apart. Motion between samples is
   taken as straight, and the closest approach along it is checked, so a pair
@@ -24,9 +26,19 @@ What it leaves open, and what we chose:
 - Initial state: positions uniform in the arena inset by the collision
   radius; velocities of uniform random direction and a speed uniform in
   [0, speed limit].
+- Units of equation 1 (``units``, see :class:`EquationUnits`): the paper
+  writes ``x(t+1) = x(t) + v(t+1)``, a velocity in metres per *step*; the
+  GCS flies velocities in metres per *second* with ``x += v dt``. Read
+  per step, every theta acts ``rate_hz`` times as strongly as read per
+  second. :data:`READINGS` names the readings compared in REPORT.md; the
+  default (:data:`DEFAULT_READING`, per second with the paper's body) was
+  chosen by measurement, see docs/paper-study.md.
 - Arena walls: a vehicle stops at the box (its position is clamped to it).
 - Velocity memory: ``v_i(t)`` in equation 1 is the velocity commanded at the
-  previous step (what the live mission loop uses too).
+  previous step, less any component a wall stopped
+  (:func:`gcs.swarm.update.wall_velocity_memory`): the memory follows what
+  the vehicle actually did, so an agent is not pinned to a wall by the
+  memory of a command it could not fly.
 - PSO-CA: see :func:`gcs.swarm.update.collision_avoidance` (move apart at
   0.5 m/s along the sum of unit vectors from close neighbours).
 - Success: both goals found within 1,200 steps; for mean steps, a run that
@@ -38,13 +50,29 @@ What it leaves open, and what we chose:
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 from gcs.swarm.params import SIMULATION_PRESET, AlgorithmName, SwarmParams
 
 PAPER_ALGORITHMS = (AlgorithmName.PSO, AlgorithmName.PSO_CA, AlgorithmName.FFPSO_LIN, AlgorithmName.FFPSO_GRAV)
 PAPER_SIZES = tuple(range(2, 11))
 PAPER_RUNS = 500
+
+
+class EquationUnits(str, enum.Enum):
+    """How the paper's equation 2 is read.
+
+    ``PER_SECOND``: velocities are m/s and ``x(t+1) = x(t) + v(t+1) dt``
+    (the live GCS's convention); the thetas act as given.
+    ``PER_STEP``: ``x(t+1) = x(t) + v(t+1)`` literally, a velocity in metres
+    per step; in m/s this is every theta multiplied by ``rate_hz``
+    (``1 / dt``), the inertia weight unchanged.
+    """
+
+    PER_SECOND = "per-second"
+    PER_STEP = "per-step"
 
 
 @dataclass(frozen=True)
@@ -57,17 +85,93 @@ class StudyProtocol:
     max_steps: int = 1200
     rate_hz: float = 10.0
     detection_radius_m: float = 0.25
-    collision_radius_m: float = 0.05
+    collision_radius_m: float = 0.015
     vehicle_model: str = "kinematic"
     physics_rate_hz: float = 100.0
     params: SwarmParams = field(default_factory=lambda: SIMULATION_PRESET)
+    units: EquationUnits = EquationUnits.PER_SECOND
+    wall_memory: bool = True  # False: remember the unclamped command (the old rule, kept for comparison)
+
+    def __post_init__(self) -> None:
+        low, high = self.arena_min_m, self.arena_max_m
+        if len(low) != 3 or len(high) != 3 or not all(a < b for a, b in zip(low, high)):
+            raise ValueError(f"StudyProtocol: arena_min_m {low} must lie below arena_max_m {high} on every axis")
+        if not self.goals_m:
+            raise ValueError("StudyProtocol.goals_m: at least one goal is needed")
+        for index, goal in enumerate(self.goals_m):
+            if len(goal) != 3 or not all(a <= g <= b for a, g, b in zip(low, goal, high)):
+                raise ValueError(f"StudyProtocol.goals_m[{index}] = {goal}: must be x,y,z inside the arena {low}-{high}")
+        if self.max_steps < 1 or self.rate_hz <= 0 or self.detection_radius_m <= 0 or self.collision_radius_m <= 0:
+            raise ValueError("StudyProtocol: max_steps, rate_hz, detection_radius_m and collision_radius_m must be > 0")
+        object.__setattr__(self, "units", EquationUnits(self.units))
 
     @property
     def dt_s(self) -> float:
         return 1.0 / self.rate_hz
 
-    def with_params(self, **changes: float) -> "StudyProtocol":
+    @property
+    def algorithm_params(self) -> SwarmParams:
+        """The hyperparameters in the GCS's m/s convention under this protocol's reading of equation 2."""
+        return self.params if self.units is EquationUnits.PER_SECOND else self.params.from_per_step(self.rate_hz)
+
+    def with_params(self, **changes: float) -> StudyProtocol:
         return replace(self, params=self.params.with_changes(**changes))
 
-    def with_changes(self, **changes: object) -> "StudyProtocol":
+    def with_changes(self, **changes: Any) -> StudyProtocol:
         return replace(self, **changes)
+
+
+PAPER_BODY_RADIUS_M = 0.015
+"""Half the side of the paper's "9 cm^2" vehicle (a 3 cm square)."""
+
+CRAZYFLIE_BODY_RADIUS_M = 0.05
+"""A real Crazyflie 2.x: 92 mm motor to motor, so about 0.05 m to the propeller tips."""
+
+READINGS: dict[str, StudyProtocol] = {
+    "per-second-paper-body": StudyProtocol(units=EquationUnits.PER_SECOND, collision_radius_m=PAPER_BODY_RADIUS_M),
+    "per-second": StudyProtocol(units=EquationUnits.PER_SECOND, collision_radius_m=CRAZYFLIE_BODY_RADIUS_M),
+    "per-step": StudyProtocol(units=EquationUnits.PER_STEP, collision_radius_m=CRAZYFLIE_BODY_RADIUS_M),
+    "per-step-paper-body": StudyProtocol(units=EquationUnits.PER_STEP, collision_radius_m=PAPER_BODY_RADIUS_M),
+}
+"""The readings of the paper's protocol compared in REPORT.md: units of equation 2 x body size."""
+
+DEFAULT_READING = "per-second-paper-body"
+"""The study's default, chosen by measurement (docs/paper-study.md): it is ``StudyProtocol()``."""
+
+READING_NOTES: dict[str, str] = {
+    "per-second-paper-body": "v in m/s (x += v dt), theta as given; body radius 0.015 m (the paper's 9 cm^2 vehicle)",
+    "per-second": "v in m/s (x += v dt), theta as given; body radius 0.05 m (a real Crazyflie)",
+    "per-step": "eq. 2 literally (x += v per step): every theta x rate_hz; body radius 0.05 m",
+    "per-step-paper-body": "eq. 2 literally (x += v per step): every theta x rate_hz; body radius 0.015 m",
+}
+
+GOAL_SETS: dict[str, tuple[tuple[float, float, float], ...]] = {
+    "paper": ((3.0, 5.0, 2.5), (7.0, 5.0, 2.5)),
+    "near-walls": ((2.0, 2.0, 1.0), (8.0, 8.0, 4.0)),
+    "corners": ((8.0, 2.0, 4.0), (1.0, 9.0, 1.0)),
+    "high-low": ((5.0, 5.0, 4.5), (5.0, 5.0, 0.5)),
+}
+"""Named goal sequences: the paper's, and held-out ones near the walls, in opposite corners, high then low."""
+
+
+class GoalSpecError(ValueError):
+    """A --goals value that names no goal set and is not ``x,y,z;x,y,z``."""
+
+
+def parse_goals(text: str) -> tuple[str, tuple[tuple[float, float, float], ...]]:
+    """``(name, goals)`` from a goal-set name or ``"x,y,z;x,y,z"`` (the name is then the text itself)."""
+    text = text.strip()
+    if text in GOAL_SETS:
+        return text, GOAL_SETS[text]
+    goals = []
+    for index, part in enumerate(filter(None, (item.strip() for item in text.split(";")))):
+        try:
+            values = tuple(float(value) for value in part.split(","))
+        except ValueError:
+            raise GoalSpecError(f"--goals {text!r}: goal {index + 1} ({part!r}) must be three numbers x,y,z") from None
+        if len(values) != 3:
+            raise GoalSpecError(f"--goals {text!r}: goal {index + 1} ({part!r}) has {len(values)} numbers, expected x,y,z")
+        goals.append((values[0], values[1], values[2]))
+    if not goals:
+        raise GoalSpecError(f"--goals {text!r}: expected a goal set ({', '.join(GOAL_SETS)}) or x,y,z;x,y,z")
+    return text, tuple(goals)

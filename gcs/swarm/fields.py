@@ -22,11 +22,15 @@ Conventions:
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from sim.collisions import NEIGHBOUR_SEARCH_MIN_POINTS, all_pairs_within, neighbour_pairs
+from sim.collisions import NEIGHBOUR_SEARCH_MIN_POINTS, neighbour_pairs
+
+_AXES = np.arange(3)
 
 COINCIDENT_DISTANCE_M = 1e-9
 """Pairs closer than this are treated as coincident."""
@@ -39,7 +43,9 @@ class ClosePairs:
 
     Agents are numbered by their flat index in the ``(..., N)`` agent shape,
     so pairs of a batch of runs never mix runs. Each unordered pair appears
-    twice, once as (i, k) and once as (k, i).
+    twice, once as (i, k) and once as (k, i): the first half of the arrays
+    holds the pairs with i < k, the second the same pairs reversed. From the
+    all-pairs search (batches), each half is ordered swarm by swarm.
 
     Attributes:
         agent_shape: the ``(..., N)`` shape the flat indices refer to.
@@ -55,21 +61,42 @@ class ClosePairs:
     distance_m: np.ndarray
     unit: np.ndarray
 
-    def select(self, mask: np.ndarray) -> "ClosePairs":
+    def select(self, mask: np.ndarray) -> ClosePairs:
         return ClosePairs(self.agent_shape, self.first[mask], self.second[mask], self.distance_m[mask], self.unit[mask])
 
     def sum_per_agent(self, magnitude: np.ndarray) -> np.ndarray:
         """Equation 4: ``sum_k magnitude_ik * r_hat_ik`` for every agent -> ``(..., N, 3)``."""
-        size = int(np.prod(self.agent_shape))
-        columns = [np.bincount(self.first, weights=magnitude * self.unit[:, axis], minlength=size) for axis in range(3)]
-        return np.stack(columns, axis=-1).reshape(self.agent_shape + (3,))
+        size = math.prod(self.agent_shape)
+        if not len(self.first):
+            return np.zeros(self.agent_shape + (3,))
+        slots = (self.first[:, None] * 3 + _AXES).ravel()
+        weights = (np.asarray(magnitude, dtype=float)[:, None] * self.unit).ravel()
+        return np.bincount(slots, weights=weights, minlength=3 * size).reshape(self.agent_shape + (3,))
 
 
-def _upper_pairs_all(x: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """Flat indices (i < k within each swarm) of pairs within ``radius_m``, from all pairs."""
-    swarm, first, second = all_pairs_within(x, radius_m)
+@functools.lru_cache(maxsize=64)
+def _upper_indices(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Agent indices ``(i, k)``, ``i < k``, of every pair of an ``n``-swarm, row by row."""
+    first, second = np.triu_indices(n, k=1)
+    return first.astype(np.intp), second.astype(np.intp)
+
+
+def _close_pairs_dense(x: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Flat indices (i < k within each swarm) and offsets ``x_i - x_k`` of pairs within ``radius_m``, from all pairs.
+
+    The same pairs, in the same order (swarm, then i, then k), as
+    :func:`sim.collisions.all_pairs_within`; each pair's offset is computed
+    once, over the ``N (N - 1) / 2`` pairs of each swarm only.
+    """
     n = x.shape[-2]
-    return swarm * n + first, swarm * n + second
+    upper_i, upper_k = _upper_indices(n)
+    flat = x.reshape(-1, n, 3)
+    # np.take is several times faster than fancy indexing for these gathers.
+    offset = np.take(flat, upper_i, axis=1) - np.take(flat, upper_k, axis=1)
+    squared = np.einsum("spi,spi->sp", offset, offset)
+    swarm, pair = np.nonzero(squared <= radius_m * radius_m)
+    chosen = np.take(offset.reshape(-1, 3), swarm * len(upper_i) + pair, axis=0)
+    return swarm * n + np.take(upper_i, pair), swarm * n + np.take(upper_k, pair), chosen
 
 
 def _upper_pairs_neighbour_search(x: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
@@ -91,18 +118,26 @@ def close_pairs(positions_m: np.ndarray, radius_m: float, *, neighbour_search: b
         neighbour_search = x.ndim == 2 and n >= NEIGHBOUR_SEARCH_MIN_POINTS
     if neighbour_search and x.ndim != 2:
         raise ValueError("the neighbour search takes one swarm of shape (N, 3)")
-    upper_first, upper_second = (_upper_pairs_neighbour_search if neighbour_search else _upper_pairs_all)(x, radius_m)
+    if neighbour_search:
+        upper_first, upper_second = _upper_pairs_neighbour_search(x, radius_m)
+        flat = x.reshape(-1, 3)
+        upper_offset = np.take(flat, upper_first, axis=0) - np.take(flat, upper_second, axis=0)
+    else:
+        upper_first, upper_second, upper_offset = _close_pairs_dense(x, radius_m)
+    if not len(upper_first):
+        empty = np.empty(0, dtype=np.intp)
+        return ClosePairs(x.shape[:-1], empty, empty, np.empty(0), np.empty((0, 3)))
+    # Distances and unit vectors of the i < k pairs; the reversed pairs have the same distance and -unit.
+    upper_distance = np.sqrt(np.einsum("pi,pi->p", upper_offset, upper_offset))
+    coincident = upper_distance < COINCIDENT_DISTANCE_M
+    upper_unit = upper_offset / np.where(coincident, 1.0, upper_distance)[:, None]
+    if coincident.any():
+        # sign(k - i) e_x for (i, k) with i < k: +e_x, and -e_x for the reversed pair (antisymmetric).
+        upper_unit[coincident] = (1.0, 0.0, 0.0)
     first = np.concatenate([upper_first, upper_second])
     second = np.concatenate([upper_second, upper_first])
-    flat = x.reshape(-1, 3)
-    offset = flat[first] - flat[second]
-    distance = np.sqrt(np.einsum("pi,pi->p", offset, offset))
-    coincident = distance < COINCIDENT_DISTANCE_M
-    unit = offset / np.where(coincident, 1.0, distance)[:, None]
-    if np.any(coincident):
-        fallback = np.zeros((int(coincident.sum()), 3))
-        fallback[:, 0] = np.sign((second[coincident] % n) - (first[coincident] % n))
-        unit[coincident] = fallback
+    distance = np.concatenate([upper_distance, upper_distance])
+    unit = np.concatenate([upper_unit, -upper_unit])
     return ClosePairs(x.shape[:-1], first, second, distance, unit)
 
 

@@ -9,8 +9,8 @@ positions in, desired velocities out.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -18,6 +18,7 @@ from gcs.swarm.bests import Bests, goal_found, update_bests
 from gcs.swarm.fields import ClosePairs
 from gcs.swarm.fitness import FitnessField, NegativeDistance
 from gcs.swarm.params import AlgorithmName, SwarmParams
+from gcs.swarm.streams import UniformSource
 from gcs.swarm.update import next_velocity
 
 FitnessFactory = Callable[[np.ndarray], FitnessField]
@@ -59,7 +60,7 @@ class SwarmSearch:
         params: SwarmParams,
         goals_m: np.ndarray,
         detection_radius_m: float,
-        rng: np.random.Generator,
+        rng: UniformSource,
         fitness_factory: FitnessFactory = NegativeDistance,
         batch_shape: tuple[int, ...] = (),
     ) -> None:
@@ -107,14 +108,16 @@ class SwarmSearch:
         if self._bests is None:
             self._bests = Bests.empty(position_m)
         searching = ~self.finished
-        found = searching & goal_found(position_m, self.current_goal_m(), self.detection_radius_m, valid)
+        goal_m = self.current_goal_m()
+        found = searching & goal_found(position_m, goal_m, self.detection_radius_m, valid)
         if np.any(found):
             slot = np.minimum(self.goal_index, self.goal_count - 1)[..., None]
             recorded = np.take_along_axis(self.found_at_step, slot, axis=-1)[..., 0]
             np.put_along_axis(self.found_at_step, slot, np.where(found, step, recorded)[..., None], axis=-1)
             self.goal_index = self.goal_index + found
             self._bests = _reset_where(self._bests, found, position_m)
-        fitness = self._fitness_factory(self.current_goal_m()).evaluate(position_m)
+            goal_m = self.current_goal_m()
+        fitness = self._fitness_factory(goal_m).evaluate(position_m)
         self._bests = update_bests(self._bests, fitness, position_m, valid)
         return Observation(fitness=fitness, bests=self._bests, goal_index=self.goal_index.copy(), found=found)
 
