@@ -16,9 +16,9 @@ the same function. Models are selected by name through :data:`VEHICLE_MODELS`.
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
+from typing import Any
 
 import numpy as np
 
@@ -63,10 +63,10 @@ class MultirotorParams:
             if item.name == "model":
                 continue
             value = getattr(self, item.name)
-            if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
+            if isinstance(value, bool) or not (isinstance(value, (int, float, np.integer, np.floating)) and math.isfinite(value) and value > 0):
                 raise SimConfigError(f"MultirotorParams.{item.name} must be a finite number > 0, got {value!r}")
 
-    def with_changes(self, **changes: object) -> MultirotorParams:
+    def with_changes(self, **changes: Any) -> MultirotorParams:
         return replace(self, **changes)
 
 

@@ -161,7 +161,7 @@ def _time_falls(algorithm: AlgorithmName, table: Table) -> Claim:
     steps = [table[n].mean_steps for n in sizes]
     rho = spearman(sizes, steps)
     falls = rho < FALLS_RHO
-    evidence = f"Spearman {rho:+.2f}; mean steps " + ", ".join(f"{n}: {s:.0f}" for n, s in zip(sizes, steps))
+    evidence = f"Spearman {rho:+.2f}; mean steps " + ", ".join(f"{n}: {s:.0f}" for n, s in zip(sizes, steps, strict=True))
     ok = (not falls) if inverted else falls
     reason = ""
     if not ok:

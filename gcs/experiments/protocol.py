@@ -94,12 +94,12 @@ class StudyProtocol:
 
     def __post_init__(self) -> None:
         low, high = self.arena_min_m, self.arena_max_m
-        if len(low) != 3 or len(high) != 3 or not all(a < b for a, b in zip(low, high)):
+        if len(low) != 3 or len(high) != 3 or not all(a < b for a, b in zip(low, high, strict=True)):
             raise ValueError(f"StudyProtocol: arena_min_m {low} must lie below arena_max_m {high} on every axis")
         if not self.goals_m:
             raise ValueError("StudyProtocol.goals_m: at least one goal is needed")
         for index, goal in enumerate(self.goals_m):
-            if len(goal) != 3 or not all(a <= g <= b for a, g, b in zip(low, goal, high)):
+            if len(goal) != 3 or not all(a <= g <= b for a, g, b in zip(low, goal, high, strict=True)):
                 raise ValueError(f"StudyProtocol.goals_m[{index}] = {goal}: must be x,y,z inside the arena {low}-{high}")
         if self.max_steps < 1 or self.rate_hz <= 0 or self.detection_radius_m <= 0 or self.collision_radius_m <= 0:
             raise ValueError("StudyProtocol: max_steps, rate_hz, detection_radius_m and collision_radius_m must be > 0")

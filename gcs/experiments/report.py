@@ -48,7 +48,7 @@ def write_runs_csv(path: Path, results: Sequence[tuple[Cell, BatchResult]]) -> N
         writer = csv.writer(handle)
         writer.writerow(["algorithm", "swarm_size", "run", "cell_seed", "steps_goal_1", "steps_both_goals", "found_both", "crashes", "min_separation_m", "steps_run"])
         for cell, result in results:
-            rows = zip(range(result.runs), result.steps_to_goal[:, 0], result.steps_to_goal[:, -1], result.found_all, result.crashes, result.min_separation_m, result.steps_run)
+            rows = zip(range(result.runs), result.steps_to_goal[:, 0], result.steps_to_goal[:, -1], result.found_all, result.crashes, result.min_separation_m, result.steps_run, strict=True)
             for run, goal_1, both, found, crashes, separation, steps_run in rows:
                 writer.writerow([cell.algorithm.value, cell.swarm_size, run, cell.seed, goal_1, both if found else -1, int(found), crashes, f"{separation:.4f}", steps_run])
 
@@ -188,7 +188,7 @@ def readings_section(readings: Sequence[VariantResult], default_reading: str) ->
     else:
         b_within, b_compared, b_worst = _reading_score(next(i.summaries for i in readings if i.variant.reading == best))
         lines.append(f"By that rule `{best}` does better here ({b_within} of {b_compared} sizes, worst x{math.exp(b_worst):.2f}); the default should be revisited.")
-    return lines + [""]
+    return [*lines, ""]
 
 
 def goal_sets_section(goal_sets: Sequence[VariantResult]) -> list[str]:
@@ -224,7 +224,7 @@ def goal_sets_section(goal_sets: Sequence[VariantResult]) -> list[str]:
         for algorithm in _algorithms(item.summaries):
             table = by_algorithm(item.summaries, algorithm)
             lines.append(f"| `{item.variant.goal_set}` | {SHORT[algorithm]} | " + " | ".join(f"{table[n].success_rate:.0%}" if n in table else "" for n in sizes) + " |")
-    return lines + [""]
+    return [*lines, ""]
 
 
 def _wall_share_text(table: dict[int, CellSummary]) -> str:
@@ -290,7 +290,7 @@ def two_drones_section(main: VariantResult, readings: Sequence[VariantResult]) -
     if len(readings):
         closest = min(readings, key=lambda item: _two_drone_distance(item.summaries))
         lines += ["", f"Closest to the paper's two-drone row (sum of |log((ours + 0.01) / (paper + 0.01))| over the four algorithms): `{closest.variant.reading}`."]
-    return lines + [""]
+    return [*lines, ""]
 
 
 def _two_drone_distance(summaries: Sequence[CellSummary]) -> float:
@@ -330,7 +330,7 @@ def differences_section(main: VariantResult) -> list[str]:
         f"- Field strength: under this reading theta1 = {params.theta1:g}, theta2 = {params.theta2:g}, theta3 = {params.theta3:g} per second, so the "
         f"linear field peaks at {params.theta3 * params.safety_distance_m:g} m/s against a speed limit of {params.speed_limit_mps:g} m/s."
     )
-    return lines + [""]
+    return [*lines, ""]
 
 
 def report_markdown(main: VariantResult, readings: Sequence[VariantResult], goal_sets: Sequence[VariantResult], facts: RunFacts) -> str:

@@ -77,7 +77,7 @@ def parse_param(spec: str) -> tuple[str, list[float]]:
 
 def sweep_points(specs: Sequence[tuple[str, list[float]]]) -> list[dict[str, float]]:
     names = [name for name, _ in specs]
-    return [dict(zip(names, values)) for values in itertools.product(*(grid for _, grid in specs))]
+    return [dict(zip(names, values, strict=True)) for values in itertools.product(*(grid for _, grid in specs))]
 
 
 def apply_point(protocol: StudyProtocol, point: dict[str, float]) -> StudyProtocol:

@@ -122,7 +122,7 @@ class Mission:
         *,
         fast: bool = False,
         clock: Clock | None = None,
-        log_path: str | Path | None | bool = None,
+        log_path: str | Path | bool | None = None,
         fitness_factory: FitnessFactory = NegativeDistance,
         drivers: Sequence[Driver] | None = None,
     ) -> None:

@@ -68,10 +68,10 @@ class ClosePairs:
         """Equation 4: ``sum_k magnitude_ik * r_hat_ik`` for every agent -> ``(..., N, 3)``."""
         size = math.prod(self.agent_shape)
         if not len(self.first):
-            return np.zeros(self.agent_shape + (3,))
+            return np.zeros((*self.agent_shape, 3))
         slots = (self.first[:, None] * 3 + _AXES).ravel()
         weights = (np.asarray(magnitude, dtype=float)[:, None] * self.unit).ravel()
-        return np.bincount(slots, weights=weights, minlength=3 * size).reshape(self.agent_shape + (3,))
+        return np.bincount(slots, weights=weights, minlength=3 * size).reshape((*self.agent_shape, 3))
 
 
 @functools.lru_cache(maxsize=64)

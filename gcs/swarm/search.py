@@ -71,7 +71,7 @@ class SwarmSearch:
         self.rng = rng
         self._fitness_factory = fitness_factory
         self.goal_index = np.zeros(batch_shape, dtype=int)
-        self.found_at_step = np.full(batch_shape + (len(self.goals_m),), NOT_FOUND, dtype=int)
+        self.found_at_step = np.full((*batch_shape, len(self.goals_m)), NOT_FOUND, dtype=int)
         self._bests: Bests | None = None
 
     @property

@@ -39,7 +39,7 @@ def check_agent_shapes(position_m: np.ndarray, velocity_mps: np.ndarray, persona
     for name, value in (("velocity_mps", velocity_mps), ("personal_best_m", personal_best_m)):
         if np.shape(value) != shape:
             raise SwarmShapeError(f"{name} must have the shape of position_m {shape}, got {np.shape(value)}")
-    expected = shape[:-2] + (3,)
+    expected = (*shape[:-2], 3)
     if np.shape(global_best_m) != expected:
         raise SwarmShapeError(f"global_best_m must be one point per swarm {expected}, got {np.shape(global_best_m)}")
 
@@ -50,7 +50,7 @@ def draw_coefficients(rng: UniformSource, shape: tuple[int, ...]) -> tuple[np.nd
     Both come from one draw of shape ``(..., N, 6)`` (leading axes kept, as
     :class:`gcs.swarm.streams.RunStreams` needs), split in two.
     """
-    both = rng.random(tuple(shape[:-1]) + (2 * shape[-1],))
+    both = rng.random((*tuple(shape[:-1]), 2 * shape[-1]))
     return both[..., : shape[-1]], both[..., shape[-1] :]
 
 
@@ -139,7 +139,7 @@ def collision_avoidance(
         nearest_unit = np.zeros((size, 3))
         nearest_unit[agents] = pairs.unit[order][first_of_agent]
         direction = np.where(cancelled, nearest_unit, direction)
-    velocity = params.avoidance_speed_mps * direction.reshape(pairs.agent_shape + (3,))
+    velocity = params.avoidance_speed_mps * direction.reshape((*pairs.agent_shape, 3))
     return avoiding, np.where(avoiding[..., None], velocity, 0.0)
 
 

@@ -29,7 +29,7 @@ def test_results_do_not_depend_on_workers_or_order():
     cells = make_cells(SMALL, [AlgorithmName.PSO, AlgorithmName.FFPSO_GRAV], [2, 4], 8, seed=3)
     serial = run_cells(cells, workers=1)
     parallel = run_cells(list(reversed(cells)), workers=2)[::-1]
-    for (cell_a, a), (cell_b, b) in zip(serial, parallel):
+    for (cell_a, a), (cell_b, b) in zip(serial, parallel, strict=True):
         assert cell_a == cell_b
         np.testing.assert_array_equal(a.steps_to_goal, b.steps_to_goal)
         np.testing.assert_array_equal(a.crashes, b.crashes)
@@ -82,9 +82,9 @@ def test_sweep_on_a_local_dask_cluster_matches_the_local_run():
 
     points = sweep_points([parse_param("theta3=0.5,2")])
     local = run_sweep(SMALL, points, [AlgorithmName.FFPSO_LIN], [3], 6, seed=9, workers=1)
-    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, protocol="tcp", host="127.0.0.1", dashboard_address=None) as cluster:
-        with Client(cluster.scheduler_address) as client:
-            remote = run_sweep(SMALL, points, [AlgorithmName.FFPSO_LIN], [3], 6, seed=9, executor=client.get_executor())
+    cluster_options = {"n_workers": 1, "threads_per_worker": 2, "processes": False, "protocol": "tcp", "host": "127.0.0.1", "dashboard_address": None}
+    with LocalCluster(**cluster_options) as cluster, Client(cluster.scheduler_address) as client:
+        remote = run_sweep(SMALL, points, [AlgorithmName.FFPSO_LIN], [3], 6, seed=9, executor=client.get_executor())
     assert [row.summary for row in remote] == [row.summary for row in local]
     assert [row.point for row in remote] == [{"theta3": 0.5}, {"theta3": 2.0}]
 
