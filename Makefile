@@ -21,6 +21,7 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check gcs drivers sim mocap tests bench examples
+	$(VENV)/bin/ruff format --check gcs drivers sim mocap tests bench examples
 	$(VENV)/bin/mypy
 
 bench: $(STAMP)

@@ -64,7 +64,9 @@ def batched_vs_single(protocol: StudyProtocol, sizes: list[int], runs: int, samp
     scale = runs * len(sizes) * len(PAPER_ALGORITHMS) / sampled
     total = runs * len(sizes) * len(PAPER_ALGORITHMS)
     print(f"batched vs one run at a time: 4 algorithms x sizes {sizes} x {runs} runs = {total} runs, one process")
-    print(f"  one run at a time : {single_s * scale:8.2f} s wall, {single_cpu * scale:8.2f} s CPU  ({sampled} runs timed alone, x{scale:g}; each equal to its batched twin)")
+    print(
+        f"  one run at a time : {single_s * scale:8.2f} s wall, {single_cpu * scale:8.2f} s CPU  ({sampled} runs timed alone, x{scale:g}; each equal to its batched twin)"
+    )
     print(f"  batched           : {batched_s:8.2f} s wall, {batched_cpu:8.2f} s CPU")
     print(f"  speed-up          : {single_s * scale / batched_s:8.1f} x wall, {single_cpu * scale / batched_cpu:8.1f} x CPU")
 

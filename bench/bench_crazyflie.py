@@ -58,7 +58,9 @@ def mission_for(fleet: CrazyflieSitlFleet, cache_dir: Path, max_steps: int) -> M
 
 async def fly_once(seed: int, max_steps: int, cache_dir: Path) -> tuple[RunSummary, list[CrazyflieStats]]:
     clock = SimClock(realtime=True)
-    world = SimWorld(clock, ARENA_MIN_M, ARENA_MAX_M, rng=np.random.default_rng(seed), params=MultirotorParams(landing_speed_mps=0.5), pose_noise_m=0.005)
+    world = SimWorld(
+        clock, ARENA_MIN_M, ARENA_MAX_M, rng=np.random.default_rng(seed), params=MultirotorParams(landing_speed_mps=0.5), pose_noise_m=0.005
+    )
     fleet = CrazyflieSitlFleet(world, STARTS_M, ports=[0, 0, 0])
     fleet.start()
     try:

@@ -122,12 +122,14 @@ def time_ticks(count: int, ticks: int, rng: np.random.Generator, dense_class, un
         state = decision.state
         velocities = decision.setpoints_mps + rng.normal(0.0, 0.02, (count, 3))
         positions = positions + velocities * PERIOD_S
-        times.append(TickTimes(
-            1e3 * algorithm_s,
-            1e3 * supervisor_s,
-            None if unguarded_s is None else 1e3 * unguarded_s,
-            None if dense_s is None else 1e3 * dense_s,
-        ))
+        times.append(
+            TickTimes(
+                1e3 * algorithm_s,
+                1e3 * supervisor_s,
+                None if unguarded_s is None else 1e3 * unguarded_s,
+                None if dense_s is None else 1e3 * dense_s,
+            )
+        )
     return times[1:]  # the first tick warms up
 
 
@@ -148,7 +150,9 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
 
     print("one tick = SwarmSearch.observe + desired_velocity (FFPSO-GRAV, simulation preset) + Supervisor.filter")
-    print(f"density 1 vehicle / {VOLUME_PER_VEHICLE_M3:g} m^3, heights {LOW_HEIGHT_M}-{HIGH_HEIGHT_M} m, period {PERIOD_S} s; median of {args.ticks - 1} ticks")
+    print(
+        f"density 1 vehicle / {VOLUME_PER_VEHICLE_M3:g} m^3, heights {LOW_HEIGHT_M}-{HIGH_HEIGHT_M} m, period {PERIOD_S} s; median of {args.ticks - 1} ticks"
+    )
     print(f"{'N':>7} {'algorithm':>11} {'supervisor':>11} {'tick':>10} {'ratio':>7} {'no guard':>11} {'dense sup.':>11}")
     totals: list[float] = []
     supervisors: list[float] = []
@@ -162,16 +166,20 @@ def main() -> None:
         ratio = "" if previous is None else f"{total_ms / previous:6.1f}x"
         dense_text = f"{np.median([tick.dense_supervisor_ms for tick in times]):8.1f} ms" if dense is not None else ""
         unguarded_text = "" if args.no_unguarded else f"{np.median([tick.unguarded_supervisor_ms for tick in times]):8.2f} ms"
-        print(f"{count:>7} {algorithm_ms:8.2f} ms {supervisor_ms:8.2f} ms {total_ms:7.2f} ms {ratio:>7} {unguarded_text:>11} {dense_text:>11}")
+        print(
+            f"{count:>7} {algorithm_ms:8.2f} ms {supervisor_ms:8.2f} ms {total_ms:7.2f} ms {ratio:>7} {unguarded_text:>11} {dense_text:>11}"
+        )
         totals.append(total_ms)
         supervisors.append(supervisor_ms)
         previous = total_ms
     sizes = args.sizes
     if len(sizes) >= 2:
-        print(f"growth exponent (log-log slope over all N): tick {growth_exponent(sizes, totals):.2f}, supervisor {growth_exponent(sizes, supervisors):.2f}")
+        print(
+            f"growth exponent (log-log slope over all N): tick {growth_exponent(sizes, totals):.2f}, supervisor {growth_exponent(sizes, supervisors):.2f}"
+        )
         print(f"growth exponent between the two largest N: tick {growth_exponent(sizes[-2:], totals[-2:]):.2f} (N^2 would be 2.00)")
         factor = sizes[-1] / sizes[-2]
-        print(f"from N={sizes[-2]} to N={sizes[-1]}: time x{totals[-1] / totals[-2]:.1f} where N^2 work would be x{factor ** 2:.0f}")
+        print(f"from N={sizes[-2]} to N={sizes[-1]}: time x{totals[-1] / totals[-2]:.1f} where N^2 work would be x{factor**2:.0f}")
 
 
 if __name__ == "__main__":

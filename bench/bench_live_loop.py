@@ -57,7 +57,9 @@ def main() -> None:
     tick = summary.tick
     mode = ("fast" if args.fast else "real time") + (", operator UI attached" if args.tui else "")
     print(f"{args.vehicles} simulated vehicles, {tick.ticks} ticks at 10 Hz ({mode}), {time.perf_counter() - started:.1f} s wall")
-    print(f"  tick time: mean {tick.mean_ms:.1f} ms, p50 {tick.p50_ms:.1f}, p95 {tick.p95_ms:.1f}, p99 {tick.p99_ms:.1f}, max {tick.max_ms:.1f} ms (budget 100 ms)")
+    print(
+        f"  tick time: mean {tick.mean_ms:.1f} ms, p50 {tick.p50_ms:.1f}, p95 {tick.p95_ms:.1f}, p99 {tick.p99_ms:.1f}, max {tick.max_ms:.1f} ms (budget 100 ms)"
+    )
     print(f"  overruns: {tick.overruns}; late ticks: {tick.late_ticks}, at most {tick.max_lag_ms:.1f} ms behind the wall clock")
 
 

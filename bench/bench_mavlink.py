@@ -57,8 +57,25 @@ HEALTH_TOLERANCE = 0.03
 
 def start_sitl(count: int, autopilot: str, base_port: int, stats_path: Path, drop: float) -> subprocess.Popen:
     command = [
-        sys.executable, "-m", "gcs.cli_sim", "sim", "mavlink", "--count", str(count), "--autopilot", autopilot,
-        "--base-port", str(base_port), "--layout", "grid", "--spacing", "1.5", "--stats", str(stats_path), "--drop", str(drop),
+        sys.executable,
+        "-m",
+        "gcs.cli_sim",
+        "sim",
+        "mavlink",
+        "--count",
+        str(count),
+        "--autopilot",
+        autopilot,
+        "--base-port",
+        str(base_port),
+        "--layout",
+        "grid",
+        "--spacing",
+        "1.5",
+        "--stats",
+        str(stats_path),
+        "--drop",
+        str(drop),
     ]
     process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     header = process.stdout.readline()
@@ -75,7 +92,21 @@ async def fly(count: int, base_port: int, seconds: float, drop: float) -> dict:
     received = {"states": 0}
     context = DriverContext(clock=clock, on_state=lambda state: received.__setitem__("states", received["states"] + 1))
     drivers = [
-        MavlinkDriver(VehicleSpec(f"mav{i + 1}", "mavlink", f"udpin:127.0.0.1:{base_port + i}", {"system_id": i + 1, "stream_rate_hz": 20.0, "telemetry_rate_hz": 30.0, "tlog": False, "command_retries": 10 if drop else 3}), context)
+        MavlinkDriver(
+            VehicleSpec(
+                f"mav{i + 1}",
+                "mavlink",
+                f"udpin:127.0.0.1:{base_port + i}",
+                {
+                    "system_id": i + 1,
+                    "stream_rate_hz": 20.0,
+                    "telemetry_rate_hz": 30.0,
+                    "tlog": False,
+                    "command_retries": 10 if drop else 3,
+                },
+            ),
+            context,
+        )
         for i in range(count)
     ]
     await asyncio.gather(*(driver.connect(timeout_s=15.0) for driver in drivers))
@@ -100,7 +131,10 @@ async def fly(count: int, base_port: int, seconds: float, drop: float) -> dict:
         await clock.sleep_until(start_s + step / CALLER_RATE_HZ)
     wall_s = time.perf_counter() - wall_before
     cpu_after = process.cpu_times()
-    telemetry_rates = [(driver.telemetry.counts.get("LOCAL_POSITION_NED", 0) - before) / wall_s for driver, before in zip(drivers, telemetry_before, strict=True)]
+    telemetry_rates = [
+        (driver.telemetry.counts.get("LOCAL_POSITION_NED", 0) - before) / wall_s
+        for driver, before in zip(drivers, telemetry_before, strict=True)
+    ]
     cpu_share = ((cpu_after.user - cpu_before.user) + (cpu_after.system - cpu_before.system)) / wall_s
     await asyncio.gather(*(driver.land() for driver in drivers))
     deadline_s = clock.now_s() + 20.0
@@ -126,7 +160,9 @@ async def fly(count: int, base_port: int, seconds: float, drop: float) -> dict:
 
 def report(gcs: dict, sitl: dict, sitl_cpu_share: float, drop: float) -> bool:
     vehicles = sitl["vehicles"]
-    print(f"MAVLink benchmark: {len(vehicles)} {sitl['autopilot']} SITL vehicles over UDP on 127.0.0.1, {gcs['flight_s']:.1f} s of formation flight")
+    print(
+        f"MAVLink benchmark: {len(vehicles)} {sitl['autopilot']} SITL vehicles over UDP on 127.0.0.1, {gcs['flight_s']:.1f} s of formation flight"
+    )
     print("vehicle  setpoints  longest gap  p99 gap  lost GCS->vehicle  lost vehicle->GCS  telemetry")
     for index, vehicle in enumerate(vehicles):
         print(
@@ -135,10 +171,18 @@ def report(gcs: dict, sitl: dict, sitl_cpu_share: float, drop: float) -> bool:
         )
     longest_gap_s = max(vehicle["setpoint_max_gap_s"] for vehicle in vehicles)
     lost = sum(vehicle["messages_lost"] for vehicle in vehicles) + sum(gcs["lost_to_gcs"])
-    rejected = sum(vehicle["malformed"] + vehicle["truncated"] + vehicle["bad_signature"] for vehicle in vehicles) + sum(gcs["rejected_at_gcs"])
-    print(f"longest setpoint gap {longest_gap_s * 1000:.1f} ms (goal <= {GAP_GOAL_S * 1000:.0f} ms); messages lost {lost}; frames rejected {rejected}; collisions {sitl['collisions']}")
-    print(f"CPU: GCS process {gcs['cpu_share'] * 100:.1f} % of one core ({gcs['cpu_share'] * 100 / len(vehicles):.2f} % per vehicle); SITL process {sitl_cpu_share * 100:.1f} %")
-    print(f"link health measured by the GCS: packet loss {gcs['packet_loss']:.3f}, link quality {gcs['link_quality']:.3f} (frames dropped by the SITL: {drop:g})")
+    rejected = sum(vehicle["malformed"] + vehicle["truncated"] + vehicle["bad_signature"] for vehicle in vehicles) + sum(
+        gcs["rejected_at_gcs"]
+    )
+    print(
+        f"longest setpoint gap {longest_gap_s * 1000:.1f} ms (goal <= {GAP_GOAL_S * 1000:.0f} ms); messages lost {lost}; frames rejected {rejected}; collisions {sitl['collisions']}"
+    )
+    print(
+        f"CPU: GCS process {gcs['cpu_share'] * 100:.1f} % of one core ({gcs['cpu_share'] * 100 / len(vehicles):.2f} % per vehicle); SITL process {sitl_cpu_share * 100:.1f} %"
+    )
+    print(
+        f"link health measured by the GCS: packet loss {gcs['packet_loss']:.3f}, link quality {gcs['link_quality']:.3f} (frames dropped by the SITL: {drop:g})"
+    )
     if drop:
         met = abs(gcs["packet_loss"] - drop) <= HEALTH_TOLERANCE and abs(gcs["link_quality"] - (1.0 - drop)) <= HEALTH_TOLERANCE
     else:
@@ -165,7 +209,9 @@ def main(argv: list[str] | None = None) -> int:
             wall_before = time.perf_counter()
             gcs = asyncio.run(fly(args.count, base_port, args.seconds, args.drop))
             sitl_cpu_after = sitl_process.cpu_times()
-            sitl_cpu_share = ((sitl_cpu_after.user - sitl_cpu_before.user) + (sitl_cpu_after.system - sitl_cpu_before.system)) / (time.perf_counter() - wall_before)
+            sitl_cpu_share = ((sitl_cpu_after.user - sitl_cpu_before.user) + (sitl_cpu_after.system - sitl_cpu_before.system)) / (
+                time.perf_counter() - wall_before
+            )
         finally:
             sitl.send_signal(signal.SIGINT)
             try:

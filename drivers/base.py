@@ -341,7 +341,11 @@ class Driver(abc.ABC):
         self._last_publish_s = self.context.clock.now_s()
         self.context.on_state(state)
         if state.link_state is not old_link:
-            self._emit(LinkChanged(self._event_time_s(), self.vehicle_id, f"link {old_link.value} -> {state.link_state.value}", old_link, state.link_state))
+            self._emit(
+                LinkChanged(
+                    self._event_time_s(), self.vehicle_id, f"link {old_link.value} -> {state.link_state.value}", old_link, state.link_state
+                )
+            )
 
     def _emit(self, event: Event) -> None:
         self.context.on_event(event)

@@ -95,7 +95,9 @@ def build_world(setup: FleetSetup) -> SimWorld:
     )
     unknown = sorted(set(settings) - _WORLD_SETTINGS)
     if unknown:
-        raise SimDriverConfigError("sim", f"unknown sim settings: {', '.join(unknown)}; known: {', '.join(sorted(_WORLD_SETTINGS | _PARAM_SETTINGS))}")
+        raise SimDriverConfigError(
+            "sim", f"unknown sim settings: {', '.join(unknown)}; known: {', '.join(sorted(_WORLD_SETTINGS | _PARAM_SETTINGS))}"
+        )
     return SimWorld(setup.clock, np.array(setup.arena_min_m), np.array(setup.arena_max_m), params=params, rng=setup.rng, **settings)
 
 
@@ -127,7 +129,12 @@ class SimDriver(Driver):
         specs = [setup.specs.get(spec.vehicle_id, spec) for spec in specs]
         unplaced = [spec for spec in specs if spec.options.get("initial_position_m") is None]
         placed = random_floor_positions(
-            len(unplaced), np.array(setup.arena_min_m), np.array(setup.arena_max_m), setup.floor_spacing_m, setup.floor_margin_m, setup.placement_rng
+            len(unplaced),
+            np.array(setup.arena_min_m),
+            np.array(setup.arena_max_m),
+            setup.floor_spacing_m,
+            setup.floor_margin_m,
+            setup.placement_rng,
         )
         for spec, position_m in zip(unplaced, placed, strict=True):
             options = {**spec.options, "initial_position_m": tuple(float(value) for value in position_m)}
@@ -153,7 +160,9 @@ class SimDriver(Driver):
         """Place the vehicle in the world (or take it over) and start its telemetry."""
         world = self.context.resources.get(WORLD_RESOURCE)
         if not isinstance(world, SimWorld):
-            raise SimDriverConfigError(self.vehicle_id, f"context.resources[{WORLD_RESOURCE!r}] must hold the shared SimWorld, found {type(world).__name__}")
+            raise SimDriverConfigError(
+                self.vehicle_id, f"context.resources[{WORLD_RESOURCE!r}] must hold the shared SimWorld, found {type(world).__name__}"
+            )
         index = self._place(world)
         self._world, self._index = world, index
         world.ensure_running()
@@ -267,13 +276,20 @@ class SimDriver(Driver):
         sims = [driver if isinstance(driver, SimDriver) else None for driver in drivers]
         world = sims[0]._world if sims and sims[0] is not None else None
         batched = [
-            sim is not None and type(sim).set_velocity is SimDriver.set_velocity and sim._world is world and sim._index is not None and not sim._closed
+            sim is not None
+            and type(sim).set_velocity is SimDriver.set_velocity
+            and sim._world is world
+            and sim._index is not None
+            and not sim._closed
             for sim in sims
         ]
         ready = np.array(batched, dtype=np.bool_)
         errors: list[BaseException | None] = [None] * len(drivers)
         if world is not None and ready.any():
-            indices = np.array([sim._index if ok and sim is not None and sim._index is not None else 0 for sim, ok in zip(sims, batched, strict=True)], dtype=np.intp)
+            indices = np.array(
+                [sim._index if ok and sim is not None and sim._index is not None else 0 for sim, ok in zip(sims, batched, strict=True)],
+                dtype=np.intp,
+            )
             modes = world.modes[indices]
             ready &= np.all(np.isfinite(velocities), axis=1) & ((modes == VehicleMode.VELOCITY) | (modes == VehicleMode.HOLD))
             world.set_velocities(indices[ready], velocities[ready])
@@ -328,7 +344,12 @@ class SimDriver(Driver):
 
     def _tracking(self) -> bool:
         world, index = self._world, self._index
-        return self._frame_mode is VehicleMode.VELOCITY and world is not None and index is not None and world.mode(index) is VehicleMode.VELOCITY
+        return (
+            self._frame_mode is VehicleMode.VELOCITY
+            and world is not None
+            and index is not None
+            and world.mode(index) is VehicleMode.VELOCITY
+        )
 
     def _hold_here(self) -> None:
         if self._world is not None and self._index is not None:

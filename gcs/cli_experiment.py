@@ -91,7 +91,9 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     write_outputs(out_dir, grouped, RunFacts(elapsed_s, workers, load), runs_csv=not args.no_runs_csv)
     print(f"Table I, reading {variants[0].reading}, goals {variants[0].goal_set}: mean crashes per run, ours (paper)")
     print((out_dir / "table1.md").read_text())
-    print(f"{total} runs in {elapsed_s:.1f} s; results in {out_dir}/ (REPORT.md, summary.json, table1.md, fig4.png{'' if args.no_runs_csv else ', runs.csv'})")
+    print(
+        f"{total} runs in {elapsed_s:.1f} s; results in {out_dir}/ (REPORT.md, summary.json, table1.md, fig4.png{'' if args.no_runs_csv else ', runs.csv'})"
+    )
     return 0
 
 
@@ -122,7 +124,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 def _common(parser: argparse.ArgumentParser, runs: int, sizes: str, out: str) -> None:
     parser.add_argument("--runs", type=int, default=runs, help=f"runs per algorithm and size (default {runs})")
     parser.add_argument("--sizes", type=parse_sizes, default=parse_sizes(sizes), help=f"swarm sizes, e.g. 2-10 or 2,4,8 (default {sizes})")
-    parser.add_argument("--algorithms", type=parse_algorithms, default=list(AlgorithmName), help="comma-separated: pso,pso-ca,ffpso-lin,ffpso-grav (default all)")
+    parser.add_argument(
+        "--algorithms",
+        type=parse_algorithms,
+        default=list(AlgorithmName),
+        help="comma-separated: pso,pso-ca,ffpso-lin,ffpso-grav (default all)",
+    )
     parser.add_argument("--seed", type=int, default=1, help="study seed (default 1)")
     parser.add_argument("--out", default=out, help=f"output folder (default {out})")
     parser.add_argument("--workers", type=int, default=None, help="worker processes (default: every core)")
@@ -137,7 +144,9 @@ def add_experiment_commands(commands) -> None:
     _common(paper, runs=500, sizes="2-10", out="results/paper")
     from gcs.experiments.protocol import DEFAULT_READING, GOAL_SETS, READINGS
 
-    paper.add_argument("--reading", default=DEFAULT_READING, choices=list(READINGS), help=f"reading of the paper's protocol (default {DEFAULT_READING})")
+    paper.add_argument(
+        "--reading", default=DEFAULT_READING, choices=list(READINGS), help=f"reading of the paper's protocol (default {DEFAULT_READING})"
+    )
     paper.add_argument("--goals", default="paper", help=f"goal set ({', '.join(GOAL_SETS)}) or x,y,z;x,y,z (default paper)")
     paper.add_argument("--compare-readings", default="", help="other readings to compare beside it, comma-separated or all")
     paper.add_argument("--goal-sets", default="", help="held-out goal sets to check the claims on, comma-separated or all")

@@ -67,9 +67,7 @@ def add_mocap_commands(subparsers: Any) -> None:
     bridge.set_defaults(func=cmd_bridge)
     _add_sim_command(commands)
 
-    echo = commands.add_parser(
-        "echo", help="print mocap poses as they arrive", description="Print poses arriving under <prefix>/** ."
-    )
+    echo = commands.add_parser("echo", help="print mocap poses as they arrive", description="Print poses arriving under <prefix>/** .")
     echo.add_argument("--count", type=int, default=0, help="exit after this many poses (0: until Ctrl-C)")
     echo.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"key-expression prefix (default: {DEFAULT_PREFIX})")
     echo.add_argument("--timeout-s", type=float, help="give up (exit 1) if --count poses have not arrived by then")

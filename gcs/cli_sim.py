@@ -42,6 +42,7 @@ from gcs.cli_sitl import (
 
 log = logging.getLogger("flysafe.sim")
 
+
 def _fractions(text: str) -> tuple[float, ...]:
     """One number within 0..1, or a comma-separated list of them (one per vehicle)."""
     try:
@@ -96,33 +97,77 @@ def add_sim_commands(commands) -> None:
 
     kinds = add_sim_parser(commands)
     mavlink = kinds.add_parser("mavlink", help="PX4 / ArduPilot SITL vehicles over MAVLink 2 on UDP, TCP or a serial pty")
-    mavlink.add_argument("--transport", choices=("udp", "tcp", "serial"), default="udp", help="udp (PX4's SITL ports), tcp (a server per vehicle, as ArduPilot's SITL) or serial (a pseudo-terminal per vehicle) (default udp)")
+    mavlink.add_argument(
+        "--transport",
+        choices=("udp", "tcp", "serial"),
+        default="udp",
+        help="udp (PX4's SITL ports), tcp (a server per vehicle, as ArduPilot's SITL) or serial (a pseudo-terminal per vehicle) (default udp)",
+    )
     mavlink.add_argument("--count", type=count_arg, default=1, help="number of vehicles (default 1)")
     mavlink.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4", help="the autopilot they imitate (default px4)")
     mavlink.add_argument(
-        "--base-port", type=int, default=PX4_GCS_BASE_PORT, action=_BasePort,
+        "--base-port",
+        type=int,
+        default=PX4_GCS_BASE_PORT,
+        action=_BasePort,
         help=f"udp: GCS port of vehicle 0; vehicle i binds BASE+40+i and sends to BASE+i (default {PX4_GCS_BASE_PORT}). "
         f"tcp: port of vehicle 0; vehicle i listens on BASE+10*i (default {ARDUPILOT_TCP_BASE_PORT})",
     )
     mavlink.add_argument("--first-system-id", type=int, default=1, help="MAVLink system id of vehicle 0, then one more each (default 1)")
-    mavlink.add_argument("--arena-min", type=vector3_arg, default=(0.0, 0.0, 0.0), help="lowest arena corner, world ENU metres (default 0,0,0)")
-    mavlink.add_argument("--arena-max", type=vector3_arg, default=(10.0, 10.0, 5.0), help="highest arena corner (default 10,10,5: the paper's arena)")
-    mavlink.add_argument("--layout", choices=("random", "grid"), default="random", help="where the vehicles start on the floor (default random, from --seed)")
+    mavlink.add_argument(
+        "--arena-min", type=vector3_arg, default=(0.0, 0.0, 0.0), help="lowest arena corner, world ENU metres (default 0,0,0)"
+    )
+    mavlink.add_argument(
+        "--arena-max", type=vector3_arg, default=(10.0, 10.0, 5.0), help="highest arena corner (default 10,10,5: the paper's arena)"
+    )
+    mavlink.add_argument(
+        "--layout", choices=("random", "grid"), default="random", help="where the vehicles start on the floor (default random, from --seed)"
+    )
     mavlink.add_argument("--spacing", type=float, default=1.5, help="least distance between start positions, metres (default 1.5)")
     mavlink.add_argument("--seed", type=int, default=1, help="seed of the start positions and the pose noise (default 1)")
-    mavlink.add_argument("--pose-noise", type=float, default=0.01, help="standard deviation of the reported positions, metres (default 0.01: no estimator is exact)")
+    mavlink.add_argument(
+        "--pose-noise",
+        type=float,
+        default=0.01,
+        help="standard deviation of the reported positions, metres (default 0.01: no estimator is exact)",
+    )
     mavlink.add_argument("--battery-capacity-s", type=float, default=900.0, help="hover endurance of a full battery, seconds (default 900)")
-    mavlink.add_argument("--battery", type=_fractions, default=None, help="starting charge, 0..1, for every vehicle or one per vehicle (e.g. 1,0.3) (default full)")
-    mavlink.add_argument("--battery-cells", type=_cells, default=1, help="cells in series of each vehicle's LiPo (voltage = cells x cell voltage) (default 1)")
-    mavlink.add_argument("--drop", type=_probability, default=0.0, help="probability each frame is lost, both ways, drawn from --seed (default 0)")
-    mavlink.add_argument("--radio-status", action="store_true", help="each vehicle has a telemetry radio sending RADIO_STATUS (system 51) at 1 Hz")
-    mavlink.add_argument("--origin", choices=("world", "spawn"), default="world", help="local NED origin: the world origin (a shared frame) or each start point (default world)")
-    mavlink.add_argument("--signing-key", type=_signing_key, default=None, help="MAVLink 2 signing: 64 hex digits or a passphrase; unsigned input is then dropped")
-    mavlink.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="set an autopilot parameter on every vehicle (repeatable)")
+    mavlink.add_argument(
+        "--battery",
+        type=_fractions,
+        default=None,
+        help="starting charge, 0..1, for every vehicle or one per vehicle (e.g. 1,0.3) (default full)",
+    )
+    mavlink.add_argument(
+        "--battery-cells",
+        type=_cells,
+        default=1,
+        help="cells in series of each vehicle's LiPo (voltage = cells x cell voltage) (default 1)",
+    )
+    mavlink.add_argument(
+        "--drop", type=_probability, default=0.0, help="probability each frame is lost, both ways, drawn from --seed (default 0)"
+    )
+    mavlink.add_argument(
+        "--radio-status", action="store_true", help="each vehicle has a telemetry radio sending RADIO_STATUS (system 51) at 1 Hz"
+    )
+    mavlink.add_argument(
+        "--origin",
+        choices=("world", "spawn"),
+        default="world",
+        help="local NED origin: the world origin (a shared frame) or each start point (default world)",
+    )
+    mavlink.add_argument(
+        "--signing-key",
+        type=_signing_key,
+        default=None,
+        help="MAVLink 2 signing: 64 hex digits or a passphrase; unsigned input is then dropped",
+    )
+    mavlink.add_argument(
+        "--param", action="append", default=[], metavar="NAME=VALUE", help="set an autopilot parameter on every vehicle (repeatable)"
+    )
     mavlink.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)")
     mavlink.add_argument("--stats", type=Path, default=None, help="write the link statistics as JSON to this file at exit")
     mavlink.set_defaults(func=sitl_command(run_mavlink_sitl), base_port_given=False)
-
 
     add_crazyflie_command(kinds)
 
@@ -156,10 +201,18 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
     import numpy as np
 
     fleet = SitlFleet(
-        world, autopilot, positions, ports=ports, first_system_id=args.first_system_id, signing_key=args.signing_key,
-        origin=args.origin, params=params, transport=transport,
+        world,
+        autopilot,
+        positions,
+        ports=ports,
+        first_system_id=args.first_system_id,
+        signing_key=args.signing_key,
+        origin=args.origin,
+        params=params,
+        transport=transport,
         battery_fraction=None if charges is None else (charges[0] if len(charges) == 1 else list(charges)),
-        drop_probability=getattr(args, "drop", 0.0), rng=np.random.default_rng([args.seed, 1]),
+        drop_probability=getattr(args, "drop", 0.0),
+        rng=np.random.default_rng([args.seed, 1]),
         radio_status=getattr(args, "radio_status", False),
     )
     fleet.start()

@@ -52,23 +52,83 @@ def add_crazyflie_command(kinds) -> None:
 
     crazyflie = kinds.add_parser("crazyflie", help="SITL Crazyflies over CRTP on UDP (cflib's udp:// driver)")
     crazyflie.add_argument("--count", type=count_arg, default=1, help="number of vehicles (default 1)")
-    crazyflie.add_argument("--base-port", type=int, default=CRAZYFLIE_BASE_PORT, help=f"UDP port of vehicle 0; vehicle i binds BASE+i (default {CRAZYFLIE_BASE_PORT}, the ports cflib's scan probes)")
-    crazyflie.add_argument("--arena-min", type=vector3_arg, default=(0.0, 0.0, 0.0), help="lowest arena corner, world ENU metres (default 0,0,0)")
-    crazyflie.add_argument("--arena-max", type=vector3_arg, default=LAB_ARENA_MAX_M, help="highest arena corner (default 3.9,1.8,2.5: the paper's lab)")
-    crazyflie.add_argument("--layout", choices=("random", "grid"), default="grid", help="where the vehicles start on the floor (default grid)")
+    crazyflie.add_argument(
+        "--base-port",
+        type=int,
+        default=CRAZYFLIE_BASE_PORT,
+        help=f"UDP port of vehicle 0; vehicle i binds BASE+i (default {CRAZYFLIE_BASE_PORT}, the ports cflib's scan probes)",
+    )
+    crazyflie.add_argument(
+        "--arena-min", type=vector3_arg, default=(0.0, 0.0, 0.0), help="lowest arena corner, world ENU metres (default 0,0,0)"
+    )
+    crazyflie.add_argument(
+        "--arena-max", type=vector3_arg, default=LAB_ARENA_MAX_M, help="highest arena corner (default 3.9,1.8,2.5: the paper's lab)"
+    )
+    crazyflie.add_argument(
+        "--layout", choices=("random", "grid"), default="grid", help="where the vehicles start on the floor (default grid)"
+    )
     crazyflie.add_argument("--spacing", type=float, default=0.6, help="least distance between start positions, metres (default 0.6)")
     crazyflie.add_argument("--seed", type=int, default=1, help="seed of the start positions and the pose noise (default 1)")
-    crazyflie.add_argument("--pose-noise", type=float, default=0.002, help="standard deviation of the estimated positions, metres (default 0.002: a Crazyflie under motion capture)")
-    crazyflie.add_argument("--battery-capacity-s", type=float, default=420.0, help="hover endurance of a full battery, seconds (default 420: a Crazyflie 2.1)")
-    crazyflie.add_argument("--firmware", choices=tuple(PROFILES), default=CURRENT.release, help=f"the firmware build imitated (default {CURRENT.release}: CRTP protocol 12, arming on the supervisor port; 2023.11 or its alias 2024.2: protocol 7, auto-arming brushed Crazyflie 2.1)")
-    crazyflie.add_argument("--auto-arm", action="store_true", help="arm without an arming request, whatever the firmware build (a brushed Crazyflie 2.1)")
-    crazyflie.add_argument("--protocol-version", type=int, default=None, help="CRTP protocol version reported (default: the firmware build's; 12 and later serve the supervisor port)")
-    crazyflie.add_argument("--positioning", choices=("truth", "external"), default="truth", help="truth (default): the estimate is the simulated position; external: it drifts unless external poses (extpos / extpose) arrive, as under motion capture; selecting the Kalman estimator (stabilizer.estimator=2) does the same per vehicle")
-    crazyflie.add_argument("--battery", type=_fraction, default=None, help="charge the batteries start with, 0..1 (default 1: full; they drain in flight)")
-    crazyflie.add_argument("--downlink-loss", type=_loss, default=0.0, help="fraction of the log packets lost on the way to the client, 0..0.9 (default 0; seeded by --seed)")
-    crazyflie.add_argument("--param", action="append", default=[], metavar="GROUP.NAME=VALUE", help="set a firmware parameter on every vehicle at boot (repeatable)")
-    crazyflie.add_argument("--truth-listen", action="append", default=[], metavar="ENDPOINT", help="publish the true poses over Zenoh, listening on ENDPOINT (e.g. tcp/127.0.0.1:7448; repeatable)")
-    crazyflie.add_argument("--truth-connect", action="append", default=[], metavar="ENDPOINT", help="publish the true poses over Zenoh, connecting to ENDPOINT (repeatable)")
+    crazyflie.add_argument(
+        "--pose-noise",
+        type=float,
+        default=0.002,
+        help="standard deviation of the estimated positions, metres (default 0.002: a Crazyflie under motion capture)",
+    )
+    crazyflie.add_argument(
+        "--battery-capacity-s", type=float, default=420.0, help="hover endurance of a full battery, seconds (default 420: a Crazyflie 2.1)"
+    )
+    crazyflie.add_argument(
+        "--firmware",
+        choices=tuple(PROFILES),
+        default=CURRENT.release,
+        help=f"the firmware build imitated (default {CURRENT.release}: CRTP protocol 12, arming on the supervisor port; 2023.11 or its alias 2024.2: protocol 7, auto-arming brushed Crazyflie 2.1)",
+    )
+    crazyflie.add_argument(
+        "--auto-arm", action="store_true", help="arm without an arming request, whatever the firmware build (a brushed Crazyflie 2.1)"
+    )
+    crazyflie.add_argument(
+        "--protocol-version",
+        type=int,
+        default=None,
+        help="CRTP protocol version reported (default: the firmware build's; 12 and later serve the supervisor port)",
+    )
+    crazyflie.add_argument(
+        "--positioning",
+        choices=("truth", "external"),
+        default="truth",
+        help="truth (default): the estimate is the simulated position; external: it drifts unless external poses (extpos / extpose) arrive, as under motion capture; selecting the Kalman estimator (stabilizer.estimator=2) does the same per vehicle",
+    )
+    crazyflie.add_argument(
+        "--battery", type=_fraction, default=None, help="charge the batteries start with, 0..1 (default 1: full; they drain in flight)"
+    )
+    crazyflie.add_argument(
+        "--downlink-loss",
+        type=_loss,
+        default=0.0,
+        help="fraction of the log packets lost on the way to the client, 0..0.9 (default 0; seeded by --seed)",
+    )
+    crazyflie.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="GROUP.NAME=VALUE",
+        help="set a firmware parameter on every vehicle at boot (repeatable)",
+    )
+    crazyflie.add_argument(
+        "--truth-listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="publish the true poses over Zenoh, listening on ENDPOINT (e.g. tcp/127.0.0.1:7448; repeatable)",
+    )
+    crazyflie.add_argument(
+        "--truth-connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="publish the true poses over Zenoh, connecting to ENDPOINT (repeatable)",
+    )
     crazyflie.add_argument("--truth-rate-hz", type=float, default=100.0, help="rate of the true poses (default 100)")
     crazyflie.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)")
     crazyflie.add_argument("--stats", type=Path, default=None, help="write the link statistics as JSON to this file at exit")
@@ -95,10 +155,17 @@ async def run_crazyflie_sitl(args: argparse.Namespace, params: dict[str, float])
 
     world, positions = sitl_world(args, wall_margin_m=0.3)
     fleet = CrazyflieSitlFleet(
-        world, positions, ports=crazyflie_ports(args.count, args.base_port), firmware=firmware_profile(args.firmware),
-        require_arming=False if args.auto_arm else None, protocol_version=args.protocol_version, params=params,
-        external_positioning=args.positioning == "external", battery_fraction=args.battery,
-        downlink_loss=args.downlink_loss, seed=args.seed,
+        world,
+        positions,
+        ports=crazyflie_ports(args.count, args.base_port),
+        firmware=firmware_profile(args.firmware),
+        require_arming=False if args.auto_arm else None,
+        protocol_version=args.protocol_version,
+        params=params,
+        external_positioning=args.positioning == "external",
+        battery_fraction=args.battery,
+        downlink_loss=args.downlink_loss,
+        seed=args.seed,
     )
     truth = _truth_feed(args, world, fleet.vehicle_ids)
     try:
@@ -116,7 +183,9 @@ async def run_crazyflie_sitl(args: argparse.Namespace, params: dict[str, float])
         east, north, _ = positions[index]
         print(f"  {fleet.vehicle_ids[index]}: {fleet.uri(index)}, starts at ({east:.2f}, {north:.2f})")
     if truth is not None:
-        print(f"  true poses on Zenoh under flysafe/sim/truth at {args.truth_rate_hz:g} Hz (listen {args.truth_listen or 'none'}, connect {args.truth_connect or 'none'})")
+        print(
+            f"  true poses on Zenoh under flysafe/sim/truth at {args.truth_rate_hz:g} Hz (listen {args.truth_listen or 'none'}, connect {args.truth_connect or 'none'})"
+        )
     sys.stdout.flush()
     try:
         stats = await serve_until_stopped(fleet, world, stop, args.duration)

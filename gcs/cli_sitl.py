@@ -114,8 +114,13 @@ def sitl_world(args: argparse.Namespace, wall_margin_m: float):
     placement_rng, world_rng = np.random.default_rng(args.seed).spawn(2)
     battery = BatteryParams(cell_count=getattr(args, "battery_cells", 1))
     world = SimWorld(
-        WallClock(), args.arena_min, args.arena_max, rng=world_rng, pose_noise_m=args.pose_noise,
-        battery_capacity_s=args.battery_capacity_s, battery=battery,
+        WallClock(),
+        args.arena_min,
+        args.arena_max,
+        rng=world_rng,
+        pose_noise_m=args.pose_noise,
+        battery_capacity_s=args.battery_capacity_s,
+        battery=battery,
     )
     if args.layout == "grid":
         positions = grid_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing)
@@ -180,6 +185,8 @@ def run_standalone(argv: Sequence[str] | None, add_commands: Callable[[Any], Non
     commands = parser.add_subparsers(dest="command", required=True)
     add_commands(commands)
     args = parser.parse_args(argv)
-    logging.basicConfig(level=max(logging.DEBUG, logging.WARNING - 10 * args.verbose), format="%(asctime)s %(levelname)-7s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=max(logging.DEBUG, logging.WARNING - 10 * args.verbose), format="%(asctime)s %(levelname)-7s %(name)s: %(message)s"
+    )
     func: Callable[[argparse.Namespace], int] = args.func
     return func(args)

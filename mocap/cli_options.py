@@ -47,9 +47,7 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser, role: Role) -> None:
     group.add_argument("--listen", action="append", metavar="ENDPOINT", default=[], help="listen endpoint, repeatable")
     group.add_argument("--connect", action="append", metavar="ENDPOINT", default=[], help="connect endpoint, repeatable")
     group.add_argument("--router", metavar="ENDPOINT", help="Zenoh router endpoint to connect to")
-    group.add_argument(
-        "--multicast-scouting", action="store_true", help="discover peers by UDP multicast (off by default)"
-    )
+    group.add_argument("--multicast-scouting", action="store_true", help="discover peers by UDP multicast (off by default)")
     group.add_argument("--tls-root-ca", metavar="PEM", help="TLS root CA certificate")
     group.add_argument("--tls-cert", metavar="PEM", help="TLS certificate")
     group.add_argument("--tls-key", metavar="PEM", help="TLS private key")
@@ -124,9 +122,7 @@ def add_bridge_arguments(parser: argparse.ArgumentParser) -> None:
         default=0.0,
         help="before publishing, wait up to this long until every body key has a subscriber",
     )
-    parser.add_argument(
-        "--frame-batch", action="store_true", help="publish each frame as one sample on <prefix>/_frame/<source-id>"
-    )
+    parser.add_argument("--frame-batch", action="store_true", help="publish each frame as one sample on <prefix>/_frame/<source-id>")
     parser.add_argument("--source-id", default="bridge", help="this bridge's name in the frame key (default: bridge)")
     parser.add_argument("--stamp", choices=STAMP_MODES, default="frame", help="timestamp poses at frame time or at publish time")
     parser.add_argument("--mocap-option", action="append", default=[], metavar="KEY=VALUE", help="extra libmotioncapture option")

@@ -30,9 +30,7 @@ class RejectReason(str, enum.Enum):
 
 
 #: Reasons that mean "the bytes themselves are not a valid pose".
-BAD_PAYLOAD_REASONS = frozenset(
-    {RejectReason.BAD_SIZE, RejectReason.BAD_MAGIC, RejectReason.BAD_VERSION, RejectReason.BAD_FIELD}
-)
+BAD_PAYLOAD_REASONS = frozenset({RejectReason.BAD_SIZE, RejectReason.BAD_MAGIC, RejectReason.BAD_VERSION, RejectReason.BAD_FIELD})
 
 
 class MocapError(Exception):

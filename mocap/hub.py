@@ -244,9 +244,7 @@ class MocapHub:
                 if not isinstance(vehicle_id, str) or not vehicle_id:
                     raise SettingsError(f"bodies[{body!r}]: vehicle id must be a non-empty string")
                 if vehicle_id in vehicles_seen:
-                    raise SettingsError(
-                        f"bodies: vehicle {vehicle_id!r} is mapped from both {vehicles_seen[vehicle_id]!r} and {body!r}"
-                    )
+                    raise SettingsError(f"bodies: vehicle {vehicle_id!r} is mapped from both {vehicles_seen[vehicle_id]!r} and {body!r}")
                 vehicles_seen[vehicle_id] = body
                 self._new_slot(body, vehicle_id)
 

@@ -150,8 +150,7 @@ def validate_body_name(body: str) -> str:
     """Return ``body`` if it is a valid body name, else raise ``PoseEncodeError``."""
     if not isinstance(body, str) or _NAME_RE.fullmatch(body) is None:
         raise PoseEncodeError(
-            f"body name {body!r} is invalid: 1..{NAME_MAX_BYTES} ASCII letters, digits, '_', '.', '-',"
-            " starting with a letter or digit"
+            f"body name {body!r} is invalid: 1..{NAME_MAX_BYTES} ASCII letters, digits, '_', '.', '-', starting with a letter or digit"
         )
     return body
 
@@ -323,9 +322,7 @@ def decode_pose(
     """
     if len(payload) != POSE_SIZE:
         raise PayloadSizeError(f"expected {POSE_SIZE} bytes, got {len(payload)}")
-    (magic, version, flags, name_len, name_raw, stamp_ns, px, py, pz, qw, qx, qy, qz, quality, seq) = (
-        POSE_STRUCT.unpack(payload)
-    )
+    (magic, version, flags, name_len, name_raw, stamp_ns, px, py, pz, qw, qx, qy, qz, quality, seq) = POSE_STRUCT.unpack(payload)
     if magic != MAGIC:
         raise BadMagicError(f"expected magic {MAGIC!r}, got {magic!r}")
     if version != VERSION:
@@ -443,9 +440,7 @@ def decode_valid(
         codes[~sized] = _CODE[RejectReason.BAD_SIZE]
     if rows.size == 0:
         empty = np.zeros(0)
-        return ValidPoses(
-            codes, rows, [], np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 4)), empty, np.zeros(0, np.int64)
-        )
+        return ValidPoses(codes, rows, [], np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 4)), empty, np.zeros(0, np.int64))
     buffer = b"".join(payloads) if all_sized else b"".join([payloads[i] for i in rows.tolist()])
     if now_ns is not None and np.ndim(now_ns) > 0:
         now_ns = np.asarray(now_ns, dtype=np.int64)[rows]

@@ -67,7 +67,9 @@ class Imperfections:
 class SimulatedMocap:
     """Degrades true poses and publishes them after the latency, from one worker thread."""
 
-    def __init__(self, publisher: PosePublisher, imperfections: Imperfections, rng: np.random.Generator, truth_prefix: str = TRUTH_PREFIX) -> None:
+    def __init__(
+        self, publisher: PosePublisher, imperfections: Imperfections, rng: np.random.Generator, truth_prefix: str = TRUTH_PREFIX
+    ) -> None:
         self._publisher = publisher
         self._imperfections = imperfections
         self._rng = rng
@@ -191,7 +193,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--truth-prefix", default=TRUTH_PREFIX)
     parser.add_argument("--prefix", default=DEFAULT_PREFIX, help="mocap key prefix to publish under")
-    parser.add_argument("--duration-s", "--seconds", dest="duration_s", type=float, default=None, help="stop after this long (default: until stopped)")
+    parser.add_argument(
+        "--duration-s", "--seconds", dest="duration_s", type=float, default=None, help="stop after this long (default: until stopped)"
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     try:

@@ -242,7 +242,9 @@ def _listen_error(settings: ZenohSettings, message: str) -> ListenError | None:
 
 def settings_for(role: Role, fields: dict[str, Any], *, adminspace: bool = False) -> ZenohSettings:
     """ZenohSettings from plain fields (a mission file's ``mocap.zenoh``), the role's default endpoint applied."""
-    listen, connect = role_endpoints(role, fields.get("listen") or (), fields.get("connect") or (), fields.get("router"), fields.get("mode", "peer"))
+    listen, connect = role_endpoints(
+        role, fields.get("listen") or (), fields.get("connect") or (), fields.get("router"), fields.get("mode", "peer")
+    )
     return ZenohSettings(**{**fields, "listen": listen, "connect": connect, "adminspace": adminspace})
 
 

@@ -78,7 +78,11 @@ class ContactTracker:
         """
         positions_m = np.asarray(positions_m, dtype=float)
         radii_m = np.asarray(radii_m, dtype=float)
-        previous = self._previous_positions_m if self._previous_positions_m is not None and len(self._previous_positions_m) == len(positions_m) else positions_m
+        previous = (
+            self._previous_positions_m
+            if self._previous_positions_m is not None and len(self._previous_positions_m) == len(positions_m)
+            else positions_m
+        )
         moved_m = float(np.max(np.linalg.norm(positions_m - previous, axis=-1), initial=0.0))
         reach_m = max(self.watch_distance_m, 2.0 * float(radii_m.max(initial=0.0))) + 2.0 * moved_m
         index_a, index_b, _ = neighbour_pairs(positions_m, reach_m)

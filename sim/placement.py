@@ -32,7 +32,9 @@ def grid_positions(count: int, arena_min_m: np.ndarray, arena_max_m: np.ndarray,
     rows = math.ceil(count / columns)
     size = np.array([(columns - 1) * spacing_m, (rows - 1) * spacing_m])
     if np.any(size > high[:2] - low[:2]):
-        raise PlacementError(f"{count} vehicles {spacing_m:g} m apart need {size[0]:g} x {size[1]:g} m; the arena floor is {high[0] - low[0]:g} x {high[1] - low[1]:g} m")
+        raise PlacementError(
+            f"{count} vehicles {spacing_m:g} m apart need {size[0]:g} x {size[1]:g} m; the arena floor is {high[0] - low[0]:g} x {high[1] - low[1]:g} m"
+        )
     corner = (low[:2] + high[:2]) / 2.0 - size / 2.0
     index = np.arange(count)
     xy = corner + spacing_m * np.stack([index % columns, index // columns], axis=-1)

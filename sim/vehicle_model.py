@@ -63,7 +63,9 @@ class MultirotorParams:
             if item.name == "model":
                 continue
             value = getattr(self, item.name)
-            if isinstance(value, bool) or not (isinstance(value, (int, float, np.integer, np.floating)) and math.isfinite(value) and value > 0):
+            if isinstance(value, bool) or not (
+                isinstance(value, (int, float, np.integer, np.floating)) and math.isfinite(value) and value > 0
+            ):
                 raise SimConfigError(f"MultirotorParams.{item.name} must be a finite number > 0, got {value!r}")
 
     def with_changes(self, **changes: Any) -> MultirotorParams:

@@ -126,7 +126,9 @@ class SimWorld:
         self.arena_max_m = _vector3(arena_max_m, "arena_max_m")
         for axis in range(3):
             if not self.arena_max_m[axis] > self.arena_min_m[axis]:
-                raise SimConfigError(f"arena_max_m[{axis}] ({self.arena_max_m[axis]}) must be greater than arena_min_m[{axis}] ({self.arena_min_m[axis]})")
+                raise SimConfigError(
+                    f"arena_max_m[{axis}] ({self.arena_max_m[axis]}) must be greater than arena_min_m[{axis}] ({self.arena_min_m[axis]})"
+                )
         self.arena_min_m.flags.writeable = False
         self.arena_max_m.flags.writeable = False
         self.physics_rate_hz = _positive(physics_rate_hz, "physics_rate_hz")
@@ -211,13 +213,17 @@ class SimWorld:
         position = _vector3(position_m, f"position_m of {vehicle_id}")
         radius = self.params.radius_m if radius_m is None else _positive(radius_m, f"radius_m of {vehicle_id}")
         if np.any(position < self.arena_min_m) or np.any(position > self.arena_max_m):
-            raise SimConfigError(f"position_m of {vehicle_id} {position.tolist()} is outside the arena {self.arena_min_m.tolist()} .. {self.arena_max_m.tolist()}")
+            raise SimConfigError(
+                f"position_m of {vehicle_id} {position.tolist()} is outside the arena {self.arena_min_m.tolist()} .. {self.arena_max_m.tolist()}"
+            )
         if self.count:
             distances_m = np.linalg.norm(self._positions_m - position, axis=1)
             overlapping = np.flatnonzero(distances_m < self._radii_m + radius)
             if overlapping.size:
                 other = self._ids[int(overlapping[0])]
-                raise SimConfigError(f"{vehicle_id} at {position.tolist()} overlaps {other} (centres {distances_m[overlapping[0]]:.3f} m apart)")
+                raise SimConfigError(
+                    f"{vehicle_id} at {position.tolist()} overlaps {other} (centres {distances_m[overlapping[0]]:.3f} m apart)"
+                )
         on_floor = position[2] <= self.floor_z_m + _FLOOR_EPSILON_M
         if on_floor:
             position[2] = self.floor_z_m
@@ -610,7 +616,9 @@ class SimWorld:
         for index in np.flatnonzero(low).tolist():
             self._targets_m[index, :2] = self._positions_m[index, :2]
             modes[index] = _LANDING
-            self._pending_failsafes.append(FailsafeRecord(time_s, self._ids[index], f"battery low ({self._battery_fraction[index]:.0%})", "land"))
+            self._pending_failsafes.append(
+                FailsafeRecord(time_s, self._ids[index], f"battery low ({self._battery_fraction[index]:.0%})", "land")
+            )
         for index in np.flatnonzero(empty).tolist():
             airborne = modes[index] != _ARMED
             self._set_mode(index, VehicleMode.FALLING if airborne else VehicleMode.STOPPED)
@@ -618,7 +626,14 @@ class SimWorld:
 
     def telemetry_frame(self) -> TelemetryFrame:
         """All vehicles' telemetry now (positions measured with noise)."""
-        arrays = (self.measured_positions(), self._velocities_mps.copy(), self._modes.copy(), ARMED[self._modes], self._battery_fraction.copy(), self.battery_voltage_v)
+        arrays = (
+            self.measured_positions(),
+            self._velocities_mps.copy(),
+            self._modes.copy(),
+            ARMED[self._modes],
+            self._battery_fraction.copy(),
+            self.battery_voltage_v,
+        )
         for array in arrays:
             array.flags.writeable = False
         return TelemetryFrame(self.time_s, self._ids_tuple, *arrays)

@@ -108,8 +108,14 @@ __all__ = ["CrazyflieDriver", "Intent", "log_period_ms"]
 
 STATE_VARIABLES = ("stateEstimate.x", "stateEstimate.y", "stateEstimate.z", "stateEstimate.vx", "stateEstimate.vy", "stateEstimate.vz")
 STATUS_VARIABLES = (
-    "stateEstimate.qx", "stateEstimate.qy", "stateEstimate.qz", "stateEstimate.qw",
-    "supervisor.info", "pm.vbat", "pm.batteryLevel", "pm.state",
+    "stateEstimate.qx",
+    "stateEstimate.qy",
+    "stateEstimate.qz",
+    "stateEstimate.qw",
+    "supervisor.info",
+    "pm.vbat",
+    "pm.batteryLevel",
+    "pm.state",
 )
 ESTIMATOR_VARIABLES = ("kalman.varPX", "kalman.varPY", "kalman.varPZ")
 
@@ -243,7 +249,9 @@ class CrazyflieDriver(Driver):
     async def _within(self, awaitable: Awaitable[T], deadline_s: float, timeout_s: float, what: str) -> T:
         remaining_s = max(deadline_s - self.context.clock.now_s(), 0.01)
         try:
-            return await wait_for(self.context.clock, asyncio.shield(awaitable) if isinstance(awaitable, asyncio.Future) else awaitable, remaining_s)
+            return await wait_for(
+                self.context.clock, asyncio.shield(awaitable) if isinstance(awaitable, asyncio.Future) else awaitable, remaining_s
+            )
         except ClockTimeout:
             raise CommandTimeout(self.vehicle_id, what, timeout_s) from None
         except RuntimeError as error:  # a log block the firmware refused
@@ -311,7 +319,14 @@ class CrazyflieDriver(Driver):
         if link is not None and link.is_open and self._intent in IN_THE_AIR:
             self._hand_over_to_land(link)
             self._stop_motors_on_release = False
-            self._emit(FailsafeTriggered(self.context.clock.now_s(), self.vehicle_id, "driver closed while airborne: the Crazyflie lands on its high-level commander", action="land"))
+            self._emit(
+                FailsafeTriggered(
+                    self.context.clock.now_s(),
+                    self.vehicle_id,
+                    "driver closed while airborne: the Crazyflie lands on its high-level commander",
+                    action="land",
+                )
+            )
 
     async def _release(self) -> None:
         await self._drop_link(stop_motors=self._stop_motors_on_release)
@@ -331,7 +346,9 @@ class CrazyflieDriver(Driver):
         await self._await_status("arm")
         if self._has(IS_LOCKED) or self._intent is Intent.STOPPED:
             self._command_event("arm", "rejected", "the supervisor is locked")
-            raise CommandRejected(self.vehicle_id, "arm", "locked", "the supervisor is locked (emergency stop or watchdog): reboot the Crazyflie")
+            raise CommandRejected(
+                self.vehicle_id, "arm", "locked", "the supervisor is locked (emergency stop or watchdog): reboot the Crazyflie"
+            )
         if self._has(IS_ARMED):
             self._command_event("arm", "ok", "already armed" if not self._has(AUTO_ARMED) else "armed by the firmware (auto-arming)")
             return
@@ -342,7 +359,12 @@ class CrazyflieDriver(Driver):
             raise CommandRejected(self.vehicle_id, "arm", "not ready", f"supervisor.info 0x{self._bits:04x}: pre-flight checks not passed")
         link.request_arming(True)
         try:
-            await self._wait_until(lambda: self._has(IS_ARMED), lambda: self._has(IS_LOCKED), self.options.command_timeout_s + 1.0 / self.options.status_rate_hz, "arm")
+            await self._wait_until(
+                lambda: self._has(IS_ARMED),
+                lambda: self._has(IS_LOCKED),
+                self.options.command_timeout_s + 1.0 / self.options.status_rate_hz,
+                "arm",
+            )
         except DriverError as error:
             self._command_event("arm", type(error).__name__, error.reason)
             raise
@@ -416,7 +438,9 @@ class CrazyflieDriver(Driver):
             self._command_event("hold", "ok", "holding position (the high-level commander hovers)")
             return
         self._hold_here()
-        self._command_event("hold", "ok" if self._link_state is not LinkState.LOST else "sent, link lost", f"holding at {self._hold_z_m:.2f} m")
+        self._command_event(
+            "hold", "ok" if self._link_state is not LinkState.LOST else "sent, link lost", f"holding at {self._hold_z_m:.2f} m"
+        )
         self._publish()
 
     def _hold_here(self) -> None:
@@ -591,7 +615,12 @@ class CrazyflieDriver(Driver):
         self._health.sample("flysafe-status", timestamp_ms)
         was_locked = self._has(IS_LOCKED)
         self._bits = int(data["supervisor.info"])
-        self._orientation_wxyz = (float(data["stateEstimate.qw"]), float(data["stateEstimate.qx"]), float(data["stateEstimate.qy"]), float(data["stateEstimate.qz"]))
+        self._orientation_wxyz = (
+            float(data["stateEstimate.qw"]),
+            float(data["stateEstimate.qx"]),
+            float(data["stateEstimate.qy"]),
+            float(data["stateEstimate.qz"]),
+        )
         self._battery_v = float(data["pm.vbat"])
         self._battery_fraction = float(data["pm.batteryLevel"]) / 100.0
         now_s = self.context.clock.now_s()
@@ -599,7 +628,12 @@ class CrazyflieDriver(Driver):
             reason = self._last_supervisor_text or "the Crazyflie's supervisor locked"
             self._intent = Intent.STOPPED
             self._emit(FailsafeTriggered(now_s, self.vehicle_id, f"{reason} (motors off, reboot required)", action="motors off"))
-        elif not self._has(IS_FLYING) and not self._has(IS_ARMED) and self._intent in (Intent.LAND, *IN_THE_AIR) and self._intent is not Intent.TAKEOFF:
+        elif (
+            not self._has(IS_FLYING)
+            and not self._has(IS_ARMED)
+            and self._intent in (Intent.LAND, *IN_THE_AIR)
+            and self._intent is not Intent.TAKEOFF
+        ):
             if self._intent is Intent.LAND:
                 self._command_event("land", "landed", f"down at {self._position_m[2]:.2f} m, disarmed")
             self._intent = Intent.IDLE
@@ -642,7 +676,9 @@ class CrazyflieDriver(Driver):
         """Firmware supported, estimate converged, supervisor ready (see the module docstring)."""
         if self._estimator_logged and not np.all(np.isfinite(self._variance_m2)) and self._connected:
             with contextlib.suppress(DriverError):  # the variances come at the status rate: wait for the first
-                await self._wait_until(lambda: bool(np.all(np.isfinite(self._variance_m2))), lambda: False, 3.0 / self.options.status_rate_hz, "preflight")
+                await self._wait_until(
+                    lambda: bool(np.all(np.isfinite(self._variance_m2))), lambda: False, 3.0 / self.options.status_rate_hz, "preflight"
+                )
         return [self._firmware_check(), self._estimate_check(), self._supervisor_check()]
 
     def _firmware_check(self) -> CheckResult:
@@ -650,7 +686,8 @@ class CrazyflieDriver(Driver):
             return CheckResult(CheckName.FIRMWARE, False, "unknown firmware (not connected)")
         if self.protocol_version < SUPERVISOR_PROTOCOL:
             return CheckResult(
-                CheckName.FIRMWARE, False,
+                CheckName.FIRMWARE,
+                False,
                 f"{self.firmware}: CRTP protocol {self.protocol_version} < {SUPERVISOR_PROTOCOL}, which cflib's supervisor "
                 "(arming, emergency stop) needs: flash firmware 2026.04 or later",
             )

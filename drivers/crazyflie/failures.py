@@ -41,9 +41,13 @@ def connect_failure(vehicle_id: str, uri: str, message: str) -> LinkLost:
     if "cannot find a crazyradio" in lowered or "cannot find crazyradio" in lowered or "cannot find radio with serial" in lowered:
         return RadioNotFound(vehicle_id, f"no Crazyradio found for {uri} (is the dongle plugged in?)")
     if "access denied" in lowered or "insufficient permissions" in lowered:
-        return RadioNotFound(vehicle_id, f"cannot open the Crazyradio for {uri}: permission denied (are the udev rules for the dongle installed?)")
+        return RadioNotFound(
+            vehicle_id, f"cannot open the Crazyradio for {uri}: permission denied (are the udev rules for the dongle installed?)"
+        )
     if "no driver found or malformed uri" in lowered:
-        return NoLinkDriver(vehicle_id, f"cflib cannot open {uri}: no link driver for that URI (radio://0/80/2M/E7E7E7E701, udp://HOST:PORT or usb://0)")
+        return NoLinkDriver(
+            vehicle_id, f"cflib cannot open {uri}: no link driver for that URI (radio://0/80/2M/E7E7E7E701, udp://HOST:PORT or usb://0)"
+        )
     if lowered.startswith("could not open usb"):
         return VehicleUnreachable(vehicle_id, f"no Crazyflie found on {uri} (is it plugged in by USB and switched on?)")
     if "too many packets lost" in lowered:

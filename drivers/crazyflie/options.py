@@ -64,7 +64,6 @@ class CrazyflieOptions:
     reconnect_interval_s: float = 1.0
 
 
-
 def parse_options(vehicle_id: str, address: str, options: Mapping[str, Any]) -> CrazyflieOptions:
     """Check ``address`` and ``options``; raise :class:`CrazyflieConfigError` listing every bad key, one per line."""
     checkers = {
@@ -114,7 +113,9 @@ def check_address(vehicle_id: str, address: str) -> None:
             if channel > 125:
                 raise CrazyflieConfigError(vehicle_id, f"address: radio channel {channel} of {address!r} must be within 0..125")
         return
-    raise CrazyflieConfigError(vehicle_id, f"address: {address!r} is not a cflib URI (radio://0/80/2M/E7E7E7E701, udp://HOST:PORT or usb://0)")
+    raise CrazyflieConfigError(
+        vehicle_id, f"address: {address!r} is not a cflib URI (radio://0/80/2M/E7E7E7E701, udp://HOST:PORT or usb://0)"
+    )
 
 
 def _named(value: Any, names: Mapping[str, int]) -> int | None:
@@ -127,6 +128,7 @@ def _named(value: Any, names: Mapping[str, int]) -> int | None:
 
 def _parameters(value: Any) -> dict[str, float]:
     return parameter_values(value, lambda name: _PARAMETER_NAME.match(name) is not None, "group.name")
+
 
 def _cache_dir(value: Any) -> Path | None:
     if value is None or value is False:

@@ -74,7 +74,15 @@ class CommandClient:
             return
         future.set_result(ack)
 
-    async def run(self, name: str, command: int, params: tuple[float, ...] = NO_PARAMS, *, ack_timeout_s: float | None = None, retries: int | None = None):
+    async def run(
+        self,
+        name: str,
+        command: int,
+        params: tuple[float, ...] = NO_PARAMS,
+        *,
+        ack_timeout_s: float | None = None,
+        retries: int | None = None,
+    ):
         """Send ``command`` and return its accepting COMMAND_ACK; raise on refusal or silence."""
         params = tuple(float(value) for value in params) + (0.0,) * (7 - len(params))
         ack_timeout_s = self.ack_timeout_s if ack_timeout_s is None else ack_timeout_s
@@ -86,7 +94,11 @@ class CommandClient:
             for attempt in range(retries + 1):
                 future = loop.create_future()
                 self._waiting[command] = future
-                self._send(mavlink.MAVLink_command_long_message(self.target.system_id, self.target.component_id, command, min(attempt, 255), *params))
+                self._send(
+                    mavlink.MAVLink_command_long_message(
+                        self.target.system_id, self.target.component_id, command, min(attempt, 255), *params
+                    )
+                )
                 self.sent += 1
                 try:
                     ack = await wait_for(self.clock, future, ack_timeout_s)

@@ -225,7 +225,10 @@ class MavlinkDriver(MessageHandling):
         if system_id is None:
             system_id = int(heartbeat.get_srcSystem())
         if self._flavour is None:
-            raise MavlinkConfigError(self.vehicle_id, f"system {system_id} runs an unsupported autopilot (MAV_AUTOPILOT {heartbeat.autopilot}); PX4 and ArduPilot are supported")
+            raise MavlinkConfigError(
+                self.vehicle_id,
+                f"system {system_id} runs an unsupported autopilot (MAV_AUTOPILOT {heartbeat.autopilot}); PX4 and ArduPilot are supported",
+            )
         target = CommandTarget(system_id, self.options.component_id)
         clock, send, options = self.context.clock, self._send, self.options
         return Session(
@@ -278,11 +281,21 @@ class MavlinkDriver(MessageHandling):
         flavour = session.flavour
         self._expected_kinds = frozenset({ModeKind.HOLD})
         try:
-            await session.commands.run("hold (closing)", mavlink.MAV_CMD_DO_SET_MODE, flavour.set_mode_params(flavour.hold_custom), ack_timeout_s=CLOSE_HOLD_TIMEOUT_S, retries=1)
+            await session.commands.run(
+                "hold (closing)",
+                mavlink.MAV_CMD_DO_SET_MODE,
+                flavour.set_mode_params(flavour.hold_custom),
+                ack_timeout_s=CLOSE_HOLD_TIMEOUT_S,
+                retries=1,
+            )
         except (CommandRejected, CommandTimeout) as error:
             log.warning("%s: could not switch to the vehicle's hold mode on close: %s", self.vehicle_id, error)
             return
-        self._emit(FailsafeTriggered(self.context.clock.now_s(), self.vehicle_id, "driver closed while flying: vehicle holds in its own hold mode", action="hold"))
+        self._emit(
+            FailsafeTriggered(
+                self.context.clock.now_s(), self.vehicle_id, "driver closed while flying: vehicle holds in its own hold mode", action="hold"
+            )
+        )
 
     async def _release(self) -> None:
         share, self._share = self._share, None
@@ -351,7 +364,9 @@ class MavlinkDriver(MessageHandling):
             self._command_event("takeoff", type(error).__name__, error.reason)
             raise
         position_m = self._telemetry.position_m
-        self._start_stream(Setpoint(position_ned_m=world_to_local_ned(np.array([position_m[0], position_m[1], target_m[2]]), self._origin_m)))
+        self._start_stream(
+            Setpoint(position_ned_m=world_to_local_ned(np.array([position_m[0], position_m[1], target_m[2]]), self._origin_m))
+        )
         self._intent = Intent.HOLD
         self._command_event("takeoff", "reached", f"at {position_m[2]:.2f} m")
         self._publish()
@@ -409,7 +424,9 @@ class MavlinkDriver(MessageHandling):
         self._flying_under_control("hold")
         self._hold_here()
         if self._link_state is LinkState.LOST:
-            self._command_event("hold", "queued", "link lost: the hold at the last known position streams on and applies when the link returns")
+            self._command_event(
+                "hold", "queued", "link lost: the hold at the last known position streams on and applies when the link returns"
+            )
             self._publish()
             return
         if self._telemetry.mode.kind is not ModeKind.OFFBOARD:
@@ -546,14 +563,20 @@ class MavlinkDriver(MessageHandling):
 
     def _lost_or(self, error: DriverError) -> DriverError:
         if isinstance(error, CommandTimeout) and self._link_state is LinkState.LOST:
-            return LinkLost(self.vehicle_id, f"{error.command}: no answer and nothing heard from the vehicle for over {self.link_timeout_s:g} s")
+            return LinkLost(
+                self.vehicle_id, f"{error.command}: no answer and nothing heard from the vehicle for over {self.link_timeout_s:g} s"
+            )
         return error
 
     async def _set_mode(self, command: str, custom_mode: int) -> None:
         session = self._session_for(command)
         flavour = session.flavour
         self._expected_kinds = frozenset({flavour.decode_mode(custom_mode).kind})
-        await session.commands.run(f"{command}: switch to {flavour.decode_mode(custom_mode).name}", mavlink.MAV_CMD_DO_SET_MODE, flavour.set_mode_params(custom_mode))
+        await session.commands.run(
+            f"{command}: switch to {flavour.decode_mode(custom_mode).name}",
+            mavlink.MAV_CMD_DO_SET_MODE,
+            flavour.set_mode_params(custom_mode),
+        )
         self._telemetry.mode = flavour.decode_mode(custom_mode)
         self._vehicle_failsafe = False
 
@@ -580,7 +603,6 @@ class MavlinkDriver(MessageHandling):
         if self._capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST:
             return False
         return bool(self._flavour and self._flavour.params_bytewise)
-
 
     # ------------------------------------------------------------- stream
 

@@ -32,7 +32,10 @@ class AnotherGcs(DriverError):
     """Another ground station with this GCS's system id is on the link: it would fly our vehicles too."""
 
     def __init__(self, vehicle_id: str, system_id: int, address: str) -> None:
-        super().__init__(vehicle_id, f"another GCS with system id {system_id} is on this link ({address}); stop it or give one of them another gcs_system_id")
+        super().__init__(
+            vehicle_id,
+            f"another GCS with system id {system_id} is on this link ({address}); stop it or give one of them another gcs_system_id",
+        )
         self.system_id = system_id
         self.address = address
 

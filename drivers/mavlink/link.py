@@ -165,8 +165,11 @@ class MavlinkLink:
         settings = self.settings
         try:
             connection = await asyncio.to_thread(
-                mavutil.mavlink_connection, settings.address, baud=settings.baud,
-                source_system=settings.gcs_system_id, source_component=settings.gcs_component_id,
+                mavutil.mavlink_connection,
+                settings.address,
+                baud=settings.baud,
+                source_system=settings.gcs_system_id,
+                source_component=settings.gcs_component_id,
                 retries=0,  # a refused TCP connect fails at once (pymavlink prints and sleeps between retries)
             )
         except ImportError as error:
@@ -238,7 +241,9 @@ class MavlinkLink:
 
     def subscribe(self, system_id: int, handler: MessageHandler) -> None:
         if system_id in self._handlers:
-            raise MavlinkConfigError("link", f"system id {system_id} on {self.address} is already driven by another vehicle of this mission")
+            raise MavlinkConfigError(
+                "link", f"system id {system_id} on {self.address} is already driven by another vehicle of this mission"
+            )
         self._handlers[system_id] = handler
 
     def unsubscribe(self, system_id: int) -> None:
@@ -520,8 +525,13 @@ class MavlinkLink:
     def _on_radio_status(self, message) -> None:
         self.stats.radio_status += 1
         reading = RadioReading(
-            self.clock.now_s(), int(message.rssi), int(message.remrssi), int(message.rxerrors), int(message.fixed),
-            int(message.noise), int(message.remnoise),
+            self.clock.now_s(),
+            int(message.rssi),
+            int(message.remrssi),
+            int(message.rxerrors),
+            int(message.fixed),
+            int(message.noise),
+            int(message.remnoise),
         )
         self._radio = reading
         for health in self._health.values():

@@ -56,7 +56,6 @@ class MavlinkOptions:
     offboard_warmup_s: float = 1.2
 
 
-
 def parse_options(vehicle_id: str, address: str, options: Mapping[str, Any]) -> MavlinkOptions:
     """Check ``address`` and ``options``; raise :class:`MavlinkConfigError` listing every bad key, one per line."""
     return parse_checked(vehicle_id, options, MavlinkOptions, _CHECKERS, MavlinkConfigError, address_problems(vehicle_id, address))
@@ -76,7 +75,10 @@ def check_address(vehicle_id: str, address: str) -> None:
         raise MavlinkConfigError(vehicle_id, "address: a pymavlink connection string is required, e.g. udpin:127.0.0.1:14540")
     lowered = address.lower()
     if not lowered.startswith(_ADDRESS_PREFIXES):
-        raise MavlinkConfigError(vehicle_id, f"address: {address!r} is not a connection string (udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or a serial device)")
+        raise MavlinkConfigError(
+            vehicle_id,
+            f"address: {address!r} is not a connection string (udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or a serial device)",
+        )
     if lowered.startswith(("udp", "tcp")):
         host_port = address.split(":", 1)[1]
         host, _, port = host_port.rpartition(":")

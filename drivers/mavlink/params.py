@@ -20,8 +20,12 @@ from drivers.mavlink.errors import ParameterRejected
 from sim.clock import Clock, ClockTimeout, wait_for
 
 _INTEGER_TYPES = {
-    mavlink.MAV_PARAM_TYPE_UINT8, mavlink.MAV_PARAM_TYPE_INT8, mavlink.MAV_PARAM_TYPE_UINT16,
-    mavlink.MAV_PARAM_TYPE_INT16, mavlink.MAV_PARAM_TYPE_UINT32, mavlink.MAV_PARAM_TYPE_INT32,
+    mavlink.MAV_PARAM_TYPE_UINT8,
+    mavlink.MAV_PARAM_TYPE_INT8,
+    mavlink.MAV_PARAM_TYPE_UINT16,
+    mavlink.MAV_PARAM_TYPE_INT16,
+    mavlink.MAV_PARAM_TYPE_UINT32,
+    mavlink.MAV_PARAM_TYPE_INT32,
 }
 
 
@@ -46,7 +50,16 @@ def _name(raw: object) -> str:
 class ParamClient:
     """Reads and writes one vehicle's parameters."""
 
-    def __init__(self, vehicle_id: str, target: CommandTarget, clock: Clock, send: Callable[[object], None], bytewise: Callable[[], bool], timeout_s: float, retries: int) -> None:
+    def __init__(
+        self,
+        vehicle_id: str,
+        target: CommandTarget,
+        clock: Clock,
+        send: Callable[[object], None],
+        bytewise: Callable[[], bool],
+        timeout_s: float,
+        retries: int,
+    ) -> None:
         self.vehicle_id = vehicle_id
         self.target = target
         self.clock = clock

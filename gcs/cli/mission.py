@@ -99,7 +99,9 @@ def add_mission_commands(commands: Commands) -> None:
     run.add_argument("--log", help="flight log path (overrides the mission file)")
     run.add_argument("--no-log", action="store_true", help="write no flight log")
     run.add_argument("--json", action="store_true", help="print the summary as JSON")
-    run.add_argument("--tui", action="store_true", help="fly with the operator's terminal UI (l: land all, e e: emergency stop, q: land and quit)")
+    run.add_argument(
+        "--tui", action="store_true", help="fly with the operator's terminal UI (l: land all, e e: emergency stop, q: land and quit)"
+    )
     run.set_defaults(func=_cmd_run)
 
     preflight = commands.add_parser("preflight", help="connect, check every vehicle (a PASS/FAIL table), fly nothing")

@@ -124,7 +124,9 @@ def takeoff_problems(sections: MissionSections) -> list[str]:
             if fence.top_key == "safety.ceiling_m"
             else f"the arena top less safety.geofence_margin_m ({_n(top_m)} m above the arena floor)"
         )
-        return [f"{fence.top_key}: the geofence top, {how}, is below takeoff.height_m ({height_m:g} m): the vehicles would climb out of the fence"]
+        return [
+            f"{fence.top_key}: the geofence top, {how}, is below takeoff.height_m ({height_m:g} m): the vehicles would climb out of the fence"
+        ]
     if height_m < bottom_m - 1e-9:
         return [
             (
@@ -306,7 +308,9 @@ def mocap_body_problems(sections: MissionSections) -> list[str]:
         first_index, first_id = owner.setdefault(body, (index, vehicle.id))
         if first_index != index:
             key = "mocap_body" if vehicle.mocap_body else "id"
-            problems.append(f"vehicles[{index}].{key}: the mocap body {body!r} is already vehicles[{first_index}] ({first_id})'s: each vehicle needs its own body")
+            problems.append(
+                f"vehicles[{index}].{key}: the mocap body {body!r} is already vehicles[{first_index}] ({first_id})'s: each vehicle needs its own body"
+            )
     return problems
 
 

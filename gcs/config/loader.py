@@ -37,9 +37,24 @@ _KNOWN_PATTERNS = {
     r"^[A-Za-z0-9_.-]+$": "may contain only letters, digits, '_', '.' and '-'",
 }
 _TYPE_ERRORS = {
-    "model_type", "model_attributes_type", "dict_type", "list_type", "tuple_type", "string_type",
-    "int_type", "int_parsing", "int_from_float", "float_type", "float_parsing", "bool_type",
-    "bool_parsing", "enum", "literal_error", "none_required", "is_instance_of", "set_type",
+    "model_type",
+    "model_attributes_type",
+    "dict_type",
+    "list_type",
+    "tuple_type",
+    "string_type",
+    "int_type",
+    "int_parsing",
+    "int_from_float",
+    "float_type",
+    "float_parsing",
+    "bool_type",
+    "bool_parsing",
+    "enum",
+    "literal_error",
+    "none_required",
+    "is_instance_of",
+    "set_type",
 }
 _BOUNDS = {"greater_than": ("gt", ">"), "greater_than_equal": ("ge", ">="), "less_than": ("lt", "<"), "less_than_equal": ("le", "<=")}
 
@@ -303,10 +318,18 @@ def _expected(annotation: Any) -> str | None:
 
 
 _FALLBACK_EXPECTED = {
-    "int_type": "a whole number", "int_parsing": "a whole number", "int_from_float": "a whole number",
-    "float_type": "a number", "float_parsing": "a number", "bool_type": "true or false",
-    "bool_parsing": "true or false", "string_type": "text", "list_type": "a list",
-    "dict_type": "a mapping", "model_type": "a mapping", "model_attributes_type": "a mapping",
+    "int_type": "a whole number",
+    "int_parsing": "a whole number",
+    "int_from_float": "a whole number",
+    "float_type": "a number",
+    "float_parsing": "a number",
+    "bool_type": "true or false",
+    "bool_parsing": "true or false",
+    "string_type": "text",
+    "list_type": "a list",
+    "dict_type": "a mapping",
+    "model_type": "a mapping",
+    "model_attributes_type": "a mapping",
 }
 
 
@@ -431,7 +454,9 @@ def _section_rule_problems(raw: dict[str, Any]) -> list[str]:
     if arena is None:
         return []
     vehicles_raw = raw.get("vehicles")
-    vehicles = [(index, _valid_or_none(VehicleConfig, item)) for index, item in enumerate(vehicles_raw if isinstance(vehicles_raw, list) else [])]
+    vehicles = [
+        (index, _valid_or_none(VehicleConfig, item)) for index, item in enumerate(vehicles_raw if isinstance(vehicles_raw, list) else [])
+    ]
     return rule_problems(
         arena,
         _valid_or_none(GoalsConfig, raw.get("goals")),

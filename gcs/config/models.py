@@ -84,11 +84,7 @@ class AlgorithmConfig(_Strict):
     avoidance_speed_mps: PositiveFloat | None = None
 
     def to_params(self) -> SwarmParams:
-        overrides = {
-            key: value
-            for key, value in self.model_dump(exclude={"name", "preset"}).items()
-            if value is not None
-        }
+        overrides = {key: value for key, value in self.model_dump(exclude={"name", "preset"}).items() if value is not None}
         return PRESETS[self.preset].with_changes(**overrides)
 
 
@@ -368,5 +364,7 @@ def rule_problems(
             problems.append(f"vehicles[{index}].initial_position_m: {_point(vehicle.initial_position_m)} is outside the arena {box}")
     arena_height_m = arena.max_m[2] - arena.min_m[2]
     if takeoff is not None and takeoff.height_m > arena_height_m:
-        problems.append(f"takeoff.height_m: must be at most the arena height ({_number(arena_height_m)} m), got {_number(takeoff.height_m)}")
+        problems.append(
+            f"takeoff.height_m: must be at most the arena height ({_number(arena_height_m)} m), got {_number(takeoff.height_m)}"
+        )
     return problems

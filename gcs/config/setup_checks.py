@@ -41,7 +41,8 @@ def clock_problems(sections: MissionSections, fast: bool) -> list[str]:
     real = [(index, vehicle) for index, vehicle in sections.vehicles if vehicle.driver != SIM_DRIVER_KIND]
     if fast:
         problems += [
-            f"vehicles[{index}].driver: --fast flies simulated vehicles only (driver: sim), got {vehicle.driver!r}" for index, vehicle in real
+            f"vehicles[{index}].driver: --fast flies simulated vehicles only (driver: sim), got {vehicle.driver!r}"
+            for index, vehicle in real
         ]
         if sections.pose_source == "mocap":
             problems.append("pose_source: mocap poses arrive over Zenoh in real time: fly pose_source mocap without --fast")
@@ -59,7 +60,12 @@ def placement_problems(sections: MissionSections) -> list[str]:
     spacing_m = max(separation_m, safety.downdraft.radius_m) * PLACEMENT_SPACING
     try:
         random_floor_positions(
-            len(unplaced), np.array(arena.min_m), np.array(arena.max_m), spacing_m, safety.geofence_margin_m + PLACEMENT_EDGE_M, np.random.default_rng(0)
+            len(unplaced),
+            np.array(arena.min_m),
+            np.array(arena.max_m),
+            spacing_m,
+            safety.geofence_margin_m + PLACEMENT_EDGE_M,
+            np.random.default_rng(0),
         )
     except PlacementError as error:
         return [f"vehicles: {len(unplaced)} simulated vehicles without initial_position_m must be placed at random: {error}"]
@@ -103,7 +109,9 @@ def mocap_problems(sections: MissionSections) -> list[str]:
     simulate = mocap.simulate
     if simulate.enabled:
         if sections.all_vehicles and not any(vehicle.driver == SIM_DRIVER_KIND for _, vehicle in sections.vehicles):
-            problems.append("mocap.simulate.enabled: a simulated mocap system sees simulated vehicles only (driver: sim), and there are none")
+            problems.append(
+                "mocap.simulate.enabled: a simulated mocap system sees simulated vehicles only (driver: sim), and there are none"
+            )
         if simulate.spawn and gcs_settings is not None:
             try:
                 check_spawnable(gcs_settings)

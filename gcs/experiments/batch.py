@@ -155,7 +155,16 @@ def run_batch(
         near = pairs.distance_m[:half] <= reach_m
         if len(contact_keys) or near.any():
             contact_keys = _count_contacts(
-                pairs.first[:half][near], pairs.second[:half][near], start, position, active, swarm_size, contact_m, contact_keys, crashes, min_separation,
+                pairs.first[:half][near],
+                pairs.second[:half][near],
+                start,
+                position,
+                active,
+                swarm_size,
+                contact_m,
+                contact_keys,
+                crashes,
+                min_separation,
                 walls=(low, high, wall_crashes),
             )
         if on_step is not None:

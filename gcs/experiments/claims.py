@@ -130,7 +130,9 @@ def _lin_matches_table(lin: Table, paper: Mapping[tuple[AlgorithmName, int], flo
     if not factors:
         return _not_tested("lin_table", "Table I", text, "FFPSO-LIN at sizes 3+ with the paper's figures")
     failing = [n for n, f in factors.items() if not (1.0 / TABLE_FACTOR <= f <= TABLE_FACTOR)]
-    evidence = ", ".join(f"N={n}: {lin[n].mean_crashes:.3f} ({paper[(AlgorithmName.FFPSO_LIN, n)]:g}, x{f:.2f})" for n, f in factors.items())
+    evidence = ", ".join(
+        f"N={n}: {lin[n].mean_crashes:.3f} ({paper[(AlgorithmName.FFPSO_LIN, n)]:g}, x{f:.2f})" for n, f in factors.items()
+    )
     reason = "; ".join(
         f"N={n}: {lin[n].mean_crashes:.3f} (95 % CI {lin[n].crashes_ci95[0]:.3f}-{lin[n].crashes_ci95[1]:.3f}) is {factors[n]:.2f}x the paper's {paper[(AlgorithmName.FFPSO_LIN, n)]:g}"
         for n in failing
@@ -165,11 +167,17 @@ def _time_falls(algorithm: AlgorithmName, table: Table) -> Claim:
     ok = (not falls) if inverted else falls
     reason = ""
     if not ok:
-        reason = f"{name}'s steps fall from {steps[0]:.0f} to {steps[-1]:.0f} (Spearman {rho:+.2f})" if inverted else f"{name}'s steps do not fall with size (Spearman {rho:+.2f})"
+        reason = (
+            f"{name}'s steps fall from {steps[0]:.0f} to {steps[-1]:.0f} (Spearman {rho:+.2f})"
+            if inverted
+            else f"{name}'s steps do not fall with size (Spearman {rho:+.2f})"
+        )
     return Claim(key, "Fig. 4", text, _verdict(ok), evidence, reason)
 
 
-def _faster_everywhere(key: str, source: str, text: str, fast: Table, slow: Table, fast_name: str, slow_name: str, allowed_exceptions: int) -> Claim:
+def _faster_everywhere(
+    key: str, source: str, text: str, fast: Table, slow: Table, fast_name: str, slow_name: str, allowed_exceptions: int
+) -> Claim:
     shared = sorted(set(fast) & set(slow))
     if not shared:
         return _not_tested(key, source, text, f"{fast_name} and {slow_name} at common sizes")
@@ -194,7 +202,11 @@ def _lin_speedup(pso: Table, lin: Table) -> Claim:
         return _not_tested("lin_speedup", "Sec. V-A", text, "PSO and FFPSO-LIN at common sizes")
     ok = abs(ratio / PAPER_LIN_SPEEDUP - 1.0) <= SPEEDUP_TOLERANCE
     per_size = ", ".join(f"{n}: {pso[n].mean_steps / lin[n].mean_steps:.2f}" for n in shared)
-    reason = "" if ok else f"mean ratio {ratio:.2f}, {'above' if ratio > PAPER_LIN_SPEEDUP else 'below'} {PAPER_LIN_SPEEDUP} by {abs(ratio / PAPER_LIN_SPEEDUP - 1):.0%}"
+    reason = (
+        ""
+        if ok
+        else f"mean ratio {ratio:.2f}, {'above' if ratio > PAPER_LIN_SPEEDUP else 'below'} {PAPER_LIN_SPEEDUP} by {abs(ratio / PAPER_LIN_SPEEDUP - 1):.0%}"
+    )
     return Claim("lin_speedup", "Sec. V-A", text, _verdict(ok), f"mean ratio {ratio:.2f} (per size {per_size})", reason)
 
 
@@ -205,7 +217,11 @@ def _grav_n3(grav: Table) -> Claim:
     steps = grav[3].mean_steps
     ok = abs(steps / GRAV_N3_STEPS - 1.0) <= GRAV_N3_TOLERANCE
     evidence = f"{steps:.0f} steps (success {grav[3].success_rate:.0%}; failures count as the step limit)"
-    reason = "" if ok else f"{steps:.0f} steps is {abs(steps / GRAV_N3_STEPS - 1):.0%} {'below' if steps < GRAV_N3_STEPS else 'above'} {GRAV_N3_STEPS:.0f}"
+    reason = (
+        ""
+        if ok
+        else f"{steps:.0f} steps is {abs(steps / GRAV_N3_STEPS - 1):.0%} {'below' if steps < GRAV_N3_STEPS else 'above'} {GRAV_N3_STEPS:.0f}"
+    )
     return Claim("grav_n3", "Sec. V-B", text, _verdict(ok), evidence, reason)
 
 
@@ -223,17 +239,45 @@ CLAIM_CHECKS: tuple[ClaimCheck, ...] = (
     lambda t, p: _time_falls(AlgorithmName.FFPSO_GRAV, t[AlgorithmName.FFPSO_GRAV]),
     lambda t, p: _time_falls(AlgorithmName.PSO_CA, t[AlgorithmName.PSO_CA]),
     lambda t, p: _faster_everywhere(
-        "lin_faster_than_ca", "Fig. 4", "FFPSO-LIN is faster than PSO-CA at every size", t[AlgorithmName.FFPSO_LIN], t[AlgorithmName.PSO_CA], "FFPSO-LIN", "PSO-CA", 0
+        "lin_faster_than_ca",
+        "Fig. 4",
+        "FFPSO-LIN is faster than PSO-CA at every size",
+        t[AlgorithmName.FFPSO_LIN],
+        t[AlgorithmName.PSO_CA],
+        "FFPSO-LIN",
+        "PSO-CA",
+        0,
     ),
     lambda t, p: _faster_everywhere(
-        "lin_faster_than_grav", "Fig. 4", "FFPSO-LIN is faster than FFPSO-GRAV at every size", t[AlgorithmName.FFPSO_LIN], t[AlgorithmName.FFPSO_GRAV], "FFPSO-LIN", "FFPSO-GRAV", 0
+        "lin_faster_than_grav",
+        "Fig. 4",
+        "FFPSO-LIN is faster than FFPSO-GRAV at every size",
+        t[AlgorithmName.FFPSO_LIN],
+        t[AlgorithmName.FFPSO_GRAV],
+        "FFPSO-LIN",
+        "FFPSO-GRAV",
+        0,
     ),
     lambda t, p: _faster_everywhere(
-        "lin_faster_than_pso", "Fig. 4", "FFPSO-LIN is faster than PSO at almost every size (all but one)", t[AlgorithmName.FFPSO_LIN], t[AlgorithmName.PSO], "FFPSO-LIN", "PSO", 1
+        "lin_faster_than_pso",
+        "Fig. 4",
+        "FFPSO-LIN is faster than PSO at almost every size (all but one)",
+        t[AlgorithmName.FFPSO_LIN],
+        t[AlgorithmName.PSO],
+        "FFPSO-LIN",
+        "PSO",
+        1,
     ),
     lambda t, p: _lin_speedup(t[AlgorithmName.PSO], t[AlgorithmName.FFPSO_LIN]),
     lambda t, p: _faster_everywhere(
-        "grav_faster_than_ca", "Fig. 4", "FFPSO-GRAV is faster than PSO-CA at all sizes but one", t[AlgorithmName.FFPSO_GRAV], t[AlgorithmName.PSO_CA], "FFPSO-GRAV", "PSO-CA", 1
+        "grav_faster_than_ca",
+        "Fig. 4",
+        "FFPSO-GRAV is faster than PSO-CA at all sizes but one",
+        t[AlgorithmName.FFPSO_GRAV],
+        t[AlgorithmName.PSO_CA],
+        "FFPSO-GRAV",
+        "PSO-CA",
+        1,
     ),
     lambda t, p: _grav_n3(t[AlgorithmName.FFPSO_GRAV]),
 )

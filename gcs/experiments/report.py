@@ -31,7 +31,12 @@ from gcs.experiments.summary import CellSummary, paper_table1
 from gcs.experiments.variants import VariantResult
 from gcs.swarm.params import AlgorithmName
 
-SHORT = {AlgorithmName.PSO: "PSO", AlgorithmName.PSO_CA: "PSO-CA", AlgorithmName.FFPSO_LIN: "FFPSO-LIN", AlgorithmName.FFPSO_GRAV: "FFPSO-GRAV"}
+SHORT = {
+    AlgorithmName.PSO: "PSO",
+    AlgorithmName.PSO_CA: "PSO-CA",
+    AlgorithmName.FFPSO_LIN: "FFPSO-LIN",
+    AlgorithmName.FFPSO_GRAV: "FFPSO-GRAV",
+}
 
 
 @dataclass(frozen=True)
@@ -46,11 +51,46 @@ class RunFacts:
 def write_runs_csv(path: Path, results: Sequence[tuple[Cell, BatchResult]]) -> None:
     with path.open("w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(["algorithm", "swarm_size", "run", "cell_seed", "steps_goal_1", "steps_both_goals", "found_both", "crashes", "min_separation_m", "steps_run"])
+        writer.writerow(
+            [
+                "algorithm",
+                "swarm_size",
+                "run",
+                "cell_seed",
+                "steps_goal_1",
+                "steps_both_goals",
+                "found_both",
+                "crashes",
+                "min_separation_m",
+                "steps_run",
+            ]
+        )
         for cell, result in results:
-            rows = zip(range(result.runs), result.steps_to_goal[:, 0], result.steps_to_goal[:, -1], result.found_all, result.crashes, result.min_separation_m, result.steps_run, strict=True)
+            rows = zip(
+                range(result.runs),
+                result.steps_to_goal[:, 0],
+                result.steps_to_goal[:, -1],
+                result.found_all,
+                result.crashes,
+                result.min_separation_m,
+                result.steps_run,
+                strict=True,
+            )
             for run, goal_1, both, found, crashes, separation, steps_run in rows:
-                writer.writerow([cell.algorithm.value, cell.swarm_size, run, cell.seed, goal_1, both if found else -1, int(found), crashes, f"{separation:.4f}", steps_run])
+                writer.writerow(
+                    [
+                        cell.algorithm.value,
+                        cell.swarm_size,
+                        run,
+                        cell.seed,
+                        goal_1,
+                        both if found else -1,
+                        int(found),
+                        crashes,
+                        f"{separation:.4f}",
+                        steps_run,
+                    ]
+                )
 
 
 def _algorithms(summaries: Sequence[CellSummary]) -> list[AlgorithmName]:
@@ -146,7 +186,10 @@ def readings_section(readings: Sequence[VariantResult], default_reading: str) ->
     sizes = _sizes(readings[0].summaries)
     paper = paper_table1()
     lines = ["## Readings of the protocol, side by side", ""]
-    lines += ["| reading | what it means | FFPSO-LIN within x3 of Table I (sizes 3+) | worst factor | PSO/LIN step ratio (paper 1.42) | GRAV steps at N=3 (paper ~1200) | claims agreeing |", "|---|---|---|---|---|---|---|"]
+    lines += [
+        "| reading | what it means | FFPSO-LIN within x3 of Table I (sizes 3+) | worst factor | PSO/LIN step ratio (paper 1.42) | GRAV steps at N=3 (paper ~1200) | claims agreeing |",
+        "|---|---|---|---|---|---|---|",
+    ]
     scores = {}
     for item in readings:
         summaries = item.summaries
@@ -164,22 +207,38 @@ def readings_section(readings: Sequence[VariantResult], default_reading: str) ->
     for item in readings:
         for algorithm in _algorithms(item.summaries):
             table = by_algorithm(item.summaries, algorithm)
-            lines.append(f"| `{item.variant.reading}` | {SHORT[algorithm]} | " + " | ".join(f"{table[n].mean_crashes:.3f}" if n in table else "" for n in sizes) + " |")
+            lines.append(
+                f"| `{item.variant.reading}` | {SHORT[algorithm]} | "
+                + " | ".join(f"{table[n].mean_crashes:.3f}" if n in table else "" for n in sizes)
+                + " |"
+            )
     for algorithm in _algorithms(readings[0].summaries):
-        lines.append(f"| paper | {SHORT[algorithm]} | " + " | ".join(f"{paper[(algorithm, n)]:g}" if (algorithm, n) in paper else "" for n in sizes) + " |")
+        lines.append(
+            f"| paper | {SHORT[algorithm]} | "
+            + " | ".join(f"{paper[(algorithm, n)]:g}" if (algorithm, n) in paper else "" for n in sizes)
+            + " |"
+        )
     lines += ["", "Mean steps to find both goals (Fig. 4) by reading (failures count as the step limit):", ""]
     lines += ["| reading | algorithm | " + " | ".join(f"N={n}" for n in sizes) + " |", "|---|---|" + "---:|" * len(sizes)]
     for item in readings:
         for algorithm in _algorithms(item.summaries):
             table = by_algorithm(item.summaries, algorithm)
-            lines.append(f"| `{item.variant.reading}` | {SHORT[algorithm]} | " + " | ".join(f"{table[n].mean_steps:.0f}" if n in table else "" for n in sizes) + " |")
+            lines.append(
+                f"| `{item.variant.reading}` | {SHORT[algorithm]} | "
+                + " | ".join(f"{table[n].mean_steps:.0f}" if n in table else "" for n in sizes)
+                + " |"
+            )
     best = max(scores, key=lambda name: scores[name])
-    default_within, default_compared, default_worst = _reading_score(next(i.summaries for i in readings if i.variant.reading == default_reading))
+    default_within, default_compared, default_worst = _reading_score(
+        next(i.summaries for i in readings if i.variant.reading == default_reading)
+    )
     lines += [
         "",
-        ("Rule for the default: the reading that puts FFPSO-LIN within a factor of "
-        f"{TABLE_FACTOR:g} of Table I at the most sizes of 3 and more, ties broken by the smaller worst factor "
-        "(Table I is the study's main result; Fig. 4 has no numbers in the paper's text to compare with)."),
+        (
+            "Rule for the default: the reading that puts FFPSO-LIN within a factor of "
+            f"{TABLE_FACTOR:g} of Table I at the most sizes of 3 and more, ties broken by the smaller worst factor "
+            "(Table I is the study's main result; Fig. 4 has no numbers in the paper's text to compare with)."
+        ),
         f"The default, `{default_reading}`, is within the factor at {default_within} of {default_compared} sizes"
         + (f" (worst x{math.exp(default_worst):.2f})." if np.isfinite(default_worst) else "."),
     ]
@@ -187,7 +246,9 @@ def readings_section(readings: Sequence[VariantResult], default_reading: str) ->
         lines.append("By that rule it is the best of the readings compared here.")
     else:
         b_within, b_compared, b_worst = _reading_score(next(i.summaries for i in readings if i.variant.reading == best))
-        lines.append(f"By that rule `{best}` does better here ({b_within} of {b_compared} sizes, worst x{math.exp(b_worst):.2f}); the default should be revisited.")
+        lines.append(
+            f"By that rule `{best}` does better here ({b_within} of {b_compared} sizes, worst x{math.exp(b_worst):.2f}); the default should be revisited."
+        )
     return [*lines, ""]
 
 
@@ -197,7 +258,10 @@ def goal_sets_section(goal_sets: Sequence[VariantResult]) -> list[str]:
     claims = {item.variant.goal_set: check_claims(item.summaries) for item in goal_sets}
     first = claims[names[0]]
     lines = ["## Held-out goal sets", ""]
-    lines += [f"- `{item.variant.goal_set}`: goals " + " then ".join(f"({g[0]:g}, {g[1]:g}, {g[2]:g})" for g in item.variant.protocol.goals_m) for item in goal_sets]
+    lines += [
+        f"- `{item.variant.goal_set}`: goals " + " then ".join(f"({g[0]:g}, {g[1]:g}, {g[2]:g})" for g in item.variant.protocol.goals_m)
+        for item in goal_sets
+    ]
     lines += ["", "| claim | " + " | ".join(f"`{n}`" for n in names) + " |", "|---|" + "---|" * len(names)]
     for index, claim in enumerate(first):
         lines.append(f"| {claim.text} | " + " | ".join(claims[n][index].verdict.value for n in names) + " |")
@@ -212,18 +276,32 @@ def goal_sets_section(goal_sets: Sequence[VariantResult]) -> list[str]:
     for item in goal_sets:
         for algorithm in _algorithms(item.summaries):
             table = by_algorithm(item.summaries, algorithm)
-            lines.append(f"| `{item.variant.goal_set}` | {SHORT[algorithm]} | " + " | ".join(f"{table[n].mean_crashes:.3f}" if n in table else "" for n in sizes) + " |")
-    lines += ["", "Share of crashes with a vehicle of the pair at a wall (all sizes pooled; walls stop a vehicle, and it cannot yield to a push into them):", ""]
+            lines.append(
+                f"| `{item.variant.goal_set}` | {SHORT[algorithm]} | "
+                + " | ".join(f"{table[n].mean_crashes:.3f}" if n in table else "" for n in sizes)
+                + " |"
+            )
+    lines += [
+        "",
+        "Share of crashes with a vehicle of the pair at a wall (all sizes pooled; walls stop a vehicle, and it cannot yield to a push into them):",
+        "",
+    ]
     crashing = [a for a in _algorithms(goal_sets[0].summaries) if a in (AlgorithmName.PSO, AlgorithmName.FFPSO_LIN)]
     lines += ["| goal set | " + " | ".join(f"{SHORT[a]}" for a in crashing) + " |", "|---|" + "---:|" * len(crashing)]
     for item in goal_sets:
-        lines.append(f"| `{item.variant.goal_set}` | " + " | ".join(_wall_share_text(by_algorithm(item.summaries, a)) for a in crashing) + " |")
+        lines.append(
+            f"| `{item.variant.goal_set}` | " + " | ".join(_wall_share_text(by_algorithm(item.summaries, a)) for a in crashing) + " |"
+        )
     lines += ["", "Success rate (both goals within the step limit) by goal set:", ""]
     lines += ["| goal set | algorithm | " + " | ".join(f"N={n}" for n in sizes) + " |", "|---|---|" + "---:|" * len(sizes)]
     for item in goal_sets:
         for algorithm in _algorithms(item.summaries):
             table = by_algorithm(item.summaries, algorithm)
-            lines.append(f"| `{item.variant.goal_set}` | {SHORT[algorithm]} | " + " | ".join(f"{table[n].success_rate:.0%}" if n in table else "" for n in sizes) + " |")
+            lines.append(
+                f"| `{item.variant.goal_set}` | {SHORT[algorithm]} | "
+                + " | ".join(f"{table[n].success_rate:.0%}" if n in table else "" for n in sizes)
+                + " |"
+            )
     return [*lines, ""]
 
 
@@ -254,11 +332,13 @@ def two_drones_section(main: VariantResult, readings: Sequence[VariantResult]) -
     lines = [
         "## Two drones",
         "",
-        ("With two agents the global best is always one of the two personal bests. The agent that holds it has "
-        "p = g, so its update is v <- "
-        f"{omega:g} v + (theta1 r1 + theta2 r2)(g - x): with omega = {omega:g} nothing damps it, and it swings through "
-        "g with an amplitude that only the speed limit bounds. g improves only when a swing happens to pass closer "
-        "to the goal, and the other agent is pulled towards the same point. Measured:"),
+        (
+            "With two agents the global best is always one of the two personal bests. The agent that holds it has "
+            "p = g, so its update is v <- "
+            f"{omega:g} v + (theta1 r1 + theta2 r2)(g - x): with omega = {omega:g} nothing damps it, and it swings through "
+            "g with an amplitude that only the speed limit bounds. g improves only when a swing happens to pass closer "
+            "to the goal, and the other agent is pulled towards the same point. Measured:"
+        ),
         "",
     ]
     for name, table in (("PSO", pso), ("FFPSO-LIN", lin), ("PSO-CA", ca), ("FFPSO-GRAV", grav)):
@@ -269,7 +349,9 @@ def two_drones_section(main: VariantResult, readings: Sequence[VariantResult]) -
                 f"the first goal in {two.found_first_rate:.0%}; mean {two.mean_steps:.0f} steps (three drones: {three.mean_steps:.0f})."
             )
     if 2 in pso:
-        lines.append(f"- PSO's two-drone crashes: {pso[2].mean_crashes:.3f} per run, {_compare(pso[2].mean_crashes, paper[(AlgorithmName.PSO, 2)])} {paper[(AlgorithmName.PSO, 2)]:g}.")
+        lines.append(
+            f"- PSO's two-drone crashes: {pso[2].mean_crashes:.3f} per run, {_compare(pso[2].mean_crashes, paper[(AlgorithmName.PSO, 2)])} {paper[(AlgorithmName.PSO, 2)]:g}."
+        )
     if 2 in lin and 3 in lin:
         lines.append(
             f"- FFPSO-LIN's two-drone crashes: {lin[2].mean_crashes:.3f} per run against {lin[3].mean_crashes:.3f} with three "
@@ -289,7 +371,10 @@ def two_drones_section(main: VariantResult, readings: Sequence[VariantResult]) -
     lines.append("| paper | " + " | ".join(f"{paper[(a, 2)]:g}" for a in algorithms) + " |")
     if len(readings):
         closest = min(readings, key=lambda item: _two_drone_distance(item.summaries))
-        lines += ["", f"Closest to the paper's two-drone row (sum of |log((ours + 0.01) / (paper + 0.01))| over the four algorithms): `{closest.variant.reading}`."]
+        lines += [
+            "",
+            f"Closest to the paper's two-drone row (sum of |log((ours + 0.01) / (paper + 0.01))| over the four algorithms): `{closest.variant.reading}`.",
+        ]
     return [*lines, ""]
 
 
@@ -342,8 +427,10 @@ def report_markdown(main: VariantResult, readings: Sequence[VariantResult], goal
     lines = [
         "# Reproduction of the FFPSO simulation study",
         "",
-        (f"{runs} simulated runs in {facts.elapsed_s:.1f} s on {facts.workers} worker process(es){load}. "
-        "The committed copy is regenerated with `flysafe experiment paper --compare-readings all --goal-sets all --out docs/paper-study --no-runs-csv`."),
+        (
+            f"{runs} simulated runs in {facts.elapsed_s:.1f} s on {facts.workers} worker process(es){load}. "
+            "The committed copy is regenerated with `flysafe experiment paper --compare-readings all --goal-sets all --out docs/paper-study --no-runs-csv`."
+        ),
         "",
         f"Main study: reading `{main.variant.reading}` ({READING_NOTES.get(main.variant.reading, 'custom')}), goals `{main.variant.goal_set}` "
         + " then ".join(f"({g[0]:g}, {g[1]:g}, {g[2]:g})" for g in protocol.goals_m)
@@ -363,30 +450,38 @@ def report_markdown(main: VariantResult, readings: Sequence[VariantResult], goal
         "",
     ]
     if len(readings) > 1:
-        lines += readings_section(readings, DEFAULT_READING if any(i.variant.reading == DEFAULT_READING for i in readings) else main.variant.reading)
+        lines += readings_section(
+            readings, DEFAULT_READING if any(i.variant.reading == DEFAULT_READING for i in readings) else main.variant.reading
+        )
     if len(goal_sets) > 1:
         lines += goal_sets_section(goal_sets)
     lines += two_drones_section(main, readings)
     lines += differences_section(main)
     lines += [
-        ("Files: `runs.csv` (every run of the main study), `summary.json` (every cell of every variant, with 95 % confidence "
-        "intervals: normal approximation for means, Wilson for the success rate), `table1.md`, `fig4.png`."),
+        (
+            "Files: `runs.csv` (every run of the main study), `summary.json` (every cell of every variant, with 95 % confidence "
+            "intervals: normal approximation for means, Wilson for the success rate), `table1.md`, `fig4.png`."
+        ),
         "",
     ]
     return "\n".join(lines)
 
 
-def write_outputs(
-    out_dir: Path, variants: Sequence[VariantResult], facts: RunFacts, runs_csv: bool = True
-) -> list[CellSummary]:
+def write_outputs(out_dir: Path, variants: Sequence[VariantResult], facts: RunFacts, runs_csv: bool = True) -> list[CellSummary]:
     """Write every output file of a study into ``out_dir``; the first variant is the main study. Returns its summaries."""
     main = variants[0]
     readings = [main] + [item for item in variants[1:] if item.variant.goal_set == main.variant.goal_set]
-    goal_sets = [main] + [item for item in variants[1:] if item.variant.reading == main.variant.reading and item.variant.goal_set != main.variant.goal_set]
+    goal_sets = [main] + [
+        item for item in variants[1:] if item.variant.reading == main.variant.reading and item.variant.goal_set != main.variant.goal_set
+    ]
     out_dir.mkdir(parents=True, exist_ok=True)
     if runs_csv:
         write_runs_csv(out_dir / "runs.csv", main.results)
-    records = [{"reading": item.variant.reading, "goal_set": item.variant.goal_set, **summary.to_record()} for item in variants for summary in item.summaries]
+    records = [
+        {"reading": item.variant.reading, "goal_set": item.variant.goal_set, **summary.to_record()}
+        for item in variants
+        for summary in item.summaries
+    ]
     (out_dir / "summary.json").write_text(json.dumps(records, indent=2) + "\n")
     (out_dir / "table1.md").write_text(table1_markdown(main.summaries))
     plot_fig4(out_dir / "fig4.png", main.summaries, f"Steps to find both goals ({main.variant.label}; failures count as the limit)")

@@ -48,9 +48,7 @@ def make_cells(
     protocol: StudyProtocol, algorithms: Iterable[AlgorithmName], sizes: Iterable[int], runs: int, seed: int, point: int = 0
 ) -> list[Cell]:
     return [
-        Cell(protocol, algorithm, size, runs, cell_seed(seed, algorithm, size, point), point)
-        for algorithm in algorithms
-        for size in sizes
+        Cell(protocol, algorithm, size, runs, cell_seed(seed, algorithm, size, point), point) for algorithm in algorithms for size in sizes
     ]
 
 

@@ -107,5 +107,3 @@ def _wall_share(result: BatchResult) -> float | None:
     if result.wall_crashes is None or total == 0:
         return None
     return float(result.wall_crashes.sum()) / total
-
-

@@ -87,7 +87,9 @@ def plan_variants(
     return variants
 
 
-def variant_cells(variants: Sequence[Variant], algorithms: Sequence[AlgorithmName], sizes: Sequence[int], runs: int, seed: int) -> list[Cell]:
+def variant_cells(
+    variants: Sequence[Variant], algorithms: Sequence[AlgorithmName], sizes: Sequence[int], runs: int, seed: int
+) -> list[Cell]:
     """Cells of every variant; ``Cell.point`` is the variant's index, the seed the same across variants."""
     return [
         Cell(variant.protocol, algorithm, size, runs, cell_seed(seed, algorithm, size), point=index)

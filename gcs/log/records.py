@@ -146,9 +146,9 @@ class TickRecord:
                 raise TickRecordFormatError(f"vehicles: expected a list, got {type(vehicles).__name__}")
             arrays: dict[str, Any] = {}
             for name, key in _VEHICLE_VECTORS.items():
-                arrays[name] = np.array(
-                    [[vehicle[key][axis] for axis in _AXES] for vehicle in vehicles], dtype=float
-                ).reshape(len(vehicles), 3)
+                arrays[name] = np.array([[vehicle[key][axis] for axis in _AXES] for vehicle in vehicles], dtype=float).reshape(
+                    len(vehicles), 3
+                )
             for name, key in _VEHICLE_SCALARS.items():
                 arrays[name] = np.array([vehicle[key] for vehicle in vehicles], dtype=float)
             best = data["global_best_position_m"]

@@ -53,8 +53,14 @@ TICK_SCHEMA: dict[str, Any] = {
     "description": "One tick of the mission loop. Positions and velocities are world ENU (x east, y north, z up), SI units.",
     "type": "object",
     "required": [
-        "time_s", "step", "phase", "goal_index", "tick_duration_s",
-        "global_best_position_m", "global_best_fitness", "vehicles",
+        "time_s",
+        "step",
+        "phase",
+        "goal_index",
+        "tick_duration_s",
+        "global_best_position_m",
+        "global_best_fitness",
+        "vehicles",
     ],
     "properties": {
         "time_s": {**_NUMBER_OR_NULL, "description": "mission clock time, seconds"},
@@ -69,8 +75,15 @@ TICK_SCHEMA: dict[str, Any] = {
             "items": {
                 "type": "object",
                 "required": [
-                    "id", "position_m", "velocity_mps", "setpoint_desired_mps", "setpoint_filtered_mps",
-                    "command", "fitness", "personal_best_position_m", "personal_best_fitness",
+                    "id",
+                    "position_m",
+                    "velocity_mps",
+                    "setpoint_desired_mps",
+                    "setpoint_filtered_mps",
+                    "command",
+                    "fitness",
+                    "personal_best_position_m",
+                    "personal_best_fitness",
                 ],
                 "properties": {
                     "id": {"type": "string"},

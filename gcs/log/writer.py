@@ -120,9 +120,7 @@ class FlightLogWriter:
                 topic: self._writer.register_channel(
                     topic=topic,
                     message_encoding=MESSAGE_ENCODING,
-                    schema_id=self._writer.register_schema(
-                        name=str(schema["title"]), encoding=SCHEMA_ENCODING, data=schema_bytes(schema)
-                    ),
+                    schema_id=self._writer.register_schema(name=str(schema["title"]), encoding=SCHEMA_ENCODING, data=schema_bytes(schema)),
                 )
                 for topic, schema in TOPIC_SCHEMAS.items()
             }

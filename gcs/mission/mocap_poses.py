@@ -66,7 +66,9 @@ class TruthFeed:
         self._world = world
         self._publisher = PosePublisher(session, TRUTH_PREFIX, source="sim")
         vehicle_to_body = {vehicle_id: body for body, vehicle_id in bodies.items()}
-        tracked = [(index, vehicle_to_body[vehicle_id]) for index, vehicle_id in enumerate(world.vehicle_ids) if vehicle_id in vehicle_to_body]
+        tracked = [
+            (index, vehicle_to_body[vehicle_id]) for index, vehicle_id in enumerate(world.vehicle_ids) if vehicle_id in vehicle_to_body
+        ]
         self._rows = np.array([index for index, _ in tracked], dtype=np.intp)
         self._bodies = [body for _, body in tracked]
         self._identity_wxyz = np.tile([1.0, 0.0, 0.0, 0.0], (len(self._bodies), 1))
@@ -183,7 +185,9 @@ class MocapPoses:
         deadline_s = self.clock.now_s() + timeout_s
         while True:
             positions, _ = self.hub.snapshot(vehicle_ids)
-            missing = [vehicle_id for vehicle_id, known in zip(vehicle_ids, np.all(np.isfinite(positions), axis=-1), strict=True) if not known]
+            missing = [
+                vehicle_id for vehicle_id, known in zip(vehicle_ids, np.all(np.isfinite(positions), axis=-1), strict=True) if not known
+            ]
             if not missing:
                 return
             if self.clock.now_s() >= deadline_s:

@@ -88,7 +88,9 @@ class PreflightReport:
         checks = [check for check in CheckName if any(vehicle.result_of(check) for vehicle in self.vehicles)]
         id_width = max([len("vehicle"), *(len(vehicle.vehicle_id) for vehicle in self.vehicles)])
         widths = [max(len(check.value), 4) for check in checks]
-        header = "  ".join([f"{'vehicle':<{id_width}}", *(f"{check.value:<{width}}" for check, width in zip(checks, widths, strict=True)), "result"])
+        header = "  ".join(
+            [f"{'vehicle':<{id_width}}", *(f"{check.value:<{width}}" for check, width in zip(checks, widths, strict=True)), "result"]
+        )
         lines = [header]
         for vehicle in self.vehicles:
             cells = []
@@ -174,7 +176,9 @@ class Preflight:
                 results.append(CheckResult(CheckName.MOCAP, False, "the vehicle has no position estimate to compare with the mocap pose"))
             else:
                 ok = bool(gaps_m[index] <= limit_m)
-                detail = f"estimate {gaps_m[index]:.3f} m from the mocap pose" + ("" if ok else f", over max_mocap_disagreement_m {limit_m:g}")
+                detail = f"estimate {gaps_m[index]:.3f} m from the mocap pose" + (
+                    "" if ok else f", over max_mocap_disagreement_m {limit_m:g}"
+                )
                 results.append(CheckResult(CheckName.MOCAP, ok, detail))
         return results
 
@@ -191,9 +195,13 @@ class Preflight:
             if not known[index]:
                 results.append(CheckResult(CheckName.FENCE, False, "position unknown"))
             elif not inside_xy[index]:
-                results.append(CheckResult(CheckName.FENCE, False, f"at {where}, outside the geofence {low[:2].tolist()}..{high[:2].tolist()} (x, y)"))
+                results.append(
+                    CheckResult(CheckName.FENCE, False, f"at {where}, outside the geofence {low[:2].tolist()}..{high[:2].tolist()} (x, y)")
+                )
             elif not (room and below_top[index]):
-                results.append(CheckResult(CheckName.FENCE, False, f"no room to climb to {takeoff_top_m:g} m under the fence top {high[2]:g} m"))
+                results.append(
+                    CheckResult(CheckName.FENCE, False, f"no room to climb to {takeoff_top_m:g} m under the fence top {high[2]:g} m")
+                )
             else:
                 results.append(CheckResult(CheckName.FENCE, True, f"at {where}"))
         return results
@@ -216,7 +224,9 @@ class Preflight:
             CheckResult(
                 CheckName.DOWNDRAFT,
                 not neighbours[index],
-                "clear" if not neighbours[index] else f"within {downdraft.radius_m:g} m of {', '.join(ids[other] for other in neighbours[index])} (downdraft column)",
+                "clear"
+                if not neighbours[index]
+                else f"within {downdraft.radius_m:g} m of {', '.join(ids[other] for other in neighbours[index])} (downdraft column)",
             )
             for index in range(count)
         ]

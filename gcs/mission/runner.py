@@ -190,9 +190,14 @@ class Mission:
             settings={"sim": self.config.sim.model_dump()},
             floor_spacing_m=max(self.config.separation_m, self.config.safety.downdraft.radius_m) * 1.5,
             floor_margin_m=self.config.safety.geofence_margin_m + 0.2,
-            start_positions_m={vehicle.id: tuple(vehicle.initial_position_m) for vehicle in self.config.vehicles if vehicle.initial_position_m is not None},
+            start_positions_m={
+                vehicle.id: tuple(vehicle.initial_position_m) for vehicle in self.config.vehicles if vehicle.initial_position_m is not None
+            },
         )
-        specs = [VehicleSpec(vehicle.id, vehicle.driver, vehicle.address, dict(vehicle.options), vehicle.radius_m) for vehicle in self.config.vehicles]
+        specs = [
+            VehicleSpec(vehicle.id, vehicle.driver, vehicle.address, dict(vehicle.options), vehicle.radius_m)
+            for vehicle in self.config.vehicles
+        ]
         context = self.bus.driver_context(resources)
         drivers = create_fleet(specs, context, setup)
         self.world = context.resources.get(WORLD_RESOURCE)
@@ -202,7 +207,13 @@ class Mission:
 
     def _on_collision(self, record) -> None:
         self.bus.publish_event(
-            Collision(record.time_s, record.vehicle_a, f"{record.vehicle_a} touched {record.vehicle_b}", record.vehicle_b, float(record.distance_m))
+            Collision(
+                record.time_s,
+                record.vehicle_a,
+                f"{record.vehicle_a} touched {record.vehicle_b}",
+                record.vehicle_b,
+                float(record.distance_m),
+            )
         )
 
     def subscribe_progress(self, listener: ProgressListener):
@@ -283,7 +294,12 @@ class Mission:
         except PhaseFailed as error:
             outcome = Outcome.FAILED
             self._notes.extend(f"{error.phase.value} failed: {failure}" for failure in error.failures)
-            log.error("mission failed in %s (%d of %d vehicles; the summary lists them)", error.phase.value, len(error.failures), len(self.vehicle_ids))
+            log.error(
+                "mission failed in %s (%d of %d vehicles; the summary lists them)",
+                error.phase.value,
+                len(error.failures),
+                len(self.vehicle_ids),
+            )
         except (TimeoutError, DriverError, MocapUnavailable) as error:
             outcome = Outcome.FAILED
             self._notes.append(f"failed: {error}")
@@ -347,7 +363,11 @@ class Mission:
     # -- manoeuvres: one call per vehicle, supervised tick by tick -------------
 
     async def _manoeuvre(
-        self, phase: Phase, calls: Mapping[int, Callable[[], Coroutine[Any, Any, object]]], *, timeout_s: float | None = None,
+        self,
+        phase: Phase,
+        calls: Mapping[int, Callable[[], Coroutine[Any, Any, object]]],
+        *,
+        timeout_s: float | None = None,
     ) -> None:
         """Run one call per vehicle concurrently while the loop ticks (supervised, logged).
 
@@ -358,8 +378,7 @@ class Mission:
         """
         loop = asyncio.get_running_loop()
         tasks: dict[int, asyncio.Task[object]] = {
-            index: loop.create_task(call(), name=f"{self.vehicle_ids[index]}.{phase.value}")
-            for index, call in calls.items()
+            index: loop.create_task(call(), name=f"{self.vehicle_ids[index]}.{phase.value}") for index, call in calls.items()
         }
         self._manoeuvres = tasks
         deadline_s = None if timeout_s is None else self.clock.now_s() + timeout_s
@@ -462,7 +481,9 @@ class Mission:
             self._supervisor_state = decision.state
             self.bus.publish_events(decision.events)
             self._act_on_commands(decision, snapshot.airborne)
-        self._write_tick(now_s, self._phase_ticks, positions_m, telemetry.velocities_mps, zeros, decision, None, time.perf_counter() - tick_start)
+        self._write_tick(
+            now_s, self._phase_ticks, positions_m, telemetry.velocities_mps, zeros, decision, None, time.perf_counter() - tick_start
+        )
         self._phase_ticks += 1
 
     def _act_on_commands(self, decision: Decision, airborne: np.ndarray) -> None:
@@ -491,8 +512,15 @@ class Mission:
         await self.clock.sleep_until(self._schedule.due_s)
 
     def _write_tick(
-        self, now_s: float, step: int, positions_m: np.ndarray, velocities_mps: np.ndarray, desired_mps: np.ndarray,
-        decision: Decision, observation, tick_duration_s: float,
+        self,
+        now_s: float,
+        step: int,
+        positions_m: np.ndarray,
+        velocities_mps: np.ndarray,
+        desired_mps: np.ndarray,
+        decision: Decision,
+        observation,
+        tick_duration_s: float,
     ) -> None:
         if self._writer is None:
             return
@@ -504,7 +532,9 @@ class Mission:
                 time_s=now_s,
                 step=step,
                 phase=self.phase.value,
-                goal_index=int(observation.goal_index) if observation is not None else (int(self._search.goal_index) if self._search else 0),
+                goal_index=int(observation.goal_index)
+                if observation is not None
+                else (int(self._search.goal_index) if self._search else 0),
                 vehicle_ids=self.vehicle_ids,
                 positions_m=positions_m,
                 velocities_mps=velocities_mps,
@@ -624,7 +654,9 @@ class Mission:
         goal_m = np.array(self.config.goals.positions_m[goal_index])
         finder = int(np.argmin(np.linalg.norm(positions_m - goal_m, axis=-1)))
         vehicle_id = self.vehicle_ids[finder]
-        self.bus.publish_event(GoalFound(now_s, vehicle_id, f"{vehicle_id} found goal {goal_index + 1} at step {step}", goal_index, step, goal_m))
+        self.bus.publish_event(
+            GoalFound(now_s, vehicle_id, f"{vehicle_id} found goal {goal_index + 1} at step {step}", goal_index, step, goal_m)
+        )
 
     def _dispatch_in_background(self, commands: np.ndarray, airborne: np.ndarray) -> None:
         """Mode changes (hold, land, stop), once each and in the background, so a vehicle slow to
@@ -802,6 +834,7 @@ class Mission:
 
     async def _commands(self, indices: Sequence[int], command: Command) -> None:
         """Send ``command`` (hold or land) to some vehicles at once; bounded, failures reported."""
+
         async def one(index: int) -> None:
             driver = self.drivers[index]
             call = driver.hold if command is Command.HOLD else driver.land

@@ -60,7 +60,9 @@ class RunSummary:
             f"outcome      {self.outcome.value} after {self.steps} steps, {self.mission_time_s:.1f} s of mission time",
             f"goals found  {self.goals_found}/{self.goals_total}: {goals}",
             f"crashes      {crashes}",
-            f"min sep.     {self.min_separation_m:.3f} m" if math.isfinite(self.min_separation_m) else "min sep.     n/a (never two vehicles in the air)",
+            f"min sep.     {self.min_separation_m:.3f} m"
+            if math.isfinite(self.min_separation_m)
+            else "min sep.     n/a (never two vehicles in the air)",
             f"safety       {interventions}",
             (
                 f"tick time    mean {self.tick.mean_ms:.2f} ms, p50 {self.tick.p50_ms:.2f}, p95 {self.tick.p95_ms:.2f}, "

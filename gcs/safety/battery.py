@@ -96,23 +96,47 @@ class BatteryMonitor:
         events: list[Event] = []
         for index in np.flatnonzero((new_alarm == BatteryAlarm.CRITICAL) & (alarm < BatteryAlarm.CRITICAL)).tolist():
             by_voltage = bool(critical_v[index])
-            events.append(self._event(
-                BatteryCritical, index, vehicle_ids, time_s, by_voltage, v_per_cell, fraction,
-                settings.critical_v_per_cell if by_voltage else settings.critical_fraction, "landing now",
-            ))
+            events.append(
+                self._event(
+                    BatteryCritical,
+                    index,
+                    vehicle_ids,
+                    time_s,
+                    by_voltage,
+                    v_per_cell,
+                    fraction,
+                    settings.critical_v_per_cell if by_voltage else settings.critical_fraction,
+                    "landing now",
+                )
+            )
         for index in np.flatnonzero((new_alarm == BatteryAlarm.LOW) & (alarm < BatteryAlarm.LOW)).tolist():
             by_voltage = bool(low_v[index])
-            events.append(self._event(
-                BatteryLow, index, vehicle_ids, time_s, by_voltage, v_per_cell, fraction,
-                settings.low_v_per_cell if by_voltage else settings.low_fraction,
-                f"for {settings.low_for_s:g} s: leaving the search to land",
-            ))
+            events.append(
+                self._event(
+                    BatteryLow,
+                    index,
+                    vehicle_ids,
+                    time_s,
+                    by_voltage,
+                    v_per_cell,
+                    fraction,
+                    settings.low_v_per_cell if by_voltage else settings.low_fraction,
+                    f"for {settings.low_for_s:g} s: leaving the search to land",
+                )
+            )
         return BatteryResult(latched, since, new_alarm, tuple(events))
 
     @staticmethod
     def _event(
-        kind: type[BatteryLow | BatteryCritical], index: int, vehicle_ids: tuple[str, ...], time_s: float,
-        by_voltage: bool, v_per_cell: np.ndarray, fraction: np.ndarray, threshold: float | None, consequence: str,
+        kind: type[BatteryLow | BatteryCritical],
+        index: int,
+        vehicle_ids: tuple[str, ...],
+        time_s: float,
+        by_voltage: bool,
+        v_per_cell: np.ndarray,
+        fraction: np.ndarray,
+        threshold: float | None,
+        consequence: str,
     ) -> Event:
         measure = BatteryMeasure.V_PER_CELL if by_voltage else BatteryMeasure.FRACTION
         reading = float(v_per_cell[index] if by_voltage else fraction[index])
@@ -120,6 +144,10 @@ class BatteryMonitor:
         unit = " V/cell" if by_voltage else ""
         name = "critical" if kind is BatteryCritical else "low"
         return kind(
-            time_s, vehicle_ids[index], f"battery {reading:.3g}{unit} below {name} {limit:g}{unit} {consequence}",
-            measure=measure, reading=reading, threshold=limit,
+            time_s,
+            vehicle_ids[index],
+            f"battery {reading:.3g}{unit} below {name} {limit:g}{unit} {consequence}",
+            measure=measure,
+            reading=reading,
+            threshold=limit,
         )

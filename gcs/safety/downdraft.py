@@ -458,10 +458,14 @@ class DowndraftFilter:
             return self._reach_m(speed_bound, positions_m)
         return self.column.diagonal_m
 
-    def reach_pairs(self, v_mps: np.ndarray, positions_m: np.ndarray, obstacle_v_mps: np.ndarray, steered: np.ndarray, near_pairs: Pairs) -> Pairs:
+    def reach_pairs(
+        self, v_mps: np.ndarray, positions_m: np.ndarray, obstacle_v_mps: np.ndarray, steered: np.ndarray, near_pairs: Pairs
+    ) -> Pairs:
         """Every pair with a steered vehicle the prediction could put in violation this tick (module docstring)."""
         speed_bound = self.speed_bound_mps(v_mps, steered)
-        if self._obstacles_keep_up(speed_bound, positions_m, obstacle_v_mps, steered) and near_pairs.radius_m >= self._reach_m(speed_bound, positions_m):
+        if self._obstacles_keep_up(speed_bound, positions_m, obstacle_v_mps, steered) and near_pairs.radius_m >= self._reach_m(
+            speed_bound, positions_m
+        ):
             pairs = near_pairs
         else:
             anchors = np.where(steered[:, None], positions_m, positions_m + obstacle_v_mps * self.period_s)
@@ -491,7 +495,9 @@ class DowndraftFilter:
         if near_pairs.radius_m < self.column.diagonal_m:
             raise ValueError(f"near pairs within {near_pairs.radius_m} m do not cover the column diagonal {self.column.diagonal_m} m")
         centre_direction = centre_directions(positions_m, centre_xy_m)
-        current = near_pairs.select((steered[near_pairs.first] | steered[near_pairs.second]) & violating(positions_m, near_pairs, self.column))
+        current = near_pairs.select(
+            (steered[near_pairs.first] | steered[near_pairs.second]) & violating(positions_m, near_pairs, self.column)
+        )
         escape_geometry = entry_geometry(positions_m, *directed_entries(current, steered))
         escape_normals = outward_directions(escape_geometry, centre_direction)
         v = escape_setpoints(v_mps, escape_geometry, escape_normals, self.escape_speed_mps, self.max_speed_mps)

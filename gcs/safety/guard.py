@@ -120,7 +120,11 @@ def closing_speeds_mps(v_mps: np.ndarray, first: np.ndarray, second: np.ndarray,
 
 
 def _own_closing_mps(
-    v_mps: np.ndarray, first: np.ndarray, second: np.ndarray, unit: np.ndarray, adjustable: np.ndarray,
+    v_mps: np.ndarray,
+    first: np.ndarray,
+    second: np.ndarray,
+    unit: np.ndarray,
+    adjustable: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """How fast each adjustable member closes the pair by its own motion (``max(-v_a . u, 0)``, ``max(v_b . u, 0)``); 0 for obstacles."""
     first_closing = np.maximum(-np.einsum("pk,pk->p", v_mps[first], unit), 0.0)
@@ -190,7 +194,12 @@ class SeparationGuard:
         return max(self.max_speed_mps, float(speeds.max(initial=0.0)))
 
     def vehicle_speed_bounds_mps(
-        self, v_mps: np.ndarray, positions_m: np.ndarray, obstacle_v_mps: np.ndarray, measured_v_mps: np.ndarray, adjustable: np.ndarray,
+        self,
+        v_mps: np.ndarray,
+        positions_m: np.ndarray,
+        obstacle_v_mps: np.ndarray,
+        measured_v_mps: np.ndarray,
+        adjustable: np.ndarray,
     ) -> np.ndarray:
         """``(N,)``: no velocity of a vehicle the limits depend on is faster (its setpoint bound or prediction, and its measured one)."""
         known = np.all(np.isfinite(positions_m), axis=1)
@@ -205,7 +214,12 @@ class SeparationGuard:
         return max(speed_bound, float(slow_enough.max(initial=0.0)))
 
     def near_radius_m(
-        self, v_mps: np.ndarray, positions_m: np.ndarray, obstacle_v_mps: np.ndarray, measured_v_mps: np.ndarray, adjustable: np.ndarray,
+        self,
+        v_mps: np.ndarray,
+        positions_m: np.ndarray,
+        obstacle_v_mps: np.ndarray,
+        measured_v_mps: np.ndarray,
+        adjustable: np.ndarray,
     ) -> float:
         """The radius the supervisor's near pairs must cover: the reach of two vehicles at the shared bound."""
         bounds = self.vehicle_speed_bounds_mps(v_mps, positions_m, obstacle_v_mps, measured_v_mps, adjustable)
@@ -247,7 +261,12 @@ class SeparationGuard:
         return GuardPairs(first, second, unit, distances, limit, self.target_mps(distances, limit))
 
     def _pairs_of_fast(
-        self, fast: np.ndarray, positions_m: np.ndarray, vehicle_bound: np.ndarray, adjustable: np.ndarray, known: np.ndarray,
+        self,
+        fast: np.ndarray,
+        positions_m: np.ndarray,
+        vehicle_bound: np.ndarray,
+        adjustable: np.ndarray,
+        known: np.ndarray,
     ) -> np.ndarray:
         """Keys of the pairs of the vehicles faster than the steered bound within their reach (with an adjustable member)."""
         count = positions_m.shape[0]
@@ -366,7 +385,9 @@ class SeparationGuard:
         first, second, unit = pairs.first[above], pairs.second[above], pairs.unit[above]
         first_closing, second_closing = _own_closing_mps(v, first, second, unit, adjustable)
         rows = np.concatenate([first, second])
-        v = self._moved(v, rows, np.concatenate([first_closing, second_closing]), np.concatenate([unit, -unit]), adjustable, box_low, box_high)
+        v = self._moved(
+            v, rows, np.concatenate([first_closing, second_closing]), np.concatenate([unit, -unit]), adjustable, box_low, box_high
+        )
 
         # stopping helps only where an obstacle partner does not close faster than the limit by itself
         obstacles_only = np.where(adjustable[:, None], 0.0, v)

@@ -84,28 +84,37 @@ class HealthMonitor:
                 LinkLostEvent(time_s, vehicle_ids[index], "link lost; the vehicle is now an obstacle only")
                 for index in np.flatnonzero(link_lost & ~previous_link_lost).tolist()
             ),
-            *(LinkRestored(time_s, vehicle_ids[index], "link restored") for index in np.flatnonzero(~link_lost & previous_link_lost).tolist()),
+            *(
+                LinkRestored(time_s, vehicle_ids[index], "link restored")
+                for index in np.flatnonzero(~link_lost & previous_link_lost).tolist()
+            ),
             *(
                 PoseStale(
-                    time_s, vehicle_ids[index],
+                    time_s,
+                    vehicle_ids[index],
                     f"pose {pose_age_s[index]:.2f} s old, over pose_brake_s {self.pose_brake_s} s: braking",
-                    age_s=_age_or_none(pose_age_s[index]), action="brake",
+                    age_s=_age_or_none(pose_age_s[index]),
+                    action="brake",
                 )
                 for index in np.flatnonzero(newly_braked).tolist()
             ),
             *(
                 PoseStale(
-                    time_s, vehicle_ids[index],
+                    time_s,
+                    vehicle_ids[index],
                     f"pose {pose_age_s[index]:.2f} s old, over pose_timeout_s {self.pose_timeout_s} s: holding",
-                    age_s=_age_or_none(pose_age_s[index]), action="hold",
+                    age_s=_age_or_none(pose_age_s[index]),
+                    action="hold",
                 )
                 for index in np.flatnonzero(newly_held).tolist()
             ),
             *(
                 PoseStale(
-                    time_s, vehicle_ids[index],
+                    time_s,
+                    vehicle_ids[index],
                     f"pose {pose_age_s[index]:.2f} s old, over pose_loss_land_s {self.pose_loss_land_s} s: landing",
-                    age_s=_age_or_none(pose_age_s[index]), action="land",
+                    age_s=_age_or_none(pose_age_s[index]),
+                    action="land",
                 )
                 for index in np.flatnonzero(newly_landed).tolist()
             ),

@@ -90,16 +90,22 @@ class LinkMonitor:
         action = settings.degraded_action
         events: list[Event] = [
             LinkDegraded(
-                time_s, vehicle_ids[index],
+                time_s,
+                vehicle_ids[index],
                 f"link quality {quality[index]:.2f} below {threshold:g} for {settings.degraded_for_s:g} s: {action.value}",
-                quality=float(quality[index]), threshold=float(threshold), action=action,
+                quality=float(quality[index]),
+                threshold=float(threshold),
+                action=action,
             )
             for index in np.flatnonzero(onset).tolist()
         ]
         events.extend(
             LinkRecovered(
-                time_s, vehicle_ids[index], f"link quality {quality[index]:.2f} back above {recovery:g}",
-                quality=float(quality[index]), threshold=float(recovery),
+                time_s,
+                vehicle_ids[index],
+                f"link quality {quality[index]:.2f} back above {recovery:g}",
+                quality=float(quality[index]),
+                threshold=float(recovery),
             )
             for index in np.flatnonzero(recovered).tolist()
         )

@@ -78,7 +78,18 @@ class SupervisorState:
         for name, default in defaults.items():
             if getattr(self, name) is None:
                 object.__setattr__(self, name, default)
-        for name in ("setpoints_mps", "latched_commands", "close_pairs", "breached", "pose_stale", "link_lost", "last_pose_time_s", "last_positions_m", "malformed", *defaults):
+        for name in (
+            "setpoints_mps",
+            "latched_commands",
+            "close_pairs",
+            "breached",
+            "pose_stale",
+            "link_lost",
+            "last_pose_time_s",
+            "last_positions_m",
+            "malformed",
+            *defaults,
+        ):
             object.__setattr__(self, name, _frozen(getattr(self, name)))
         object.__setattr__(self, "intervention_counts", types.MappingProxyType(dict(self.intervention_counts)))
         object.__setattr__(self, "operator_mode", OperatorMode(self.operator_mode))

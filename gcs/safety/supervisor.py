@@ -236,7 +236,8 @@ class Supervisor:
         if safety.pose_brake_s < self.period_s:
             log.warning(
                 "safety.pose_brake_s %.3g s is shorter than the loop period %.3g s: vehicles will be braked between poses",
-                safety.pose_brake_s, self.period_s,
+                safety.pose_brake_s,
+                self.period_s,
             )
         self.separation = SeparationMonitor(self.separation_m, float(separation_hysteresis_m))
         self.downdraft: DowndraftFilter | None = None
@@ -252,7 +253,11 @@ class Supervisor:
             )
 
     def _separation_guard(
-        self, guard_distance_m: float | None, guard_decel_mps2: float | None, guard_response_s: float | None, rounds: int,
+        self,
+        guard_distance_m: float | None,
+        guard_decel_mps2: float | None,
+        guard_response_s: float | None,
+        rounds: int,
     ) -> SeparationGuard:
         """The guard with the given settings, the defaults where ``None``."""
         distance_m = GUARD_DISTANCE_FRACTION * self.separation_m if guard_distance_m is None else guard_distance_m
@@ -364,7 +369,10 @@ class Supervisor:
             radius_m = max(radius_m, self.guard.near_radius_m(accel_limited, positions, obstacle_v, velocities, adjustable))
         if self.downdraft is not None and steered.any():
             # no setpoint after the guard is faster than these (the guard and the box clip never lengthen one past the speed bound)
-            radius_m = max(radius_m, self.downdraft.near_radius_m(np.where(returning[:, None], returned, accel_limited), positions, velocities, steered))
+            radius_m = max(
+                radius_m,
+                self.downdraft.near_radius_m(np.where(returning[:, None], returned, accel_limited), positions, velocities, steered),
+            )
         near = pairs_within(positions, radius_m)
 
         stages = [requested, speed_limited, accel_limited]
@@ -380,28 +388,43 @@ class Supervisor:
         return SetpointStages(tuple(stages), near)
 
     def _breach_events(
-        self, starting: np.ndarray, positions: np.ndarray, ids: tuple[str, ...], time_s: float, action: BreachAction | None = None,
+        self,
+        starting: np.ndarray,
+        positions: np.ndarray,
+        ids: tuple[str, ...],
+        time_s: float,
+        action: BreachAction | None = None,
     ) -> list[Event]:
         action = self.safety.breach_action if action is None else action
         return [
             GeofenceBreach(
-                time_s, ids[index],
+                time_s,
+                ids[index],
                 f"outside the geofence {self.fence.low_m.tolist()}..{self.fence.high_m.tolist()} m: {action.value}",
-                position_m=as_vector3(positions[index]), action=action,
+                position_m=as_vector3(positions[index]),
+                action=action,
             )
             for index in np.flatnonzero(starting).tolist()
         ]
 
     @staticmethod
     def _intervention_events(
-        rule: Rule, changed: np.ndarray, before: np.ndarray, after: np.ndarray, ids: tuple[str, ...], time_s: float,
+        rule: Rule,
+        changed: np.ndarray,
+        before: np.ndarray,
+        after: np.ndarray,
+        ids: tuple[str, ...],
+        time_s: float,
     ) -> list[Event]:
         indices = np.flatnonzero(changed)
         befores, afters = before[indices].tolist(), after[indices].tolist()
         reason = _RULE_REASONS[rule]
         return [
             SafetyIntervention(
-                time_s, ids[index], reason, rule=rule,
+                time_s,
+                ids[index],
+                reason,
+                rule=rule,
                 setpoint_before=(setpoint_before[0], setpoint_before[1], setpoint_before[2]),
                 setpoint_after=(setpoint_after[0], setpoint_after[1], setpoint_after[2]),
             )
@@ -490,11 +513,16 @@ class Supervisor:
         lower, horizontal_m, height_m = conflicts.nearest(uppers)
         return [
             ColumnConflict(
-                time_s, ids[upper],
+                time_s,
+                ids[upper],
                 f"{ids[other]} is in the downdraft column {height:.2f} m below, {horizontal:.2f} m off its axis: holding until it is clear",
-                other_id=ids[other], horizontal_m=horizontal, height_m=height,
+                other_id=ids[other],
+                horizontal_m=horizontal,
+                height_m=height,
             )
-            for upper, other, horizontal, height in zip(uppers.tolist(), lower.tolist(), horizontal_m.tolist(), height_m.tolist(), strict=True)
+            for upper, other, horizontal, height in zip(
+                uppers.tolist(), lower.tolist(), horizontal_m.tolist(), height_m.tolist(), strict=True
+            )
         ]
 
     # ------------------------------------------------------- operator actions
@@ -503,13 +531,20 @@ class Supervisor:
         """Land every vehicle now; latched until the end of the mission."""
         return self._operator(state, time_s, vehicle_ids, OperatorMode.LAND_ALL, "land_all", "operator: land all")
 
-    def emergency_stop(self, state: SupervisorState, time_s: float, vehicle_ids: Iterable[str]) -> tuple[SupervisorState, tuple[Event, ...]]:
+    def emergency_stop(
+        self, state: SupervisorState, time_s: float, vehicle_ids: Iterable[str]
+    ) -> tuple[SupervisorState, tuple[Event, ...]]:
         """Stop every vehicle's motors now; latched, overrides a landing."""
         return self._operator(state, time_s, vehicle_ids, OperatorMode.EMERGENCY_STOP, "emergency_stop", "operator: emergency stop")
 
     @staticmethod
     def _operator(
-        state: SupervisorState, time_s: float, vehicle_ids: Iterable[str], mode: OperatorMode, action: str, reason: str,
+        state: SupervisorState,
+        time_s: float,
+        vehicle_ids: Iterable[str],
+        mode: OperatorMode,
+        action: str,
+        reason: str,
     ) -> tuple[SupervisorState, tuple[Event, ...]]:
         ids = tuple(str(vehicle_id) for vehicle_id in vehicle_ids)
         if len(ids) != state.vehicle_count:
@@ -536,5 +571,7 @@ class Supervisor:
             "min_separation_m": state.min_separation_m if np.isfinite(state.min_separation_m) else None,
             "dropped_inputs": state.dropped_inputs,
             "operator_mode": state.operator_mode.name.lower(),
-            "latched": {Command(value).name.lower(): int(np.sum(state.latched_commands == value)) for value in (Command.LAND, Command.STOP)},
+            "latched": {
+                Command(value).name.lower(): int(np.sum(state.latched_commands == value)) for value in (Command.LAND, Command.STOP)
+            },
         }

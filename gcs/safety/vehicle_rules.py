@@ -82,16 +82,35 @@ class VehicleRules:
         """The verdict for ``snapshot`` (``pose_age_s`` as input hygiene cleaned it) after ``state``."""
         ids, time_s, airborne = snapshot.vehicle_ids, snapshot.time_s, snapshot.airborne
         health = self.health.update(
-            pose_age_s, airborne, snapshot.link_ok, state.pose_stale, state.link_lost,
-            state.latched_commands, ids, time_s, previous_braked=state.pose_braked,
+            pose_age_s,
+            airborne,
+            snapshot.link_ok,
+            state.pose_stale,
+            state.link_lost,
+            state.latched_commands,
+            ids,
+            time_s,
+            previous_braked=state.pose_braked,
         )
         battery = self.battery.update(
-            snapshot.battery_v_per_cell, snapshot.battery_fraction, airborne,
-            state.battery_low_since_s, state.battery_alarm, health.latched_commands, ids, time_s,
+            snapshot.battery_v_per_cell,
+            snapshot.battery_fraction,
+            airborne,
+            state.battery_low_since_s,
+            state.battery_alarm,
+            health.latched_commands,
+            ids,
+            time_s,
         )
         link = self.link.update(
-            snapshot.link_quality, airborne, snapshot.link_ok,
-            state.link_low_since_s, state.link_degraded, battery.latched_commands, ids, time_s,
+            snapshot.link_quality,
+            airborne,
+            snapshot.link_ok,
+            state.link_low_since_s,
+            state.link_degraded,
+            battery.latched_commands,
+            ids,
+            time_s,
         )
         memory = {
             "pose_stale": health.stale,

@@ -36,7 +36,6 @@ COINCIDENT_DISTANCE_M = 1e-9
 """Pairs closer than this are treated as coincident."""
 
 
-
 @dataclass(frozen=True)
 class ClosePairs:
     """Ordered pairs (i, k), i != k, of agents within some radius of each other.

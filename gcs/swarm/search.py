@@ -101,7 +101,9 @@ class SwarmSearch:
         self.found_at_step = self.found_at_step[runs]
         if self._bests is not None:
             bests = self._bests
-            self._bests = Bests(bests.personal_fitness[runs], bests.personal_position_m[runs], bests.global_fitness[runs], bests.global_position_m[runs])
+            self._bests = Bests(
+                bests.personal_fitness[runs], bests.personal_position_m[runs], bests.global_fitness[runs], bests.global_position_m[runs]
+            )
 
     def observe(self, step: int, position_m: np.ndarray, valid: np.ndarray | None = None) -> Observation:
         """Evaluate fitness, keep the bests, and move each run that found its goal to the next."""

@@ -71,9 +71,7 @@ def pso_velocity(
     check_agent_shapes(position_m, velocity_mps, personal_best_m, global_best_m)
     global_best = np.asarray(global_best_m, dtype=float)[..., None, :]
     return (
-        params.omega * velocity_mps
-        + params.theta1 * r1 * (personal_best_m - position_m)
-        + params.theta2 * r2 * (global_best - position_m)
+        params.omega * velocity_mps + params.theta1 * r1 * (personal_best_m - position_m) + params.theta2 * r2 * (global_best - position_m)
     )
 
 
@@ -89,9 +87,7 @@ def _pairs_within_safety_distance(position_m: np.ndarray, params: SwarmParams, p
     return pairs.select(pairs.distance_m <= params.safety_distance_m)
 
 
-def force_field(
-    algorithm: AlgorithmName, position_m: np.ndarray, params: SwarmParams, pairs: ClosePairs | None = None
-) -> np.ndarray:
+def force_field(algorithm: AlgorithmName, position_m: np.ndarray, params: SwarmParams, pairs: ClosePairs | None = None) -> np.ndarray:
     """``ff_i`` of equation 4 with the field of equation 5 (LIN) or 7 (GRAV).
 
     ``pairs``: close pairs of ``position_m`` already found with a radius of
@@ -109,9 +105,7 @@ def force_field(
     return pairs.sum_per_agent(magnitude)
 
 
-def collision_avoidance(
-    position_m: np.ndarray, params: SwarmParams, pairs: ClosePairs | None = None
-) -> tuple[np.ndarray, np.ndarray]:
+def collision_avoidance(position_m: np.ndarray, params: SwarmParams, pairs: ClosePairs | None = None) -> tuple[np.ndarray, np.ndarray]:
     """PSO-CA's move-apart rule.
 
     An agent with any other agent within the safety distance suspends the
@@ -143,7 +137,9 @@ def collision_avoidance(
     return avoiding, np.where(avoiding[..., None], velocity, 0.0)
 
 
-def wall_velocity_memory(command_mps: np.ndarray, position_m: np.ndarray, low_m: np.ndarray, high_m: np.ndarray, tolerance_m: float = 1e-9) -> np.ndarray:
+def wall_velocity_memory(
+    command_mps: np.ndarray, position_m: np.ndarray, low_m: np.ndarray, high_m: np.ndarray, tolerance_m: float = 1e-9
+) -> np.ndarray:
     """The velocity to remember as ``v_i(t)`` for equation 1: the command less what a wall stopped.
 
     A vehicle at a wall of the box ``[low_m, high_m]`` (within

@@ -224,7 +224,9 @@ class OperatorApp(App[RunSummary | None]):
         vehicle_ids = self.view.vehicle_ids
         states = self.view.states
         thresholds = self.thresholds
-        table.extend([cells_of(index, states.get(vehicle_ids[index]), now_s, thresholds) for index in range(table.row_count, len(vehicle_ids))])
+        table.extend(
+            [cells_of(index, states.get(vehicle_ids[index]), now_s, thresholds) for index in range(table.row_count, len(vehicle_ids))]
+        )
         for index in table.visible_rows():
             table.set_row(index, cells_of(index, states.get(vehicle_ids[index]), now_s, thresholds))
 

@@ -44,7 +44,9 @@ def styles_of(flight_states: np.ndarray) -> np.ndarray:
     return np.array([STYLE_OF_STATE.get(state, "") for state in distinct] + [""], dtype=object)[inverse]
 
 
-def cells_of(positions_m: np.ndarray, arena_min_m: np.ndarray, arena_max_m: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def cells_of(
+    positions_m: np.ndarray, arena_min_m: np.ndarray, arena_max_m: np.ndarray, width: int, height: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Map rows and columns of x-y positions inside a ``width`` x ``height`` interior; and which are known."""
     positions = np.asarray(positions_m, dtype=float).reshape(-1, 3)
     known = np.all(np.isfinite(positions[:, :2]), axis=1)

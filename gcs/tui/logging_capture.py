@@ -36,7 +36,11 @@ class ViewLogHandler(logging.Handler):
 
 def _is_console(handler: logging.Handler) -> bool:
     stream = getattr(handler, "stream", None)
-    return isinstance(handler, logging.StreamHandler) and not isinstance(handler, logging.FileHandler) and stream in (sys.stderr, sys.stdout, sys.__stderr__, sys.__stdout__)
+    return (
+        isinstance(handler, logging.StreamHandler)
+        and not isinstance(handler, logging.FileHandler)
+        and stream in (sys.stderr, sys.stdout, sys.__stderr__, sys.__stdout__)
+    )
 
 
 def capture_logging(view: OperatorView, clock: Clock, level: int = logging.WARNING) -> Callable[[], None]:

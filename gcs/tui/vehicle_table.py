@@ -35,7 +35,9 @@ _CONSOLE = Console(width=200, color_system="truecolor", legacy_windows=False)
 _DEFAULT_THRESHOLDS = HealthThresholds()
 
 
-def cells_of(index: int, state: VehicleState | None, now_s: float, thresholds: HealthThresholds = _DEFAULT_THRESHOLDS) -> list[tuple[str, str]]:
+def cells_of(
+    index: int, state: VehicleState | None, now_s: float, thresholds: HealthThresholds = _DEFAULT_THRESHOLDS
+) -> list[tuple[str, str]]:
     """The (text, style) of every column of one vehicle's line; battery and link coloured by ``thresholds``."""
     label = str(labels_of(np.array([index]))[0])
     if state is None:

@@ -194,15 +194,9 @@ class MotionCaptureSystem:
         self._mocap.waitForNextFrame()
         stamp_ns = self._wall_time_ns()
         rigid_bodies = self._mocap.rigidBodies
-        names = [
-            name
-            for name in rigid_bodies
-            if (self._wanted is None or name in self._wanted) and self._wire_name_ok(name)
-        ]
+        names = [name for name in rigid_bodies if (self._wanted is None or name in self._wanted) and self._wire_name_ok(name)]
         positions = np.array([np.asarray(rigid_bodies[n].position, dtype=float).reshape(3) for n in names]).reshape(-1, 3)
-        orientations = np.array(
-            [(r.w, r.x, r.y, r.z) for r in (rigid_bodies[n].rotation for n in names)], dtype=float
-        ).reshape(-1, 4)
+        orientations = np.array([(r.w, r.x, r.y, r.z) for r in (rigid_bodies[n].rotation for n in names)], dtype=float).reshape(-1, 4)
         finite = np.isfinite(positions).all(axis=1) & np.isfinite(orientations).all(axis=1)
         finite &= np.linalg.norm(orientations, axis=1) > 1e-6
         if not finite.all():

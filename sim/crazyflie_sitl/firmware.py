@@ -154,7 +154,9 @@ class FleetFirmware:
         bits |= np.where(self.armed, INFO_IS_ARMED, 0)
         if not self.require_arming:
             bits |= INFO_AUTO_ARMED
-        bits |= np.where((state == SupervisorState.READY) | (state == SupervisorState.FLYING) | (state == SupervisorState.LEVEL_OUT), INFO_CAN_FLY, 0)
+        bits |= np.where(
+            (state == SupervisorState.READY) | (state == SupervisorState.FLYING) | (state == SupervisorState.LEVEL_OUT), INFO_CAN_FLY, 0
+        )
         bits |= np.where((state == SupervisorState.FLYING) | (state == SupervisorState.LEVEL_OUT), INFO_IS_FLYING, 0)
         bits |= np.where(state == SupervisorState.LOCKED, INFO_IS_LOCKED, 0)
         return bits.astype(np.uint16)
@@ -287,7 +289,12 @@ class FleetFirmware:
         self.plan[index] = plan
         self.plan_target_m[index] = target_m
         self.plan_duration_s[index] = duration_s
-        self.planner[index] = {Plan.TAKEOFF: Planner.FLYING, Plan.GO_TO: Planner.FLYING, Plan.LAND: Planner.LANDING, Plan.STOP: Planner.IDLE}[plan]
+        self.planner[index] = {
+            Plan.TAKEOFF: Planner.FLYING,
+            Plan.GO_TO: Planner.FLYING,
+            Plan.LAND: Planner.LANDING,
+            Plan.STOP: Planner.IDLE,
+        }[plan]
         if self.source[index] == Source.HIGH_LEVEL:
             self._apply_plan(index)
 
@@ -411,7 +418,9 @@ class FleetFirmware:
             self._lock(index, reason)
 
         state = self.state
-        down = ((state == SupervisorState.FLYING) | (state == SupervisorState.LEVEL_OUT)) & ((modes == _IDLE) | (modes == _STOPPED) | (modes == _ARMED))
+        down = ((state == SupervisorState.FLYING) | (state == SupervisorState.LEVEL_OUT)) & (
+            (modes == _IDLE) | (modes == _STOPPED) | (modes == _ARMED)
+        )
         for index in np.flatnonzero(down).tolist():
             self._landed(index, int(modes[index]))
 
@@ -424,7 +433,11 @@ class FleetFirmware:
         state[(state == SupervisorState.LEVEL_OUT) & (age_s <= WDT_STABILIZE_S)] = SupervisorState.FLYING
 
         low_level = (self.source == Source.LOW_LEVEL) | (self.planner == Planner.DISABLED)
-        steer = low_level & ((state == SupervisorState.FLYING) | (state == SupervisorState.LEVEL_OUT)) & ((modes == _HOLD) | (modes == _VELOCITY))
+        steer = (
+            low_level
+            & ((state == SupervisorState.FLYING) | (state == SupervisorState.LEVEL_OUT))
+            & ((modes == _HOLD) | (modes == _VELOCITY))
+        )
         self._fly_low_level(np.flatnonzero(steer))
 
     def _landed(self, index: int, mode: int) -> None:

@@ -58,7 +58,6 @@ CRAZYFLIE_BASE_PORT = 19850
 """cflib's UDP scan probes 19850..19859."""
 
 
-
 def crazyflie_ports(count: int, base_port: int = CRAZYFLIE_BASE_PORT) -> list[int]:
     """The UDP port of each vehicle: ``base_port + i``."""
     if count < 1:
@@ -123,10 +122,16 @@ class CrazyflieSitlFleet(SitlFleetLifecycle[CrtpEndpoint]):
         self.world = world
         self.count = count
         self.vehicle_ids = tuple(f"{id_prefix}{index + 1}" for index in range(count))
-        self.world_indices = np.array([world.add_vehicle(vehicle_id, position) for vehicle_id, position in zip(self.vehicle_ids, positions, strict=False)])
+        self.world_indices = np.array(
+            [world.add_vehicle(vehicle_id, position) for vehicle_id, position in zip(self.vehicle_ids, positions, strict=False)]
+        )
         self.protocol_version = int(protocol_version)
         self.firmware_release = firmware.release
-        self.device_type = firmware.device_type if require_arming == firmware.require_arming else ("Crazyflie 2.1 Brushless" if require_arming else "Crazyflie 2.1")
+        self.device_type = (
+            firmware.device_type
+            if require_arming == firmware.require_arming
+            else ("Crazyflie 2.1 Brushless" if require_arming else "Crazyflie 2.1")
+        )
         if battery_fraction is not None:
             for row in self.world_indices.tolist():
                 world.set_battery_fraction(row, battery_fraction)
@@ -146,9 +151,16 @@ class CrazyflieSitlFleet(SitlFleetLifecycle[CrtpEndpoint]):
         self._requesters: list[Address | None] = [None] * count
         self._gaps = [GapRecorder() for _ in range(count)]
         self.services = CrtpServices(
-            self.firmware, self.param_values, self.log_blocks, self._send_reply, self._clock.now_s,
-            protocol_version=self.protocol_version, device_type=self.device_type, release=self.firmware_release,
-            on_setpoint=self._setpoint_arrived, on_param_written=self._param_written,
+            self.firmware,
+            self.param_values,
+            self.log_blocks,
+            self._send_reply,
+            self._clock.now_s,
+            protocol_version=self.protocol_version,
+            device_type=self.device_type,
+            release=self.firmware_release,
+            on_setpoint=self._setpoint_arrived,
+            on_param_written=self._param_written,
             on_external_position=self._external_position,
         )
         self._tick_rate_hz = tick_rate_hz or world.physics_rate_hz
@@ -212,30 +224,32 @@ class CrazyflieSitlFleet(SitlFleetLifecycle[CrtpEndpoint]):
             link = endpoint.stats
             counts = self.services.counts[index]
             gaps = self._gaps[index]
-            vehicles.append(CrazyflieStats(
-                vehicle_id=vehicle_id,
-                port=endpoint.port if endpoint.is_open else 0,
-                datagrams=link.datagrams,
-                packets=link.packets,
-                malformed=link.malformed,
-                unknown_port=counts.unknown_port,
-                unknown_command=counts.unknown_command,
-                dropped_paused=link.dropped_paused,
-                foreign_sender=link.foreign_sender,
-                handler_errors=link.handler_errors,
-                sent=link.sent,
-                setpoints=gaps.count,
-                setpoint_max_gap_s=gaps.max_gap_s,
-                setpoint_p99_gap_s=gaps.percentile_gap_s(99.0),
-                high_level_commands=int(self.firmware.high_level_commands[index]),
-                refused_commands=int(self.firmware.refused_commands[index]),
-                arming_requests=counts.arming_requests,
-                external_poses=int(self.firmware.external_poses[index]),
-                log_packets=self.log_blocks[index].sent,
-                log_packets_lost=int(self.log_packets_lost[index]),
-                supervisor_state=self.firmware.state_of(index).name.lower(),
-                lock_reason=self.firmware.lock_reasons[index],
-            ))
+            vehicles.append(
+                CrazyflieStats(
+                    vehicle_id=vehicle_id,
+                    port=endpoint.port if endpoint.is_open else 0,
+                    datagrams=link.datagrams,
+                    packets=link.packets,
+                    malformed=link.malformed,
+                    unknown_port=counts.unknown_port,
+                    unknown_command=counts.unknown_command,
+                    dropped_paused=link.dropped_paused,
+                    foreign_sender=link.foreign_sender,
+                    handler_errors=link.handler_errors,
+                    sent=link.sent,
+                    setpoints=gaps.count,
+                    setpoint_max_gap_s=gaps.max_gap_s,
+                    setpoint_p99_gap_s=gaps.percentile_gap_s(99.0),
+                    high_level_commands=int(self.firmware.high_level_commands[index]),
+                    refused_commands=int(self.firmware.refused_commands[index]),
+                    arming_requests=counts.arming_requests,
+                    external_poses=int(self.firmware.external_poses[index]),
+                    log_packets=self.log_blocks[index].sent,
+                    log_packets_lost=int(self.log_packets_lost[index]),
+                    supervisor_state=self.firmware.state_of(index).name.lower(),
+                    lock_reason=self.firmware.lock_reasons[index],
+                )
+            )
         return CrazyflieFleetStats(self.firmware_release, self.protocol_version, self.collision_count, vehicles)
 
     # ------------------------------------------------------------- sending
@@ -283,7 +297,10 @@ class CrazyflieSitlFleet(SitlFleetLifecycle[CrtpEndpoint]):
         elif name == "supervisor.infdmp" and value:
             self.param_values[index, param_table.column_of(name)] = 0.0
             firmware = self.firmware
-            self.say(index, f"SUP: Supervisor info ---\nSUP: State: {firmware.state_of(index).name.lower()}\nSUP: Armed: {int(firmware.armed[index])}\n")
+            self.say(
+                index,
+                f"SUP: Supervisor info ---\nSUP: State: {firmware.state_of(index).name.lower()}\nSUP: Armed: {int(firmware.armed[index])}\n",
+            )
 
     def _external_position(self, index: int, position_m: tuple[float, float, float]) -> None:
         """An ``extpos`` / ``extpose`` packet: stored for ``locSrv`` and fused into the estimate."""

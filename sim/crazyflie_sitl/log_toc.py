@@ -103,8 +103,8 @@ def log_values(
     """
     count = len(positions_m)
     values = np.zeros((count, len(LOG_SPECS)))
-    values[:, COLUMN["stateEstimate.x"]:COLUMN["stateEstimate.z"] + 1] = positions_m
-    values[:, COLUMN["stateEstimate.vx"]:COLUMN["stateEstimate.vz"] + 1] = velocities_mps
+    values[:, COLUMN["stateEstimate.x"] : COLUMN["stateEstimate.z"] + 1] = positions_m
+    values[:, COLUMN["stateEstimate.vx"] : COLUMN["stateEstimate.vz"] + 1] = velocities_mps
     values[:, COLUMN["stateEstimate.qw"]] = 1.0
     values[:, COLUMN["pm.vbat"]] = battery_v
     values[:, COLUMN["pm.batteryLevel"]] = np.clip(np.round(battery_fraction * 100.0), 0, 100)
@@ -115,7 +115,7 @@ def log_values(
     values[:, COLUMN["sys.isFlying"]] = (info >> 4) & 1
     values[:, COLUMN["sys.isTumbled"]] = (info >> 5) & 1
     values[:, COLUMN["radio.rssi"]] = RSSI_DBM
-    values[:, COLUMN["locSrv.x"]:COLUMN["locSrv.z"] + 1] = external_positions_m
+    values[:, COLUMN["locSrv.x"] : COLUMN["locSrv.z"] + 1] = external_positions_m
     if position_variance_m2 is not None:
-        values[:, COLUMN["kalman.varPX"]:COLUMN["kalman.varPZ"] + 1] = position_variance_m2
+        values[:, COLUMN["kalman.varPX"] : COLUMN["kalman.varPZ"] + 1] = position_variance_m2
     return values

@@ -41,8 +41,14 @@ class LogType(enum.IntEnum):
 
 
 LOG_FORMATS: dict[int, str] = {
-    LogType.UINT8: "<B", LogType.UINT16: "<H", LogType.UINT32: "<I", LogType.INT8: "<b",
-    LogType.INT16: "<h", LogType.INT32: "<i", LogType.FLOAT: "<f", LogType.FP16: "<e",
+    LogType.UINT8: "<B",
+    LogType.UINT16: "<H",
+    LogType.UINT32: "<I",
+    LogType.INT8: "<b",
+    LogType.INT16: "<h",
+    LogType.INT32: "<i",
+    LogType.FLOAT: "<f",
+    LogType.FP16: "<e",
 }
 
 
@@ -60,14 +66,24 @@ class ParamType(enum.IntEnum):
 
 
 PARAM_FORMATS: dict[int, str] = {
-    ParamType.INT8: "<b", ParamType.INT16: "<h", ParamType.INT32: "<i", ParamType.FP16: "<e",
-    ParamType.FLOAT: "<f", ParamType.UINT8: "<B", ParamType.UINT16: "<H", ParamType.UINT32: "<I",
+    ParamType.INT8: "<b",
+    ParamType.INT16: "<h",
+    ParamType.INT32: "<i",
+    ParamType.FP16: "<e",
+    ParamType.FLOAT: "<f",
+    ParamType.UINT8: "<B",
+    ParamType.UINT16: "<H",
+    ParamType.UINT32: "<I",
 }
 PARAM_READ_ONLY = 0x40
 
 _INTEGER_RANGES: dict[str, tuple[int, int]] = {
-    "<B": (0, 0xFF), "<H": (0, 0xFFFF), "<I": (0, 0xFFFF_FFFF),
-    "<b": (-0x80, 0x7F), "<h": (-0x8000, 0x7FFF), "<i": (-0x8000_0000, 0x7FFF_FFFF),
+    "<B": (0, 0xFF),
+    "<H": (0, 0xFFFF),
+    "<I": (0, 0xFFFF_FFFF),
+    "<b": (-0x80, 0x7F),
+    "<h": (-0x8000, 0x7FFF),
+    "<i": (-0x8000_0000, 0x7FFF_FFFF),
 }
 _FP16_MAX = 65504.0
 

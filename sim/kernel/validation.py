@@ -11,9 +11,7 @@ import math
 import numpy as np
 
 
-def frozen_array(
-    values: object, name: str, shape: tuple[int, ...], dtype: type = float, error: type[Exception] = ValueError
-) -> np.ndarray:
+def frozen_array(values: object, name: str, shape: tuple[int, ...], dtype: type = float, error: type[Exception] = ValueError) -> np.ndarray:
     """``values`` as a read-only array of ``shape``; ``error`` names ``name`` when it is not."""
     try:
         array: np.ndarray = np.array(values, dtype=dtype)

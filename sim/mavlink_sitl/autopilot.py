@@ -67,7 +67,9 @@ UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
 
 _REACTION_BEHAVIOUR = {Reaction.HOLD: Behaviour.HOLD, Reaction.LAND: Behaviour.LAND, Reaction.RETURN: Behaviour.RETURN}
 
-_WORLD_IDLE, _WORLD_ARMED, _WORLD_TAKING_OFF, _WORLD_VELOCITY, _WORLD_HOLD, _WORLD_LANDING, _WORLD_FALLING, _WORLD_STOPPED = (int(mode) for mode in VehicleMode)
+_WORLD_IDLE, _WORLD_ARMED, _WORLD_TAKING_OFF, _WORLD_VELOCITY, _WORLD_HOLD, _WORLD_LANDING, _WORLD_FALLING, _WORLD_STOPPED = (
+    int(mode) for mode in VehicleMode
+)
 
 Say = Callable[[int, int, str], None]
 """``say(index, MAV_SEVERITY, text)``: a STATUSTEXT from vehicle ``index``."""
@@ -76,7 +78,9 @@ Say = Callable[[int, int, str], None]
 class FleetAutopilot:
     """The autopilots of all SITL vehicles of one flavour, over one shared world."""
 
-    def __init__(self, world: SimWorld, state: FleetState, world_indices: np.ndarray, say: Say, on_home_changed: Callable[[int], None]) -> None:
+    def __init__(
+        self, world: SimWorld, state: FleetState, world_indices: np.ndarray, say: Say, on_home_changed: Callable[[int], None]
+    ) -> None:
         self.world = world
         self.state = state
         self.autopilot = state.autopilot
@@ -288,7 +292,11 @@ class FleetAutopilot:
             if not math.isfinite(p1) or round(p1) not in (0, 1):
                 return DENIED
             forced = math.isfinite(p2) and (round(p2) == FORCE_MAGIC or self.policy.is_forced_arm(p1, p2))
-            return self.arm(index, now_s, forced) if round(p1) == 1 else self.disarm(index, now_s, forced, "external command (forced)" if forced else "external command")
+            return (
+                self.arm(index, now_s, forced)
+                if round(p1) == 1
+                else self.disarm(index, now_s, forced, "external command (forced)" if forced else "external command")
+            )
         if command == mavlink.MAV_CMD_DO_SET_MODE:
             mode = self._mode_from_command(p1, p2, p3)
             if mode is None:
@@ -495,7 +503,9 @@ class FleetAutopilot:
         lost = state.armed & (state.behaviour == Behaviour.OFFBOARD) & ~fresh & (state.failsafe_cause == FailsafeCause.NONE)
         for index in np.flatnonzero(lost).tolist():
             reaction = self.policy.offboard_loss_reaction(int(self._param(index, "COM_OBL_RC_ACT")))
-            self._trigger_failsafe(index, FailsafeCause.OFFBOARD_LOSS, reaction, self._param(index, "COM_FAIL_ACT_T"), "no offboard signal", now_s)
+            self._trigger_failsafe(
+                index, FailsafeCause.OFFBOARD_LOSS, reaction, self._param(index, "COM_FAIL_ACT_T"), "no offboard signal", now_s
+            )
         user_offboard = np.array([mode.behaviour is Behaviour.OFFBOARD for mode in state.user_modes])
         regained = (state.failsafe_cause == FailsafeCause.OFFBOARD_LOSS) & signal & user_offboard & state.armed & ~on_floor
         for index in np.flatnonzero(regained).tolist():
@@ -509,14 +519,20 @@ class FleetAutopilot:
         loss = self.policy.datalink_loss(state)
         actions, timeouts, table, delay = loss.actions, loss.timeouts_s, loss.reactions, loss.delays_s
         lost = (
-            state.armed & state.taken_off & (actions > 0) & np.isfinite(state.last_gcs_heartbeat_s)
-            & (now_s - state.last_gcs_heartbeat_s > timeouts) & (state.failsafe_cause == FailsafeCause.NONE)
+            state.armed
+            & state.taken_off
+            & (actions > 0)
+            & np.isfinite(state.last_gcs_heartbeat_s)
+            & (now_s - state.last_gcs_heartbeat_s > timeouts)
+            & (state.failsafe_cause == FailsafeCause.NONE)
             & (state.behaviour != Behaviour.LAND)
         )
         for index in np.flatnonzero(lost).tolist():
             reaction = table.get(int(actions[index]), Reaction.NONE)
             if reaction is not Reaction.NONE:
-                self._trigger_failsafe(index, FailsafeCause.DATALINK_LOSS, reaction, float(delay[index]), "no connection to the ground station", now_s)
+                self._trigger_failsafe(
+                    index, FailsafeCause.DATALINK_LOSS, reaction, float(delay[index]), "no connection to the ground station", now_s
+                )
 
     def _trigger_failsafe(self, index: int, cause: FailsafeCause, reaction: Reaction, delay_s: float, why: str, now_s: float) -> None:
         state = self.state
@@ -549,7 +565,10 @@ class FleetAutopilot:
     def _guided_timeout(self, now_s: float, on_floor: np.ndarray) -> None:
         state = self.state
         stale = (
-            state.armed & ~on_floor & (state.behaviour == Behaviour.OFFBOARD) & (state.setpoint_kind == SetpointKind.VELOCITY)
+            state.armed
+            & ~on_floor
+            & (state.behaviour == Behaviour.OFFBOARD)
+            & (state.setpoint_kind == SetpointKind.VELOCITY)
             & (now_s - state.last_setpoint_s > state.param("GUID_TIMEOUT"))
         )
         for index in np.flatnonzero(stale).tolist():
@@ -567,4 +586,3 @@ class FleetAutopilot:
         for mask, reason in zip(masks, reasons, strict=True):
             for index in np.flatnonzero(mask).tolist():
                 self.disarm(index, now_s, forced=False, reason=reason)
-

@@ -36,9 +36,26 @@ _PX4_NAMES = {
     "MANUAL": "Manual", "ALTCTL": "Altitude", "POSCTL": "Position", "TAKEOFF": "Takeoff", "HOLD": "Hold",
     "MISSION": "Mission", "RTL": "Return", "LAND": "Land", "ACRO": "Acro", "OFFBOARD": "Offboard", "STABILIZED": "Stabilized",
 }  # fmt: skip
-_PX4_OFFBOARD_LOSS = {0: Reaction.RETURN, 1: Reaction.RETURN, 2: Reaction.RETURN, 3: Reaction.RETURN, 4: Reaction.LAND, 5: Reaction.HOLD, 6: Reaction.TERMINATE, 7: Reaction.DISARM}
+_PX4_OFFBOARD_LOSS = {
+    0: Reaction.RETURN,
+    1: Reaction.RETURN,
+    2: Reaction.RETURN,
+    3: Reaction.RETURN,
+    4: Reaction.LAND,
+    5: Reaction.HOLD,
+    6: Reaction.TERMINATE,
+    7: Reaction.DISARM,
+}
 _PX4_DATALINK_LOSS = {1: Reaction.HOLD, 2: Reaction.RETURN, 3: Reaction.LAND, 5: Reaction.TERMINATE, 6: Reaction.DISARM}
-_ARDUPILOT_GCS_LOSS = {1: Reaction.RETURN, 2: Reaction.RETURN, 3: Reaction.RETURN, 4: Reaction.RETURN, 5: Reaction.LAND, 6: Reaction.RETURN, 7: Reaction.HOLD}
+_ARDUPILOT_GCS_LOSS = {
+    1: Reaction.RETURN,
+    2: Reaction.RETURN,
+    3: Reaction.RETURN,
+    4: Reaction.RETURN,
+    5: Reaction.LAND,
+    6: Reaction.RETURN,
+    7: Reaction.HOLD,
+}
 
 
 @dataclass(frozen=True)

@@ -175,7 +175,9 @@ class SitlFleet(SitlFleetLifecycle[Endpoint]):
         self.count = count
         self.system_ids = np.arange(first_system_id, first_system_id + count)
         self.vehicle_ids = tuple(f"{id_prefix}{system_id}" for system_id in self.system_ids)
-        self.world_indices = np.array([world.add_vehicle(vehicle_id, position) for vehicle_id, position in zip(self.vehicle_ids, positions, strict=False)])
+        self.world_indices = np.array(
+            [world.add_vehicle(vehicle_id, position) for vehicle_id, position in zip(self.vehicle_ids, positions, strict=False)]
+        )
         for world_index, charge in zip(self.world_indices.tolist(), charges.tolist(), strict=False):
             world.set_battery_fraction(world_index, charge)
         origins = world.positions_m[self.world_indices] if origin == "spawn" else np.zeros((count, 3))
@@ -205,7 +207,10 @@ class SitlFleet(SitlFleetLifecycle[Endpoint]):
             self._endpoints = [new_endpoint(transport, ports[0][0], ports[0][1], self._on_shared_message, signing_key)]
             self._endpoint_of = [0] * count
         else:
-            self._endpoints = [new_endpoint(transport, local, remote, self._vehicle_handler(index), signing_key) for index, (local, remote) in enumerate(ports)]
+            self._endpoints = [
+                new_endpoint(transport, local, remote, self._vehicle_handler(index), signing_key)
+                for index, (local, remote) in enumerate(ports)
+            ]
             self._endpoint_of = list(range(count))
         self._senders = []
         for index, system_id in enumerate(self.system_ids):
@@ -220,7 +225,9 @@ class SitlFleet(SitlFleetLifecycle[Endpoint]):
                 self._radios.append(radio)
         self._sequences = [SequenceTracker() for _ in self._endpoints]
         self._gaps = [GapRecorder() for _ in range(count)]
-        self._vehicle_counts = [VehicleStats(vehicle_id, int(system_id), 0) for vehicle_id, system_id in zip(self.vehicle_ids, self.system_ids, strict=False)]
+        self._vehicle_counts = [
+            VehicleStats(vehicle_id, int(system_id), 0) for vehicle_id, system_id in zip(self.vehicle_ids, self.system_ids, strict=False)
+        ]
         self._statustext_id = 0
         self._tick_rate_hz = tick_rate_hz or world.physics_rate_hz
         self._next_radio_s = self._boot_s
@@ -280,7 +287,9 @@ class SitlFleet(SitlFleetLifecycle[Endpoint]):
         try:
             return self.state.param_column[name]
         except KeyError:
-            raise SimConfigError(f"{self.autopilot.value} SITL has no parameter {name!r}; it has {', '.join(self.state.param_column)}") from None
+            raise SimConfigError(
+                f"{self.autopilot.value} SITL has no parameter {name!r}; it has {', '.join(self.state.param_column)}"
+            ) from None
 
     def _set_param_everywhere(self, name: str, value: float) -> None:
         self.state.params[:, self._column(name)] = value
@@ -303,7 +312,9 @@ class SitlFleet(SitlFleetLifecycle[Endpoint]):
         self.drop_downlink[index] = down
         self.drop_uplink[index] = up
 
-    def set_radio(self, index: int, rssi: int, noise: int = RADIO_NOISE, remote_rssi: int | None = None, remote_noise: int | None = None) -> None:
+    def set_radio(
+        self, index: int, rssi: int, noise: int = RADIO_NOISE, remote_rssi: int | None = None, remote_noise: int | None = None
+    ) -> None:
         """The signal (SiK units, 0..254) vehicle ``index``'s radio reports in RADIO_STATUS."""
         values = (rssi, noise, rssi if remote_rssi is None else remote_rssi, noise if remote_noise is None else remote_noise)
         for value in values:
@@ -354,7 +365,7 @@ class SitlFleet(SitlFleetLifecycle[Endpoint]):
             self.send(index, mavlink.MAVLink_statustext_message(severity, data, 0, 0))
             return
         self._statustext_id = self._statustext_id % 65535 + 1
-        chunks = [data[start:start + STATUSTEXT_CHUNK] for start in range(0, len(data), STATUSTEXT_CHUNK)]
+        chunks = [data[start : start + STATUSTEXT_CHUNK] for start in range(0, len(data), STATUSTEXT_CHUNK)]
         for sequence, chunk in enumerate(chunks):
             self.send(index, mavlink.MAVLink_statustext_message(severity, chunk, self._statustext_id, sequence))
 
@@ -376,13 +387,22 @@ class SitlFleet(SitlFleetLifecycle[Endpoint]):
         world_modes = world.modes[rows].astype(int)
         velocities = world.velocities_mps[rows]
         landed = landed_states(
-            state.armed, autopilot.landed, state.behaviour,
+            state.armed,
+            autopilot.landed,
+            state.behaviour,
             world_modes == int(VehicleMode.TAKING_OFF),
             world_modes == int(VehicleMode.LANDING),
         )
         return tick_data(
-            now_s, self._boot_s, world.measured_positions()[rows], velocities, state,
-            world.battery_fraction[rows], world.battery_voltage_v[rows], landed, autopilot.estimate_valid(now_s),
+            now_s,
+            self._boot_s,
+            world.measured_positions()[rows],
+            velocities,
+            state,
+            world.battery_fraction[rows],
+            world.battery_voltage_v[rows],
+            landed,
+            autopilot.estimate_valid(now_s),
         )
 
     # ---------------------------------------------------------------- tick
@@ -447,7 +467,9 @@ class SitlFleet(SitlFleetLifecycle[Endpoint]):
         system_id = int(self.system_ids[index])
         target_system = getattr(message, "target_system", None)
         target_component = getattr(message, "target_component", None)
-        if (target_system is not None and target_system not in (0, system_id)) or (target_component is not None and target_component not in (0, AUTOPILOT_COMPONENT)):
+        if (target_system is not None and target_system not in (0, system_id)) or (
+            target_component is not None and target_component not in (0, AUTOPILOT_COMPONENT)
+        ):
             counts.not_for_this_vehicle += 1
             return
         now_s = self._clock.now_s()
@@ -506,8 +528,12 @@ class SitlFleet(SitlFleetLifecycle[Endpoint]):
     def _on_setpoint(self, index: int, message, now_s: float) -> None:
         self._gaps[index].arrived(now_s)
         self.autopilot_logic.setpoint(
-            index, message.coordinate_frame, message.type_mask,
-            np.array([message.x, message.y, message.z]), np.array([message.vx, message.vy, message.vz]), now_s,
+            index,
+            message.coordinate_frame,
+            message.type_mask,
+            np.array([message.x, message.y, message.z]),
+            np.array([message.vx, message.vy, message.vz]),
+            now_s,
         )
 
     def _on_vision(self, index: int, message, now_s: float) -> None:
@@ -544,7 +570,9 @@ class SitlFleet(SitlFleetLifecycle[Endpoint]):
     def _send_param(self, index: int, column: int) -> None:
         spec = self.state.specs[column]
         value = to_wire(self.autopilot, spec, float(self.state.params[index, column]))
-        self.send(index, mavlink.MAVLink_param_value_message(spec.name.encode("ascii"), value, spec.param_type, len(self.state.specs), column))
+        self.send(
+            index, mavlink.MAVLink_param_value_message(spec.name.encode("ascii"), value, spec.param_type, len(self.state.specs), column)
+        )
 
     _handlers: ClassVar[dict[str, Callable[..., None]]] = {
         "HEARTBEAT": _on_heartbeat,

@@ -34,7 +34,9 @@ def ned_to_enu(vectors_ned: np.ndarray) -> np.ndarray:
     return np.asarray(vectors_ned, dtype=float)[..., _SWAP] * _SIGN
 
 
-def ned_to_geodetic(positions_ned: np.ndarray, reference_lat_deg: float, reference_lon_deg: float, reference_alt_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def ned_to_geodetic(
+    positions_ned: np.ndarray, reference_lat_deg: float, reference_lon_deg: float, reference_alt_m: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Latitude, longitude (degrees) and altitude AMSL (m) of NED offsets from a reference."""
     positions_ned = np.asarray(positions_ned, dtype=float)
     lat_deg = reference_lat_deg + np.degrees(positions_ned[..., 0] / EARTH_RADIUS_M)

@@ -20,7 +20,9 @@ ARDUPILOT_INSTANCE_PORT_STEP = 10
 def px4_ports(count: int, gcs_base_port: int = PX4_GCS_BASE_PORT) -> list[tuple[int, int]]:
     """(vehicle port, GCS port) of each instance, as PX4's SITL numbers them."""
     if gcs_base_port < 1024 or gcs_base_port + PX4_VEHICLE_PORT_OFFSET + count - 1 > 65535:
-        raise SimConfigError(f"base port must leave ports {gcs_base_port}..{gcs_base_port + PX4_VEHICLE_PORT_OFFSET + count - 1} within 1024..65535")
+        raise SimConfigError(
+            f"base port must leave ports {gcs_base_port}..{gcs_base_port + PX4_VEHICLE_PORT_OFFSET + count - 1} within 1024..65535"
+        )
     return [(gcs_base_port + PX4_VEHICLE_PORT_OFFSET + i, gcs_base_port + i) for i in range(count)]
 
 
@@ -34,7 +36,9 @@ def tcp_ports(count: int, base_port: int = ARDUPILOT_TCP_BASE_PORT) -> list[tupl
 
 def free_px4_base_port(count: int, rng: np.random.Generator | None = None) -> int:
     """A GCS base port with UDP ``base+i`` and ``base+40+i`` free for ``count`` instances."""
-    return free_base_port(lambda base: [base + i for i in range(count)] + [base + PX4_VEHICLE_PORT_OFFSET + i for i in range(count)], socket.SOCK_DGRAM, rng)
+    return free_base_port(
+        lambda base: [base + i for i in range(count)] + [base + PX4_VEHICLE_PORT_OFFSET + i for i in range(count)], socket.SOCK_DGRAM, rng
+    )
 
 
 def free_tcp_base_port(count: int, rng: np.random.Generator | None = None) -> int:

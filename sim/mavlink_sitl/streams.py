@@ -48,8 +48,11 @@ from sim.mavlink_sitl.state import FleetState
 
 UINT16_MAX = 65535
 _SENSORS = (
-    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
-    | mavlink.MAV_SYS_STATUS_AHRS | mavlink.MAV_SYS_STATUS_PREARM_CHECK
+    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | mavlink.MAV_SYS_STATUS_AHRS
+    | mavlink.MAV_SYS_STATUS_PREARM_CHECK
 )
 _NEED_ESTIMATE = mavlink.MAV_SYS_STATUS_AHRS | mavlink.MAV_SYS_STATUS_PREARM_CHECK
 _ALWAYS_FLAGS = mavlink.ESTIMATOR_ATTITUDE | mavlink.ESTIMATOR_VELOCITY_VERT | mavlink.ESTIMATOR_POS_VERT_ABS
@@ -83,7 +86,9 @@ STREAMS: tuple[StreamSpec, ...] = (
 )
 STREAM_COLUMN = {spec.message_id: column for column, spec in enumerate(STREAMS)}
 HEARTBEAT_COLUMN = STREAM_COLUMN[mavlink.MAVLINK_MSG_ID_HEARTBEAT]
-POSITION_COLUMNS = np.array([STREAM_COLUMN[mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED], STREAM_COLUMN[mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT]])
+POSITION_COLUMNS = np.array(
+    [STREAM_COLUMN[mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED], STREAM_COLUMN[mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT]]
+)
 REQUESTABLE = frozenset(STREAM_COLUMN) | {mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION}
 
 
@@ -146,7 +151,17 @@ class TickData:
     estimate_valid: np.ndarray
 
 
-def tick_data(time_s: float, boot_s: float, positions_enu_m: np.ndarray, velocities_enu_mps: np.ndarray, state: FleetState, battery_fraction: np.ndarray, battery_voltage_v: np.ndarray, landed_state: np.ndarray, estimate_valid: np.ndarray) -> TickData:
+def tick_data(
+    time_s: float,
+    boot_s: float,
+    positions_enu_m: np.ndarray,
+    velocities_enu_mps: np.ndarray,
+    state: FleetState,
+    battery_fraction: np.ndarray,
+    battery_voltage_v: np.ndarray,
+    landed_state: np.ndarray,
+    estimate_valid: np.ndarray,
+) -> TickData:
     return TickData(
         time_s=time_s,
         boot_ms=int(max(time_s - boot_s, 0.0) * 1000) & 0xFFFFFFFF,
@@ -199,19 +214,34 @@ class MessageFactory:
     def sys_status(self, state: FleetState, index: int, tick: TickData):
         health = _SENSORS if tick.estimate_valid[index] else _SENSORS & ~_NEED_ESTIMATE
         return mavlink.MAVLink_sys_status_message(
-            _SENSORS, _SENSORS, health, 0,
+            _SENSORS,
+            _SENSORS,
+            health,
+            0,
             round(tick.battery_voltage_v[index] * 1000.0),
             -1,
             math.ceil(tick.battery_fraction[index] * 100.0),
-            0, 0, 0, 0, 0, 0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
         )
 
     def battery_status(self, state: FleetState, index: int, tick: TickData):
         cell_mv = round(tick.battery_voltage_v[index] * 1000.0 / self.cell_count)
         voltages = [cell_mv] * self.cell_count + [UINT16_MAX] * (10 - self.cell_count)
         return mavlink.MAVLink_battery_status_message(
-            0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767, voltages,
-            -1, -1, -1, math.ceil(tick.battery_fraction[index] * 100.0),
+            0,
+            mavlink.MAV_BATTERY_FUNCTION_ALL,
+            mavlink.MAV_BATTERY_TYPE_LIPO,
+            32767,
+            voltages,
+            -1,
+            -1,
+            -1,
+            math.ceil(tick.battery_fraction[index] * 100.0),
         )
 
     def estimator_flags(self, state: FleetState, index: int, tick: TickData) -> int:
@@ -227,7 +257,16 @@ class MessageFactory:
     def estimator_status(self, state: FleetState, index: int, tick: TickData):
         ratio = 0.1 if tick.estimate_valid[index] else 1.5
         return mavlink.MAVLink_estimator_status_message(
-            int(tick.time_s * 1e6), self.estimator_flags(state, index, tick), ratio, ratio, ratio, 0.1, 0.0, 0.0, 0.05, 0.05,
+            int(tick.time_s * 1e6),
+            self.estimator_flags(state, index, tick),
+            ratio,
+            ratio,
+            ratio,
+            0.1,
+            0.0,
+            0.0,
+            0.05,
+            0.05,
         )
 
     def ekf_status_report(self, state: FleetState, index: int, tick: TickData):
@@ -258,9 +297,15 @@ class MessageFactory:
         home_up_m = float(state.home_enu_m[index, 2])
         vx, vy, vz = (tick.velocity_ned_mps[index] * 100.0).round().astype(int).tolist()
         return mavlink.MAVLink_global_position_int_message(
-            tick.boot_ms, round(float(lat_deg) * 1e7), round(float(lon_deg) * 1e7),
-            round(float(alt_m) * 1000.0), round((float(alt_m) - WORLD_ORIGIN_ALT_M - home_up_m) * 1000.0),
-            vx, vy, vz, 0,
+            tick.boot_ms,
+            round(float(lat_deg) * 1e7),
+            round(float(lon_deg) * 1e7),
+            round(float(alt_m) * 1000.0),
+            round((float(alt_m) - WORLD_ORIGIN_ALT_M - home_up_m) * 1000.0),
+            vx,
+            vy,
+            vz,
+            0,
         )
 
     def home_position(self, state: FleetState, index: int, tick: TickData):
@@ -268,8 +313,17 @@ class MessageFactory:
         lat_deg, lon_deg, alt_m = ned_to_geodetic(home_world_ned, WORLD_ORIGIN_LAT_DEG, WORLD_ORIGIN_LON_DEG, WORLD_ORIGIN_ALT_M)
         x, y, z = enu_to_ned(state.home_enu_m[index] - state.origin_enu_m[index]).tolist()
         return mavlink.MAVLink_home_position_message(
-            round(float(lat_deg) * 1e7), round(float(lon_deg) * 1e7), round(float(alt_m) * 1000.0),
-            x, y, z, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(tick.time_s * 1e6),
+            round(float(lat_deg) * 1e7),
+            round(float(lon_deg) * 1e7),
+            round(float(alt_m) * 1000.0),
+            x,
+            y,
+            z,
+            [1.0, 0.0, 0.0, 0.0],
+            0.0,
+            0.0,
+            0.0,
+            int(tick.time_s * 1e6),
         )
 
     def autopilot_version(self, state: FleetState, index: int, tick: TickData):

@@ -34,6 +34,9 @@ def test_the_fence_is_the_supervisors_for_random_settings() -> None:
 
 def test_the_fence_says_what_sets_its_bottom_and_top() -> None:
     arena = ArenaConfig(max_m=(4.0, 4.0, 3.0))
-    assert (fence_of(arena, SafetyConfig()).bottom_key, fence_of(arena, SafetyConfig()).top_key) == ("safety.floor_m", "safety.geofence_margin_m")
+    assert (fence_of(arena, SafetyConfig()).bottom_key, fence_of(arena, SafetyConfig()).top_key) == (
+        "safety.floor_m",
+        "safety.geofence_margin_m",
+    )
     margin_only = fence_of(arena, SafetyConfig(geofence_margin_m=0.5, floor_m=0.1, ceiling_m=2.0))
     assert (margin_only.bottom_key, margin_only.top_key) == ("safety.geofence_margin_m", "safety.ceiling_m")

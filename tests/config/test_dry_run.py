@@ -40,7 +40,10 @@ def test_a_margin_whose_fence_top_is_below_the_takeoff(tmp_path, capsys) -> None
     changes = {
         "safety": {"geofence_margin_m": 1.2},
         "takeoff": {"height_m": 2.0},
-        "vehicles": [{"id": "a", "driver": "sim", "initial_position_m": [1.5, 1.5, 0]}, {"id": "b", "driver": "sim", "initial_position_m": [2.5, 2.5, 0]}],
+        "vehicles": [
+            {"id": "a", "driver": "sim", "initial_position_m": [1.5, 1.5, 0]},
+            {"id": "b", "driver": "sim", "initial_position_m": [2.5, 2.5, 0]},
+        ],
     }
     (line,) = refused(tmp_path, capsys, changes, "safety.geofence_margin_m")
     assert "below takeoff.height_m (2 m)" in line and "1.8 m" in line
@@ -75,7 +78,10 @@ def test_a_takeoff_below_the_floor(tmp_path, capsys) -> None:
 def test_the_fence_is_measured_from_the_arena_floor(tmp_path, capsys) -> None:
     raised = {
         "arena": {"min_m": [0, 0, 10], "max_m": [4, 4, 13]},
-        "vehicles": [{"id": "a", "driver": "sim", "initial_position_m": [1, 1, 10]}, {"id": "b", "driver": "sim", "initial_position_m": [3, 3, 10]}],
+        "vehicles": [
+            {"id": "a", "driver": "sim", "initial_position_m": [1, 1, 10]},
+            {"id": "b", "driver": "sim", "initial_position_m": [3, 3, 10]},
+        ],
         "goals": {"positions_m": [[2, 2, 11.5]]},
         "safety": {"ceiling_m": 2.0},
     }
@@ -89,7 +95,10 @@ def test_the_fence_is_measured_from_the_arena_floor(tmp_path, capsys) -> None:
 def test_a_start_in_another_vehicles_downdraft_column_names_both(tmp_path, capsys) -> None:
     changes = {
         "safety": {"separation_m": 0.1},
-        "vehicles": [{"id": "a", "driver": "sim", "initial_position_m": [1, 1, 0]}, {"id": "b", "driver": "sim", "initial_position_m": [1.2, 1, 0]}],
+        "vehicles": [
+            {"id": "a", "driver": "sim", "initial_position_m": [1, 1, 0]},
+            {"id": "b", "driver": "sim", "initial_position_m": [1.2, 1, 0]},
+        ],
     }
     (line,) = refused(tmp_path, capsys, changes, "vehicles[1].initial_position_m")
     assert "b starts 0.2 m horizontally from vehicles[0] (a), inside its downdraft column (safety.downdraft.radius_m 0.3 m)" in line
@@ -101,7 +110,10 @@ def test_a_start_in_another_vehicles_downdraft_column_names_both(tmp_path, capsy
 def test_two_starts_closer_than_the_separation_distance(tmp_path, capsys) -> None:
     changes = {
         "safety": {"downdraft": {"enabled": False}},
-        "vehicles": [{"id": "a", "driver": "sim", "initial_position_m": [1, 1, 0]}, {"id": "b", "driver": "sim", "initial_position_m": [1.05, 1, 0]}],
+        "vehicles": [
+            {"id": "a", "driver": "sim", "initial_position_m": [1, 1, 0]},
+            {"id": "b", "driver": "sim", "initial_position_m": [1.05, 1, 0]},
+        ],
     }
     (line,) = refused(tmp_path, capsys, changes, "vehicles[1].initial_position_m")
     assert "b starts 0.05 m from vehicles[0] (a), closer than the separation distance 0.4 m (the algorithm's safety distance)" in line
@@ -109,7 +121,12 @@ def test_two_starts_closer_than_the_separation_distance(tmp_path, capsys) -> Non
 
 
 def test_a_start_outside_the_fence_in_x_y(tmp_path, capsys) -> None:
-    changes = {"vehicles": [{"id": "a", "driver": "sim", "initial_position_m": [0.1, 1, 0]}, {"id": "b", "driver": "sim", "initial_position_m": [3, 3, 0]}]}
+    changes = {
+        "vehicles": [
+            {"id": "a", "driver": "sim", "initial_position_m": [0.1, 1, 0]},
+            {"id": "b", "driver": "sim", "initial_position_m": [3, 3, 0]},
+        ]
+    }
     (line,) = refused(tmp_path, capsys, changes, "vehicles[0].initial_position_m")
     assert "outside the geofence in x/y" in line
 
@@ -151,7 +168,9 @@ def test_battery_thresholds_out_of_order_or_out_of_reach(tmp_path, capsys, batte
 
 
 def test_battery_thresholds_are_not_checked_when_the_battery_rule_is_off(tmp_path, capsys) -> None:
-    code, lines, _ = validate(tmp_path, capsys, merged(base_mission(), {"safety": {"battery": {"enabled": False, "critical_v_per_cell": 3.9}}}))
+    code, lines, _ = validate(
+        tmp_path, capsys, merged(base_mission(), {"safety": {"battery": {"enabled": False, "critical_v_per_cell": 3.9}}})
+    )
     assert (code, lines) == (0, [])
 
 
@@ -172,7 +191,11 @@ def test_a_preflight_link_threshold_below_the_degraded_one(tmp_path, capsys) -> 
 
 
 def test_a_mocap_disagreement_limit_below_the_simulated_noise(tmp_path, capsys) -> None:
-    changes = {"pose_source": "mocap", "mocap": {"simulate": {"enabled": True, "noise_m": 0.2}}, "preflight": {"max_mocap_disagreement_m": 0.1}}
+    changes = {
+        "pose_source": "mocap",
+        "mocap": {"simulate": {"enabled": True, "noise_m": 0.2}},
+        "preflight": {"max_mocap_disagreement_m": 0.1},
+    }
     (line,) = refused(tmp_path, capsys, changes, "preflight.max_mocap_disagreement_m")
     assert "each vehicle would pass 3% of the time" in line
 
@@ -252,7 +275,9 @@ def test_mocap_prefixes_and_body_names_the_hub_refuses(tmp_path, capsys) -> None
 
 
 def test_every_problem_of_a_file_is_listed_at_once(tmp_path, capsys) -> None:
-    mission = merged(base_mission(), {"algorithm": {"omga": 0.5}, "safety": {"floor_m": 2.0, "ceiling_m": 1.5, "battery": {"critical_v_per_cell": 3.6}}})
+    mission = merged(
+        base_mission(), {"algorithm": {"omga": 0.5}, "safety": {"floor_m": 2.0, "ceiling_m": 1.5, "battery": {"critical_v_per_cell": 3.6}}}
+    )
     mission["vehicles"] = [
         mavlink("m1", "udpin:127.0.0.1:14540", system_id=1, stream_rate=20),
         mavlink("m2", "udpin:127.0.0.1:14540", system_id=1),

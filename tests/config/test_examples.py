@@ -58,7 +58,13 @@ def test_lab_crazyflie_is_the_papers_lab_set_up() -> None:
 def test_sim_crazyflie_is_the_lab_set_up_addressed_to_the_sitl() -> None:
     mission = load_mission(EXAMPLES / "sim-crazyflie.yaml")
     lab = load_mission(EXAMPLES / "lab-crazyflie.yaml")
-    assert (mission.arena, mission.goals, mission.algorithm, mission.takeoff, mission.safety) == (lab.arena, lab.goals, lab.algorithm, lab.takeoff, lab.safety)
+    assert (mission.arena, mission.goals, mission.algorithm, mission.takeoff, mission.safety) == (
+        lab.arena,
+        lab.goals,
+        lab.algorithm,
+        lab.takeoff,
+        lab.safety,
+    )
     assert [vehicle.address for vehicle in mission.vehicles] == [f"udp://127.0.0.1:{CRAZYFLIE_BASE_PORT + index}" for index in range(3)]
     assert mission.pose_source == "telemetry"
     for vehicle in mission.vehicles:

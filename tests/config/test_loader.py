@@ -259,8 +259,13 @@ def test_any_text_gives_a_mission_or_a_mission_file_error(text: str) -> None:
 @given(
     key=st.sampled_from(["seed", "name", "arena", "vehicles", "goals", "algorithm", "safety", "loop", "takeoff", "log", "pose_source"]),
     value=st.one_of(
-        st.none(), st.booleans(), st.integers(-5, 5), st.floats(allow_nan=True), st.text(max_size=5),
-        st.lists(st.integers(-3, 12), max_size=4), st.dictionaries(st.sampled_from(["max_m", "x", "omega", "id"]), st.integers(-1, 3), max_size=2),
+        st.none(),
+        st.booleans(),
+        st.integers(-5, 5),
+        st.floats(allow_nan=True),
+        st.text(max_size=5),
+        st.lists(st.integers(-3, 12), max_size=4),
+        st.dictionaries(st.sampled_from(["max_m", "x", "omega", "id"]), st.integers(-1, 3), max_size=2),
     ),
 )
 def test_any_value_in_any_section_gives_a_mission_or_an_error(key: str, value: object) -> None:

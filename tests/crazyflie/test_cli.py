@@ -23,7 +23,13 @@ def parser() -> argparse.ArgumentParser:
 def test_defaults_are_cflibs_scan_ports_and_the_papers_lab() -> None:
     args = parser().parse_args(["sim", "crazyflie"])
     assert (args.count, args.base_port, args.arena_max, args.duration, args.auto_arm) == (1, 19850, (3.9, 1.8, 2.5), None, False)
-    assert (args.firmware, args.protocol_version, args.positioning, args.battery, args.downlink_loss) == ("2026.08", None, "truth", None, 0.0)
+    assert (args.firmware, args.protocol_version, args.positioning, args.battery, args.downlink_loss) == (
+        "2026.08",
+        None,
+        "truth",
+        None,
+        0.0,
+    )
     legacy = parser().parse_args(["sim", "crazyflie", "--firmware", "2024.2", "--battery", "0.3", "--positioning", "external"])
     assert (legacy.firmware, legacy.battery, legacy.positioning) == ("2024.2", 0.3, "external")
 
@@ -31,7 +37,24 @@ def test_defaults_are_cflibs_scan_ports_and_the_papers_lab() -> None:
 def test_the_command_runs_vehicles_that_answer_crtp_on_their_ports(tmp_path, capsys) -> None:
     base = free_port_range(2)
     stats_path = tmp_path / "stats.json"
-    args = parser().parse_args(["sim", "crazyflie", "--count", "2", "--base-port", str(base), "--duration", "1.5", "--stats", str(stats_path), "--param", "stabilizer.estimator=2", "--firmware", "2024.2"])
+    args = parser().parse_args(
+        [
+            "sim",
+            "crazyflie",
+            "--count",
+            "2",
+            "--base-port",
+            str(base),
+            "--duration",
+            "1.5",
+            "--stats",
+            str(stats_path),
+            "--param",
+            "stabilizer.estimator=2",
+            "--firmware",
+            "2024.2",
+        ]
+    )
     results: list[int] = []
     runner = threading.Thread(target=lambda: results.append(args.func(args)))
     runner.start()
@@ -56,7 +79,9 @@ def test_the_command_runs_vehicles_that_answer_crtp_on_their_ports(tmp_path, cap
         runner.join(timeout=10.0)
     assert results == [0]
     assert sorted(packet.is_null for packet in answers) == [False, False, True, True]
-    assert all(packet.data == b"\x00\x00\x00\x02" for packet in answers if packet.port == Port.PARAM), "stabilizer.estimator (id 0) is 2 on both"
+    assert all(packet.data == b"\x00\x00\x00\x02" for packet in answers if packet.port == Port.PARAM), (
+        "stabilizer.estimator (id 0) is 2 on both"
+    )
     output = capsys.readouterr().out
     assert "2 SITL Crazyflie(s) on 127.0.0.1, firmware 2023.11, CRTP protocol 7, auto-arming" in output and "collisions: 0" in output
     assert f"udp://127.0.0.1:{base + 1}" in output
@@ -87,7 +112,22 @@ def test_the_true_poses_go_out_over_zenoh_for_a_simulated_mocap(capsys) -> None:
 
     session = open_session(ZenohSettings(listen=("tcp/127.0.0.1:0",), adminspace=True))  # the system picks the port, the session keeps it
     (endpoint,) = listening_endpoints(session)
-    args = parser().parse_args(["sim", "crazyflie", "--count", "2", "--base-port", str(free_port_range(2)), "--duration", "3", "--truth-connect", endpoint, "--truth-rate-hz", "20"])
+    args = parser().parse_args(
+        [
+            "sim",
+            "crazyflie",
+            "--count",
+            "2",
+            "--base-port",
+            str(free_port_range(2)),
+            "--duration",
+            "3",
+            "--truth-connect",
+            endpoint,
+            "--truth-rate-hz",
+            "20",
+        ]
+    )
     bodies: dict[str, tuple[float, ...]] = {}
     lock = threading.Lock()
 

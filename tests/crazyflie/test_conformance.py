@@ -31,4 +31,6 @@ class TestCrazyflieConformance(DriverConformance):
     async def open_harness(self) -> AsyncIterator[DriverHarness]:
         async with crazyflie_rig(cache_dir=self.cache_dir, world_options={"params": CRAZYFLIE_PHYSICS}) as rig:
             driver = rig.driver(0)
-            yield DriverHarness(driver, rig.clock, rig.recorder, floor_z_m=rig.world.floor_z_m, true_position_m=lambda: rig.fleet.position_m(0))
+            yield DriverHarness(
+                driver, rig.clock, rig.recorder, floor_z_m=rig.world.floor_z_m, true_position_m=lambda: rig.fleet.position_m(0)
+            )

@@ -80,7 +80,11 @@ async def test_a_vehicle_that_never_answers_is_one_line_and_a_timeout(toc_cache_
     [
         (CFLIB_TRACEBACK, RadioNotFound, f"cf1: no Crazyradio found for {RADIO_URI} (is the dongle plugged in?)"),
         ("Couldn't load link driver: Cannot find Crazyradio 1234\n\nTraceback ...", RadioNotFound, "no Crazyradio found"),
-        ("Couldn't load link driver: Access denied (insufficient permissions)\n\nTraceback", RadioNotFound, "permission denied (are the udev rules"),
+        (
+            "Couldn't load link driver: Access denied (insufficient permissions)\n\nTraceback",
+            RadioNotFound,
+            "permission denied (are the udev rules",
+        ),
         (f"No driver found or malformed URI: {RADIO_URI}", NoLinkDriver, "no link driver for that URI"),
         ("Too many packets lost", VehicleUnreachable, "(is it switched on, on channel 80 with address E7E7E7E701, and in reach?)"),
         ("something else\nand more", LinkLost, f"cf1: connection to {RADIO_URI} failed: something else"),

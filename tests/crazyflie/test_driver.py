@@ -46,7 +46,11 @@ def test_the_entry_point_names_the_driver() -> None:
         ("radio://0/80/2M/E7E7E7E701", {"estimator": "kalmann"}, "options.estimator: expected one of auto, complementary, kalman, ukf"),
         ("radio://0/80/2M/E7E7E7E701", {"stream_rate_hz": 2}, "options.stream_rate_hz: must be within 4..100"),
         ("radio://0/80/2M/E7E7E7E701", {"parameters": {"extPosStdDev": 1}}, "options.parameters: parameter names are group.name"),
-        ("radio://0/80/2M/E7E7E7E701", {"parameters": {"locSrv.extPosStdDev": "x"}}, "options.parameters: locSrv.extPosStdDev: expected a finite number"),
+        (
+            "radio://0/80/2M/E7E7E7E701",
+            {"parameters": {"locSrv.extPosStdDev": "x"}},
+            "options.parameters: locSrv.extPosStdDev: expected a finite number",
+        ),
         ("radio://0/80/2M/E7E7E7E701", {"external_pose": "both"}, "options.external_pose: expected one of pose, position, off"),
         ("radio://0/80/2M/E7E7E7E701", {"reconnect": "yes"}, "options.reconnect: expected true or false"),
     ],
@@ -58,7 +62,7 @@ def test_bad_addresses_and_options_name_the_key(address: str, options: dict, mes
 
 async def test_connect_to_nothing_fails_with_a_typed_error(toc_cache_dir) -> None:
     clock = SimClock(realtime=True)
-    port, = free_udp_ports(1)
+    (port,) = free_udp_ports(1)
     refused = CrazyflieDriver(spec(f"udp://127.0.0.1:{port}", toc_cache_dir=str(toc_cache_dir)), DriverContext(clock=clock))
     with pytest.raises(LinkLost, match="failed"):
         await refused.connect(timeout_s=2.0)  # nothing bound: the port is unreachable
@@ -66,7 +70,9 @@ async def test_connect_to_nothing_fails_with_a_typed_error(toc_cache_dir) -> Non
     silent_socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     silent_socket.bind(("127.0.0.1", 0))
     try:
-        silent = CrazyflieDriver(spec(f"udp://127.0.0.1:{silent_socket.getsockname()[1]}", toc_cache_dir=str(toc_cache_dir)), DriverContext(clock=clock))
+        silent = CrazyflieDriver(
+            spec(f"udp://127.0.0.1:{silent_socket.getsockname()[1]}", toc_cache_dir=str(toc_cache_dir)), DriverContext(clock=clock)
+        )
         with pytest.raises(CommandTimeout, match=r"no answer from udp://127\.0\.0\.1:.* within 0\.5 s"):
             await silent.connect(timeout_s=0.5)  # bound, never answers
         assert silent.state.link_state is LinkState.DISCONNECTED
@@ -107,7 +113,9 @@ async def test_external_poses_are_forwarded_thinned_to_their_rate(toc_cache_dir)
         assert driver.external_poses_sent == received
         assert abs(received - 20 * elapsed_s) <= 3, f"{received} poses in {elapsed_s:.2f} s at 20 Hz"
         assert driver.external_poses_dropped == 100 - received
-        assert rig.fleet.firmware.external_position_m[0] == pytest.approx([1.0, 2.1, 0.0], abs=0.02), "the SITL's locSrv has the latest pose"
+        assert rig.fleet.firmware.external_position_m[0] == pytest.approx([1.0, 2.1, 0.0], abs=0.02), (
+            "the SITL's locSrv has the latest pose"
+        )
 
 
 async def test_arming_console_and_the_supervisor_port_of_newer_firmware(toc_cache_dir) -> None:
@@ -117,10 +125,17 @@ async def test_arming_console_and_the_supervisor_port_of_newer_firmware(toc_cach
         assert driver.protocol_version == 12
         await driver.arm()
         assert rig.fleet.stats().vehicles[0].arming_requests == 1 and rig.fleet.services.counts[0].unknown_port == 0
-        await wait_until(rig.clock, lambda: any("Ready to fly" in event.reason for event in rig.recorder.events_of(VehicleMessage)), 1.0, "the console line")
+        await wait_until(
+            rig.clock,
+            lambda: any("Ready to fly" in event.reason for event in rig.recorder.events_of(VehicleMessage)),
+            1.0,
+            "the console line",
+        )
         await driver.takeoff(0.4, 0.4)
         await driver.emergency_stop()
-        await wait_until(rig.clock, lambda: driver.state.flight_state is FlightState.STOPPED and rig.fleet.position_m(0)[2] == 0.0, 2.0, "the stop")
+        await wait_until(
+            rig.clock, lambda: driver.state.flight_state is FlightState.STOPPED and rig.fleet.position_m(0)[2] == 0.0, 2.0, "the stop"
+        )
         assert rig.fleet.supervisor_state(0) is SupervisorState.LOCKED
         critical = [event for event in rig.recorder.events_of(VehicleMessage) if event.severity is Severity.CRITICAL]
         assert critical and "Locked, reboot required" in critical[0].reason
@@ -142,9 +157,16 @@ async def test_a_radio_cut_while_tracking_is_lost_then_the_firmware_locks_and_th
         with pytest.raises(LinkLost):
             await driver.set_velocity(np.array([0.2, 0.0, 0.0]))
         await wait_until(rig.clock, lambda: rig.fleet.supervisor_state(0) is SupervisorState.LOCKED, 3.0, "the firmware's watchdog")
-        assert rig.clock.now_s() - cut_s >= 2.0 - 0.1, "alone, the vehicle locks 2 s after its last setpoint (sent up to 0.05 s before the cut)"
+        assert rig.clock.now_s() - cut_s >= 2.0 - 0.1, (
+            "alone, the vehicle locks 2 s after its last setpoint (sent up to 0.05 s before the cut)"
+        )
         rig.fleet.resume_link(0)
-        await wait_until(rig.clock, lambda: driver.state.link_state is LinkState.CONNECTED and driver.state.flight_state is FlightState.STOPPED, 1.5, "back, stopped")
+        await wait_until(
+            rig.clock,
+            lambda: driver.state.link_state is LinkState.CONNECTED and driver.state.flight_state is FlightState.STOPPED,
+            1.5,
+            "back, stopped",
+        )
         changes = [(event.old, event.new) for event in rig.recorder.events_of(LinkChanged)]
         assert (LinkState.CONNECTED, LinkState.LOST) in changes and (LinkState.LOST, LinkState.CONNECTED) in changes
         failsafes = rig.recorder.events_of(FailsafeTriggered)

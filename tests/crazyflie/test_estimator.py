@@ -96,7 +96,11 @@ async def test_the_logged_state_estimate_is_the_estimate_not_the_truth() -> None
         for _ in range(50):
             await asyncio.sleep(0.005)  # let the loop read the sockets
             await fly_for(clock, 0.02)
-            samples += [struct.unpack_from("<ffff", packet.data, 4) for packet in client.received() if packet.port == Port.LOG and packet.channel == DATA_CHANNEL]
+            samples += [
+                struct.unpack_from("<ffff", packet.data, 4)
+                for packet in client.received()
+                if packet.port == Port.LOG and packet.channel == DATA_CHANNEL
+            ]
             if samples:
                 break
         assert samples, "no log data"

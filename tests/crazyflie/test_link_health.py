@@ -70,7 +70,14 @@ async def test_a_clean_link_has_good_quality_and_unknown_truncated_malformed_pac
         fleet.inject(0, Packet(Port.LOG, DATA_CHANNEL, b"\x01\x02"))  # log data without its timestamp
         state_block = fleet.log_block_ids(0)[0]  # the driver's first block: position and velocity
         fleet.inject(0, Packet(Port.LOG, DATA_CHANNEL, bytes((state_block, 0, 0, 0)) + struct.pack("<6f", math.nan, 0, 0, 0, 0, 0)))
-        await wait_until(rig.clock, lambda: all(driver.state.link_counters[counter] == 1 for counter in (LinkCounter.UNKNOWN, LinkCounter.TRUNCATED, LinkCounter.MALFORMED)), 2.0, "the three counters")
+        await wait_until(
+            rig.clock,
+            lambda: all(
+                driver.state.link_counters[counter] == 1 for counter in (LinkCounter.UNKNOWN, LinkCounter.TRUNCATED, LinkCounter.MALFORMED)
+            ),
+            2.0,
+            "the three counters",
+        )
         assert driver.state.has_position, "the non-finite sample was dropped"
 
 
@@ -96,5 +103,7 @@ async def test_pose_ages_grow_from_the_last_real_pose_after_the_link_goes_silent
         assert lost and all(state.time_s == last_pose_s for state in lost)
         assert lost[0].age_s(rig.clock.now_s()) > 1.0
         rig.fleet.resume_link(0)
-        await wait_until(rig.clock, lambda: driver.state.link_state is LinkState.CONNECTED and driver.state.time_s > last_pose_s, 3.0, "fresh poses")
+        await wait_until(
+            rig.clock, lambda: driver.state.link_state is LinkState.CONNECTED and driver.state.time_s > last_pose_s, 3.0, "fresh poses"
+        )
         assert driver.state.age_s(rig.clock.now_s()) < 0.3

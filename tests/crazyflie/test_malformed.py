@@ -70,7 +70,13 @@ async def test_malformed_and_unknown_packets_are_counted_and_dropped() -> None:
                 client.send_raw(datagram)
             client.send(Port.COMMANDER_GENERIC, 0, struct.pack("<Bffff", 1, float("nan"), 0.0, 0.0, 0.0))  # NaN setpoint
             client.send(Port.PARAM, 0, b"\x03")  # a good TOC info request, after all that
-            await wait_until(rig.clock, lambda: rig.fleet.stats().vehicles[0].packets >= len(malformed) + len(unknown_ports) + len(unknown_commands), 2.0, "every datagram", 0.01)
+            await wait_until(
+                rig.clock,
+                lambda: rig.fleet.stats().vehicles[0].packets >= len(malformed) + len(unknown_ports) + len(unknown_commands),
+                2.0,
+                "every datagram",
+                0.01,
+            )
             await rig.clock.sleep(0.1)
             stats = rig.fleet.stats().vehicles[0]
             assert stats.malformed == len(malformed)

@@ -38,12 +38,14 @@ def mission_for(fleet: CrazyflieSitlFleet, cache_dir: Path):
         vehicle.model_copy(update={"address": fleet.uri(index), "options": {"toc_cache_dir": str(cache_dir)}, "mocap_body": None})
         for index, vehicle in enumerate(config.vehicles)
     ]
-    return config.model_copy(update={
-        "vehicles": vehicles,
-        "pose_source": "telemetry",
-        "goals": config.goals.model_copy(update={"positions_m": GOALS_M, "detection_radius_m": DETECTION_RADIUS_M}),
-        "loop": config.loop.model_copy(update={"max_steps": 300}),
-    })
+    return config.model_copy(
+        update={
+            "vehicles": vehicles,
+            "pose_source": "telemetry",
+            "goals": config.goals.model_copy(update={"positions_m": GOALS_M, "detection_radius_m": DETECTION_RADIUS_M}),
+            "loop": config.loop.model_copy(update={"max_steps": 300}),
+        }
+    )
 
 
 async def test_three_crazyflies_find_both_goals_over_crtp_without_a_collision(toc_cache_dir) -> None:
@@ -64,7 +66,9 @@ async def test_three_crazyflies_find_both_goals_over_crtp_without_a_collision(to
     assert [event.goal_index for event in found] == [0, 1]
     assert fleet.collision_count == 0, f"{fleet.collision_count} collisions in the SITL world"
     assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)
-    assert all(fleet.supervisor_state(index) is SupervisorState.PRE_FLIGHT and not fleet.armed(index) for index in range(3)), "landed and disarmed, none locked"
+    assert all(fleet.supervisor_state(index) is SupervisorState.PRE_FLIGHT and not fleet.armed(index) for index in range(3)), (
+        "landed and disarmed, none locked"
+    )
     stats = fleet.stats().vehicles
     # the stream's timing in real time is measured by bench/bench_crazyflie.py; here: every search tick's setpoint arrived
     assert all(vehicle.setpoints >= summary.steps for vehicle in stats), [vehicle.setpoints for vehicle in stats]

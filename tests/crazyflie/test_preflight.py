@@ -29,7 +29,9 @@ async def test_the_current_firmware_passes_and_arms_through_the_supervisor_port(
         assert not driver.state.armed
         await driver.arm()
         counts = rig.fleet.services.counts[0]
-        assert (counts.arming_requests, counts.platform_arming_requests, counts.unknown_port) == (1, 0, 0), "the supervisor port, not the platform's"
+        assert (counts.arming_requests, counts.platform_arming_requests, counts.unknown_port) == (1, 0, 0), (
+            "the supervisor port, not the platform's"
+        )
         assert rig.fleet.supervisor_state(0) is SupervisorState.READY
 
 
@@ -40,7 +42,9 @@ async def test_the_protocol_7_build_flies_but_fails_the_firmware_check(toc_cache
         assert driver.state.firmware == "crazyflie 2023.11 (protocol 7)"
         checks = by_name(await driver.preflight())
         firmware = checks[CheckName.FIRMWARE]
-        assert not firmware.passed and f"CRTP protocol 7 < {SUPERVISOR_PROTOCOL}" in firmware.detail and "2026.04 or later" in firmware.detail
+        assert (
+            not firmware.passed and f"CRTP protocol 7 < {SUPERVISOR_PROTOCOL}" in firmware.detail and "2026.04 or later" in firmware.detail
+        )
         assert checks[CheckName.SUPERVISOR] == CheckResult(CheckName.SUPERVISOR, True, "armed by the firmware (auto-arming)")
         assert driver.state.armed and driver.state.flight_state is FlightState.ARMED, "the brushed build arms itself"
         await driver.arm()  # nothing to do

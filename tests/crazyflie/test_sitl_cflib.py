@@ -44,7 +44,9 @@ async def test_a_full_cflib_connection_and_the_toc_cache(toc_cache_dir) -> None:
         await client.close()
         again = CflibClient(rig.clock, rig.fleet.uri(0), tmp_cache)
         await again.connect()
-        assert rig.fleet.stats().vehicles[0].packets - toc_requests < toc_requests / 2, "the second connection reads the TOCs from the cache"
+        assert rig.fleet.stats().vehicles[0].packets - toc_requests < toc_requests / 2, (
+            "the second connection reads the TOCs from the cache"
+        )
         await again.close()
 
 
@@ -58,7 +60,9 @@ async def test_parameters_read_and_write(toc_cache_dir) -> None:
         cf.param.add_update_callback(group="stabilizer", name="estimator", cb=lambda name, value: echoes.append(value))
         cf.param.set_value("stabilizer.estimator", 2)
         cf.param.set_value("locSrv.extQuatStdDev", 0.05)
-        await client.wait(lambda: echoes == ["2"] and math.isclose(rig.fleet.param(0, "locSrv.extQuatStdDev"), 0.05, rel_tol=1e-6), 2.0, "the writes")
+        await client.wait(
+            lambda: echoes == ["2"] and math.isclose(rig.fleet.param(0, "locSrv.extQuatStdDev"), 0.05, rel_tol=1e-6), 2.0, "the writes"
+        )
         assert rig.fleet.param(0, "stabilizer.estimator") == 2
         cf.param.request_param_update("stabilizer.estimator")
         await client.wait(lambda: len(echoes) == 2, 2.0, "a read back")
@@ -103,7 +107,9 @@ async def test_high_level_takeoff_and_land_then_disarm(toc_cache_dir) -> None:
         assert rig.fleet.supervisor_state(0) is SupervisorState.FLYING, "the high-level commander feeds the watchdog"
         client.cf.high_level_commander.land(0.0, 2.0)
         await client.wait(lambda: rig.fleet.position_m(0)[2] == 0.0 and not rig.fleet.armed(0), 6.0, "down and disarmed")
-        await client.wait(lambda: status[-1][1]["supervisor.info"] & 0b10011 == 0b00001, 1.0, "the log to say: can be armed, not armed, not flying")
+        await client.wait(
+            lambda: status[-1][1]["supervisor.info"] & 0b10011 == 0b00001, 1.0, "the log to say: can be armed, not armed, not flying"
+        )
         await client.close()
 
 

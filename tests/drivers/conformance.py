@@ -129,8 +129,12 @@ class DriverConformance:
 
     # ----------------------------------------------------------- helpers
 
-    async def wait_state(self, harness: DriverHarness, condition: Callable[[VehicleState], bool], what: str, timeout_s: float | None = None) -> VehicleState:
-        await wait_until(harness.clock, lambda: condition(harness.driver.state), self.state_timeout_s if timeout_s is None else timeout_s, what)
+    async def wait_state(
+        self, harness: DriverHarness, condition: Callable[[VehicleState], bool], what: str, timeout_s: float | None = None
+    ) -> VehicleState:
+        await wait_until(
+            harness.clock, lambda: condition(harness.driver.state), self.state_timeout_s if timeout_s is None else timeout_s, what
+        )
         return harness.driver.state
 
     async def take_off(self, harness: DriverHarness) -> None:
@@ -145,7 +149,9 @@ class DriverConformance:
 
     async def test_connect_publishes_connected_state_with_position(self, harness: DriverHarness) -> None:
         await harness.driver.connect()
-        state = await self.wait_state(harness, lambda s: s.link_state is LinkState.CONNECTED and s.has_position, "a connected state with a position")
+        state = await self.wait_state(
+            harness, lambda s: s.link_state is LinkState.CONNECTED and s.has_position, "a connected state with a position"
+        )
         assert state.vehicle_id == harness.driver.vehicle_id
         assert abs(state.position_m[2] - harness.floor_z_m) < self.floor_tolerance_m + self.height_tolerance_m
         assert not state.flight_state.airborne
@@ -221,10 +227,14 @@ class DriverConformance:
         along_m = float(moved_m @ direction)
         across_m = float(np.linalg.norm(moved_m - along_m * direction))
         expected_m = speed_mps * self.tracking_duration_s
-        assert abs(along_m - expected_m) <= self.displacement_tolerance_m, f"moved {along_m:.2f} m along {v_world_mps}, expected about {expected_m:.2f} m"
+        assert abs(along_m - expected_m) <= self.displacement_tolerance_m, (
+            f"moved {along_m:.2f} m along {v_world_mps}, expected about {expected_m:.2f} m"
+        )
         assert across_m <= self.cross_track_tolerance_m, f"drifted {across_m:.2f} m off the commanded direction"
         state_speed_mps = float(harness.driver.state.velocity_mps @ direction)
-        assert abs(state_speed_mps - speed_mps) <= self.speed_tolerance_mps, f"reported {state_speed_mps:.2f} m/s, commanded {speed_mps:.2f}"
+        assert abs(state_speed_mps - speed_mps) <= self.speed_tolerance_mps, (
+            f"reported {state_speed_mps:.2f} m/s, commanded {speed_mps:.2f}"
+        )
         assert harness.driver.state.flight_state is FlightState.FLYING
 
     async def test_hold_stops(self, harness: DriverHarness) -> None:
@@ -242,14 +252,21 @@ class DriverConformance:
     async def test_land_ends_landed_and_disarmed(self, harness: DriverHarness) -> None:
         await self.take_off(harness)
         await harness.driver.land()
-        state = await self.wait_state(harness, lambda s: s.flight_state is FlightState.LANDED and not s.armed, "LANDED and disarmed", self.land_timeout_s)
+        state = await self.wait_state(
+            harness, lambda s: s.flight_state is FlightState.LANDED and not s.armed, "LANDED and disarmed", self.land_timeout_s
+        )
         assert abs(harness.position_m()[2] - harness.floor_z_m) <= self.floor_tolerance_m
         assert abs(state.position_m[2] - harness.floor_z_m) <= self.floor_tolerance_m + self.height_tolerance_m
 
     async def test_emergency_stop_falls_to_floor(self, harness: DriverHarness) -> None:
         await self.take_off(harness)
         await harness.driver.emergency_stop()
-        await wait_until(harness.clock, lambda: abs(harness.position_m()[2] - harness.floor_z_m) <= self.floor_tolerance_m, self.fall_timeout_s, "the vehicle to reach the floor")
+        await wait_until(
+            harness.clock,
+            lambda: abs(harness.position_m()[2] - harness.floor_z_m) <= self.floor_tolerance_m,
+            self.fall_timeout_s,
+            "the vehicle to reach the floor",
+        )
         state = await self.wait_state(harness, lambda s: s.flight_state is FlightState.STOPPED and not s.armed, "STOPPED and disarmed")
         assert not state.flight_state.airborne
         with pytest.raises(NotReady):
@@ -271,7 +288,12 @@ class DriverConformance:
         event = next(event for event in harness.recorder.events_of(FailsafeTriggered) if event.vehicle_id == vehicle_id)
         assert event.time_s - last_setpoint_s >= timeout_s - 0.05, "the failsafe fired before the setpoint timeout"
         assert event.action == "hold"
-        state = await self.wait_state(harness, lambda s: s.flight_state is FlightState.HOLDING and float(np.linalg.norm(s.velocity_mps)) < self.hold_speed_mps, "the hold to stop the vehicle", self.hold_settle_s + self.state_timeout_s)
+        state = await self.wait_state(
+            harness,
+            lambda s: s.flight_state is FlightState.HOLDING and float(np.linalg.norm(s.velocity_mps)) < self.hold_speed_mps,
+            "the hold to stop the vehicle",
+            self.hold_settle_s + self.state_timeout_s,
+        )
         assert state.flight_state.airborne
 
     async def test_no_failsafe_while_setpoints_stream(self, harness: DriverHarness) -> None:

@@ -67,9 +67,17 @@ def test_crazyflie_flight_state(bits: int | None, intent: CfIntent, expected: Fl
     assert crazyflie_flight_state(bits, intent) is expected
 
 
-def _mav(armed: bool = True, kind: ModeKind = ModeKind.OFFBOARD, landed: int = LANDED_IN_AIR, intent: MavIntent = MavIntent.HOLD,
-         failsafe: bool = False, known: bool = True) -> FlightState:
-    return mavlink_flight_state(armed=armed, kind=kind, landed_state=landed, intent=intent, vehicle_failsafe=failsafe, autopilot_known=known)
+def _mav(
+    armed: bool = True,
+    kind: ModeKind = ModeKind.OFFBOARD,
+    landed: int = LANDED_IN_AIR,
+    intent: MavIntent = MavIntent.HOLD,
+    failsafe: bool = False,
+    known: bool = True,
+) -> FlightState:
+    return mavlink_flight_state(
+        armed=armed, kind=kind, landed_state=landed, intent=intent, vehicle_failsafe=failsafe, autopilot_known=known
+    )
 
 
 @pytest.mark.parametrize(

@@ -34,18 +34,22 @@ GOALS_M = [(1.4, 1.25, 1.0), (2.5, 0.55, 1.0)]
 def mixed_mission(crazyflie_uri: str, mavlink_address: str, cache_dir: Path):
     """The lab mission with one vehicle of each kind, on telemetry poses."""
     config = load_mission(LAB)
-    crazyflie = config.vehicles[0].model_copy(update={"address": crazyflie_uri, "options": {"toc_cache_dir": str(cache_dir)}, "mocap_body": None})
+    crazyflie = config.vehicles[0].model_copy(
+        update={"address": crazyflie_uri, "options": {"toc_cache_dir": str(cache_dir)}, "mocap_body": None}
+    )
     vehicles = [
         crazyflie,
         VehicleConfig(id="mav1", driver="mavlink", address=mavlink_address, options={"system_id": 1}),
         VehicleConfig(id="sim1", driver="sim", initial_position_m=SIM_START_M, battery_cells=1),
     ]
-    return config.model_copy(update={
-        "vehicles": vehicles,
-        "pose_source": "telemetry",
-        "goals": config.goals.model_copy(update={"positions_m": GOALS_M, "detection_radius_m": 0.35}),
-        "loop": config.loop.model_copy(update={"max_steps": 300}),
-    })
+    return config.model_copy(
+        update={
+            "vehicles": vehicles,
+            "pose_source": "telemetry",
+            "goals": config.goals.model_copy(update={"positions_m": GOALS_M, "detection_radius_m": 0.35}),
+            "loop": config.loop.model_copy(update={"max_steps": 300}),
+        }
+    )
 
 
 def test_a_mixed_fleet_on_the_wall_clock_gets_its_world_from_the_sim_driver(tmp_path) -> None:
@@ -82,5 +86,7 @@ async def test_one_sim_one_mavlink_and_one_crazyflie_vehicle_find_both_goals_in_
     assert [event.goal_index for event in found] == [0, 1] and summary.goals_found == 2
     assert summary.crashes == 0, "the sim vehicle's world saw no collision"
     assert crazyflies.collision_count == 0 and mavlinks.collision_count == 0
-    assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers), [d.state.flight_state for d in mission.drivers]
+    assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers), [
+        d.state.flight_state for d in mission.drivers
+    ]
     assert not crazyflies.armed(0) and not mavlinks.armed(0)

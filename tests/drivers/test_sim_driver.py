@@ -34,7 +34,9 @@ def make_world(clock: SimClock, seed: int = 7, **options: object) -> SimWorld:
     return SimWorld(clock, ARENA_MIN_M, ARENA_MAX_M, rng=np.random.default_rng(seed), **options)
 
 
-def make_driver(world: SimWorld, recorder: Recorder, vehicle_id: str = "sim1", position_m: tuple[float, float, float] | None = (2.0, 3.0, 0.0)) -> SimDriver:
+def make_driver(
+    world: SimWorld, recorder: Recorder, vehicle_id: str = "sim1", position_m: tuple[float, float, float] | None = (2.0, 3.0, 0.0)
+) -> SimDriver:
     options = {} if position_m is None else {"initial_position_m": position_m}
     context = DriverContext(clock=world.clock, on_state=recorder.on_state, on_event=recorder.on_event, resources={"sim_world": world})
     return SimDriver(VehicleSpec(vehicle_id=vehicle_id, kind="sim", options=options, radius_m=0.05), context)
@@ -48,7 +50,13 @@ class TestSimDriverConformance(DriverConformance):
         recorder = Recorder()
         driver = make_driver(world, recorder)
         try:
-            yield DriverHarness(driver, clock, recorder, floor_z_m=world.floor_z_m, true_position_m=lambda: world.position_m(world.index_of(driver.vehicle_id)))
+            yield DriverHarness(
+                driver,
+                clock,
+                recorder,
+                floor_z_m=world.floor_z_m,
+                true_position_m=lambda: world.position_m(world.index_of(driver.vehicle_id)),
+            )
         finally:
             await driver.close()
             world.close()
@@ -168,7 +176,13 @@ async def test_flight_states_follow_the_vehicle(world: SimWorld, clock: SimClock
     assert driver.state.flight_state is FlightState.LANDED
     assert driver.state.battery_fraction < 1.0
     seen = [state.flight_state for state in recorder.states]
-    assert seen.index(FlightState.ARMED) < seen.index(FlightState.TAKING_OFF) < seen.index(FlightState.HOLDING) < seen.index(FlightState.FLYING) < seen.index(FlightState.LANDING)
+    assert (
+        seen.index(FlightState.ARMED)
+        < seen.index(FlightState.TAKING_OFF)
+        < seen.index(FlightState.HOLDING)
+        < seen.index(FlightState.FLYING)
+        < seen.index(FlightState.LANDING)
+    )
     await driver.close()
 
 
@@ -260,7 +274,10 @@ async def test_a_thousand_drivers_share_the_worlds_telemetry(clock: SimClock) ->
     world = SimWorld(clock, (0.0, 0.0, 0.0), (64.0, 64.0, 5.0), rng=np.random.default_rng(9), pose_noise_m=0.01)
     states: list = []
     context = DriverContext(clock=clock, on_state=states.append, resources={"sim_world": world})
-    drivers = [SimDriver(VehicleSpec(f"v{k}", "sim", options={"initial_position_m": (2.0 * (k % 32) + 1.0, 2.0 * (k // 32) + 1.0, 0.0)}), context) for k in range(1000)]
+    drivers = [
+        SimDriver(VehicleSpec(f"v{k}", "sim", options={"initial_position_m": (2.0 * (k % 32) + 1.0, 2.0 * (k // 32) + 1.0, 0.0)}), context)
+        for k in range(1000)
+    ]
     for driver in drivers:
         await driver.connect()
     tasks_before = len(asyncio.all_tasks())

@@ -41,9 +41,19 @@ def test_the_simulated_example_validates_for_fast_runs(name: str, capsys) -> Non
     ("example", "old", "new", "message"),
     [
         ("sim-mavlink.yaml", "system_id: 1 ", "system_id: 300 ", "vehicles[0].options.system_id: must be within 1..255, got 300"),
-        ("sim-mavlink.yaml", "udpin:127.0.0.1:14541", "udpin:127.0.0.1:99999", "vehicles[1].address: 'udpin:127.0.0.1:99999' needs HOST:PORT"),
+        (
+            "sim-mavlink.yaml",
+            "udpin:127.0.0.1:14541",
+            "udpin:127.0.0.1:99999",
+            "vehicles[1].address: 'udpin:127.0.0.1:99999' needs HOST:PORT",
+        ),
         ("sim-crazyflie.yaml", "udp://127.0.0.1:19852", "udp:/127.0.0.1", "vehicles[2].address: 'udp:/127.0.0.1' is not a cflib URI"),
-        ("sim-crazyflie.yaml", "driver: crazyflie ", "driver: crazyfly ", "vehicles[0].driver: no driver of kind 'crazyfly'; installed kinds: crazyflie, mavlink, sim"),
+        (
+            "sim-crazyflie.yaml",
+            "driver: crazyflie ",
+            "driver: crazyfly ",
+            "vehicles[0].driver: no driver of kind 'crazyfly'; installed kinds: crazyflie, mavlink, sim",
+        ),
     ],
 )
 def test_a_vehicle_its_driver_refuses_fails_validation_by_key(tmp_path, capsys, example: str, old: str, new: str, message: str) -> None:
@@ -59,10 +69,22 @@ def test_a_vehicle_its_driver_refuses_fails_validation_by_key(tmp_path, capsys, 
 @pytest.mark.parametrize(
     ("vehicle", "line"),
     [
-        (mavlink("m1", "udpin:127.0.0.1:14540", stream_rate=20), "vehicles[0].options.stream_rate: unknown option (did you mean 'stream_rate_hz'?)"),
-        (crazyflie("c1", "radio://0/80/2M/E7E7E7E701", estimatr="kalman"), "vehicles[0].options.estimatr: unknown option (did you mean 'estimator'?)"),
-        ({"id": "s1", "driver": "sim", "options": {"initial_positon_m": [1, 1, 0]}}, "vehicles[0].options.initial_positon_m: unknown option (did you mean 'initial_position_m'?)"),
-        (mavlink("m1", "udpin:127.0.0.1:14540", colour="red"), "vehicles[0].options.colour: unknown option; known: system_id, component_id,"),
+        (
+            mavlink("m1", "udpin:127.0.0.1:14540", stream_rate=20),
+            "vehicles[0].options.stream_rate: unknown option (did you mean 'stream_rate_hz'?)",
+        ),
+        (
+            crazyflie("c1", "radio://0/80/2M/E7E7E7E701", estimatr="kalman"),
+            "vehicles[0].options.estimatr: unknown option (did you mean 'estimator'?)",
+        ),
+        (
+            {"id": "s1", "driver": "sim", "options": {"initial_positon_m": [1, 1, 0]}},
+            "vehicles[0].options.initial_positon_m: unknown option (did you mean 'initial_position_m'?)",
+        ),
+        (
+            mavlink("m1", "udpin:127.0.0.1:14540", colour="red"),
+            "vehicles[0].options.colour: unknown option; known: system_id, component_id,",
+        ),
     ],
 )
 def test_an_unknown_option_gets_a_suggestion(tmp_path, capsys, vehicle: dict, line: str) -> None:
@@ -103,7 +125,9 @@ def test_two_crazyflies_on_one_uri(tmp_path, capsys, first: str, second: str) ->
 
 
 def test_crazyflies_on_one_channel_with_their_own_addresses_validate(tmp_path, capsys) -> None:
-    code, lines, _ = validate(tmp_path, capsys, fleet(crazyflie("cf1", "radio://0/80/2M/E7E7E7E701"), crazyflie("cf2", "radio://0/80/2M/E7E7E7E702")))
+    code, lines, _ = validate(
+        tmp_path, capsys, fleet(crazyflie("cf1", "radio://0/80/2M/E7E7E7E701"), crazyflie("cf2", "radio://0/80/2M/E7E7E7E702"))
+    )
     assert (code, lines) == (0, [])
     assert crazyflie_at("radio://0/80/2M/e7e7e7e701?safelink=0") == "radio channel 80, 2M, address E7E7E7E701"
 

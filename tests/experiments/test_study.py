@@ -37,14 +37,41 @@ def test_results_do_not_depend_on_workers_or_order():
 
 def test_paper_command_writes_every_output(tmp_path):
     out = tmp_path / "paper"
-    code = main(["experiment", "paper", "--runs", "6", "--sizes", "2-4", "--algorithms", "pso,ffpso-grav", "--seed", "7", "--out", str(out), "--workers", "1"])
+    code = main(
+        [
+            "experiment",
+            "paper",
+            "--runs",
+            "6",
+            "--sizes",
+            "2-4",
+            "--algorithms",
+            "pso,ffpso-grav",
+            "--seed",
+            "7",
+            "--out",
+            str(out),
+            "--workers",
+            "1",
+        ]
+    )
     assert code == 0
     for name in ("runs.csv", "summary.json", "table1.md", "fig4.png", "REPORT.md"):
         assert (out / name).stat().st_size > 0
     summary = json.loads((out / "summary.json").read_text())
     assert len(summary) == 6
     record = summary[0]
-    for key in ("algorithm", "swarm_size", "runs", "mean_crashes", "mean_steps", "success_rate", "crashes_ci95", "steps_ci95", "success_ci95"):
+    for key in (
+        "algorithm",
+        "swarm_size",
+        "runs",
+        "mean_crashes",
+        "mean_steps",
+        "success_rate",
+        "crashes_ci95",
+        "steps_ci95",
+        "success_ci95",
+    ):
         assert key in record
     assert record["runs"] == 6
     assert (out / "fig4.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -56,11 +83,35 @@ def test_paper_command_writes_every_output(tmp_path):
 
 def test_paper_command_with_goal_sets_and_readings(tmp_path):
     out = tmp_path / "paper"
-    code = main(["experiment", "paper", "--runs", "4", "--sizes", "2,3", "--goals", "near-walls", "--goal-sets", "paper", "--compare-readings", "per-step", "--out", str(out), "--workers", "1", "--no-runs-csv"])
+    code = main(
+        [
+            "experiment",
+            "paper",
+            "--runs",
+            "4",
+            "--sizes",
+            "2,3",
+            "--goals",
+            "near-walls",
+            "--goal-sets",
+            "paper",
+            "--compare-readings",
+            "per-step",
+            "--out",
+            str(out),
+            "--workers",
+            "1",
+            "--no-runs-csv",
+        ]
+    )
     assert code == 0
     assert not (out / "runs.csv").exists()
     records = json.loads((out / "summary.json").read_text())
-    assert {(r["reading"], r["goal_set"]) for r in records} == {("per-second-paper-body", "near-walls"), ("per-step", "near-walls"), ("per-second-paper-body", "paper")}
+    assert {(r["reading"], r["goal_set"]) for r in records} == {
+        ("per-second-paper-body", "near-walls"),
+        ("per-step", "near-walls"),
+        ("per-second-paper-body", "paper"),
+    }
     report = (out / "REPORT.md").read_text()
     assert "## Readings of the protocol, side by side" in report and "## Held-out goal sets" in report
     assert "| claim | `near-walls` | `paper` |" in report
@@ -82,7 +133,14 @@ def test_sweep_on_a_local_dask_cluster_matches_the_local_run():
 
     points = sweep_points([parse_param("theta3=0.5,2")])
     local = run_sweep(SMALL, points, [AlgorithmName.FFPSO_LIN], [3], 6, seed=9, workers=1)
-    cluster_options = {"n_workers": 1, "threads_per_worker": 2, "processes": False, "protocol": "tcp", "host": "127.0.0.1", "dashboard_address": None}
+    cluster_options = {
+        "n_workers": 1,
+        "threads_per_worker": 2,
+        "processes": False,
+        "protocol": "tcp",
+        "host": "127.0.0.1",
+        "dashboard_address": None,
+    }
     with LocalCluster(**cluster_options) as cluster, Client(cluster.scheduler_address) as client:
         remote = run_sweep(SMALL, points, [AlgorithmName.FFPSO_LIN], [3], 6, seed=9, executor=client.get_executor())
     assert [row.summary for row in remote] == [row.summary for row in local]
@@ -90,7 +148,24 @@ def test_sweep_on_a_local_dask_cluster_matches_the_local_run():
 
 
 def test_sweep_command(tmp_path):
-    code = main(["experiment", "sweep", "--param", "theta3=0.5,1", "--runs", "4", "--sizes", "3", "--algorithms", "ffpso-lin", "--out", str(tmp_path), "--workers", "1"])
+    code = main(
+        [
+            "experiment",
+            "sweep",
+            "--param",
+            "theta3=0.5,1",
+            "--runs",
+            "4",
+            "--sizes",
+            "3",
+            "--algorithms",
+            "ffpso-lin",
+            "--out",
+            str(tmp_path),
+            "--workers",
+            "1",
+        ]
+    )
     assert code == 0
     assert len((tmp_path / "sweep.csv").read_text().splitlines()) == 3
     assert main(["experiment", "sweep", "--param", "bogus=1", "--out", str(tmp_path)]) == 2

@@ -56,11 +56,21 @@ def make_tick(step: int, rng: np.random.Generator, count: int = 3, nan_every: in
 def assert_same_tick(read: TickRecord, written: TickRecord) -> None:
     """Equal field by field; NaN equals NaN; infinity reads back as NaN (JSON null)."""
     assert (read.time_s, read.step, read.phase, read.goal_index, read.vehicle_ids) == (
-        written.time_s, written.step, written.phase, written.goal_index, written.vehicle_ids
+        written.time_s,
+        written.step,
+        written.phase,
+        written.goal_index,
+        written.vehicle_ids,
     )
     for name in (
-        "positions_m", "velocities_mps", "setpoints_desired_mps", "setpoints_filtered_mps", "fitness",
-        "personal_best_positions_m", "personal_best_fitness", "global_best_position_m",
+        "positions_m",
+        "velocities_mps",
+        "setpoints_desired_mps",
+        "setpoints_filtered_mps",
+        "fitness",
+        "personal_best_positions_m",
+        "personal_best_fitness",
+        "global_best_position_m",
     ):
         expected = np.where(np.isfinite(getattr(written, name)), getattr(written, name), np.nan)
         np.testing.assert_array_equal(getattr(read, name), expected, err_msg=name)

@@ -224,7 +224,7 @@ def test_events_with_numpy_and_odd_values_are_written(tmp_path: Path, mission: M
 
 def test_the_documented_snippet_reads_a_log_in_a_fresh_interpreter(tmp_path: Path, mission: MissionConfig) -> None:
     doc = (Path(__file__).resolve().parents[2] / "docs" / "flight-log.md").read_text(encoding="utf-8")
-    section = doc[doc.index("**Python with only the `mcap` package**"):]
+    section = doc[doc.index("**Python with only the `mcap` package**") :]
     snippet = re.search(r"```python\n(.*?)```", section, re.S).group(1)
     imports = re.findall(r"^(?:from|import) (\w+)", snippet, re.M)
     assert set(imports) == {"json", "sys", "mcap"}

@@ -91,7 +91,9 @@ async def run_for(clock: Clock, duration_s: float, step_s: float = 0.02) -> None
 class RawClient:
     """A bare MAVLink GCS (pymavlink only, not our driver) on 127.0.0.1, read from the loop."""
 
-    def __init__(self, clock: Clock, vehicle_port: int, system_id: int = 255, component_id: int = 190, signing_key: bytes | None = None) -> None:
+    def __init__(
+        self, clock: Clock, vehicle_port: int, system_id: int = 255, component_id: int = 190, signing_key: bytes | None = None
+    ) -> None:
         from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
         self.mavlink = mavlink
@@ -143,11 +145,19 @@ class RawClient:
 
     def setpoint_position(self, north_m: float, east_m: float, down_m: float, target_system: int = 1) -> None:
         m = self.mavlink
-        self.send(m.MAVLink_set_position_target_local_ned_message(0, target_system, 1, m.MAV_FRAME_LOCAL_NED, 0b1101_1111_1000, north_m, east_m, down_m, 0, 0, 0, 0, 0, 0, 0, 0))
+        self.send(
+            m.MAVLink_set_position_target_local_ned_message(
+                0, target_system, 1, m.MAV_FRAME_LOCAL_NED, 0b1101_1111_1000, north_m, east_m, down_m, 0, 0, 0, 0, 0, 0, 0, 0
+            )
+        )
 
     def setpoint_velocity(self, vn: float, ve: float, vd: float, target_system: int = 1) -> None:
         m = self.mavlink
-        self.send(m.MAVLink_set_position_target_local_ned_message(0, target_system, 1, m.MAV_FRAME_LOCAL_NED, 0b1101_1100_0111, 0, 0, 0, vn, ve, vd, 0, 0, 0, 0, 0))
+        self.send(
+            m.MAVLink_set_position_target_local_ned_message(
+                0, target_system, 1, m.MAV_FRAME_LOCAL_NED, 0b1101_1100_0111, 0, 0, 0, vn, ve, vd, 0, 0, 0, 0, 0
+            )
+        )
 
     def of_type(self, kind: str, since_s: float = -1.0) -> list:
         return [message for time_s, message in self.messages if time_s >= since_s and message.get_type() == kind]
@@ -181,7 +191,16 @@ class RawClient:
         await self.wait(lambda: self.acks(command, since_s), timeout_s, f"COMMAND_ACK of {command}")
         return self.acks(command, since_s)[-1]
 
-    async def stream_position(self, north_m: float, east_m: float, down_m: float, duration_s: float, rate_hz: float = 20.0, target_system: int = 1, heartbeats: bool = True) -> None:
+    async def stream_position(
+        self,
+        north_m: float,
+        east_m: float,
+        down_m: float,
+        duration_s: float,
+        rate_hz: float = 20.0,
+        target_system: int = 1,
+        heartbeats: bool = True,
+    ) -> None:
         """Stream a position setpoint (and, like a GCS, a heartbeat every second)."""
         end_s = self.clock.now_s() + duration_s
         next_heartbeat_s = self.clock.now_s()
@@ -246,7 +265,7 @@ class RawStreamClient(RawClient):
     def send_raw(self, data: bytes) -> None:
         view = memoryview(bytes(data))
         while view:
-            view = view[os.write(self.fd, view):]
+            view = view[os.write(self.fd, view) :]
 
     def close(self) -> None:
         if not self.hung_up:

@@ -31,10 +31,26 @@ def test_defaults_are_the_px4_sitl_layout() -> None:
 def test_the_command_runs_vehicles_where_px4_puts_them_and_reports_collisions(tmp_path, capsys) -> None:
     base = free_px4_base_port(2)
     stats_path = tmp_path / "stats.json"
-    args = parser().parse_args([
-        "sim", "mavlink", "--count", "2", "--autopilot", "ardupilot", "--base-port", str(base),
-        "--duration", "1.5", "--stats", str(stats_path), "--layout", "grid", "--param", "DISARM_DELAY=5",
-    ])
+    args = parser().parse_args(
+        [
+            "sim",
+            "mavlink",
+            "--count",
+            "2",
+            "--autopilot",
+            "ardupilot",
+            "--base-port",
+            str(base),
+            "--duration",
+            "1.5",
+            "--stats",
+            str(stats_path),
+            "--layout",
+            "grid",
+            "--param",
+            "DISARM_DELAY=5",
+        ]
+    )
     listeners = []
     for index in range(2):
         listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -82,7 +98,9 @@ def test_bad_input_is_refused_with_a_clear_message(capsys) -> None:
 
 
 def test_battery_drop_and_radio_options() -> None:
-    args = parser().parse_args(["sim", "mavlink", "--count", "2", "--battery", "1,0.3", "--battery-cells", "4", "--drop", "0.2", "--radio-status"])
+    args = parser().parse_args(
+        ["sim", "mavlink", "--count", "2", "--battery", "1,0.3", "--battery-cells", "4", "--drop", "0.2", "--radio-status"]
+    )
     assert args.battery == (1.0, 0.3) and args.battery_cells == 4 and args.drop == 0.2 and args.radio_status
     defaults = parser().parse_args(["sim", "mavlink"])
     assert defaults.battery is None and defaults.battery_cells == 1 and defaults.drop == 0.0 and not defaults.radio_status
@@ -111,9 +129,21 @@ def test_one_charge_per_vehicle_or_one_for_all(capsys) -> None:
 
 def test_a_part_used_4s_battery_and_the_radio_are_on_the_wire() -> None:
     base = free_px4_base_port(1)
-    args = parser().parse_args([
-        "sim", "mavlink", "--base-port", str(base), "--duration", "2.5", "--battery", "0.3", "--battery-cells", "4", "--radio-status",
-    ])
+    args = parser().parse_args(
+        [
+            "sim",
+            "mavlink",
+            "--base-port",
+            str(base),
+            "--duration",
+            "2.5",
+            "--battery",
+            "0.3",
+            "--battery-cells",
+            "4",
+            "--radio-status",
+        ]
+    )
     listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     listener.bind(("127.0.0.1", base))
     listener.settimeout(3.0)

@@ -21,7 +21,9 @@ class TestPx4Conformance(DriverConformance):
     async def open_harness(self) -> AsyncIterator[DriverHarness]:
         async with sitl_rig(self.autopilot, world_options=self.world_options, **self.fleet_options) as rig:
             driver = rig.driver(0, **self.driver_options)
-            yield DriverHarness(driver, rig.clock, rig.recorder, floor_z_m=rig.world.floor_z_m, true_position_m=lambda: rig.fleet.position_m(0))
+            yield DriverHarness(
+                driver, rig.clock, rig.recorder, floor_z_m=rig.world.floor_z_m, true_position_m=lambda: rig.fleet.position_m(0)
+            )
 
 
 class TestArduPilotConformance(TestPx4Conformance):

@@ -69,7 +69,10 @@ def test_bad_options_name_the_key(address: str, options: dict, message: str) -> 
 def test_signing_keys_from_hex_or_passphrase() -> None:
     hex_key = "ab" * 32
     assert MavlinkDriver(spec(signing_key=hex_key), DriverContext(clock=SimClock())).options.signing_key == bytes.fromhex(hex_key)
-    assert MavlinkDriver(spec(signing_key="swarm lab"), DriverContext(clock=SimClock())).options.signing_key == hashlib.sha256(b"swarm lab").digest()
+    assert (
+        MavlinkDriver(spec(signing_key="swarm lab"), DriverContext(clock=SimClock())).options.signing_key
+        == hashlib.sha256(b"swarm lab").digest()
+    )
 
 
 # ------------------------------------------------------------------ connect

@@ -21,11 +21,13 @@ vectors = arrays(np.float64, (5, 3), elements=finite)
 
 def rotation_matrix(q: np.ndarray) -> np.ndarray:
     w, x, y, z = q / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def test_enu_to_ned_swaps_east_north_and_flips_up() -> None:
@@ -79,8 +81,15 @@ def test_attitude_round_trip_and_euler(roll: float, pitch: float, yaw: float) ->
 
 
 def test_driver_and_sitl_agree_on_every_mode() -> None:
-    kinds = {Behaviour.MANUAL: ModeKind.MANUAL, Behaviour.HOLD: ModeKind.HOLD, Behaviour.OFFBOARD: ModeKind.OFFBOARD, Behaviour.LAND: ModeKind.LAND,
-             Behaviour.TAKEOFF: ModeKind.TAKEOFF, Behaviour.RETURN: ModeKind.RETURN, Behaviour.MISSION: ModeKind.MISSION}
+    kinds = {
+        Behaviour.MANUAL: ModeKind.MANUAL,
+        Behaviour.HOLD: ModeKind.HOLD,
+        Behaviour.OFFBOARD: ModeKind.OFFBOARD,
+        Behaviour.LAND: ModeKind.LAND,
+        Behaviour.TAKEOFF: ModeKind.TAKEOFF,
+        Behaviour.RETURN: ModeKind.RETURN,
+        Behaviour.MISSION: ModeKind.MISSION,
+    }
     for flavour, modes in ((PX4, PX4_MODES), (ARDUPILOT, ARDUCOPTER_MODES)):
         for mode in modes:
             decoded = flavour.decode_mode(mode.custom_mode)

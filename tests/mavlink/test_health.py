@@ -65,7 +65,13 @@ def test_a_restarted_sender_starts_the_count_afresh() -> None:
     # rebooted without a pause: 0 after 99 is 157 ahead, so it reads as from behind (had the
     # sender stopped at 200, 0 would read as 55 lost: 8 bits cannot tell, the run of three can)
     outcomes = feed(counter, [0, 1, 2, 3, 4], start_s=1.0)
-    assert [outcome for outcome, _ in outcomes] == [SeqOutcome.LATE, SeqOutcome.LATE, SeqOutcome.RESTART, SeqOutcome.IN_ORDER, SeqOutcome.IN_ORDER]
+    assert [outcome for outcome, _ in outcomes] == [
+        SeqOutcome.LATE,
+        SeqOutcome.LATE,
+        SeqOutcome.RESTART,
+        SeqOutcome.IN_ORDER,
+        SeqOutcome.IN_ORDER,
+    ]
     assert counter.lost_total == 0 and counter.restarts == 1
 
 

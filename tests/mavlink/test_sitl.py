@@ -126,12 +126,19 @@ async def test_ardupilot_streams_slowly_until_asked() -> None:
 
 
 async def test_request_message_home_and_autopilot_version() -> None:
-    for autopilot, encoding in ((Autopilot.PX4, mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE), (Autopilot.ARDUPILOT, mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)):
+    for autopilot, encoding in (
+        (Autopilot.PX4, mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE),
+        (Autopilot.ARDUPILOT, mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST),
+    ):
         async with client_rig(autopilot) as (rig, client):
             since_s = rig.clock.now_s()
             assert (await client.ack(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)).result == ACCEPTED
             assert (await client.ack(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)).result == ACCEPTED
-            await client.wait(lambda since_s=since_s: client.of_type("HOME_POSITION", since_s) and client.of_type("AUTOPILOT_VERSION", since_s), 1.0, "the requested messages")
+            await client.wait(
+                lambda since_s=since_s: client.of_type("HOME_POSITION", since_s) and client.of_type("AUTOPILOT_VERSION", since_s),
+                1.0,
+                "the requested messages",
+            )
             home = client.of_type("HOME_POSITION", since_s)[-1]
             north, east = spawn_ned(rig)
             assert (home.x, home.y, home.z) == pytest.approx((north, east, 0.0), abs=1e-3)
@@ -191,7 +198,9 @@ async def test_px4_refuses_offboard_without_a_setpoint_stream() -> None:
         assert (await client.ack(SET_MODE, *PX4_OFFBOARD)).result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
         await client.wait_text("Switching to Offboard is currently not available", since_s=since_s)
         await client.stream_position(north, east, -1.0, 0.5)
-        assert (await client.ack(SET_MODE, *PX4_OFFBOARD)).result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "half a second of setpoints is not enough"
+        assert (await client.ack(SET_MODE, *PX4_OFFBOARD)).result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED, (
+            "half a second of setpoints is not enough"
+        )
         await client.stream_position(north, east, -1.0, 0.7)
         assert (await client.ack(SET_MODE, *PX4_OFFBOARD)).result == ACCEPTED
         await client.stream_position(north, east, -1.0, 2.0)

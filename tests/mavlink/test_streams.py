@@ -155,7 +155,12 @@ async def test_garbage_in_the_stream_is_counted_and_dropped_and_frames_after_it_
         garbage = bytes(byte for byte in rng.integers(0, 256, 400, dtype=np.uint8).tobytes() if byte not in (0xFD, 0xFE))
         bad_crc = bytearray(frame(mavlink.MAVLink_command_long_message(1, 1, ARM, 0, 0, 0, 0, 0, 0, 0, 0), seq=1))
         bad_crc[-1] ^= 0xFF
-        request = frame(mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0), seq=2)
+        request = frame(
+            mavlink.MAVLink_command_long_message(
+                1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0
+            ),
+            seq=2,
+        )
         client.send_raw(garbage + arm_frame() + bytes(bad_crc) + request + garbage[:37])
         await client.wait(lambda: client.last("AUTOPILOT_VERSION") is not None, 1.0, "AUTOPILOT_VERSION")
         assert client.acks(ARM)[-1].result == ACCEPTED and rig.fleet.armed(0), "the frame after the garbage arrived"
@@ -165,7 +170,9 @@ async def test_garbage_in_the_stream_is_counted_and_dropped_and_frames_after_it_
         assert stats.messages == 2, "the two good frames, nothing else"
         client.heartbeat()
         await run_for(rig.clock, 0.1)
-        assert rig.fleet.state.last_gcs_heartbeat_s[0] == pytest.approx(rig.clock.now_s(), abs=0.11), "frames still arrive after the garbage's tail"
+        assert rig.fleet.state.last_gcs_heartbeat_s[0] == pytest.approx(rig.clock.now_s(), abs=0.11), (
+            "frames still arrive after the garbage's tail"
+        )
 
 
 async def test_a_new_tcp_client_replaces_the_old_one_and_without_a_client_frames_are_dropped() -> None:
@@ -293,7 +300,6 @@ async def test_two_vehicles_share_one_tcp_server_and_are_told_apart() -> None:
         assert rig.fleet.endpoint_of(0).stats.connections == 1, "one connection carries both"
 
 
-
 async def test_the_link_puts_split_frames_together_and_drops_garbage_from_the_vehicle() -> None:
     clock = SimClock()
     server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
@@ -316,7 +322,9 @@ async def test_the_link_puts_split_frames_together_and_drops_garbage_from_the_ve
         vehicle.setblocking(False)
         await run_for(clock, 1.1)
         sent = mavlink.MAVLink(None).parse_buffer(vehicle.recv(65536)) or []
-        assert any(message.get_type() == "HEARTBEAT" and message.type == mavlink.MAV_TYPE_GCS for message in sent), "the GCS heartbeat went out on the stream"
+        assert any(message.get_type() == "HEARTBEAT" and message.type == mavlink.MAV_TYPE_GCS for message in sent), (
+            "the GCS heartbeat went out on the stream"
+        )
         vehicle.close()
     finally:
         await link.close()
@@ -403,7 +411,9 @@ def test_cli_tcp_defaults_to_ardupilots_port_and_serial_refuses_a_port(capsys) -
 
 def test_cli_serves_each_vehicle_on_its_own_tcp_port(capsys) -> None:
     base = free_tcp_base_port(2)
-    args = cli_parser().parse_args(["sim", "mavlink", "--transport", "tcp", "--count", "2", "--autopilot", "ardupilot", "--base-port", str(base), "--duration", "3.0"])
+    args = cli_parser().parse_args(
+        ["sim", "mavlink", "--transport", "tcp", "--count", "2", "--autopilot", "ardupilot", "--base-port", str(base), "--duration", "3.0"]
+    )
     results: list[int] = []
     runner = threading.Thread(target=lambda: results.append(args.func(args)))
     runner.start()
@@ -438,13 +448,18 @@ def test_cli_serves_each_vehicle_on_its_own_tcp_port(capsys) -> None:
     assert all(heartbeat.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA for heartbeat in heartbeats)
     output = capsys.readouterr().out
     assert "2 ArduCopter SITL vehicle(s) on 127.0.0.1 over TCP" in output
-    assert f"mav1: system 1, connect to tcp:127.0.0.1:{base}," in output and f"mav2: system 2, connect to tcp:127.0.0.1:{base + 10}," in output
+    assert (
+        f"mav1: system 1, connect to tcp:127.0.0.1:{base}," in output and f"mav2: system 2, connect to tcp:127.0.0.1:{base + 10}," in output
+    )
 
 
 def test_cli_serial_prints_a_device_that_pymavlink_opens(tmp_path) -> None:
     process = subprocess.Popen(
         [sys.executable, "-m", "gcs.cli_sim", "sim", "mavlink", "--transport", "serial", "--duration", "30"],
-        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     try:
         assert process.stdout is not None

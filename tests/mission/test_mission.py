@@ -52,7 +52,9 @@ async def test_the_paper_search_finds_both_goals_with_no_crash(tmp_path):
 async def _fly_recording_progress(config):
     mission = Mission(config, fast=True, log_path=False)
     ticks = []
-    mission.subscribe_progress(lambda progress: ticks.append((progress.step, progress.goal_index, progress.global_best_fitness, progress.min_separation_m)))
+    mission.subscribe_progress(
+        lambda progress: ticks.append((progress.step, progress.goal_index, progress.global_best_fitness, progress.min_separation_m))
+    )
     summary = await mission.run()
     positions_m = mission.bus.arrays(mission.vehicle_ids).positions_m
     return summary, ticks, positions_m

@@ -105,7 +105,6 @@ def test_mocap_poses_are_not_flown_fast():
 @pytest.mark.timeout(120)
 async def test_mocap_sim_command_feeds_a_mission_started_apart(tmp_path):
 
-
     config = mocap_mission(spawn=False)  # the GCS connects to a free port; `mocap sim` listens there, started later
     mission_file = tmp_path / "mission.yaml"
     mission_file.write_text(yaml.safe_dump(config.model_dump(mode="json")))
@@ -148,7 +147,9 @@ def test_the_simulated_mocap_system_takes_the_bridges_place():
     listening = zenoh_settings(ZenohConfig(listen=["tcp/127.0.0.1:0", "tcp/127.0.0.1:7500"]))
     assert simulated_mocap_meeting_point(listening).connect == ("tcp/127.0.0.1:7500",)  # port 0 is not known yet
     assert simulated_mocap_meeting_point(listening, ["tcp/127.0.0.1:41234"]).connect == ("tcp/127.0.0.1:41234",)
-    assert simulated_mocap_meeting_point(zenoh_settings(ZenohConfig(listen=["tcp/127.0.0.1:0"])), port_known=True).connect == ("tcp/127.0.0.1:0",)
+    assert simulated_mocap_meeting_point(zenoh_settings(ZenohConfig(listen=["tcp/127.0.0.1:0"])), port_known=True).connect == (
+        "tcp/127.0.0.1:0",
+    )
     with pytest.raises(SettingsError, match=r"listen: .*tcp/127.0.0.1:PORT endpoint"):
         simulated_mocap_meeting_point(zenoh_settings(ZenohConfig(connect=["tcp/10.0.0.5:7447"])))
     with pytest.raises(SettingsError, match=r"tcp/127\.0\.0\.1:PORT"):
@@ -179,7 +180,10 @@ async def test_a_spawned_simulated_mocap_refuses_credentials_it_cannot_carry():
 def test_validate_reports_what_a_spawned_simulated_mocap_could_not_do(tmp_path, capsys):
 
     for zenoh, expected in (
-        ({"user": "gcs", "password": "secret"}, "mocap.zenoh.user: mocap.simulate.spawn starts the simulated mocap system without credentials"),
+        (
+            {"user": "gcs", "password": "secret"},
+            "mocap.zenoh.user: mocap.simulate.spawn starts the simulated mocap system without credentials",
+        ),
         ({"connect": ["tcp/10.0.0.5:7447"]}, "mocap.zenoh.listen: the simulated mocap system needs a tcp/127.0.0.1:PORT endpoint"),
     ):
         config = mocap_mission(zenoh=zenoh).model_dump(mode="json")

@@ -72,9 +72,7 @@ def spawn_module(module: str, *args: str) -> subprocess.Popen[str]:
 
 
 def spawn_script(path: Path, *args: str) -> subprocess.Popen[str]:
-    return subprocess.Popen(
-        [sys.executable, str(path), *args], cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
+    return subprocess.Popen([sys.executable, str(path), *args], cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 async def wait_process(process: subprocess.Popen[str], timeout_s: float = DEADLINE_S) -> tuple[int, str, str]:

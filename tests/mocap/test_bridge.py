@@ -201,9 +201,7 @@ def test_motioncapture_adapter_filters_and_skips_bad_bodies():
         calls.append((system, config))
         return FakeMotionCapture(frames)
 
-    source = MotionCaptureSystem(
-        "vicon", "10.0.0.2", bodies=["cf1", "cf2", "cf3"], options={"port": "801"}, connect=connect
-    )
+    source = MotionCaptureSystem("vicon", "10.0.0.2", bodies=["cf1", "cf2", "cf3"], options={"port": "801"}, connect=connect)
     assert calls == [("vicon", {"hostname": "10.0.0.2", "port": "801"})]
     frame = source.next_frame()
     assert frame.bodies == ("cf1", "cf3")

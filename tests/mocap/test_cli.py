@@ -13,9 +13,7 @@ from gcs.cli_mocap import add_mocap_commands, cmd_bridge, cmd_echo, format_pose
 from mocap.schema import MocapPose
 from tests.mocap.conftest import read_endpoints_line, spawn_module
 
-POSE_LINE = re.compile(
-    r"^cf1\s+t=\d+\.\d{6}s seq=\d+\s+pos_m=\(\s*[+-]\d+\.\d{4}, \s*[+-]\d+\.\d{4}, \s*[+-]\d+\.\d{4}\) q_wxyz=\(.*\)$"
-)
+POSE_LINE = re.compile(r"^cf1\s+t=\d+\.\d{6}s seq=\d+\s+pos_m=\(\s*[+-]\d+\.\d{4}, \s*[+-]\d+\.\d{4}, \s*[+-]\d+\.\d{4}\) q_wxyz=\(.*\)$")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -31,7 +29,9 @@ def run(argv: list[str]) -> int:
 
 
 def test_subcommands_are_wired_to_handlers():
-    args = parser().parse_args(["mocap", "bridge", "--system", "mock", "--bodies", "cf1", "--rate-hz", "50", "--connect", "tcp/127.0.0.1:7447"])
+    args = parser().parse_args(
+        ["mocap", "bridge", "--system", "mock", "--bodies", "cf1", "--rate-hz", "50", "--connect", "tcp/127.0.0.1:7447"]
+    )
     assert args.func is cmd_bridge and args.system == "mock" and args.rate_hz == 50.0 and args.connect == ["tcp/127.0.0.1:7447"]
     args = parser().parse_args(["-vv", "mocap", "echo", "--count", "3", "--prefix", "lab/mocap"])
     assert args.func is cmd_echo and args.count == 3 and args.prefix == "lab/mocap" and args.verbose == 2
@@ -66,7 +66,20 @@ def test_bad_options_exit_2_with_a_message_naming_them(argv, message, capsys, mo
 def test_bridge_handler_runs_the_mock_and_writes_statistics(tmp_path):
     stats_path = tmp_path / "stats.json"
     code = run(
-        ["mocap", "bridge", "--system", "mock", "--bodies", "cf1,cf2", "--rate-hz", "1000", "--frames", "4", "--stats-json", str(stats_path)]
+        [
+            "mocap",
+            "bridge",
+            "--system",
+            "mock",
+            "--bodies",
+            "cf1,cf2",
+            "--rate-hz",
+            "1000",
+            "--frames",
+            "4",
+            "--stats-json",
+            str(stats_path),
+        ]
     )
     assert code == 0
     assert json.loads(stats_path.read_text())["published_per_body"] == {"cf1": 4, "cf2": 4}
@@ -138,7 +151,12 @@ def test_echo_without_endpoints_says_where_it_waits_and_ends_cleanly_on_ctrl_c(s
         endpoint = f"tcp/127.0.0.1:{probe.getsockname()[1]}"  # nothing listens there
     env = {**os.environ, "FLYSAFE_MOCAP_ENDPOINT": endpoint}
     echo = subprocess.Popen(
-        [sys.executable, "-m", "gcs.cli", "mocap", "echo"], cwd=REPO_ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        [sys.executable, "-m", "gcs.cli", "mocap", "echo"],
+        cwd=REPO_ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     stop_children.append(echo)
     ready, _, _ = select.select([echo.stderr], [], [], DEADLINE_S)
@@ -172,7 +190,11 @@ def test_echo_keeps_saying_why_nothing_arrives(capsys):
     [
         (["--duration-s", "0"], {}, "error: --duration-s: must be positive, got 0.0"),
         (["--dropout", "1.5"], {}, "dropout must be in [0, 1)"),
-        ([], {"connect": ["tcp/10.0.0.5:7447"]}, "error: mocap.zenoh.listen: the simulated mocap system needs a tcp/127.0.0.1:PORT endpoint"),
+        (
+            [],
+            {"connect": ["tcp/10.0.0.5:7447"]},
+            "error: mocap.zenoh.listen: the simulated mocap system needs a tcp/127.0.0.1:PORT endpoint",
+        ),
     ],
 )
 def test_mocap_sim_refuses_bad_options_and_unreachable_missions(tmp_path, capsys, extra, zenoh, message):

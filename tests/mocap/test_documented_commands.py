@@ -277,14 +277,18 @@ def test_a_second_documented_bridge_on_the_same_port_stops_with_one_line_naming_
     finally:
         stop(first)
     assert code == 2
-    assert err.strip().splitlines() == [f"mocap bridge: cannot listen on {endpoint}: the port is already in use (is another bridge or mocap process listening there?)"]
+    assert err.strip().splitlines() == [
+        f"mocap bridge: cannot listen on {endpoint}: the port is already in use (is another bridge or mocap process listening there?)"
+    ]
 
 
 @pytest.mark.parametrize("command", [c for c in ALL if c.is_hardware and not c.is_remote], ids=str)
 def test_documented_hardware_bridge_without_motioncapture_says_how_to_install_it(command):
     blocker = "import sys; sys.modules['motioncapture'] = None; from gcs.cli import main; sys.exit(main(sys.argv[1:]))"
     argv = [sys.executable, "-c", blocker, *command.argv[1:], "--duration-s", BOUND_S]
-    result = subprocess.run(argv, cwd=REPO_ROOT, env=child_env({ENDPOINT_ENV: free_endpoint()}), capture_output=True, text=True, timeout=DEADLINE_S * 2)
+    result = subprocess.run(
+        argv, cwd=REPO_ROOT, env=child_env({ENDPOINT_ENV: free_endpoint()}), capture_output=True, text=True, timeout=DEADLINE_S * 2
+    )
     assert result.returncode == 1, result.stderr
     assert "pip install motioncapture" in result.stderr and "Traceback" not in result.stderr
 

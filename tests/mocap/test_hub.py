@@ -32,7 +32,9 @@ class FakeWall:
 
 def payload(body: str, k: int, position=(0.0, 0.0, 1.0), *, stamp_ns: int | None = None, seq: int | None = None) -> bytes:
     return encode_pose(
-        MocapPose(body, T0_NS + k * PERIOD_NS if stamp_ns is None else stamp_ns, position, (1.0, 0.0, 0.0, 0.0), 0.9, k if seq is None else seq)
+        MocapPose(
+            body, T0_NS + k * PERIOD_NS if stamp_ns is None else stamp_ns, position, (1.0, 0.0, 0.0, 0.0), 0.9, k if seq is None else seq
+        )
     )
 
 

@@ -136,7 +136,11 @@ def test_encode_batch_matches_encode_pose():
         (raw_pose(flags=FLAG_QUALITY, quality=math.nan), NonFiniteError, RejectReason.NON_FINITE),
         (raw_pose(quaternion=(1.01, 0.0, 0.0, 0.0)), NonUnitQuaternionError, RejectReason.NON_UNIT_QUATERNION),
         (raw_pose(quaternion=(0.0, 0.0, 0.0, 0.0)), NonUnitQuaternionError, RejectReason.NON_UNIT_QUATERNION),
-        (raw_pose(quaternion=(0.5, 0.5, 0.5, 0.5 + 3 * QUATERNION_NORM_TOLERANCE)), NonUnitQuaternionError, RejectReason.NON_UNIT_QUATERNION),
+        (
+            raw_pose(quaternion=(0.5, 0.5, 0.5, 0.5 + 3 * QUATERNION_NORM_TOLERANCE)),
+            NonUnitQuaternionError,
+            RejectReason.NON_UNIT_QUATERNION,
+        ),
     ],
 )
 def test_every_malformed_record_is_refused_with_its_reason(payload, error, reason):
@@ -211,7 +215,9 @@ def test_batch_decoder_agrees_with_single_decoder_on_corrupted_records(offset, v
 
 
 def test_batch_decode_of_many_and_of_none():
-    payloads = encode_batch([f"b{i:03d}" for i in range(300)], 10**18, np.zeros((300, 3)), np.tile([1.0, 0, 0, 0], (300, 1)), np.arange(300))
+    payloads = encode_batch(
+        [f"b{i:03d}" for i in range(300)], 10**18, np.zeros((300, 3)), np.tile([1.0, 0, 0, 0], (300, 1)), np.arange(300)
+    )
     batch = decode_batch(payloads)
     assert batch.accepted.all() and len(batch) == 300
     assert batch.bodies[299] == "b299" and int(batch.seq[299]) == 299

@@ -209,7 +209,10 @@ def test_a_taken_listen_port_is_an_error_naming_the_endpoint():
     finally:
         first.close()
     assert caught.value.endpoint == endpoint
-    assert str(caught.value) == f"cannot listen on {endpoint}: the port is already in use (is another bridge or mocap process listening there?)"
+    assert (
+        str(caught.value)
+        == f"cannot listen on {endpoint}: the port is already in use (is another bridge or mocap process listening there?)"
+    )
 
 
 def test_a_client_with_nothing_to_reach_fails_at_once_saying_so():

@@ -32,7 +32,9 @@ def make_safety(**changes: object) -> SafetyConfig:
 SUPERVISOR_OPTIONS = ("separation_guard", "guard_distance_m", "guard_decel_mps2", "guard_response_s", "guard_rounds", "escape_speed_mps")
 
 
-def make_supervisor(period_s: float = PERIOD_S, arena: ArenaConfig = ARENA, separation_m: float = SEPARATION_M, **changes: object) -> Supervisor:
+def make_supervisor(
+    period_s: float = PERIOD_S, arena: ArenaConfig = ARENA, separation_m: float = SEPARATION_M, **changes: object
+) -> Supervisor:
     """A supervisor; keyword arguments in :data:`SUPERVISOR_OPTIONS` go to it, the others to its :class:`SafetyConfig`."""
     options = {name: changes.pop(name) for name in SUPERVISOR_OPTIONS if name in changes}
     return Supervisor(make_safety(**changes), arena, period_s, separation_m, **options)

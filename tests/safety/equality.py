@@ -108,8 +108,19 @@ def assert_same_state(sparse, dense) -> None:
     assert sparse.min_separation_m == dense.min_separation_m
     assert dict(sparse.intervention_counts) == dict(dense.intervention_counts)
     for name in (
-        "setpoints_mps", "latched_commands", "breached", "pose_stale", "link_lost", "last_pose_time_s", "last_positions_m", "malformed",
-        "pose_braked", "battery_low_since_s", "battery_alarm", "link_low_since_s", "link_degraded",
+        "setpoints_mps",
+        "latched_commands",
+        "breached",
+        "pose_stale",
+        "link_lost",
+        "last_pose_time_s",
+        "last_positions_m",
+        "malformed",
+        "pose_braked",
+        "battery_low_since_s",
+        "battery_alarm",
+        "link_low_since_s",
+        "link_degraded",
     ):
         np.testing.assert_array_equal(getattr(sparse, name), getattr(dense, name), err_msg=name)
     assert sparse.dropped_inputs == dense.dropped_inputs

@@ -23,7 +23,9 @@ def fly(supervisor, volts, fractions=None, airborne=None):
     for tick, reading in enumerate(volts):
         decision = supervisor.filter(
             snapshot(
-                POSITIONS, time_s=PERIOD_S * tick, battery_v_per_cell=reading,
+                POSITIONS,
+                time_s=PERIOD_S * tick,
+                battery_v_per_cell=reading,
                 battery_fraction=None if fractions is None else fractions[tick],
                 airborne=None if airborne is None else airborne[tick],
             ),

@@ -60,7 +60,9 @@ def test_a_braked_vehicle_is_an_obstacle_at_its_last_position_like_a_held_one():
     assert braked.commands.tolist() == [Command.FLY, Command.FLY] and held.commands.tolist() == [Command.HOLD, Command.FLY]
     np.testing.assert_array_equal(braked.setpoints_mps, held.setpoints_mps)
     guarded = braked.state.intervention_counts[Rule.SEPARATION_GUARD] - state.intervention_counts[Rule.SEPARATION_GUARD]
-    assert guarded == 1 and braked.setpoints_mps[1, 0] > -0.4  # the other one is slowed down for it (the accel limit alone would allow about -0.7)
+    assert (
+        guarded == 1 and braked.setpoints_mps[1, 0] > -0.4
+    )  # the other one is slowed down for it (the accel limit alone would allow about -0.7)
 
 
 def test_pose_brake_s_must_be_below_pose_timeout_s():

@@ -163,7 +163,9 @@ def test_constraint_solver_matches_the_dense_one_including_exact_ties():
         dense.z_high_mps[row, other] = z_high
         sparse = PairConstraints(count)
         shuffled = rng.permutation(row.size)  # the store sorts its entries itself
-        sparse.add(row[shuffled], other[shuffled], normal[shuffled], half_plane[shuffled], bound[shuffled], z_low[shuffled], z_high[shuffled])
+        sparse.add(
+            row[shuffled], other[shuffled], normal[shuffled], half_plane[shuffled], bound[shuffled], z_low[shuffled], z_high[shuffled]
+        )
         v = rng.choice([-1.0, 0.0, 1.0], (count, 3))
         low, high = -np.full((count, 3), 2.0), np.full((count, 3), rng.choice([0.5, 2.0]))
         slack = dense.slack(v)

@@ -107,7 +107,9 @@ def test_a_vehicle_on_the_same_axis_moves_toward_the_fence_centre():
 
 def test_a_grounded_vehicle_is_an_obstacle_the_airborne_one_leaves():
     positions = [[2.0, 2.0, 0.6], [2.0, 2.1, 0.0]]
-    decision = supervisor().filter(snapshot(positions, airborne=[True, False]), np.array([[0.0, 0.2, -0.5], [0.0, 0.0, 0.0]]), supervisor().initial_state(2))
+    decision = supervisor().filter(
+        snapshot(positions, airborne=[True, False]), np.array([[0.0, 0.2, -0.5], [0.0, 0.0, 0.0]]), supervisor().initial_state(2)
+    )
     upper, grounded = decision.setpoints_mps
     assert upper[1] < 0.0 and upper[2] >= 0.0  # away from the grounded vehicle, never down onto it
     np.testing.assert_array_equal(grounded, np.zeros(3))
@@ -115,7 +117,9 @@ def test_a_grounded_vehicle_is_an_obstacle_the_airborne_one_leaves():
 
 def test_a_link_lost_vehicle_still_counts_at_its_last_known_position():
     positions = [[1.0, 2.0, 1.5], [1.4, 2.0, 1.0]]
-    decision = supervisor().filter(snapshot(positions, link_ok=[True, False]), np.array([[2.0, 0.0, 0.0], [0.0, 0.0, 0.0]]), supervisor().initial_state(2))
+    decision = supervisor().filter(
+        snapshot(positions, link_ok=[True, False]), np.array([[2.0, 0.0, 0.0], [0.0, 0.0, 0.0]]), supervisor().initial_state(2)
+    )
     assert decision.commands.tolist() == [Command.FLY, Command.HOLD]
     assert not exact_violations(predicted(decision, positions), 0.3, 1.0).any()
 
@@ -123,7 +127,9 @@ def test_a_link_lost_vehicle_still_counts_at_its_last_known_position():
 def test_a_moving_obstacle_is_predicted_with_its_measured_velocity():
     positions = [[2.0, 2.0, 1.5], [2.5, 2.0, 1.0]]
     velocities = np.array([[0.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])  # link lost, drifting west under vehicle 0
-    decision = supervisor().filter(snapshot(positions, velocities_mps=velocities, link_ok=[True, False]), np.zeros((2, 3)), supervisor().initial_state(2))
+    decision = supervisor().filter(
+        snapshot(positions, velocities_mps=velocities, link_ok=[True, False]), np.zeros((2, 3)), supervisor().initial_state(2)
+    )
     # vehicle 0 cannot stop the obstacle, but it may not move toward it: it is asked to make room
     assert decision.setpoints_mps[0, 0] <= 0.0
 
@@ -161,7 +167,9 @@ def test_outward_directions_are_antisymmetric_unit_vectors():
 def test_enforce_scales_toward_zero_when_projection_cannot_satisfy_everything():
     constraints = PairConstraints(2)
     # vehicle 0 may not fly west at all
-    constraints.add(np.array([0]), np.array([1]), np.array([[1.0, 0.0]]), np.array([True]), np.array([0.0]), np.array([-np.inf]), np.array([np.inf]))
+    constraints.add(
+        np.array([0]), np.array([1]), np.array([[1.0, 0.0]]), np.array([True]), np.array([0.0]), np.array([-np.inf]), np.array([np.inf])
+    )
     v = np.array([[-1.0, 0.5, 0.0], [0.0, 0.0, 0.0]])
     low = np.array([[0.0, -1.0, -1.0], [-1.0, -1.0, -1.0]])  # and not east either
     high = np.array([[0.0, 1.0, 1.0], [1.0, 1.0, 1.0]])
@@ -181,8 +189,13 @@ def test_constraint_entries_stay_sorted_by_vehicle_then_partner():
 def test_vertical_constraints_tighten_the_velocity_box_per_vehicle():
     constraints = PairConstraints(3)
     constraints.add(
-        np.array([0, 0, 2]), np.array([1, 2, 0]), np.zeros((3, 2)), np.zeros(3, bool), np.zeros(3),
-        np.array([-0.5, -0.2, -np.inf]), np.array([np.inf, 0.4, 0.0]),
+        np.array([0, 0, 2]),
+        np.array([1, 2, 0]),
+        np.zeros((3, 2)),
+        np.zeros(3, bool),
+        np.zeros(3),
+        np.array([-0.5, -0.2, -np.inf]),
+        np.array([np.inf, 0.4, 0.0]),
     )
     low, high = constraints.velocity_box(np.full((3, 3), -1.0), np.full((3, 3), 1.0))
     np.testing.assert_array_equal(low[:, 2], [-0.2, -1.0, -1.0])

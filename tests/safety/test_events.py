@@ -18,7 +18,9 @@ from gcs.safety.events import as_vector3
 from gcs.safety.rules import Rule
 
 EVENTS = [
-    SafetyIntervention(1.0, "a", "speed", rule=Rule.SPEED_LIMIT, setpoint_before=as_vector3(np.array([2.0, 0.0, 0.0])), setpoint_after=(1.0, 0.0, 0.0)),
+    SafetyIntervention(
+        1.0, "a", "speed", rule=Rule.SPEED_LIMIT, setpoint_before=as_vector3(np.array([2.0, 0.0, 0.0])), setpoint_after=(1.0, 0.0, 0.0)
+    ),
     GeofenceBreach(1.0, "a", "out", position_m=(4.0, 1.0, 1.0), action=BreachAction.RETURN),
     SeparationWarning(1.0, "a", "close", other_id="b", distance_m=0.3),
     PoseStale(1.0, "a", "old", age_s=0.7, action="hold"),
@@ -42,7 +44,14 @@ def test_every_event_kind_serialises_to_strict_json():
 
 def test_records_carry_plain_values():
     record = EVENTS[1].to_record()
-    assert record == {"kind": "geofence_breach", "time_s": 1.0, "vehicle_id": "a", "reason": "out", "position_m": [4.0, 1.0, 1.0], "action": "return"}
+    assert record == {
+        "kind": "geofence_breach",
+        "time_s": 1.0,
+        "vehicle_id": "a",
+        "reason": "out",
+        "position_m": [4.0, 1.0, 1.0],
+        "action": "return",
+    }
 
 
 def test_a_rule_is_recorded_by_its_plain_name():

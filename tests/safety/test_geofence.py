@@ -9,7 +9,9 @@ from .builders import ARENA, events_of, make_safety, make_supervisor, snapshot
 
 
 def test_fence_is_the_arena_shrunk_by_the_margin_with_floor_and_ceiling():
-    fence = Geofence.from_config(ArenaConfig(min_m=(-1.0, 0.0, 0.5), max_m=(3.0, 2.0, 4.0)), make_safety(geofence_margin_m=0.2, floor_m=0.6, ceiling_m=2.0))
+    fence = Geofence.from_config(
+        ArenaConfig(min_m=(-1.0, 0.0, 0.5), max_m=(3.0, 2.0, 4.0)), make_safety(geofence_margin_m=0.2, floor_m=0.6, ceiling_m=2.0)
+    )
     np.testing.assert_allclose(fence.low_m, [-0.8, 0.2, 1.1])
     np.testing.assert_allclose(fence.high_m, [2.8, 1.8, 2.5])
 

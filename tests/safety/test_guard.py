@@ -239,12 +239,23 @@ def test_defaults_follow_the_settings():
     assert supervisor.guard.brake_decel_mps2 == pytest.approx(3.0)
     assert supervisor.guard.response_s == pytest.approx(PERIOD_S + GUARD_VEHICLE_RESPONSE_S)
     chosen = make_supervisor(guard_distance_m=0.15, guard_decel_mps2=2.0, guard_response_s=0.5, guard_rounds=3)
-    assert (chosen.guard.guard_distance_m, chosen.guard.brake_decel_mps2, chosen.guard.response_s, chosen.guard.max_rounds) == (0.15, 2.0, 0.5, 3)
+    assert (chosen.guard.guard_distance_m, chosen.guard.brake_decel_mps2, chosen.guard.response_s, chosen.guard.max_rounds) == (
+        0.15,
+        2.0,
+        0.5,
+        3,
+    )
 
 
 @pytest.mark.parametrize(
     ("option", "value"),
-    [("guard_distance_m", 0.0), ("guard_distance_m", float("nan")), ("guard_decel_mps2", -1.0), ("guard_response_s", float("inf")), ("guard_rounds", 0)],
+    [
+        ("guard_distance_m", 0.0),
+        ("guard_distance_m", float("nan")),
+        ("guard_decel_mps2", -1.0),
+        ("guard_response_s", float("inf")),
+        ("guard_rounds", 0),
+    ],
 )
 def test_bad_guard_settings_are_named(option, value):
     with pytest.raises(SafetySetupError, match=option):
@@ -279,7 +290,9 @@ def test_candidate_pairs_hold_every_pair_any_bounded_setpoint_could_push_over_it
         adjustable = rng.random(count) < 0.7
         measured = rng.normal(0.0, 0.4, (count, 3))
         fast = rng.random(count) < 0.1
-        measured[fast] *= fast_speed_mps / np.maximum(np.linalg.norm(measured[fast], axis=1, keepdims=True), 1e-12) if fast_speed_mps else 1.0
+        measured[fast] *= (
+            fast_speed_mps / np.maximum(np.linalg.norm(measured[fast], axis=1, keepdims=True), 1e-12) if fast_speed_mps else 1.0
+        )
         obstacle_v = measured
         setpoints = rng.normal(0.0, 0.6, (count, 3))
         near = pairs.pairs_within(positions, g.near_radius_m(setpoints, positions, obstacle_v, measured, adjustable))

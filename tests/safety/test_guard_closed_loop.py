@@ -83,7 +83,9 @@ def closest_per_group(flight: HeadOnFlight, separation_guard: bool) -> tuple[np.
     for tick in range(round(FLIGHT_S / PERIOD_S)):
         to_meeting = flight.meeting_m - positions
         desired = safety.max_speed_mps * to_meeting / np.maximum(np.linalg.norm(to_meeting, axis=1, keepdims=True), 1e-9)
-        shot = SwarmSnapshot(tick * PERIOD_S, ids, positions, velocities, np.zeros(count), np.ones(count, dtype=bool), np.ones(count, dtype=bool))
+        shot = SwarmSnapshot(
+            tick * PERIOD_S, ids, positions, velocities, np.zeros(count), np.ones(count, dtype=bool), np.ones(count, dtype=bool)
+        )
         decision = supervisor.filter(shot, desired, state)
         state = decision.state
         for _ in range(STEPS_PER_TICK):
@@ -96,7 +98,9 @@ def closest_per_group(flight: HeadOnFlight, separation_guard: bool) -> tuple[np.
     return closest, dict(state.intervention_counts)
 
 
-@pytest.fixture(scope="module", params=[(seed, shape) for shape in ("level", "3d") for seed in SEEDS], ids=lambda param: f"{param[1]}-{param[0]}")
+@pytest.fixture(
+    scope="module", params=[(seed, shape) for shape in ("level", "3d") for seed in SEEDS], ids=lambda param: f"{param[1]}-{param[0]}"
+)
 def flight(request) -> tuple[str, HeadOnFlight]:
     seed, shape = request.param
     spread = 0.0 if shape == "level" else 0.15

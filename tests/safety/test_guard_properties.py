@@ -30,7 +30,17 @@ def guard_spy(monkeypatch):
 
     def apply(self, v_mps, obstacle_v_mps, adjustable, box_low, box_high, pairs):
         result = original(self, v_mps, obstacle_v_mps, adjustable, box_low, box_high, pairs)
-        calls.append({"guard": self, "given": v_mps, "result": result, "obstacle_v": obstacle_v_mps, "adjustable": adjustable, "box": (box_low, box_high), "pairs": pairs})
+        calls.append(
+            {
+                "guard": self,
+                "given": v_mps,
+                "result": result,
+                "obstacle_v": obstacle_v_mps,
+                "adjustable": adjustable,
+                "box": (box_low, box_high),
+                "pairs": pairs,
+            }
+        )
         return result
 
     monkeypatch.setattr(SeparationGuard, "apply", apply)
@@ -84,7 +94,9 @@ def all_pairs_limits(supervisor, positions, measured_mps, airborne):
     return first, second, unit, limit
 
 
-@settings(GUARD_SETTINGS, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])  # the spy is cleared per example
+@settings(
+    GUARD_SETTINGS, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+)  # the spy is cleared per example
 @given(crowded_swarms())
 def test_after_the_guard_every_candidate_pair_closes_no_faster_than_its_limit(guard_spy, swarm):
     guard_spy.clear()

@@ -59,6 +59,8 @@ def test_link_loss_and_restore_each_give_one_event_and_the_vehicle_is_held_meanw
 
 def test_grounded_vehicle_with_old_pose_is_not_reported():
     supervisor = make_supervisor()
-    decision = supervisor.filter(snapshot([[1.0, 1.0, 0.0]], pose_age_s=[5.0], airborne=[False]), np.zeros((1, 3)), supervisor.initial_state(1))
+    decision = supervisor.filter(
+        snapshot([[1.0, 1.0, 0.0]], pose_age_s=[5.0], airborne=[False]), np.zeros((1, 3)), supervisor.initial_state(1)
+    )
     assert events_of(decision, "pose_stale") == []
     assert decision.commands.tolist() == [Command.HOLD]

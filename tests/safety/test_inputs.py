@@ -29,7 +29,9 @@ def test_nan_desired_is_dropped_counted_and_reported_once():
         assert decision.setpoints_mps[1, 0] == pytest.approx(0.2)
     assert counts == [1, 0, 0]
     assert state.dropped_inputs == 3
-    (event,) = events_of(supervisor.filter(snapshot([[1.0, 1.0, 1.0], [3.0, 3.0, 1.0]]), desired, supervisor.initial_state(2)), "malformed_input")
+    (event,) = events_of(
+        supervisor.filter(snapshot([[1.0, 1.0, 1.0], [3.0, 3.0, 1.0]]), desired, supervisor.initial_state(2)), "malformed_input"
+    )
     assert event.fields == ("desired",) and event.vehicle_id == "v0"
 
 
@@ -101,7 +103,14 @@ def test_empty_swarm_is_fine():
 
 def test_snapshot_from_driver_states():
     states = [
-        VehicleState("a", time_s=9.8, position_m=(1.0, 2.0, 1.0), velocity_mps=(0.1, 0.0, 0.0), flight_state=FlightState.FLYING, link_state=LinkState.CONNECTED),
+        VehicleState(
+            "a",
+            time_s=9.8,
+            position_m=(1.0, 2.0, 1.0),
+            velocity_mps=(0.1, 0.0, 0.0),
+            flight_state=FlightState.FLYING,
+            link_state=LinkState.CONNECTED,
+        ),
         VehicleState("b", time_s=9.0, flight_state=FlightState.LANDED, link_state=LinkState.LOST),
     ]
     shot = SwarmSnapshot.from_vehicle_states(10.0, states)

@@ -61,6 +61,7 @@ def test_unknown_quality_is_not_checked_and_a_lost_link_keeps_todays_behaviour()
 
 # ------------------------------------------------------------------ properties
 
+
 def reference(qualities, airborne, threshold, for_s, period_s):
     """The rule written plainly for one vehicle: degraded per tick."""
     degraded, since, result = False, None, []
@@ -81,15 +82,22 @@ qualities = st.lists(st.tuples(st.one_of(st.just(float("nan")), st.floats(0.0, 1
 
 
 @settings(max_examples=150, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
-@given(ticks=qualities, threshold=st.floats(0.0, 1.0), for_s=st.floats(0.0, 1.0), period_s=st.sampled_from([0.05, 0.1, 0.25]),
-       action=st.sampled_from(list(LinkAction)))
+@given(
+    ticks=qualities,
+    threshold=st.floats(0.0, 1.0),
+    for_s=st.floats(0.0, 1.0),
+    period_s=st.sampled_from([0.05, 0.1, 0.25]),
+    action=st.sampled_from(list(LinkAction)),
+)
 def test_link_rule_matches_its_plain_statement_and_never_weakens_a_latch(ticks, threshold, for_s, period_s, action):
     monitor = LinkMonitor(LinkHealthConfig(degraded_quality=threshold, degraded_for_s=for_s, degraded_action=action))
     expected = reference([quality for quality, _ in ticks], [up for _, up in ticks], threshold, for_s, period_s)
     since, degraded, latched = np.full(1, np.nan), np.zeros(1, dtype=bool), np.zeros(1, dtype=np.int8)
     was_degraded = False
     for tick, ((quality, up), want) in enumerate(zip(ticks, expected, strict=True)):
-        result = monitor.update(np.array([quality]), np.array([up]), np.ones(1, dtype=bool), since, degraded, latched, ("v0",), tick * period_s)
+        result = monitor.update(
+            np.array([quality]), np.array([up]), np.ones(1, dtype=bool), since, degraded, latched, ("v0",), tick * period_s
+        )
         assert bool(result.degraded[0]) == want
         assert bool(result.hold[0]) == (want and action is LinkAction.HOLD)
         assert result.latched_commands[0] >= latched[0]

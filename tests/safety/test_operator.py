@@ -58,4 +58,9 @@ def test_summary_reports_counts_and_latches():
     assert summary["min_separation_m"] is None
     assert set(summary["intervention_counts"]) == {"speed_limit", "accel_limit", "separation_guard", "geofence", "downdraft"}
     unguarded = make_supervisor(separation_guard=False)
-    assert set(unguarded.summary(unguarded.initial_state(2))["intervention_counts"]) == {"speed_limit", "accel_limit", "geofence", "downdraft"}
+    assert set(unguarded.summary(unguarded.initial_state(2))["intervention_counts"]) == {
+        "speed_limit",
+        "accel_limit",
+        "geofence",
+        "downdraft",
+    }

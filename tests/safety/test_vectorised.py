@@ -31,7 +31,9 @@ def test_a_thousand_vehicles_in_one_tick():
     after = positions + decision.setpoints_mps * supervisor.period_s
     assert np.all((after >= fence.low_m - 1e-9) & (after <= fence.high_m + 1e-9))
     column = supervisor.safety.downdraft
-    created = violations_with_margin(after, column.radius_m, column.vertical_m) & ~exact_violations(positions, column.radius_m, column.vertical_m)
+    created = violations_with_margin(after, column.radius_m, column.vertical_m) & ~exact_violations(
+        positions, column.radius_m, column.vertical_m
+    )
     assert not created.any()
     close = decision.state.close_pairs
     assert close.ndim == 1 and close.dtype == np.int64 and np.all(np.diff(close) > 0)

@@ -30,11 +30,14 @@ def test_healthy_vehicles_fly_on_with_no_setpoints_and_no_intervention_counted()
     assert set(decision.state.intervention_counts.values()) == {0}
 
 
-@pytest.mark.parametrize(("breach_action", "command", "reported"), [
-    (BreachAction.RETURN, Command.HOLD, BreachAction.HOLD),
-    (BreachAction.HOLD, Command.HOLD, BreachAction.HOLD),
-    (BreachAction.LAND, Command.LAND, BreachAction.LAND),
-])
+@pytest.mark.parametrize(
+    ("breach_action", "command", "reported"),
+    [
+        (BreachAction.RETURN, Command.HOLD, BreachAction.HOLD),
+        (BreachAction.HOLD, Command.HOLD, BreachAction.HOLD),
+        (BreachAction.LAND, Command.LAND, BreachAction.LAND),
+    ],
+)
 def test_outside_the_fence_holds_or_lands_since_no_return_setpoint_is_streamed(breach_action, command, reported):
     supervisor = make_supervisor(breach_action=breach_action)
     frames = [[[1.0, 1.0, 1.0], [3.95, 2.0, 1.0]], [[1.0, 1.0, 1.0], [3.5, 2.0, 1.0]]]
@@ -82,8 +85,11 @@ def test_per_vehicle_rules_act_in_the_watch_too():
     supervisor = make_supervisor(battery={"critical_v_per_cell": 3.3}, link={"degraded_for_s": 0.0})
     frames = [[[1.0, 1.0, 0.5], [2.0, 1.0, 0.5], [3.0, 1.0, 0.5], [1.0, 3.0, 0.5]]]
     (decision,) = watch(
-        supervisor, frames,
-        pose_age_s=[[0.6, 0.3, 0.0, 0.0]], battery_v_per_cell=[[3.9, 3.9, 3.2, 3.9]], link_quality=[[1.0, 1.0, 1.0, 0.1]],
+        supervisor,
+        frames,
+        pose_age_s=[[0.6, 0.3, 0.0, 0.0]],
+        battery_v_per_cell=[[3.9, 3.9, 3.2, 3.9]],
+        link_quality=[[1.0, 1.0, 1.0, 0.1]],
     )
     # stale: held; braked: nothing is streamed, it goes on; critical battery: lands; degraded link: held
     assert decision.commands.tolist() == [Command.HOLD, Command.FLY, Command.LAND, Command.HOLD]

@@ -40,7 +40,16 @@ def test_voltage_falls_with_charge_and_sags_with_load() -> None:
     assert np.allclose(resting - loaded, 0.3)
 
 
-@pytest.mark.parametrize("changes, field", [({"capacity_s": 0.0}, "capacity_s"), ({"cell_count": 0}, "cell_count"), ({"idle_load": 2.0}, "idle_load"), ({"low_fraction": 1.0}, "low_fraction"), ({"sag_cell_v": -0.1}, "sag_cell_v")])
+@pytest.mark.parametrize(
+    "changes, field",
+    [
+        ({"capacity_s": 0.0}, "capacity_s"),
+        ({"cell_count": 0}, "cell_count"),
+        ({"idle_load": 2.0}, "idle_load"),
+        ({"low_fraction": 1.0}, "low_fraction"),
+        ({"sag_cell_v": -0.1}, "sag_cell_v"),
+    ],
+)
 def test_params_reject_bad_values_naming_the_field(changes: dict, field: str) -> None:
     with pytest.raises(SimConfigError, match=field):
         BatteryParams(**changes)

@@ -29,7 +29,9 @@ def run_for(world: SimWorld, duration_s: float) -> None:
         world.step()
 
 
-def airborne(world: SimWorld, vehicle_id: str = "a", position_m: tuple[float, float, float] = (5.0, 5.0, 0.0), height_m: float = 1.0) -> int:
+def airborne(
+    world: SimWorld, vehicle_id: str = "a", position_m: tuple[float, float, float] = (5.0, 5.0, 0.0), height_m: float = 1.0
+) -> int:
     index = world.add_vehicle(vehicle_id, position_m)
     world.arm(index)
     world.takeoff(index, height_m, 1.0)
@@ -222,7 +224,11 @@ def test_the_walls_and_ceiling_bound_the_vehicle() -> None:
         (lambda w, i: w.arm(i), lambda w, i: w.set_velocity(i, (1, 0, 0)), "cannot track a velocity while ARMED"),
         (lambda w, i: w.arm(i), lambda w, i: w.hold(i), "cannot hold while ARMED"),
         (lambda w, i: (w.arm(i), w.takeoff(i, 1.0, 1.0)), lambda w, i: w.disarm(i), "cannot disarm while TAKING_OFF"),
-        (lambda w, i: (w.arm(i), w.takeoff(i, 1.0, 1.0)), lambda w, i: w.set_velocity(i, (1, 0, 0)), "cannot track a velocity while TAKING_OFF"),
+        (
+            lambda w, i: (w.arm(i), w.takeoff(i, 1.0, 1.0)),
+            lambda w, i: w.set_velocity(i, (1, 0, 0)),
+            "cannot track a velocity while TAKING_OFF",
+        ),
         (lambda w, i: w.emergency_stop(i), lambda w, i: w.land(i), "cannot land while STOPPED"),
         (lambda w, i: None, lambda w, i: w.reset(i) or w.arm(i) or w.reset(i), "only a stopped vehicle resets"),
     ],

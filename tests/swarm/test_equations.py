@@ -57,7 +57,10 @@ def test_equation_4_field_sums_over_neighbours():
 def test_equation_6_unit_vector_points_from_k_to_i():
     x = np.array([[3.0, 4.0, 0.0], [0.0, 0.0, 0.0]])
     pairs = close_pairs(x, 10.0)
-    by_pair = {(int(i), int(k)): (unit, distance) for i, k, unit, distance in zip(pairs.first, pairs.second, pairs.unit, pairs.distance_m, strict=True)}
+    by_pair = {
+        (int(i), int(k)): (unit, distance)
+        for i, k, unit, distance in zip(pairs.first, pairs.second, pairs.unit, pairs.distance_m, strict=True)
+    }
     np.testing.assert_allclose(by_pair[0, 1][0], [0.6, 0.8, 0.0])
     np.testing.assert_allclose(by_pair[1, 0][0], [-0.6, -0.8, 0.0])
     assert by_pair[0, 1][1] == pytest.approx(5.0)

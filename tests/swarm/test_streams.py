@@ -47,5 +47,7 @@ def test_the_leading_axis_must_be_the_runs():
 def test_the_velocity_update_takes_run_streams():
     x = np.random.default_rng(0).uniform(0, 5, (6, 4, 3))
     a = next_velocity(AlgorithmName.PSO, np.zeros_like(x), x, x + 1, x.mean(axis=1), SIMULATION_PRESET, RunStreams.for_runs(3, 6))
-    b = next_velocity(AlgorithmName.PSO, np.zeros_like(x[:2]), x[:2], x[:2] + 1, x[:2].mean(axis=1), SIMULATION_PRESET, RunStreams.for_runs(3, 2))
+    b = next_velocity(
+        AlgorithmName.PSO, np.zeros_like(x[:2]), x[:2], x[:2] + 1, x[:2].mean(axis=1), SIMULATION_PRESET, RunStreams.for_runs(3, 2)
+    )
     np.testing.assert_array_equal(a[:2], b)

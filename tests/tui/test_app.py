@@ -199,7 +199,11 @@ async def test_at_80x24_every_row_shows_battery_link_and_age_and_the_status_line
         mission.bus.publish_event(BatteryLowLike(now_s, "sim3", "battery low: 3.45 V per cell"))
         mission.bus.publish_event(LinkDegradedLike(now_s, "sim3", "link quality 0.30 for 1.0 s"))
         table = app.query_one("#vehicles", VehicleTable)
-        await until(pilot, lambda: table.row_cells(3)[3][0] == "LOST" and "link_degraded 1" in str(app.query_one("#counters", Static).render()), "the new states drawn")
+        await until(
+            pilot,
+            lambda: table.row_cells(3)[3][0] == "LOST" and "link_degraded 1" in str(app.query_one("#counters", Static).render()),
+            "the new states drawn",
+        )
         await until(pilot, lambda: any("ALARM" in row for row in screen_lines(app)), "the alarms in the log")
         screen = screen_lines(app)
         assert len(screen) == 24 and all(len(row) == 80 for row in screen)
@@ -257,7 +261,12 @@ async def test_at_80x24_the_emergency_notice_fits_on_the_status_lines_during_the
         screen = screen_lines(app)
         status = screen[:2]
         assert "phase SEARCH" in status[0] and " step " in status[0] and " t " in status[0]
-        assert "best" in status[1] and "min sep" in status[1] and "tick" in status[1] and status[1].rstrip().endswith("EMERGENCY STOP: e again within 3 s")
+        assert (
+            "best" in status[1]
+            and "min sep" in status[1]
+            and "tick" in status[1]
+            and status[1].rstrip().endswith("EMERGENCY STOP: e again within 3 s")
+        )
         table = app.query_one("#vehicles", VehicleTable)
         for index in table.visible_rows():
             cells = table.row_cells(index)

@@ -78,12 +78,7 @@ def pair_geometry(positions_m: np.ndarray) -> PairGeometry:
 
 def below_matrix(geometry: PairGeometry, column: Column) -> np.ndarray:
     """``(N, N)`` bool, True at ``[a, b]`` when b is in a's column."""
-    return (
-        geometry.known
-        & (geometry.horizontal_m < column.radius_m)
-        & (geometry.height_m > 0.0)
-        & (geometry.height_m < column.vertical_m)
-    )
+    return geometry.known & (geometry.horizontal_m < column.radius_m) & (geometry.height_m > 0.0) & (geometry.height_m < column.vertical_m)
 
 
 def violating_pairs(geometry: PairGeometry, column: Column) -> np.ndarray:

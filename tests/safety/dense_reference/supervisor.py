@@ -252,21 +252,32 @@ class Supervisor:
         action = self.safety.breach_action
         return [
             GeofenceBreach(
-                time_s, ids[index],
+                time_s,
+                ids[index],
                 f"outside the geofence {self.fence.low_m.tolist()}..{self.fence.high_m.tolist()} m: {action.value}",
-                position_m=as_vector3(positions[index]), action=action,
+                position_m=as_vector3(positions[index]),
+                action=action,
             )
             for index in np.flatnonzero(starting).tolist()
         ]
 
     @staticmethod
     def _intervention_events(
-        rule: str, changed: np.ndarray, before: np.ndarray, after: np.ndarray, ids: tuple[str, ...], time_s: float,
+        rule: str,
+        changed: np.ndarray,
+        before: np.ndarray,
+        after: np.ndarray,
+        ids: tuple[str, ...],
+        time_s: float,
     ) -> list[Event]:
         return [
             SafetyIntervention(
-                time_s, ids[index], _RULE_REASONS[rule], rule=rule,
-                setpoint_before=as_vector3(before[index]), setpoint_after=as_vector3(after[index]),
+                time_s,
+                ids[index],
+                _RULE_REASONS[rule],
+                rule=rule,
+                setpoint_before=as_vector3(before[index]),
+                setpoint_after=as_vector3(after[index]),
             )
             for index in np.flatnonzero(changed).tolist()
         ]
@@ -277,13 +288,20 @@ class Supervisor:
         """Land every vehicle now; latched until the end of the mission."""
         return self._operator(state, time_s, vehicle_ids, OperatorMode.LAND_ALL, "land_all", "operator: land all")
 
-    def emergency_stop(self, state: SupervisorState, time_s: float, vehicle_ids: Iterable[str]) -> tuple[SupervisorState, tuple[Event, ...]]:
+    def emergency_stop(
+        self, state: SupervisorState, time_s: float, vehicle_ids: Iterable[str]
+    ) -> tuple[SupervisorState, tuple[Event, ...]]:
         """Stop every vehicle's motors now; latched, overrides a landing."""
         return self._operator(state, time_s, vehicle_ids, OperatorMode.EMERGENCY_STOP, "emergency_stop", "operator: emergency stop")
 
     @staticmethod
     def _operator(
-        state: SupervisorState, time_s: float, vehicle_ids: Iterable[str], mode: OperatorMode, action: str, reason: str,
+        state: SupervisorState,
+        time_s: float,
+        vehicle_ids: Iterable[str],
+        mode: OperatorMode,
+        action: str,
+        reason: str,
     ) -> tuple[SupervisorState, tuple[Event, ...]]:
         ids = tuple(str(vehicle_id) for vehicle_id in vehicle_ids)
         if len(ids) != state.vehicle_count:
@@ -310,5 +328,7 @@ class Supervisor:
             "min_separation_m": state.min_separation_m if np.isfinite(state.min_separation_m) else None,
             "dropped_inputs": state.dropped_inputs,
             "operator_mode": state.operator_mode.name.lower(),
-            "latched": {Command(value).name.lower(): int(np.sum(state.latched_commands == value)) for value in (Command.LAND, Command.STOP)},
+            "latched": {
+                Command(value).name.lower(): int(np.sum(state.latched_commands == value)) for value in (Command.LAND, Command.STOP)
+            },
         }
