@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import socket
 import time
 from pathlib import Path
 
@@ -17,8 +18,9 @@ import pytest
 from mocap.hub import MocapHub
 from mocap.schema import MocapPose, encode_pose
 from mocap.service import MocapLink
-from mocap.transport import ZenohSettings
+from mocap.transport import ENDPOINT_ENV, ZenohSettings
 from sim.kernel.clock import WallClock
+from sim.ports import bound_socket
 from tests.mocap.conftest import (
     DEADLINE_S,
     raw_pose,
@@ -148,7 +150,11 @@ async def test_frame_batched_bridge_process_feeds_the_hub(tmp_path, stop_childre
     assert np.isfinite(positions).all()
 
 
-async def test_link_session_is_shared_and_closed():
+async def test_link_session_is_shared_and_closed(monkeypatch):
+    # the default endpoint, moved to a port of this test's own: another test's bridge may be
+    # publishing cf1 on the real default port at the same time (pytest-xdist)
+    unused = bound_socket(socket.SOCK_STREAM)
+    monkeypatch.setenv(ENDPOINT_ENV, f"tcp/127.0.0.1:{unused.getsockname()[1]}")
     hub = MocapHub(WallClock())
     link = MocapLink(hub)
     with pytest.raises(RuntimeError):
@@ -158,6 +164,7 @@ async def test_link_session_is_shared_and_closed():
         link.session.put("flysafe/mocap/cf1", encode_pose(MocapPose("cf1", time.time_ns(), (0.0, 0.0, 1.0))))
         assert await wait_until(lambda: hub.accepted == 1)
     assert not link.is_open
+    unused.close()
 
 
 def test_simulated_mocap_on_a_taken_port_exits_2_naming_the_endpoint():
