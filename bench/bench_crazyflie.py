@@ -1,6 +1,6 @@
 """Benchmark: the setpoint stream of three Crazyflie drivers in a real-time mission over CRTP/UDP.
 
-Three SITL Crazyflies (``sim.crazyflie_sitl``) on 127.0.0.1, the lab mission
+Three SITL Crazyflies (``sim.sitl.crazyflie``) on 127.0.0.1, the lab mission
 (``examples/lab-crazyflie.yaml``) pointed at them on their own poses, a
 simulated clock that follows real time (cflib's link threads run in real
 time). Goals sit a short flight from the start points, as in the mission
@@ -27,9 +27,9 @@ import numpy as np
 from gcs.config.loader import load_mission
 from gcs.config.models import MissionConfig
 from gcs.mission import Mission, RunSummary
-from sim.clock import SimClock
-from sim.crazyflie_sitl import CrazyflieSitlFleet
-from sim.crazyflie_sitl.stats import CrazyflieStats
+from sim.kernel.clock import SimClock
+from sim.sitl.crazyflie import CrazyflieSitlFleet
+from sim.sitl.crazyflie.stats import CrazyflieStats
 from sim.vehicle_model import MultirotorParams
 from sim.world import SimWorld
 

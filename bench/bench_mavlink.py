@@ -43,8 +43,8 @@ import psutil
 from drivers.base import DriverContext, VehicleSpec
 from drivers.mavlink.driver import MavlinkDriver
 from drivers.state import FlightState
-from sim.clock import WallClock
-from sim.mavlink_sitl.placement import free_px4_base_port
+from sim.kernel.clock import WallClock
+from sim.sitl.mavlink.placement import free_px4_base_port
 
 ROOT = Path(__file__).resolve().parents[1]
 

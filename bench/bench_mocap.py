@@ -38,7 +38,7 @@ import psutil
 from mocap.hub import MocapHub
 from mocap.service import MocapLink
 from mocap.transport import ZenohSettings
-from sim.clock import WallClock
+from sim.kernel.clock import WallClock
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 

@@ -39,8 +39,8 @@ from drivers.errors import CommandRejected, CommandTimeout, NotReady
 from drivers.events import CommandEvent, Event, FailsafeTriggered, LinkChanged
 from drivers.preflight import CheckName, CheckResult
 from drivers.state import FlightState, LinkState, Pose, VehicleState
-from sim.clock import Clock
-from sim.validation import positive
+from sim.kernel.clock import Clock
+from sim.kernel.validation import positive
 
 log = logging.getLogger(__name__)
 

@@ -4,7 +4,7 @@ Every ``SimDriver`` of a mission flies one vehicle of the world found in
 ``context.resources["sim_world"]``, which the kind creates for itself once
 per mission (:meth:`SimDriver.shared_resources`, called by
 :func:`drivers.registry.create_fleet`) on the mission's clock: a
-:class:`~sim.clock.SimClock` steps it, on the wall clock (beside real
+:class:`~sim.kernel.clock.SimClock` steps it, on the wall clock (beside real
 vehicles) it steps itself. Telemetry and the setpoint watchdog run
 from the world's own telemetry ticks (one shared frame per tick for all
 drivers), so a thousand simulated vehicles need no task or timer each.
@@ -32,10 +32,10 @@ from drivers.events import FailsafeTriggered
 from drivers.options import parse_options, vector3
 from drivers.state import FlightState, LinkState, VehicleState
 from sim.errors import SimCommandError, SimError
+from sim.kernel.validation import finite_vector3, positive
 from sim.modes import VehicleMode
 from sim.placement import random_floor_positions
 from sim.telemetry import TelemetryFrame, TelemetrySubscription, VehicleSnapshot
-from sim.validation import finite_vector3, positive
 from sim.vehicle_model import MultirotorParams
 from sim.world import FailsafeRecord, SimWorld
 
@@ -83,7 +83,7 @@ def flight_state(mode: VehicleMode) -> FlightState:
 def build_world(setup: FleetSetup) -> SimWorld:
     """The mission's shared world: its arena, the ``sim`` settings, on the mission's clock.
 
-    On a :class:`~sim.clock.SimClock` the clock steps it; on any other (the
+    On a :class:`~sim.kernel.clock.SimClock` the clock steps it; on any other (the
     wall clock, beside real vehicles) it steps itself once a driver connects.
     """
     settings = dict(setup.settings.get("sim", {}))

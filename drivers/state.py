@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from sim.validation import frozen_array
+from sim.kernel.validation import frozen_array
 
 
 def _vector3(values: object, name: str) -> np.ndarray:

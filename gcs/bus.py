@@ -12,40 +12,21 @@ import collections
 import logging
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Any, Generic, TypeVar
+from typing import Any
 
 import numpy as np
 
 from drivers.base import DriverContext
 from drivers.events import Event
 from drivers.state import LinkState, VehicleState
-from sim.clock import Clock
+from sim.kernel.clock import Clock
+from sim.kernel.fanout import Fanout
 
 log = logging.getLogger(__name__)
 
 StateListener = Callable[[VehicleState], None]
 EventListener = Callable[[Event], None]
 Unsubscribe = Callable[[], None]
-T = TypeVar("T")
-
-
-class Fanout(Generic[T]):
-    """Listeners of one kind of item; a listener that raises is logged and the others still hear."""
-
-    def __init__(self, what: str) -> None:
-        self._what = what
-        self._listeners: list[Callable[[T], None]] = []
-
-    def subscribe(self, listener: Callable[[T], None]) -> Unsubscribe:
-        self._listeners.append(listener)
-        return lambda: self._listeners.remove(listener) if listener in self._listeners else None
-
-    def publish(self, item: T) -> None:
-        for listener in tuple(self._listeners):
-            try:
-                listener(item)
-            except Exception:  # a broken listener must not stop the others or the loop
-                log.exception("%s listener %r failed", self._what, listener)
 
 
 @dataclass(frozen=True)
@@ -90,13 +71,13 @@ class TelemetryBus:
     def publish_state(self, state: VehicleState) -> None:
         self._latest[state.vehicle_id] = state
         self._store(state)
-        self._states.publish(state)
+        self._states.emit(state)
 
     def publish_event(self, event: Event) -> None:
         self.events.append(event)
         self.event_counts[event.kind] += 1
         log.debug("event %s", event.to_record())
-        self._events.publish(event)
+        self._events.emit(event)
 
     def publish_events(self, events: Iterable[Event]) -> None:
         for event in events:

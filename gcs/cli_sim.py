@@ -1,7 +1,7 @@
 """``flysafe sim``: simulated vehicles that speak real protocols on 127.0.0.1.
 
 ``flysafe sim mavlink --count N --autopilot px4|ardupilot [--base-port P]``
-starts N SITL vehicles (:mod:`sim.mavlink_sitl`) laid out as PX4's SITL
+starts N SITL vehicles (:mod:`sim.sitl.mavlink`) laid out as PX4's SITL
 instances are: vehicle i binds 127.0.0.1:P+40+i and sends to 127.0.0.1:P+i
 (P = 14540 by default, so any MAVLink client listening on 14540+i finds
 it). With ``--transport tcp`` each vehicle is a TCP server as ArduPilot's
@@ -93,7 +93,7 @@ class _BasePort(argparse.Action):
 
 def add_sim_commands(commands) -> None:
     """Add ``sim mavlink`` and ``sim crazyflie`` to the ``flysafe`` sub-command parsers."""
-    from sim.mavlink_sitl.placement import ARDUPILOT_TCP_BASE_PORT, PX4_GCS_BASE_PORT
+    from sim.sitl.mavlink.placement import ARDUPILOT_TCP_BASE_PORT, PX4_GCS_BASE_PORT
 
     kinds = add_sim_parser(commands)
     mavlink = kinds.add_parser("mavlink", help="PX4 / ArduPilot SITL vehicles over MAVLink 2 on UDP, TCP or a serial pty")
@@ -174,7 +174,7 @@ def add_sim_commands(commands) -> None:
 
 async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -> int:
     """Run the SITL fleet on the wall clock until stopped; print what happened."""
-    from sim.mavlink_sitl import (
+    from sim.sitl.mavlink import (
         ARDUPILOT_TCP_BASE_PORT,
         Autopilot,
         SitlFleet,

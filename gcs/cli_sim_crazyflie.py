@@ -2,7 +2,7 @@
 
 ``flysafe sim crazyflie --count N [--base-port 19850] [--firmware 2026.08]
 [--positioning truth|external] [--battery 0.3] [--downlink-loss 0.1]
-[--duration S]`` starts N SITL Crazyflies (:mod:`sim.crazyflie_sitl`):
+[--duration S]`` starts N SITL Crazyflies (:mod:`sim.sitl.crazyflie`):
 ``--firmware`` picks the build imitated (``2026.08``, the default: CRTP
 protocol 12, arming on the supervisor port; ``2023.11`` alias ``2024.2``:
 protocol 7, a brushed Crazyflie 2.1 that arms itself), ``--positioning
@@ -48,7 +48,7 @@ LAB_ARENA_MAX_M = (3.9, 1.8, 2.5)
 
 def add_crazyflie_command(kinds) -> None:
     """Add ``crazyflie`` to the ``flysafe sim`` kinds (the sub-parsers of ``sim``)."""
-    from sim.crazyflie_sitl import CRAZYFLIE_BASE_PORT, CURRENT, PROFILES
+    from sim.sitl.crazyflie import CRAZYFLIE_BASE_PORT, CURRENT, PROFILES
 
     crazyflie = kinds.add_parser("crazyflie", help="SITL Crazyflies over CRTP on UDP (cflib's udp:// driver)")
     crazyflie.add_argument("--count", type=count_arg, default=1, help="number of vehicles (default 1)")
@@ -151,7 +151,7 @@ def _loss(text: str) -> float:
 
 async def run_crazyflie_sitl(args: argparse.Namespace, params: dict[str, float]) -> int:
     """Run the SITL Crazyflies on the wall clock until stopped; print what happened."""
-    from sim.crazyflie_sitl import CrazyflieSitlFleet, crazyflie_ports, firmware_profile
+    from sim.sitl.crazyflie import CrazyflieSitlFleet, crazyflie_ports, firmware_profile
 
     world, positions = sitl_world(args, wall_margin_m=0.3)
     fleet = CrazyflieSitlFleet(

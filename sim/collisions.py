@@ -14,18 +14,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.kernel.neighbours import NEIGHBOUR_SEARCH_MIN_POINTS, all_pairs_within, expand_ranges, neighbour_pairs
+from sim.kernel.neighbours import NEIGHBOUR_SEARCH_MIN_POINTS, neighbour_pairs
 from sim.swept import contact_onsets
 
 __all__ = [
     "NEIGHBOUR_SEARCH_MIN_POINTS",
     "CollisionRecord",
     "ContactTracker",
-    "all_pairs_within",
-    "expand_ranges",
     "neighbour_pairs",
 ]
-"""The neighbour search lives in :mod:`sim.kernel.neighbours`; its names stay importable from here."""
+"""``NEIGHBOUR_SEARCH_MIN_POINTS`` and ``neighbour_pairs`` belong to :mod:`sim.kernel.neighbours`;
+they stay importable from here only until :mod:`gcs.swarm.fields` imports them from there."""
 
 _PAIR_KEY_BASE = np.int64(1) << np.int64(32)
 

@@ -1,7 +1,7 @@
 """Ports on 127.0.0.1 for simulated vehicles (tests, benchmarks, side-by-side runs).
 
 Race-free first: :func:`bound_socket` binds port 0 and *keeps* the socket, and
-the SITL endpoints (:class:`sim.udp_socket.LoopbackUdpSocket`, the MAVLink TCP
+the SITL endpoints (:class:`sim.sitl.udp_socket.LoopbackUdpSocket`, the MAVLink TCP
 servers) and Zenoh listeners (``tcp/127.0.0.1:0``) bind port 0 themselves and
 report the port they got. The ``free_*`` helpers only find numbers that were
 free a moment ago (another process may take them before they are bound):

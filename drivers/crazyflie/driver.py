@@ -2,7 +2,7 @@
 
 Addresses are cflib URIs: ``radio://0/80/2M/E7E7E7E701`` for a vehicle on a
 Crazyradio, ``udp://127.0.0.1:19850`` for a SITL Crazyflie
-(:mod:`sim.crazyflie_sitl`), ``usb://0`` on a cable.
+(:mod:`sim.sitl.crazyflie`), ``usb://0`` on a cable.
 
 Connection: :meth:`CrazyflieDriver.connect` runs cflib's whole connection
 sequence (protocol version, log TOC, memories, parameter TOC and values;
@@ -97,8 +97,8 @@ from drivers.errors import (
 from drivers.events import FailsafeTriggered, Severity, VehicleMessage
 from drivers.preflight import CheckName, CheckResult
 from drivers.state import LinkCounter, LinkState, Pose, VehicleState
-from sim.clock import ClockTimeout, wait_for
-from sim.validation import finite_vector3, positive
+from sim.kernel.clock import ClockTimeout, wait_for
+from sim.kernel.validation import finite_vector3, positive
 
 log = logging.getLogger(__name__)
 

@@ -38,7 +38,7 @@ from cflib.crazyflie.log import LogConfig
 from cflib.crazyflie.platformservice import VERSION_COMMAND, VERSION_GET_FIRMWARE
 from cflib.crtp.crtpstack import CRTPPacket, CRTPPort
 
-from sim.clock import Clock
+from sim.kernel.clock import Clock
 
 T = TypeVar("T")
 

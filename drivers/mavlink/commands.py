@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 from drivers.errors import CommandRejected, CommandTimeout
 from drivers.mavlink.dialect import MavResult, mavlink
-from sim.clock import Clock, ClockTimeout, wait_for
+from sim.kernel.clock import Clock, ClockTimeout, wait_for
 
 log = logging.getLogger(__name__)
 

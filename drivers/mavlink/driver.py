@@ -94,8 +94,8 @@ from drivers.mavlink.setpoints import Setpoint, SetpointStream
 from drivers.mavlink.telemetry import LANDED_ON_GROUND, Telemetry
 from drivers.preflight import CheckName, CheckResult
 from drivers.state import FlightState, LinkState, Pose, VehicleState
-from sim.clock import ClockTimeout, wait_for
-from sim.validation import finite_vector3, positive
+from sim.kernel.clock import ClockTimeout, wait_for
+from sim.kernel.validation import finite_vector3, positive
 
 log = logging.getLogger(__name__)
 

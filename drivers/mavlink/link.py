@@ -61,7 +61,7 @@ from drivers.mavlink.dialect import (
 from drivers.mavlink.errors import AddressInUse, MavlinkConfigError
 from drivers.mavlink.health import LinkHealth, RadioReading
 from drivers.mavlink.tlog import TlogWriter
-from sim.clock import Clock, ClockTimeout, wait_for
+from sim.kernel.clock import Clock, ClockTimeout, wait_for
 
 log = logging.getLogger(__name__)
 

@@ -17,7 +17,7 @@ from drivers.errors import CommandTimeout
 from drivers.mavlink.commands import CommandTarget
 from drivers.mavlink.dialect import mavlink
 from drivers.mavlink.errors import ParameterRejected
-from sim.clock import Clock, ClockTimeout, wait_for
+from sim.kernel.clock import Clock, ClockTimeout, wait_for
 
 _INTEGER_TYPES = {
     mavlink.MAV_PARAM_TYPE_UINT8,

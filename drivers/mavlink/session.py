@@ -27,7 +27,7 @@ from drivers.mavlink.options import MavlinkOptions
 from drivers.mavlink.params import ParamClient
 from drivers.mavlink.tlog import tlog_path_next_to
 from drivers.state import LinkCounter
-from sim.clock import Clock
+from sim.kernel.clock import Clock
 
 FLIGHT_LOG_RESOURCE = "flight_log_path"
 """Key in ``DriverContext.resources`` of the mission's flight log path (the tlog goes beside it)."""

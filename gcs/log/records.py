@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from gcs.log.jsonvalue import finite_or_none
-from sim.validation import frozen_array
+from sim.kernel.validation import frozen_array
 
 _AXES = ("x", "y", "z")
 

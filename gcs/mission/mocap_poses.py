@@ -34,7 +34,7 @@ from mocap.schema import encode_batch
 from mocap.service import MocapLink
 from mocap.simulated import TRUTH_PREFIX
 from mocap.transport import PosePublisher, Role, ZenohSettings, describe_endpoints, settings_for, tcp_endpoint_taken
-from sim.clock import Clock
+from sim.kernel.clock import Clock
 
 log = logging.getLogger(__name__)
 

@@ -40,7 +40,7 @@ from drivers.state import LinkState, VehicleState
 from gcs.config.models import MissionConfig
 from gcs.safety.geofence import Geofence
 from gcs.safety.pairs import pairs_within
-from sim.clock import Clock
+from sim.kernel.clock import Clock
 
 POLL_PERIOD_S = 0.1
 

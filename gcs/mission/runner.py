@@ -42,7 +42,7 @@ from drivers.errors import DriverError
 from drivers.registry import create_fleet, runs_on_simulated_time
 from drivers.sim import WORLD_RESOURCE
 from drivers.state import FlightState, LinkState
-from gcs.bus import Fanout, TelemetryBus
+from gcs.bus import TelemetryBus
 from gcs.config.models import MissionConfig
 from gcs.events import Collision, DriverFault, GoalFound, MissionEnded, PhaseChanged
 from gcs.log.errors import FlightLogError
@@ -64,7 +64,8 @@ from gcs.safety import Command, Supervisor, SwarmSnapshot, landing_waves, takeof
 from gcs.safety.supervisor import Decision
 from gcs.swarm.fitness import NegativeDistance
 from gcs.swarm.search import FitnessFactory, SwarmSearch
-from sim.clock import Clock, SimClock, WallClock, wait_for
+from sim.kernel.clock import Clock, SimClock, WallClock, wait_for
+from sim.kernel.fanout import Fanout
 from sim.world import SimWorld
 
 log = logging.getLogger(__name__)
@@ -601,7 +602,7 @@ class Mission:
             previous_velocity = np.where(flying[:, None], decision.setpoints_mps, 0.0)
             tick_duration_s = time.perf_counter() - tick_start
             self._timer.record(tick_duration_s)
-            self._progress.publish(
+            self._progress.emit(
                 MissionProgress(
                     time_s=now_s,
                     step=step,

@@ -12,7 +12,7 @@ triangle). Vehicles with a non-finite position take part in no pair.
 
 Search: for fewer than :data:`NEIGHBOUR_SEARCH_MIN_VEHICLES` vehicles all pairs
 are measured at once; from that many on, the uniform-grid neighbour search of
-:func:`sim.collisions.neighbour_pairs` finds them. Both keep exactly the pairs
+:func:`sim.kernel.neighbours.neighbour_pairs` finds them. Both keep exactly the pairs
 whose centres are at most ``radius_m`` apart (the same distance formula), so
 the result does not depend on which search ran.
 """
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.collisions import NEIGHBOUR_SEARCH_MIN_POINTS, all_pairs_within, expand_ranges, neighbour_pairs
+from sim.kernel.neighbours import NEIGHBOUR_SEARCH_MIN_POINTS, all_pairs_within, expand_ranges, neighbour_pairs
 
 NEIGHBOUR_SEARCH_MIN_VEHICLES = NEIGHBOUR_SEARCH_MIN_POINTS
 """From this many vehicles on, pairs come from the neighbour search."""

@@ -13,7 +13,7 @@ import sys
 from collections.abc import Callable
 
 from gcs.tui.view import Level, OperatorView
-from sim.clock import Clock
+from sim.kernel.clock import Clock
 
 _LEVELS = {logging.WARNING: Level.WARNING, logging.ERROR: Level.ERROR, logging.CRITICAL: Level.ERROR}
 

@@ -1,8 +1,9 @@
 """One item handed to many listeners; a listener that raises is logged, counted and skipped.
 
-The world's collision and failsafe records, the telemetry groups and the
-mocap hub's accepted poses all fan out through :class:`Fanout`, so a broken
-listener never stops the others or the loop that emits.
+The world's collision and failsafe records, the telemetry groups, the mocap
+hub's accepted poses and the telemetry bus's states and events all fan out
+through :class:`Fanout`, so a broken listener never stops the others or the
+loop that emits.
 """
 
 from __future__ import annotations
@@ -33,6 +34,11 @@ class Fanout(Generic[T]):
         """Call ``listener(item)`` on every :meth:`emit`; returns it (usable as a decorator)."""
         self._listeners.append(listener)
         return listener
+
+    def subscribe(self, listener: Callable[[T], None]) -> Callable[[], None]:
+        """:meth:`add` ``listener``; returns a function that removes it again (safe to call twice)."""
+        self.add(listener)
+        return lambda: self.remove(listener)
 
     def remove(self, listener: Callable[[T], None]) -> None:
         """Stop calling ``listener``; a listener not added is ignored."""

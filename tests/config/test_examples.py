@@ -10,7 +10,7 @@ import pytest
 from drivers.crazyflie.options import parse_options
 from gcs.config.loader import load_mission
 from gcs.config.models import AlgorithmName, SafetyConfig
-from sim.crazyflie_sitl import CRAZYFLIE_BASE_PORT
+from sim.sitl.crazyflie import CRAZYFLIE_BASE_PORT
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 

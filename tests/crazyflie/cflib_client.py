@@ -13,7 +13,7 @@ from cflib.crazyflie import Crazyflie
 from cflib.crazyflie.log import LogConfig
 
 from drivers.crazyflie.link import close_crazyflie
-from sim.clock import Clock
+from sim.kernel.clock import Clock
 from tests.drivers.conformance import wait_until
 
 cflib.crtp.init_drivers()

@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 
 from drivers.base import DriverContext, VehicleSpec
-from sim.clock import Clock, SimClock
-from sim.crazyflie_sitl import CRAZYFLIE_BASE_PORT, CrazyflieSitlFleet
+from sim.kernel.clock import Clock, SimClock
 from sim.placement import grid_positions
 from sim.ports import free_udp_ports
+from sim.sitl.crazyflie import CRAZYFLIE_BASE_PORT, CrazyflieSitlFleet
 from sim.world import SimWorld
 from tests.drivers.conformance import Recorder
 

@@ -11,8 +11,8 @@ import pytest
 
 from gcs.cli import build_parser
 from gcs.cli_sim_crazyflie import main
-from sim.crazyflie_sitl.crtp import NULL_HEADER, Packet, Port, decode
 from sim.ports import free_port_range
+from sim.sitl.crazyflie.crtp import NULL_HEADER, Packet, Port, decode
 
 
 def parser() -> argparse.ArgumentParser:

@@ -13,7 +13,7 @@ from drivers.crazyflie.errors import NoLinkDriver, RadioNotFound, VehicleUnreach
 from drivers.crazyflie.failures import connect_failure, first_line
 from drivers.errors import CommandTimeout, LinkLost
 from drivers.state import LinkState
-from sim.clock import SimClock
+from sim.kernel.clock import SimClock
 
 RADIO_URI = "radio://0/80/2M/E7E7E7E701"
 CFLIB_TRACEBACK = """Couldn't load link driver: Cannot find a Crazyradio Dongle

@@ -20,9 +20,9 @@ from drivers.events import (
 )
 from drivers.registry import load_driver_class
 from drivers.state import FlightState, LinkState, Pose
-from sim.clock import SimClock
-from sim.crazyflie_sitl import SupervisorState
-from sim.crazyflie_sitl.firmware import Source
+from sim.kernel.clock import SimClock
+from sim.sitl.crazyflie import SupervisorState
+from sim.sitl.crazyflie.firmware import Source
 from tests.crazyflie.harness import crazyflie_rig, free_udp_ports
 from tests.crazyflie.test_conformance import CRAZYFLIE_PHYSICS
 from tests.drivers.conformance import Recorder, stream_velocity, wait_until

@@ -8,17 +8,17 @@ import struct
 import numpy as np
 import pytest
 
-from sim.clock import SimClock
-from sim.crazyflie_sitl import CrazyflieSitlFleet
-from sim.crazyflie_sitl.crtp import Packet, Port
-from sim.crazyflie_sitl.drift_report import drift
-from sim.crazyflie_sitl.drift_report import main as drift_main
-from sim.crazyflie_sitl.estimator import INITIAL_STD_DEV_M, TRUTH_VARIANCE_M2, FleetEstimator
-from sim.crazyflie_sitl.log_blocks import CMD_CREATE_BLOCK_V2, CMD_START_LOGGING, DATA_CHANNEL, SETTINGS_CHANNEL
-from sim.crazyflie_sitl.log_toc import LOG_TOC
-from sim.crazyflie_sitl.params import PARAM_INDEX
-from sim.crazyflie_sitl.services import LOC_EXT_POSE, LOC_GENERIC_CHANNEL
-from sim.crazyflie_sitl.toc import LogType
+from sim.kernel.clock import SimClock
+from sim.sitl.crazyflie import CrazyflieSitlFleet
+from sim.sitl.crazyflie.crtp import Packet, Port
+from sim.sitl.crazyflie.drift_report import drift
+from sim.sitl.crazyflie.drift_report import main as drift_main
+from sim.sitl.crazyflie.estimator import INITIAL_STD_DEV_M, TRUTH_VARIANCE_M2, FleetEstimator
+from sim.sitl.crazyflie.log_blocks import CMD_CREATE_BLOCK_V2, CMD_START_LOGGING, DATA_CHANNEL, SETTINGS_CHANNEL
+from sim.sitl.crazyflie.log_toc import LOG_TOC
+from sim.sitl.crazyflie.params import PARAM_INDEX
+from sim.sitl.crazyflie.services import LOC_EXT_POSE, LOC_GENERIC_CHANNEL
+from sim.sitl.crazyflie.toc import LogType
 from tests.crazyflie.harness import make_world
 from tests.crazyflie.test_firmware import fly_for
 from tests.crazyflie.test_malformed import RawCrtp

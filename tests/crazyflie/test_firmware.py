@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.crazyflie_sitl import CrazyflieSitlFleet, SupervisorState
-from sim.crazyflie_sitl.firmware import WDT_SHUTDOWN_S, WDT_STABILIZE_S, Plan, Setpoint
 from sim.kernel.clock import SimClock
 from sim.modes import VehicleMode
+from sim.sitl.crazyflie import CrazyflieSitlFleet, SupervisorState
+from sim.sitl.crazyflie.firmware import WDT_SHUTDOWN_S, WDT_STABILIZE_S, Plan, Setpoint
 from tests.crazyflie.harness import make_world
 
 

@@ -11,8 +11,8 @@ from drivers.crazyflie.driver import CrazyflieDriver
 from drivers.crazyflie.link_health import MAX_GAP_SAMPLES, TIMESTAMP_WRAP_MS, WINDOW_SAMPLES, LinkHealth
 from drivers.events import CommandEvent
 from drivers.state import LinkCounter, LinkState
-from sim.crazyflie_sitl.crtp import Packet, Port
-from sim.crazyflie_sitl.log_blocks import DATA_CHANNEL
+from sim.sitl.crazyflie.crtp import Packet, Port
+from sim.sitl.crazyflie.log_blocks import DATA_CHANNEL
 from tests.crazyflie.harness import crazyflie_rig
 from tests.drivers.conformance import wait_until
 

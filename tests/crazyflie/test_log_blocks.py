@@ -8,8 +8,8 @@ import struct
 import numpy as np
 import pytest
 
-from sim.crazyflie_sitl.crtp import MalformedPacket
-from sim.crazyflie_sitl.log_blocks import (
+from sim.sitl.crazyflie.crtp import MalformedPacket
+from sim.sitl.crazyflie.log_blocks import (
     CMD_APPEND_BLOCK_V2,
     CMD_CREATE_BLOCK_V2,
     CMD_DELETE_BLOCK,
@@ -18,8 +18,8 @@ from sim.crazyflie_sitl.log_blocks import (
     CMD_STOP_LOGGING,
     LogBlocks,
 )
-from sim.crazyflie_sitl.log_toc import LOG_SPECS, LOG_TOC
-from sim.crazyflie_sitl.toc import LogType
+from sim.sitl.crazyflie.log_toc import LOG_SPECS, LOG_TOC
+from sim.sitl.crazyflie.toc import LogType
 
 FLOAT = int(LogType.FLOAT)
 X, Z, INFO = LOG_TOC.index_of["stateEstimate.x"], LOG_TOC.index_of["stateEstimate.z"], LOG_TOC.index_of["supervisor.info"]

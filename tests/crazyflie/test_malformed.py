@@ -7,8 +7,8 @@ import struct
 
 import numpy as np
 
-from sim.crazyflie_sitl import SupervisorState
-from sim.crazyflie_sitl.crtp import Packet, Port, decode
+from sim.sitl.crazyflie import SupervisorState
+from sim.sitl.crazyflie.crtp import Packet, Port, decode
 from tests.crazyflie.harness import crazyflie_rig
 from tests.drivers.conformance import wait_until
 

@@ -12,8 +12,8 @@ from gcs.config.loader import load_mission
 from gcs.events import GoalFound
 from gcs.mission import Mission
 from gcs.outcome import Outcome
-from sim.clock import SimClock
-from sim.crazyflie_sitl import CrazyflieSitlFleet, SupervisorState
+from sim.kernel.clock import SimClock
+from sim.sitl.crazyflie import CrazyflieSitlFleet, SupervisorState
 from tests.crazyflie.harness import close_while_ticking, make_world
 from tests.crazyflie.test_conformance import CRAZYFLIE_PHYSICS
 

@@ -8,7 +8,7 @@ import pytest
 from drivers.crazyflie.driver import ESTIMATE_VARIANCE_MAX_M2, SUPERVISOR_PROTOCOL
 from drivers.preflight import CheckName, CheckResult
 from drivers.state import FlightState, Pose
-from sim.crazyflie_sitl import LEGACY, SupervisorState
+from sim.sitl.crazyflie import LEGACY, SupervisorState
 from tests.crazyflie.harness import crazyflie_rig
 from tests.drivers.conformance import wait_until
 

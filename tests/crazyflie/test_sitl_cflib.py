@@ -9,8 +9,8 @@ import warnings
 import numpy as np
 from cflib.crtp.udpdriver import UdpDriver
 
-from sim.crazyflie_sitl import PROTOCOL_VERSION, SupervisorState
-from sim.crazyflie_sitl.firmware import WDT_SHUTDOWN_S, WDT_STABILIZE_S
+from sim.sitl.crazyflie import PROTOCOL_VERSION, SupervisorState
+from sim.sitl.crazyflie.firmware import WDT_SHUTDOWN_S, WDT_STABILIZE_S
 from sim.vehicle_model import MultirotorParams
 from tests.crazyflie.cflib_client import CflibClient
 from tests.crazyflie.harness import crazyflie_rig, free_scan_port

@@ -35,7 +35,7 @@ from drivers.base import Driver
 from drivers.errors import DriverError, LinkLost, NotReady
 from drivers.events import CommandEvent, Event, FailsafeTriggered, LinkChanged
 from drivers.state import FlightState, LinkState, VehicleState
-from sim.clock import Clock
+from sim.kernel.clock import Clock
 
 E = TypeVar("E", bound=Event)
 

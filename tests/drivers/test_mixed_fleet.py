@@ -15,9 +15,9 @@ from gcs.config.loader import load_mission
 from gcs.config.models import VehicleConfig
 from gcs.events import GoalFound
 from gcs.mission import Mission
-from sim.clock import SimClock, WallClock
-from sim.crazyflie_sitl import CrazyflieSitlFleet
-from sim.mavlink_sitl import Autopilot, SitlFleet
+from sim.kernel.clock import SimClock, WallClock
+from sim.sitl.crazyflie import CrazyflieSitlFleet
+from sim.sitl.mavlink import Autopilot, SitlFleet
 from sim.world import SimWorld
 from tests.crazyflie.harness import close_while_ticking
 from tests.crazyflie.harness import make_world as make_crazyflie_world

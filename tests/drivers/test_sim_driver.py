@@ -15,7 +15,7 @@ from drivers.events import CommandEvent, FailsafeTriggered
 from drivers.registry import create_driver
 from drivers.sim import SimDriver, SimDriverConfigError
 from drivers.state import FlightState, LinkState
-from sim.clock import SimClock
+from sim.kernel.clock import SimClock
 from sim.modes import VehicleMode
 from sim.vehicle_model import MultirotorParams
 from sim.world import SimWorld

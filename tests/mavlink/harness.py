@@ -19,9 +19,9 @@ import numpy as np
 
 from drivers.base import DriverContext, VehicleSpec
 from drivers.mavlink.driver import MavlinkDriver
-from sim.clock import Clock, SimClock
-from sim.mavlink_sitl import Autopilot, SitlFleet
+from sim.kernel.clock import Clock, SimClock
 from sim.placement import grid_positions
+from sim.sitl.mavlink import Autopilot, SitlFleet
 from sim.world import SimWorld
 from tests.drivers.conformance import Recorder
 

@@ -12,7 +12,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.cli_sim import add_sim_commands, main
 from sim.battery import BatteryParams, voltage_v
-from sim.mavlink_sitl.placement import free_px4_base_port
+from sim.sitl.mavlink.placement import free_px4_base_port
 
 
 def parser() -> argparse.ArgumentParser:

@@ -6,7 +6,7 @@ import contextlib
 from collections.abc import AsyncIterator
 from typing import ClassVar
 
-from sim.mavlink_sitl import Autopilot
+from sim.sitl.mavlink import Autopilot
 from tests.drivers.conformance import DriverConformance, DriverHarness
 from tests.mavlink.harness import sitl_rig
 

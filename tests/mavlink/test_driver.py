@@ -19,10 +19,10 @@ from drivers.mavlink.errors import MavlinkConfigError, ParameterRejected
 from drivers.mavlink.link import POOL_RESOURCE
 from drivers.registry import create_driver
 from drivers.state import FlightState, LinkState, Pose
-from sim.clock import SimClock
-from sim.mavlink_sitl import Autopilot, px4_ports
-from sim.mavlink_sitl.placement import free_px4_base_port
+from sim.kernel.clock import SimClock
 from sim.ports import free_udp_ports
+from sim.sitl.mavlink import Autopilot, px4_ports
+from sim.sitl.mavlink.placement import free_px4_base_port
 from tests.drivers.conformance import Recorder, wait_until
 from tests.mavlink.harness import run_for, sitl_rig
 

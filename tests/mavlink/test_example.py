@@ -7,7 +7,7 @@ from pathlib import Path
 from drivers.mavlink.options import parse_options
 from gcs.config.loader import load_mission
 from gcs.config.models import AlgorithmName, SafetyConfig
-from sim.mavlink_sitl import px4_ports
+from sim.sitl.mavlink import px4_ports
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-mavlink.yaml"
 

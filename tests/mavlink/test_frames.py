@@ -12,8 +12,8 @@ from hypothesis.extra.numpy import arrays
 
 from drivers.mavlink import frames
 from drivers.mavlink.flavours import ARDUPILOT, PX4, ModeKind
-from sim.mavlink_sitl import frames as sitl_frames
-from sim.mavlink_sitl.modes import ARDUCOPTER_MODES, PX4_MODES, Behaviour
+from sim.sitl.mavlink import frames as sitl_frames
+from sim.sitl.mavlink.modes import ARDUCOPTER_MODES, PX4_MODES, Behaviour
 
 finite = st.floats(min_value=-1e4, max_value=1e4, allow_nan=False)
 vectors = arrays(np.float64, (5, 3), elements=finite)

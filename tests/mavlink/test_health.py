@@ -18,7 +18,7 @@ from drivers.mavlink.health import (
     SequenceCounter,
 )
 from drivers.mavlink.link import LinkSettings, MavlinkLink
-from sim.clock import SimClock
+from sim.kernel.clock import SimClock
 from sim.ports import free_udp_ports
 
 

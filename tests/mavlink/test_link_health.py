@@ -15,8 +15,8 @@ from drivers.mavlink.health import WINDOW_S
 from drivers.preflight import CheckName
 from drivers.state import LinkCounter, LinkState
 from sim.battery import voltage_v
-from sim.clock import SimClock
-from sim.mavlink_sitl import Autopilot
+from sim.kernel.clock import SimClock
+from sim.sitl.mavlink import Autopilot
 from tests.mavlink.harness import run_for, sitl_rig
 
 

@@ -15,9 +15,9 @@ from gcs.log import read_flight_log
 from gcs.mission import Mission
 from gcs.outcome import Outcome, Phase
 from gcs.safety.events import LinkLostEvent
-from sim.clock import SimClock, WallClock
-from sim.mavlink_sitl import Autopilot, SitlFleet
+from sim.kernel.clock import SimClock, WallClock
 from sim.placement import random_floor_positions
+from sim.sitl.mavlink import Autopilot, SitlFleet
 from tests.mavlink.harness import make_world
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-mavlink.yaml"

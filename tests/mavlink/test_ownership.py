@@ -16,9 +16,9 @@ from drivers.mavlink.errors import AddressInUse, AnotherGcs, NoHeartbeat
 from drivers.mavlink.link import POOL_RESOURCE, RIVAL_FORGET_S
 from drivers.preflight import CheckName
 from drivers.state import LinkState
-from sim.clock import SimClock
-from sim.mavlink_sitl import Autopilot
+from sim.kernel.clock import SimClock
 from sim.ports import free_udp_ports
+from sim.sitl.mavlink import Autopilot
 from tests.drivers.conformance import Recorder
 from tests.mavlink.harness import RawClient, run_for, sitl_rig
 

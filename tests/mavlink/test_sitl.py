@@ -14,8 +14,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim.errors import SimConfigError
 from sim.kernel.clock import SimClock
-from sim.mavlink_sitl import Autopilot, SitlFleet
-from sim.mavlink_sitl.modes import px4_custom_mode
+from sim.sitl.mavlink import Autopilot, SitlFleet
+from sim.sitl.mavlink.modes import px4_custom_mode
 from tests.mavlink.harness import RawClient, make_world, run_for, sitl_rig
 
 ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM

@@ -33,9 +33,9 @@ from drivers.state import FlightState, LinkState
 from gcs.cli_sim import add_sim_commands
 from sim.errors import SimConfigError
 from sim.kernel.clock import SimClock
-from sim.mavlink_sitl import Autopilot, tcp_ports
-from sim.mavlink_sitl.placement import free_tcp_base_port
-from sim.mavlink_sitl.stream_transport import (
+from sim.sitl.mavlink import Autopilot, tcp_ports
+from sim.sitl.mavlink.placement import free_tcp_base_port
+from sim.sitl.mavlink.stream_transport import (
     MAX_PENDING_BYTES,
     PtyEndpoint,
     TcpServerEndpoint,

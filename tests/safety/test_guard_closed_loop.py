@@ -18,7 +18,7 @@ from gcs.config.models import ArenaConfig, SafetyConfig
 from gcs.safety import Supervisor, SwarmSnapshot
 from gcs.safety.rules import Rule
 from gcs.swarm.params import SIMULATION_PRESET
-from sim.collisions import neighbour_pairs
+from sim.kernel.neighbours import neighbour_pairs
 from sim.vehicle_model import MultirotorParams, step_velocity_first_order
 
 PHYSICS_DT_S = 0.01

@@ -4,7 +4,7 @@ import numpy as np
 
 from gcs.config.models import ArenaConfig
 from gcs.safety import Command
-from sim.collisions import neighbour_pairs
+from sim.kernel.neighbours import neighbour_pairs
 
 from .builders import (
     exact_violations,

@@ -68,6 +68,17 @@ def test_listeners_may_leave_while_called_and_removing_a_stranger_is_ignored() -
     assert not Fanout("empty")
 
 
+def test_subscribe_returns_an_unsubscribe_that_is_safe_to_call_twice() -> None:
+    fanout: Fanout[int] = Fanout("number")
+    heard: list[int] = []
+    unsubscribe = fanout.subscribe(heard.append)
+    fanout.emit(1)
+    unsubscribe()
+    unsubscribe()
+    fanout.emit(2)
+    assert heard == [1] and len(fanout) == 0 and fanout.errors == 0
+
+
 @pytest.mark.parametrize("value", [1, 2.5, np.float32(0.5), np.int64(3), np.float64(1e-9)])
 def test_positive_takes_python_and_numpy_numbers(value: float) -> None:
     assert positive(value, "rate_hz") == float(value)

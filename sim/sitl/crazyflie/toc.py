@@ -19,7 +19,7 @@ import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from sim.crazyflie_sitl.crtp import MAX_DATA_BYTES, MalformedPacket
+from sim.sitl.crazyflie.crtp import MAX_DATA_BYTES, MalformedPacket
 
 CMD_TOC_ITEM_V1 = 0
 CMD_TOC_INFO_V1 = 1

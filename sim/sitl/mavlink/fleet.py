@@ -1,7 +1,7 @@
 """A fleet of SITL vehicles: real MAVLink 2 over UDP, TCP or a serial pty on 127.0.0.1, on the simulator's physics.
 
 Each vehicle is one vehicle of a shared :class:`~sim.world.SimWorld` with an
-autopilot (:mod:`sim.mavlink_sitl.autopilot`) that imitates PX4 or
+autopilot (:mod:`sim.sitl.mavlink.autopilot`) that imitates PX4 or
 ArduCopter for any MAVLink client: heartbeat, telemetry streams and
 MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE (HOME_POSITION,
 AUTOPILOT_VERSION and every streamed message), COMMAND_ACK for every
@@ -13,9 +13,9 @@ Each vehicle has its own endpoint (PX4 SITL style: ``ports`` gives each a
 vehicle port and a GCS port), or all share one (``shared_port``): then
 messages are told apart by their target system, as on a radio mesh. With
 ``transport="tcp"`` each endpoint is a TCP server (ArduPilot SITL style,
-:func:`~sim.mavlink_sitl.placement.tcp_ports`), with ``"serial"`` a
+:func:`~sim.sitl.mavlink.placement.tcp_ports`), with ``"serial"`` a
 pseudo-terminal a client opens as a serial port
-(:mod:`sim.mavlink_sitl.stream_transport`); :meth:`SitlFleet.gcs_address`
+(:mod:`sim.sitl.mavlink.stream_transport`); :meth:`SitlFleet.gcs_address`
 says where a GCS connects.
 
 A poor radio link, for tests: ``drop_probability`` drops each frame, both
@@ -46,18 +46,19 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim.errors import SimConfigError
-from sim.mavlink_sitl.autopilot import ACCEPTED, DENIED, FleetAutopilot
-from sim.mavlink_sitl.modes import BOOT_MODE, MODES, Autopilot
-from sim.mavlink_sitl.params import from_wire, to_wire
-from sim.mavlink_sitl.state import FleetState
-from sim.mavlink_sitl.stats import FleetStats, SequenceTracker, VehicleStats
-from sim.mavlink_sitl.stream_transport import (
+from sim.modes import VehicleMode
+from sim.sitl.mavlink.autopilot import ACCEPTED, DENIED, FleetAutopilot
+from sim.sitl.mavlink.modes import BOOT_MODE, MODES, Autopilot
+from sim.sitl.mavlink.params import from_wire, to_wire
+from sim.sitl.mavlink.state import FleetState
+from sim.sitl.mavlink.stats import FleetStats, SequenceTracker, VehicleStats
+from sim.sitl.mavlink.stream_transport import (
     Endpoint,
     TcpServerEndpoint,
     check_endpoint_options,
     new_endpoint,
 )
-from sim.mavlink_sitl.streams import (
+from sim.sitl.mavlink.streams import (
     REQUESTABLE,
     STREAMS,
     MessageFactory,
@@ -65,10 +66,9 @@ from sim.mavlink_sitl.streams import (
     landed_states,
     tick_data,
 )
-from sim.mavlink_sitl.transport import configure_signing
-from sim.modes import VehicleMode
-from sim.sitl_fleet import SitlFleetLifecycle
-from sim.stream_gaps import GapRecorder
+from sim.sitl.mavlink.transport import configure_signing
+from sim.sitl.sitl_fleet import SitlFleetLifecycle
+from sim.sitl.stream_gaps import GapRecorder
 from sim.telemetry import TelemetryFrame
 from sim.world import FailsafeRecord, SimWorld
 

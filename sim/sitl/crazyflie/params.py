@@ -15,8 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.crazyflie_sitl.crtp import MalformedPacket, Port
-from sim.crazyflie_sitl.toc import (
+from sim.errors import SimConfigError
+from sim.sitl.crazyflie.crtp import MalformedPacket, Port
+from sim.sitl.crazyflie.toc import (
     PARAM_FORMATS,
     ParamType,
     Toc,
@@ -24,7 +25,6 @@ from sim.crazyflie_sitl.toc import (
     pack_value,
     unpack_value,
 )
-from sim.errors import SimConfigError
 
 READ_CHANNEL = 1
 WRITE_CHANNEL = 2

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.crazyflie_sitl.crtp import Port
-from sim.crazyflie_sitl.toc import LogType, Toc, TocItem
+from sim.sitl.crazyflie.crtp import Port
+from sim.sitl.crazyflie.toc import LogType, Toc, TocItem
 
 LOG_MAX_BLOCKS = 16
 LOG_MAX_OPS = 128

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sim.mavlink_sitl.modes import Autopilot
+from sim.sitl.mavlink.modes import Autopilot
 
 INT32 = mavlink.MAV_PARAM_TYPE_INT32
 INT16 = mavlink.MAV_PARAM_TYPE_INT16

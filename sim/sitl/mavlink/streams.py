@@ -31,20 +31,20 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sim.mavlink_sitl.frames import (
+from sim.sitl.mavlink.frames import (
     WORLD_ORIGIN_ALT_M,
     WORLD_ORIGIN_LAT_DEG,
     WORLD_ORIGIN_LON_DEG,
     enu_to_ned,
     ned_to_geodetic,
 )
-from sim.mavlink_sitl.modes import (
+from sim.sitl.mavlink.modes import (
     Autopilot,
     Behaviour,
     heartbeat_base_mode,
     heartbeat_system_status,
 )
-from sim.mavlink_sitl.state import FleetState
+from sim.sitl.mavlink.state import FleetState
 
 UINT16_MAX = 65535
 _SENSORS = (

@@ -1,10 +1,10 @@
 """The flight firmware of SITL Crazyflies: supervisor, commander watchdog, high-level commander.
 
 It imitates crazyflie-firmware's supervisor as of release 2026.08 (CRTP
-protocol 12, :data:`~sim.crazyflie_sitl.profiles.CURRENT`) built with
+protocol 12, :data:`~sim.sitl.crazyflie.profiles.CURRENT`) built with
 ``CONFIG_MOTORS_REQUIRE_ARMING`` (as for the Crazyflie 2.1 Brushless);
 ``require_arming=False`` gives the brushed 2.1's auto-arming of the older
-build (:data:`~sim.crazyflie_sitl.profiles.LEGACY`). It runs on top of the
+build (:data:`~sim.sitl.crazyflie.profiles.LEGACY`). It runs on top of the
 simulated world's vehicles. Every vehicle's state lives in arrays and
 :meth:`FleetFirmware.tick` updates them all at once; packets change one
 vehicle's state as they arrive.
@@ -41,9 +41,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from sim.crazyflie_sitl.profiles import CURRENT
 from sim.errors import SimCommandError, SimError
 from sim.modes import CONTROLLED, VehicleMode
+from sim.sitl.crazyflie.profiles import CURRENT
 from sim.world import SimWorld
 
 log = logging.getLogger(__name__)

@@ -4,7 +4,7 @@
 acts on it: the link service (echo, the "Bitcraze Crazyflie" source string,
 the null packet of a scan), the platform service (protocol and firmware
 version, the arming request), memory (no memories), parameters and log
-(:mod:`~sim.crazyflie_sitl.params`, :mod:`~sim.crazyflie_sitl.log_blocks`),
+(:mod:`~sim.sitl.crazyflie.params`, :mod:`~sim.sitl.crazyflie.log_blocks`),
 the setpoint ports, the high-level commander, localization and, from CRTP
 protocol 12 on, the supervisor port. Unknown ports and commands are counted
 and dropped; a packet too short for its command is malformed.
@@ -19,13 +19,13 @@ from typing import ClassVar
 
 import numpy as np
 
-from sim.crazyflie_sitl import params as param_table
-from sim.crazyflie_sitl.crtp import MAX_DATA_BYTES, MalformedPacket, Packet, Port, need
-from sim.crazyflie_sitl.firmware import FleetFirmware, Plan, Setpoint
-from sim.crazyflie_sitl.log_blocks import SETTINGS_CHANNEL, LogBlocks
-from sim.crazyflie_sitl.log_toc import LOG_TOC
-from sim.crazyflie_sitl.params import PARAM_TOC
-from sim.crazyflie_sitl.profiles import SUPERVISOR_PORT_PROTOCOL
+from sim.sitl.crazyflie import params as param_table
+from sim.sitl.crazyflie.crtp import MAX_DATA_BYTES, MalformedPacket, Packet, Port, need
+from sim.sitl.crazyflie.firmware import FleetFirmware, Plan, Setpoint
+from sim.sitl.crazyflie.log_blocks import SETTINGS_CHANNEL, LogBlocks
+from sim.sitl.crazyflie.log_toc import LOG_TOC
+from sim.sitl.crazyflie.params import PARAM_TOC
+from sim.sitl.crazyflie.profiles import SUPERVISOR_PORT_PROTOCOL
 
 LINK_ECHO, LINK_SOURCE, LINK_SINK, LINK_NULL = 0, 1, 2, 3
 SOURCE_TEXT = b"Bitcraze Crazyflie"

@@ -10,8 +10,8 @@ import enum
 
 import numpy as np
 
-from sim.mavlink_sitl.modes import Autopilot, Behaviour, ModeSpec
-from sim.mavlink_sitl.params import PARAMS, param_index
+from sim.sitl.mavlink.modes import Autopilot, Behaviour, ModeSpec
+from sim.sitl.mavlink.params import PARAMS, param_index
 
 
 class SetpointKind(enum.IntEnum):

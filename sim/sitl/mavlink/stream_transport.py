@@ -13,7 +13,7 @@ a serial port. Both carry MAVLink as a byte stream with one peer at a time:
 They differ only in how they get the peer's file descriptor; the rest is
 :class:`StreamEndpoint`. The peer's fd is read without blocking when the loop
 finds it readable and fed to one persistent parser
-(:class:`~sim.mavlink_sitl.transport.MessageInput`, shared with UDP): a
+(:class:`~sim.sitl.mavlink.transport.MessageInput`, shared with UDP): a
 stream has no datagram boundaries, so a frame split across reads is put
 together, and bad bytes are counted and dropped. Replies are written to the
 peer without blocking; what the peer's buffer cannot take waits in a bounded
@@ -36,14 +36,14 @@ import tty
 from collections.abc import Sequence
 
 from sim.errors import SimConfigError
-from sim.mavlink_sitl.transport import (
+from sim.ports import LOOPBACK
+from sim.sitl.mavlink.transport import (
     EndpointStats,
     MessageHandler,
     MessageInput,
     UdpEndpoint,
 )
-from sim.ports import LOOPBACK
-from sim.udp_socket import READS_PER_WAKEUP
+from sim.sitl.udp_socket import READS_PER_WAKEUP
 
 log = logging.getLogger(__name__)
 

@@ -5,7 +5,7 @@ packet per datagram. Requests are answered to the address they came from;
 what the vehicle sends by itself (log data, console text) goes to the client
 that last sent it a packet other than the null probe of a scan. Datagrams
 from anywhere but the loopback network are counted and dropped. The socket
-never blocks (:class:`sim.udp_socket.LoopbackUdpSocket`).
+never blocks (:class:`sim.sitl.udp_socket.LoopbackUdpSocket`).
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from sim.crazyflie_sitl.crtp import MalformedPacket, Packet, decode
-from sim.udp_socket import Address, LoopbackUdpSocket
+from sim.sitl.crazyflie.crtp import MalformedPacket, Packet, decode
+from sim.sitl.udp_socket import Address, LoopbackUdpSocket
 
 log = logging.getLogger(__name__)
 

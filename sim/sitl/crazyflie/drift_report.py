@@ -1,7 +1,7 @@
 """How far the SITL Crazyflie's estimate drifts, with and without external poses.
 
-``python -m sim.crazyflie_sitl.drift_report [--count 10] [--seconds 10] [--pose-rate-hz 50] [--seed 1]``
-runs :class:`~sim.crazyflie_sitl.estimator.FleetEstimator` for ``count``
+``python -m sim.sitl.crazyflie.drift_report [--count 10] [--seconds 10] [--pose-rate-hz 50] [--seed 1]``
+runs :class:`~sim.sitl.crazyflie.estimator.FleetEstimator` for ``count``
 vehicles standing still, on its own (no world, no sockets), once without
 poses and once fed exact external positions at ``--pose-rate-hz``, at the
 firmware's default ``locSrv.extPosStdDev`` (0.01 m), and prints the median
@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from sim.crazyflie_sitl.estimator import FleetEstimator
+from sim.sitl.crazyflie.estimator import FleetEstimator
 
 TICK_S = 0.01
 EXT_POS_STD_DEV_M = 0.01
@@ -37,7 +37,7 @@ def drift(count: int, seconds: float, pose_rate_hz: float | None, seed: int) -> 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sim.crazyflie_sitl.drift_report", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m sim.sitl.crazyflie.drift_report", description=__doc__.splitlines()[0])
     parser.add_argument("--count", type=int, default=10)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--pose-rate-hz", type=float, default=50.0)

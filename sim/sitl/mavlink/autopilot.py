@@ -27,7 +27,7 @@ imitated autopilot drives its motors, and answers as it does:
 
 Timers run for all vehicles at once in :meth:`FleetAutopilot.tick`. Where the
 flavours differ the autopilot asks its policy
-(:mod:`sim.mavlink_sitl.flavours`); this module has no branch on the flavour.
+(:mod:`sim.sitl.mavlink.flavours`); this module has no branch on the flavour.
 """
 
 from __future__ import annotations
@@ -40,11 +40,11 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim.errors import SimError
-from sim.mavlink_sitl.flavours import AutopilotPolicy, policy_for
-from sim.mavlink_sitl.frames import WORLD_ORIGIN_ALT_M, ned_to_enu
-from sim.mavlink_sitl.modes import Behaviour, ModeSpec
-from sim.mavlink_sitl.state import FailsafeCause, FleetState, Reaction, SetpointKind
 from sim.modes import VehicleMode
+from sim.sitl.mavlink.flavours import AutopilotPolicy, policy_for
+from sim.sitl.mavlink.frames import WORLD_ORIGIN_ALT_M, ned_to_enu
+from sim.sitl.mavlink.modes import Behaviour, ModeSpec
+from sim.sitl.mavlink.state import FailsafeCause, FleetState, Reaction, SetpointKind
 from sim.world import SimWorld
 
 log = logging.getLogger(__name__)

@@ -2,31 +2,31 @@
 
 Any CRTP client (cflib's ``udp://`` driver, the cfclient) connects to them as
 to a Crazyflie running crazyflie-firmware 2026.08 (CRTP protocol 12), or
-the older protocol-7 build (:mod:`sim.crazyflie_sitl.profiles`): see
-:mod:`sim.crazyflie_sitl.firmware` for the behaviour imitated,
-:mod:`sim.crazyflie_sitl.estimator` for the position estimate and
-:mod:`sim.crazyflie_sitl.services` for the ports served. This package
+the older protocol-7 build (:mod:`sim.sitl.crazyflie.profiles`): see
+:mod:`sim.sitl.crazyflie.firmware` for the behaviour imitated,
+:mod:`sim.sitl.crazyflie.estimator` for the position estimate and
+:mod:`sim.sitl.crazyflie.services` for the ports served. This package
 imports ``sim`` and the standard library only (never cflib).
 """
 
-from sim.crazyflie_sitl.firmware import (
+from sim.sitl.crazyflie.firmware import (
     FIRMWARE_RELEASE,
     PROTOCOL_VERSION,
     SupervisorState,
 )
-from sim.crazyflie_sitl.fleet import (
+from sim.sitl.crazyflie.fleet import (
     CRAZYFLIE_BASE_PORT,
     CrazyflieSitlFleet,
     crazyflie_ports,
 )
-from sim.crazyflie_sitl.profiles import (
+from sim.sitl.crazyflie.profiles import (
     CURRENT,
     LEGACY,
     PROFILES,
     FirmwareProfile,
     firmware_profile,
 )
-from sim.crazyflie_sitl.stats import CrazyflieFleetStats, CrazyflieStats
+from sim.sitl.crazyflie.stats import CrazyflieFleetStats, CrazyflieStats
 
 __all__ = [
     "CRAZYFLIE_BASE_PORT",

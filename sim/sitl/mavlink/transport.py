@@ -7,7 +7,7 @@ counted and dropped: bytes that are not MAVLink, frames with a bad CRC or
 length, unsigned or badly signed frames when signing is on, and the broken
 tail of a datagram (a datagram carries whole frames, so the parser starts
 afresh with each one). The parsing and counting live in :class:`MessageInput`,
-which the byte-stream endpoints (:mod:`sim.mavlink_sitl.stream_transport`)
+which the byte-stream endpoints (:mod:`sim.sitl.mavlink.stream_transport`)
 share.
 
 Replies go to the peer: the configured remote port until some client sends
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim.ports import LOOPBACK
-from sim.udp_socket import LoopbackUdpSocket
+from sim.sitl.udp_socket import LoopbackUdpSocket
 
 log = logging.getLogger(__name__)
 

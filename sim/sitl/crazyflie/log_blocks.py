@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.crazyflie_sitl.crtp import MAX_DATA_BYTES, MalformedPacket
-from sim.crazyflie_sitl.log_toc import LOG_MAX_BLOCKS, LOG_MAX_OPS, LOG_TOC
-from sim.crazyflie_sitl.toc import LOG_FORMATS, pack_value
+from sim.sitl.crazyflie.crtp import MAX_DATA_BYTES, MalformedPacket
+from sim.sitl.crazyflie.log_toc import LOG_MAX_BLOCKS, LOG_MAX_OPS, LOG_TOC
+from sim.sitl.crazyflie.toc import LOG_FORMATS, pack_value
 
 SETTINGS_CHANNEL = 1
 DATA_CHANNEL = 2

@@ -1,6 +1,6 @@
 """What differs between the imitated autopilots, one policy object per flavour.
 
-:class:`~sim.mavlink_sitl.autopilot.FleetAutopilot` runs the same state
+:class:`~sim.sitl.mavlink.autopilot.FleetAutopilot` runs the same state
 machine for every vehicle; where PX4 and ArduCopter behave differently it
 asks the fleet's :class:`AutopilotPolicy`:
 
@@ -25,9 +25,9 @@ from typing import ClassVar
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sim.mavlink_sitl.modes import FAILSAFE_MODE, MODES, Autopilot, Behaviour, ModeSpec, mode_for_custom, px4_mode
-from sim.mavlink_sitl.params import SYSTEM_ID_PARAM
-from sim.mavlink_sitl.state import FleetState, Reaction
+from sim.sitl.mavlink.modes import FAILSAFE_MODE, MODES, Autopilot, Behaviour, ModeSpec, mode_for_custom, px4_mode
+from sim.sitl.mavlink.params import SYSTEM_ID_PARAM
+from sim.sitl.mavlink.state import FleetState, Reaction
 
 ARDUPILOT_FORCE_ARM_MAGIC = 2989
 """param2 with which ArduPilot arms without its pre-arm checks."""

@@ -1,15 +1,15 @@
 """A fleet of SITL Crazyflies: real CRTP over UDP on 127.0.0.1, on the simulator's physics.
 
 Each vehicle of the shared :class:`~sim.world.SimWorld` gets the firmware of
-:mod:`sim.crazyflie_sitl.firmware` and one UDP port (19850 + i by default,
+:mod:`sim.sitl.crazyflie.firmware` and one UDP port (19850 + i by default,
 the ports cflib's UDP scan probes), and answers cflib as a Crazyflie does:
 its whole connection sequence (protocol version, log TOC, memories,
 parameter TOC and values, cached TOCs by CRC), log blocks at their periods,
 parameter writes, setpoints, the high-level commander, localization,
 emergency stops and console text. Its firmware build is a
-:class:`~sim.crazyflie_sitl.profiles.FirmwareProfile` (default: the current
+:class:`~sim.sitl.crazyflie.profiles.FirmwareProfile` (default: the current
 release, CRTP protocol 12, arming on the supervisor port); its position
-estimate follows :mod:`sim.crazyflie_sitl.estimator` (truth, or drifting
+estimate follows :mod:`sim.sitl.crazyflie.estimator` (truth, or drifting
 without external poses); ``pm.vbat`` and ``pm.batteryLevel`` follow the
 world's battery (a 1S LiPo that drains with the motors' load, from
 ``battery_fraction``); ``downlink_loss`` drops that fraction of the log
@@ -34,22 +34,22 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from sim.crazyflie_sitl import params as param_table
-from sim.crazyflie_sitl.crtp import Packet, Port, console_packets
-from sim.crazyflie_sitl.estimator import FleetEstimator
-from sim.crazyflie_sitl.firmware import FleetFirmware, Source, SupervisorState
-from sim.crazyflie_sitl.log_blocks import DATA_CHANNEL, LogBlocks
-from sim.crazyflie_sitl.log_toc import log_values
-from sim.crazyflie_sitl.profiles import CURRENT, FirmwareProfile
-from sim.crazyflie_sitl.services import CrtpServices
-from sim.crazyflie_sitl.stats import CrazyflieFleetStats, CrazyflieStats
-from sim.crazyflie_sitl.udp import CrtpEndpoint
 from sim.errors import SimConfigError
 from sim.ports import LOOPBACK
-from sim.sitl_fleet import SitlFleetLifecycle
-from sim.stream_gaps import GapRecorder
+from sim.sitl.crazyflie import params as param_table
+from sim.sitl.crazyflie.crtp import Packet, Port, console_packets
+from sim.sitl.crazyflie.estimator import FleetEstimator
+from sim.sitl.crazyflie.firmware import FleetFirmware, Source, SupervisorState
+from sim.sitl.crazyflie.log_blocks import DATA_CHANNEL, LogBlocks
+from sim.sitl.crazyflie.log_toc import log_values
+from sim.sitl.crazyflie.profiles import CURRENT, FirmwareProfile
+from sim.sitl.crazyflie.services import CrtpServices
+from sim.sitl.crazyflie.stats import CrazyflieFleetStats, CrazyflieStats
+from sim.sitl.crazyflie.udp import CrtpEndpoint
+from sim.sitl.sitl_fleet import SitlFleetLifecycle
+from sim.sitl.stream_gaps import GapRecorder
+from sim.sitl.udp_socket import Address
 from sim.telemetry import TelemetryFrame
-from sim.udp_socket import Address
 from sim.world import FailsafeRecord, SimWorld
 
 log = logging.getLogger(__name__)
@@ -80,7 +80,7 @@ class CrazyflieSitlFleet(SitlFleetLifecycle[CrtpEndpoint]):
             as the firmware profile says.
         protocol_version: the CRTP protocol version reported; ``None``: the profile's.
         external_positioning: the estimate needs external poses and drifts
-            without them (:mod:`~sim.crazyflie_sitl.estimator`), whatever estimator is selected.
+            without them (:mod:`~sim.sitl.crazyflie.estimator`), whatever estimator is selected.
         battery_fraction: the charge every vehicle starts with (default: full).
         downlink_loss: fraction of log packets lost on the way to the client (0..0.9).
         seed: seeds the estimators' drift and the packet loss.
