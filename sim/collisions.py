@@ -14,17 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.kernel.neighbours import NEIGHBOUR_SEARCH_MIN_POINTS, neighbour_pairs
+from sim.kernel.neighbours import neighbour_pairs
 from sim.swept import contact_onsets
 
-__all__ = [
-    "NEIGHBOUR_SEARCH_MIN_POINTS",
-    "CollisionRecord",
-    "ContactTracker",
-    "neighbour_pairs",
-]
-"""``NEIGHBOUR_SEARCH_MIN_POINTS`` and ``neighbour_pairs`` belong to :mod:`sim.kernel.neighbours`;
-they stay importable from here only until :mod:`gcs.swarm.fields` imports them from there."""
+__all__ = ["CollisionRecord", "ContactTracker"]
 
 _PAIR_KEY_BASE = np.int64(1) << np.int64(32)
 

@@ -3,7 +3,7 @@
 Fields act only within the safety distance S, so the work is done on the
 list of *close pairs* (``|r_ik| <= S``), found either from all pairs at once
 (small swarms, and batches of runs of shape ``(R, N, 3)``) or from a
-neighbour search (one large swarm; :mod:`sim.collisions` has both), and summed back per agent with
+neighbour search (one large swarm; :mod:`sim.kernel.neighbours` has both), and summed back per agent with
 ``numpy.bincount``. Both searches give the same pairs, so the fields are the
 same whichever is used. No Python loop runs over agents or pairs.
 
@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.collisions import NEIGHBOUR_SEARCH_MIN_POINTS, neighbour_pairs
+from sim.kernel.neighbours import NEIGHBOUR_SEARCH_MIN_POINTS, neighbour_pairs
 
 _AXES = np.arange(3)
 
@@ -84,7 +84,7 @@ def _close_pairs_dense(x: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.n
     """Flat indices (i < k within each swarm) and offsets ``x_i - x_k`` of pairs within ``radius_m``, from all pairs.
 
     The same pairs, in the same order (swarm, then i, then k), as
-    :func:`sim.collisions.all_pairs_within`; each pair's offset is computed
+    :func:`sim.kernel.neighbours.all_pairs_within`; each pair's offset is computed
     once, over the ``N (N - 1) / 2`` pairs of each swarm only.
     """
     n = x.shape[-2]
