@@ -64,7 +64,7 @@ class DriverContext:
     """What the GCS hands every driver: a clock, the sinks, shared resources.
 
     ``resources`` carries objects several drivers share, such as the
-    in-process simulated world (key ``"sim_world"``).
+    in-process simulated world; the keys are :class:`drivers.resources.Resource`.
     """
 
     clock: Clock

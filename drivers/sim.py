@@ -30,6 +30,7 @@ from drivers.base import Driver, DriverContext, FleetSetup, VehicleSpec
 from drivers.errors import CommandRejected, DriverError, NotReady
 from drivers.events import FailsafeTriggered
 from drivers.options import parse_options, vector3
+from drivers.resources import Resource
 from drivers.state import FlightState, LinkState, VehicleState
 from sim.errors import SimCommandError, SimError
 from sim.kernel.validation import finite_vector3, positive
@@ -41,7 +42,7 @@ from sim.world import FailsafeRecord, SimWorld
 
 log = logging.getLogger(__name__)
 
-WORLD_RESOURCE = "sim_world"
+WORLD_RESOURCE = Resource.SIM_WORLD
 """The key of the shared :class:`SimWorld` in ``DriverContext.resources``."""
 
 FLIGHT_STATES: dict[VehicleMode, FlightState] = {

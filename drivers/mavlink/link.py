@@ -61,11 +61,12 @@ from drivers.mavlink.dialect import (
 from drivers.mavlink.errors import AddressInUse, MavlinkConfigError
 from drivers.mavlink.health import LinkHealth, RadioReading
 from drivers.mavlink.tlog import TlogWriter
+from drivers.resources import Resource
 from sim.kernel.clock import Clock, ClockTimeout, wait_for
 
 log = logging.getLogger(__name__)
 
-POOL_RESOURCE = "mavlink_links"
+POOL_RESOURCE = Resource.MAVLINK_LINKS
 """Key of the :class:`LinkPool` in ``DriverContext.resources``."""
 READ_CHUNK_BYTES = 65535
 READS_PER_WAKEUP = 256

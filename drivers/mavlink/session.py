@@ -26,10 +26,11 @@ from drivers.mavlink.link import POOL_RESOURCE, LinkPool, LinkSettings, MavlinkL
 from drivers.mavlink.options import MavlinkOptions
 from drivers.mavlink.params import ParamClient
 from drivers.mavlink.tlog import tlog_path_next_to
+from drivers.resources import Resource
 from drivers.state import LinkCounter
 from sim.kernel.clock import Clock
 
-FLIGHT_LOG_RESOURCE = "flight_log_path"
+FLIGHT_LOG_RESOURCE = Resource.FLIGHT_LOG_PATH
 """Key in ``DriverContext.resources`` of the mission's flight log path (the tlog goes beside it)."""
 
 

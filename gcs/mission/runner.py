@@ -40,6 +40,7 @@ import numpy as np
 from drivers.base import Driver, FleetSetup, VehicleSpec
 from drivers.errors import DriverError
 from drivers.registry import create_fleet, runs_on_simulated_time
+from drivers.resources import Resource
 from drivers.sim import WORLD_RESOURCE
 from drivers.state import FlightState, LinkState
 from gcs.bus import TelemetryBus
@@ -180,7 +181,7 @@ class Mission:
     def _build_drivers(self, placement_rng: np.random.Generator) -> list[Driver]:
         resources: dict[str, object] = {}
         if self._log_path is not None:
-            resources["flight_log_path"] = str(self._log_path)  # drivers write their own logs (MAVLink .tlog) beside it
+            resources[Resource.FLIGHT_LOG_PATH] = str(self._log_path)  # drivers write their own logs (MAVLink .tlog) beside it
         arena = self.config.arena
         setup = FleetSetup(
             clock=self.clock,
