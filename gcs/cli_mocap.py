@@ -95,6 +95,8 @@ def _add_sim_command(commands: Any) -> None:
 
 def cmd_sim(args: argparse.Namespace) -> int:
     """Handler of ``mocap sim``: 0 on a clean stop, 2 on a bad mission file, options or endpoint in use, 1 on errors."""
+    from dataclasses import replace
+
     from gcs.config.loader import MissionFileError, load_mission
     from gcs.mission.mocap_poses import zenoh_settings
     from mocap.meeting import simulated_mocap_meeting_point
@@ -119,9 +121,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
         )
         gcs_settings = zenoh_settings(mission.mocap.zenoh)
         meeting = simulated_mocap_meeting_point(gcs_settings)
-        settings = zenoh_settings(
-            mission.mocap.zenoh.model_copy(update={"listen": list(meeting.listen), "connect": list(meeting.connect), "router": None})
-        )
+        settings = zenoh_settings(replace(mission.mocap.zenoh, listen=tuple(meeting.listen), connect=tuple(meeting.connect), router=None))
     except SettingsError as error:
         print(f"error: mocap.zenoh.{error}", file=sys.stderr)
         return EXIT_BAD_INPUT

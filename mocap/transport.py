@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import TYPE_CHECKING, Any, Self
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, Self, get_args
 
 from mocap.errors import ListenError, SettingsError, TransportError
 from mocap.schema import (
@@ -43,7 +43,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 log = logging.getLogger(__name__)
 
-MODES = ("peer", "client")
+Mode = Literal["peer", "client"]
+MODES: tuple[str, ...] = get_args(Mode)
 DEFAULT_LISTEN = ("tcp/127.0.0.1:0",)
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 ENDPOINT_ENV = "FLYSAFE_MOCAP_ENDPOINT"
@@ -113,12 +114,14 @@ def _check_file(name: str, path: str | None) -> None:
 
 
 @dataclass(frozen=True)
-class ZenohSettings:
-    """How a mocap process joins the Zenoh network.
+class ZenohFields:
+    """How a process joins the Zenoh network, as a mission file's ``mocap.zenoh`` gives it.
 
     - ``mode``: ``peer`` (default) or ``client`` (a client only connects, to
       ``connect`` endpoints or ``router``; ``listen`` is not used).
-    - ``listen`` / ``connect``: endpoints such as ``tcp/127.0.0.1:7447``.
+    - ``listen`` / ``connect``: endpoints such as ``tcp/127.0.0.1:7447``;
+      none at all (nor a ``router``) means the role's default endpoint
+      (:func:`role_endpoints`).
     - ``router``: a router endpoint, added to the connect endpoints.
     - ``multicast_scouting``: discover peers by UDP multicast (off: only
       explicit endpoints are used, nothing leaves the configured interfaces).
@@ -129,12 +132,16 @@ class ZenohSettings:
     - ``credentials_file``: the ``user:password`` lines (one per line) a
       listening peer accepts; Zenoh checks incoming sessions only against
       this file, so a peer that listens with ``user`` set needs it.
-    - ``adminspace``: answer admin-space queries (read only), which lets
-      :func:`listening_endpoints` report the ports actually bound.
+
+    Plain fields only: :class:`ZenohSettings` adds the checks. Pydantic
+    validates this type where a config model declares it (unknown keys are
+    refused, through ``__pydantic_config__``), so mocap needs no pydantic.
     """
 
-    mode: str = "peer"
-    listen: tuple[str, ...] = DEFAULT_LISTEN
+    __pydantic_config__: ClassVar[dict[str, Any]] = {"extra": "forbid"}
+
+    mode: Mode = "peer"
+    listen: tuple[str, ...] = ()
     connect: tuple[str, ...] = ()
     router: str | None = None
     multicast_scouting: bool = False
@@ -145,6 +152,20 @@ class ZenohSettings:
     user: str | None = None
     password: str | None = field(default=None, repr=False)
     credentials_file: str | None = None
+
+
+@dataclass(frozen=True)
+class ZenohSettings(ZenohFields):
+    """How a mocap process joins the Zenoh network: :class:`ZenohFields`, checked, plus
+
+    - ``listen`` defaults to ``tcp/127.0.0.1:0`` (a port the system picks);
+    - ``adminspace``: answer admin-space queries (read only), which lets
+      :func:`listening_endpoints` report the ports actually bound.
+
+    Every check raises :class:`SettingsError` naming the field.
+    """
+
+    listen: tuple[str, ...] = DEFAULT_LISTEN
     adminspace: bool = False
 
     def __post_init__(self) -> None:

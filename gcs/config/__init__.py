@@ -15,7 +15,6 @@ from gcs.config.models import (
     SimConfig,
     TakeoffConfig,
     VehicleConfig,
-    ZenohConfig,
 )
 
 __all__ = [
@@ -33,5 +32,4 @@ __all__ = [
     "SimConfig",
     "TakeoffConfig",
     "VehicleConfig",
-    "ZenohConfig",
 ]

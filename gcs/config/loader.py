@@ -12,6 +12,7 @@ them) in a :class:`MissionFileError`; nothing is started from a bad file.
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import enum
 import inspect
@@ -39,6 +40,7 @@ _KNOWN_PATTERNS = {
 _TYPE_ERRORS = {
     "model_type",
     "model_attributes_type",
+    "dataclass_type",
     "dict_type",
     "list_type",
     "tuple_type",
@@ -255,7 +257,18 @@ def _unwrap(annotation: Any) -> Any:
 
 
 def _is_model(annotation: Any) -> bool:
-    return inspect.isclass(annotation) and issubclass(annotation, BaseModel)
+    """A mapping section: a pydantic model or a dataclass pydantic validates (``mocap.zenoh``)."""
+    return inspect.isclass(annotation) and (issubclass(annotation, BaseModel) or dataclasses.is_dataclass(annotation))
+
+
+def _model_fields(model: type) -> dict[str, Any]:
+    """Field name -> annotation of a model or dataclass (``_is_model``)."""
+    if issubclass(model, BaseModel):
+        return {name: field.annotation for name, field in model.model_fields.items()}
+    if not dataclasses.is_dataclass(model):
+        return {}
+    hints = typing.get_type_hints(model, include_extras=True)
+    return {field.name: hints[field.name] for field in dataclasses.fields(model)}
 
 
 def _annotation_at(loc: Loc) -> Any:
@@ -266,10 +279,10 @@ def _annotation_at(loc: Loc) -> Any:
         origin = typing.get_origin(annotation)
         args = typing.get_args(annotation)
         if isinstance(part, str) and _is_model(annotation):
-            field = annotation.model_fields.get(part)
-            if field is None:
+            fields = _model_fields(annotation)
+            if part not in fields:
                 return None
-            annotation = field.annotation
+            annotation = fields[part]
         elif isinstance(part, int) and origin is list:
             annotation = args[0]
         elif isinstance(part, int) and origin is tuple and args:
@@ -311,6 +324,8 @@ def _expected(annotation: Any) -> str | None:
         if item_length is not None:
             return "a list of [x, y, z] points" if item_length == 3 else f"a list of {item_length}-number lists"
         return "a list of mappings" if _is_model(item) else "a list"
+    if origin is tuple and typing.get_args(annotation)[-1:] == (Ellipsis,):  # a list of any length, kept as a tuple
+        return "a list"
     if origin is dict or _is_model(annotation):
         return "a mapping"
     simple = {bool: "true or false", int: "a whole number", float: "a number", str: "text"}
@@ -330,23 +345,24 @@ _FALLBACK_EXPECTED = {
     "dict_type": "a mapping",
     "model_type": "a mapping",
     "model_attributes_type": "a mapping",
+    "dataclass_type": "a mapping",
 }
 
 
 def _field_names(loc: Loc) -> list[str]:
     annotation = _annotation_at(loc)
-    return list(annotation.model_fields) if _is_model(annotation) else []
+    return list(_model_fields(annotation)) if _is_model(annotation) else []
 
 
 def _section_homes() -> dict[str, list[str]]:
     """Field name -> the mapping sections (not list entries) that have a field of that name."""
     homes: dict[str, list[str]] = {}
-    pending: list[tuple[type[BaseModel], str]] = [(MissionConfig, "")]
+    pending: list[tuple[type, str]] = [(MissionConfig, "")]
     while pending:
         model, prefix = pending.pop()
-        for name, field in model.model_fields.items():
+        for name, field_annotation in _model_fields(model).items():
             homes.setdefault(name, []).append(prefix)
-            annotation = _unwrap(field.annotation)
+            annotation = _unwrap(field_annotation)
             if _is_model(annotation):
                 pending.append((annotation, f"{prefix}.{name}" if prefix else name))
     return homes
@@ -396,7 +412,7 @@ def _describe(error: ErrorDetails) -> str | None:
             return f"{_format_path(loc[:-1])}: expected a list of {length} numbers, got {_kind(value)}"
     if kind == "missing":
         return f"{path}: missing (required)"
-    if kind == "extra_forbidden":
+    if kind in ("extra_forbidden", "unexpected_keyword_argument"):  # a model's unknown key, a dataclass's
         return f"{path}: {_unknown_key(loc)}"
     if kind == "invalid_key":
         return f"{_format_path(loc[:-1])}: key {_show(loc[-1])} must be text"
@@ -434,8 +450,17 @@ def _describe(error: ErrorDetails) -> str | None:
 
 
 def _rule_lines(error: ErrorDetails) -> list[str]:
-    """A model's cross-field rule failure: one problem per line, each already naming its key path."""
-    return str(error["msg"]).removeprefix("Value error, ").splitlines()
+    """A model's cross-field rule failure: one problem per line, each naming its key path.
+
+    A model's rule names the whole path itself; a section's own check (a
+    dataclass's ``__post_init__``, which names only its field) gets the
+    section's path put in front.
+    """
+    lines = str(error["msg"]).removeprefix("Value error, ").splitlines()
+    section = _format_path(error["loc"]) if error["loc"] else ""
+    if not section:
+        return lines
+    return [line if line.startswith((f"{section}.", f"{section}:")) else f"{section}.{line}" for line in lines]
 
 
 # --------------------------------------------------------------------------- cross-field rules

@@ -16,6 +16,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from gcs.swarm.params import PRESETS, AlgorithmName, SwarmParams
+from mocap.transport import ZenohFields
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegativeFloat = Annotated[float, Field(ge=0)]
@@ -231,31 +232,6 @@ class SimConfig(_Strict):
     battery_capacity_s: PositiveFloat = 420.0
 
 
-class ZenohConfig(_Strict):
-    """How the GCS joins the Zenoh network (see :class:`mocap.transport.ZenohSettings`).
-
-    The default is a peer with multicast scouting off that connects to the
-    mocap endpoint ``tcp/127.0.0.1:7447``, where a bridge or simulated mocap
-    system listens: with no ``listen``, ``connect`` or ``router`` given, the
-    GCS connects there (``$FLYSAFE_MOCAP_ENDPOINT`` overrides it); any
-    endpoint given replaces that default. Nothing leaves the machine unless
-    endpoints say so.
-    """
-
-    mode: Literal["peer", "client"] = "peer"
-    listen: list[str] = Field(default_factory=list)
-    connect: list[str] = Field(default_factory=list)
-    router: str | None = None
-    multicast_scouting: bool = False
-    tls_root_ca: str | None = None
-    tls_cert: str | None = None
-    tls_key: str | None = None
-    tls_mutual: bool = False
-    user: str | None = None
-    password: str | None = None
-    credentials_file: str | None = None  # user:password lines accepted when the GCS listens
-
-
 class MocapSimConfig(_Strict):
     """A simulated motion-capture system for simulated vehicles.
 
@@ -277,7 +253,9 @@ class MocapConfig(_Strict):
     """Where mocap poses come from, when ``pose_source`` is ``mocap``."""
 
     prefix: str = "flysafe/mocap"
-    zenoh: ZenohConfig = Field(default_factory=ZenohConfig)
+    # how the GCS joins the Zenoh network: a peer with multicast scouting off that, with no
+    # listen, connect or router given, connects to the mocap endpoint (mocap.transport.role_endpoints)
+    zenoh: ZenohFields = Field(default_factory=ZenohFields)
     forward_to_vehicles: bool = False
     max_speed_mps: PositiveFloat = 5.0
     jump_tolerance_m: NonNegativeFloat = 0.1

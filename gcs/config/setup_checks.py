@@ -10,6 +10,8 @@ its key path.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from gcs.config.cross_checks import fence_of, sim_battery_problems
@@ -103,7 +105,7 @@ def mocap_problems(sections: MissionSections) -> list[str]:
             problems.append(f"vehicles[{index}].{key}: {error} (the mocap hub's rule for the vehicle's rigid body)")
     gcs_settings = None
     try:
-        gcs_settings = settings_for(Role.SUBSCRIBER, mocap.zenoh.model_dump())  # as the mission's mocap link builds them
+        gcs_settings = settings_for(Role.SUBSCRIBER, dataclasses.asdict(mocap.zenoh))  # as the mission's mocap link builds them
     except SettingsError as error:
         problems.append(f"mocap.zenoh.{error}")
     simulate = mocap.simulate

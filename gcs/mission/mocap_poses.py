@@ -14,6 +14,7 @@ poses the mission flies on have crossed Zenoh between processes.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import logging
 import subprocess
 import sys
@@ -26,14 +27,14 @@ import numpy as np
 
 from drivers.base import Driver
 from drivers.state import Pose
-from gcs.config.models import MissionConfig, ZenohConfig
+from gcs.config.models import MissionConfig
 from mocap.errors import MocapError, SettingsError
 from mocap.hub import MocapHub
 from mocap.meeting import check_spawnable, is_loopback_endpoint, simulated_mocap_meeting_point
 from mocap.schema import encode_batch
 from mocap.service import MocapLink
 from mocap.simulated import TRUTH_PREFIX
-from mocap.transport import PosePublisher, Role, ZenohSettings, describe_endpoints, settings_for, tcp_endpoint_taken
+from mocap.transport import PosePublisher, Role, ZenohFields, ZenohSettings, describe_endpoints, settings_for, tcp_endpoint_taken
 from sim.clock import Clock
 
 log = logging.getLogger(__name__)
@@ -45,13 +46,13 @@ class MocapUnavailable(RuntimeError):
     """No mocap pose arrived for some vehicles before the timeout, or the simulated mocap system could not start."""
 
 
-def zenoh_settings(config: ZenohConfig, adminspace: bool = False) -> ZenohSettings:
+def zenoh_settings(config: ZenohFields, adminspace: bool = False) -> ZenohSettings:
     """The mission's Zenoh section as the transport's settings.
 
     With no ``listen``, ``connect`` or ``router`` the GCS, a pose subscriber,
     connects to the mocap endpoint (:func:`mocap.transport.default_endpoint`).
     """
-    return settings_for(Role.SUBSCRIBER, config.model_dump(), adminspace=adminspace)
+    return settings_for(Role.SUBSCRIBER, dataclasses.asdict(config), adminspace=adminspace)
 
 
 def body_map(config: MissionConfig) -> dict[str, str]:

@@ -9,9 +9,12 @@ import pytest
 import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from pydantic import BaseModel, ValidationError
 
-from gcs.config.loader import MissionFileError, load_mission, parse_mission
+from gcs.config.loader import MissionFileError, _rule_lines, load_mission, parse_mission
 from gcs.config.models import AlgorithmName, MissionConfig
+from mocap.errors import SettingsError
+from mocap.transport import ZenohFields, ZenohSettings
 
 VALID = """\
 name: test
@@ -275,3 +278,42 @@ def test_any_value_in_any_section_gives_a_mission_or_an_error(key: str, value: o
     except MissionFileError as error:
         assert error.problems
         assert all(problem.split(":")[0] for problem in error.problems)
+
+
+# --------------------------------------------------------------------------- mocap.zenoh, a mocap dataclass
+
+
+def test_zenoh_section_is_the_transports_fields_with_lists_as_tuples() -> None:
+    mission = parse_mission(with_lines("mocap: {zenoh: {connect: ['tcp/127.0.0.1:7500'], multicast_scouting: false}}"))
+    assert isinstance(mission.mocap.zenoh, ZenohFields)
+    assert mission.mocap.zenoh.connect == ("tcp/127.0.0.1:7500",)
+    assert mission.mocap.zenoh.listen == ()
+
+
+def test_unknown_zenoh_key_suggests_the_close_field_name() -> None:
+    assert problems_of(with_lines("mocap: {zenoh: {conect: ['tcp/127.0.0.1:7447']}}")) == [
+        "mocap.zenoh.conect: unknown key (did you mean 'connect'?)"
+    ]
+
+
+def test_zenoh_values_of_the_wrong_type_name_their_key() -> None:
+    problems = problems_of(with_lines("mocap: {zenoh: {mode: flying, listen: abc, connect: [5], tls_mutual: maybe}}"))
+    assert sorted(problems) == [
+        "mocap.zenoh.connect[0]: expected text, got 5",
+        "mocap.zenoh.listen: expected a list, got 'abc'",
+        "mocap.zenoh.mode: expected one of 'peer', 'client', got 'flying'",
+        "mocap.zenoh.tls_mutual: expected true or false, got 'maybe'",
+    ]
+    assert problems_of(with_lines("mocap: {zenoh: 5}")) == ["mocap.zenoh: expected a mapping, got 5"]
+
+
+def test_a_sections_own_check_gets_the_sections_path() -> None:
+    class Section(BaseModel):
+        zenoh: ZenohSettings
+
+    with pytest.raises(ValidationError) as caught:
+        Section.model_validate({"zenoh": {"mode": "client", "listen": []}})  # ZenohSettings.__post_init__ refuses it
+    (error,) = caught.value.errors(include_url=False)
+    assert error["type"] == "value_error"
+    assert isinstance(error["ctx"]["error"], SettingsError)
+    assert _rule_lines(error) == ["zenoh.connect: client mode needs at least one connect endpoint or a router"]

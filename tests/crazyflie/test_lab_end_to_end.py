@@ -10,6 +10,7 @@ at the SITL and its goals placed a short flight from where the SITL's Crazyflies
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import socket
 import subprocess
@@ -65,7 +66,7 @@ def _lab_mission(base_port: int, mocap_endpoint: str, cache_dir: Path):
         })
         for index, vehicle in enumerate(config.vehicles)
     ]  # fmt: skip
-    zenoh = config.mocap.zenoh.model_copy(update={"connect": [mocap_endpoint]})
+    zenoh = dataclasses.replace(config.mocap.zenoh, connect=(mocap_endpoint,))
     return config.model_copy(update={
         "vehicles": vehicles,
         "mocap": config.mocap.model_copy(update={"zenoh": zenoh}),

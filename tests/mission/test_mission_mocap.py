@@ -11,13 +11,12 @@ import yaml
 from drivers.state import FlightState
 from gcs.cli import main
 from gcs.config import MissionConfig
-from gcs.config.models import ZenohConfig
 from gcs.mission import Mission, MissionSetupError, Outcome
 from gcs.mission.mocap_poses import zenoh_settings
 from gcs.outcome import Phase
 from mocap.errors import SettingsError
 from mocap.meeting import simulated_mocap_meeting_point
-from mocap.transport import DEFAULT_ENDPOINT, ENDPOINT_ENV
+from mocap.transport import DEFAULT_ENDPOINT, ENDPOINT_ENV, ZenohFields
 
 
 def _free_port() -> int:
@@ -129,31 +128,31 @@ async def test_mocap_sim_command_feeds_a_mission_started_apart(tmp_path):
 
 def test_the_gcs_connects_to_the_mocap_endpoint_by_default(monkeypatch):
     monkeypatch.delenv(ENDPOINT_ENV, raising=False)
-    settings = zenoh_settings(ZenohConfig())
+    settings = zenoh_settings(ZenohFields())
     assert settings.connect == (DEFAULT_ENDPOINT,) == ("tcp/127.0.0.1:7447",) and settings.listen == ()
-    assert zenoh_settings(ZenohConfig(listen=["tcp/127.0.0.1:0"])).connect == ()  # any endpoint replaces the default
-    assert zenoh_settings(ZenohConfig(connect=["tcp/10.0.0.5:7447"])).connect == ("tcp/10.0.0.5:7447",)
+    assert zenoh_settings(ZenohFields(listen=("tcp/127.0.0.1:0",))).connect == ()  # any endpoint replaces the default
+    assert zenoh_settings(ZenohFields(connect=("tcp/10.0.0.5:7447",))).connect == ("tcp/10.0.0.5:7447",)
     monkeypatch.setenv(ENDPOINT_ENV, "tcp/127.0.0.1:17447")
-    assert zenoh_settings(ZenohConfig()).connect == ("tcp/127.0.0.1:17447",)
+    assert zenoh_settings(ZenohFields()).connect == ("tcp/127.0.0.1:17447",)
     monkeypatch.setenv(ENDPOINT_ENV, "127.0.0.1:7447")
     with pytest.raises(ValueError, match=ENDPOINT_ENV):
-        zenoh_settings(ZenohConfig())
+        zenoh_settings(ZenohFields())
 
 
 def test_the_simulated_mocap_system_takes_the_bridges_place():
-    default = simulated_mocap_meeting_point(zenoh_settings(ZenohConfig(connect=[DEFAULT_ENDPOINT])))
+    default = simulated_mocap_meeting_point(zenoh_settings(ZenohFields(connect=(DEFAULT_ENDPOINT,))))
     assert default.listen == (DEFAULT_ENDPOINT,) and default.connect == ()
     assert default.arguments() == ["--listen", DEFAULT_ENDPOINT]
-    listening = zenoh_settings(ZenohConfig(listen=["tcp/127.0.0.1:0", "tcp/127.0.0.1:7500"]))
+    listening = zenoh_settings(ZenohFields(listen=("tcp/127.0.0.1:0", "tcp/127.0.0.1:7500")))
     assert simulated_mocap_meeting_point(listening).connect == ("tcp/127.0.0.1:7500",)  # port 0 is not known yet
     assert simulated_mocap_meeting_point(listening, ["tcp/127.0.0.1:41234"]).connect == ("tcp/127.0.0.1:41234",)
-    assert simulated_mocap_meeting_point(zenoh_settings(ZenohConfig(listen=["tcp/127.0.0.1:0"])), port_known=True).connect == (
+    assert simulated_mocap_meeting_point(zenoh_settings(ZenohFields(listen=("tcp/127.0.0.1:0",))), port_known=True).connect == (
         "tcp/127.0.0.1:0",
     )
     with pytest.raises(SettingsError, match=r"listen: .*tcp/127.0.0.1:PORT endpoint"):
-        simulated_mocap_meeting_point(zenoh_settings(ZenohConfig(connect=["tcp/10.0.0.5:7447"])))
+        simulated_mocap_meeting_point(zenoh_settings(ZenohFields(connect=("tcp/10.0.0.5:7447",))))
     with pytest.raises(SettingsError, match=r"tcp/127\.0\.0\.1:PORT"):
-        simulated_mocap_meeting_point(zenoh_settings(ZenohConfig(listen=["tcp/127.0.0.2:7447"])))
+        simulated_mocap_meeting_point(zenoh_settings(ZenohFields(listen=("tcp/127.0.0.2:7447",))))
 
 
 @pytest.mark.timeout(120)
