@@ -165,6 +165,12 @@ class MavlinkDriver(MessageHandling):
         return self._share.link if self._share is not None else None
 
     @property
+    def local_port(self) -> int | None:
+        """The local port of the vehicle's link (for ``udpin:HOST:0`` the system's pick); ``None`` before connect."""
+        link = self.link
+        return link.local_port if link is not None else None
+
+    @property
     def intent(self) -> Intent:
         return self._intent
 

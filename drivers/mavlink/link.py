@@ -154,6 +154,18 @@ class MavlinkLink:
         return self._open
 
     @property
+    def local_port(self) -> int | None:
+        """The local port of the link's socket: for ``udpin:HOST:0`` the one the system picked.
+
+        ``None`` while closed, or for a link with no network socket (serial).
+        """
+        connection = self._connection
+        sock = getattr(connection, "port", None) if self._open else None
+        if not isinstance(sock, socket.socket):
+            return None
+        return int(sock.getsockname()[1])
+
+    @property
     def connected(self) -> bool:
         """Open and, for a stream, connected to its peer (a TCP link may be reconnecting)."""
         return self._open and self._fd is not None
@@ -182,7 +194,7 @@ class MavlinkLink:
         except ValueError as error:
             raise LinkLost("link", f"cannot open {settings.address!r}: {_one_line(error)}") from None
         if isinstance(connection, mavutil.mavudp) and connection.udp_server:
-            _bind_exclusively(connection)
+            _bind_exclusively(connection, any_port=settings.address.rpartition(":")[2] == "0")
         elif isinstance(connection, mavutil.mavudp):
             await _resolve_destination(connection, settings.address)
         fd = getattr(connection, "fd", None)
@@ -573,10 +585,16 @@ def _one_line(error: BaseException) -> str:
     return " ".join(str(error).split()) or type(error).__name__
 
 
-def _bind_exclusively(connection) -> None:
+def _bind_exclusively(connection, any_port: bool) -> None:
     """Rebind a pymavlink listening UDP socket without SO_REUSEADDR, so no other program
-    can bind the address while the link has it (and this fails if one already has)."""
-    address = connection.port.getsockname()
+    can bind the address while the link has it (and this fails if one already has).
+
+    With ``any_port`` (the address asked for port 0) the new socket asks the system
+    for a port of its own (not pymavlink's, which another program could take
+    between close and bind).
+    """
+    host, port = connection.port.getsockname()
+    address = (host, 0 if any_port else port)
     connection.port.close()
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:

@@ -27,6 +27,7 @@ from drivers.options import parse_options as parse_checked
 
 EXTERNAL_POSE_MESSAGES = ("vision_position_estimate", "att_pos_mocap", "off")
 _ADDRESS_PREFIXES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcp:", "tcpin:", "serial:", "/dev/", "com")
+_LISTENING_UDP = ("udpin:", "udp:")  # pymavlink listens on these (and may be given port 0)
 _HEX_KEY = re.compile(r"^[0-9a-fA-F]{64}$")
 
 
@@ -82,8 +83,11 @@ def check_address(vehicle_id: str, address: str) -> None:
     if lowered.startswith(("udp", "tcp")):
         host_port = address.split(":", 1)[1]
         host, _, port = host_port.rpartition(":")
+        if host and port == "0" and lowered.startswith(_LISTENING_UDP):
+            return  # a port the system picks (MavlinkLink.local_port tells which)
         if not host or not port.isdigit() or not 0 < int(port) < 65536:
-            raise MavlinkConfigError(vehicle_id, f"address: {address!r} needs HOST:PORT with a port in 1..65535")
+            zero = " (or 0 for a port the system picks)" if lowered.startswith(_LISTENING_UDP) else ""
+            raise MavlinkConfigError(vehicle_id, f"address: {address!r} needs HOST:PORT with a port in 1..65535{zero}")
 
 
 def _signing_key(value: Any) -> bytes | None:

@@ -14,11 +14,13 @@ import socket
 import time
 from collections.abc import AsyncIterator, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from drivers.base import DriverContext, VehicleSpec
 from drivers.mavlink.driver import MavlinkDriver
+from drivers.mavlink.link import POOL_RESOURCE, LinkPool, LinkSettings
 from sim.clock import Clock, SimClock
 from sim.mavlink_sitl import Autopilot, SitlFleet
 from sim.placement import grid_positions
@@ -51,6 +53,28 @@ class Rig:
         return driver
 
 
+#: A listening GCS address on a port the system picks (:attr:`MavlinkLink.local_port` tells which).
+GCS_ANY_PORT = "udpin:127.0.0.1:0"
+
+
+@contextlib.asynccontextmanager
+async def listening_gcs(clock: Clock) -> AsyncIterator[tuple[dict[str, Any], int]]:
+    """A GCS link on :data:`GCS_ANY_PORT`, open before any SITL exists: (driver resources, its port).
+
+    Drivers given these resources and the address ``GCS_ANY_PORT`` share the
+    link, and SITL vehicles told the port send to it: no port number is ever
+    handed out unbound.
+    """
+    pool = LinkPool()
+    link = await pool.acquire(LinkSettings(GCS_ANY_PORT), clock)
+    port = link.local_port
+    assert port is not None
+    try:
+        yield {POOL_RESOURCE: pool}, port
+    finally:
+        await pool.release(link)
+
+
 def make_world(clock: Clock, seed: int = 5, **world_options: object) -> SimWorld:
     return SimWorld(clock, ARENA_MIN_M, ARENA_MAX_M, rng=np.random.default_rng(seed), **world_options)
 
@@ -63,6 +87,7 @@ async def sitl_rig(
     clock: Clock | None = None,
     positions_m: np.ndarray | None = None,
     world_options: Mapping[str, object] | None = None,
+    resources: dict[str, Any] | None = None,
     **fleet_options: object,
 ) -> AsyncIterator[Rig]:
     clock = clock or SimClock()
@@ -70,7 +95,7 @@ async def sitl_rig(
     positions = grid_positions(count, world.arena_min_m, world.arena_max_m, 1.5) if positions_m is None else positions_m
     fleet = SitlFleet(world, autopilot, positions, **fleet_options)
     fleet.start()
-    rig = Rig(clock, world, fleet, Recorder())
+    rig = Rig(clock, world, fleet, Recorder(), resources if resources is not None else {})
     try:
         yield rig
     finally:

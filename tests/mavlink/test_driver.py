@@ -22,9 +22,8 @@ from drivers.state import FlightState, LinkState, Pose
 from sim.clock import SimClock
 from sim.mavlink_sitl import Autopilot, px4_ports
 from sim.mavlink_sitl.placement import free_px4_base_port
-from sim.ports import free_udp_ports
 from tests.drivers.conformance import Recorder, wait_until
-from tests.mavlink.harness import run_for, sitl_rig
+from tests.mavlink.harness import GCS_ANY_PORT, listening_gcs, run_for, sitl_rig
 
 
 async def fly(driver: MavlinkDriver, height_m: float = 1.0) -> None:
@@ -51,7 +50,9 @@ def test_the_registry_builds_the_mavlink_driver() -> None:
     [
         ("", {}, "address: a pymavlink connection string is required"),
         ("radio://0/80", {}, "is not a connection string"),
-        ("udpin:127.0.0.1:0", {}, "port in 1..65535"),
+        ("udpout:127.0.0.1:0", {}, "port in 1..65535"),
+        ("udpin:127.0.0.1:99999", {}, "port in 1..65535 .or 0 for a port the system picks.$"),
+        ("udpin::0", {}, "port in 1..65535"),
         ("udpin:127.0.0.1:14540", {"stream_hz": 20}, "options.stream_hz: unknown option"),
         ("udpin:127.0.0.1:14540", {"stream_rate_hz": 5}, "options.stream_rate_hz: must be within 10..200"),
         ("udpin:127.0.0.1:14540", {"system_id": 0}, "options.system_id: must be within 1..255"),
@@ -94,10 +95,9 @@ async def test_connect_finds_the_flavour_and_sets_the_telemetry_rates() -> None:
 
 async def test_connect_times_out_without_a_heartbeat() -> None:
     clock = SimClock()
-    port = free_udp_ports(1)[0]
     recorder = Recorder()
-    driver = MavlinkDriver(spec(f"udpin:127.0.0.1:{port}", system_id=1), DriverContext(clock, recorder.on_state, recorder.on_event))
-    with pytest.raises(CommandTimeout, match=rf"^mav1: no heartbeat from udpin:127.0.0.1:{port} \(system 1\) within 2 s$"):
+    driver = MavlinkDriver(spec(GCS_ANY_PORT, system_id=1), DriverContext(clock, recorder.on_state, recorder.on_event))
+    with pytest.raises(CommandTimeout, match=r"^mav1: no heartbeat from udpin:127.0.0.1:0 \(system 1\) within 2 s$"):
         await driver.connect(timeout_s=2.0)
     assert clock.now_s() == pytest.approx(2.0, abs=0.05)
     assert driver.state.link_state is LinkState.DISCONNECTED
@@ -137,7 +137,7 @@ async def test_two_vehicles_on_one_link_are_told_apart_by_system_id() -> None:
 
 
 async def test_px4_default_port_layout() -> None:
-    base = free_px4_base_port(2)
+    base = free_px4_base_port(2)  # a contiguous layout (base + i, base + 40 + i) is numbers by nature: free a moment ago
     async with sitl_rig(Autopilot.PX4, 2, ports=px4_ports(2, base)) as rig:
         assert rig.fleet.ports == [base + 40, base + 41]
         drivers = [rig.driver(i, address=f"udpin:127.0.0.1:{base + i}") for i in range(2)]
@@ -351,10 +351,14 @@ async def stream_velocity_driver(driver: MavlinkDriver, clock) -> None:
 
 
 async def test_malformed_input_to_the_driver_is_counted_and_dropped() -> None:
-    gcs_port = free_udp_ports(1)[0]
-    async with sitl_rig(Autopilot.PX4, ports=[(0, gcs_port)]) as rig:
-        driver = rig.driver(0, address=f"udpin:127.0.0.1:{gcs_port}")
+    clock = SimClock()
+    async with (
+        listening_gcs(clock) as (resources, gcs_port),
+        sitl_rig(Autopilot.PX4, clock=clock, resources=resources, ports=[(0, gcs_port)]) as rig,
+    ):
+        driver = rig.driver(0, address=GCS_ANY_PORT)
         await driver.connect()
+        assert driver.local_port == gcs_port
         import socket
 
         attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

@@ -19,7 +19,6 @@ from drivers.mavlink.health import (
 )
 from drivers.mavlink.link import LinkSettings, MavlinkLink
 from sim.clock import SimClock
-from sim.ports import free_udp_ports
 
 
 def feed(counter: SequenceCounter, seqs: list[int], start_s: float = 0.0, period_s: float = 0.01) -> list[tuple[SeqOutcome, int]]:
@@ -128,9 +127,11 @@ def frame(encoder: mavlink.MAVLink, seq: int) -> bytes:
 
 async def test_synthetic_frames_through_a_real_link() -> None:
     clock = SimClock()
-    port = free_udp_ports(1)[0]
-    link = MavlinkLink(LinkSettings(f"udpin:127.0.0.1:{port}"), clock)
+    link = MavlinkLink(LinkSettings("udpin:127.0.0.1:0"), clock)
+    assert link.local_port is None
     await link.open()
+    port = link.local_port
+    assert port is not None and port > 0
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         vehicle = mavlink.MAVLink(None, srcSystem=7, srcComponent=1)

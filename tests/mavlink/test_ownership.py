@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import socket
 
@@ -20,18 +21,23 @@ from sim.clock import SimClock
 from sim.mavlink_sitl import Autopilot
 from sim.ports import free_udp_ports
 from tests.drivers.conformance import Recorder
-from tests.mavlink.harness import RawClient, run_for, sitl_rig
+from tests.mavlink.harness import GCS_ANY_PORT, RawClient, listening_gcs, run_for, sitl_rig
 
 
-def listening_rig(**options):
-    gcs_port = free_udp_ports(1)[0]
-    return gcs_port, sitl_rig(Autopilot.PX4, ports=[(0, gcs_port)], **options)
+@contextlib.asynccontextmanager
+async def listening_rig(count: int = 1, **options):
+    """(the GCS's port, a rig whose vehicles send to it): the GCS link listens on a port the system picked."""
+    clock = SimClock()
+    async with (
+        listening_gcs(clock) as (resources, gcs_port),
+        sitl_rig(Autopilot.PX4, count, clock=clock, resources=resources, ports=[(0, gcs_port)] * count, **options) as rig,
+    ):
+        yield gcs_port, rig
 
 
 async def test_a_second_gcs_on_the_same_address_is_refused_before_it_sends() -> None:
-    gcs_port, rig_context = listening_rig()
-    async with rig_context as rig:
-        first = rig.driver(0, address=f"udpin:127.0.0.1:{gcs_port}")
+    async with listening_rig() as (gcs_port, rig):
+        first = rig.driver(0, address=GCS_ANY_PORT)
         await first.connect()
         recorder = Recorder()
         second = MavlinkDriver(
@@ -50,8 +56,8 @@ async def test_a_second_gcs_on_the_same_address_is_refused_before_it_sends() -> 
 
 
 async def test_a_gcs_that_shares_the_port_with_so_reuseaddr_is_refused_too() -> None:
-    port = free_udp_ports(1)[0]
-    other = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}")  # pymavlink binds with SO_REUSEADDR
+    other = mavutil.mavlink_connection("udpin:127.0.0.1:0")  # pymavlink binds with SO_REUSEADDR
+    port = int(other.port.getsockname()[1])
     try:
         driver = MavlinkDriver(VehicleSpec("mav2", "mavlink", f"udpin:127.0.0.1:{port}", {}), DriverContext(clock=SimClock()))
         with pytest.raises(AddressInUse, match=rf"^mav2: 127.0.0.1:{port} is already in use by another program \(another GCS\?\)$"):
@@ -66,18 +72,16 @@ async def test_a_gcs_that_shares_the_port_with_so_reuseaddr_is_refused_too() -> 
 
 
 async def test_our_link_cannot_be_joined_by_a_program_using_so_reuseaddr() -> None:
-    gcs_port, rig_context = listening_rig()
-    async with rig_context as rig:
-        driver = rig.driver(0, address=f"udpin:127.0.0.1:{gcs_port}")
+    async with listening_rig() as (gcs_port, rig):
+        driver = rig.driver(0, address=GCS_ANY_PORT)
         await driver.connect()
         with pytest.raises(OSError):
             mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}")
 
 
 async def test_another_gcs_with_our_system_id_is_detected_and_arming_refused() -> None:
-    gcs_port, rig_context = listening_rig()
-    async with rig_context as rig:
-        driver = rig.driver(0, address=f"udpin:127.0.0.1:{gcs_port}")
+    async with listening_rig() as (gcs_port, rig):
+        driver = rig.driver(0, address=GCS_ANY_PORT)
         await driver.connect()
         rival = RawClient(rig.clock, gcs_port, system_id=255, component_id=191)  # e.g. a router forwarding another GCS
         try:
@@ -85,7 +89,9 @@ async def test_another_gcs_with_our_system_id_is_detected_and_arming_refused() -
             await run_for(rig.clock, 0.2)
         finally:
             rival.close()
-        message = f"mav1: another GCS with system id 255 is on this link (udpin:127.0.0.1:{gcs_port}); stop it or give one of them another gcs_system_id"
+        message = (
+            f"mav1: another GCS with system id 255 is on this link ({GCS_ANY_PORT}); stop it or give one of them another gcs_system_id"
+        )
         assert driver.link.rival == (255, 191)
         assert any(event.reason == message.removeprefix("mav1: ") for event in rig.recorder.events_of(VehicleMessage))
         commands = rig.fleet.stats().vehicles[0].commands
@@ -105,9 +111,8 @@ async def test_another_gcs_with_our_system_id_is_detected_and_arming_refused() -
 
 
 async def test_a_gcs_with_another_system_id_is_no_rival() -> None:
-    gcs_port, rig_context = listening_rig()
-    async with rig_context as rig:
-        driver = rig.driver(0, address=f"udpin:127.0.0.1:{gcs_port}")
+    async with listening_rig() as (gcs_port, rig):
+        driver = rig.driver(0, address=GCS_ANY_PORT)
         await driver.connect()
         observer = RawClient(rig.clock, gcs_port, system_id=254)
         try:
@@ -121,9 +126,8 @@ async def test_a_gcs_with_another_system_id_is_no_rival() -> None:
 
 
 async def test_connect_refuses_when_the_rival_is_already_there() -> None:
-    gcs_port = free_udp_ports(1)[0]
-    address = f"udpin:127.0.0.1:{gcs_port}"
-    async with sitl_rig(Autopilot.PX4, 2, shared_port=True, ports=[(0, gcs_port)] * 2) as rig:
+    address = GCS_ANY_PORT
+    async with listening_rig(2, shared_port=True) as (gcs_port, rig):
         first = rig.driver(0, address=address)
         await first.connect()
         rival = RawClient(rig.clock, gcs_port, system_id=255)
@@ -155,6 +159,8 @@ def one_line_error(error: DriverError, vehicle_id: str) -> str:
     ],
 )
 async def test_an_unreachable_vehicle_is_one_clear_line_and_no_traceback(address, error_type, fragment, capsys, caplog) -> None:
+    # a number that must stay unbound: nothing may answer at the address (refused TCP, silent UDP peer), so it
+    # cannot come from a socket the test keeps bound; free a moment ago is the best there is
     port = free_udp_ports(1)[0]
     address = address.format(port=port)
     caplog.set_level(logging.WARNING)

@@ -20,6 +20,9 @@ from mocap.transport import DEFAULT_ENDPOINT, ENDPOINT_ENV, ZenohFields
 
 
 def _free_port() -> int:
+    # A number, not a bound socket: the endpoint is bound later by another process (the simulated mocap
+    # the mission spawns, or `flysafe mocap sim`), and Zenoh cannot be handed a socket this process holds.
+    # The other layout, with the GCS listening on tcp/127.0.0.1:0, needs no number (test_stale_poses_hold_then_land).
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         return probe.getsockname()[1]
