@@ -93,13 +93,14 @@ class _BasePort(argparse.Action):
 
 def add_sim_commands(commands) -> None:
     """Add ``sim mavlink`` and ``sim crazyflie`` to the ``flysafe`` sub-command parsers."""
+    from sim.sitl.mavlink import TRANSPORTS
     from sim.sitl.mavlink.placement import ARDUPILOT_TCP_BASE_PORT, PX4_GCS_BASE_PORT
 
     kinds = add_sim_parser(commands)
     mavlink = kinds.add_parser("mavlink", help="PX4 / ArduPilot SITL vehicles over MAVLink 2 on UDP, TCP or a serial pty")
     mavlink.add_argument(
         "--transport",
-        choices=("udp", "tcp", "serial"),
+        choices=TRANSPORTS,
         default="udp",
         help="udp (PX4's SITL ports), tcp (a server per vehicle, as ArduPilot's SITL) or serial (a pseudo-terminal per vehicle) (default udp)",
     )
@@ -178,19 +179,20 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
         ARDUPILOT_TCP_BASE_PORT,
         Autopilot,
         SitlFleet,
+        Transport,
         px4_ports,
         tcp_ports,
     )
 
-    transport = getattr(args, "transport", "udp")
-    if transport == "serial" and args.base_port_given:
+    transport = Transport(getattr(args, "transport", Transport.UDP.value))
+    if transport is Transport.SERIAL and args.base_port_given:
         raise ValueError("--base-port: a serial (pseudo-terminal) vehicle has no port")
 
     world, positions = sitl_world(args, wall_margin_m=0.5)
     ports: list[tuple[int, int]] | list[tuple[int, None]] | None
-    if transport == "tcp":
+    if transport is Transport.TCP:
         ports = tcp_ports(args.count, args.base_port if args.base_port_given else ARDUPILOT_TCP_BASE_PORT)
-    elif transport == "serial":
+    elif transport is Transport.SERIAL:
         ports = None
     else:
         ports = px4_ports(args.count, args.base_port)
@@ -218,11 +220,11 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
     fleet.start()
     stop = stop_event()
     name = "PX4" if autopilot is Autopilot.PX4 else "ArduCopter"
-    where = {"udp": "on 127.0.0.1", "tcp": "on 127.0.0.1 over TCP", "serial": "on pseudo-terminals"}[transport]
+    where = {Transport.UDP: "on 127.0.0.1", Transport.TCP: "on 127.0.0.1 over TCP", Transport.SERIAL: "on pseudo-terminals"}[transport]
     print(f"{args.count} {name} SITL vehicle(s) {where} (Ctrl-C to stop):")
     for index in range(args.count):
         east, north, _ = positions[index]
-        if transport == "udp" and ports is not None:
+        if transport is Transport.UDP and ports is not None:
             vehicle_port, gcs_port = ports[index]
             link = f"binds {vehicle_port}, sends to {gcs_port}"
         else:

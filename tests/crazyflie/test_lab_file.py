@@ -17,7 +17,7 @@ LAB_FILE = Path(__file__).resolve().parents[2] / "examples" / "lab-crazyflie.yam
 def test_the_lab_file_forwards_mocap_poses_to_kalman_estimators() -> None:
     mission = load_mission(LAB_FILE)
     assert mission.pose_source == "mocap" and mission.mocap.forward_to_vehicles
-    assert mission.mocap.zenoh.connect == ["tcp/127.0.0.1:7447"] and mission.mocap.zenoh.listen == []
+    assert mission.mocap.zenoh.connect == ("tcp/127.0.0.1:7447",) and mission.mocap.zenoh.listen == ()
     assert [vehicle.mocap_body for vehicle in mission.vehicles] == ["cf1", "cf2", "cf3"]
     for vehicle in mission.vehicles:
         options = parse_options(vehicle.id, vehicle.address, vehicle.options)

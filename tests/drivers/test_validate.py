@@ -94,7 +94,7 @@ def test_an_unknown_option_gets_a_suggestion(tmp_path, capsys, vehicle: dict, li
 
 
 def test_every_bad_key_of_a_vehicle_is_listed(tmp_path, capsys) -> None:
-    vehicle = mavlink("m1", "udpin:127.0.0.1:0", stream_rate_hz=5, system_id=0, link_timeout=3)
+    vehicle = mavlink("m1", "udpin:127.0.0.1:70000", stream_rate_hz=5, system_id=0, link_timeout=3)
     code, lines, _ = validate(tmp_path, capsys, fleet(vehicle))
     assert code == 2
     assert sorted(line.split(":", 1)[0] for line in lines) == [

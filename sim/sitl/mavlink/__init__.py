@@ -14,7 +14,7 @@ from sim.sitl.mavlink.placement import (
     tcp_ports,
 )
 from sim.sitl.mavlink.stats import FleetStats, VehicleStats
-from sim.sitl.mavlink.stream_transport import TRANSPORTS
+from sim.sitl.mavlink.stream_transport import TRANSPORTS, Transport
 
 __all__ = [
     "ARDUPILOT_TCP_BASE_PORT",
@@ -23,6 +23,7 @@ __all__ = [
     "Autopilot",
     "FleetStats",
     "SitlFleet",
+    "Transport",
     "VehicleStats",
     "px4_ports",
     "tcp_ports",

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import abc
 import asyncio
+import enum
 import logging
 import os
 import select
@@ -47,7 +48,16 @@ from sim.sitl.udp_socket import READS_PER_WAKEUP
 
 log = logging.getLogger(__name__)
 
-TRANSPORTS = ("udp", "tcp", "serial")
+
+class Transport(str, enum.Enum):
+    """How a SITL vehicle's MAVLink travels; equal to its plain name (``"udp"``)."""
+
+    UDP = "udp"  # PX4's SITL ports
+    TCP = "tcp"  # a server per vehicle, as ArduPilot's SITL
+    SERIAL = "serial"  # a pseudo-terminal per vehicle
+
+
+TRANSPORTS = tuple(transport.value for transport in Transport)
 """What a SITL vehicle can speak MAVLink over."""
 READ_CHUNK_BYTES = 65536
 MAX_PENDING_BYTES = 65536
@@ -394,9 +404,9 @@ def check_endpoint_options(transport: str, ports: Sequence[tuple[int, int | None
     if transport not in TRANSPORTS:
         raise SimConfigError(f"transport must be one of {', '.join(TRANSPORTS)}, got {transport!r}")
     for local_port, remote_port in ports:
-        if transport == "tcp" and remote_port is not None:
+        if transport == Transport.TCP and remote_port is not None:
             raise SimConfigError(f"a TCP endpoint listens and has no GCS port; got GCS port {remote_port}")
-        if transport == "serial" and (local_port or remote_port is not None):
+        if transport == Transport.SERIAL and (local_port or remote_port is not None):
             raise SimConfigError(f"a serial (pseudo-terminal) endpoint has no ports; got {(local_port, remote_port)}")
 
 
