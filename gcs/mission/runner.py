@@ -320,11 +320,7 @@ class Mission:
 
     async def _fly(self) -> Outcome:
         """Every phase up to the end of the search; the landing follows in :meth:`_wind_down`."""
-        self._enter(Phase.CONNECT)
-        await self._manoeuvre(Phase.CONNECT, {index: driver.connect for index, driver in enumerate(self.drivers)})
-        if self.mocap is not None:
-            await self._while_ticking(self.mocap.start(self.world, self.drivers))
-        self._check_abort()
+        await self._connect()
         if self.config.preflight.enabled:
             report = await self.preflight()
             if not report.passed:
@@ -336,6 +332,14 @@ class Mission:
         await self._takeoff()
         self._enter(Phase.SEARCH)
         return await self._search_loop()
+
+    async def _connect(self) -> None:
+        """The connect phase: every driver's link, then the mocap link's first poses."""
+        self._enter(Phase.CONNECT)
+        await self._manoeuvre(Phase.CONNECT, {index: driver.connect for index, driver in enumerate(self.drivers)})
+        if self.mocap is not None:
+            await self._while_ticking(self.mocap.start(self.world, self.drivers))
+        self._check_abort()
 
     async def preflight(self) -> PreflightReport:
         """Check every connected vehicle (:mod:`gcs.mission.preflight`); the report is kept and logged."""
@@ -354,10 +358,7 @@ class Mission:
     async def check(self) -> PreflightReport:
         """``flysafe preflight``: connect, check every vehicle, close; nothing arms or flies."""
         try:
-            self._enter(Phase.CONNECT)
-            await self._manoeuvre(Phase.CONNECT, {index: driver.connect for index, driver in enumerate(self.drivers)})
-            if self.mocap is not None:
-                await self._while_ticking(self.mocap.start(self.world, self.drivers))
+            await self._connect()
             return await self.preflight()
         finally:
             await self._close_all()
@@ -647,10 +648,6 @@ class Mission:
         if self.mocap is not None:
             return self.mocap.snapshot(self.vehicle_ids)
         return telemetry.positions_m, telemetry.age_s
-
-    @property
-    def _paced_by_wall_clock(self) -> bool:
-        return not isinstance(self.clock, SimClock) or self.clock.realtime
 
     def _goal_found_event(self, goal_index: int, step: int, positions_m: np.ndarray, now_s: float) -> None:
         goal_m = np.array(self.config.goals.positions_m[goal_index])
