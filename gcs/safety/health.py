@@ -50,6 +50,29 @@ def _age_or_none(age_s: float) -> float | None:
     return float(age_s) if np.isfinite(age_s) else None
 
 
+def _stale_events(
+    starting: np.ndarray,
+    pose_age_s: np.ndarray,
+    limit_name: str,
+    limit_s: float,
+    doing: str,
+    action: str,
+    vehicle_ids: tuple[str, ...],
+    time_s: float,
+) -> list[PoseStale]:
+    """One :class:`PoseStale` per vehicle whose pose just grew older than ``limit_s``."""
+    return [
+        PoseStale(
+            time_s,
+            vehicle_ids[index],
+            f"pose {pose_age_s[index]:.2f} s old, over {limit_name} {limit_s} s: {doing}",
+            age_s=_age_or_none(pose_age_s[index]),
+            action=action,
+        )
+        for index in np.flatnonzero(starting).tolist()
+    ]
+
+
 @dataclass(frozen=True)
 class HealthMonitor:
     pose_timeout_s: float
@@ -88,36 +111,9 @@ class HealthMonitor:
                 LinkRestored(time_s, vehicle_ids[index], "link restored")
                 for index in np.flatnonzero(~link_lost & previous_link_lost).tolist()
             ),
-            *(
-                PoseStale(
-                    time_s,
-                    vehicle_ids[index],
-                    f"pose {pose_age_s[index]:.2f} s old, over pose_brake_s {self.pose_brake_s} s: braking",
-                    age_s=_age_or_none(pose_age_s[index]),
-                    action="brake",
-                )
-                for index in np.flatnonzero(newly_braked).tolist()
-            ),
-            *(
-                PoseStale(
-                    time_s,
-                    vehicle_ids[index],
-                    f"pose {pose_age_s[index]:.2f} s old, over pose_timeout_s {self.pose_timeout_s} s: holding",
-                    age_s=_age_or_none(pose_age_s[index]),
-                    action="hold",
-                )
-                for index in np.flatnonzero(newly_held).tolist()
-            ),
-            *(
-                PoseStale(
-                    time_s,
-                    vehicle_ids[index],
-                    f"pose {pose_age_s[index]:.2f} s old, over pose_loss_land_s {self.pose_loss_land_s} s: landing",
-                    age_s=_age_or_none(pose_age_s[index]),
-                    action="land",
-                )
-                for index in np.flatnonzero(newly_landed).tolist()
-            ),
+            *_stale_events(newly_braked, pose_age_s, "pose_brake_s", self.pose_brake_s, "braking", "brake", vehicle_ids, time_s),
+            *_stale_events(newly_held, pose_age_s, "pose_timeout_s", self.pose_timeout_s, "holding", "hold", vehicle_ids, time_s),
+            *_stale_events(newly_landed, pose_age_s, "pose_loss_land_s", self.pose_loss_land_s, "landing", "land", vehicle_ids, time_s),
             *(
                 PoseRecovered(time_s, vehicle_ids[index], "pose fresh again: flying on", age_s=float(pose_age_s[index]))
                 for index in np.flatnonzero(recovered).tolist()
