@@ -9,7 +9,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -101,36 +101,31 @@ def _sizes(summaries: Sequence[CellSummary]) -> list[int]:
     return sorted({summary.swarm_size for summary in summaries})
 
 
-def table1_markdown(summaries: Sequence[CellSummary]) -> str:
-    """Table I: mean crashes per run, ours beside the paper's."""
+def _size_table(summaries: Sequence[CellSummary], heading: str, cell: Callable[[CellSummary], str]) -> str:
+    """A markdown table with a row per swarm size and a column per algorithm (``heading`` after its name)."""
     algorithms = _algorithms(summaries)
     by_key = {(summary.algorithm, summary.swarm_size): summary for summary in summaries}
-    lines = ["| drones | " + " | ".join(f"{SHORT[a]} ours (paper)" for a in algorithms) + " |", "|---:|" + "---:|" * len(algorithms)]
+    lines = ["| drones | " + " | ".join(f"{SHORT[a]} {heading}" for a in algorithms) + " |", "|---:|" + "---:|" * len(algorithms)]
     for size in _sizes(summaries):
-        cells = []
-        for algorithm in algorithms:
-            summary = by_key.get((algorithm.value, size))
-            if summary is None:
-                cells.append("")
-                continue
-            paper = "n/a" if summary.paper_mean_crashes is None else f"{summary.paper_mean_crashes:g}"
-            cells.append(f"{summary.mean_crashes:.3f} ({paper})")
+        found = [by_key.get((algorithm.value, size)) for algorithm in algorithms]
+        cells = ["" if summary is None else cell(summary) for summary in found]
         lines.append(f"| {size} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
+def _crashes_cell(summary: CellSummary) -> str:
+    paper = "n/a" if summary.paper_mean_crashes is None else f"{summary.paper_mean_crashes:g}"
+    return f"{summary.mean_crashes:.3f} ({paper})"
+
+
+def table1_markdown(summaries: Sequence[CellSummary]) -> str:
+    """Table I: mean crashes per run, ours beside the paper's."""
+    return _size_table(summaries, "ours (paper)", _crashes_cell)
+
+
 def steps_markdown(summaries: Sequence[CellSummary]) -> str:
     """Fig. 4 as numbers: mean steps to both goals (success rate) per algorithm and size."""
-    algorithms = _algorithms(summaries)
-    by_key = {(summary.algorithm, summary.swarm_size): summary for summary in summaries}
-    lines = ["| drones | " + " | ".join(f"{SHORT[a]} steps (found)" for a in algorithms) + " |", "|---:|" + "---:|" * len(algorithms)]
-    for size in _sizes(summaries):
-        row = []
-        for algorithm in algorithms:
-            summary = by_key.get((algorithm.value, size))
-            row.append("" if summary is None else f"{summary.mean_steps:.0f} ({summary.success_rate:.0%})")
-        lines.append(f"| {size} | " + " | ".join(row) + " |")
-    return "\n".join(lines) + "\n"
+    return _size_table(summaries, "steps (found)", lambda summary: f"{summary.mean_steps:.0f} ({summary.success_rate:.0%})")
 
 
 def plot_fig4(path: Path, summaries: Sequence[CellSummary], title: str = "") -> None:
