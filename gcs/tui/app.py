@@ -26,6 +26,7 @@ from rich.text import Text
 from textual.app import App, ComposeResult
 from textual.binding import Binding, BindingType
 from textual.containers import Horizontal
+from textual.css.query import NoMatches
 from textual.widgets import Footer, RichLog, Static
 
 from gcs.mission import Mission, RunSummary
@@ -203,7 +204,11 @@ class OperatorApp(App[RunSummary | None]):
         the UI never takes the control loop's share of the event loop)."""
         view = self.view
         now_s = self.mission.clock.now_s()
-        self.query_one("#status", Static).update(status_text(self.mission, view, now_s, self._notice), layout=False)
+        try:
+            status = self.query_one("#status", Static)
+        except NoMatches:  # the UI is closing: its widgets go before on_unmount runs, a queued redraw may still come
+            return
+        status.update(status_text(self.mission, view, now_s, self._notice), layout=False)
         self._refreshes += 1
         if not everything and self._refreshes % self.heavy_every:
             return
