@@ -56,9 +56,10 @@ def thrust_load(accel_mps2: np.ndarray, gravity_mps2: float) -> np.ndarray:
 
     The thrust balances gravity plus the acceleration; power ~ thrust ** 1.5.
     """
-    thrust = np.asarray(accel_mps2, dtype=float).copy()
+    thrust = np.array(accel_mps2, dtype=float)
     thrust[..., 2] += gravity_mps2
-    return (np.linalg.norm(thrust, axis=-1) / gravity_mps2) ** 1.5
+    # (|thrust| / g) ** 1.5 == (|thrust|^2 / g^2) ** 0.75
+    return (np.einsum("...i,...i->...", thrust, thrust) / (gravity_mps2 * gravity_mps2)) ** 0.75
 
 
 def drain(fraction: np.ndarray, load: np.ndarray, dt_s: float, params: BatteryParams) -> np.ndarray:

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.kernel.neighbours import neighbour_pairs
+from sim.kernel.neighbours import NEIGHBOUR_SEARCH_MIN_POINTS, all_pairs_within, neighbour_pairs
 from sim.swept import contact_onsets
 
 __all__ = ["CollisionRecord", "ContactTracker"]
@@ -75,9 +75,13 @@ class ContactTracker:
             if self._previous_positions_m is not None and len(self._previous_positions_m) == len(positions_m)
             else positions_m
         )
-        moved_m = float(np.max(np.linalg.norm(positions_m - previous, axis=-1), initial=0.0))
+        moved = positions_m - previous
+        moved_m = float(np.sqrt(np.max(np.einsum("ai,ai->a", moved, moved), initial=0.0)))
         reach_m = max(self.watch_distance_m, 2.0 * float(radii_m.max(initial=0.0))) + 2.0 * moved_m
-        index_a, index_b, _ = neighbour_pairs(positions_m, reach_m)
+        index_a, index_b = _pairs_within(positions_m, reach_m)
+        self._previous_positions_m = positions_m.copy()
+        if not index_a.size and not self._contact_keys.size:
+            return index_a, index_b, np.empty(0)
         keys = index_a * _PAIR_KEY_BASE + index_b
         onset, closest_m, self._contact_keys = contact_onsets(
             previous[index_a] - previous[index_b],
@@ -86,9 +90,17 @@ class ContactTracker:
             keys,
             self._contact_keys,
         )
-        self._previous_positions_m = positions_m.copy()
         if closest_m.size:
             self.min_separation_m = min(self.min_separation_m, float(closest_m.min()))
         self.collision_count += int(onset.sum())
         order = np.argsort(keys[onset])
         return index_a[onset][order], index_b[onset][order], closest_m[onset][order]
+
+
+def _pairs_within(positions_m: np.ndarray, reach_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs ``a < b`` at most ``reach_m`` apart: all pairs for a small world, the grid search for a large one."""
+    if len(positions_m) < NEIGHBOUR_SEARCH_MIN_POINTS:
+        _, index_a, index_b = all_pairs_within(positions_m, reach_m)
+        return index_a.astype(np.int64), index_b.astype(np.int64)
+    index_a, index_b, _ = neighbour_pairs(positions_m, reach_m)
+    return index_a, index_b

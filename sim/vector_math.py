@@ -6,11 +6,16 @@ import numpy as np
 
 
 def clip_norm(vectors: np.ndarray, max_norm: float | np.ndarray) -> np.ndarray:
-    """Scale every vector of ``vectors`` (..., 3) down to at most ``max_norm``.
+    """Scale every vector of ``vectors`` (..., 3) whose norm exceeds ``max_norm`` down to ``max_norm``.
 
     ``max_norm`` is a scalar or broadcasts against ``vectors[..., 0]``.
+    Returns a new array; vectors with a NaN norm pass through unchanged.
     """
-    norms = np.linalg.norm(vectors, axis=-1, keepdims=True)
-    limit = np.asarray(max_norm, dtype=float)[..., None] if np.ndim(max_norm) else float(max_norm)
-    scale = np.minimum(1.0, np.divide(limit, norms, out=np.ones_like(norms), where=norms > limit))
-    return vectors * scale
+    vectors = np.asarray(vectors, dtype=float)
+    squared = np.einsum("...i,...i->...", vectors, vectors)[..., None]
+    limit = np.asarray(max_norm, dtype=float)
+    if limit.ndim:
+        limit = limit[..., None]
+    over = squared > limit * limit
+    # Only the vectors over the limit are divided, so a zero vector never is.
+    return vectors * np.where(over, limit / np.sqrt(np.where(over, squared, 1.0)), 1.0)

@@ -569,42 +569,53 @@ class SimWorld:
         positions, velocities = self._positions_m, self._velocities_mps
         controlled = CONTROLLED[modes]
         falling = modes == _FALLING
+        if not (controlled.any() or falling.any() or velocities.any()):
+            # Every vehicle rests: nothing moves, only the batteries of armed vehicles drain.
+            self._drain_batteries(dt_s, controlled, None)
+            return
         taking_off = modes == _TAKING_OFF
         landing = modes == _LANDING
         tracking = modes == _VELOCITY
 
         setpoints = params.hold_gain_per_s * (self._targets_m - positions)
-        setpoints[:, 2] = np.where(taking_off, np.clip(setpoints[:, 2], -self._climb_mps, self._climb_mps), setpoints[:, 2])
-        setpoints[:, 2] = np.where(landing, -params.landing_speed_mps, setpoints[:, 2])
+        vertical = setpoints[:, 2]
+        setpoints[:, 2] = np.where(
+            landing, -params.landing_speed_mps, np.where(taking_off, np.clip(vertical, -self._climb_mps, self._climb_mps), vertical)
+        )
         setpoints = np.where(tracking[:, None], self._commanded_mps, setpoints)
 
         new_velocities = np.where(controlled[:, None], self._model(velocities, setpoints, dt_s, params), 0.0)
-        fall_velocities = velocities - np.array([0.0, 0.0, params.gravity_mps2 * dt_s])
-        new_velocities = np.where(falling[:, None], fall_velocities, new_velocities)
+        if falling.any():
+            new_velocities[falling] = velocities[falling] - np.array([0.0, 0.0, params.gravity_mps2 * dt_s])
         accelerations = (new_velocities - velocities) / dt_s
-        new_positions = positions + 0.5 * (velocities + new_velocities) * dt_s
+        moved = positions + 0.5 * (velocities + new_velocities) * dt_s
 
-        below = new_positions < self.arena_min_m
-        above = new_positions > self.arena_max_m
-        new_positions = np.clip(new_positions, self.arena_min_m, self.arena_max_m)
-        new_velocities = np.where((below & (new_velocities < 0)) | (above & (new_velocities > 0)), 0.0, new_velocities)
+        new_positions = np.clip(moved, self.arena_min_m, self.arena_max_m)
+        # A wall stops the velocity component that points out through it.
+        outward = ((moved < self.arena_min_m) & (new_velocities < 0)) | ((moved > self.arena_max_m) & (new_velocities > 0))
+        new_velocities[outward] = 0.0
 
         on_floor = new_positions[:, 2] <= self.floor_z_m + _FLOOR_EPSILON_M
         touched_down = landing & on_floor
         impacted = falling & on_floor
         reached = taking_off & (np.abs(new_positions[:, 2] - self._targets_m[:, 2]) <= params.takeoff_tolerance_m)
-        modes[touched_down] = _IDLE
-        modes[impacted] = _STOPPED
-        modes[reached] = _HOLD
-        new_velocities[touched_down | impacted] = 0.0
+        if touched_down.any() or impacted.any() or reached.any():
+            modes[touched_down] = _IDLE
+            modes[impacted] = _STOPPED
+            modes[reached] = _HOLD
+            new_velocities[touched_down | impacted] = 0.0
 
         self._positions_m, self._velocities_mps = new_positions, new_velocities
         self._drain_batteries(dt_s, controlled, accelerations)
 
-    def _drain_batteries(self, dt_s: float, controlled: np.ndarray, accelerations: np.ndarray) -> None:
+    def _drain_batteries(self, dt_s: float, controlled: np.ndarray, accelerations: np.ndarray | None) -> None:
+        """Drain each battery by its load over ``dt_s``; ``accelerations`` None: nothing flies."""
         modes = self._modes
-        load = np.where(controlled, battery_model.thrust_load(accelerations, self.params.gravity_mps2), 0.0)
-        load = np.where(modes == _ARMED, self.battery_params.idle_load, load)
+        if accelerations is None:
+            load = np.zeros(len(modes))
+        else:
+            load = np.where(controlled, battery_model.thrust_load(accelerations, self.params.gravity_mps2), 0.0)
+        load[modes == _ARMED] = self.battery_params.idle_load
         self._load = load
         self._battery_fraction = battery_model.drain(self._battery_fraction, load, dt_s, self.battery_params)
         motors_on = ARMED[modes]

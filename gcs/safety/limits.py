@@ -4,16 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from sim.vector_math import clip_norm
 
-def clip_norm(vectors: np.ndarray, limit: float | np.ndarray) -> np.ndarray:
-    """Scale every vector (last axis) whose norm exceeds ``limit`` down to ``limit``."""
-    norms = np.linalg.norm(vectors, axis=-1, keepdims=True)
-    limit = np.asarray(limit, dtype=float)
-    if limit.ndim:
-        limit = limit[..., None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        scale = np.where(norms > limit, limit / norms, 1.0)
-    return vectors * scale
+__all__ = ["clip_norm", "limit_acceleration", "limit_speed"]
 
 
 def limit_speed(v_mps: np.ndarray, max_speed_mps: float) -> np.ndarray:

@@ -94,6 +94,23 @@ class Planner(enum.IntEnum):
     LANDING = 3
 
 
+# Plain ints for the array comparisons of every tick: comparing an array with an IntEnum member is ~8x slower.
+_PLANNER_DISABLED = int(Planner.DISABLED)
+_PLANNER_LANDING = int(Planner.LANDING)
+_SETPOINT_ATTITUDE = int(Setpoint.ATTITUDE)
+_SETPOINT_HOVER = int(Setpoint.HOVER)
+_SETPOINT_NONE = int(Setpoint.NONE)
+_SETPOINT_POSITION = int(Setpoint.POSITION)
+_SETPOINT_VELOCITY = int(Setpoint.VELOCITY)
+_SOURCE_HIGH_LEVEL = int(Source.HIGH_LEVEL)
+_SOURCE_LOW_LEVEL = int(Source.LOW_LEVEL)
+_SUPERVISORSTATE_FLYING = int(SupervisorState.FLYING)
+_SUPERVISORSTATE_LEVEL_OUT = int(SupervisorState.LEVEL_OUT)
+_SUPERVISORSTATE_LOCKED = int(SupervisorState.LOCKED)
+_SUPERVISORSTATE_PRE_FLIGHT = int(SupervisorState.PRE_FLIGHT)
+_SUPERVISORSTATE_READY = int(SupervisorState.READY)
+
+
 class Plan(enum.IntEnum):
     """A high-level command waiting for priority."""
 
@@ -150,15 +167,15 @@ class FleetFirmware:
     def info_bits(self) -> np.ndarray:
         """``supervisor.info`` of every vehicle."""
         state = self.state
-        bits = np.where(state == SupervisorState.PRE_FLIGHT, INFO_CAN_BE_ARMED, 0)
+        bits = np.where(state == _SUPERVISORSTATE_PRE_FLIGHT, INFO_CAN_BE_ARMED, 0)
         bits |= np.where(self.armed, INFO_IS_ARMED, 0)
         if not self.require_arming:
             bits |= INFO_AUTO_ARMED
         bits |= np.where(
-            (state == SupervisorState.READY) | (state == SupervisorState.FLYING) | (state == SupervisorState.LEVEL_OUT), INFO_CAN_FLY, 0
+            (state == _SUPERVISORSTATE_READY) | (state == _SUPERVISORSTATE_FLYING) | (state == _SUPERVISORSTATE_LEVEL_OUT), INFO_CAN_FLY, 0
         )
-        bits |= np.where((state == SupervisorState.FLYING) | (state == SupervisorState.LEVEL_OUT), INFO_IS_FLYING, 0)
-        bits |= np.where(state == SupervisorState.LOCKED, INFO_IS_LOCKED, 0)
+        bits |= np.where((state == _SUPERVISORSTATE_FLYING) | (state == _SUPERVISORSTATE_LEVEL_OUT), INFO_IS_FLYING, 0)
+        bits |= np.where(state == _SUPERVISORSTATE_LOCKED, INFO_IS_LOCKED, 0)
         return bits.astype(np.uint16)
 
     def state_of(self, index: int) -> SupervisorState:
@@ -175,11 +192,11 @@ class FleetFirmware:
             return True
         if not do_arm:
             self.armed[index] = False
-            if self.state[index] == SupervisorState.READY:
+            if self.state[index] == _SUPERVISORSTATE_READY:
                 self._disarm_on_floor(index)
                 self.say(index, "SUP: Disarming\n")
             return True
-        if self.state[index] != SupervisorState.PRE_FLIGHT:
+        if self.state[index] != _SUPERVISORSTATE_PRE_FLIGHT:
             return False
         try:
             self.world.arm(int(self.rows[index]))
@@ -260,16 +277,16 @@ class FleetFirmware:
         values = self.setpoint_values[indices]
         gain = world.params.hold_gain_per_s
         commands = np.zeros((indices.size, 3))
-        velocity = kinds == Setpoint.VELOCITY
-        hover = kinds == Setpoint.HOVER
-        position = kinds == Setpoint.POSITION
+        velocity = kinds == _SETPOINT_VELOCITY
+        hover = kinds == _SETPOINT_HOVER
+        position = kinds == _SETPOINT_POSITION
         commands[velocity] = values[velocity, :3]
         commands[hover, :2] = values[hover, :2]
         commands[hover, 2] = gain * (values[hover, 3] - positions[hover, 2])
         commands[position] = gain * (values[position, :3] - positions[position])
-        level = (self.state[indices] == SupervisorState.LEVEL_OUT) | (kinds == Setpoint.ATTITUDE) | (kinds == Setpoint.NONE)
+        level = (self.state[indices] == _SUPERVISORSTATE_LEVEL_OUT) | (kinds == _SETPOINT_ATTITUDE) | (kinds == _SETPOINT_NONE)
         commands[level, :2] = 0.0
-        commands[(kinds == Setpoint.ATTITUDE) | (kinds == Setpoint.NONE), 2] = 0.0
+        commands[(kinds == _SETPOINT_ATTITUDE) | (kinds == _SETPOINT_NONE), 2] = 0.0
         climb = world.params.max_climb_speed_mps
         commands[:, 2] = np.clip(commands[:, 2], -climb, climb)
         world.set_velocities(rows, commands)
@@ -295,7 +312,7 @@ class FleetFirmware:
             Plan.LAND: Planner.LANDING,
             Plan.STOP: Planner.IDLE,
         }[plan]
-        if self.source[index] == Source.HIGH_LEVEL:
+        if self.source[index] == _SOURCE_HIGH_LEVEL:
             self._apply_plan(index)
 
     def _apply_plan(self, index: int) -> None:
@@ -342,7 +359,7 @@ class FleetFirmware:
 
     def emergency_stop(self, index: int, reason: str = "Emergency stop") -> None:
         """Motors off at once; the supervisor locks (``EMERGENCY_STOP``, ``stabilizer.stop``)."""
-        if self.state[index] != SupervisorState.LOCKED:
+        if self.state[index] != _SUPERVISORSTATE_LOCKED:
             self._lock(index, reason)
 
     def emergency_stop_watchdog(self, index: int, now_s: float) -> None:
@@ -397,10 +414,10 @@ class FleetFirmware:
         world = self.world
         modes = world.modes[self.rows].astype(np.intp)
         state = self.state
-        feeding = (self.source == Source.HIGH_LEVEL) & (self.planner != Planner.DISABLED)
+        feeding = (self.source == _SOURCE_HIGH_LEVEL) & (self.planner != _PLANNER_DISABLED)
         age_s = np.where(feeding, 0.0, now_s - self.setpoint_s)
-        in_flight = (state == SupervisorState.FLYING) | (state == SupervisorState.LEVEL_OUT)
-        unlocked = state != SupervisorState.LOCKED
+        in_flight = (state == _SUPERVISORSTATE_FLYING) | (state == _SUPERVISORSTATE_LEVEL_OUT)
+        unlocked = state != _SUPERVISORSTATE_LOCKED
 
         watchdog = unlocked & (now_s > self.emergency_stop_deadline_s)
         shutdown = in_flight & (age_s > WDT_SHUTDOWN_S)
@@ -418,24 +435,24 @@ class FleetFirmware:
             self._lock(index, reason)
 
         state = self.state
-        down = ((state == SupervisorState.FLYING) | (state == SupervisorState.LEVEL_OUT)) & (
+        down = ((state == _SUPERVISORSTATE_FLYING) | (state == _SUPERVISORSTATE_LEVEL_OUT)) & (
             (modes == _IDLE) | (modes == _STOPPED) | (modes == _ARMED)
         )
         for index in np.flatnonzero(down).tolist():
             self._landed(index, int(modes[index]))
 
-        lifted = (state == SupervisorState.READY) & CONTROLLED[modes]
+        lifted = (state == _SUPERVISORSTATE_READY) & CONTROLLED[modes]
         state[lifted] = SupervisorState.FLYING
-        warn = (state == SupervisorState.FLYING) & (age_s > WDT_STABILIZE_S)
+        warn = (state == _SUPERVISORSTATE_FLYING) & (age_s > WDT_STABILIZE_S)
         for index in np.flatnonzero(warn).tolist():
             self.say(index, f"SUP: Commander watchdog: no setpoint for {WDT_STABILIZE_S:g} s, levelling out\n")
         state[warn] = SupervisorState.LEVEL_OUT
-        state[(state == SupervisorState.LEVEL_OUT) & (age_s <= WDT_STABILIZE_S)] = SupervisorState.FLYING
+        state[(state == _SUPERVISORSTATE_LEVEL_OUT) & (age_s <= WDT_STABILIZE_S)] = SupervisorState.FLYING
 
-        low_level = (self.source == Source.LOW_LEVEL) | (self.planner == Planner.DISABLED)
+        low_level = (self.source == _SOURCE_LOW_LEVEL) | (self.planner == _PLANNER_DISABLED)
         steer = (
             low_level
-            & ((state == SupervisorState.FLYING) | (state == SupervisorState.LEVEL_OUT))
+            & ((state == _SUPERVISORSTATE_FLYING) | (state == _SUPERVISORSTATE_LEVEL_OUT))
             & ((modes == _HOLD) | (modes == _VELOCITY))
         )
         self._fly_low_level(np.flatnonzero(steer))
@@ -450,7 +467,7 @@ class FleetFirmware:
         self.armed[index] = False
         self.motors_cut[index] = False
         self.state[index] = SupervisorState.PRE_FLIGHT
-        if self.planner[index] == Planner.LANDING:
+        if self.planner[index] == _PLANNER_LANDING:
             self.planner[index] = Planner.IDLE
         if self.require_arming:
             self.say(index, "SUP: Landed, disarming\n")

@@ -47,6 +47,15 @@ from sim.sitl.mavlink.modes import Behaviour, ModeSpec
 from sim.sitl.mavlink.state import FailsafeCause, FleetState, Reaction, SetpointKind
 from sim.world import SimWorld
 
+# Plain ints for the array comparisons of every tick: comparing an array with an IntEnum member is ~8x slower.
+_BEHAVIOUR_LAND = int(Behaviour.LAND)
+_BEHAVIOUR_OFFBOARD = int(Behaviour.OFFBOARD)
+_BEHAVIOUR_RETURN = int(Behaviour.RETURN)
+_BEHAVIOUR_TAKEOFF = int(Behaviour.TAKEOFF)
+_FAILSAFECAUSE_NONE = int(FailsafeCause.NONE)
+_FAILSAFECAUSE_OFFBOARD_LOSS = int(FailsafeCause.OFFBOARD_LOSS)
+_SETPOINTKIND_VELOCITY = int(SetpointKind.VELOCITY)
+
 log = logging.getLogger(__name__)
 
 FORCE_MAGIC = 21196
@@ -463,11 +472,11 @@ class FleetAutopilot:
         state.taken_off |= state.armed & (positions[:, 2] > floor_z + AIRBORNE_HEIGHT_M)
         self.landed = landed
         behaviour = state.behaviour
-        takeoff_done = state.armed & (behaviour == Behaviour.TAKEOFF) & (world_modes == _WORLD_HOLD) & state.taken_off
+        takeoff_done = state.armed & (behaviour == _BEHAVIOUR_TAKEOFF) & (world_modes == _WORLD_HOLD) & state.taken_off
         for index in np.flatnonzero(takeoff_done).tolist():
             state.set_mode(index, self._mode("HOLD"), user=True)
         home_distance = np.linalg.norm(positions[:, :2] - state.home_enu_m[:, :2], axis=-1)
-        arrived = state.armed & (behaviour == Behaviour.RETURN) & ~on_floor & (home_distance < RETURN_ARRIVAL_M)
+        arrived = state.armed & (behaviour == _BEHAVIOUR_RETURN) & ~on_floor & (home_distance < RETURN_ARRIVAL_M)
         for index in np.flatnonzero(arrived).tolist():
             state.set_mode(index, self._mode("LAND"), user=False)
             self._enter(index, Behaviour.LAND, now_s)
@@ -489,7 +498,7 @@ class FleetAutopilot:
         for index in np.flatnonzero(motors_off).tolist():
             self._mark_disarmed(index)
             self._say(index, mavlink.MAV_SEVERITY_EMERGENCY, "Motors stopped: vehicle falling")
-        world_landing = state.armed & (world_modes == _WORLD_LANDING) & (state.behaviour != Behaviour.LAND)
+        world_landing = state.armed & (world_modes == _WORLD_LANDING) & (state.behaviour != _BEHAVIOUR_LAND)
         for index in np.flatnonzero(world_landing).tolist():
             state.set_mode(index, self._mode("LAND"), user=False)
             self._say(index, mavlink.MAV_SEVERITY_CRITICAL, "Low battery: landing")
@@ -500,14 +509,14 @@ class FleetAutopilot:
         state = self.state
         signal = self.offboard_signal(now_s)
         fresh = now_s - state.last_setpoint_s <= np.maximum(state.param("COM_OF_LOSS_T"), 0.0)
-        lost = state.armed & (state.behaviour == Behaviour.OFFBOARD) & ~fresh & (state.failsafe_cause == FailsafeCause.NONE)
+        lost = state.armed & (state.behaviour == _BEHAVIOUR_OFFBOARD) & ~fresh & (state.failsafe_cause == _FAILSAFECAUSE_NONE)
         for index in np.flatnonzero(lost).tolist():
             reaction = self.policy.offboard_loss_reaction(int(self._param(index, "COM_OBL_RC_ACT")))
             self._trigger_failsafe(
                 index, FailsafeCause.OFFBOARD_LOSS, reaction, self._param(index, "COM_FAIL_ACT_T"), "no offboard signal", now_s
             )
         user_offboard = np.array([mode.behaviour is Behaviour.OFFBOARD for mode in state.user_modes])
-        regained = (state.failsafe_cause == FailsafeCause.OFFBOARD_LOSS) & signal & user_offboard & state.armed & ~on_floor
+        regained = (state.failsafe_cause == _FAILSAFECAUSE_OFFBOARD_LOSS) & signal & user_offboard & state.armed & ~on_floor
         for index in np.flatnonzero(regained).tolist():
             state.clear_failsafe(index)
             state.set_mode(index, state.user_modes[index], user=False)
@@ -524,8 +533,8 @@ class FleetAutopilot:
             & (actions > 0)
             & np.isfinite(state.last_gcs_heartbeat_s)
             & (now_s - state.last_gcs_heartbeat_s > timeouts)
-            & (state.failsafe_cause == FailsafeCause.NONE)
-            & (state.behaviour != Behaviour.LAND)
+            & (state.failsafe_cause == _FAILSAFECAUSE_NONE)
+            & (state.behaviour != _BEHAVIOUR_LAND)
         )
         for index in np.flatnonzero(lost).tolist():
             reaction = table.get(int(actions[index]), Reaction.NONE)
@@ -551,7 +560,7 @@ class FleetAutopilot:
 
     def _failsafe_reactions(self, now_s: float) -> None:
         state = self.state
-        due = (state.failsafe_cause != FailsafeCause.NONE) & (now_s >= state.failsafe_react_at_s)
+        due = (state.failsafe_cause != _FAILSAFECAUSE_NONE) & (now_s >= state.failsafe_react_at_s)
         for index in np.flatnonzero(due).tolist():
             state.failsafe_react_at_s[index] = np.inf
             reaction = Reaction(int(state.failsafe_reaction[index]))
@@ -567,8 +576,8 @@ class FleetAutopilot:
         stale = (
             state.armed
             & ~on_floor
-            & (state.behaviour == Behaviour.OFFBOARD)
-            & (state.setpoint_kind == SetpointKind.VELOCITY)
+            & (state.behaviour == _BEHAVIOUR_OFFBOARD)
+            & (state.setpoint_kind == _SETPOINTKIND_VELOCITY)
             & (now_s - state.last_setpoint_s > state.param("GUID_TIMEOUT"))
         )
         for index in np.flatnonzero(stale).tolist():
