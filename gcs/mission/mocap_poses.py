@@ -30,7 +30,7 @@ from drivers.state import Pose
 from gcs.config.models import MissionConfig
 from mocap.errors import MocapError, SettingsError
 from mocap.hub import MocapHub
-from mocap.meeting import check_spawnable, is_loopback_endpoint, simulated_mocap_meeting_point
+from mocap.meeting import MeetingPoint, check_spawnable, is_loopback_endpoint, simulated_mocap_meeting_point
 from mocap.schema import encode_batch
 from mocap.service import MocapLink
 from mocap.simulated import TRUTH_PREFIX
@@ -110,6 +110,10 @@ class MocapPoses:
     async def start(self, world, drivers: Sequence[Driver]) -> None:
         """Open the link (and the simulation's feed and process); wait for a pose of every vehicle."""
         mocap = self.config.mocap
+        if mocap.simulate.enabled and mocap.simulate.spawn and not self._needs_bound_endpoint():
+            # Where the GCS connects to the process it spawns, a squatter there is found before the link
+            # opens: Zenoh would otherwise spend its whole handshake timeout on a listener that is not Zenoh.
+            self._meeting_point([])
         try:
             await self.link.open_async()
         except MocapError as error:
@@ -126,20 +130,8 @@ class MocapPoses:
 
     def _spawn_simulated_mocap(self) -> subprocess.Popen:
         """Start ``python -m mocap.simulated`` where it meets the GCS (blocking: run it off the loop)."""
-        settings = self.link.settings
-        needs_bound = not any(is_loopback_endpoint(endpoint) for endpoint in settings.connect)
-        bound = [endpoint for endpoint in self.link.endpoints() if is_loopback_endpoint(endpoint)] if needs_bound else []
-        try:
-            check_spawnable(settings)
-            meeting = simulated_mocap_meeting_point(settings, bound)
-        except SettingsError as error:
-            raise MocapUnavailable(f"mocap.zenoh.{error}") from error
-        taken = [endpoint for endpoint in meeting.listen if tcp_endpoint_taken(endpoint)]
-        if taken:  # the GCS itself only connects there: another process listens, and its poses would mix in
-            raise MocapUnavailable(
-                f"{taken[0]} is already taken by another process (a bridge, or another mission's simulated mocap?), "
-                "so the simulated mocap system cannot listen there; stop it, or give this mission other mocap.zenoh.connect endpoints"
-            )
+        bound = [endpoint for endpoint in self.link.endpoints() if is_loopback_endpoint(endpoint)] if self._needs_bound_endpoint() else []
+        meeting = self._meeting_point(bound)
         simulate = self.config.mocap.simulate
         command = [
             sys.executable, "-m", "mocap.simulated",
@@ -154,6 +146,26 @@ class MocapPoses:
         log.info("starting the simulated mocap system: %s", " ".join(command))
         self._process_stderr = tempfile.TemporaryFile()  # noqa: SIM115 - kept open for the process; closed in close()
         return subprocess.Popen(command, stdin=subprocess.DEVNULL, stderr=self._process_stderr)
+
+    def _needs_bound_endpoint(self) -> bool:
+        """The GCS listens (no loopback endpoint to connect to): the process connects to where it is bound."""
+        return not any(is_loopback_endpoint(endpoint) for endpoint in self.link.settings.connect)
+
+    def _meeting_point(self, bound: Sequence[str]) -> MeetingPoint:
+        """Where the spawned process listens or connects; a clear error if it cannot, or if another process holds it."""
+        settings = self.link.settings
+        try:
+            check_spawnable(settings)
+            meeting = simulated_mocap_meeting_point(settings, bound)
+        except SettingsError as error:
+            raise MocapUnavailable(f"mocap.zenoh.{error}") from error
+        taken = [endpoint for endpoint in meeting.listen if tcp_endpoint_taken(endpoint)]
+        if taken:  # the GCS itself only connects there: another process listens, and its poses would mix in
+            raise MocapUnavailable(
+                f"{taken[0]} is already taken by another process (a bridge, or another mission's simulated mocap?), "
+                "so the simulated mocap system cannot listen there; stop it, or give this mission other mocap.zenoh.connect endpoints"
+            )
+        return meeting
 
     def _process_failure(self, returncode: int) -> str:
         """Why the simulated mocap process stopped: its exit code and last stderr line."""

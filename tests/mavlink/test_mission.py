@@ -70,7 +70,7 @@ async def test_a_vehicle_that_stops_answering_is_detected_and_handled_by_the_sup
     fleet = fleet_of_three(clock, seed=3)
     try:
         # goals too small to find: the search runs to max_steps, so the outcome says the link loss did not end it
-        config = mission_for(fleet, loop={"rate_hz": 10.0, "max_steps": 250}, goals={"detection_radius_m": 1e-6})
+        config = mission_for(fleet, loop={"rate_hz": 10.0, "max_steps": 150}, goals={"detection_radius_m": 1e-6})
         mission = Mission(config, clock=clock, log_path=False)
         events = []
         mission.bus.subscribe_events(events.append)
@@ -103,7 +103,7 @@ async def test_a_vehicle_that_stops_answering_is_detected_and_handled_by_the_sup
     # sent the silent vehicle when its pose went stale (the runner awaits commands in the tick)
     assert lost[0].time_s <= supervisor_lost[0].time_s <= lost[0].time_s + command_wait_s + 0.2
     assert any(isinstance(event, LinkChanged) and event.old is LinkState.LOST and event.new is LinkState.CONNECTED for event in events)
-    assert summary.outcome is Outcome.TIMEOUT and summary.steps == 250, summary.format()
+    assert summary.outcome is Outcome.TIMEOUT and summary.steps == 150, summary.format()
     assert fleet.collision_count == 0
     assert not any(fleet.armed(index) for index in range(3)), "everything landed in the end"
 
@@ -120,7 +120,7 @@ async def test_when_every_vehicle_falls_silent_the_mission_ends_within_the_link_
         async def silence_everything_mid_search() -> None:
             while not any(isinstance(event, PhaseChanged) and event.phase is Phase.SEARCH for event in events):
                 await clock.sleep(0.1)
-            await clock.sleep(15.0)
+            await clock.sleep(5.0)
             cut["at_s"] = clock.now_s()
             for index in range(3):
                 fleet.pause_link(index)

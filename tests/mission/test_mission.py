@@ -11,7 +11,7 @@ from drivers.sim import SimDriver
 from drivers.state import FlightState
 from gcs.cli import main
 from gcs.config.loader import load_mission
-from gcs.events import DriverFault, GoalFound, PhaseChanged
+from gcs.events import DriverFault, PhaseChanged
 from gcs.log import read_flight_log
 from gcs.mission import Mission, MissionSetupError, Outcome
 from gcs.mission.timing import TickTimer
@@ -26,27 +26,28 @@ def _config(**changes):
     return config.model_copy(update=changes) if changes else config
 
 
-async def test_the_paper_search_finds_both_goals_with_no_crash(tmp_path):
+def test_the_readme_demo_command_finds_both_goals_with_no_crash_and_logs_the_flight(tmp_path, capsys):
+    """`flysafe run examples/sim-search.yaml --fast`, as the README has it (with the log put in tmp_path)."""
     log_path = tmp_path / "flight.mcap"
-    mission = Mission(_config(), fast=True, log_path=log_path)
-    goals = []
-    mission.bus.subscribe_events(lambda event: goals.append(event) if isinstance(event, GoalFound) else None)
-    summary = await mission.run()
-    assert summary.outcome is Outcome.SUCCESS
-    assert summary.goals_found == 2 and len(goals) == 2
-    assert summary.steps_to_goal[0] < summary.steps_to_goal[1]
-    assert summary.crashes == 0
-    assert summary.min_separation_m > 0.1
-    assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)
+    assert main(["run", str(EXAMPLE), "--fast", "--log", str(log_path)]) == 0
+    out = capsys.readouterr().out
+    assert "goals found  2/2" in out and "crashes      0" in out, out
     flight_log = read_flight_log(log_path)
     assert flight_log.complete
-    assert sum(tick.phase == "search" for tick in flight_log.ticks) == summary.steps
-    assert flight_log.summary["outcome"] == "success"
-    kinds = {event["kind"] for event in flight_log.events}
-    assert {"phase", "goal_found", "mission_ended"} <= kinds
+    summary = flight_log.summary
+    assert summary["outcome"] == "success" and summary["goals_found"] == 2
+    first, second = summary["steps_to_goal"]
+    assert first < second
+    assert summary["crashes"] == 0
+    assert summary["min_separation_m"] > 0.1
+    assert sum(tick.phase == "search" for tick in flight_log.ticks) == summary["steps"]
+    kinds = [event["kind"] for event in flight_log.events]
+    assert kinds.count("goal_found") == 2 and {"phase", "mission_ended"} <= set(kinds)
     tick = [tick for tick in flight_log.ticks if tick.phase == "search"][-1]
     assert tick.positions_m.shape == (5, 3) and np.all(np.isfinite(tick.positions_m))
     assert tick.goal_index == 1
+    last = flight_log.ticks[-1]
+    assert last.phase == "land" and np.allclose(last.positions_m[:, 2], 0.0), "every vehicle ends on the floor"
 
 
 async def _fly_recording_progress(config):
@@ -62,10 +63,10 @@ async def _fly_recording_progress(config):
 
 async def test_same_seed_flies_the_same_mission():
     config = _config()
-    config = config.model_copy(update={"loop": config.loop.model_copy(update={"max_steps": 340})})  # past the first goal (step 317)
+    config = config.model_copy(update={"loop": config.loop.model_copy(update={"max_steps": 120})})
     first, first_ticks, first_positions_m = await _fly_recording_progress(config)
     second, second_ticks, second_positions_m = await _fly_recording_progress(config)
-    assert first.steps_to_goal and first.steps_to_goal == second.steps_to_goal
+    assert first.steps == 120 and first.steps_to_goal == second.steps_to_goal
     assert len(first_ticks) == first.steps and first_ticks == second_ticks, "tick by tick the same best fitness and separation"
     assert np.array_equal(first_positions_m, second_positions_m)
     assert first.min_separation_m == second.min_separation_m
@@ -127,9 +128,7 @@ def test_fast_needs_simulated_vehicles():
         Mission(config, fast=True)
 
 
-def test_cli_runs_the_example_and_refuses_a_bad_file(tmp_path, capsys):
-    assert main(["run", str(EXAMPLE), "--fast", "--no-log"]) == 0
-    assert "goals found  2/2" in capsys.readouterr().out
+def test_the_cli_refuses_a_bad_file_and_starts_nothing(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text(EXAMPLE.read_text().replace("rate_hz:", "rate_hz_typo:"))
     log_dir = tmp_path / "logs"

@@ -60,12 +60,19 @@ def mocap_mission(zenoh: dict | None = None, **simulate) -> MissionConfig:
     )
 
 
+def _easy_goals(config: MissionConfig) -> MissionConfig:
+    """Goals found within seconds: these tests are about the poses' way between processes, in real time.
+
+    The search on noisy poses from another process varies from run to run, so it gets room to finish
+    (a found pair of goals ends it early).
+    """
+    goals = config.goals.model_copy(update={"detection_radius_m": 1.0})
+    return config.model_copy(update={"goals": goals, "loop": config.loop.model_copy(update={"max_steps": 700})})
+
+
 @pytest.mark.timeout(180)
 async def test_search_on_poses_from_another_process_finds_both_goals():
-    config = mocap_mission()
-    # real time on noisy poses from another process: the search's course varies from run to run, so it gets
-    # room to finish (a found pair of goals ends it early)
-    config = config.model_copy(update={"loop": config.loop.model_copy(update={"max_steps": 700})})
+    config = _easy_goals(mocap_mission())
     mission = Mission(config, log_path=False)
     summary = await mission.run()
     assert summary.outcome is Outcome.SUCCESS, summary.format()
@@ -107,7 +114,7 @@ def test_mocap_poses_are_not_flown_fast():
 @pytest.mark.timeout(120)
 async def test_mocap_sim_command_feeds_a_mission_started_apart(tmp_path):
 
-    config = mocap_mission(spawn=False)  # the GCS connects to a free port; `mocap sim` listens there, started later
+    config = _easy_goals(mocap_mission(spawn=False))  # the GCS connects to a free port; `mocap sim` listens there, started later
     mission_file = tmp_path / "mission.yaml"
     mission_file.write_text(yaml.safe_dump(config.model_dump(mode="json")))
     mission = Mission(config, log_path=False)

@@ -102,7 +102,7 @@ async def test_an_emergency_stop_during_takeoff_cuts_the_motors_and_nothing_land
 
 async def test_vehicles_whose_columns_are_close_take_off_one_after_the_other_and_never_touch():
     starts = [(2.0, 2.0, 0.0), (2.35, 2.0, 0.0), (6.0, 6.0, 0.0)]  # the first two: 0.35 m apart, under the 0.4 m separation
-    mission = Mission(_config(vehicles=starts), fast=True, log_path=False)
+    mission = Mission(_config(vehicles=starts, loop={"max_steps": 20}), fast=True, log_path=False)  # the takeoff is what counts
     climbs: dict[str, float] = {}
 
     def on_state(state):
@@ -198,7 +198,10 @@ class _FadingLink(SimDriver):
 
 
 async def test_a_degraded_link_triggers_its_reaction():
-    config = _config(safety={"link": _config().safety.link.model_copy(update={"degraded_action": LinkAction.LAND, "degraded_for_s": 1.0})})
+    config = _config(
+        safety={"link": _config().safety.link.model_copy(update={"degraded_action": LinkAction.LAND, "degraded_for_s": 1.0})},
+        loop={"max_steps": 80},  # the link fades 2 s into the search and is degraded 1 s later
+    )
     mission = Mission(config, fast=True, log_path=False)
     first = mission.drivers[0]
     mission.drivers[0] = fading = _FadingLink(first.spec, first.context)
@@ -275,7 +278,7 @@ class _StallsOnce(SimDriver):
 
 
 async def test_after_a_3_s_stall_the_loop_skips_the_missed_ticks_without_a_burst_and_nothing_collides():
-    mission = Mission(_config(), fast=True, log_path=False)
+    mission = Mission(_config(loop={"max_steps": 120}), fast=True, log_path=False)  # stall at 5 s for 3 s, then 4 s more
     mission.drivers = [_StallsOnce(driver.spec, driver.context) for driver in mission.drivers]
     _StallsOnce.batches = []
     _at_phase(mission, Phase.SEARCH, 5.0, lambda: setattr(_StallsOnce, "stall_at_s", mission.clock.now_s()))
@@ -305,12 +308,14 @@ class _PoseGap(Mission):
 
 
 async def test_a_1_5_s_pose_gap_brakes_then_holds_every_vehicle_and_nothing_collides():
-    mission = _PoseGap(_config(), fast=True, log_path=False)
+    mission = _PoseGap(_config(loop={"max_steps": 160}), fast=True, log_path=False)  # the gap at 10 s, then 4.5 s of flight
     _at_phase(mission, Phase.SEARCH, 10.0, lambda: setattr(mission, "gap_at_s", mission.clock.now_s()))
-    stale = []
+    stale, recovered = [], []
     mission.bus.subscribe_events(lambda event: stale.append(event) if event.kind == "pose_stale" else None)
+    mission.bus.subscribe_events(lambda event: recovered.append(event.vehicle_id) if event.kind == "pose_recovered" else None)
     summary = await mission.run()
     actions = {event.action for event in stale}
     assert {"brake", "hold"} <= actions and "land" not in actions  # 1.5 s is under pose_loss_land_s
+    assert sorted(set(recovered)) == sorted(mission.vehicle_ids), "every vehicle flies on once its pose is fresh again"
     assert summary.crashes == 0
-    assert summary.outcome is Outcome.SUCCESS
+    assert summary.outcome is Outcome.TIMEOUT and summary.steps == 160, "the search went on to its step limit"
