@@ -26,6 +26,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from gcs.cli_conventions import add_deprecated_alias
 from mocap.cli_options import (
     add_bridge_arguments,
     add_zenoh_arguments,
@@ -87,9 +88,8 @@ def _add_sim_command(commands: Any) -> None:
     sim.add_argument("--latency-ms", type=float, default=None, help="latency (default: the mission's)")
     sim.add_argument("--dropout", type=float, default=None, help="share of frames lost (default: the mission's)")
     sim.add_argument("--rate-hz", type=float, default=None, help="camera frame rate (default: the mission's)")
-    sim.add_argument(
-        "--duration-s", "--seconds", dest="duration_s", type=float, default=None, help="stop after this long (default: until Ctrl-C)"
-    )
+    sim.add_argument("--duration-s", type=float, default=None, help="stop after this long (default: until Ctrl-C)")
+    add_deprecated_alias(sim, "--seconds", "--duration-s")
     sim.set_defaults(func=cmd_sim)
 
 

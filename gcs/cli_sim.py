@@ -8,7 +8,7 @@ it). With ``--transport tcp`` each vehicle is a TCP server as ArduPilot's
 SITL serves SERIAL0: vehicle i on 127.0.0.1:P+10*i (P = 5760 by default);
 with ``--transport serial`` each is a pseudo-terminal whose device path it
 prints, opened by a GCS as a serial port. It runs until Ctrl-C (or
-``--duration``), then prints the collision count of its world, which the
+``--duration-s``), then prints the collision count of its world, which the
 GCS cannot know for vehicles it does not simulate itself. Also runnable as
 ``python -m gcs.cli_sim sim mavlink ...``.
 
@@ -29,6 +29,7 @@ from pathlib import Path
 
 from gcs.cli_sim_crazyflie import add_crazyflie_command
 from gcs.cli_sitl import (
+    add_renamed_flags,
     add_sim_parser,
     count_arg,
     report_sitl_run,
@@ -116,18 +117,18 @@ def add_sim_commands(commands) -> None:
     )
     mavlink.add_argument("--first-system-id", type=int, default=1, help="MAVLink system id of vehicle 0, then one more each (default 1)")
     mavlink.add_argument(
-        "--arena-min", type=vector3_arg, default=(0.0, 0.0, 0.0), help="lowest arena corner, world ENU metres (default 0,0,0)"
+        "--arena-min-m", type=vector3_arg, default=(0.0, 0.0, 0.0), help="lowest arena corner, world ENU metres (default 0,0,0)"
     )
     mavlink.add_argument(
-        "--arena-max", type=vector3_arg, default=(10.0, 10.0, 5.0), help="highest arena corner (default 10,10,5: the paper's arena)"
+        "--arena-max-m", type=vector3_arg, default=(10.0, 10.0, 5.0), help="highest arena corner (default 10,10,5: the paper's arena)"
     )
     mavlink.add_argument(
         "--layout", choices=("random", "grid"), default="random", help="where the vehicles start on the floor (default random, from --seed)"
     )
-    mavlink.add_argument("--spacing", type=float, default=1.5, help="least distance between start positions, metres (default 1.5)")
+    mavlink.add_argument("--spacing-m", type=float, default=1.5, help="least distance between start positions, metres (default 1.5)")
     mavlink.add_argument("--seed", type=int, default=1, help="seed of the start positions and the pose noise (default 1)")
     mavlink.add_argument(
-        "--pose-noise",
+        "--noise-m",
         type=float,
         default=0.01,
         help="standard deviation of the reported positions, metres (default 0.01: no estimator is exact)",
@@ -166,8 +167,11 @@ def add_sim_commands(commands) -> None:
     mavlink.add_argument(
         "--param", action="append", default=[], metavar="NAME=VALUE", help="set an autopilot parameter on every vehicle (repeatable)"
     )
-    mavlink.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)")
-    mavlink.add_argument("--stats", type=Path, default=None, help="write the link statistics as JSON to this file at exit")
+    mavlink.add_argument("--duration-s", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)")
+    mavlink.add_argument(
+        "--stats-json", type=Path, default=None, metavar="PATH", help="write the link statistics as JSON to this file at exit"
+    )
+    add_renamed_flags(mavlink)
     mavlink.set_defaults(func=sitl_command(run_mavlink_sitl), base_port_given=False)
 
     add_crazyflie_command(kinds)
@@ -236,7 +240,7 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
     if fleet.radio_status:
         print("  each vehicle's radio sends RADIO_STATUS (system 51, component 68) at 1 Hz")
     sys.stdout.flush()
-    stats = await serve_until_stopped(fleet, world, stop, args.duration)
+    stats = await serve_until_stopped(fleet, world, stop, args.duration_s)
     return report_sitl_run(
         args, stats,
         lambda vehicle: (

@@ -2,7 +2,7 @@
 
 ``flysafe sim crazyflie --count N [--base-port 19850] [--firmware 2026.08]
 [--positioning truth|external] [--battery 0.3] [--downlink-loss 0.1]
-[--duration S]`` starts N SITL Crazyflies (:mod:`sim.sitl.crazyflie`):
+[--duration-s S]`` starts N SITL Crazyflies (:mod:`sim.sitl.crazyflie`):
 ``--firmware`` picks the build imitated (``2026.08``, the default: CRTP
 protocol 12, arming on the supervisor port; ``2023.11`` alias ``2024.2``:
 protocol 7, a brushed Crazyflie 2.1 that arms itself), ``--positioning
@@ -16,7 +16,7 @@ mission file (pose source mocap, poses forwarded) flies against the SITL
 as against an arena. Vehicle i binds
 127.0.0.1:BASE+i, so cflib's UDP scan (19850..19859) finds the first ten
 and any cflib client connects to ``udp://127.0.0.1:BASE+i``. They run on
-the wall clock until Ctrl-C (or ``--duration``), then print the collision
+the wall clock until Ctrl-C (or ``--duration-s``), then print the collision
 count of their world and what each link saw. Also runnable as
 ``python -m gcs.cli_sim_crazyflie sim crazyflie ...``.
 """
@@ -30,6 +30,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from gcs.cli_sitl import (
+    add_renamed_flags,
     add_sim_parser,
     count_arg,
     report_sitl_run,
@@ -59,18 +60,18 @@ def add_crazyflie_command(kinds) -> None:
         help=f"UDP port of vehicle 0; vehicle i binds BASE+i (default {CRAZYFLIE_BASE_PORT}, the ports cflib's scan probes)",
     )
     crazyflie.add_argument(
-        "--arena-min", type=vector3_arg, default=(0.0, 0.0, 0.0), help="lowest arena corner, world ENU metres (default 0,0,0)"
+        "--arena-min-m", type=vector3_arg, default=(0.0, 0.0, 0.0), help="lowest arena corner, world ENU metres (default 0,0,0)"
     )
     crazyflie.add_argument(
-        "--arena-max", type=vector3_arg, default=LAB_ARENA_MAX_M, help="highest arena corner (default 3.9,1.8,2.5: the paper's lab)"
+        "--arena-max-m", type=vector3_arg, default=LAB_ARENA_MAX_M, help="highest arena corner (default 3.9,1.8,2.5: the paper's lab)"
     )
     crazyflie.add_argument(
         "--layout", choices=("random", "grid"), default="grid", help="where the vehicles start on the floor (default grid)"
     )
-    crazyflie.add_argument("--spacing", type=float, default=0.6, help="least distance between start positions, metres (default 0.6)")
+    crazyflie.add_argument("--spacing-m", type=float, default=0.6, help="least distance between start positions, metres (default 0.6)")
     crazyflie.add_argument("--seed", type=int, default=1, help="seed of the start positions and the pose noise (default 1)")
     crazyflie.add_argument(
-        "--pose-noise",
+        "--noise-m",
         type=float,
         default=0.002,
         help="standard deviation of the estimated positions, metres (default 0.002: a Crazyflie under motion capture)",
@@ -130,8 +131,11 @@ def add_crazyflie_command(kinds) -> None:
         help="publish the true poses over Zenoh, connecting to ENDPOINT (repeatable)",
     )
     crazyflie.add_argument("--truth-rate-hz", type=float, default=100.0, help="rate of the true poses (default 100)")
-    crazyflie.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)")
-    crazyflie.add_argument("--stats", type=Path, default=None, help="write the link statistics as JSON to this file at exit")
+    crazyflie.add_argument("--duration-s", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)")
+    crazyflie.add_argument(
+        "--stats-json", type=Path, default=None, metavar="PATH", help="write the link statistics as JSON to this file at exit"
+    )
+    add_renamed_flags(crazyflie)
     crazyflie.set_defaults(func=sitl_command(run_crazyflie_sitl))
 
 
@@ -188,7 +192,7 @@ async def run_crazyflie_sitl(args: argparse.Namespace, params: dict[str, float])
         )
     sys.stdout.flush()
     try:
-        stats = await serve_until_stopped(fleet, world, stop, args.duration)
+        stats = await serve_until_stopped(fleet, world, stop, args.duration_s)
     finally:
         _close_truth(truth)
     return report_sitl_run(

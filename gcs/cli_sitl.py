@@ -10,11 +10,12 @@ import argparse
 import asyncio
 import contextlib
 import json
-import logging
 import signal
 import sys
 from collections.abc import Callable, Coroutine, Sequence
 from typing import Any, Protocol, TypeVar
+
+from gcs.cli_conventions import add_deprecated_alias, apply_conventions, configure_logging, log_deprecations, verbosity
 
 VehicleT = TypeVar("VehicleT")
 VehicleT_co = TypeVar("VehicleT_co", covariant=True)
@@ -47,6 +48,22 @@ class Closable(Protocol):
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
+
+RENAMED_FLAGS: tuple[tuple[str, str], ...] = (
+    ("--duration", "--duration-s"),
+    ("--stats", "--stats-json"),
+    ("--pose-noise", "--noise-m"),
+    ("--spacing", "--spacing-m"),
+    ("--arena-min", "--arena-min-m"),
+    ("--arena-max", "--arena-max-m"),
+)
+"""Old name -> new name of the flags every ``flysafe sim KIND`` renamed; the old names work until the next release."""
+
+
+def add_renamed_flags(parser: argparse.ArgumentParser) -> None:
+    """The old names of :data:`RENAMED_FLAGS` as hidden aliases that warn (call after adding the new flags)."""
+    for old, new in RENAMED_FLAGS:
+        add_deprecated_alias(parser, old, new)
 
 
 def vector3_arg(text: str) -> tuple[float, float, float]:
@@ -115,27 +132,27 @@ def sitl_world(args: argparse.Namespace, wall_margin_m: float):
     battery = BatteryParams(cell_count=getattr(args, "battery_cells", 1))
     world = SimWorld(
         WallClock(),
-        args.arena_min,
-        args.arena_max,
+        args.arena_min_m,
+        args.arena_max_m,
         rng=world_rng,
-        pose_noise_m=args.pose_noise,
+        pose_noise_m=args.noise_m,
         battery_capacity_s=args.battery_capacity_s,
         battery=battery,
     )
     if args.layout == "grid":
-        positions = grid_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing)
+        positions = grid_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing_m)
     else:
-        positions = random_floor_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing, wall_margin_m, placement_rng)
+        positions = random_floor_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing_m, wall_margin_m, placement_rng)
     return world, positions
 
 
 def report_sitl_run(args: argparse.Namespace, stats: RunStats[VehicleT], vehicle_line: Callable[[VehicleT], str]) -> int:
-    """Print a finished run's collisions and one line per vehicle; write ``--stats`` if asked."""
+    """Print a finished run's collisions and one line per vehicle; write ``--stats-json`` if asked."""
     print(f"collisions: {stats.collisions}")
     for vehicle in stats.vehicles:
         print(f"  {vehicle_line(vehicle)}")
-    if args.stats is not None:
-        args.stats.write_text(json.dumps(stats.to_record(), indent=2))
+    if args.stats_json is not None:
+        args.stats_json.write_text(json.dumps(stats.to_record(), indent=2))
     return EXIT_OK
 
 
@@ -181,12 +198,10 @@ def add_sim_parser(commands: Any) -> Any:
 def run_standalone(argv: Sequence[str] | None, add_commands: Callable[[Any], None]) -> int:
     """``python -m gcs.cli_sim...``: a ``flysafe`` parser with ``-v`` and the commands ``add_commands`` adds."""
     parser = argparse.ArgumentParser(prog="flysafe")
-    parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging (-v info, -vv debug)")
     commands = parser.add_subparsers(dest="command", required=True)
     add_commands(commands)
-    args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=max(logging.DEBUG, logging.WARNING - 10 * args.verbose), format="%(asctime)s %(levelname)-7s %(name)s: %(message)s"
-    )
+    args = apply_conventions(parser).parse_args(argv)
+    configure_logging(verbosity(args))
+    log_deprecations(args)
     func: Callable[[argparse.Namespace], int] = args.func
     return func(args)

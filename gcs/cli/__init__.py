@@ -10,10 +10,11 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 
-from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK, configure_logging
+from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK
 from gcs.cli.log import add_log_command
 from gcs.cli.mission import add_mission_commands
 from gcs.cli.validate import add_validate_command
+from gcs.cli_conventions import apply_conventions, configure_logging, log_deprecations, verbosity
 from gcs.cli_experiment import add_experiment_commands
 from gcs.cli_mocap import add_mocap_commands
 from gcs.cli_sim import add_sim_commands
@@ -24,7 +25,6 @@ __all__ = ["EXIT_BAD_INPUT", "EXIT_MISSION_UNSUCCESSFUL", "EXIT_OK", "build_pars
 def build_parser() -> argparse.ArgumentParser:
     """Every ``flysafe`` sub-command, in the order ``--help`` lists them."""
     parser = argparse.ArgumentParser(prog="flysafe", description="Ground-control station for aerial swarms (FFPSO).")
-    parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging (-v info, -vv debug)")
     commands = parser.add_subparsers(dest="command", required=True)
     add_mission_commands(commands)
     add_validate_command(commands)
@@ -32,10 +32,12 @@ def build_parser() -> argparse.ArgumentParser:
     add_experiment_commands(commands)
     add_mocap_commands(commands)
     add_sim_commands(commands)
-    return parser
+    return apply_conventions(parser)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """``flysafe ...``: parse the command line, set up logging, run the command; returns its exit code."""
     args = build_parser().parse_args(argv)
-    configure_logging(args.verbose)
+    configure_logging(verbosity(args))
+    log_deprecations(args)
     return int(args.func(args))

@@ -13,7 +13,7 @@ import sys
 from typing import Any
 
 from drivers.errors import DriverError
-from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK, Commands, load_or_report
+from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK, Commands, add_vehicle_option, load_or_report
 from gcs.cli.signals import install_operator_signals
 from gcs.mission import Mission, MissionSetupError
 from gcs.mission.mocap_poses import MocapUnavailable
@@ -25,7 +25,7 @@ from gcs.outcome import Outcome
 
 def build_mission(args: argparse.Namespace, **options: Any) -> Mission | None:
     """The mission of ``args.mission``, or None after printing why it cannot be built."""
-    config = load_or_report(args.mission, fast=bool(options.get("fast")))
+    config = load_or_report(args.mission, fast=bool(options.get("fast")), vehicle_addresses=getattr(args, "vehicle", ()))
     if config is None:
         return None
     try:
@@ -102,9 +102,11 @@ def add_mission_commands(commands: Commands) -> None:
     run.add_argument(
         "--tui", action="store_true", help="fly with the operator's terminal UI (l: land all, e e: emergency stop, q: land and quit)"
     )
+    add_vehicle_option(run)
     run.set_defaults(func=_cmd_run)
 
     preflight = commands.add_parser("preflight", help="connect, check every vehicle (a PASS/FAIL table), fly nothing")
     preflight.add_argument("mission", help="mission YAML file")
     preflight.add_argument("--json", action="store_true", help="print the report as JSON")
+    add_vehicle_option(preflight)
     preflight.set_defaults(func=_cmd_preflight)
