@@ -117,18 +117,29 @@ def add_sim_commands(commands) -> None:
     )
     mavlink.add_argument("--first-system-id", type=int, default=1, help="MAVLink system id of vehicle 0, then one more each (default 1)")
     mavlink.add_argument(
-        "--arena-min-m", type=vector3_arg, default=(0.0, 0.0, 0.0), help="lowest arena corner, world ENU metres (default 0,0,0)"
+        "--arena-min-m",
+        dest="arena_min",
+        type=vector3_arg,
+        default=(0.0, 0.0, 0.0),
+        help="lowest arena corner, world ENU metres (default 0,0,0)",
     )
     mavlink.add_argument(
-        "--arena-max-m", type=vector3_arg, default=(10.0, 10.0, 5.0), help="highest arena corner (default 10,10,5: the paper's arena)"
+        "--arena-max-m",
+        dest="arena_max",
+        type=vector3_arg,
+        default=(10.0, 10.0, 5.0),
+        help="highest arena corner (default 10,10,5: the paper's arena)",
     )
     mavlink.add_argument(
         "--layout", choices=("random", "grid"), default="random", help="where the vehicles start on the floor (default random, from --seed)"
     )
-    mavlink.add_argument("--spacing-m", type=float, default=1.5, help="least distance between start positions, metres (default 1.5)")
+    mavlink.add_argument(
+        "--spacing-m", dest="spacing", type=float, default=1.5, help="least distance between start positions, metres (default 1.5)"
+    )
     mavlink.add_argument("--seed", type=int, default=1, help="seed of the start positions and the pose noise (default 1)")
     mavlink.add_argument(
         "--noise-m",
+        dest="pose_noise",
         type=float,
         default=0.01,
         help="standard deviation of the reported positions, metres (default 0.01: no estimator is exact)",
@@ -167,9 +178,11 @@ def add_sim_commands(commands) -> None:
     mavlink.add_argument(
         "--param", action="append", default=[], metavar="NAME=VALUE", help="set an autopilot parameter on every vehicle (repeatable)"
     )
-    mavlink.add_argument("--duration-s", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)")
     mavlink.add_argument(
-        "--stats-json", type=Path, default=None, metavar="PATH", help="write the link statistics as JSON to this file at exit"
+        "--duration-s", dest="duration", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)"
+    )
+    mavlink.add_argument(
+        "--stats-json", dest="stats", type=Path, default=None, metavar="PATH", help="write the link statistics as JSON to this file at exit"
     )
     add_renamed_flags(mavlink)
     mavlink.set_defaults(func=sitl_command(run_mavlink_sitl), base_port_given=False)
@@ -240,7 +253,7 @@ async def run_mavlink_sitl(args: argparse.Namespace, params: dict[str, float]) -
     if fleet.radio_status:
         print("  each vehicle's radio sends RADIO_STATUS (system 51, component 68) at 1 Hz")
     sys.stdout.flush()
-    stats = await serve_until_stopped(fleet, world, stop, args.duration_s)
+    stats = await serve_until_stopped(fleet, world, stop, args.duration)
     return report_sitl_run(
         args, stats,
         lambda vehicle: (

@@ -60,18 +60,29 @@ def add_crazyflie_command(kinds) -> None:
         help=f"UDP port of vehicle 0; vehicle i binds BASE+i (default {CRAZYFLIE_BASE_PORT}, the ports cflib's scan probes)",
     )
     crazyflie.add_argument(
-        "--arena-min-m", type=vector3_arg, default=(0.0, 0.0, 0.0), help="lowest arena corner, world ENU metres (default 0,0,0)"
+        "--arena-min-m",
+        dest="arena_min",
+        type=vector3_arg,
+        default=(0.0, 0.0, 0.0),
+        help="lowest arena corner, world ENU metres (default 0,0,0)",
     )
     crazyflie.add_argument(
-        "--arena-max-m", type=vector3_arg, default=LAB_ARENA_MAX_M, help="highest arena corner (default 3.9,1.8,2.5: the paper's lab)"
+        "--arena-max-m",
+        dest="arena_max",
+        type=vector3_arg,
+        default=LAB_ARENA_MAX_M,
+        help="highest arena corner (default 3.9,1.8,2.5: the paper's lab)",
     )
     crazyflie.add_argument(
         "--layout", choices=("random", "grid"), default="grid", help="where the vehicles start on the floor (default grid)"
     )
-    crazyflie.add_argument("--spacing-m", type=float, default=0.6, help="least distance between start positions, metres (default 0.6)")
+    crazyflie.add_argument(
+        "--spacing-m", dest="spacing", type=float, default=0.6, help="least distance between start positions, metres (default 0.6)"
+    )
     crazyflie.add_argument("--seed", type=int, default=1, help="seed of the start positions and the pose noise (default 1)")
     crazyflie.add_argument(
         "--noise-m",
+        dest="pose_noise",
         type=float,
         default=0.002,
         help="standard deviation of the estimated positions, metres (default 0.002: a Crazyflie under motion capture)",
@@ -131,9 +142,11 @@ def add_crazyflie_command(kinds) -> None:
         help="publish the true poses over Zenoh, connecting to ENDPOINT (repeatable)",
     )
     crazyflie.add_argument("--truth-rate-hz", type=float, default=100.0, help="rate of the true poses (default 100)")
-    crazyflie.add_argument("--duration-s", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)")
     crazyflie.add_argument(
-        "--stats-json", type=Path, default=None, metavar="PATH", help="write the link statistics as JSON to this file at exit"
+        "--duration-s", dest="duration", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)"
+    )
+    crazyflie.add_argument(
+        "--stats-json", dest="stats", type=Path, default=None, metavar="PATH", help="write the link statistics as JSON to this file at exit"
     )
     add_renamed_flags(crazyflie)
     crazyflie.set_defaults(func=sitl_command(run_crazyflie_sitl))
@@ -192,7 +205,7 @@ async def run_crazyflie_sitl(args: argparse.Namespace, params: dict[str, float])
         )
     sys.stdout.flush()
     try:
-        stats = await serve_until_stopped(fleet, world, stop, args.duration_s)
+        stats = await serve_until_stopped(fleet, world, stop, args.duration)
     finally:
         _close_truth(truth)
     return report_sitl_run(

@@ -57,7 +57,8 @@ RENAMED_FLAGS: tuple[tuple[str, str], ...] = (
     ("--arena-min", "--arena-min-m"),
     ("--arena-max", "--arena-max-m"),
 )
-"""Old name -> new name of the flags every ``flysafe sim KIND`` renamed; the old names work until the next release."""
+"""Old name -> new name of the flags every ``flysafe sim KIND`` renamed; the old names work until the next release.
+The attribute names on the parsed arguments stay the old ones (``args.duration``, ``args.stats``, ...)."""
 
 
 def add_renamed_flags(parser: argparse.ArgumentParser) -> None:
@@ -132,17 +133,17 @@ def sitl_world(args: argparse.Namespace, wall_margin_m: float):
     battery = BatteryParams(cell_count=getattr(args, "battery_cells", 1))
     world = SimWorld(
         WallClock(),
-        args.arena_min_m,
-        args.arena_max_m,
+        args.arena_min,
+        args.arena_max,
         rng=world_rng,
-        pose_noise_m=args.noise_m,
+        pose_noise_m=args.pose_noise,
         battery_capacity_s=args.battery_capacity_s,
         battery=battery,
     )
     if args.layout == "grid":
-        positions = grid_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing_m)
+        positions = grid_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing)
     else:
-        positions = random_floor_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing_m, wall_margin_m, placement_rng)
+        positions = random_floor_positions(args.count, world.arena_min_m, world.arena_max_m, args.spacing, wall_margin_m, placement_rng)
     return world, positions
 
 
@@ -151,8 +152,8 @@ def report_sitl_run(args: argparse.Namespace, stats: RunStats[VehicleT], vehicle
     print(f"collisions: {stats.collisions}")
     for vehicle in stats.vehicles:
         print(f"  {vehicle_line(vehicle)}")
-    if args.stats_json is not None:
-        args.stats_json.write_text(json.dumps(stats.to_record(), indent=2))
+    if args.stats is not None:
+        args.stats.write_text(json.dumps(stats.to_record(), indent=2))
     return EXIT_OK
 
 
