@@ -8,10 +8,11 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Sequence
 
 from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK
-from gcs.cli.log import add_log_command
+from gcs.cli.log import add_log_command, with_default_log_action
 from gcs.cli.mission import add_mission_commands
 from gcs.cli.validate import add_validate_command
 from gcs.cli_conventions import apply_conventions, configure_logging, log_deprecations, verbosity
@@ -37,7 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``flysafe ...``: parse the command line, set up logging, run the command; returns its exit code."""
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(with_default_log_action(sys.argv[1:] if argv is None else argv))
     configure_logging(verbosity(args))
     log_deprecations(args)
     return int(args.func(args))

@@ -12,20 +12,19 @@ import json
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
-from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
+from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from gcs.config.models import MissionConfig
 from gcs.log.errors import FlightLogError
+from gcs.log.raw import MCAP_MAGIC, open_log_file
 from gcs.log.records import TickRecord, TickRecordFormatError
 from gcs.log.schemas import EVENT_TOPIC, FORMAT_VERSION, METADATA_NAME, MISSION_TOPIC, SUMMARY_TOPIC, TICK_TOPIC
 
 log = logging.getLogger(__name__)
-
-MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
 @dataclass
@@ -42,6 +41,12 @@ class FlightLog:
     dropped_messages: int = 0
     """Messages that could not be decoded and were skipped."""
     warnings: list[str] = field(default_factory=list)
+    message_count: int = 0
+    """Messages read, on every topic (the mission, ticks, events, the summary, other tools' topics)."""
+    last_time_s: float = 0.0
+    """The latest log time read, seconds of mission time."""
+    has_summary_section: bool = True
+    """The file carries its MCAP summary section (statistics and indexes, written on close)."""
 
     @property
     def vehicle_ids(self) -> tuple[str, ...]:
@@ -92,6 +97,9 @@ class _Collector:
         self.complete = False
         self.dropped = 0
         self.warnings: list[str] = []
+        self.message_count = 0
+        self.last_time_ns = 0
+        self.has_summary_section = False
 
     def take(self, record: object) -> None:
         if isinstance(record, Chunk):
@@ -110,6 +118,8 @@ class _Collector:
             self.metadata[record.name] = dict(record.metadata)
         elif isinstance(record, Message):
             self._message(record)
+        elif isinstance(record, Statistics):
+            self.has_summary_section = True
         elif isinstance(record, Footer):
             self.complete = True
 
@@ -124,6 +134,8 @@ class _Collector:
         if channel is None:
             self._drop(f"a message on unknown channel {message.channel_id} was skipped")
             return
+        self.message_count += 1
+        self.last_time_ns = max(self.last_time_ns, message.log_time)
         if channel.topic not in (MISSION_TOPIC, TICK_TOPIC, EVENT_TOPIC, SUMMARY_TOPIC):
             return  # a topic this reader does not know; other tools may add their own
         try:
@@ -171,18 +183,10 @@ class _Collector:
             complete=self.complete,
             dropped_messages=self.dropped,
             warnings=self.warnings,
+            message_count=self.message_count,
+            last_time_s=self.last_time_ns / 1e9,
+            has_summary_section=self.has_summary_section,
         )
-
-
-def _open(path: Path) -> IO[bytes]:
-    try:
-        return open(path, "rb")
-    except FileNotFoundError as error:
-        raise FlightLogError(f"{path}: file not found") from error
-    except IsADirectoryError as error:
-        raise FlightLogError(f"{path}: is a directory, expected a flight log file") from error
-    except OSError as error:
-        raise FlightLogError(f"{path}: cannot read: {error.strerror or error}") from error
 
 
 def read_flight_log(path: str | Path) -> FlightLog:
@@ -192,7 +196,7 @@ def read_flight_log(path: str | Path) -> FlightLog:
     MCAP, or an MCAP file that is not a FlySafe flight log.
     """
     log_path = Path(path)
-    with _open(log_path) as stream:
+    with open_log_file(log_path) as stream:
         if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
             raise FlightLogError(f"{log_path}: not an MCAP file (it does not begin with the MCAP magic bytes)")
         stream.seek(0)
