@@ -54,3 +54,23 @@ class MissionEnded(Event):
     outcome: Outcome
 
     kind: ClassVar[str] = "mission_ended"
+
+
+@dataclass(frozen=True)
+class OperatorEvent(Event):
+    """An operator command and what became of it (accepted, or refused and ``refusal`` says why).
+
+    ``command`` is the :class:`~gcs.console.commands.CommandKind` value
+    (``land``, ``set_goal``, ...); ``vehicle_id`` the vehicle it names, if
+    any; ``goal_index`` and ``position_m`` the goal of a ``set_goal``;
+    ``source`` where it came from (``local``, or a remote console's name).
+    """
+
+    command: str = ""
+    accepted: bool = False
+    refusal: str = ""
+    goal_index: int | None = None
+    position_m: tuple[float, float, float] | None = None
+    source: str = "local"
+
+    kind: ClassVar[str] = "operator"

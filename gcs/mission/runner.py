@@ -45,7 +45,8 @@ from drivers.sim import WORLD_RESOURCE
 from drivers.state import FlightState, LinkState
 from gcs.bus import TelemetryBus
 from gcs.config.models import MissionConfig
-from gcs.events import Collision, DriverFault, GoalFound, MissionEnded, PhaseChanged
+from gcs.console.commands import CommandKind, CommandResult, OperatorCommand
+from gcs.events import Collision, DriverFault, GoalFound, MissionEnded, OperatorEvent, PhaseChanged
 from gcs.log.errors import FlightLogError
 from gcs.log.path import expand_log_path
 from gcs.log.records import TickRecord
@@ -253,6 +254,28 @@ class Mission:
         for driver, result in zip(self.drivers, results, strict=True):
             if isinstance(result, BaseException):
                 self._fault_event(driver.vehicle_id, "emergency_stop", result)
+
+    def operator(self, command: OperatorCommand, source: str = "local") -> CommandResult:
+        """Carry out one operator command through the supervisor; publish its ``operator`` event.
+
+        Every command is acted on within one period or refused with a reason.
+        """
+        now_s = self.clock.now_s()
+        refusal = ""
+        if command.kind is CommandKind.LAND_ALL:
+            self.request_abort("operator: land all")
+        elif command.kind is CommandKind.EMERGENCY_STOP:
+            self.request_emergency_stop()
+        else:
+            refusal = f"{command.kind.value} is not available in this mission"
+        result = CommandResult(command, not refusal, refusal, now_s)
+        self.bus.publish_event(
+            OperatorEvent(
+                now_s, command.vehicle_id, f"operator: {result.describe()}", command.kind.value, result.accepted, refusal,
+                command.goal_index, command.position_m, source,
+            )
+        )  # fmt: skip
+        return result
 
     @property
     def abort_requested(self) -> bool:

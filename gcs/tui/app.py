@@ -19,6 +19,7 @@ import asyncio
 import logging
 import math
 import time
+from collections.abc import Callable
 from typing import ClassVar
 
 import numpy as np
@@ -29,11 +30,13 @@ from textual.containers import Horizontal
 from textual.css.query import NoMatches
 from textual.widgets import Footer, RichLog, Static
 
+from gcs.console.commands import OperatorCommand
+from gcs.console.link import ConsoleLink, MissionDescription, MissionEnd
+from gcs.console.local import MissionLink
 from gcs.mission import Mission, RunSummary
 from gcs.mission.confirm import ConfirmWindow, Press
 from gcs.outcome import Outcome
 from gcs.tui.arena_map import render_arena
-from gcs.tui.health import HealthThresholds
 from gcs.tui.logging_capture import capture_logging
 from gcs.tui.vehicle_table import TABLE_WIDTH, VehicleTable, cells_of
 from gcs.tui.view import Level, LogLine, OperatorView
@@ -53,20 +56,20 @@ def heavy_redraw_every(vehicle_count: int) -> int:
     return min(MAX_SLOWDOWN, max(1, math.ceil(vehicle_count / VEHICLES_PER_FULL_RATE)))
 
 
-def status_text(mission: Mission, view: OperatorView, now_s: float, notice: str) -> Text:
+def status_text(description: MissionDescription, view: OperatorView, now_s: float, notice: str) -> Text:
     """The status, two lines that fit 80 columns: mission, algorithm, phase (or outcome), goals, step
     and time; then best fitness, closest approach, tick time and the operator's notice."""
     progress = view.progress
     text = Text(no_wrap=True, overflow="ellipsis")
-    text.append(f" {mission.config.name} ", style="bold reverse")
-    text.append(f" {mission.config.algorithm.name.value}  ")
+    text.append(f" {description.name} ", style="bold reverse")
+    text.append(f" {description.algorithm}  ")
     if view.outcome is not None:
         text.append("mission ")
         text.append(view.outcome.value.upper(), style="bold green" if view.outcome is Outcome.SUCCESS else "bold yellow")
     else:
         text.append("phase ")
         text.append(view.phase.value.upper(), style="bold")
-    goals_total = len(mission.config.goals.positions_m)
+    goals_total = len(view.goals_m)
     text.append(f"  goals {view.goals_found}/{goals_total}", style="bold green" if view.goals_found == goals_total else "")
     if progress is not None:
         text.append(f"  step {progress.step}/{progress.max_steps}")
@@ -145,22 +148,22 @@ class OperatorApp(App[RunSummary | None]):
     @classmethod
     def for_mission(cls, mission: Mission) -> OperatorApp:
         """Start flying ``mission`` (as its own task, on the running loop) and make its UI."""
-        return cls(mission, asyncio.get_running_loop().create_task(mission.run(), name="mission"))
+        return cls(MissionLink.start(mission))
 
-    async def finish(self) -> RunSummary:
-        """After the UI has closed: the mission's summary, landing everything first if it still flies."""
-        if not self.mission_task.done():
-            log.warning("operator UI closed mid-flight: landing everything")
-            self.mission.request_abort("operator UI closed")
-        return await self.mission_task
+    async def finish(self) -> RunSummary | None:
+        """After the UI has closed: close the link (an owned mission still flying is landed first) and
+        return the mission's summary."""
+        return await self.link.close()
 
-    def __init__(self, mission: Mission, mission_task: asyncio.Task[RunSummary]) -> None:
+    def __init__(self, link: ConsoleLink) -> None:
         super().__init__()
-        self.mission = mission
-        self.mission_task = mission_task
-        self.view = OperatorView(mission.vehicle_ids)
-        self.thresholds = HealthThresholds.of_mission(mission.config)
-        self.view.attach(mission)
+        self.link = link
+        self.description = link.description
+        self.view = OperatorView(self.description.vehicle_ids, goals_m=self.description.goals_m)
+        self.thresholds = self.description.thresholds
+        self.view.attach(link)
+        self._end: MissionEnd | None = None
+        self._stop_end_listener: Callable[[], None] = lambda: None
         self._drawn_version = -1
         self._drawn_line = 0
         self.emergency_confirm = ConfirmWindow()
@@ -171,7 +174,21 @@ class OperatorApp(App[RunSummary | None]):
         self._restore_logging = lambda: None
         self._refreshes = 0
         self._unmounted = False
-        self.heavy_every = heavy_redraw_every(len(mission.vehicle_ids))
+        self.heavy_every = heavy_redraw_every(len(self.description.vehicle_ids))
+
+    @property
+    def mission(self) -> Mission:
+        """The mission flying in this process (only for an in-process link)."""
+        if not isinstance(self.link, MissionLink):
+            raise AttributeError("this console's mission flies elsewhere")
+        return self.link.mission
+
+    @property
+    def mission_task(self) -> asyncio.Task[RunSummary]:
+        """The task flying the mission (only for an in-process link)."""
+        if not isinstance(self.link, MissionLink):
+            raise AttributeError("this console's mission flies elsewhere")
+        return self.link.task
 
     # -- layout ---------------------------------------------------------------
 
@@ -185,14 +202,14 @@ class OperatorApp(App[RunSummary | None]):
         yield Footer()
 
     def on_mount(self) -> None:
-        self._restore_logging = capture_logging(self.view, self.mission.clock)
-        self.mission_task.add_done_callback(self._mission_ended)
+        self._restore_logging = capture_logging(self.view, self.link.now_s)
+        self._stop_end_listener = self.link.on_end(self._mission_ended)
         self.set_interval(1.0 / REFRESH_HZ, self.refresh_view)
         self.refresh_view(everything=True)
 
     def on_unmount(self) -> None:
         self._unmounted = True  # a mission that outlives the UI draws nothing
-        self.mission_task.remove_done_callback(self._mission_ended)
+        self._stop_end_listener()
         self._restore_logging()
         self.view.detach()
 
@@ -203,12 +220,12 @@ class OperatorApp(App[RunSummary | None]):
         map and log every :attr:`heavy_every`-th time (a big swarm is redrawn less often, so
         the UI never takes the control loop's share of the event loop)."""
         view = self.view
-        now_s = self.mission.clock.now_s()
+        now_s = self.link.now_s()
         try:
             status = self.query_one("#status", Static)
         except NoMatches:  # the UI is closing: its widgets go before on_unmount runs, a queued redraw may still come
             return
-        status.update(status_text(self.mission, view, now_s, self._notice), layout=False)
+        status.update(status_text(self.description, view, now_s, self._notice), layout=False)
         self._refreshes += 1
         if not everything and self._refreshes % self.heavy_every:
             return
@@ -243,27 +260,35 @@ class OperatorApp(App[RunSummary | None]):
         states = [self.view.states.get(vehicle_id) for vehicle_id in self.view.vehicle_ids]
         positions = np.array([state.position_m if state else (np.nan,) * 3 for state in states]).reshape(-1, 3)
         flight_states = np.array([state.flight_state.value if state else "unknown" for state in states], dtype=str)
-        config = self.mission.config
+        description = self.description
         widget.update(
             render_arena(
-                positions, flight_states, np.array(config.goals.positions_m), self.view.goals_found,
-                np.array(config.arena.min_m), np.array(config.arena.max_m), width, height,
+                positions, flight_states, np.array(self.view.goals_m).reshape(-1, 3), self.view.goals_found,
+                np.array(description.arena_min_m), np.array(description.arena_max_m), width, height,
             ),
             layout=False,  # the map fills its fixed place: its size never changes with its content
         )  # fmt: skip
 
     # -- operator actions -----------------------------------------------------
 
-    def action_land_all(self) -> None:
-        if self.mission_task.done():
-            return
-        self.mission.request_abort("operator: land all")
-        self.view.note(self.mission.clock.now_s(), Level.WARNING, "operator: land all")
+    async def submit(self, command: OperatorCommand, *, note: str = "") -> bool:
+        """Hand ``command`` to the link; a refusal is shown in the notice. Returns whether it was accepted."""
+        result = await self.link.submit(command)
+        if not result.accepted:
+            self._notice = f"refused: {result.reason}"
+        elif note:
+            self._notice = note
         self.refresh_view(everything=True)
+        return result.accepted
 
-    def action_emergency_stop(self) -> None:
+    async def action_land_all(self) -> None:
+        if self.link.ended:
+            return
+        await self.submit(OperatorCommand.land_all())
+
+    async def action_emergency_stop(self) -> None:
         """``e`` warns; ``e`` again within the window (not the same key repeating) cuts every motor."""
-        if self.mission_task.done():
+        if self.link.ended:
             return
         press = self.emergency_confirm.press(self.key_clock())
         if press is Press.REPEAT:
@@ -274,38 +299,33 @@ class OperatorApp(App[RunSummary | None]):
             self.set_timer(self.emergency_confirm.window_s, lambda serial=self._notice_serial: self._clear_notice(serial))
             self.refresh_view(everything=True)
             return
-        self._notice = "EMERGENCY STOP sent"
-        self.mission.request_emergency_stop()
-        self.view.note(self.mission.clock.now_s(), Level.ERROR, "operator: EMERGENCY STOP")
-        self.refresh_view(everything=True)
+        await self.submit(OperatorCommand.emergency_stop(), note="EMERGENCY STOP sent")
 
     def _clear_notice(self, serial: int) -> None:
         if serial == self._notice_serial and self._notice.startswith("EMERGENCY STOP: e again"):
             self._notice = ""
 
-    def action_safe_quit(self) -> None:
-        """Close now if the mission is over; otherwise land everything and close when it is."""
-        if self.mission_task.done():
+    async def action_safe_quit(self) -> None:
+        """Close now if the mission is over or flies elsewhere; otherwise land everything and close when it is."""
+        if self.link.ended or not self.link.owns_mission:
             self.exit(self._summary())
             return
         if not self._quitting:
             self._quitting = True
-            self._notice = "landing all; closing after the landing"
-            self.mission.request_abort("operator: quit")
-            self.view.note(self.mission.clock.now_s(), Level.WARNING, "operator: quit (landing first)")
-            self.refresh_view(everything=True)
+            self.view.note(self.link.now_s(), Level.WARNING, "operator: quit (landing first)")
+            await self.submit(OperatorCommand.land_all(), note="landing all; closing after the landing")
 
     async def action_quit(self) -> None:  # Textual's own quit goes the safe way too
-        self.action_safe_quit()
+        await self.action_safe_quit()
 
-    def _mission_ended(self, task: asyncio.Task) -> None:
+    def _mission_ended(self, end: MissionEnd) -> None:
         if self._unmounted:  # the callback was already queued when the UI went away
             return
-        summary = self._summary()
-        now_s = self.mission.clock.now_s()
+        self._end = end
+        summary = end.summary
+        now_s = self.link.now_s()
         if summary is None:
-            error = task.exception() if not task.cancelled() else None
-            self.view.note(now_s, Level.ERROR, f"mission stopped: {error!r}" if error else "mission cancelled")
+            self.view.note(now_s, Level.ERROR, end.error or "mission stopped")
         else:
             for line in summary.format().splitlines():
                 self.view.note(now_s, Level.GOOD if summary.outcome is Outcome.SUCCESS else Level.WARNING, line)
@@ -315,10 +335,9 @@ class OperatorApp(App[RunSummary | None]):
             self.exit(summary)
 
     def _summary(self) -> RunSummary | None:
-        task = self.mission_task
-        if not task.done() or task.cancelled() or task.exception() is not None:
-            return None
-        return task.result()
+        if self._end is None and self.link.ended and isinstance(self.link, MissionLink):  # ended, its callback still queued
+            self._end = MissionLink.end_of(self.link.task)
+        return self._end.summary if self._end is not None else None
 
 
 async def fly_with_operator_ui(mission: Mission, *, headless: bool = False) -> RunSummary:
@@ -328,4 +347,5 @@ async def fly_with_operator_ui(mission: Mission, *, headless: bool = False) -> R
         await app.run_async(headless=headless)
     finally:
         summary = await app.finish()
+    assert summary is not None, "an in-process mission always ends with a summary"
     return summary

@@ -13,7 +13,6 @@ import sys
 from collections.abc import Callable
 
 from gcs.tui.view import Level, OperatorView
-from sim.kernel.clock import Clock
 
 _LEVELS = {logging.WARNING: Level.WARNING, logging.ERROR: Level.ERROR, logging.CRITICAL: Level.ERROR}
 
@@ -21,15 +20,15 @@ _LEVELS = {logging.WARNING: Level.WARNING, logging.ERROR: Level.ERROR, logging.C
 class ViewLogHandler(logging.Handler):
     """Log records as lines of an :class:`OperatorView`'s log."""
 
-    def __init__(self, view: OperatorView, clock: Clock, level: int = logging.WARNING) -> None:
+    def __init__(self, view: OperatorView, now_s: Callable[[], float], level: int = logging.WARNING) -> None:
         super().__init__(level)
         self.view = view
-        self.clock = clock
+        self.now_s = now_s
 
     def emit(self, record: logging.LogRecord) -> None:
         try:
             level = _LEVELS.get(record.levelno, Level.ERROR if record.levelno > logging.ERROR else Level.INFO)
-            self.view.note(self.clock.now_s(), level, f"{record.name}: {record.getMessage()}")
+            self.view.note(self.now_s(), level, f"{record.name}: {record.getMessage()}")
         except Exception:  # noqa: BLE001 - logging must never raise into the caller
             self.handleError(record)
 
@@ -43,13 +42,13 @@ def _is_console(handler: logging.Handler) -> bool:
     )
 
 
-def capture_logging(view: OperatorView, clock: Clock, level: int = logging.WARNING) -> Callable[[], None]:
-    """Send log records to ``view`` instead of the console; returns the function that undoes it."""
+def capture_logging(view: OperatorView, now_s: Callable[[], float], level: int = logging.WARNING) -> Callable[[], None]:
+    """Send log records to ``view`` (stamped with ``now_s()``) instead of the console; returns the function that undoes it."""
     root = logging.getLogger()
     console = [handler for handler in root.handlers if _is_console(handler)]
     for handler in console:
         root.removeHandler(handler)
-    capture = ViewLogHandler(view, clock, level)
+    capture = ViewLogHandler(view, now_s, level)
     root.addHandler(capture)
 
     def restore() -> None:

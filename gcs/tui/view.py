@@ -24,6 +24,7 @@ import collections
 import enum
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
+from typing import Protocol
 
 from drivers.events import (
     CommandEvent,
@@ -47,6 +48,18 @@ from gcs.safety.events import (
     SeparationWarning,
 )
 from gcs.safety.rules import SHAPING_RULES, Rule
+
+
+class Subscribable(Protocol):
+    """What :meth:`OperatorView.attach` needs of a link."""
+
+    def subscribe(
+        self,
+        on_state: Callable[[VehicleState], None],
+        on_event: Callable[[Event], None],
+        on_progress: Callable[[MissionProgress], None],
+    ) -> Callable[[], None]: ...
+
 
 NAMED_VEHICLES_PER_LINE = 4
 LINES_PER_KIND = 5
@@ -129,8 +142,9 @@ class OperatorView:
         log_lines: how many log lines to keep.
     """
 
-    def __init__(self, vehicle_ids: Iterable[str], log_lines: int = 2000) -> None:
+    def __init__(self, vehicle_ids: Iterable[str], log_lines: int = 2000, goals_m: Iterable[tuple[float, float, float]] = ()) -> None:
         self.vehicle_ids: tuple[str, ...] = tuple(vehicle_ids)
+        self.goals_m: list[tuple[float, float, float]] = list(goals_m)
         self.states: dict[str, VehicleState] = {}
         self.state_versions: dict[str, int] = dict.fromkeys(self.vehicle_ids, 0)
         self.phase = Phase.IDLE
@@ -150,13 +164,9 @@ class OperatorView:
 
     # -- wiring ---------------------------------------------------------------
 
-    def attach(self, mission) -> None:
-        """Subscribe to ``mission``'s bus and progress (a :class:`gcs.mission.Mission`)."""
-        self._unsubscribe += [
-            mission.bus.subscribe_states(self.on_state),
-            mission.bus.subscribe_events(self.on_event),
-            mission.subscribe_progress(self.on_progress),
-        ]
+    def attach(self, link: Subscribable) -> None:
+        """Subscribe to a link's streams (a :class:`gcs.console.link.ConsoleLink`)."""
+        self._unsubscribe.append(link.subscribe(self.on_state, self.on_event, self.on_progress))
 
     def detach(self) -> None:
         for unsubscribe in self._unsubscribe:
