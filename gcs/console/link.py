@@ -22,6 +22,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
+import numpy as np
+
 from gcs.bus import EventListener, StateListener, Unsubscribe
 from gcs.config.models import BatteryConfig, MissionConfig
 from gcs.console.commands import CommandError, CommandKind, CommandResult, OperatorCommand
@@ -134,12 +136,8 @@ class MissionDescription:
 
     def goal_problem(self, position_m: Vector3) -> str | None:
         """Why a goal at ``position_m`` is refused (outside the fence, below the floor margin), or ``None``."""
-        for axis, name in enumerate("xyz"):
-            value, low, high = position_m[axis], self.fence_min_m[axis], self.fence_max_m[axis]
-            if value < low or value > high:
-                where = "below the floor margin" if axis == 2 and value < low else "outside the fence"
-                return f"{name} {value:.2f} m is {where} ({name} must be within {low:.2f} .. {high:.2f} m)"
-        return None
+        fence = Geofence(np.array(self.fence_min_m), np.array(self.fence_max_m))
+        return fence.why_outside(position_m)
 
 
 @dataclass(frozen=True)

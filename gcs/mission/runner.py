@@ -52,6 +52,8 @@ from gcs.log.path import expand_log_path
 from gcs.log.records import TickRecord
 from gcs.log.writer import FlightLogWriter
 from gcs.mission.mocap_poses import MocapPoses, MocapUnavailable
+from gcs.mission.operator import CommandContext
+from gcs.mission.operator import refusal as operator_refusal
 from gcs.mission.outcome import Outcome, Phase
 from gcs.mission.preflight import PreflightReport, run_preflight
 from gcs.mission.progress import (
@@ -141,6 +143,8 @@ class Mission:
         self.bus = TelemetryBus(clock)
         placement_rng, self._algorithm_rng, self._world_rng = np.random.default_rng(config.seed).spawn(3)
         self.vehicle_ids = tuple(vehicle.id for vehicle in config.vehicles)
+        self.goals_m = np.array(config.goals.positions_m, dtype=float).reshape(-1, 3)
+        """The goals, in the order searched; the operator can move or add one in flight."""
         self.phase = Phase.IDLE
         self._fitness_factory = fitness_factory
         self._log_path = self._resolve_log_path(log_path)
@@ -256,18 +260,18 @@ class Mission:
                 self._fault_event(driver.vehicle_id, "emergency_stop", result)
 
     def operator(self, command: OperatorCommand, source: str = "local") -> CommandResult:
-        """Carry out one operator command through the supervisor; publish its ``operator`` event.
+        """Carry out one operator command through the supervisor, or refuse it with a reason; the
+        ``operator`` event (:class:`~gcs.events.OperatorEvent`) goes on the bus and into the flight log.
 
-        Every command is acted on within one period or refused with a reason.
+        Accepted commands act within one period: land, hold and resume of one
+        vehicle, pause and resume of the search (the swarm holds, the bests
+        are kept), a goal moved or added (inside the fence), land all,
+        emergency stop. ``source`` names where the command came from.
         """
         now_s = self.clock.now_s()
-        refusal = ""
-        if command.kind is CommandKind.LAND_ALL:
-            self.request_abort("operator: land all")
-        elif command.kind is CommandKind.EMERGENCY_STOP:
-            self.request_emergency_stop()
-        else:
-            refusal = f"{command.kind.value} is not available in this mission"
+        refusal = operator_refusal(command, self._command_context())
+        if not refusal:
+            self._apply(command, now_s)
         result = CommandResult(command, not refusal, refusal, now_s)
         self.bus.publish_event(
             OperatorEvent(
@@ -276,6 +280,57 @@ class Mission:
             )
         )  # fmt: skip
         return result
+
+    def _command_context(self) -> CommandContext:
+        state = self._supervisor_state
+        telemetry = self.bus.arrays(self.vehicle_ids)
+        return CommandContext(
+            phase=self.phase,
+            vehicle_ids=self.vehicle_ids,
+            airborne=telemetry.airborne & ~self._faulted,
+            latched_commands=state.latched_commands,
+            operator_held=state.operator_held,
+            search_paused=state.search_paused,
+            operator_mode=state.operator_mode,
+            goal_count=len(self.goals_m),
+            goal_index=int(self._search.goal_index) if self._search is not None else 0,
+            fence=self.supervisor.fence,
+        )
+
+    def _apply(self, command: OperatorCommand, now_s: float) -> None:
+        """An accepted command, through the supervisor (its events on the bus)."""
+        kind, state, supervisor = command.kind, self._supervisor_state, self.supervisor
+        index = self.vehicle_ids.index(command.vehicle_id) if command.vehicle_id is not None else -1
+        vehicle_id = str(command.vehicle_id)
+        if kind is CommandKind.LAND_ALL:
+            self.request_abort("operator: land all")
+            return
+        if kind is CommandKind.EMERGENCY_STOP:
+            self.request_emergency_stop()
+            return
+        if kind is CommandKind.SET_GOAL:
+            self._set_goal(int(command.goal_index or 0), np.array(command.position_m, dtype=float))
+            return
+        if kind is CommandKind.LAND:
+            state, events = supervisor.land_vehicle(state, now_s, index, vehicle_id)
+            manoeuvre = self._manoeuvres.get(index)
+            if manoeuvre is not None and not manoeuvre.done():  # a takeoff under way gives way to the landing
+                manoeuvre.cancel()
+        elif kind in (CommandKind.HOLD, CommandKind.RESUME):
+            state, events = supervisor.hold_vehicle(state, now_s, index, vehicle_id, held=kind is CommandKind.HOLD)
+        else:
+            state, events = supervisor.pause_search(state, now_s, self.vehicle_ids, paused=kind is CommandKind.PAUSE_SEARCH)
+        self._supervisor_state = state
+        self.bus.publish_events(events)
+
+    def _set_goal(self, index: int, goal_m: np.ndarray) -> None:
+        if index == len(self.goals_m):
+            self.goals_m = np.concatenate([self.goals_m, goal_m[None]])
+        else:
+            self.goals_m = self.goals_m.copy()
+            self.goals_m[index] = goal_m
+        if self._search is not None:
+            self._search.set_goal(index, goal_m)
 
     @property
     def abort_requested(self) -> bool:
@@ -579,12 +634,11 @@ class Mission:
     # -- the search loop ------------------------------------------------------
 
     def _new_search(self) -> SwarmSearch:
-        goals = self.config.goals
         return SwarmSearch(
             self.config.algorithm.name,
             self.config.params,
-            np.array(goals.positions_m),
-            goals.detection_radius_m,
+            self.goals_m.copy(),
+            self.config.goals.detection_radius_m,
             self._algorithm_rng,
             self._fitness_factory,
         )
@@ -616,7 +670,8 @@ class Mission:
             ended = self._search_over(telemetry, step)
             if ended is not None:
                 return ended
-            desired = search.desired_velocity(last_position, previous_velocity)
+            paused = self._supervisor_state.search_paused  # the swarm holds; the bests are kept, no step is spent
+            desired = np.zeros((count, 3)) if paused else search.desired_velocity(last_position, previous_velocity)
             snapshot = self._snapshot(now_s, telemetry, last_position, pose_age_s)
             decision = self.supervisor.filter(snapshot, desired, self._supervisor_state)
             self._supervisor_state = decision.state
@@ -641,7 +696,7 @@ class Mission:
                 )
             )
             self._write_tick(now_s, step, last_position, telemetry.velocities_mps, desired, decision, observation, tick_duration_s)
-            step += 1
+            step += 0 if paused else 1
             await self._next_tick()
         self._step = self.config.loop.max_steps
         return Outcome.TIMEOUT
@@ -673,7 +728,7 @@ class Mission:
         return telemetry.positions_m, telemetry.age_s
 
     def _goal_found_event(self, goal_index: int, step: int, positions_m: np.ndarray, now_s: float) -> None:
-        goal_m = np.array(self.config.goals.positions_m[goal_index])
+        goal_m = self.goals_m[goal_index].copy()
         finder = int(np.argmin(np.linalg.norm(positions_m - goal_m, axis=-1)))
         vehicle_id = self.vehicle_ids[finder]
         self.bus.publish_event(
@@ -881,7 +936,7 @@ class Mission:
             outcome=outcome,
             steps=int(steps),
             mission_time_s=float(self.clock.now_s()),
-            goals_total=len(self.config.goals.positions_m),
+            goals_total=len(self.goals_m),
             steps_to_goal=found_steps,
             crashes=None if world is None else int(world.collision_count),
             min_separation_m=float(state.min_separation_m),

@@ -96,7 +96,8 @@ class LinkRestored(Event):
 
 @dataclass(frozen=True, kw_only=True)
 class OperatorAction(Event):
-    """The operator landed or stopped the whole swarm (swarm-wide, latched)."""
+    """An operator action the supervisor carried out: ``land_all`` or ``emergency_stop`` (swarm-wide,
+    latched), ``land`` / ``hold`` / ``resume`` of one vehicle, ``pause_search`` / ``resume_search``."""
 
     action: str
     vehicle_ids: tuple[str, ...]

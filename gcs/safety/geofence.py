@@ -62,6 +62,16 @@ class Geofence:
         low = self.low_m if floor else np.array([self.low_m[0], self.low_m[1], -np.inf])
         return np.any((positions_m < low) | (positions_m > self.high_m), axis=-1)
 
+    def why_outside(self, point_m: np.ndarray | tuple[float, float, float]) -> str | None:
+        """Why one point is outside the fence (naming the axis, the value and the bounds), or ``None`` inside."""
+        point = np.asarray(point_m, dtype=float).reshape(3)
+        for axis, name in enumerate(_AXES):
+            value, low, high = float(point[axis]), float(self.low_m[axis]), float(self.high_m[axis])
+            if not low <= value <= high:
+                where = "below the floor margin" if axis == 2 and value < low else "outside the fence"
+                return f"{name} {value:.2f} m is {where} ({name} must be within {low:.2f} .. {high:.2f} m)"
+        return None
+
     def nearest_inside_m(self, positions_m: np.ndarray) -> np.ndarray:
         """The closest point of the fence to every position."""
         return np.clip(positions_m, self.low_m, self.high_m)

@@ -43,6 +43,10 @@ class SupervisorState:
     ``battery_alarm`` (:class:`BatteryAlarm` already acted on, never lowered),
     ``link_degraded`` and ``column_held`` (held by :meth:`Supervisor.watch`
     above another vehicle's column). Left out, they start empty (nothing seen).
+
+    The operator's holds: ``operator_held`` ``(N,)`` (the vehicles the operator
+    holds in place until resumed) and ``search_paused`` (the whole swarm holds;
+    the search's bests are kept by the mission).
     """
 
     setpoints_mps: np.ndarray
@@ -64,6 +68,8 @@ class SupervisorState:
     link_low_since_s: np.ndarray = None  # type: ignore[assignment]  # filled in __post_init__
     link_degraded: np.ndarray = None  # type: ignore[assignment]  # filled in __post_init__
     column_held: np.ndarray = None  # type: ignore[assignment]  # filled in __post_init__
+    operator_held: np.ndarray = None  # type: ignore[assignment]  # filled in __post_init__
+    search_paused: bool = False
 
     def __post_init__(self) -> None:
         count = int(np.shape(self.latched_commands)[0])
@@ -74,6 +80,7 @@ class SupervisorState:
             "link_low_since_s": np.full(count, np.nan),
             "link_degraded": np.zeros(count, dtype=bool),
             "column_held": np.zeros(count, dtype=bool),
+            "operator_held": np.zeros(count, dtype=bool),
         }
         for name, default in defaults.items():
             if getattr(self, name) is None:
@@ -93,6 +100,12 @@ class SupervisorState:
             object.__setattr__(self, name, _frozen(getattr(self, name)))
         object.__setattr__(self, "intervention_counts", types.MappingProxyType(dict(self.intervention_counts)))
         object.__setattr__(self, "operator_mode", OperatorMode(self.operator_mode))
+        object.__setattr__(self, "search_paused", bool(self.search_paused))
+
+    @property
+    def held_by_operator(self) -> np.ndarray:
+        """``(N,)`` the vehicles the operator holds: one by one, or all while the search is paused."""
+        return self.operator_held | self.search_paused
 
     @classmethod
     def initial(cls, vehicle_count: int, rules: Sequence[Rule] = RULES) -> SupervisorState:

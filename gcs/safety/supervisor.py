@@ -77,6 +77,11 @@ is planned by :func:`gcs.safety.waves.plan_waves`.
 Operator actions (:meth:`Supervisor.land_all`, :meth:`Supervisor.emergency_stop`)
 act at once on the state, latch, and override everything; after one, the
 state's ``latched_commands`` hold the command to send every vehicle right away.
+The per-vehicle ones: :meth:`Supervisor.land_vehicle` latches one vehicle's
+landing (the others fly on); :meth:`Supervisor.hold_vehicle` holds one in
+place (command HOLD, zero setpoint, still an obstacle to the others) until it
+is resumed; :meth:`Supervisor.pause_search` holds the whole swarm. A hold never
+weakens a latched landing.
 """
 
 from __future__ import annotations
@@ -296,7 +301,7 @@ class Supervisor:
         events.extend(verdict.events)
         latched = verdict.latched_commands.copy()
 
-        available = airborne & ~verdict.held & known & (latched == Command.FLY)
+        available = airborne & ~verdict.held & ~state.held_by_operator & known & (latched == Command.FLY)
         braked = available & verdict.braked  # zero setpoint, command FLY
         flyable = available & ~verdict.braked
         outside = flyable & self.fence.outside(positions)
@@ -469,7 +474,7 @@ class Supervisor:
         events.extend(event for event in verdict.events if not (isinstance(event, PoseStale) and event.action == "brake"))
         latched = verdict.latched_commands.copy()
 
-        watched = airborne & ~verdict.held & known & (latched == Command.FLY)
+        watched = airborne & ~verdict.held & ~state.held_by_operator & known & (latched == Command.FLY)
         outside = watched & self.fence.outside(positions, floor=False)  # they climb from and descend to the ground
         breached = np.where(watched, outside, state.breached)
         action = BreachAction.HOLD if self.safety.breach_action is BreachAction.RETURN else self.safety.breach_action
@@ -536,6 +541,32 @@ class Supervisor:
     ) -> tuple[SupervisorState, tuple[Event, ...]]:
         """Stop every vehicle's motors now; latched, overrides a landing."""
         return self._operator(state, time_s, vehicle_ids, OperatorMode.EMERGENCY_STOP, "emergency_stop", "operator: emergency stop")
+
+    def land_vehicle(self, state: SupervisorState, time_s: float, index: int, vehicle_id: str) -> tuple[SupervisorState, tuple[Event, ...]]:
+        """Land vehicle ``index`` now (latched); the others fly on."""
+        latched = state.latched_commands.copy()
+        latched[index] = max(int(latched[index]), int(Command.LAND))
+        event = OperatorAction(float(time_s), vehicle_id, f"operator: land {vehicle_id}", action="land", vehicle_ids=(vehicle_id,))
+        return state.with_changes(latched_commands=latched), (event,)
+
+    def hold_vehicle(
+        self, state: SupervisorState, time_s: float, index: int, vehicle_id: str, *, held: bool
+    ) -> tuple[SupervisorState, tuple[Event, ...]]:
+        """Hold vehicle ``index`` in place (``held``) or return it to the search."""
+        operator_held = state.operator_held.copy()
+        operator_held[index] = held
+        action = "hold" if held else "resume"
+        event = OperatorAction(float(time_s), vehicle_id, f"operator: {action} {vehicle_id}", action=action, vehicle_ids=(vehicle_id,))
+        return state.with_changes(operator_held=operator_held), (event,)
+
+    def pause_search(
+        self, state: SupervisorState, time_s: float, vehicle_ids: Iterable[str], *, paused: bool
+    ) -> tuple[SupervisorState, tuple[Event, ...]]:
+        """Hold the whole swarm (``paused``) or let the search steer it again (the vehicles held one by one stay held)."""
+        action = "pause_search" if paused else "resume_search"
+        reason = "operator: search paused, the swarm holds" if paused else "operator: search resumed"
+        event = OperatorAction(float(time_s), None, reason, action=action, vehicle_ids=tuple(vehicle_ids))
+        return state.with_changes(search_paused=paused), (event,)
 
     @staticmethod
     def _operator(

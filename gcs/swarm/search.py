@@ -73,6 +73,7 @@ class SwarmSearch:
         self.goal_index = np.zeros(batch_shape, dtype=int)
         self.found_at_step = np.full((*batch_shape, len(self.goals_m)), NOT_FOUND, dtype=int)
         self._bests: Bests | None = None
+        self._forget: np.ndarray = np.zeros(batch_shape, dtype=bool)  # runs whose bests the next observe() forgets
 
     @property
     def bests(self) -> Bests | None:
@@ -95,10 +96,29 @@ class SwarmSearch:
         """Per run, the goal searched for (the last goal once all are found)."""
         return self.goals_m[np.minimum(self.goal_index, self.goal_count - 1)]
 
+    def set_goal(self, index: int, goal_m: np.ndarray) -> None:
+        """Move goal ``index`` to ``goal_m`` ``(3,)``, or add one (``index == goal_count``).
+
+        The runs searching for that goal forget their bests at the next
+        :meth:`observe` (fitness of the old place means nothing for the new).
+        """
+        goal = np.asarray(goal_m, dtype=float).reshape(3)
+        if not 0 <= index <= self.goal_count:
+            raise IndexError(f"goal index {index} is not in 0..{self.goal_count}")
+        if index == self.goal_count:
+            self.goals_m = np.concatenate([self.goals_m, goal[None]])
+            column = np.full((*self.found_at_step.shape[:-1], 1), NOT_FOUND, dtype=int)
+            self.found_at_step = np.concatenate([self.found_at_step, column], axis=-1)
+        else:
+            self.goals_m = self.goals_m.copy()
+            self.goals_m[index] = goal
+        self._forget = self._forget | (self.goal_index == index)
+
     def select(self, runs: np.ndarray) -> None:
         """Keep only the runs ``runs`` (an index or mask over a 1-D batch)."""
         self.goal_index = self.goal_index[runs]
         self.found_at_step = self.found_at_step[runs]
+        self._forget = self._forget[runs]
         if self._bests is not None:
             bests = self._bests
             self._bests = Bests(
@@ -109,6 +129,9 @@ class SwarmSearch:
         """Evaluate fitness, keep the bests, and move each run that found its goal to the next."""
         if self._bests is None:
             self._bests = Bests.empty(position_m)
+        if np.any(self._forget):
+            self._bests = _reset_where(self._bests, self._forget, position_m)
+            self._forget = np.zeros_like(self._forget)
         searching = ~self.finished
         goal_m = self.current_goal_m()
         found = searching & goal_found(position_m, goal_m, self.detection_radius_m, valid)
