@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK
 from gcs.cli.log import add_log_command, with_default_log_action
 from gcs.cli.mission import add_mission_commands
+from gcs.cli.replay import add_replay_command
 from gcs.cli.validate import add_validate_command
 from gcs.cli_conventions import apply_conventions, configure_logging, log_deprecations, verbosity
 from gcs.cli_experiment import add_experiment_commands
@@ -30,6 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_mission_commands(commands)
     add_validate_command(commands)
     add_log_command(commands)
+    add_replay_command(commands)
     add_experiment_commands(commands)
     add_mocap_commands(commands)
     add_sim_commands(commands)

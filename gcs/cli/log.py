@@ -23,7 +23,6 @@ from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK, C
 from gcs.log.condition import LogCondition, flight_log_condition, scan_condition
 from gcs.log.errors import FlightLogError
 from gcs.log.export import export_csv
-from gcs.log.plot import plot_flight_log
 from gcs.log.raw import scan_mcap
 from gcs.log.reader import FlightLog, read_flight_log
 from gcs.log.tlog import format_tlog_summary, read_tlog, tlog_condition
@@ -118,6 +117,8 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     if flight_log is None:
         return EXIT_BAD_INPUT
     out = Path(args.out) if args.out else default_plot_folder(args.path)
+    from gcs.log.plot import plot_flight_log  # matplotlib: loaded only to plot, so the other commands start quickly
+
     try:
         written = plot_flight_log(flight_log, out)
     except FlightLogError as error:
