@@ -3,7 +3,8 @@
 - ``flysafe log LOG`` (``log show LOG``): ticks, events, the mission's
   summary, or for a ``.tlog`` its systems, message counts, modes and arming;
 - ``flysafe log plot LOG [--out DIR]``: PNG figures (:mod:`gcs.log.plot`);
-- ``flysafe log export LOG --csv DIR``: one CSV per topic (:mod:`gcs.log.export`).
+- ``flysafe log export LOG --csv DIR``: one CSV per topic (:mod:`gcs.log.export`),
+  for a ``.tlog`` one per MAVLink message type.
 
 A truncated or damaged log is reported as such on stderr, with what could be
 read, and the command exits 1 after using what it read; a file that cannot be
@@ -22,7 +23,7 @@ from pathlib import Path
 from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK, Commands
 from gcs.log.condition import LogCondition, flight_log_condition, scan_condition
 from gcs.log.errors import FlightLogError
-from gcs.log.export import export_csv
+from gcs.log.export import export_csv, export_groups_csv
 from gcs.log.raw import scan_mcap
 from gcs.log.reader import FlightLog, read_flight_log
 from gcs.log.tlog import format_tlog_summary, read_tlog, tlog_condition
@@ -129,7 +130,24 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return _report(flight_log_condition(flight_log))
 
 
+def _export_tlog(args: argparse.Namespace) -> int:
+    try:
+        summary = read_tlog(args.path, keep_messages=True)
+        result = export_groups_csv(summary.records, args.csv)
+    except FlightLogError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    for exported in result.files:
+        print(f"{exported.path}  {exported.topic}: {exported.rows:,} rows, {exported.columns:,} columns")
+    if summary.whole:
+        return EXIT_OK
+    print(f"warning: {tlog_condition(summary)}", file=sys.stderr)
+    return EXIT_LOG_DAMAGED
+
+
 def _cmd_export(args: argparse.Namespace) -> int:
+    if Path(args.path).suffix == TLOG_SUFFIX:
+        return _export_tlog(args)
     try:
         scan = scan_mcap(args.path)
         result = export_csv(scan, args.csv)
@@ -163,7 +181,7 @@ def add_log_command(commands: Commands) -> None:
     plot.add_argument("--out", metavar="DIR", help="folder for the PNGs (default: LOG's name with -plots, beside it)")
     plot.set_defaults(func=_cmd_plot)
 
-    export = actions.add_parser("export", help="one CSV per topic, one row per message, nested fields flattened")
-    export.add_argument("path", metavar="LOG", help="a flight log, or any MCAP file with JSON or protobuf messages")
+    export = actions.add_parser("export", help="one CSV per topic (a .tlog: per message type), one row per message, fields flattened")
+    export.add_argument("path", metavar="LOG", help="a flight log or any MCAP file with JSON or protobuf messages, or a .tlog")
     export.add_argument("--csv", metavar="DIR", required=True, help="folder for the CSV files (created)")
     export.set_defaults(func=_cmd_export)

@@ -94,40 +94,50 @@ def _by_topic(messages: Iterable[RawMessage]) -> dict[str, list[RawMessage]]:
     return topics
 
 
-def _write_topic(path: Path, decoder: Decoder, messages: list[RawMessage]) -> tuple[int, int, int]:
-    """Write one topic's CSV; returns (rows, columns, undecodable)."""
-    rows: list[dict[str, Any]] = []
+def write_csv(path: Path, rows: Iterable[tuple[float, Any]]) -> tuple[int, int]:
+    """Write ``(log time in seconds, JSON value)`` rows as one CSV (see the module docstring); returns (rows, columns)."""
+    table: list[dict[str, Any]] = []
     columns: dict[str, None] = {TIME_COLUMN: None}
-    undecodable = 0
-    for message in messages:
-        try:
-            payload = decoder(message.data)
-        except UndecodableMessage as error:
-            undecodable += 1
-            log.warning("%s at %d ns: %s; left out", message.topic, message.log_time_ns, error)
-            continue
-        row = {TIME_COLUMN: f"{message.log_time_s:.9f}"}
+    for time_s, payload in rows:
+        row = {TIME_COLUMN: f"{time_s:.9f}"}
         for column, value in flatten(payload):
             row[column] = _cell(value)
             columns.setdefault(column, None)
-        rows.append(row)
+        table.append(row)
     try:
         with open(path, "w", encoding="utf-8", newline="") as handle:
             writer = csv.DictWriter(handle, fieldnames=list(columns), restval="")
             writer.writeheader()
-            writer.writerows(rows)
+            writer.writerows(table)
     except OSError as error:
         raise FlightLogError(f"{path}: cannot write: {error.strerror or error}") from error
-    return len(rows), len(columns), undecodable
+    return len(table), len(columns)
 
 
-def export_csv(scan: McapScan, out_dir: str | Path) -> ExportResult:
-    """Write one CSV per topic of ``scan`` into ``out_dir`` (created); :class:`FlightLogError` if it cannot be written."""
+def _decoded(decoder: Decoder, messages: list[RawMessage], result: ExportResult) -> Iterator[tuple[float, Any]]:
+    for message in messages:
+        try:
+            payload = decoder(message.data)
+        except UndecodableMessage as error:
+            result.undecodable += 1
+            log.warning("%s at %d ns: %s; left out", message.topic, message.log_time_ns, error)
+            continue
+        yield message.log_time_s, payload
+
+
+def output_folder(out_dir: str | Path) -> Path:
+    """``out_dir``, created; :class:`FlightLogError` if it cannot be."""
     folder = Path(out_dir)
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise FlightLogError(f"{folder}: cannot create the output folder: {error.strerror or error}") from error
+    return folder
+
+
+def export_csv(scan: McapScan, out_dir: str | Path) -> ExportResult:
+    """Write one CSV per topic of ``scan`` into ``out_dir`` (created); :class:`FlightLogError` if it cannot be written."""
+    folder = output_folder(out_dir)
     result = ExportResult()
     taken: set[str] = set()
     for topic, messages in _by_topic(scan.messages).items():
@@ -137,7 +147,18 @@ def export_csv(scan: McapScan, out_dir: str | Path) -> ExportResult:
             result.skipped_topics[topic] = decoder
             continue
         path = folder / csv_name(topic, taken)
-        rows, columns, undecodable = _write_topic(path, decoder, messages)
-        result.undecodable += undecodable
+        rows, columns = write_csv(path, _decoded(decoder, messages, result))
         result.files.append(ExportedTopic(topic, path, rows, columns))
+    return result
+
+
+def export_groups_csv(groups: Mapping[str, Iterable[tuple[float, Any]]], out_dir: str | Path) -> ExportResult:
+    """One CSV per group of ``(time in seconds, JSON value)`` rows (e.g. a .tlog's messages by type)."""
+    folder = output_folder(out_dir)
+    result = ExportResult()
+    taken: set[str] = set()
+    for name, rows in groups.items():
+        path = folder / csv_name(name, taken)
+        count, columns = write_csv(path, rows)
+        result.files.append(ExportedTopic(name, path, count, columns))
     return result

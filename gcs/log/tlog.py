@@ -15,6 +15,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -64,6 +65,8 @@ class TlogSummary:
     malformed: int = 0
     unknown: int = 0
     truncated: bool = False
+    records: dict[str, list[tuple[float, dict[str, Any]]]] = field(default_factory=dict)
+    """With ``keep_messages``: per message type, (Unix time in seconds, fields) of every message."""
 
     @property
     def span_s(self) -> float:
@@ -82,8 +85,9 @@ def _enum_name(enum: str, value: int, prefix: str) -> str:
 
 
 class _Reader:
-    def __init__(self, summary: TlogSummary) -> None:
+    def __init__(self, summary: TlogSummary, keep_messages: bool) -> None:
         self.summary = summary
+        self.keep_messages = keep_messages
         self.mav = mavlink.MAVLink(None)
         self.armed: dict[int, bool] = {}
 
@@ -140,6 +144,13 @@ class _Reader:
         summary.first_time_us = time_us if summary.first_time_us is None else min(summary.first_time_us, time_us)
         summary.last_time_us = time_us if summary.last_time_us is None else max(summary.last_time_us, time_us)
         summary.by_type[message.get_type()] += 1
+        if self.keep_messages:
+            fields = {
+                "system_id": message.get_srcSystem(),
+                "component_id": message.get_srcComponent(),
+                **{name: _json_field(value) for name, value in message.to_dict().items() if name != "mavpackettype"},
+            }
+            summary.records.setdefault(message.get_type(), []).append((time_us / 1e6, fields))
         key = (message.get_srcSystem(), message.get_srcComponent())
         system = summary.systems.setdefault(key, SystemInfo(*key))
         system.messages += 1
@@ -164,13 +175,21 @@ class _Reader:
             summary.arming.setdefault(system_id, []).append(((time_us - start_us) / 1e6, armed))
 
 
-def read_tlog(path: str | Path) -> TlogSummary:
-    """The summary of the ``.tlog`` at ``path``; :class:`FlightLogError` for a missing file or one with no MAVLink in it."""
+def _json_field(value: Any) -> Any:
+    """A MAVLink field as a CSV-ready value: text fields stay text, byte arrays become hex."""
+    if isinstance(value, (bytes, bytearray)):
+        return value.hex()
+    return value
+
+
+def read_tlog(path: str | Path, *, keep_messages: bool = False) -> TlogSummary:
+    """The summary of the ``.tlog`` at ``path`` (with every message's fields if ``keep_messages``);
+    :class:`FlightLogError` for a missing file or one with no MAVLink in it."""
     log_path = Path(path)
     with open_log_file(log_path) as stream:
         data = stream.read()
     summary = TlogSummary(log_path)
-    _Reader(summary).read(data)
+    _Reader(summary, keep_messages).read(data)
     if summary.messages == 0 and data:
         raise FlightLogError(f"{log_path}: not a MAVLink telemetry log (no MAVLink frame could be read)")
     return summary

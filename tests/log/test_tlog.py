@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 from pathlib import Path
 
 import pytest
@@ -98,3 +99,16 @@ def test_a_file_with_no_mavlink_exits_2(tmp_path: Path, capsys: pytest.CaptureFi
     path.write_bytes(bytes(range(256)) * 4)
     assert main(["log", str(path)]) == 2
     assert "not a MAVLink telemetry log" in capsys.readouterr().err
+
+
+def test_export_writes_one_csv_per_message_type(tlog: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out_dir = tmp_path / "csv"
+    assert main(["log", "export", str(tlog), "--csv", str(out_dir)]) == 0
+    assert sorted(path.name for path in out_dir.iterdir()) == ["ATTITUDE.csv", "HEARTBEAT.csv"]
+    with open(out_dir / "HEARTBEAT.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    vehicle = [row for row in rows if row["system_id"] == "1"]
+    assert len(rows) == 20 and len(vehicle) == 10
+    assert [int(row["base_mode"]) & ARMED != 0 for row in vehicle] == [2 <= second < 8 for second in range(10)]
+    assert float(vehicle[3]["log_time_s"]) == pytest.approx(START_S + 3, abs=1e-5)
+    assert "HEARTBEAT: 20 rows" in capsys.readouterr().out
