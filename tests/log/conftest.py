@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from gcs.config.loader import parse_mission
 from gcs.config.models import MissionConfig
 from gcs.log.records import TickRecord
+from tests.log.flown import fly
 
 MISSION_YAML = """\
 name: log test
@@ -19,6 +22,14 @@ vehicles:
   - {id: sim3, driver: sim}
 goals: {positions_m: [[3, 5, 2.5], [7, 5, 2.5]]}
 """
+
+
+@pytest.fixture(scope="session")
+def flown_log_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A real flight log, flown once per test session (a short fast-clock mission, see :mod:`tests.log.flown`)."""
+    path = tmp_path_factory.mktemp("flown") / "log-tools.mcap"
+    fly(path)
+    return path
 
 
 @pytest.fixture

@@ -12,16 +12,13 @@ from gcs.cli import main
 from gcs.cli.log import with_default_log_action
 from gcs.log import read_flight_log
 from gcs.log.reader import FlightLog
-from tests.log.flown import fly
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
 @pytest.fixture(scope="module")
-def flown(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    path = tmp_path_factory.mktemp("flown") / "log-tools.mcap"
-    fly(path)
-    return path
+def flown(flown_log_path: Path) -> Path:
+    return flown_log_path
 
 
 @pytest.fixture(scope="module")

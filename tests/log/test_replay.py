@@ -21,7 +21,6 @@ from gcs.log.reader import FlightLog
 from gcs.log.replay import READ_ONLY_REASON, ReplayError, ReplayLink
 from gcs.mission.progress import MissionProgress
 from gcs.outcome import Phase
-from tests.log.flown import fly
 
 
 class FakeWall:
@@ -43,10 +42,8 @@ class Recorder:
 
 
 @pytest.fixture(scope="module")
-def flight_log(tmp_path_factory: pytest.TempPathFactory) -> FlightLog:
-    path = tmp_path_factory.mktemp("replay") / "log-tools.mcap"
-    fly(path)
-    return read_flight_log(path)
+def flight_log(flown_log_path: Path) -> FlightLog:
+    return read_flight_log(flown_log_path)
 
 
 def test_every_logged_event_comes_back_typed(flight_log: FlightLog) -> None:
