@@ -155,17 +155,30 @@ def configure_logging(level_steps: int) -> None:
     logging.basicConfig(level=level, format="%(asctime)s %(levelname)-7s %(name)s: %(message)s")
 
 
+EXIT_CODES_HEADING = "exit codes:"
+
+
+def exit_codes_text(lines: tuple[str, ...]) -> str:
+    """The ``exit codes:`` block of a help epilog (each line ``"N  meaning"``)."""
+    return EXIT_CODES_HEADING + "\n" + "\n".join(f"  {line}" for line in lines)
+
+
+def declare_exit_codes(parser: argparse.ArgumentParser, *lines: str) -> None:
+    """Put a command's exit codes in its ``--help`` (for a command not in :data:`EXIT_CODES`)."""
+    text = exit_codes_text(lines)
+    parser.epilog = f"{parser.epilog}\n\n{text}" if parser.epilog else text
+    if parser.formatter_class is argparse.HelpFormatter:
+        parser.formatter_class = argparse.RawDescriptionHelpFormatter
+
+
 def add_exit_code_epilogs(parser: argparse.ArgumentParser, codes: dict[str, tuple[str, ...]] | None = None) -> None:
-    """Every parser of the tree that has an entry in ``codes`` (default :data:`EXIT_CODES`) lists its exit codes in ``--help``."""
+    """Every parser of the tree that has an entry in ``codes`` (default :data:`EXIT_CODES`) lists its exit codes in ``--help``
+    (unless it declared its own with :func:`declare_exit_codes`)."""
     table = EXIT_CODES if codes is None else codes
     for words, each in walk_parsers(parser):
         lines = table.get(" ".join(words))
-        if lines is None:
-            continue
-        text = "exit codes:\n" + "\n".join(f"  {line}" for line in lines)
-        each.epilog = f"{each.epilog}\n\n{text}" if each.epilog else text
-        if each.formatter_class is argparse.HelpFormatter:
-            each.formatter_class = argparse.RawDescriptionHelpFormatter
+        if lines is not None and EXIT_CODES_HEADING not in (each.epilog or ""):
+            declare_exit_codes(each, *lines)
 
 
 class _DeprecatedAlias(argparse.Action):

@@ -8,7 +8,15 @@ import logging
 import pytest
 
 from gcs.cli import build_parser, main
-from gcs.cli_conventions import EXIT_CODES, deprecation_notes, software_version, verbosity, walk_parsers
+from gcs.cli_conventions import (
+    EXIT_CODES,
+    apply_conventions,
+    declare_exit_codes,
+    deprecation_notes,
+    software_version,
+    verbosity,
+    walk_parsers,
+)
 from gcs.cli_sitl import RENAMED_FLAGS
 
 
@@ -54,12 +62,20 @@ def test_every_command_accepts_the_global_options_and_shows_its_exit_codes() -> 
         name for name, _ in leaves
     }
     for name, parser in leaves:
-        assert name in EXIT_CODES, f"{name}: no exit codes documented"
         text = parser.format_help()
         assert "-v, --verbose" in text and "-q, --quiet" in text, name
-        assert "exit codes:\n  0  " in text, name
-        for line in EXIT_CODES[name]:
+        assert "exit codes:\n  0  " in text, f"{name}: no exit codes in its --help (EXIT_CODES or declare_exit_codes)"
+        for line in EXIT_CODES.get(name, ()):
             assert line in text, f"{name}: {line!r} not in its --help"
+
+
+def test_a_command_may_declare_its_own_exit_codes() -> None:
+    parser = argparse.ArgumentParser(prog="flysafe")
+    commands = parser.add_subparsers(dest="command")
+    own = commands.add_parser("ui")
+    declare_exit_codes(own, "0  closed", "2  bad input")
+    apply_conventions(parser)
+    assert own.format_help().count("exit codes:") == 1 and "  0  closed\n  2  bad input" in own.format_help()
 
 
 def test_the_exit_codes_shown_are_the_ones_returned(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
