@@ -160,6 +160,5 @@ class CommandResult:
     time_s: float = math.nan
 
     def describe(self) -> str:
-        """``land sim2: accepted`` or ``set goal 3 ...: refused (below the floor margin ...)``."""
-        verdict = "accepted" if self.accepted else "refused"
-        return f"{self.command.describe()}: {verdict}" + (f" ({self.reason})" if self.reason else "")
+        """``land sim2`` when accepted, ``set goal 3 to (...) m refused: z 0.10 m is below the floor margin ...`` when not."""
+        return self.command.describe() if self.accepted else f"{self.command.describe()} refused: {self.reason}"

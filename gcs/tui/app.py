@@ -1,16 +1,18 @@
-"""The operator's terminal UI (Textual) for a mission in flight.
+"""The operator's terminal UI (Textual): watch a mission and command it.
 
-The UI watches; it never flies. The mission runs as its own task beside the
-app (:meth:`OperatorApp.for_mission`), so closing or crashing the UI cannot
-leave a vehicle uncommanded: when the app goes away mid-flight,
-:meth:`OperatorApp.finish` tells the mission to land everything and awaits it. The app reads an
-:class:`~gcs.tui.view.OperatorView` that the mission's bus pushes into,
-and redraws at most :data:`REFRESH_HZ` times a second, only what changed.
+The UI talks to a :class:`~gcs.console.link.ConsoleLink`, never to a mission:
+the same screen serves a mission flying in this process
+(:meth:`OperatorApp.for_mission`, a :class:`~gcs.console.local.MissionLink`),
+one flying elsewhere and a log played back. Every command is an
+:class:`~gcs.console.commands.OperatorCommand` handed to the link's
+``submit``; a refusal shows in the status line and, like every command, in
+the log. Closing or crashing the UI cannot leave a vehicle uncommanded: a
+mission flying in this process is landed when the app goes away mid-flight
+(:meth:`OperatorApp.finish`).
 
-Keys: ``l`` (or Ctrl-C) lands every vehicle (the supervisor's land-all), ``e`` twice
-within 3 s (:class:`~gcs.mission.confirm.ConfirmWindow`; the same key
-repeating does not count) cuts every motor, ``q`` (or Ctrl-Q)
-lands everything first and closes when the mission has ended.
+The app reads an :class:`~gcs.tui.view.OperatorView` that the link pushes
+into, and redraws at most :data:`REFRESH_HZ` times a second, only what changed.
+The keys are :data:`KEYS` (``?`` lists them; Ctrl-P finds every action).
 """
 
 from __future__ import annotations
@@ -19,27 +21,32 @@ import asyncio
 import logging
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
-from rich.text import Text
-from textual.app import App, ComposeResult
+from textual.app import App, ComposeResult, SystemCommand
 from textual.binding import Binding, BindingType
 from textual.containers import Horizontal
 from textual.css.query import NoMatches
-from textual.widgets import Footer, RichLog, Static
+from textual.screen import Screen
+from textual.widgets import Footer, Static
 
 from gcs.console.commands import OperatorCommand
-from gcs.console.link import ConsoleLink, MissionDescription, MissionEnd
+from gcs.console.link import ConsoleLink, MissionEnd
 from gcs.console.local import MissionLink
 from gcs.mission import Mission, RunSummary
 from gcs.mission.confirm import ConfirmWindow, Press
 from gcs.outcome import Outcome
 from gcs.tui.arena_map import render_arena
 from gcs.tui.logging_capture import capture_logging
+from gcs.tui.panels import PINNED_ROWS, counters_text, log_panel_text, pinned_text, status_text
+from gcs.tui.screens import GoalScreen, HelpScreen
 from gcs.tui.vehicle_table import TABLE_WIDTH, VehicleTable, cells_of
-from gcs.tui.view import Level, LogLine, OperatorView
+from gcs.tui.view import Level, OperatorView
+
+__all__ = ["KEYS", "OperatorApp", "counters_text", "fly_with_operator_ui", "heavy_redraw_every", "status_text"]
 
 log = logging.getLogger(__name__)
 
@@ -48,7 +55,59 @@ VEHICLES_PER_FULL_RATE = 200
 """Up to this many vehicles the table, map and log redraw at :data:`REFRESH_HZ`; each
 further 200 divide that rate once more, down to :data:`REFRESH_HZ` / :data:`MAX_SLOWDOWN`."""
 MAX_SLOWDOWN = 5
-LEVEL_STYLES = {Level.INFO: "", Level.GOOD: "bold green", Level.WARNING: "yellow", Level.ERROR: "bold red"}
+FIXED_ROWS = 2 + 3 + 1
+"""Rows of the status, the counters and the footer."""
+MIN_MIDDLE_ROWS = 7
+MIN_LOG_ROWS = 4
+NO_SELECTION = "select a vehicle first: up/down, j/k, 1-9 or a click"
+
+
+@dataclass(frozen=True)
+class Key:
+    """One key of the console: the keys (Textual names), its action, what it does; ``footer``: shown in the footer."""
+
+    keys: str
+    action: str
+    description: str
+    shown_as: str
+    footer: str = ""  # its short name in the footer; "": not in the footer
+
+
+KEYS: tuple[Key, ...] = (
+    Key("up,k", "select_previous", "select the vehicle above", "up k"),
+    Key("down,j", "select_next", "select the vehicle below", "down j"),
+    Key(",".join(str(number) for number in range(1, 10)), "", "select vehicle 1-9 (the map's labels)", "1-9"),
+    Key("L", "land_selected", "land the selected vehicle (the others fly on)", "L", footer="land"),
+    Key("h", "hold_selected", "hold the selected vehicle in place", "h", footer="hold"),
+    Key("r", "resume_selected", "return the selected vehicle to the search", "r", footer="resume"),
+    Key("p", "toggle_pause", "pause the search (the swarm holds) / resume it", "p", footer="pause"),
+    Key("g", "goal_form", "add or move a goal (checked against the fence)", "g", footer="goal"),
+    Key("a", "acknowledge", "acknowledge the pinned alarms", "a", footer="ack"),
+    Key("l", "land_all", "land every vehicle", "l", footer="land all"),
+    Key("e", "emergency_stop", "EMERGENCY STOP: every motor off (press twice within 3 s)", "e e", footer="E-STOP"),
+    Key("question_mark", "help", "this help", "?", footer="help"),
+    Key("q", "safe_quit", "quit: lands every vehicle first, closes after the landing", "q", footer="quit"),
+    Key("ctrl+c", "land_all", "land every vehicle", "Ctrl-C"),
+    Key("ctrl+q", "safe_quit", "quit (as q)", "Ctrl-Q"),
+    Key("ctrl+p", "command_palette", "the command palette: every action by name", "Ctrl-P"),
+)
+"""Every key of the console (the help screen lists these)."""
+
+PALETTE: tuple[tuple[str, str, str], ...] = (
+    ("Land all", "land every vehicle", "land_all"),
+    ("Emergency stop", "every motor off (confirm with a second e within 3 s)", "emergency_stop"),
+    ("Land selected vehicle", "supervised landing of the selected vehicle", "land_selected"),
+    ("Hold selected vehicle", "hold the selected vehicle in place", "hold_selected"),
+    ("Resume selected vehicle", "return the selected vehicle to the search", "resume_selected"),
+    ("Pause or resume the search", "the swarm holds while paused; the bests are kept", "toggle_pause"),
+    ("Add or move a goal", "a form checked against the fence", "goal_form"),
+    ("Acknowledge alarms", "unpin the pinned alarms", "acknowledge"),
+    ("Select next vehicle", "move the selection down", "select_next"),
+    ("Select previous vehicle", "move the selection up", "select_previous"),
+    ("Help: keys", "every key of the console", "help"),
+    ("Land and quit", "land every vehicle, close after the landing", "safe_quit"),
+)
+"""The console's commands in the command palette: title, help, action."""
 
 
 def heavy_redraw_every(vehicle_count: int) -> int:
@@ -56,94 +115,34 @@ def heavy_redraw_every(vehicle_count: int) -> int:
     return min(MAX_SLOWDOWN, max(1, math.ceil(vehicle_count / VEHICLES_PER_FULL_RATE)))
 
 
-def status_text(description: MissionDescription, view: OperatorView, now_s: float, notice: str) -> Text:
-    """The status, two lines that fit 80 columns: mission, algorithm, phase (or outcome), goals, step
-    and time; then best fitness, closest approach, tick time and the operator's notice."""
-    progress = view.progress
-    text = Text(no_wrap=True, overflow="ellipsis")
-    text.append(f" {description.name} ", style="bold reverse")
-    text.append(f" {description.algorithm}  ")
-    if view.outcome is not None:
-        text.append("mission ")
-        text.append(view.outcome.value.upper(), style="bold green" if view.outcome is Outcome.SUCCESS else "bold yellow")
-    else:
-        text.append("phase ")
-        text.append(view.phase.value.upper(), style="bold")
-    goals_total = len(view.goals_m)
-    text.append(f"  goals {view.goals_found}/{goals_total}", style="bold green" if view.goals_found == goals_total else "")
-    if progress is not None:
-        text.append(f"  step {progress.step}/{progress.max_steps}")
-    text.append(f"  t {now_s:.1f} s\n")
-    if progress is not None:
-        text.append(f" best {progress.global_best_fitness:.2f}")
-        separation = progress.min_separation_m
-        text.append(f"  min sep {separation:.2f} m" if math.isfinite(separation) else "  min sep –")
-        text.append(f"  tick {progress.tick_duration_s * 1e3:.1f} ms")
-    else:
-        text.append(" waiting for the search")
-    if notice:
-        text.append("  ")
-        text.append(notice, style="bold red reverse")
-    return text
-
-
-WATCHED_KINDS = (
-    "collision", "battery_critical", "battery_low", "link_lost", "link_degraded", "failsafe", "driver_fault",
-    "pose_stale", "geofence_breach", "separation_warning",
-)  # fmt: skip
-"""Event kinds counted in red on the safety lines once there is one, most urgent first."""
-
-
-def counters_text(view: OperatorView) -> Text:
-    """Three lines, since the start: supervisor interventions per rule; the swarm's link errors
-    (malformed, truncated, unknown, lost); the count of each event kind that needs attention."""
-    text = Text(no_wrap=True, overflow="ellipsis")
-    text.append(" safety ", style="reverse")
-    rules = ", ".join(f"{rule} {count}" for rule, count in sorted(view.interventions.items())) or "no interventions"
-    text.append(f" {rules}\n")
-    text.append(" link   ", style="reverse")
-    for counter, count in view.link_totals.items():
-        text.append(f" {counter.value} ")
-        text.append(str(count), style="bold red" if count else "")
-    text.append("\n")
-    text.append(" alarms ", style="reverse")
-    alarms = [f"{kind} {view.event_counts[kind]}" for kind in WATCHED_KINDS if view.event_counts[kind]]
-    text.append(" " + ", ".join(alarms) if alarms else " none", style="bold red" if alarms else "")
-    return text
-
-
-def log_text(line: LogLine) -> Text:
-    """One log line: time, vehicle, the text in its level's colour; an alarm marked ``ALARM``."""
-    text = Text(no_wrap=True, overflow="ellipsis")
-    text.append(f"{line.time_s:7.2f} ", style="dim")
-    if line.alarm:
-        text.append("ALARM", style=f"{LEVEL_STYLES[line.level]} reverse".strip())
-        text.append(" ")
-    if line.vehicle_id:
-        text.append(f"{line.vehicle_id}: ", style="bold")
-    text.append(line.text, style=LEVEL_STYLES[line.level])
-    return text
+def _bindings() -> list[BindingType]:
+    bindings: list[BindingType] = []
+    for key in KEYS:
+        if key.action == "command_palette":
+            continue  # Textual's own binding
+        if not key.action:  # the number keys
+            bindings += [Binding(str(number), f"select_number({number})", f"select {number}", show=False) for number in range(1, 10)]
+            continue
+        priority = key.keys in ("ctrl+c", "ctrl+q")
+        bindings.append(Binding(key.keys, key.action, key.footer or key.description, show=bool(key.footer), priority=priority))
+    return bindings
 
 
 class OperatorApp(App[RunSummary | None]):
-    """Vehicles, map, log and the operator's keys for one mission."""
+    """Vehicles, map, log and the operator's keys for one mission, through a :class:`ConsoleLink`."""
 
     TITLE = "FlySafe GCS"
     CSS = f"""
     #status {{ height: 2; }}
     #counters {{ height: 3; }}
-    #middle {{ height: 1fr; }}
+    #pinned {{ height: auto; max-height: {PINNED_ROWS + 1}; border-top: solid $error; display: none; }}
+    #middle {{ height: 7; }}
     #vehicles {{ width: {TABLE_WIDTH + 1}; height: 1fr; }}
-    #map {{ width: 1fr; height: 1fr; min-width: 12; }}
-    #log {{ height: 12; max-height: 40%; border-top: solid $accent; }}
+    #map {{ width: 1fr; height: 1fr; }}
+    #log {{ height: 1fr; min-height: 3; border-top: solid $accent; }}
+    #status, #counters, #pinned, #log {{ text-wrap: nowrap; text-overflow: ellipsis; }}
     """
-    BINDINGS: ClassVar[list[BindingType]] = [
-        Binding("l", "land_all", "land all"),
-        Binding("e", "emergency_stop", "EMERGENCY STOP (twice)"),
-        Binding("q", "safe_quit", "land and quit"),
-        Binding("ctrl+q", "safe_quit", "land and quit", show=False, priority=True),
-        Binding("ctrl+c", "land_all", "land all", show=False, priority=True),
-    ]
+    BINDINGS: ClassVar[list[BindingType]] = _bindings()
 
     @classmethod
     def for_mission(cls, mission: Mission) -> OperatorApp:
@@ -165,13 +164,14 @@ class OperatorApp(App[RunSummary | None]):
         self._end: MissionEnd | None = None
         self._stop_end_listener: Callable[[], None] = lambda: None
         self._drawn_version = -1
-        self._drawn_line = 0
+        self._drawn_log: tuple[int, int] = (-1, -1)
+        self._drawn_held: frozenset[str] = frozenset()
         self.emergency_confirm = ConfirmWindow()
         self.key_clock = time.monotonic  # when a key press is handled (tests set their own)
         self._notice_serial = 0
         self._quitting = False
         self._notice = ""
-        self._restore_logging = lambda: None
+        self._restore_logging: Callable[[], None] = lambda: None
         self._refreshes = 0
         self._unmounted = False
         self.heavy_every = heavy_redraw_every(len(self.description.vehicle_ids))
@@ -190,28 +190,57 @@ class OperatorApp(App[RunSummary | None]):
             raise AttributeError("this console's mission flies elsewhere")
         return self.link.task
 
+    @property
+    def selected(self) -> str | None:
+        """The selected vehicle's id, if any."""
+        index = self.query_one("#vehicles", VehicleTable).selected
+        return None if index is None else self.view.vehicle_ids[index]
+
     # -- layout ---------------------------------------------------------------
 
     def compose(self) -> ComposeResult:
         yield Static(id="status")
         yield Static(id="counters")
+        yield Static(id="pinned")
         with Horizontal(id="middle"):
             yield VehicleTable(id="vehicles")
             yield Static(id="map")
-        yield RichLog(id="log", max_lines=2000, wrap=False, markup=False)
+        yield Static(id="log")
         yield Footer()
 
     def on_mount(self) -> None:
         self._restore_logging = capture_logging(self.view, self.link.now_s)
         self._stop_end_listener = self.link.on_end(self._mission_ended)
+        pinned = self.query_one("#pinned", Static)
+        pinned.border_title = "ALARMS: a acknowledges"
         self.set_interval(1.0 / REFRESH_HZ, self.refresh_view)
         self.refresh_view(everything=True)
+
+    def on_resize(self) -> None:
+        self._size_middle()
+
+    def _size_middle(self) -> None:
+        """The table as tall as the swarm needs (and the map beside it), the log the rest, at least
+        :data:`MIN_LOG_ROWS` rows of it."""
+        fixed = FIXED_ROWS + (self.query_one("#pinned", Static).outer_size.height if self.view.alarms else 0)
+        room = self.size.height - fixed - MIN_LOG_ROWS - 1
+        wanted = max(len(self.view.vehicle_ids) + 1, MIN_MIDDLE_ROWS)
+        height = max(min(wanted, room), MIN_MIDDLE_ROWS)
+        middle = self.query_one("#middle")
+        if middle.styles.height is None or middle.styles.height.value != height:
+            middle.styles.height = height
 
     def on_unmount(self) -> None:
         self._unmounted = True  # a mission that outlives the UI draws nothing
         self._stop_end_listener()
         self._restore_logging()
         self.view.detach()
+
+    def get_system_commands(self, screen: Screen) -> Iterable[SystemCommand]:
+        """Textual's command palette: every console action, then Textual's own commands."""
+        for title, help_text, action in PALETTE:
+            yield SystemCommand(title, help_text, getattr(self, f"action_{action}"))
+        yield from super().get_system_commands(screen)
 
     # -- drawing --------------------------------------------------------------
 
@@ -230,27 +259,40 @@ class OperatorApp(App[RunSummary | None]):
         if not everything and self._refreshes % self.heavy_every:
             return
         self._draw_table(now_s)
-        if view.version == self._drawn_version:
+        log_widget = self.query_one("#log", Static)
+        log_key = (view.last_line_number, log_widget.content_size.height)
+        if view.version == self._drawn_version and log_key == self._drawn_log:
             return
         self._drawn_version = view.version
         self.query_one("#counters", Static).update(counters_text(view), layout=False)
+        self._draw_pinned()
         self._draw_map()
-        log_widget = self.query_one("#log", RichLog)
-        for line in view.lines_after(self._drawn_line):
-            log_widget.write(log_text(line))
-        self._drawn_line = view.last_line_number
+        if log_key != self._drawn_log:
+            self._drawn_log = log_key
+            log_widget.update(log_panel_text(view.tail(max(log_widget.content_size.height, 1))), layout=False)
+
+    def _draw_pinned(self) -> None:
+        pinned = self.query_one("#pinned", Static)
+        shown = bool(self.view.alarms)
+        if shown:
+            pinned.update(pinned_text(self.view))
+        if pinned.display != shown:
+            pinned.display = shown
+            self.call_after_refresh(self._size_middle)
 
     def _draw_table(self, now_s: float) -> None:
         """Prepare the lines on screen (and of vehicles not listed yet); a big swarm costs a screenful."""
         table = self.query_one("#vehicles", VehicleTable)
-        vehicle_ids = self.view.vehicle_ids
-        states = self.view.states
-        thresholds = self.thresholds
-        table.extend(
-            [cells_of(index, states.get(vehicle_ids[index]), now_s, thresholds) for index in range(table.row_count, len(vehicle_ids))]
-        )
+        view = self.view
+        vehicle_ids, states, thresholds = view.vehicle_ids, view.states, self.thresholds
+        held = view.held if not view.paused else set(vehicle_ids)
+
+        def cells(index: int) -> list[tuple[str, str]]:
+            return cells_of(index, states.get(vehicle_ids[index]), now_s, thresholds, held=vehicle_ids[index] in held)
+
+        table.extend([cells(index) for index in range(table.row_count, len(vehicle_ids))])
         for index in table.visible_rows():
-            table.set_row(index, cells_of(index, states.get(vehicle_ids[index]), now_s, thresholds))
+            table.set_row(index, cells(index))
 
     def _draw_map(self) -> None:
         widget = self.query_one("#map", Static)
@@ -269,22 +311,89 @@ class OperatorApp(App[RunSummary | None]):
             layout=False,  # the map fills its fixed place: its size never changes with its content
         )  # fmt: skip
 
-    # -- operator actions -----------------------------------------------------
+    def _say(self, notice: str) -> None:
+        self._notice = notice
+        self.refresh_view(everything=True)
+
+    # -- selecting ------------------------------------------------------------
+
+    def _select(self, index: int | None) -> None:
+        table = self.query_one("#vehicles", VehicleTable)
+        count = len(self.view.vehicle_ids)
+        if index is None or not count:
+            table.select(None)
+            return
+        table.select(min(max(index, 0), count - 1))
+        self._say("")
+
+    def action_select_next(self) -> None:
+        current = self.query_one("#vehicles", VehicleTable).selected
+        self._select(0 if current is None else current + 1)
+
+    def action_select_previous(self) -> None:
+        current = self.query_one("#vehicles", VehicleTable).selected
+        self._select(0 if current is None else current - 1)
+
+    def action_select_number(self, number: int) -> None:
+        if 1 <= number <= len(self.view.vehicle_ids):
+            self._select(number - 1)
+        else:
+            self._say(f"no vehicle {number}")
+
+    def on_vehicle_table_clicked(self, message: VehicleTable.Clicked) -> None:
+        self._select(message.index)
+
+    # -- operator commands ----------------------------------------------------
 
     async def submit(self, command: OperatorCommand, *, note: str = "") -> bool:
         """Hand ``command`` to the link; a refusal is shown in the notice. Returns whether it was accepted."""
         result = await self.link.submit(command)
-        if not result.accepted:
-            self._notice = f"refused: {result.reason}"
-        elif note:
-            self._notice = note
-        self.refresh_view(everything=True)
+        self._say(note if result.accepted else f"refused: {result.reason}")
         return result.accepted
+
+    async def _submit_for_selected(self, make: Callable[[str], OperatorCommand]) -> None:
+        vehicle_id = self.selected
+        if vehicle_id is None:
+            self._say(NO_SELECTION)
+            return
+        await self.submit(make(vehicle_id))
+
+    async def action_land_selected(self) -> None:
+        await self._submit_for_selected(OperatorCommand.land)
+
+    async def action_hold_selected(self) -> None:
+        await self._submit_for_selected(OperatorCommand.hold)
+
+    async def action_resume_selected(self) -> None:
+        await self._submit_for_selected(OperatorCommand.resume)
+
+    async def action_toggle_pause(self) -> None:
+        if self.view.paused:
+            await self.submit(OperatorCommand.resume_search())
+        else:
+            await self.submit(OperatorCommand.pause_search(), note="search paused: p resumes")
+
+    def action_goal_form(self) -> None:
+        """The goal form, opened on the goal being searched for."""
+        progress = self.view.progress
+        goal_index = progress.goal_index if progress is not None else self.view.goals_found
+        self.push_screen(GoalScreen(self.description, self.view.goals_m, goal_index), self._goal_entered)
+
+    async def _goal_entered(self, command: OperatorCommand | None) -> None:
+        if command is not None:
+            await self.submit(command, note=command.describe())
+
+    def action_acknowledge(self) -> None:
+        count = self.view.acknowledge()
+        self._say(f"{count} alarm{'s' if count != 1 else ''} acknowledged" if count else "no alarm to acknowledge")
+
+    def action_help(self) -> None:
+        self.push_screen(HelpScreen([(key.shown_as, key.description) for key in KEYS]))
 
     async def action_land_all(self) -> None:
         if self.link.ended:
             return
-        await self.submit(OperatorCommand.land_all())
+        await self.submit(OperatorCommand.land_all(), note="landing all")
 
     async def action_emergency_stop(self) -> None:
         """``e`` warns; ``e`` again within the window (not the same key repeating) cuts every motor."""
@@ -294,10 +403,9 @@ class OperatorApp(App[RunSummary | None]):
         if press is Press.REPEAT:
             return
         if press is Press.FIRST:
-            self._notice = f"EMERGENCY STOP: e again within {self.emergency_confirm.window_s:g} s"
             self._notice_serial += 1
             self.set_timer(self.emergency_confirm.window_s, lambda serial=self._notice_serial: self._clear_notice(serial))
-            self.refresh_view(everything=True)
+            self._say(f"EMERGENCY STOP: e again within {self.emergency_confirm.window_s:g} s")
             return
         await self.submit(OperatorCommand.emergency_stop(), note="EMERGENCY STOP sent")
 
@@ -329,8 +437,7 @@ class OperatorApp(App[RunSummary | None]):
         else:
             for line in summary.format().splitlines():
                 self.view.note(now_s, Level.GOOD if summary.outcome is Outcome.SUCCESS else Level.WARNING, line)
-        self._notice = "mission over: q to close" if not self._quitting else ""
-        self.refresh_view(everything=True)
+        self._say("mission over: q to close" if not self._quitting else "")
         if self._quitting:
             self.exit(summary)
 

@@ -14,6 +14,17 @@ tick, naming the first few vehicles; any other kind writes at most
 one line saying how many more there were. Battery and link-health alarms
 (:data:`UNFOLDED_KINDS`) are never folded: each writes its own line.
 
+A condition that repeats (the same kind, vehicle and text, numbers with a
+decimal point aside) keeps one line: its count goes up, its last time moves
+on and the line moves to the end of the log. Alarms (:data:`ALARM_KINDS` and
+every error an event reports) are also pinned (:attr:`OperatorView.alarms`)
+until the operator acknowledges them (:meth:`OperatorView.acknowledge`).
+
+The operator's own commands come back as ``operator`` events
+(:class:`~gcs.events.OperatorEvent`); the view keeps what they changed: the
+vehicles held or landed by the operator, whether the search is paused, and
+the goals (moved or added in flight).
+
 The view also sums every vehicle's link error counters over the swarm
 (:attr:`OperatorView.link_totals`), in O(1) per state.
 """
@@ -22,6 +33,8 @@ from __future__ import annotations
 
 import collections
 import enum
+import math
+import re
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Protocol
@@ -35,7 +48,8 @@ from drivers.events import (
     VehicleMessage,
 )
 from drivers.state import LinkCounter, LinkState, VehicleState
-from gcs.events import Collision, DriverFault, GoalFound, MissionEnded, PhaseChanged
+from gcs.console.commands import CommandKind
+from gcs.events import Collision, DriverFault, GoalFound, MissionEnded, OperatorEvent, PhaseChanged
 from gcs.mission.progress import MissionProgress
 from gcs.outcome import Outcome, Phase
 from gcs.safety.events import (
@@ -87,9 +101,14 @@ ALARM_KINDS = frozenset({"battery_low", "battery_critical", "link_degraded"})
 """Kinds whose lines are marked as alarms."""
 
 
+_DECIMALS = re.compile(r"[-+]?\d+\.\d+")
+
+
 @dataclass(frozen=True)
 class LogLine:
-    """One line of the operator's log; ``number`` counts every line ever written."""
+    """One line of the operator's log: a condition seen ``count`` times, first at ``first_time_s``,
+    last at ``time_s`` (its text is the last one's). ``number`` is the serial of the line's last
+    change (every write or repeat takes the next one)."""
 
     number: int
     time_s: float
@@ -97,6 +116,14 @@ class LogLine:
     vehicle_id: str | None
     text: str
     alarm: bool = False
+    count: int = 1
+    first_time_s: float = math.nan
+    key: str = ""
+
+
+def condition_key(kind: str, vehicle_id: str | None, text: str) -> str:
+    """What makes two lines the same condition: kind, vehicle and text, numbers with a decimal point aside."""
+    return f"{kind}|{vehicle_id or ''}|{_DECIMALS.sub('#', text)}"
 
 
 _ERRORS = (Collision, DriverFault, LinkLostEvent)
@@ -154,7 +181,16 @@ class OperatorView:
         self.event_counts: collections.Counter[str] = collections.Counter()
         self.interventions: collections.Counter[Rule] = collections.Counter()
         self.link_totals: dict[LinkCounter, int] = dict.fromkeys(LinkCounter, 0)
-        self.lines: collections.deque[LogLine] = collections.deque(maxlen=log_lines)
+        self._log_lines = log_lines
+        self._entries: collections.OrderedDict[str, LogLine] = collections.OrderedDict()
+        self.alarms: collections.OrderedDict[str, LogLine] = collections.OrderedDict()
+        """Alarm lines not acknowledged yet, oldest first."""
+        self.acknowledged = 0
+        self.held: set[str] = set()
+        """Vehicles the operator holds (hold accepted, no resume since)."""
+        self.landing: set[str] = set()
+        """Vehicles the operator landed one by one."""
+        self.paused = False
         self.version = 0
         self._line_count = 0
         self._tick_interventions: dict[Rule, list[str]] = {}
@@ -201,7 +237,15 @@ class OperatorView:
         self.event_counts[event.kind] += 1
         self.version += 1
         if event.kind in UNFOLDED_KINDS:  # battery and link health: never folded
-            self._write(event.time_s, UNFOLDED_KINDS[event.kind], event.vehicle_id, event.reason, alarm=event.kind in ALARM_KINDS)
+            self._write(
+                event.time_s, UNFOLDED_KINDS[event.kind], event.vehicle_id, event.reason,
+                alarm=event.kind in ALARM_KINDS, key=condition_key(event.kind, event.vehicle_id, event.reason),
+            )  # fmt: skip
+            return
+        if isinstance(event, OperatorAction):  # the supervisor's side of a command: its operator event has the line
+            return
+        if isinstance(event, OperatorEvent):
+            self._operator_event(event)
             return
         if isinstance(event, SafetyIntervention):
             self.interventions[event.rule] += 1
@@ -220,7 +264,39 @@ class OperatorView:
             self._folded[event.kind] += 1
             return
         self._lines_this_tick[event.kind] += 1
-        self._write(event.time_s, level_of(event), event.vehicle_id, event.reason)
+        level = level_of(event)
+        self._write(
+            event.time_s, level, event.vehicle_id, event.reason,
+            alarm=level is Level.ERROR, key=condition_key(event.kind, event.vehicle_id, event.reason),
+        )  # fmt: skip
+
+    def _operator_event(self, event: OperatorEvent) -> None:
+        """An operator command's line, and what it changed."""
+        if event.accepted:
+            self._apply_operator(event)
+        level = Level.ERROR if event.accepted and event.command == CommandKind.EMERGENCY_STOP.value else Level.WARNING
+        self._write(event.time_s, level, None, event.reason, key=condition_key(event.kind, event.vehicle_id, event.reason))
+
+    def _apply_operator(self, event: OperatorEvent) -> None:
+        vehicle_id, command = event.vehicle_id, event.command
+        if command == CommandKind.HOLD.value and vehicle_id:
+            self.held.add(vehicle_id)
+        elif command == CommandKind.RESUME.value and vehicle_id:
+            self.held.discard(vehicle_id)
+        elif command == CommandKind.LAND.value and vehicle_id:
+            self.held.discard(vehicle_id)
+            self.landing.add(vehicle_id)
+        elif command in (CommandKind.PAUSE_SEARCH.value, CommandKind.RESUME_SEARCH.value):
+            self.paused = command == CommandKind.PAUSE_SEARCH.value
+        elif command in (CommandKind.LAND_ALL.value, CommandKind.EMERGENCY_STOP.value):
+            self.paused = False
+            self.held.clear()
+        elif command == CommandKind.SET_GOAL.value and event.goal_index is not None and event.position_m is not None:
+            position = (float(event.position_m[0]), float(event.position_m[1]), float(event.position_m[2]))
+            if event.goal_index < len(self.goals_m):
+                self.goals_m[event.goal_index] = position
+            elif event.goal_index == len(self.goals_m):
+                self.goals_m.append(position)
 
     def on_progress(self, progress: MissionProgress) -> None:
         self.progress = progress
@@ -230,10 +306,11 @@ class OperatorView:
     def _end_of_tick(self, time_s: float) -> None:
         """The folded lines of the tick (or phase) that has ended."""
         for rule, vehicles in self._tick_interventions.items():
-            self._write(time_s, Level.WARNING if rule is Rule.GEOFENCE else Level.INFO, None, f"{rule}: {folded_vehicles(vehicles)}")
+            text = f"{rule}: {folded_vehicles(vehicles)}"
+            self._write(time_s, Level.WARNING if rule is Rule.GEOFENCE else Level.INFO, None, text, key=f"{rule}|{text}")
         self._tick_interventions.clear()
         for kind, count in self._folded.items():
-            self._write(time_s, Level.INFO, None, f"{kind}: {count} more")
+            self._write(time_s, Level.INFO, None, f"{kind}: {count} more", key=f"{kind}|more")
         self._folded.clear()
         self._lines_this_tick.clear()
 
@@ -242,16 +319,58 @@ class OperatorView:
         self.version += 1
         self._write(time_s, level, None, text)
 
+    def acknowledge(self) -> int:
+        """The operator has seen the pinned alarms: unpin them all; returns how many there were."""
+        count = len(self.alarms)
+        self.alarms.clear()
+        self.acknowledged += count
+        self.version += 1
+        return count
+
     # -- reading --------------------------------------------------------------
 
+    @property
+    def lines(self) -> list[LogLine]:
+        """The log's lines, the most recently changed last."""
+        return list(self._entries.values())
+
+    def tail(self, count: int) -> list[LogLine]:
+        """The last ``count`` lines (cheap for a long log)."""
+        if count <= 0:
+            return []
+        entries = self._entries
+        if count >= len(entries):
+            return list(entries.values())
+        newest = []
+        for key in reversed(entries):
+            newest.append(entries[key])
+            if len(newest) == count:
+                break
+        return newest[::-1]
+
     def lines_after(self, number: int) -> list[LogLine]:
-        """Log lines newer than line ``number`` (those still kept)."""
-        return [line for line in self.lines if line.number > number]
+        """Log lines written or changed after line serial ``number`` (those still kept)."""
+        return [line for line in self._entries.values() if line.number > number]
 
     @property
     def last_line_number(self) -> int:
         return self._line_count
 
-    def _write(self, time_s: float, level: Level, vehicle_id: str | None, text: str, *, alarm: bool = False) -> None:
+    def _write(self, time_s: float, level: Level, vehicle_id: str | None, text: str, *, alarm: bool = False, key: str = "") -> None:
         self._line_count += 1
-        self.lines.append(LogLine(self._line_count, time_s, level, vehicle_id, text, alarm))
+        key = key or f"note|{vehicle_id or ''}|{text}"
+        entries = self._entries
+        previous = entries.pop(key, None)
+        if previous is None:
+            line = LogLine(self._line_count, time_s, level, vehicle_id, text, alarm, 1, time_s, key)
+        else:
+            line = LogLine(
+                self._line_count, time_s, max(level, previous.level), vehicle_id, text, alarm or previous.alarm,
+                previous.count + 1, previous.first_time_s, key,
+            )  # fmt: skip
+        entries[key] = line
+        if len(entries) > self._log_lines:
+            entries.popitem(last=False)
+        if line.alarm:
+            self.alarms.pop(key, None)
+            self.alarms[key] = line

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
 
-from textual.widgets import RichLog, Static
+from textual.widgets import Static
 
 from drivers.events import Event
 from drivers.state import FlightState, LinkCounter, LinkState, VehicleState
@@ -22,6 +22,7 @@ from gcs.mission import Mission
 from gcs.mission.confirm import ConfirmWindow
 from gcs.outcome import Outcome
 from gcs.tui.app import OperatorApp
+from gcs.tui.panels import log_text
 from gcs.tui.vehicle_table import VehicleTable
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-search.yaml"
@@ -54,7 +55,8 @@ def searching(app: OperatorApp) -> bool:
 
 
 def log_lines(app: OperatorApp) -> list[str]:
-    return [strip.text for strip in app.query_one("#log", RichLog).lines]
+    """Every line of the operator's log as the log panel draws it (the panel shows the newest)."""
+    return [log_text(line).plain for line in app.view.lines]
 
 
 async def test_a_whole_mission_shows_vehicles_goals_and_the_summary() -> None:
@@ -64,11 +66,11 @@ async def test_a_whole_mission_shows_vehicles_goals_and_the_summary() -> None:
         await until(pilot, app.mission_task.done, "the mission's end")
         await until(pilot, lambda: any("crashes" in line for line in log_lines(app)), "the summary in the log")
         table = app.query_one("#vehicles", VehicleTable)
-        await until(pilot, lambda: all(table.row_cells(index)[2][0] == "landed" for index in range(5)), "the landed states drawn")
+        await until(pilot, lambda: all(table.row_cells(index)[3][0] == "landed" for index in range(5)), "the landed states drawn")
         assert table.row_count == 5
         rows = [table.row_cells(index) for index in range(5)]
         assert [row[1][0] for row in rows] == list(mission.vehicle_ids)
-        assert all(row[2][0] == "landed" for row in rows)
+        assert all(row[3][0] == "landed" for row in rows)
         status = str(app.query_one("#status", Static).render())
         assert "goals 2/2" in status and "SUCCESS" in status
         lines = log_lines(app)
@@ -201,7 +203,7 @@ async def test_at_80x24_every_row_shows_battery_link_and_age_and_the_status_line
         table = app.query_one("#vehicles", VehicleTable)
         await until(
             pilot,
-            lambda: table.row_cells(3)[3][0] == "LOST" and "link_degraded 1" in str(app.query_one("#counters", Static).render()),
+            lambda: table.row_cells(3)[4][0] == "LOST" and "link_degraded 1" in str(app.query_one("#counters", Static).render()),
             "the new states drawn",
         )
         await until(pilot, lambda: any("ALARM" in row for row in screen_lines(app)), "the alarms in the log")
@@ -209,7 +211,7 @@ async def test_at_80x24_every_row_shows_battery_link_and_age_and_the_status_line
         assert len(screen) == 24 and all(len(row) == 80 for row in screen)
         rows = [table.row_cells(index) for index in table.visible_rows()]
         assert len(rows) == 5
-        assert [(cells[3], cells[8], cells[9]) for cells in rows] == [
+        assert [(cells[4], cells[9], cells[10]) for cells in rows] == [
             (("99% 1%", "green"), ("4.05V 95%", "green"), ("0.1", "")),
             (("70% 30%", "yellow"), ("3.70V 60%", "yellow"), ("0.4", "")),
             (("30% 70%", "bold red"), ("3.45V 30%", "red"), ("2.5", "bold red")),
@@ -217,7 +219,7 @@ async def test_at_80x24_every_row_shows_battery_link_and_age_and_the_status_line
             (("95%", "green"), ("–", "dim"), ("0.0", "")),
         ]
         for cells in rows:
-            vehicle, link, battery, age = cells[1][0], cells[3][0], cells[8][0], cells[9][0]
+            vehicle, link, battery, age = cells[1][0], cells[4][0], cells[9][0], cells[10][0]
             row = next(row for row in screen if f" {vehicle} " in row)
             assert f"{link:>8} " in row and f"{battery:>9} {age:>4}" in row, row
         for line in str(app.query_one("#status", Static).render()).splitlines():
@@ -271,8 +273,8 @@ async def test_at_80x24_the_emergency_notice_fits_on_the_status_lines_during_the
         for index in table.visible_rows():
             cells = table.row_cells(index)
             row = next(row for row in screen if f" {cells[1][0]} " in row)
-            assert "V " in cells[8][0] and cells[8][0].endswith("%"), "the simulated battery gives volts and charge"
-            assert f"{cells[8][0]:>9} {cells[9][0]:>4}" in row, row
+            assert "V " in cells[9][0] and cells[9][0].endswith("%"), "the simulated battery gives volts and charge"
+            assert f"{cells[9][0]:>9} {cells[10][0]:>4}" in row, row
         await pilot.press("e")
         await until(pilot, app.mission_task.done, "the mission's end")
     assert (await app.finish()).outcome is Outcome.ABORTED
