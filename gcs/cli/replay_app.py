@@ -5,15 +5,13 @@ Loaded only by ``flysafe replay`` (it imports Textual).
 
 from __future__ import annotations
 
-import contextlib
 from typing import ClassVar
 
 from textual.binding import Binding, BindingType
-from textual.css.query import NoMatches
-from textual.widgets import RichLog
 
 from gcs.log.replay import MAX_SPEED, MIN_SPEED, ReplayLink
 from gcs.tui.app import OperatorApp
+from gcs.tui.logging_capture import capture_logging
 from gcs.tui.view import OperatorView
 
 ADVANCE_HZ = 20.0
@@ -27,7 +25,7 @@ class ReplayApp(OperatorApp):
     TITLE = "FlySafe GCS replay"
     BINDINGS: ClassVar[list[BindingType]] = [
         *OperatorApp.BINDINGS,
-        Binding("space", "toggle_pause", "pause/play"),
+        Binding("space", "toggle_pause", "pause/play"),  # p (the console's pause key) pauses the replay too
         Binding("right", "seek(5)", f"+{SEEK_STEP_S:g} s"),
         Binding("left", "seek(-5)", f"-{SEEK_STEP_S:g} s"),
         Binding("shift+right,pagedown", "seek(30)", f"+{SEEK_JUMP_S:g} s", show=False),
@@ -63,21 +61,23 @@ class ReplayApp(OperatorApp):
             self._notice = f"replay {state}, t={replay.position_s:.1f} of {replay.end_s:.1f} s"
 
     def _restart_view(self) -> None:
-        """A seek back: the log is pushed again from its start, into a fresh view."""
+        """A seek back: the log is pushed again from its start, into a fresh view (log lines included)."""
         self.view.detach()
         self.view = OperatorView(self.description.vehicle_ids, goals_m=self.description.goals_m)
         self.view.attach(self.replay)
+        if self.is_running:
+            self._restore_logging()
+            self._restore_logging = capture_logging(self.view, self.replay.now_s)
         self._drawn_version = -1
-        self._drawn_line = 0
-        with contextlib.suppress(NoMatches):  # not drawn yet, or closing
-            self.query_one("#log", RichLog).clear()
+        self._drawn_log = (-1, -1)
 
     def _after_key(self) -> None:
         self._notice = ""
         self._show_playback()
         self.refresh_view(everything=True)
 
-    def action_toggle_pause(self) -> None:
+    async def action_toggle_pause(self) -> None:
+        """Pause or play the replay (in a live console this key pauses the search)."""
         self.replay.toggle_pause()
         self._after_key()
 

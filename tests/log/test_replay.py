@@ -138,6 +138,8 @@ async def test_the_ui_shows_the_replay_and_its_keys_pause_seek_and_change_speed(
         await pilot.press("left", "left")
         assert link.position_s == pytest.approx(max(link.start_s, link.start_s + 9.0 - 10.0))
         assert app.view.progress is None or app.view.progress.time_s <= link.position_s
+        await pilot.press("p")  # the console's pause key pauses the replay
+        assert link.paused
         await pilot.press("l")
         assert app._notice == f"refused: {READ_ONLY_REASON}"
         await pilot.press("q")
