@@ -41,9 +41,9 @@ def test_the_command_runs_vehicles_where_px4_puts_them_and_reports_collisions(tm
             "ardupilot",
             "--base-port",
             str(base),
-            "--duration",
+            "--duration-s",
             "1.5",
-            "--stats",
+            "--stats-json",
             str(stats_path),
             "--layout",
             "grid",
@@ -91,9 +91,9 @@ def test_bad_input_is_refused_with_a_clear_message(capsys) -> None:
     assert "--count 0: must be within 1..250" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         parser().parse_args(["sim", "mavlink", "--arena-max", "10,10"])
-    assert main(["sim", "mavlink", "--param", "COM_OF_LOSS_T", "--duration", "0.1", "--base-port", str(free_px4_base_port(1))]) == 2
+    assert main(["sim", "mavlink", "--param", "COM_OF_LOSS_T", "--duration-s", "0.1", "--base-port", str(free_px4_base_port(1))]) == 2
     assert "expected NAME=NUMBER" in capsys.readouterr().err
-    assert main(["sim", "mavlink", "--param", "NO_SUCH=1", "--duration", "0.1", "--base-port", str(free_px4_base_port(1))]) == 2
+    assert main(["sim", "mavlink", "--param", "NO_SUCH=1", "--duration-s", "0.1", "--base-port", str(free_px4_base_port(1))]) == 2
     assert "has no parameter 'NO_SUCH'" in capsys.readouterr().err
 
 
@@ -123,7 +123,7 @@ def test_bad_battery_and_drop_options_say_why(argv: list[str], message: str, cap
 
 def test_one_charge_per_vehicle_or_one_for_all(capsys) -> None:
     base = str(free_px4_base_port(2))
-    assert main(["sim", "mavlink", "--count", "2", "--battery", "1,0.5,0.2", "--duration", "0.1", "--base-port", base]) == 2
+    assert main(["sim", "mavlink", "--count", "2", "--battery", "1,0.5,0.2", "--duration-s", "0.1", "--base-port", base]) == 2
     assert "--battery: 3 charges for 2 vehicles (give one, or one per vehicle)" in capsys.readouterr().err
 
 
@@ -135,7 +135,7 @@ def test_a_part_used_4s_battery_and_the_radio_are_on_the_wire() -> None:
             "mavlink",
             "--base-port",
             str(base),
-            "--duration",
+            "--duration-s",
             "2.5",
             "--battery",
             "0.3",

@@ -405,14 +405,27 @@ def test_cli_tcp_defaults_to_ardupilots_port_and_serial_refuses_a_port(capsys) -
     assert cli_parser().parse_args(["sim", "mavlink"]).transport == "udp"
     from gcs.cli_sim import main
 
-    assert main(["sim", "mavlink", "--transport", "serial", "--base-port", "5760", "--duration", "0.1"]) == 2
+    assert main(["sim", "mavlink", "--transport", "serial", "--base-port", "5760", "--duration-s", "0.1"]) == 2
     assert "--base-port: a serial (pseudo-terminal) vehicle has no port" in capsys.readouterr().err
 
 
 def test_cli_serves_each_vehicle_on_its_own_tcp_port(capsys) -> None:
     base = free_tcp_base_port(2)
     args = cli_parser().parse_args(
-        ["sim", "mavlink", "--transport", "tcp", "--count", "2", "--autopilot", "ardupilot", "--base-port", str(base), "--duration", "3.0"]
+        [
+            "sim",
+            "mavlink",
+            "--transport",
+            "tcp",
+            "--count",
+            "2",
+            "--autopilot",
+            "ardupilot",
+            "--base-port",
+            str(base),
+            "--duration-s",
+            "3.0",
+        ]
     )
     results: list[int] = []
     runner = threading.Thread(target=lambda: results.append(args.func(args)))
@@ -455,7 +468,7 @@ def test_cli_serves_each_vehicle_on_its_own_tcp_port(capsys) -> None:
 
 def test_cli_serial_prints_a_device_that_pymavlink_opens(tmp_path) -> None:
     process = subprocess.Popen(
-        [sys.executable, "-m", "gcs.cli_sim", "sim", "mavlink", "--transport", "serial", "--duration", "30"],
+        [sys.executable, "-m", "gcs.cli_sim", "sim", "mavlink", "--transport", "serial", "--duration-s", "30"],
         cwd=REPO,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
