@@ -6,7 +6,10 @@ mission pushed it live: each tick's events (typed again,
 (position and velocity from the tick, link state from the logged link
 changes, flight state from the mission phase: the log has no battery or
 link quality, so those show as unknown) and the tick's
-:class:`MissionProgress`. Time moves only when :meth:`ReplayLink.advance`
+:class:`MissionProgress`. Of the ticks one advance or seek passes, every
+progress goes out but only the last tick's states (a console keeps the
+latest state per vehicle), so a seek across a long flight of a big swarm
+stays quick. Time moves only when :meth:`ReplayLink.advance`
 is called (a console's timer, a test's loop): the replay position moves by
 ``speed`` times the wall time since the last call, unless paused.
 
@@ -231,6 +234,7 @@ class ReplayLink:
 
     def _play_to(self, target_s: float) -> None:
         ticks = len(self._times_s)
+        last_tick = int(np.searchsorted(self._times_s, target_s, side="right")) - 1  # the only tick whose states are pushed
         while True:
             tick_time = float(self._times_s[self._next_tick]) if self._next_tick < ticks else math.inf
             event_time = float(self._event_times_s[self._next_event]) if self._next_event < len(self._events) else math.inf
@@ -240,7 +244,7 @@ class ReplayLink:
                 self._push_event(self._events[self._next_event])
                 self._next_event += 1
             else:
-                self._push_tick(self._next_tick)
+                self._push_tick(self._next_tick, with_states=self._next_tick == last_tick)
                 self._next_tick += 1
         self.position_s = max(self.position_s, target_s)
 
@@ -252,22 +256,28 @@ class ReplayLink:
         for listeners in list(self._listeners):
             listeners.on_event(event)
 
-    def _push_tick(self, index: int) -> None:
+    def _push_tick(self, index: int, *, with_states: bool) -> None:
+        """The tick's progress, and with ``with_states`` its vehicle states (a console keeps only the
+        latest state of each vehicle, so of the ticks one advance or seek passes only the last sends them)."""
         tick = self.flight_log.ticks[index]
         flight_state = FLIGHT_STATE_OF_PHASE.get(tick.phase, FlightState.UNKNOWN)
         time_s = float(self._times_s[index])
-        states = [
-            VehicleState(
-                vehicle_id=vehicle_id,
-                time_s=time_s,
-                position_m=self._positions_m[index, column],
-                velocity_mps=np.nan_to_num(self._velocities_mps[index, column]),
-                flight_state=flight_state,
-                link_state=self._link_states.get(vehicle_id, LinkState.CONNECTED),
-                armed=flight_state in (FlightState.ARMED, FlightState.TAKING_OFF, FlightState.FLYING, FlightState.LANDING),
-            )
-            for column, vehicle_id in enumerate(self._vehicle_ids)
-        ]
+        states = (
+            []
+            if not with_states
+            else [
+                VehicleState(
+                    vehicle_id=vehicle_id,
+                    time_s=time_s,
+                    position_m=self._positions_m[index, column],
+                    velocity_mps=np.nan_to_num(self._velocities_mps[index, column]),
+                    flight_state=flight_state,
+                    link_state=self._link_states.get(vehicle_id, LinkState.CONNECTED),
+                    armed=flight_state in (FlightState.ARMED, FlightState.TAKING_OFF, FlightState.FLYING, FlightState.LANDING),
+                )
+                for column, vehicle_id in enumerate(self._vehicle_ids)
+            ]
+        )
         progress = MissionProgress(
             time_s=time_s,
             step=tick.step,

@@ -99,6 +99,8 @@ def test_pause_holds_the_position_and_seek_back_replays_from_the_start(flight_lo
     link.seek(5.0)
     pushed = len(recorder.progress)
     assert pushed == sum(link.start_s < tick.time_s <= 5.0 for tick in flight_log.ticks) and resets == []
+    last_before = max(tick.time_s for tick in flight_log.ticks if tick.time_s <= 5.0)
+    assert [state.time_s for state in recorder.states] == [last_before] * len(flight_log.vehicle_ids)  # a seek sends the latest states only
     link.seek_by(-3.0)
     assert resets == [5.0] and link.position_s == pytest.approx(2.0)
     assert len(recorder.progress) == pushed + sum(tick.time_s <= 2.0 for tick in flight_log.ticks)  # again from the very start
