@@ -49,12 +49,13 @@ def _describe(path: Path, truncated: bool, summary_section: bool, lost: int, los
 def flight_log_condition(flight_log: FlightLog) -> LogCondition:
     """The condition of a FlySafe flight log read by :func:`gcs.log.reader.read_flight_log`."""
     lost = flight_log.dropped_messages
+    chunks = flight_log.damaged_chunks
     truncated = not flight_log.complete
     sentence = _describe(
-        flight_log.path, truncated, flight_log.has_summary_section, lost, 0, flight_log.message_count, flight_log.last_time_s
+        flight_log.path, truncated, flight_log.has_summary_section, lost, chunks, flight_log.message_count, flight_log.last_time_s
     )
     notes = () if flight_log.summary is not None else ("no mission summary: the mission did not end normally",)
-    return LogCondition(whole=not truncated and lost == 0, sentence=sentence, notes=notes)
+    return LogCondition(whole=not truncated and lost == 0 and chunks == 0, sentence=sentence, notes=notes)
 
 
 def scan_condition(scan: McapScan) -> LogCondition:

@@ -47,6 +47,8 @@ class FlightLog:
     """The latest log time read, seconds of mission time."""
     has_summary_section: bool = True
     """The file carries its MCAP summary section (statistics and indexes, written on close)."""
+    damaged_chunks: int = 0
+    """Chunks that failed their checksum or decompression, skipped whole (their messages are not counted)."""
 
     @property
     def vehicle_ids(self) -> tuple[str, ...]:
@@ -97,6 +99,7 @@ class _Collector:
         self.complete = False
         self.dropped = 0
         self.warnings: list[str] = []
+        self.damaged_chunks = 0
         self.message_count = 0
         self.last_time_ns = 0
         self.has_summary_section = False
@@ -105,8 +108,9 @@ class _Collector:
         if isinstance(record, Chunk):
             try:
                 inner = breakup_chunk(record, validate_crc=True)
-            except Exception as error:  # noqa: BLE001 - a damaged chunk (CRC, zstd, struct, decode...): drop it, keep reading
-                self._drop(f"a damaged chunk was skipped ({type(error).__name__}: {error})")
+            except Exception as error:  # noqa: BLE001 - a damaged chunk (CRC, zstd, struct, decode...): skip it, keep reading
+                self.damaged_chunks += 1
+                self._warn(f"a damaged chunk was skipped ({type(error).__name__}: {error})")
                 return
             for item in inner:
                 self.take(item)
@@ -125,6 +129,9 @@ class _Collector:
 
     def _drop(self, reason: str) -> None:
         self.dropped += 1
+        self._warn(reason)
+
+    def _warn(self, reason: str) -> None:
         if len(self.warnings) < 20:
             self.warnings.append(reason)
         log.warning("%s: %s", self.path, reason)
@@ -186,6 +193,7 @@ class _Collector:
             message_count=self.message_count,
             last_time_s=self.last_time_ns / 1e9,
             has_summary_section=self.has_summary_section,
+            damaged_chunks=self.damaged_chunks,
         )
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mcap.reader import make_reader
 
 from gcs.cli import main
 from gcs.cli.log import with_default_log_action
@@ -65,14 +66,23 @@ def test_a_truncated_log_is_reported_with_what_was_read(flown: Path, tmp_path: P
 
 
 def test_a_damaged_chunk_is_skipped_and_reported(flown: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with open(flown, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary is not None and len(summary.chunk_indexes) >= 3
+    chunk = summary.chunk_indexes[len(summary.chunk_indexes) // 2]
+    middle = chunk.chunk_start_offset + chunk.chunk_length - 64  # inside the chunk's records, past its header
     data = bytearray(flown.read_bytes())
-    middle = len(data) // 2
-    data[middle : middle + 64] = bytes(64)
+    data[middle : middle + 32] = bytes(32)
     damaged = tmp_path / "damaged.mcap"
     damaged.write_bytes(bytes(data))
+    flight_log = read_flight_log(damaged)
+    assert flight_log.damaged_chunks == 1 and flight_log.complete
     assert main(["log", str(damaged)]) == 1
     err = capsys.readouterr().err
-    assert f"{damaged} is damaged" in err or f"{damaged} is truncated" in err
+    expected = (
+        f"{damaged} is damaged: read {flight_log.message_count:,} messages up to t={flight_log.last_time_s:.1f} s; 1 damaged chunk skipped"
+    )
+    assert expected in err
     assert "Traceback" not in err
 
 
