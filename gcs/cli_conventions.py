@@ -66,7 +66,7 @@ EXIT_CODES: dict[str, tuple[str, ...]] = {
         "2  bad input: no such file, not an MCAP file, an unwritable output folder",
     ),
     "replay": (
-        "0  the replay ran to its end or was closed",
+        "0  the replay was closed (q) on a log read whole",
         "1  the log is truncated or damaged: what could be read was replayed",
         "2  bad input: no such file, not a FlySafe log, a bad --speed",
     ),
