@@ -95,10 +95,10 @@ def format_flight_log(flight_log: FlightLog) -> str:
     return "\n".join(lines)
 
 
-def _cmd_show(args: argparse.Namespace) -> int:
-    if Path(args.path).suffix == TLOG_SUFFIX:
-        return _show_tlog(args.path)
-    flight_log = _read(args.path)
+def _show(path: str) -> int:
+    if Path(path).suffix == TLOG_SUFFIX:
+        return _show_tlog(path)
+    flight_log = _read(path)
     if flight_log is None:
         return EXIT_BAD_INPUT
     print(format_flight_log(flight_log))
@@ -113,11 +113,10 @@ def default_plot_folder(log_path: str) -> Path:
     return path.with_name(f"{path.stem}-plots")
 
 
-def _cmd_plot(args: argparse.Namespace) -> int:
-    flight_log = _read(args.path)
+def _plot(path: str, out: Path) -> int:
+    flight_log = _read(path)
     if flight_log is None:
         return EXIT_BAD_INPUT
-    out = Path(args.out) if args.out else default_plot_folder(args.path)
     from gcs.log.plot import plot_flight_log  # matplotlib: loaded only to plot, so the other commands start quickly
 
     try:
@@ -125,15 +124,15 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     except FlightLogError as error:
         print(f"error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    for path in written:
-        print(path)
+    for written_path in written:
+        print(written_path)
     return _report(flight_log_condition(flight_log))
 
 
-def _export_tlog(args: argparse.Namespace) -> int:
+def _export_tlog(path: str, out: Path) -> int:
     try:
-        summary = read_tlog(args.path, keep_messages=True)
-        result = export_groups_csv(summary.records, args.csv)
+        summary = read_tlog(path, keep_messages=True)
+        result = export_groups_csv(summary.records, out)
     except FlightLogError as error:
         print(f"error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -145,12 +144,12 @@ def _export_tlog(args: argparse.Namespace) -> int:
     return EXIT_LOG_DAMAGED
 
 
-def _cmd_export(args: argparse.Namespace) -> int:
-    if Path(args.path).suffix == TLOG_SUFFIX:
-        return _export_tlog(args)
+def _export(path: str, out: Path) -> int:
+    if Path(path).suffix == TLOG_SUFFIX:
+        return _export_tlog(path, out)
     try:
-        scan = scan_mcap(args.path)
-        result = export_csv(scan, args.csv)
+        scan = scan_mcap(path)
+        result = export_csv(scan, out)
     except FlightLogError as error:
         print(f"error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -164,6 +163,30 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return EXIT_LOG_DAMAGED if result.undecodable and code == EXIT_OK else code
 
 
+def output_for(path: str, folder: str | None, paths: Sequence[str], default: Path) -> Path:
+    """Where one log's output goes: ``folder`` for a single log, ``folder/<log stem>`` for several, else ``default``."""
+    if folder is None:
+        return default
+    return Path(folder) if len(paths) == 1 else Path(folder) / Path(path).stem
+
+
+def _worst(codes: Sequence[int]) -> int:
+    """Several logs: bad input beats damage beats success."""
+    return max(codes, default=EXIT_OK)
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    return _worst([_show(path) for path in args.paths])
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    return _worst([_plot(path, output_for(path, args.out, args.paths, default_plot_folder(path))) for path in args.paths])
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    return _worst([_export(path, output_for(path, args.csv, args.paths, Path(args.csv))) for path in args.paths])
+
+
 def add_log_command(commands: Commands) -> None:
     """``log`` with its actions ``show`` (the default), ``plot`` and ``export``."""
     log_command = commands.add_parser(
@@ -173,15 +196,23 @@ def add_log_command(commands: Commands) -> None:
     )
     actions = log_command.add_subparsers(dest="log_action", required=True, metavar="{show,plot,export}")
     show = actions.add_parser("show", help="a flight log's counts and summary, or a .tlog's systems, messages, modes and arming")
-    show.add_argument("path", metavar="LOG", help="a flight log (.mcap) or a MAVLink telemetry log (.tlog)")
+    show.add_argument("paths", nargs="+", metavar="LOG", help="flight logs (.mcap) or MAVLink telemetry logs (.tlog)")
     show.set_defaults(func=_cmd_show)
 
     plot = actions.add_parser("plot", help="PNGs: paths and height, pairwise distances, distance to goal, interventions")
-    plot.add_argument("path", metavar="LOG", help="a flight log (.mcap)")
-    plot.add_argument("--out", metavar="DIR", help="folder for the PNGs (default: LOG's name with -plots, beside it)")
+    plot.add_argument("paths", nargs="+", metavar="LOG", help="flight logs (.mcap), e.g. logs/sim-search-*.mcap")
+    plot.add_argument(
+        "--out",
+        metavar="DIR",
+        help="folder for the PNGs (several logs: one folder each inside; default: LOG's name with -plots, beside it)",
+    )
     plot.set_defaults(func=_cmd_plot)
 
     export = actions.add_parser("export", help="one CSV per topic (a .tlog: per message type), one row per message, fields flattened")
-    export.add_argument("path", metavar="LOG", help="a flight log or any MCAP file with JSON or protobuf messages, or a .tlog")
-    export.add_argument("--csv", metavar="DIR", required=True, help="folder for the CSV files (created)")
+    export.add_argument(
+        "paths", nargs="+", metavar="LOG", help="flight logs or any MCAP files with JSON or protobuf messages, or .tlog files"
+    )
+    export.add_argument(
+        "--csv", metavar="DIR", required=True, help="folder for the CSV files (created; several logs: one folder each inside)"
+    )
     export.set_defaults(func=_cmd_export)

@@ -142,3 +142,17 @@ def test_export_of_a_truncated_log_writes_what_was_read_and_exits_1(
     with open(tmp_path / "csv" / "flysafe_tick.csv", newline="") as handle:
         assert len(list(csv.DictReader(handle))) == len(read_flight_log(short).ticks)
     assert f"{short} is truncated" in capsys.readouterr().err
+
+
+def test_several_logs_at_once_each_get_their_own_folder_and_the_worst_exit_code(
+    flown: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    first = tmp_path / "logs" / "a.mcap"
+    first.parent.mkdir()
+    first.write_bytes(flown.read_bytes())
+    short = cut(flown, tmp_path / "logs" / "b.mcap", 0.5)
+    assert main(["log", "export", str(first), str(short), "--csv", str(tmp_path / "csv")]) == 1
+    assert (tmp_path / "csv" / "a" / "flysafe_tick.csv").is_file() and (tmp_path / "csv" / "b" / "flysafe_tick.csv").is_file()
+    assert main(["log", str(first), str(tmp_path / "nope.mcap")]) == 2
+    out = capsys.readouterr().out
+    assert f"{first}: " in out
