@@ -30,7 +30,9 @@ def pairwise_distances(positions_m: np.ndarray) -> np.ndarray:
 def nearest_neighbour_distances(positions_m: np.ndarray) -> np.ndarray:
     """(T, N) each vehicle's distance to its nearest other vehicle, metres (NaN with fewer than 2 known).
 
-    Computed in blocks of ticks, so 1,000 vehicles over a long flight fit in memory.
+    Squared distances come from one matrix product per block of ticks
+    (``|a|^2 + |b|^2 - 2 a.b``), so 1,000 vehicles over a long flight take
+    seconds, not minutes, and fit in memory.
     """
     ticks, count, _ = positions_m.shape
     result = np.full((ticks, count), np.nan)
@@ -40,10 +42,13 @@ def nearest_neighbour_distances(positions_m: np.ndarray) -> np.ndarray:
     diagonal = np.eye(count, dtype=bool)
     for start in range(0, ticks, block):
         chunk = positions_m[start : start + block]
-        gaps = np.linalg.norm(chunk[:, :, None, :] - chunk[:, None, :, :], axis=-1)
+        known = np.isfinite(chunk).all(axis=-1)
+        points = np.where(known[..., None], chunk, 0.0)
+        squares = np.einsum("tni,tni->tn", points, points)
+        gaps = squares[:, :, None] + squares[:, None, :] - 2.0 * np.matmul(points, points.transpose(0, 2, 1))
         gaps[:, diagonal] = np.inf
-        gaps[np.isnan(gaps)] = np.inf
-        nearest = gaps.min(axis=2)
+        gaps[~(known[:, :, None] & known[:, None, :])] = np.inf
+        nearest = np.sqrt(np.maximum(gaps.min(axis=2), 0.0))
         nearest[~np.isfinite(nearest)] = np.nan
         result[start : start + block] = nearest
     return result
