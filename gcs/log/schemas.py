@@ -1,13 +1,17 @@
 """Topics of the flight log and the JSON Schema of each topic's messages.
 
 The schemas travel inside the MCAP file (schema encoding ``jsonschema``), so
-a reader that knows nothing of this project still knows the fields.
+a reader that knows nothing of this project still knows the fields. The
+Foxglove topics (:data:`FOXGLOVE_TOPICS`) carry Foxglove's well-known
+protobuf schemas, declared in :mod:`gcs.foxglove.channels`.
 """
 
 from __future__ import annotations
 
 import json
 from typing import Any
+
+from gcs.foxglove.topics import METRICS_TOPIC, POSES_TOPIC, SCENE_TOPIC
 
 FORMAT_NAME = "flysafe-flight-log"
 FORMAT_VERSION = 1
@@ -23,6 +27,10 @@ MISSION_TOPIC = "/flysafe/mission"
 TICK_TOPIC = "/flysafe/tick"
 EVENT_TOPIC = "/flysafe/event"
 SUMMARY_TOPIC = "/flysafe/summary"
+
+FOXGLOVE_TOPICS: tuple[str, ...] = (SCENE_TOPIC, POSES_TOPIC, METRICS_TOPIC)
+"""Written beside the topics above for Foxglove's panels (:mod:`gcs.foxglove`); readers of this
+package skip them. Their schemas are Foxglove's own (protobuf) and ``flysafe.Metrics`` (JSON)."""
 
 _DRAFT = "https://json-schema.org/draft/2020-12/schema"
 

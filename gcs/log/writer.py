@@ -1,4 +1,9 @@
-"""Write a flight log: one MCAP file with JSON messages on four topics.
+"""Write a flight log: one MCAP file with JSON messages on four topics, and Foxglove's scene beside them.
+
+Beside the four FlySafe topics, every tick is also written on the Foxglove
+topics of :mod:`gcs.foxglove.topics` (``foxglove.SceneUpdate`` and
+``foxglove.PosesInFrame`` in protobuf, the plot metrics in JSON), so the file
+replays in Foxglove's 3D panel; ``foxglove=False`` leaves them out.
 
 The writer flushes a chunk to disk at least every ``flush_interval_s`` of
 mission time (and after the mission and summary messages), so a crash loses at
@@ -20,6 +25,8 @@ from typing import IO, Any, Protocol, Self
 from mcap.writer import CompressionType, Writer
 
 from gcs.config.models import MissionConfig
+from gcs.foxglove.channels import ChannelSpec, foxglove_channels
+from gcs.foxglove.ticks import TickEncoder
 from gcs.log.errors import FlightLogError
 from gcs.log.jsonvalue import json_value
 from gcs.log.records import TickRecord
@@ -29,7 +36,10 @@ from gcs.log.schemas import (
     FORMAT_VERSION,
     MESSAGE_ENCODING,
     METADATA_NAME,
+    METRICS_TOPIC,
     MISSION_TOPIC,
+    POSES_TOPIC,
+    SCENE_TOPIC,
     SCHEMA_ENCODING,
     SUMMARY_TOPIC,
     TICK_TOPIC,
@@ -95,6 +105,7 @@ class FlightLogWriter:
         start_time_s: float = 0.0,
         flush_interval_s: float = 1.0,
         chunk_size_bytes: int = 256 * 1024,
+        foxglove: bool = True,
     ) -> None:
         if not flush_interval_s > 0:
             raise ValueError(f"flush_interval_s must be > 0, got {flush_interval_s}")
@@ -108,6 +119,9 @@ class FlightLogWriter:
         self.event_count = 0
         self.bad_time_count = 0
         self.summary_written = False
+        self.foxglove_errors = 0
+        """Ticks whose Foxglove messages could not be encoded (the tick itself is still logged)."""
+        self._foxglove = TickEncoder(mission) if foxglove else None
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._stream: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - the writer owns the stream until close()
@@ -124,6 +138,9 @@ class FlightLogWriter:
                 )
                 for topic, schema in TOPIC_SCHEMAS.items()
             }
+            if self._foxglove is not None:
+                for spec in foxglove_channels(self._foxglove.vehicle_ids):
+                    self._channels[spec.topic] = self._register(spec)
             self._writer.add_metadata(
                 METADATA_NAME,
                 {"format": FORMAT_NAME, "format_version": str(FORMAT_VERSION), "mission_name": mission.name},
@@ -150,6 +167,26 @@ class FlightLogWriter:
             raise TypeError(f"write_tick expects a TickRecord, got {type(record).__name__}")
         self._write_bytes(TICK_TOPIC, _strict_json_bytes(record.to_json_dict()), record.time_s)
         self.tick_count += 1
+        if self._foxglove is not None:
+            self._write_foxglove(self._foxglove, record)
+
+    def _write_foxglove(self, encoder: TickEncoder, record: TickRecord) -> None:
+        try:
+            messages = encoder.encode(record)
+        except ValueError as error:  # a tick of other vehicles than the mission's: the JSON tick has it all
+            self.foxglove_errors += 1
+            if self.foxglove_errors == 1:
+                log.warning("%s: the Foxglove scene of a tick could not be encoded (%s); the tick itself is logged", self.path, error)
+            return
+        self._write_bytes(SCENE_TOPIC, messages.scene, record.time_s)
+        self._write_bytes(POSES_TOPIC, messages.poses, record.time_s)
+        self._write_bytes(METRICS_TOPIC, messages.metrics, record.time_s)
+
+    def _register(self, spec: ChannelSpec) -> int:
+        schema_id = self._writer.register_schema(name=spec.schema_name, encoding=spec.schema_encoding, data=spec.schema_data)
+        return self._writer.register_channel(
+            topic=spec.topic, message_encoding=spec.message_encoding, schema_id=schema_id, metadata=dict(spec.metadata)
+        )
 
     def write_event(self, event: LoggableEvent) -> None:
         """Log one event (its ``to_record()`` dict) at ``event.time_s``."""

@@ -17,7 +17,7 @@ from drivers.events import FailsafeTriggered, LinkChanged, Severity, VehicleMess
 from drivers.state import LinkState
 from gcs.config.models import MissionConfig
 from gcs.log import FlightLogError, FlightLogWriter, read_flight_log
-from gcs.log.schemas import EVENT_TOPIC, MISSION_TOPIC, SUMMARY_TOPIC, TICK_TOPIC
+from gcs.log.schemas import EVENT_TOPIC, FOXGLOVE_TOPICS, MISSION_TOPIC, SUMMARY_TOPIC, TICK_TOPIC
 from tests.log.conftest import assert_same_tick, make_tick
 
 TICK_COUNT = 40
@@ -86,15 +86,20 @@ def test_plain_mcap_reader_opens_the_log(tmp_path: Path, mission: MissionConfig)
         reader = make_reader(stream)
         summary = reader.get_summary()
         assert summary is not None
-        topics = {channel.topic: channel for channel in summary.channels.values()}
-        assert set(topics) == {MISSION_TOPIC, TICK_TOPIC, EVENT_TOPIC, SUMMARY_TOPIC}
+        all_topics = {channel.topic: channel for channel in summary.channels.values()}
+        assert set(all_topics) == {MISSION_TOPIC, TICK_TOPIC, EVENT_TOPIC, SUMMARY_TOPIC, *FOXGLOVE_TOPICS}
+        topics = {topic: channel for topic, channel in all_topics.items() if topic not in FOXGLOVE_TOPICS}
         for channel in topics.values():
             schema = summary.schemas[channel.schema_id]
             assert channel.message_encoding == "json"
             assert schema.encoding == "jsonschema"
             assert json.loads(schema.data)["type"] == "object"
         assert summary.statistics.channel_message_counts[topics[TICK_TOPIC].id] == TICK_COUNT
-        messages = [(channel.topic, message.log_time, json.loads(message.data)) for _, channel, message in reader.iter_messages()]
+        messages = [
+            (channel.topic, message.log_time, json.loads(message.data))
+            for _, channel, message in reader.iter_messages()
+            if channel.topic not in FOXGLOVE_TOPICS
+        ]
     ticks = [(time_ns, data) for topic, time_ns, data in messages if topic == TICK_TOPIC]
     assert [time_ns for time_ns, _ in ticks] == [round(0.1 * step * 1e9) for step in range(TICK_COUNT)]
     assert ticks[3][1]["vehicles"][2]["id"] == "sim3"
