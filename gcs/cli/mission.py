@@ -15,6 +15,7 @@ from typing import Any
 from drivers.errors import DriverError
 from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK, Commands, load_or_report
 from gcs.cli.signals import install_operator_signals
+from gcs.foxglove.live import DEFAULT_HOST, DEFAULT_PORT, LiveView, LiveViewError
 from gcs.mission import Mission, MissionSetupError
 from gcs.mission.mocap_poses import MocapUnavailable
 from gcs.mission.preflight import PreflightReport
@@ -45,6 +46,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
         install_operator_signals(mission)
         return await mission.run()
 
+    live_view: LiveView | None = None
+    if args.foxglove:
+        try:
+            live_view = LiveView(mission.config, host=args.foxglove_host, port=args.foxglove_port)
+        except (LiveViewError, ValueError) as error:
+            print(f"error: {error}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        live_view.attach(mission)
+        print(f"Foxglove live view: open {live_view.url} in Foxglove (Open connection > Foxglove WebSocket)", file=sys.stderr)
     try:
         if args.tui:
             from gcs.tui.app import fly_with_operator_ui  # Textual: loaded only for the operator UI
@@ -55,6 +65,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except MissionSetupError as error:  # found before anything started (an unwritable flight log)
         print(f"error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    finally:
+        if live_view is not None:
+            live_view.close()
     if mission.preflight_report is not None and not mission.preflight_report.passed:
         print(mission.preflight_report.format(), file=sys.stderr)
     if args.json:
@@ -101,6 +114,22 @@ def add_mission_commands(commands: Commands) -> None:
     run.add_argument("--json", action="store_true", help="print the summary as JSON")
     run.add_argument(
         "--tui", action="store_true", help="fly with the operator's terminal UI (l: land all, e e: emergency stop, q: land and quit)"
+    )
+    run.add_argument(
+        "--foxglove", action="store_true", help="stream the mission live to Foxglove's 3D panel over WebSocket (docs/foxglove.md)"
+    )
+    run.add_argument(
+        "--foxglove-host",
+        default=DEFAULT_HOST,
+        metavar="HOST",
+        help=f"address the live view listens on (default {DEFAULT_HOST}, this machine only; it has no authentication)",
+    )
+    run.add_argument(
+        "--foxglove-port",
+        type=int,
+        default=DEFAULT_PORT,
+        metavar="PORT",
+        help=f"TCP port of the live view (default {DEFAULT_PORT}; 0: any free port)",
     )
     run.set_defaults(func=_cmd_run)
 

@@ -169,6 +169,7 @@ class Mission:
         self._step = 0
         self._notes: list[str] = []
         self._progress: Fanout[MissionProgress] = Fanout("progress")
+        self._ticks: Fanout[TickRecord] = Fanout("tick")
 
     # -- set-up ---------------------------------------------------------------
 
@@ -221,6 +222,10 @@ class Mission:
     def subscribe_progress(self, listener: ProgressListener):
         """Call ``listener(MissionProgress)`` at the end of every search tick; returns the unsubscribe."""
         return self._progress.subscribe(listener)
+
+    def subscribe_ticks(self, listener: Callable[[TickRecord], None]) -> Callable[[], None]:
+        """Call ``listener(TickRecord)`` with every tick the flight log gets (every phase); returns the unsubscribe."""
+        return self._ticks.subscribe(listener)
 
     # -- operator -------------------------------------------------------------
 
@@ -525,12 +530,12 @@ class Mission:
         observation,
         tick_duration_s: float,
     ) -> None:
-        if self._writer is None:
+        if self._writer is None and not self._ticks:
             return
         count = len(self.vehicle_ids)
         nan_vector, nan_scalar = np.full((count, 3), np.nan), np.full(count, np.nan)
         bests = observation.bests if observation is not None else None
-        self._writer.write_tick(
+        self._log_tick(
             TickRecord(
                 time_s=now_s,
                 step=step,
@@ -552,6 +557,12 @@ class Mission:
                 tick_duration_s=tick_duration_s,
             )
         )
+
+    def _log_tick(self, record: TickRecord) -> None:
+        """The tick to the flight log and to the tick listeners (a live view)."""
+        if self._writer is not None:
+            self._writer.write_tick(record)
+        self._ticks.emit(record)
 
     # -- the search loop ------------------------------------------------------
 
