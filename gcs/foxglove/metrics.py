@@ -51,8 +51,13 @@ def min_separation_m(positions_m: np.ndarray, search_radius_m: float) -> float:
     if count < 2:
         return math.nan
     if count < NEIGHBOUR_SEARCH_MIN_POINTS:
-        first, second = np.triu_indices(count, k=1)
-        return float(np.min(np.linalg.norm(known[first] - known[second], axis=-1)))
+        squared = np.zeros((count, count))
+        for axis in range(3):  # three coordinates, not vehicles
+            coordinate = known[:, axis]
+            difference = coordinate[:, None] - coordinate[None, :]
+            squared += difference * difference
+        np.fill_diagonal(squared, np.inf)
+        return float(np.sqrt(squared.min()))
     _, _, distances_m = neighbour_pairs(known, search_radius_m)
     return float(distances_m.min()) if distances_m.size else math.inf
 

@@ -111,11 +111,17 @@ def _pose(values: np.ndarray) -> Pose:
     return Pose(position=_vector(values), orientation=_IDENTITY)
 
 
-def box_edges(low: np.ndarray, high: np.ndarray) -> list[Point3]:
-    """The 12 edges of an axis-aligned box as 24 points (a ``LINE_LIST``)."""
-    corners = np.array([[high[a] if (k >> a) & 1 else low[a] for a in range(3)] for k in range(8)])
-    pairs = [(k, k | (1 << a)) for k in range(8) for a in range(3) if not (k >> a) & 1]
-    return [Point3(x=float(c[0]), y=float(c[1]), z=float(c[2])) for pair in pairs for c in corners[list(pair)]]
+def box_edges(low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """(24, 3) the 12 edges of an axis-aligned box, two points each (a ``LINE_LIST``)."""
+    bits = (np.arange(8)[:, None] >> np.arange(3)) & 1  # corner k has axis a at high when bit a of k is set
+    corners = np.where(bits == 1, np.asarray(high, dtype=float), np.asarray(low, dtype=float))
+    starts, axes = np.nonzero(bits == 0)  # an edge from each corner along each axis where it is low
+    ends = starts | (1 << axes)
+    return np.stack([corners[starts], corners[ends]], axis=1).reshape(-1, 3)
+
+
+def _points(points_m: np.ndarray) -> list[Point3]:
+    return [Point3(x=x, y=y, z=z) for x, y, z in np.asarray(points_m, dtype=float).tolist()]
 
 
 class SceneEncoder:
@@ -219,14 +225,14 @@ class SceneEncoder:
                     type=LinePrimitiveLineType.LineList,
                     pose=_pose(np.zeros(3)),
                     thickness=0.03,
-                    points=box_edges(self._arena_low, self._arena_high),
+                    points=_points(box_edges(self._arena_low, self._arena_high)),
                     color=_ARENA,
                 ),
                 LinePrimitive(
                     type=LinePrimitiveLineType.LineList,
                     pose=_pose(np.zeros(3)),
                     thickness=0.015,
-                    points=box_edges(self._arena_low + margin, self._arena_high - margin),
+                    points=_points(box_edges(self._arena_low + margin, self._arena_high - margin)),
                     color=_GEOFENCE,
                 ),
             ],

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 from mcap.reader import make_reader
 
 from gcs.config.models import MissionConfig
@@ -74,7 +75,7 @@ async def test_the_log_of_a_fast_mission_has_the_vehicles_poses_in_foxglove_sche
     first = next(index for index, tick in enumerate(ticks) if tick.phase == "search")
     pairs = positions_m[first, :, None, :] - positions_m[first, None, :, :]
     distances_m = np.linalg.norm(pairs, axis=-1)[np.triu_indices(len(VEHICLE_IDS), k=1)]
-    assert search[0]["min_separation_m"] == float(distances_m.min())
+    assert search[0]["min_separation_m"] == pytest.approx(float(distances_m.min()), rel=1e-12)
     assert search[0]["global_best_fitness"] == ticks[first].global_best_fitness
 
 
