@@ -32,6 +32,7 @@ from foxglove.messages import Color, CylinderPrimitive, Pose, Quaternion, SceneE
 from gcs.config import MissionConfig
 from gcs.foxglove.live import LiveView
 from gcs.foxglove.ticks import TickEncoder
+from gcs.foxglove.topics import SCENE_TOPIC
 from gcs.log.records import TickRecord
 from gcs.log.writer import FlightLogWriter
 from gcs.mission import Mission
@@ -137,24 +138,25 @@ def log_costs(sizes: list[int], ticks: int = 61) -> None:
 
 async def client(url: str) -> None:
     """The client process: subscribe to every channel, count message frames until the server goes, print the counts."""
-    frames = size = 0
+    scenes = size = 0
     async with websockets.connect(url, subprotocols=["foxglove.sdk.v1"], max_size=None) as socket:
         channels: list[dict] = []
-        while len(channels) < 3:
+        while len(channels) < 4:
             message = json.loads(await socket.recv())
             if message["op"] == "advertise":
                 channels.extend(message["channels"])
         subscriptions = [{"id": number, "channelId": channel["id"]} for number, channel in enumerate(channels, start=1)]
+        scene_subscription = next(number for number, channel in enumerate(channels, start=1) if channel["topic"] == SCENE_TOPIC)
         await socket.send(json.dumps({"op": "subscribe", "subscriptions": subscriptions}))
         print("subscribed", flush=True)
         try:
             async for frame in socket:
                 if isinstance(frame, bytes):
-                    frames += 1
                     size += len(frame)
+                    scenes += int.from_bytes(frame[1:5], "little") == scene_subscription
         except websockets.ConnectionClosed:
             pass
-    print(json.dumps({"frames": frames, "bytes": size}), flush=True)
+    print(json.dumps({"frames": scenes, "bytes": size}), flush=True)
 
 
 def fly(count: int, steps: int, live: bool) -> str:
@@ -187,7 +189,7 @@ def fly(count: int, steps: int, live: bool) -> str:
     )
     if view is not None:
         stats = view.stats()
-        frames = received["frames"] // 3  # scene, poses, metrics
+        frames = received["frames"]  # scene messages; each comes with its poses and metrics
         text += f"  {frames} frames to the client, {received['bytes'] / max(frames, 1) / 1e3:.1f} kB each, {stats.errors} view errors"
     return text
 

@@ -2,7 +2,9 @@
 
 The mission hands every tick record to :meth:`LiveView.offer` on the loop's
 thread, which only keeps the latest record (a reference: records are
-frozen) and wakes the view's own thread. That thread encodes the scene, the
+frozen) and wakes the view's own thread; its bus's events go the same way
+(:meth:`LiveView.offer_event`, the latest :data:`EVENT_BACKLOG` kept) to
+``/flysafe/event``, as in the flight log. That thread encodes the scene, the
 poses and the metrics (:mod:`gcs.foxglove.ticks`) at most ``max_rate_hz``
 times a second of wall time, and only while a client is subscribed, and
 logs them to the SDK's channels; the SDK's server sends them on its own
@@ -18,7 +20,9 @@ Usage::
 
 from __future__ import annotations
 
+import collections
 import ipaddress
+import json
 import logging
 import threading
 import time
@@ -30,10 +34,14 @@ import foxglove
 
 from gcs.config.models import MissionConfig
 from gcs.foxglove.channels import ChannelSpec, foxglove_channels
+from gcs.foxglove.scene import time_ns
 from gcs.foxglove.ticks import TickEncoder, TickMessages
 from gcs.foxglove.topics import METRICS_TOPIC, POSES_TOPIC, SCENE_TOPIC
+from gcs.log.jsonvalue import json_value
+from gcs.log.schemas import EVENT_SCHEMA, EVENT_TOPIC, SCHEMA_ENCODING, schema_bytes
 
 if TYPE_CHECKING:
+    from drivers.events import Event
     from gcs.log.records import TickRecord
 
 log = logging.getLogger(__name__)
@@ -43,14 +51,26 @@ DEFAULT_PORT = 8765
 """Foxglove's usual WebSocket port."""
 DEFAULT_MAX_RATE_HZ = 20.0
 CLOSE_TIMEOUT_S = 2.0
+EVENT_BACKLOG = 1000
+"""Events waiting for the view's thread beyond this many: the oldest are dropped (and counted)."""
+
+EVENT_CHANNEL = ChannelSpec(EVENT_TOPIC, str(EVENT_SCHEMA["title"]), SCHEMA_ENCODING, schema_bytes(EVENT_SCHEMA), "json")
+"""The flight log's event topic, live."""
 
 
 class LiveViewError(RuntimeError):
     """The live view's server cannot be started (the message says where and why)."""
 
 
+class EventSource(Protocol):
+    def subscribe_events(self, listener: Callable[[Event], None]) -> Callable[[], None]: ...
+
+
 class TickSource(Protocol):
-    """What the live view attaches to: a :class:`gcs.mission.Mission`."""
+    """What the live view attaches to: a :class:`gcs.mission.Mission` (its ticks and its bus's events)."""
+
+    @property
+    def bus(self) -> EventSource: ...
 
     def subscribe_ticks(self, listener: Callable[[TickRecord], None]) -> Callable[[], None]: ...
 
@@ -63,6 +83,8 @@ class LiveViewStats:
     frames_sent: int
     ticks_skipped: int  # offered but replaced by a newer one, rate-limited, or nobody subscribed
     errors: int
+    events_sent: int = 0
+    events_dropped: int = 0  # beyond the backlog
 
 
 def is_loopback(host: str) -> bool:
@@ -117,13 +139,16 @@ class LiveView:
         self.port = int(self._server.port)
         if not is_loopback(host):
             log.warning("the Foxglove live view listens on %s:%d: reachable from other machines, without authentication", host, self.port)
-        self._channels = {spec.topic: _channel(spec, self._context) for spec in foxglove_channels(self._encoder.vehicle_ids)}
+        specs = (*foxglove_channels(self._encoder.vehicle_ids), EVENT_CHANNEL)
+        self._channels = {spec.topic: _channel(spec, self._context) for spec in specs}
+        self._events: collections.deque[Event] = collections.deque()
         self._lock = threading.Lock()
         self._wake = threading.Event()
         self._latest: TickRecord | None = None
         self._closing = False
-        self._unsubscribe: Callable[[], None] | None = None
+        self._unsubscribe: list[Callable[[], None]] = []
         self._offered = self._sent = self._skipped = self._errors = 0
+        self._events_sent = self._events_dropped = 0
         self._thread = threading.Thread(target=self._run, name="foxglove-live-view", daemon=True)
         self._thread.start()
         log.info("Foxglove live view on %s", self.url)
@@ -141,10 +166,10 @@ class LiveView:
         self.close()
 
     def attach(self, mission: TickSource) -> None:
-        """Stream ``mission``'s ticks (until :meth:`close`)."""
-        if self._unsubscribe is not None:
+        """Stream ``mission``'s ticks and events (until :meth:`close`)."""
+        if self._unsubscribe:
             raise RuntimeError("the live view is already attached to a mission")
-        self._unsubscribe = mission.subscribe_ticks(self.offer)
+        self._unsubscribe = [mission.subscribe_ticks(self.offer), mission.bus.subscribe_events(self.offer_event)]
 
     def offer(self, record: TickRecord) -> None:
         """Hand over one tick (loop thread): keeps a reference, wakes the view's thread; never blocks."""
@@ -155,15 +180,24 @@ class LiveView:
             self._latest = record
         self._wake.set()
 
+    def offer_event(self, event: Event) -> None:
+        """Hand over one event (loop thread); past :data:`EVENT_BACKLOG` waiting, the oldest is dropped."""
+        with self._lock:
+            if len(self._events) >= EVENT_BACKLOG:
+                self._events.popleft()
+                self._events_dropped += 1
+            self._events.append(event)
+        self._wake.set()
+
     def stats(self) -> LiveViewStats:
         with self._lock:
-            return LiveViewStats(self._offered, self._sent, self._skipped, self._errors)
+            return LiveViewStats(self._offered, self._sent, self._skipped, self._errors, self._events_sent, self._events_dropped)
 
     def close(self) -> None:
         """Stop streaming and stop the server. Safe to call twice."""
-        if self._unsubscribe is not None:
-            self._unsubscribe()
-            self._unsubscribe = None
+        for unsubscribe in self._unsubscribe:
+            unsubscribe()
+        self._unsubscribe = []
         if self._closing:
             return
         self._closing = True
@@ -189,11 +223,18 @@ class LiveView:
             record, self._latest = self._latest, None
             return record
 
+    def _take_events(self) -> list[Event]:
+        with self._lock:
+            events = list(self._events)
+            self._events.clear()
+            return events
+
     def _run(self) -> None:
         next_due_s = 0.0
         while not self._closing:
             self._wake.wait()
             self._wake.clear()
+            self._send_events(self._take_events())
             wait_s = next_due_s - time.monotonic()
             if wait_s > 0 and not self._closing:
                 time.sleep(wait_s)  # the view's own thread: rate-limits the frames, never the mission
@@ -220,6 +261,23 @@ class LiveView:
             return
         with self._lock:
             self._sent += 1
+
+    def _send_events(self, events: list[Event]) -> None:
+        channel = self._channels[EVENT_TOPIC]
+        if not events or not channel.has_sinks():
+            return
+        sent = 0
+        for event in events:  # events are few (changes, interventions), not one per vehicle per tick
+            try:
+                data = json.dumps(json_value(event.to_record()), separators=(",", ":"), allow_nan=False).encode("utf-8")
+                channel.log(data, log_time=time_ns(event.time_s))
+                sent += 1
+            except Exception:  # the live view must never take the mission down
+                with self._lock:
+                    self._errors += 1
+                log.debug("the Foxglove live view could not send event %r", event, exc_info=True)
+        with self._lock:
+            self._events_sent += sent
 
     def _publish(self, messages: TickMessages) -> None:
         self._channels[SCENE_TOPIC].log(messages.scene, log_time=messages.time_ns)

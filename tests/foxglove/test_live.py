@@ -12,6 +12,7 @@ from gcs.config.models import MissionConfig
 from gcs.foxglove.live import LiveView, LiveViewError, is_loopback
 from gcs.foxglove.topics import METRICS_TOPIC, POSES_TOPIC, SCENE_TOPIC, VEHICLE_IDS_METADATA
 from gcs.log.records import TickRecord
+from gcs.log.schemas import EVENT_TOPIC
 from gcs.mission import Mission, Outcome
 from tests.foxglove.client import FoxgloveClient
 from tests.foxglove.conftest import ARENA_HIGH_M, ARENA_LOW_M, VEHICLE_IDS
@@ -43,13 +44,14 @@ async def test_a_foxglove_client_sees_the_vehicles_of_a_fast_mission(mission_con
     mission = Mission(mission_config, fast=True, log_path=False)
     with LiveView(mission_config, port=0, max_rate_hz=200.0) as view:
         view.attach(mission)
-        client = await FoxgloveClient.connect(view.url, expected_topics=3)
+        client = await FoxgloveClient.connect(view.url, expected_topics=4)
         assert client.server_info["name"] == "FlySafe foxglove test"
         advertised = {topic: (channel["schemaName"], channel["encoding"]) for topic, channel in client.channels.items()}
         assert advertised == {
             SCENE_TOPIC: ("foxglove.SceneUpdate", "protobuf"),
             POSES_TOPIC: ("foxglove.PosesInFrame", "protobuf"),
             METRICS_TOPIC: ("flysafe.Metrics", "json"),
+            EVENT_TOPIC: ("flysafe.Event", "json"),
         }
         assert client.channels[POSES_TOPIC]["metadata"][VEHICLE_IDS_METADATA] == ",".join(VEHICLE_IDS)
         await client.subscribe_all()
@@ -92,6 +94,11 @@ async def test_a_foxglove_client_sees_the_vehicles_of_a_fast_mission(mission_con
     assert all(message["min_separation_m"] > 0.05 for message in search)
     assert all(message["global_best_fitness"] < 0 for message in search)
 
+    events = [message for _, message in client.decoded(EVENT_TOPIC)]
+    phases = [event["phase"] for event in events if event["kind"] == "phase"]
+    assert phases[:3] == ["connect", "preflight", "arm"] and "search" in phases
+    assert stats.events_sent == len(events) and stats.events_dropped == 0
+
 
 async def test_the_server_stops_when_the_view_closes(mission_config: MissionConfig) -> None:
     view = LiveView(mission_config, port=0)
@@ -104,7 +111,7 @@ async def test_the_server_stops_when_the_view_closes(mission_config: MissionConf
 
 async def test_a_bad_tick_is_counted_and_the_next_one_is_sent(mission_config: MissionConfig) -> None:
     with LiveView(mission_config, port=0, max_rate_hz=1000.0) as view:
-        client = await FoxgloveClient.connect(view.url, expected_topics=3)
+        client = await FoxgloveClient.connect(view.url, expected_topics=4)
         await client.subscribe_all()
         await asyncio.sleep(0.1)
         view.offer(_tick(("someone", "else"), 1.0, np.ones((2, 3))))
