@@ -140,7 +140,11 @@ class LiveView:
         if not is_loopback(host):
             log.warning("the Foxglove live view listens on %s:%d: reachable from other machines, without authentication", host, self.port)
         specs = (*foxglove_channels(self._encoder.vehicle_ids), EVENT_CHANNEL)
-        self._channels = {spec.topic: _channel(spec, self._context) for spec in specs}
+        try:
+            self._channels = {spec.topic: _channel(spec, self._context) for spec in specs}
+        except BaseException:
+            self._server.stop()
+            raise
         self._events: collections.deque[Event] = collections.deque()
         self._lock = threading.Lock()
         self._wake = threading.Event()

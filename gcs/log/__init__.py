@@ -1,5 +1,7 @@
 """The flight log: one MCAP file per mission, JSON messages, readable by any MCAP tool.
 
+Beside them, Foxglove's scene and poses (protobuf), for its 3D panel (``docs/foxglove.md``).
+
 See ``docs/flight-log.md`` for the topics and message schemas.
 """
 
