@@ -165,12 +165,14 @@ class FlightLogWriter:
         """Log one loop tick at ``record.time_s``."""
         if not isinstance(record, TickRecord):
             raise TypeError(f"write_tick expects a TickRecord, got {type(record).__name__}")
-        self._write_bytes(TICK_TOPIC, _strict_json_bytes(record.to_json_dict()), record.time_s)
+        self._check_open()
+        time_ns = self._log_time_ns(record.time_s)  # once: a bad time is counted and warned about once per tick
+        self._write_at(TICK_TOPIC, _strict_json_bytes(record.to_json_dict()), time_ns)
         self.tick_count += 1
         if self._foxglove is not None:
-            self._write_foxglove(self._foxglove, record)
+            self._write_foxglove(self._foxglove, record, time_ns)
 
-    def _write_foxglove(self, encoder: TickEncoder, record: TickRecord) -> None:
+    def _write_foxglove(self, encoder: TickEncoder, record: TickRecord, time_ns: int) -> None:
         try:
             messages = encoder.encode(record)
         except ValueError as error:  # a tick of other vehicles than the mission's: the JSON tick has it all
@@ -178,9 +180,9 @@ class FlightLogWriter:
             if self.foxglove_errors == 1:
                 log.warning("%s: the Foxglove scene of a tick could not be encoded (%s); the tick itself is logged", self.path, error)
             return
-        self._write_bytes(SCENE_TOPIC, messages.scene, record.time_s)
-        self._write_bytes(POSES_TOPIC, messages.poses, record.time_s)
-        self._write_bytes(METRICS_TOPIC, messages.metrics, record.time_s)
+        self._write_at(SCENE_TOPIC, messages.scene, time_ns)
+        self._write_at(POSES_TOPIC, messages.poses, time_ns)
+        self._write_at(METRICS_TOPIC, messages.metrics, time_ns)
 
     def _register(self, spec: ChannelSpec) -> int:
         schema_id = self._writer.register_schema(name=spec.schema_name, encoding=spec.schema_encoding, data=spec.schema_data)
@@ -243,8 +245,10 @@ class FlightLogWriter:
 
     def _write_bytes(self, topic: str, data: bytes, time_s: float) -> None:
         self._check_open()
+        self._write_at(topic, data, self._log_time_ns(time_s))
+
+    def _write_at(self, topic: str, data: bytes, time_ns: int) -> None:
         channel_id = self._channels[topic]
-        time_ns = self._log_time_ns(time_s)
         sequence = self._sequence.get(channel_id, 0)
         self._sequence[channel_id] = sequence + 1
         try:

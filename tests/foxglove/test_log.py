@@ -99,3 +99,15 @@ def test_a_tick_of_other_vehicles_is_logged_without_its_scene(tmp_path: Path, mi
     _, decoded = _messages(path)
     assert len(decoded[TICK_TOPIC]) == 1 and SCENE_TOPIC not in decoded
     assert read_flight_log(path).ticks[0].vehicle_ids == ("sim1", "sim2", "sim3")
+
+
+def test_a_tick_with_a_bad_time_is_counted_once_and_its_scene_logged_beside_it(tmp_path: Path, mission_config: MissionConfig) -> None:
+    path = tmp_path / "bad-time.mcap"
+    rng = np.random.default_rng(7)
+    with FlightLogWriter(path, mission_config) as writer:
+        writer.write_tick(dataclasses.replace(make_tick(3, rng), vehicle_ids=VEHICLE_IDS))
+        writer.write_tick(dataclasses.replace(make_tick(5, rng), vehicle_ids=VEHICLE_IDS, time_s=float("nan")))
+        assert writer.bad_time_count == 1
+    _, decoded = _messages(path)
+    for topic in (TICK_TOPIC, *FOXGLOVE_TOPICS):
+        assert [time_ns for time_ns, _ in decoded[topic]] == [300_000_000, 300_000_000], topic
