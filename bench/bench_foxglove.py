@@ -190,7 +190,10 @@ def fly(count: int, steps: int, live: bool) -> str:
     if view is not None:
         stats = view.stats()
         frames = received["frames"]  # scene messages; each comes with its poses and metrics
-        text += f"  {frames} frames to the client, {received['bytes'] / max(frames, 1) / 1e3:.1f} kB each, {stats.errors} view errors"
+        text += (
+            f"  {frames} frames to the client, {received['bytes'] / max(frames, 1) / 1e3:.1f} kB each, "
+            f"view thread CPU {1e3 * stats.cpu_s / max(stats.frames_sent, 1):.2f} ms a frame, {stats.errors} view errors"
+        )
     return text
 
 

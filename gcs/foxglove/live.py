@@ -85,6 +85,7 @@ class LiveViewStats:
     errors: int
     events_sent: int = 0
     events_dropped: int = 0  # beyond the backlog
+    cpu_s: float = 0.0  # CPU time of the view's thread encoding and sending (the load it adds to the process)
 
 
 def is_loopback(host: str) -> bool:
@@ -153,6 +154,7 @@ class LiveView:
         self._unsubscribe: list[Callable[[], None]] = []
         self._offered = self._sent = self._skipped = self._errors = 0
         self._events_sent = self._events_dropped = 0
+        self._cpu_s = 0.0
         self._thread = threading.Thread(target=self._run, name="foxglove-live-view", daemon=True)
         self._thread.start()
         log.info("Foxglove live view on %s", self.url)
@@ -195,7 +197,9 @@ class LiveView:
 
     def stats(self) -> LiveViewStats:
         with self._lock:
-            return LiveViewStats(self._offered, self._sent, self._skipped, self._errors, self._events_sent, self._events_dropped)
+            return LiveViewStats(
+                self._offered, self._sent, self._skipped, self._errors, self._events_sent, self._events_dropped, self._cpu_s
+            )
 
     def close(self) -> None:
         """Stop streaming and stop the server. Safe to call twice."""
@@ -238,7 +242,9 @@ class LiveView:
         while not self._closing:
             self._wake.wait()
             self._wake.clear()
+            started_s = time.thread_time()
             self._send_events(self._take_events())
+            self._count_cpu(started_s)
             wait_s = next_due_s - time.monotonic()
             if wait_s > 0 and not self._closing:
                 time.sleep(wait_s)  # the view's own thread: rate-limits the frames, never the mission
@@ -250,7 +256,14 @@ class LiveView:
                     self._skipped += 1
                 continue
             next_due_s = time.monotonic() + self._min_interval_s
+            started_s = time.thread_time()
             self._send(record)
+            self._count_cpu(started_s)
+
+    def _count_cpu(self, started_s: float) -> None:
+        spent_s = time.thread_time() - started_s
+        with self._lock:
+            self._cpu_s += spent_s
 
     def _send(self, record: TickRecord) -> None:
         try:

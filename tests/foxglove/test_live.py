@@ -63,7 +63,7 @@ async def test_a_foxglove_client_sees_the_vehicles_of_a_fast_mission(mission_con
         stats = view.stats()
     assert summary.outcome in (Outcome.SUCCESS, Outcome.TIMEOUT)
     assert client.malformed == 0
-    assert stats.errors == 0 and stats.frames_sent >= 3
+    assert stats.errors == 0 and stats.frames_sent >= 3 and stats.cpu_s > 0
 
     scenes = client.decoded(SCENE_TOPIC)
     assert len(scenes) == stats.frames_sent
