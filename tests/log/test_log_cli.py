@@ -117,7 +117,10 @@ def test_export_writes_one_csv_per_topic_with_the_logged_values(
     assert main(["log", "export", str(flown), "--csv", str(out_dir)]) == 0
     assert sorted(path.name for path in out_dir.iterdir()) == [
         "flysafe_event.csv",
+        "flysafe_metrics.csv",  # the Foxglove channels (gcs.foxglove) are topics like any other
         "flysafe_mission.csv",
+        "flysafe_poses.csv",
+        "flysafe_scene.csv",
         "flysafe_summary.csv",
         "flysafe_tick.csv",
     ]
