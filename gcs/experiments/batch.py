@@ -15,16 +15,17 @@ in :mod:`gcs.experiments.protocol`.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from gcs.experiments.protocol import StudyProtocol
 from gcs.swarm.fields import close_pairs
+from gcs.swarm.mix import AlgorithmMix
 from gcs.swarm.params import AlgorithmName
 from gcs.swarm.search import NOT_FOUND, SwarmSearch
-from gcs.swarm.streams import RunStreams
+from gcs.swarm.streams import RunStreams, run_keys
 from gcs.swarm.update import wall_velocity_memory
 from sim.swept import contact_onsets
 from sim.vehicle_model import MultirotorParams, velocity_model
@@ -80,6 +81,16 @@ def _initial_state(protocol: StudyProtocol, agents: int, streams: RunStreams) ->
     return position, direction * speed
 
 
+@dataclass(frozen=True)
+class BatchPart:
+    """Runs ``first_run .. first_run + runs - 1`` of ``algorithm`` with the cell seed ``seed``."""
+
+    algorithm: AlgorithmName
+    runs: int
+    seed: int
+    first_run: int = 0
+
+
 def run_batch(
     protocol: StudyProtocol,
     algorithm: AlgorithmName,
@@ -94,11 +105,32 @@ def run_batch(
     Each run draws from its own random stream (:mod:`gcs.swarm.streams`), so
     run ``k`` of a cell gives the same result however many runs share its batch.
     """
+    return run_mixed_batch(protocol, swarm_size, [BatchPart(algorithm, runs, seed, first_run)], on_step)[0]
+
+
+def run_mixed_batch(
+    protocol: StudyProtocol, swarm_size: int, parts: Sequence[BatchPart], on_step: StepCallback | None = None
+) -> list[BatchResult]:
+    """Simulate the runs of every part (any algorithms, one swarm size) as one batch; one result per part.
+
+    Runs of different algorithms step together (:class:`gcs.swarm.mix.AlgorithmMix`),
+    so numpy's per-call cost is paid once per step for all of them. Each run
+    keeps its own random stream and its own algorithm, so every part's result
+    equals what :func:`run_batch` gives for it alone.
+    """
     if swarm_size < 1:
         raise ValueError(f"run_batch: swarm_size must be >= 1, got {swarm_size}")
-    if runs < 1:
-        raise ValueError(f"run_batch: runs must be >= 1, got {runs}")
-    streams = RunStreams.for_runs(seed, runs, first_run)
+    if not parts:
+        raise ValueError("run_mixed_batch: at least one part is needed")
+    for part in parts:
+        if part.runs < 1:
+            raise ValueError(f"run_batch: runs must be >= 1, got {part.runs} ({part.algorithm.value})")
+    streams = RunStreams(np.concatenate([run_keys(part.seed, part.first_run, part.runs) for part in parts]))
+    runs = streams.runs
+    algorithms = {part.algorithm for part in parts}
+    algorithm: AlgorithmName | AlgorithmMix = (
+        parts[0].algorithm if len(algorithms) == 1 else AlgorithmMix.of([part.algorithm for part in parts], [part.runs for part in parts])
+    )
     params = protocol.algorithm_params
     dt_s = protocol.dt_s
     position, command = _initial_state(protocol, swarm_size, streams)
@@ -171,7 +203,24 @@ def run_batch(
             on_step(step)
     if len(active):
         steps_to_goal[active] = search.found_at_step
-    return BatchResult(algorithm, swarm_size, seed, steps_to_goal, crashes, min_separation, steps_run, reach_m, wall_crashes)
+    results = []
+    bounds = np.cumsum([0] + [part.runs for part in parts])
+    for part, begin, stop in zip(parts, bounds[:-1], bounds[1:], strict=True):
+        mine = slice(begin, stop)
+        results.append(
+            BatchResult(
+                part.algorithm,
+                swarm_size,
+                part.seed,
+                steps_to_goal[mine],
+                crashes[mine],
+                min_separation[mine],
+                steps_run[mine],
+                reach_m,
+                wall_crashes[mine],
+            )
+        )
+    return results
 
 
 def _initial_contacts(position_m: np.ndarray, contact_m: float) -> np.ndarray:

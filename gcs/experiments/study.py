@@ -3,6 +3,12 @@
 Each cell's seed is derived from the study seed, the algorithm and the swarm
 size alone, so results do not depend on the order cells run in, the number
 of workers, or the machine (a Dask cluster gives the same numbers).
+
+Cells of one protocol and swarm size run as one batch, every algorithm
+together (:func:`gcs.experiments.batch.run_mixed_batch`): a step's numpy calls
+are then paid once per size, not once per cell, and since every run keeps
+its own random stream and algorithm the numbers are those of each cell run
+alone. The groups go to the workers biggest first.
 """
 
 from __future__ import annotations
@@ -14,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.experiments.batch import BatchResult, run_batch
+from gcs.experiments.batch import BatchPart, BatchResult, run_batch, run_mixed_batch
 from gcs.experiments.protocol import StudyProtocol
 from gcs.swarm.params import AlgorithmName
 
@@ -31,11 +37,6 @@ class Cell:
     runs: int
     seed: int
     point: int = 0  # index of the sweep point (0 for the paper study)
-
-    @property
-    def cost(self) -> float:
-        """Rough relative cost, for ordering work (biggest first)."""
-        return float(self.runs * self.swarm_size**2)
 
 
 def cell_seed(study_seed: int, algorithm: AlgorithmName, swarm_size: int, point: int = 0) -> int:
@@ -57,6 +58,37 @@ def run_cell(cell: Cell) -> tuple[Cell, BatchResult]:
     return cell, run_batch(cell.protocol, cell.algorithm, cell.swarm_size, cell.runs, cell.seed)
 
 
+def run_group(cells: Sequence[Cell]) -> list[tuple[Cell, BatchResult]]:
+    """Run cells of one protocol and swarm size as one batch (a top-level function, for process pools and Dask)."""
+    protocol, size = cells[0].protocol, cells[0].swarm_size
+    if any(cell.protocol != protocol or cell.swarm_size != size for cell in cells):
+        raise ValueError("run_group: every cell of a group needs the same protocol and swarm size")
+    parts = [BatchPart(cell.algorithm, cell.runs, cell.seed) for cell in cells]
+    return list(zip(cells, run_mixed_batch(protocol, size, parts), strict=True))
+
+
+GROUP_STEP_COST = 2000.0
+"""A batch's cost per step in numpy calls, in units of one run-agent's work (measured: ~0.3 ms against ~0.15 us)."""
+
+
+def group_cells(cells: Sequence[Cell]) -> list[list[int]]:
+    """Indices of ``cells`` grouped by (protocol, swarm size), the costliest group first.
+
+    A group's cost is estimated as its steps' fixed cost plus its runs' work:
+    ``max_steps * (GROUP_STEP_COST + runs * size)``.
+    """
+    groups: dict[tuple[StudyProtocol, int], list[int]] = {}
+    for index, cell in enumerate(cells):
+        groups.setdefault((cell.protocol, cell.swarm_size), []).append(index)
+
+    def cost(indices: list[int]) -> float:
+        first = cells[indices[0]]
+        runs = sum(cells[index].runs for index in indices)
+        return first.protocol.max_steps * (GROUP_STEP_COST + runs * first.swarm_size)
+
+    return sorted(groups.values(), key=cost, reverse=True)
+
+
 def default_workers() -> int:
     return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
 
@@ -67,25 +99,30 @@ def run_cells(
     on_done: Callable[[Cell, BatchResult], None] | None = None,
     executor: Executor | None = None,
 ) -> list[tuple[Cell, BatchResult]]:
-    """Run ``cells`` on ``workers`` processes (1: in this process); results in the order of ``cells``."""
+    """Run ``cells`` on ``workers`` processes (1: in this process); results in the order of ``cells``.
+
+    Cells of one protocol and swarm size run as one batch (:func:`run_group`).
+    """
     workers = default_workers() if workers is None else workers
-    order = sorted(range(len(cells)), key=lambda index: -cells[index].cost)
+    groups = group_cells(cells)
     results: dict[int, tuple[Cell, BatchResult]] = {}
-    if executor is None and workers <= 1:
-        for index in order:
-            results[index] = run_cell(cells[index])
+
+    def collect(indices: list[int], done: list[tuple[Cell, BatchResult]]) -> None:
+        for index, pair in zip(indices, done, strict=True):
+            results[index] = pair
             if on_done:
-                on_done(*results[index])
+                on_done(*pair)
+
+    if executor is None and workers <= 1:
+        for indices in groups:
+            collect(indices, run_group([cells[index] for index in indices]))
         return [results[index] for index in range(len(cells))]
     owned = executor is None
     pool = executor or ProcessPoolExecutor(max_workers=workers)
     try:
-        futures = {pool.submit(run_cell, cells[index]): index for index in order}
+        futures = {pool.submit(run_group, [cells[index] for index in indices]): indices for indices in groups}
         for future in as_completed(futures):
-            index = futures[future]
-            results[index] = future.result()
-            if on_done:
-                on_done(*results[index])
+            collect(futures[future], future.result())
     finally:
         if owned:
             pool.shutdown()

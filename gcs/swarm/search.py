@@ -17,6 +17,7 @@ import numpy as np
 from gcs.swarm.bests import Bests, goal_found, update_bests
 from gcs.swarm.fields import ClosePairs
 from gcs.swarm.fitness import FitnessField, NegativeDistance
+from gcs.swarm.mix import AlgorithmMix
 from gcs.swarm.params import AlgorithmName, SwarmParams
 from gcs.swarm.streams import UniformSource
 from gcs.swarm.update import next_velocity
@@ -51,12 +52,13 @@ class SwarmSearch:
 
     Each new goal resets the bests of that run: fitness values of an old goal
     mean nothing for the next. A goal counts as found when any agent (with a
-    valid pose) is within ``detection_radius_m`` of it.
+    valid pose) is within ``detection_radius_m`` of it. ``algorithm`` is one
+    algorithm for every run, or an :class:`AlgorithmMix` (one per run).
     """
 
     def __init__(
         self,
-        algorithm: AlgorithmName,
+        algorithm: AlgorithmName | AlgorithmMix,
         params: SwarmParams,
         goals_m: np.ndarray,
         detection_radius_m: float,
@@ -97,6 +99,8 @@ class SwarmSearch:
 
     def select(self, runs: np.ndarray) -> None:
         """Keep only the runs ``runs`` (an index or mask over a 1-D batch)."""
+        if isinstance(self.algorithm, AlgorithmMix):
+            self.algorithm = self.algorithm.select(runs)
         self.goal_index = self.goal_index[runs]
         self.found_at_step = self.found_at_step[runs]
         if self._bests is not None:

@@ -19,6 +19,7 @@ from gcs.swarm.fields import (
     grav_field_magnitude,
     linear_field_magnitude,
 )
+from gcs.swarm.mix import ALGORITHM_ORDER, AlgorithmMix
 from gcs.swarm.params import AlgorithmName, SwarmParams
 from gcs.swarm.streams import UniformSource
 
@@ -168,7 +169,7 @@ def clip_speed(velocity_mps: np.ndarray, speed_limit_mps: float) -> np.ndarray:
 
 
 def next_velocity(
-    algorithm: AlgorithmName,
+    algorithm: AlgorithmName | AlgorithmMix,
     velocity_mps: np.ndarray,
     position_m: np.ndarray,
     personal_best_m: np.ndarray,
@@ -182,13 +183,46 @@ def next_velocity(
     PSO: equation 1. FFPSO-LIN / FFPSO-GRAV: equation 3 (equation 1 plus
     ``theta3 * ff_i``). PSO-CA: equation 1, replaced by the move-apart
     velocity for agents within the safety distance of another. ``pairs``
-    as for :func:`force_field`.
+    as for :func:`force_field`. An :class:`AlgorithmMix` gives each swarm
+    of a batch ``(R, N, 3)`` its own algorithm; every swarm then gets
+    exactly the velocities its algorithm alone would give it.
     """
     r1, r2 = draw_coefficients(rng, np.shape(position_m))
     velocity = pso_velocity(velocity_mps, position_m, personal_best_m, global_best_m, r1, r2, params)
+    if isinstance(algorithm, AlgorithmMix):
+        return clip_speed(_mixed_terms(algorithm, velocity, position_m, params, pairs), params.speed_limit_mps)
     if algorithm in (AlgorithmName.FFPSO_LIN, AlgorithmName.FFPSO_GRAV):
         velocity = velocity + params.theta3 * force_field(algorithm, position_m, params, pairs)
     elif algorithm is AlgorithmName.PSO_CA:
         avoiding, avoid_velocity = collision_avoidance(position_m, params, pairs)
         velocity = np.where(avoiding[..., None], avoid_velocity, velocity)
     return clip_speed(velocity, params.speed_limit_mps)
+
+
+def _mixed_terms(
+    mix: AlgorithmMix, velocity_mps: np.ndarray, position_m: np.ndarray, params: SwarmParams, pairs: ClosePairs | None
+) -> np.ndarray:
+    """Equation 1's ``velocity_mps`` plus each swarm's own term: a force field (eq. 3) or PSO-CA's move-apart."""
+    if np.ndim(position_m) != 3 or len(mix.codes) != np.shape(position_m)[0]:
+        raise SwarmShapeError(
+            f"an AlgorithmMix of {len(mix.codes)} swarms needs positions (R, N, 3) with R = {len(mix.codes)}, got {np.shape(position_m)}"
+        )
+    pairs = _pairs_within_safety_distance(position_m, params, pairs)
+    pair_code = np.take(mix.codes, pairs.first // pairs.agent_shape[-1])
+    lin, grav, ca = (ALGORITHM_ORDER.index(name) for name in (AlgorithmName.FFPSO_LIN, AlgorithmName.FFPSO_GRAV, AlgorithmName.PSO_CA))
+    field_swarms = mix.mask(AlgorithmName.FFPSO_LIN, AlgorithmName.FFPSO_GRAV)
+    if field_swarms.any():
+        field_pairs = pairs.select((pair_code == lin) | (pair_code == grav))
+        magnitude = np.where(
+            np.take(mix.codes, field_pairs.first // pairs.agent_shape[-1]) == grav,
+            grav_field_magnitude(
+                field_pairs.distance_m, params.safety_distance_m, params.p, params.contact_distance_m, params.grav_min_gap_m
+            ),
+            linear_field_magnitude(field_pairs.distance_m, params.safety_distance_m),
+        )
+        with_field = velocity_mps + params.theta3 * field_pairs.sum_per_agent(magnitude)
+        velocity_mps = np.where(field_swarms[:, None, None], with_field, velocity_mps)
+    if (mix.codes == ca).any():
+        avoiding, avoid_velocity = collision_avoidance(position_m, params, pairs.select(pair_code == ca))
+        velocity_mps = np.where(avoiding[..., None], avoid_velocity, velocity_mps)
+    return velocity_mps

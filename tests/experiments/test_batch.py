@@ -148,3 +148,17 @@ def test_the_old_memory_rule_is_kept_for_comparison():
     old = run_batch(protocol.with_changes(wall_memory=False), AlgorithmName.PSO, 4, 30, seed=3)
     assert not np.array_equal(new.steps_to_goal, old.steps_to_goal)
     assert new.wall_crashes is not None and np.all(new.wall_crashes <= new.crashes)
+
+
+def test_a_mixed_batch_gives_each_algorithm_the_results_it_gets_alone():
+    from gcs.experiments.batch import BatchPart, run_mixed_batch
+
+    parts = [BatchPart(algorithm, 6, seed=40 + index) for index, algorithm in enumerate(AlgorithmName)]
+    short = PROTOCOL.with_changes(max_steps=300)
+    mixed = run_mixed_batch(short, 4, parts)
+    for part, result in zip(parts, mixed, strict=True):
+        alone = run_batch(short, part.algorithm, 4, part.runs, part.seed)
+        assert result.algorithm is part.algorithm
+        for name in ("steps_to_goal", "crashes", "min_separation_m", "steps_run", "wall_crashes"):
+            np.testing.assert_array_equal(getattr(result, name), getattr(alone, name), err_msg=f"{part.algorithm.value}: {name}")
+    assert mixed[0].crashes.sum() > 0, "PSO crashes here, so the crash counts are compared on real onsets"
