@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from sim.kernel.neighbours import squared_norm
+
 
 def closest_approach_m(offset_start_m: np.ndarray, offset_end_m: np.ndarray) -> np.ndarray:
     """Minimum of ``|d(s)|`` over ``s`` in [0, 1] for ``d(s) = d0 + s (d1 - d0)``.
@@ -19,11 +21,11 @@ def closest_approach_m(offset_start_m: np.ndarray, offset_end_m: np.ndarray) -> 
     d0 = np.asarray(offset_start_m, dtype=float)
     d1 = np.asarray(offset_end_m, dtype=float)
     change = d1 - d0
-    change_sq = np.einsum("...i,...i->...", change, change)
-    along = np.einsum("...i,...i->...", d0, change)
-    s = np.clip(-along / np.where(change_sq > 0, change_sq, 1.0), 0.0, 1.0)
+    change_sq = squared_norm(change)
+    along = d0[..., 0] * change[..., 0] + d0[..., 1] * change[..., 1] + d0[..., 2] * change[..., 2]
+    s = np.minimum(np.maximum(-along / np.where(change_sq > 0, change_sq, 1.0), 0.0), 1.0)
     closest = np.where((s >= 1.0)[..., None], d1, d0 + s[..., None] * change)
-    return np.sqrt(np.einsum("...i,...i->...", closest, closest))
+    return np.sqrt(squared_norm(closest))
 
 
 def contact_onsets(
@@ -45,6 +47,6 @@ def contact_onsets(
     """
     closest = closest_approach_m(offset_start_m, offset_end_m)
     end = np.asarray(offset_end_m, dtype=float)
-    end_distance = np.sqrt(np.einsum("...i,...i->...", end, end))
+    end_distance = np.sqrt(squared_norm(end))
     onset = (closest < contact_distance_m) & ~np.isin(pair_keys, previous_contact_keys)
     return onset, closest, np.sort(pair_keys[end_distance < contact_distance_m])

@@ -175,12 +175,12 @@ def run_mixed_batch(
         start = position
         if kinematic:
             # The kinematic model flies the (already speed-limited) command: one clamp, no substeps.
-            position = np.clip(position + command * dt_s, low, high)
+            position = np.minimum(np.maximum(position + command * dt_s, low), high)
         else:
             for _ in range(substeps):
                 velocity = model(velocity, command, substep_s, model_params)
                 moved = position + velocity * substep_s
-                position = np.clip(moved, low, high)
+                position = np.minimum(np.maximum(moved, low), high)
                 velocity = np.where(position != moved, 0.0, velocity)
         memory = wall_velocity_memory(command, position, low, high) if protocol.wall_memory else command
         half = len(pairs.first) // 2  # close_pairs lists each pair with i < k first

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.kernel.neighbours import NEIGHBOUR_SEARCH_MIN_POINTS, neighbour_pairs
+from sim.kernel.neighbours import NEIGHBOUR_SEARCH_MIN_POINTS, neighbour_pairs, squared_norm
 
 _AXES = np.arange(3)
 
@@ -92,7 +92,7 @@ def _close_pairs_dense(x: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.n
     flat = x.reshape(-1, n, 3)
     # np.take is several times faster than fancy indexing for these gathers.
     offset = np.take(flat, upper_i, axis=1) - np.take(flat, upper_k, axis=1)
-    squared = np.einsum("spi,spi->sp", offset, offset)
+    squared = squared_norm(offset)
     swarm, pair = np.nonzero(squared <= radius_m * radius_m)
     chosen = np.take(offset.reshape(-1, 3), swarm * len(upper_i) + pair, axis=0)
     return swarm * n + np.take(upper_i, pair), swarm * n + np.take(upper_k, pair), chosen
@@ -127,7 +127,7 @@ def close_pairs(positions_m: np.ndarray, radius_m: float, *, neighbour_search: b
         empty = np.empty(0, dtype=np.intp)
         return ClosePairs(x.shape[:-1], empty, empty, np.empty(0), np.empty((0, 3)))
     # Distances and unit vectors of the i < k pairs; the reversed pairs have the same distance and -unit.
-    upper_distance = np.sqrt(np.einsum("pi,pi->p", upper_offset, upper_offset))
+    upper_distance = np.sqrt(squared_norm(upper_offset))
     coincident = upper_distance < COINCIDENT_DISTANCE_M
     upper_unit = upper_offset / np.where(coincident, 1.0, upper_distance)[:, None]
     if coincident.any():

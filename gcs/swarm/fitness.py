@@ -12,6 +12,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from sim.kernel.neighbours import squared_norm
+
 
 @runtime_checkable
 class FitnessField(Protocol):
@@ -31,4 +33,4 @@ class NegativeDistance:
 
     def evaluate(self, positions_m: np.ndarray) -> np.ndarray:
         offset = self.goal_m[..., None, :] - positions_m
-        return -np.sqrt(np.einsum("...i,...i->...", offset, offset))
+        return -np.sqrt(squared_norm(offset))

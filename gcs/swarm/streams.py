@@ -28,6 +28,7 @@ _MIX_1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX_2 = np.uint64(0x94D049BB133111EB)
 _TO_UNIT = 2.0**-53
 _SHIFT = np.uint64(11)
+_SHIFT_1, _SHIFT_2, _SHIFT_3 = np.uint64(30), np.uint64(27), np.uint64(31)
 
 
 class UniformSource(Protocol):
@@ -37,10 +38,15 @@ class UniformSource(Protocol):
 
 
 def mix64(z: np.ndarray) -> np.ndarray:
-    """SplitMix64's finaliser over a ``uint64`` array (wrapping arithmetic)."""
-    z = (z ^ (z >> np.uint64(30))) * _MIX_1
-    z = (z ^ (z >> np.uint64(27))) * _MIX_2
-    return z ^ (z >> np.uint64(31))
+    """SplitMix64's finaliser over a ``uint64`` array (wrapping arithmetic); ``z`` is left unchanged."""
+    z = z ^ (z >> _SHIFT_1)
+    shifted = np.empty_like(z)
+    # In place from here on: the same arithmetic without a new array per operation.
+    z *= _MIX_1
+    z ^= np.right_shift(z, _SHIFT_2, out=shifted)
+    z *= _MIX_2
+    z ^= np.right_shift(z, _SHIFT_3, out=shifted)
+    return z
 
 
 def run_keys(seed: int, first_run: int, runs: int) -> np.ndarray:
@@ -90,7 +96,9 @@ class RunStreams:
         if not shape or shape[0] != len(self.keys):
             raise ValueError(f"RunStreams.random: the leading axis must be the {len(self.keys)} runs, got shape {shape}")
         per_run = math.prod(shape[1:])
-        return ((self._words(per_run) >> _SHIFT) * _TO_UNIT).reshape(shape)
+        words = self._words(per_run)
+        words >>= _SHIFT
+        return (words * _TO_UNIT).reshape(shape)
 
     def uniform(self, low: np.ndarray | float, high: np.ndarray | float, size: tuple[int, ...]) -> np.ndarray:
         """Uniform on [low, high) (broadcast against ``size``)."""

@@ -22,6 +22,7 @@ from gcs.swarm.fields import (
 from gcs.swarm.mix import ALGORITHM_ORDER, AlgorithmMix
 from gcs.swarm.params import AlgorithmName, SwarmParams
 from gcs.swarm.streams import UniformSource
+from sim.kernel.neighbours import squared_norm
 
 
 class SwarmShapeError(ValueError):
@@ -124,7 +125,7 @@ def collision_avoidance(position_m: np.ndarray, params: SwarmParams, pairs: Clos
     size = int(np.prod(pairs.agent_shape))
     avoiding = (np.bincount(pairs.first, minlength=size) > 0).reshape(pairs.agent_shape)
     direction = pairs.sum_per_agent(np.ones_like(pairs.distance_m)).reshape(-1, 3)
-    norm = np.sqrt(np.einsum("ai,ai->a", direction, direction))[:, None]
+    norm = np.sqrt(squared_norm(direction))[:, None]
     cancelled = (norm < 1e-9) & avoiding.reshape(-1, 1)
     direction = direction / np.where(norm < 1e-9, 1.0, norm)
     if cancelled.any():
@@ -163,7 +164,7 @@ def wall_velocity_memory(
 
 def clip_speed(velocity_mps: np.ndarray, speed_limit_mps: float) -> np.ndarray:
     """Scale each velocity down to at most ``speed_limit_mps``, keeping its direction."""
-    speed = np.sqrt(np.einsum("...i,...i->...", velocity_mps, velocity_mps))[..., None]
+    speed = np.sqrt(squared_norm(velocity_mps))[..., None]
     scale = np.minimum(1.0, speed_limit_mps / np.maximum(speed, 1e-12))
     return velocity_mps * scale
 

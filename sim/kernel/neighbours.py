@@ -33,6 +33,17 @@ def expand_ranges(owners: np.ndarray, starts: np.ndarray, stops: np.ndarray) -> 
     return first, np.repeat(starts, counts) + offsets
 
 
+def squared_norm(vectors: np.ndarray) -> np.ndarray:
+    """``|v|^2`` of every 3-vector of ``vectors`` ``(..., 3)`` -> ``(...)``.
+
+    Summed component by component (x, then y, then z) with elementwise ufuncs,
+    which is several times faster than ``einsum`` for short rows and gives
+    each row the same bits whatever the array's length.
+    """
+    x, y, z = vectors[..., 0], vectors[..., 1], vectors[..., 2]
+    return x * x + y * y + z * z
+
+
 NEIGHBOUR_SEARCH_MIN_POINTS = 256
 """From this many points in one swarm, pair searches use :func:`neighbour_pairs` instead of all pairs."""
 
