@@ -62,7 +62,7 @@ def update_bests(bests: Bests, fitness: np.ndarray, position_m: np.ndarray, vali
 def goal_found(position_m: np.ndarray, goal_m: np.ndarray, detection_radius_m: float, valid: np.ndarray | None = None) -> np.ndarray:
     """True (per swarm, ``(...)``) when any agent is within the detection radius of the goal."""
     offset = position_m - np.asarray(goal_m, dtype=float)[..., None, :]
-    within: np.ndarray = squared_norm(offset) <= detection_radius_m**2
+    within = squared_norm(offset) <= detection_radius_m**2
     if valid is not None:
         within &= valid
-    return within.any(axis=-1)
+    return np.asarray(within.any(axis=-1))
