@@ -10,6 +10,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from gcs.experiments.protocol import StudyProtocol, WallRule
 from gcs.swarm.params import AlgorithmName
 
 
@@ -35,10 +36,8 @@ def parse_algorithms(text: str) -> list[AlgorithmName]:
         raise argparse.ArgumentTypeError(f"--algorithms {text!r}: choose from {known}") from None
 
 
-def _protocol(args: argparse.Namespace):
-    from gcs.experiments.protocol import StudyProtocol
-
-    return StudyProtocol(vehicle_model=args.model)
+def _protocol(args: argparse.Namespace) -> StudyProtocol:
+    return StudyProtocol(vehicle_model=args.model, walls=WallRule(args.walls), max_steps=args.max_steps)
 
 
 @contextmanager
@@ -134,6 +133,13 @@ def _common(parser: argparse.ArgumentParser, runs: int, sizes: str, out: str) ->
     parser.add_argument("--out", default=out, help=f"output folder (default {out})")
     parser.add_argument("--workers", type=int, default=None, help="worker processes (default: every core)")
     parser.add_argument("--model", default="kinematic", help="vehicle model of sim/vehicle_model.py: kinematic or first_order")
+    parser.add_argument(
+        "--walls",
+        default=WallRule.REFLECT.value,
+        choices=[rule.value for rule in WallRule],
+        help="what equation 1 remembers for a vehicle a wall stopped (default reflect; see StudyProtocol.walls)",
+    )
+    parser.add_argument("--max-steps", type=int, default=StudyProtocol.max_steps, help="step limit of a run (default 1200, the paper's)")
     parser.add_argument("--cluster", default=None, help="Dask scheduler address (e.g. tcp://127.0.0.1:8786) to run on a cluster")
 
 

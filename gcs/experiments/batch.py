@@ -8,8 +8,8 @@ simulator uses, selected by name. Runs that have found both goals leave the
 arrays at once, so they stop costing work. Each run draws from its own
 random stream (:mod:`gcs.swarm.streams`), so run ``k`` gives the same result
 alone (``first_run=k``) as in a batch of any size. The velocity remembered
-for equation 1 is the command less what a wall stopped
-(:func:`gcs.swarm.update.wall_velocity_memory`). The protocol's choices are
+for equation 1 is the command with what a wall blocked reversed
+(:func:`gcs.swarm.update.wall_velocity_memory`, ``StudyProtocol.walls``). The protocol's choices are
 in :mod:`gcs.experiments.protocol`.
 """
 
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.experiments.protocol import StudyProtocol
+from gcs.experiments.protocol import StudyProtocol, WallRule
 from gcs.swarm.fields import close_pairs
 from gcs.swarm.mix import AlgorithmMix
 from gcs.swarm.params import AlgorithmName
@@ -55,6 +55,7 @@ class BatchResult:
     steps_run: np.ndarray  # (R,) int
     watch_radius_m: float
     wall_crashes: np.ndarray | None = None  # (R,) int: crashes with a vehicle of the pair at a wall
+    stranded: np.ndarray | None = None  # (R,) bool: ended unfinished with the whole swarm on one face of the box
 
     @property
     def runs(self) -> int:
@@ -146,6 +147,7 @@ def run_mixed_batch(
     # A pair can touch within one step only if it starts within reach: contact plus both vehicles' travel.
     reach_m = contact_m + 2.0 * params.speed_limit_mps * dt_s
     watch_m = max(params.safety_distance_m, reach_m)
+    reflect = protocol.walls is WallRule.REFLECT
 
     search = SwarmSearch(algorithm, params, np.array(protocol.goals_m), protocol.detection_radius_m, streams, batch_shape=(runs,))
     steps_to_goal = np.full((runs, len(protocol.goals_m)), NOT_FOUND)
@@ -182,7 +184,7 @@ def run_mixed_batch(
                 moved = position + velocity * substep_s
                 position = np.minimum(np.maximum(moved, low), high)
                 velocity = np.where(position != moved, 0.0, velocity)
-        memory = wall_velocity_memory(command, position, low, high) if protocol.wall_memory else command
+        memory = command if protocol.walls is WallRule.COMMAND else wall_velocity_memory(command, position, low, high, reflect=reflect)
         half = len(pairs.first) // 2  # close_pairs lists each pair with i < k first
         near = pairs.distance_m[:half] <= reach_m
         if len(contact_keys) or near.any():
@@ -201,8 +203,10 @@ def run_mixed_batch(
             )
         if on_step is not None:
             on_step(step)
+    stranded = np.zeros(runs, dtype=bool)
     if len(active):
         steps_to_goal[active] = search.found_at_step
+        stranded[active] = swarm_on_one_face(position, low, high)
     results = []
     bounds = np.cumsum([0] + [part.runs for part in parts])
     for part, begin, stop in zip(parts, bounds[:-1], bounds[1:], strict=True):
@@ -218,9 +222,22 @@ def run_mixed_batch(
                 steps_run[mine],
                 reach_m,
                 wall_crashes[mine],
+                stranded[mine],
             )
         )
     return results
+
+
+def swarm_on_one_face(position_m: np.ndarray, low_m: np.ndarray, high_m: np.ndarray) -> np.ndarray:
+    """Per run ``(R,)``: every agent of ``position_m`` ``(R, N, 3)`` at the same face of the box ``[low_m, high_m]``.
+
+    Such a swarm is stranded: the goal and every best it has found lie off
+    or on that face, the wall stops each component pointing through it, and
+    nothing in equation 1 then points back into the room.
+    """
+    at_low = np.all(position_m <= low_m + WALL_TOLERANCE_M, axis=-2)
+    at_high = np.all(position_m >= high_m - WALL_TOLERANCE_M, axis=-2)
+    return np.any(at_low | at_high, axis=-1)
 
 
 def _initial_contacts(position_m: np.ndarray, contact_m: float) -> np.ndarray:

@@ -34,11 +34,13 @@ What it leaves open, and what we chose:
   default (:data:`DEFAULT_READING`, per second with the paper's body) was
   chosen by measurement, see docs/paper-study.md.
 - Arena walls: a vehicle stops at the box (its position is clamped to it).
-- Velocity memory: ``v_i(t)`` in equation 1 is the velocity commanded at the
-  previous step, less any component a wall stopped
-  (:func:`gcs.swarm.update.wall_velocity_memory`): the memory follows what
-  the vehicle actually did, so an agent is not pinned to a wall by the
-  memory of a command it could not fly.
+- Velocity memory (``walls``, see :class:`WallRule`): ``v_i(t)`` in
+  equation 1 is the velocity commanded at the previous step, with the
+  component a wall blocked reversed (:func:`gcs.swarm.update.wall_velocity_memory`
+  with ``reflect``, PSO's reflecting boundary): the wall turns the vehicle
+  back into the room. Dropping that component instead (``WallRule.STOP``)
+  strands a swarm whose agents and bests all lie on one face of the box;
+  docs/paper-study.md has the measurement.
 - PSO-CA: see :func:`gcs.swarm.update.collision_avoidance` (move apart at
   0.5 m/s along the sum of unit vectors from close neighbours).
 - Success: both goals found within 1,200 steps; for mean steps, a run that
@@ -59,6 +61,19 @@ from gcs.swarm.params import SIMULATION_PRESET, AlgorithmName, SwarmParams
 PAPER_ALGORITHMS = (AlgorithmName.PSO, AlgorithmName.PSO_CA, AlgorithmName.FFPSO_LIN, AlgorithmName.FFPSO_GRAV)
 PAPER_SIZES = tuple(range(2, 11))
 PAPER_RUNS = 500
+
+
+class WallRule(str, enum.Enum):
+    """What equation 1 remembers as ``v_i(t)`` for a vehicle that a wall of the arena stopped.
+
+    ``REFLECT``: the command with the blocked component reversed (the default).
+    ``STOP``: the command with the blocked component dropped (what the vehicle flew).
+    ``COMMAND``: the command as given (the first rule, kept for comparison; it pins agents to walls).
+    """
+
+    REFLECT = "reflect"
+    STOP = "stop"
+    COMMAND = "command"
 
 
 class EquationUnits(str, enum.Enum):
@@ -90,7 +105,7 @@ class StudyProtocol:
     physics_rate_hz: float = 100.0
     params: SwarmParams = field(default_factory=lambda: SIMULATION_PRESET)
     units: EquationUnits = EquationUnits.PER_SECOND
-    wall_memory: bool = True  # False: remember the unclamped command (the old rule, kept for comparison)
+    walls: WallRule = WallRule.REFLECT
 
     def __post_init__(self) -> None:
         low, high = self.arena_min_m, self.arena_max_m
@@ -104,6 +119,7 @@ class StudyProtocol:
         if self.max_steps < 1 or self.rate_hz <= 0 or self.detection_radius_m <= 0 or self.collision_radius_m <= 0:
             raise ValueError("StudyProtocol: max_steps, rate_hz, detection_radius_m and collision_radius_m must be > 0")
         object.__setattr__(self, "units", EquationUnits(self.units))
+        object.__setattr__(self, "walls", WallRule(self.walls))
 
     @property
     def dt_s(self) -> float:

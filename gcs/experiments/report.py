@@ -383,6 +383,54 @@ def _two_drone_distance(summaries: Sequence[CellSummary]) -> float:
     return total
 
 
+def stranded_section(main: VariantResult) -> list[str]:
+    """FFPSO-LIN's crashes against Table I with and without the stranded runs, and how many failed runs are stranded."""
+    lin = by_algorithm(main.summaries, AlgorithmName.FFPSO_LIN)
+    if not lin:
+        return []
+    paper = paper_table1()
+    lines = ["## Stranded swarms", ""]
+    lines.append(
+        "A run is *stranded* when it ends without finding both goals with every agent on one face of the box (batch.py, "
+        "`swarm_on_one_face`). The goal and every best the swarm has found then lie on or beyond that face, the wall stops "
+        "each component of a command that points through it, and nothing in equation 1 points back into the room, so the "
+        "swarm stays on the face until the step limit, its agents close together."
+    )
+    lines += [
+        "",
+        "| N | FFPSO-LIN crashes/run (paper) | stranded runs | their crashes | crashes/run without them | failed runs |",
+        "|---:|---|---:|---:|---:|---:|",
+    ]
+    for n, summary in sorted(lin.items()):
+        total = summary.mean_crashes * summary.runs
+        rest = summary.runs - summary.stranded_runs
+        without = (total - summary.stranded_crashes) / rest if rest else float("nan")
+        reference = paper.get((AlgorithmName.FFPSO_LIN, n))
+        lines.append(
+            f"| {n} | {summary.mean_crashes:.3f} ({reference:g}) | {summary.stranded_runs} | {summary.stranded_crashes} | {without:.3f} | {summary.failed_runs} |"
+            if reference is not None
+            else f"| {n} | {summary.mean_crashes:.3f} | {summary.stranded_runs} | {summary.stranded_crashes} | {without:.3f} | {summary.failed_runs} |"
+        )
+    over = [
+        (n, s)
+        for n, s in sorted(lin.items())
+        if n >= 3
+        and (paper.get((AlgorithmName.FFPSO_LIN, n)) or 0) > 0
+        and s.mean_crashes > TABLE_FACTOR * paper[(AlgorithmName.FFPSO_LIN, n)]
+    ]
+    lines.append("")
+    for n, s in over:
+        total = round(s.mean_crashes * s.runs)
+        lines.append(
+            f"- N = {n} is more than {TABLE_FACTOR:g}x Table I; {s.stranded_crashes} of its {total} crashes come from "
+            f"{s.stranded_runs} stranded run(s)."
+        )
+    big = [s for n, s in lin.items() if n >= 3]
+    failed, stranded = sum(s.failed_runs for s in big), sum(s.stranded_runs for s in big)
+    lines.append(f"- At N >= 3, {stranded} of FFPSO-LIN's {failed} failed runs are stranded.")
+    return [*lines, ""]
+
+
 def differences_section(main: VariantResult) -> list[str]:
     """Why our numbers can differ from the paper's: the comparisons computed, the model described."""
     protocol: StudyProtocol = main.variant.protocol
@@ -450,6 +498,7 @@ def report_markdown(main: VariantResult, readings: Sequence[VariantResult], goal
         )
     if len(goal_sets) > 1:
         lines += goal_sets_section(goal_sets)
+    lines += stranded_section(main)
     lines += two_drones_section(main, readings)
     lines += differences_section(main)
     lines += [

@@ -73,6 +73,9 @@ class CellSummary:
     paper_mean_crashes: float | None
     found_first_rate: float = float("nan")  # fraction of runs that found the first goal
     wall_crash_share: float | None = None  # fraction of crashes with a vehicle at a wall (None: no crash)
+    stranded_runs: int = 0  # runs that ended unfinished with the whole swarm on one face of the box
+    stranded_crashes: int = 0  # crashes in those runs
+    failed_runs: int = 0  # runs that did not find every goal
 
     def to_record(self) -> dict[str, Any]:
         return {key: (list(value) if isinstance(value, tuple) else value) for key, value in self.__dict__.items()}
@@ -99,6 +102,9 @@ def summarise(cell: Cell, result: BatchResult, paper: dict[tuple[AlgorithmName, 
         paper_mean_crashes=(paper or {}).get((cell.algorithm, cell.swarm_size)),
         found_first_rate=float(np.mean(result.steps_to_goal[:, 0] != NOT_FOUND)),
         wall_crash_share=_wall_share(result),
+        stranded_runs=int(result.stranded.sum()) if result.stranded is not None else 0,
+        stranded_crashes=int(result.crashes[result.stranded].sum()) if result.stranded is not None else 0,
+        failed_runs=int((~found).sum()),
     )
 
 

@@ -78,7 +78,7 @@ def plan_variants(
 
     def protocol(name: str, goals: tuple[tuple[float, float, float], ...]) -> StudyProtocol:
         chosen = READINGS[name]
-        extra = {} if base is None else {"vehicle_model": base.vehicle_model, "max_steps": base.max_steps}
+        extra = {} if base is None else {"vehicle_model": base.vehicle_model, "max_steps": base.max_steps, "walls": base.walls}
         return chosen.with_changes(goals_m=goals, **extra)
 
     variants = [Variant(reading, goal_set, protocol(reading, goals_m))]

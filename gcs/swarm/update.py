@@ -140,7 +140,13 @@ def collision_avoidance(position_m: np.ndarray, params: SwarmParams, pairs: Clos
 
 
 def wall_velocity_memory(
-    command_mps: np.ndarray, position_m: np.ndarray, low_m: np.ndarray, high_m: np.ndarray, tolerance_m: float = 1e-9
+    command_mps: np.ndarray,
+    position_m: np.ndarray,
+    low_m: np.ndarray,
+    high_m: np.ndarray,
+    tolerance_m: float = 1e-9,
+    *,
+    reflect: bool = False,
 ) -> np.ndarray:
     """The velocity to remember as ``v_i(t)`` for equation 1: the command less what a wall stopped.
 
@@ -151,6 +157,12 @@ def wall_velocity_memory(
     inertia term ``omega v`` push the agent into the wall again each step,
     so it stays pinned there.
 
+    ``reflect``: the blocked component is reversed instead (PSO's
+    reflecting boundary): the wall turns the vehicle back into the room.
+    Dropping it strands a swarm whose every agent and best lie on one face
+    of the box (all on the ceiling above the goal, say): no term of
+    equation 1 then points off that face again.
+
     ``command_mps`` and ``position_m`` are ``(..., N, 3)``; the bounds ``(3,)``.
     """
     command = np.asarray(command_mps, dtype=float)
@@ -159,7 +171,7 @@ def wall_velocity_memory(
         raise SwarmShapeError(f"command_mps {command.shape} and position_m {position.shape} must have the same shape")
     # The room left in the direction each component points (a zero component is zero either way).
     room = np.where(command < 0.0, position - np.asarray(low_m, dtype=float), np.asarray(high_m, dtype=float) - position)
-    return np.where(room <= tolerance_m, 0.0, command)
+    return np.where(room <= tolerance_m, -command if reflect else 0.0, command)
 
 
 def clip_speed(velocity_mps: np.ndarray, speed_limit_mps: float) -> np.ndarray:

@@ -145,7 +145,7 @@ def test_the_old_memory_rule_is_kept_for_comparison():
 
     protocol = PROTOCOL.with_changes(goals_m=GOAL_SETS["near-walls"])
     new = run_batch(protocol, AlgorithmName.PSO, 4, 30, seed=3)
-    old = run_batch(protocol.with_changes(wall_memory=False), AlgorithmName.PSO, 4, 30, seed=3)
+    old = run_batch(protocol.with_changes(walls="command"), AlgorithmName.PSO, 4, 30, seed=3)
     assert not np.array_equal(new.steps_to_goal, old.steps_to_goal)
     assert new.wall_crashes is not None and np.all(new.wall_crashes <= new.crashes)
 
@@ -162,3 +162,28 @@ def test_a_mixed_batch_gives_each_algorithm_the_results_it_gets_alone():
         for name in ("steps_to_goal", "crashes", "min_separation_m", "steps_run", "wall_crashes"):
             np.testing.assert_array_equal(getattr(result, name), getattr(alone, name), err_msg=f"{part.algorithm.value}: {name}")
     assert mixed[0].crashes.sum() > 0, "PSO crashes here, so the crash counts are compared on real onsets"
+
+
+def test_a_swarm_all_on_one_face_of_the_box_is_stranded():
+    from gcs.experiments.batch import swarm_on_one_face
+
+    low, high = np.full(3, 0.015), np.array([9.985, 9.985, 4.985])
+    ceiling = np.array([[[2.9, 5.0, 4.985], [3.1, 5.1, 4.985], [3.0, 4.9, 4.985]]])
+    corner_and_floor = np.array([[[0.015, 5.0, 0.015], [3.0, 0.015, 0.015], [3.0, 5.0, 0.015]]])
+    two_walls = np.array([[[0.015, 5.0, 2.0], [3.0, 0.015, 2.0], [3.0, 5.0, 4.985]]])
+    inside = ceiling - np.array([0.0, 0.0, 1e-6])
+    positions = np.concatenate([ceiling, corner_and_floor, two_walls, inside])
+    assert swarm_on_one_face(positions, low, high).tolist() == [True, True, False, False]
+
+
+def test_a_swarm_stranded_on_the_ceiling_under_the_stop_rule_is_freed_by_the_reflecting_rule():
+    """Run 372 of the default study's FFPSO-LIN N = 5 cell: on the ceiling above goal 1 for 900 steps under ``stop``."""
+    from gcs.experiments.protocol import WallRule
+    from gcs.experiments.study import cell_seed
+
+    seed = cell_seed(1, AlgorithmName.FFPSO_LIN, 5)
+    stopped = run_batch(PROTOCOL.with_changes(walls=WallRule.STOP), AlgorithmName.FFPSO_LIN, 5, 1, seed, first_run=372)
+    reflected = run_batch(PROTOCOL, AlgorithmName.FFPSO_LIN, 5, 1, seed, first_run=372)
+    assert stopped.stranded is not None and stopped.stranded[0] and not stopped.found_all[0]
+    assert stopped.crashes[0] >= 5 and stopped.crashes[0] == stopped.wall_crashes[0]
+    assert reflected.stranded is not None and not reflected.stranded[0] and reflected.found_all[0]

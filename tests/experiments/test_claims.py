@@ -134,3 +134,14 @@ def test_the_readings_table_states_the_rule_and_whether_the_default_meets_it():
     flipped = report_markdown(main, [main, other], [main], RunFacts(1.0, 2))
     assert "By that rule `per-step` does better here (8 of 8 sizes" in flipped
     assert "the default should be revisited" in flipped
+
+
+def test_the_stranded_section_counts_what_the_summaries_say():
+    table = paper_like()
+    assert "- N = 5 is more than" not in _report(table)
+    # 36 crashes in 500 runs (4x the paper's 0.018), 14 of them in one stranded run.
+    stranded = changed(table, A.FFPSO_LIN, 5, mean_crashes=0.072, stranded_runs=1, stranded_crashes=14, failed_runs=1)
+    text = _report(stranded)
+    assert "| 5 | 0.072 (0.018) | 1 | 14 | 0.044 | 1 |" in text
+    assert "- N = 5 is more than 3x Table I; 14 of its 36 crashes come from 1 stranded run(s)." in text
+    assert "- At N >= 3, 1 of FFPSO-LIN's 1 failed runs are stranded." in text

@@ -59,3 +59,12 @@ def test_per_step_gains_scale_thetas_by_the_rate():
     assert scaled.omega == LAB_PRESET.omega and scaled.safety_distance_m == LAB_PRESET.safety_distance_m
     with pytest.raises(ValueError, match="rate_hz"):
         LAB_PRESET.from_per_step(0.0)
+
+
+def test_the_reflecting_rule_turns_the_blocked_component_back_into_the_room():
+    low, high = np.zeros(3), np.array([10.0, 10.0, 5.0])
+    position = np.array([[0.0, 4.0, 5.0], [3.0, 10.0, 2.0]])
+    command = np.array([[-1.0, 0.5, 0.3], [0.2, -0.4, 0.1]])
+    memory = wall_velocity_memory(command, position, low, high, reflect=True)
+    np.testing.assert_array_equal(memory[0], [1.0, 0.5, -0.3])
+    np.testing.assert_array_equal(memory[1], command[1])  # moving back in already: kept
