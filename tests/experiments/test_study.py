@@ -49,6 +49,8 @@ def test_paper_command_writes_every_output(tmp_path):
             "pso,ffpso-grav",
             "--seed",
             "7",
+            "--max-steps",
+            "150",
             "--out",
             str(out),
             "--workers",
@@ -79,6 +81,8 @@ def test_paper_command_writes_every_output(tmp_path):
     report = (out / "REPORT.md").read_text()
     assert "| source | claim | verdict | evidence |" in report
     assert "| Table I | PSO-CA never crashes | not tested |" in report
+    assert "at most 150 steps at 10 Hz" in report
+    assert all(record["mean_steps"] <= 150 for record in summary)
 
 
 def test_paper_command_with_goal_sets_and_readings(tmp_path):
@@ -97,6 +101,8 @@ def test_paper_command_with_goal_sets_and_readings(tmp_path):
             "paper",
             "--compare-readings",
             "per-step",
+            "--max-steps",
+            "150",
             "--out",
             str(out),
             "--workers",
