@@ -2,13 +2,13 @@
 
     .venv/bin/python bench/bench_batch.py [--runs 500] [--sizes 3,6,10] [--sample-every 10] [--skip-full]
 
-Both sides run the same engine (``run_batch``) on the same runs: each run has
-its own random stream, so run ``k`` alone (``first_run=k``) is run ``k`` of
-the batch, and the bench checks that the results are equal. The batched side
-runs each (algorithm, size) cell as the study does, ``--runs`` runs in one
-batch; the one-at-a-time side runs every ``--sample-every``-th of those runs
-alone and scales its time by the sampling factor (``--sample-every 1`` runs
-them all). Both in this one process, so CPU times compare directly.
+Both sides run the same engine on the same runs: each run has its own
+random stream, so run ``k`` alone (``run_batch(..., first_run=k)``) is run
+``k`` of the batch, and the bench checks that the results are equal. The
+batched side runs each swarm size as the study does, the four algorithms'
+``--runs`` runs each in one batch (``run_group``); the one-at-a-time side
+runs every ``--sample-every``-th of those runs alone and scales its time by
+the sampling factor (``--sample-every 1`` runs them all). Both in this one process, so CPU times compare directly.
 
 Then the whole protocol (4 algorithms x sizes 2-10 x 500 runs) on every core,
 with the wall time, the CPU time of all processes, and the machine's load
@@ -33,7 +33,7 @@ from gcs.experiments.protocol import (
     PAPER_SIZES,
     StudyProtocol,
 )
-from gcs.experiments.study import cell_seed, default_workers, make_cells, run_cells
+from gcs.experiments.study import default_workers, make_cells, run_cells, run_group
 
 
 def _cpu_s() -> float:
@@ -46,21 +46,22 @@ def batched_vs_single(protocol: StudyProtocol, sizes: list[int], runs: int, samp
     batched_s = single_s = 0.0
     batched_cpu = single_cpu = 0.0
     sampled = 0
-    for algorithm in PAPER_ALGORITHMS:
-        for size in sizes:
-            seed = cell_seed(1, algorithm, size)
-            wall, cpu = time.perf_counter(), time.process_time()
-            batch = run_batch(protocol, algorithm, size, runs, seed)
-            batched_s += time.perf_counter() - wall
-            batched_cpu += time.process_time() - cpu
-            wall, cpu = time.perf_counter(), time.process_time()
+    for size in sizes:
+        # As the study runs them: the four algorithms' cells of one size in one batch.
+        cells = make_cells(protocol, PAPER_ALGORITHMS, [size], runs, seed=1)
+        wall, cpu = time.perf_counter(), time.process_time()
+        group = run_group(cells)
+        batched_s += time.perf_counter() - wall
+        batched_cpu += time.process_time() - cpu
+        wall, cpu = time.perf_counter(), time.process_time()
+        for cell, batch in group:
             for k in range(0, runs, sample_every):
-                alone = run_batch(protocol, algorithm, size, 1, seed, first_run=k)
+                alone = run_batch(protocol, cell.algorithm, size, 1, cell.seed, first_run=k)
                 if not (np.array_equal(alone.steps_to_goal[0], batch.steps_to_goal[k]) and alone.crashes[0] == batch.crashes[k]):
-                    raise SystemExit(f"run {k} of {algorithm.value} N={size} differs alone and in the batch")
+                    raise SystemExit(f"run {k} of {cell.algorithm.value} N={size} differs alone and in the batch")
                 sampled += 1
-            single_s += time.perf_counter() - wall
-            single_cpu += time.process_time() - cpu
+        single_s += time.perf_counter() - wall
+        single_cpu += time.process_time() - cpu
     scale = runs * len(sizes) * len(PAPER_ALGORITHMS) / sampled
     total = runs * len(sizes) * len(PAPER_ALGORITHMS)
     print(f"batched vs one run at a time: 4 algorithms x sizes {sizes} x {runs} runs = {total} runs, one process")
