@@ -25,11 +25,17 @@ from gcs.experiments.claims import (
     lin_speedup,
     lin_table_factors,
 )
-from gcs.experiments.protocol import DEFAULT_READING, READING_NOTES, StudyProtocol
+from gcs.experiments.protocol import DEFAULT_READING, READING_NOTES, StudyProtocol, WallRule
 from gcs.experiments.study import Cell
 from gcs.experiments.summary import CellSummary, paper_table1
 from gcs.experiments.variants import VariantResult
 from gcs.swarm.params import AlgorithmName
+
+WALL_NOTES = {
+    WallRule.REFLECT: "the command with the component that pointed through the wall reversed",
+    WallRule.STOP: "the command with the component that pointed through the wall dropped",
+    WallRule.COMMAND: "the command as given, pushing into the wall again",
+}
 
 SHORT = {
     AlgorithmName.PSO: "PSO",
@@ -394,7 +400,8 @@ def stranded_section(main: VariantResult) -> list[str]:
         "A run is *stranded* when it ends without finding both goals with every agent on one face of the box (batch.py, "
         "`swarm_on_one_face`). The goal and every best the swarm has found then lie on or beyond that face, the wall stops "
         "each component of a command that points through it, and nothing in equation 1 points back into the room, so the "
-        "swarm stays on the face until the step limit, its agents close together."
+        "swarm stays on the face until the step limit, its agents close together. "
+        f"This study's wall rule is `{main.variant.protocol.walls.value}` (`StudyProtocol.walls`): {WALL_NOTES[main.variant.protocol.walls]}."
     )
     lines += [
         "",
@@ -452,7 +459,8 @@ def differences_section(main: VariantResult) -> list[str]:
     params = protocol.algorithm_params
     lines.append(
         f"- Dynamics: the paper flew ARGoS's quadrotor; we fly `{protocol.vehicle_model}` (sim/vehicle_model.py) with a speed limit of "
-        f"{params.speed_limit_mps:g} m/s (the paper gives none; with omega = 1 velocities otherwise grow without bound) and walls that stop a vehicle."
+        f"{params.speed_limit_mps:g} m/s (the paper gives none; with omega = 1 velocities otherwise grow without bound) and walls that stop a vehicle; "
+        f"the velocity equation 1 remembers for it is `{protocol.walls.value}`: {WALL_NOTES[protocol.walls]}."
     )
     lines.append(
         f"- Field strength: under this reading theta1 = {params.theta1:g}, theta2 = {params.theta2:g}, theta3 = {params.theta3:g} per second, so the "

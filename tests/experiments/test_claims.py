@@ -145,3 +145,16 @@ def test_the_stranded_section_counts_what_the_summaries_say():
     assert "| 5 | 0.072 (0.018) | 1 | 14 | 0.044 | 1 |" in text
     assert "- N = 5 is more than 3x Table I; 14 of its 36 crashes come from 1 stranded run(s)." in text
     assert "- At N >= 3, 1 of FFPSO-LIN's 1 failed runs are stranded." in text
+
+
+def test_the_report_names_the_wall_rule_it_ran_with():
+    from gcs.experiments.protocol import WallRule
+
+    table = paper_like()
+    assert "This study's wall rule is `reflect`" in _report(table)
+    stopped = VariantResult(Variant("per-second-paper-body", "paper", StudyProtocol(walls=WallRule.STOP)), [], list(table.values()))
+    text = report_markdown(stopped, [stopped], [stopped], RunFacts(1.0, 2))
+    assert (
+        "This study's wall rule is `stop`" in text
+        and "is `stop`: the command with the component that pointed through the wall dropped" in text
+    )
