@@ -288,8 +288,11 @@ def _count_contacts(
         crashes += np.bincount(run[onset], minlength=len(crashes))
         if walls is not None:
             low, high, wall_crashes = walls
-            at_wall = np.any((end <= low + WALL_TOLERANCE_M) | (end >= high - WALL_TOLERANCE_M), axis=-1)
-            both = at_wall[first[onset]] | at_wall[second[onset]]
+            # Only the vehicles of this step's onsets are looked at (first's, then second's).
+            ends = np.take(end, np.concatenate([first[onset], second[onset]]), axis=0)
+            at_wall = np.any((ends <= low + WALL_TOLERANCE_M) | (ends >= high - WALL_TOLERANCE_M), axis=-1)
+            count = int(onset.sum())
+            both = at_wall[:count] | at_wall[count:]
             wall_crashes += np.bincount(run[onset][both], minlength=len(wall_crashes))
     if len(run):
         # Pairs come grouped by run (close_pairs orders them swarm by swarm): one minimum per group.
