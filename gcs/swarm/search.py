@@ -144,11 +144,17 @@ class SwarmSearch:
 
 
 def _reset_where(bests: Bests, runs: np.ndarray, position_m: np.ndarray) -> Bests:
-    """Forget the bests of the runs ``runs`` (a mask over the batch shape)."""
-    fresh = Bests.empty(position_m)
+    """Forget the bests of the runs ``runs`` (a mask over the batch shape), as :meth:`Bests.empty` would start them.
+
+    Only the runs that reset are recomputed (the swarm's mean position of
+    :meth:`Bests.empty` is taken over those alone).
+    """
+    position = np.asarray(position_m, dtype=float)
+    global_position = np.array(bests.global_position_m, dtype=float)
+    global_position[runs] = position[runs].mean(axis=-2)
     return Bests(
-        personal_fitness=np.where(runs[..., None], fresh.personal_fitness, bests.personal_fitness),
-        personal_position_m=np.where(runs[..., None, None], fresh.personal_position_m, bests.personal_position_m),
-        global_fitness=np.where(runs, fresh.global_fitness, bests.global_fitness),
-        global_position_m=np.where(runs[..., None], fresh.global_position_m, bests.global_position_m),
+        personal_fitness=np.where(runs[..., None], -np.inf, bests.personal_fitness),
+        personal_position_m=np.where(runs[..., None, None], position, bests.personal_position_m),
+        global_fitness=np.where(runs, -np.inf, bests.global_fitness),
+        global_position_m=global_position,
     )

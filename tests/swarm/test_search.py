@@ -85,3 +85,22 @@ def test_batch_of_runs_tracks_goals_per_run():
     search.select(np.array([True, True, False]))
     assert search.goal_index.tolist() == [0, 1]
     assert search.bests.personal_fitness.shape == (2, 2)
+
+
+def test_a_reset_starts_the_runs_that_found_a_goal_as_new_and_keeps_the_others():
+    from gcs.swarm.bests import Bests
+    from gcs.swarm.search import _reset_where
+
+    rng = np.random.default_rng(0)
+    for shape, runs in (((5, 3), np.array(True)), ((4, 5, 3), np.array([True, False, True, False]))):
+        x, y = rng.uniform(0, 1, shape), rng.uniform(0, 1, shape)
+        old = Bests(rng.uniform(size=shape[:-1]), y, rng.uniform(size=shape[:-2]), rng.uniform(size=(*shape[:-2], 3)))
+        fresh, new = Bests.empty(x), _reset_where(old, runs, x)
+        for name, mask in (
+            ("personal_fitness", runs[..., None]),
+            ("personal_position_m", runs[..., None, None]),
+            ("global_fitness", runs),
+            ("global_position_m", runs[..., None]),
+        ):
+            expected = np.where(mask, getattr(fresh, name), getattr(old, name))
+            np.testing.assert_array_equal(getattr(new, name), expected, err_msg=name)
