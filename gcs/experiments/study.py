@@ -67,8 +67,9 @@ def run_group(cells: Sequence[Cell]) -> list[tuple[Cell, BatchResult]]:
     return list(zip(cells, run_mixed_batch(protocol, size, parts), strict=True))
 
 
-GROUP_STEP_COST = 2000.0
-"""A batch's cost per step in numpy calls, in units of one run-agent's work (measured: ~0.3 ms against ~0.15 us)."""
+GROUP_STEP_COST = 500.0
+"""A batch step's fixed cost (its numpy calls), in units of one agent's work in a step: a rough weight for ordering
+groups (measured on the paper's protocol: about 0.3 ms a step against about 0.6 us per agent)."""
 
 
 def group_cells(cells: Sequence[Cell]) -> list[list[int]]:
