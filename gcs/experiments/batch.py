@@ -8,23 +8,24 @@ simulator uses, selected by name. Runs that have found both goals leave the
 arrays at once, so they stop costing work. Each run draws from its own
 random stream (:mod:`gcs.swarm.streams`), so run ``k`` gives the same result
 alone (``first_run=k``) as in a batch of any size. The velocity remembered
-for equation 1 is the command less what a wall stopped
-(:func:`gcs.swarm.update.wall_velocity_memory`). The protocol's choices are
+for equation 1 is the command with what a wall blocked reversed
+(:func:`gcs.swarm.update.wall_velocity_memory`, ``StudyProtocol.walls``). The protocol's choices are
 in :mod:`gcs.experiments.protocol`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.experiments.protocol import StudyProtocol
+from gcs.experiments.protocol import StudyProtocol, WallRule
 from gcs.swarm.fields import close_pairs
+from gcs.swarm.mix import AlgorithmMix
 from gcs.swarm.params import AlgorithmName
 from gcs.swarm.search import NOT_FOUND, SwarmSearch
-from gcs.swarm.streams import RunStreams
+from gcs.swarm.streams import RunStreams, run_keys
 from gcs.swarm.update import wall_velocity_memory
 from sim.swept import contact_onsets
 from sim.vehicle_model import MultirotorParams, velocity_model
@@ -54,6 +55,7 @@ class BatchResult:
     steps_run: np.ndarray  # (R,) int
     watch_radius_m: float
     wall_crashes: np.ndarray | None = None  # (R,) int: crashes with a vehicle of the pair at a wall
+    stranded: np.ndarray | None = None  # (R,) bool: ended unfinished with the whole swarm on one face of the box
 
     @property
     def runs(self) -> int:
@@ -80,6 +82,16 @@ def _initial_state(protocol: StudyProtocol, agents: int, streams: RunStreams) ->
     return position, direction * speed
 
 
+@dataclass(frozen=True)
+class BatchPart:
+    """Runs ``first_run .. first_run + runs - 1`` of ``algorithm`` with the cell seed ``seed``."""
+
+    algorithm: AlgorithmName
+    runs: int
+    seed: int
+    first_run: int = 0
+
+
 def run_batch(
     protocol: StudyProtocol,
     algorithm: AlgorithmName,
@@ -94,11 +106,32 @@ def run_batch(
     Each run draws from its own random stream (:mod:`gcs.swarm.streams`), so
     run ``k`` of a cell gives the same result however many runs share its batch.
     """
+    return run_mixed_batch(protocol, swarm_size, [BatchPart(algorithm, runs, seed, first_run)], on_step)[0]
+
+
+def run_mixed_batch(
+    protocol: StudyProtocol, swarm_size: int, parts: Sequence[BatchPart], on_step: StepCallback | None = None
+) -> list[BatchResult]:
+    """Simulate the runs of every part (any algorithms, one swarm size) as one batch; one result per part.
+
+    Runs of different algorithms step together (:class:`gcs.swarm.mix.AlgorithmMix`),
+    so numpy's per-call cost is paid once per step for all of them. Each run
+    keeps its own random stream and its own algorithm, so every part's result
+    equals what :func:`run_batch` gives for it alone.
+    """
     if swarm_size < 1:
         raise ValueError(f"run_batch: swarm_size must be >= 1, got {swarm_size}")
-    if runs < 1:
-        raise ValueError(f"run_batch: runs must be >= 1, got {runs}")
-    streams = RunStreams.for_runs(seed, runs, first_run)
+    if not parts:
+        raise ValueError("run_mixed_batch: at least one part is needed")
+    for part in parts:
+        if part.runs < 1:
+            raise ValueError(f"run_batch: runs must be >= 1, got {part.runs} ({part.algorithm.value})")
+    streams = RunStreams(np.concatenate([run_keys(part.seed, part.first_run, part.runs) for part in parts]))
+    runs = streams.runs
+    algorithms = {part.algorithm for part in parts}
+    algorithm: AlgorithmName | AlgorithmMix = (
+        parts[0].algorithm if len(algorithms) == 1 else AlgorithmMix.of([part.algorithm for part in parts], [part.runs for part in parts])
+    )
     params = protocol.algorithm_params
     dt_s = protocol.dt_s
     position, command = _initial_state(protocol, swarm_size, streams)
@@ -114,6 +147,7 @@ def run_batch(
     # A pair can touch within one step only if it starts within reach: contact plus both vehicles' travel.
     reach_m = contact_m + 2.0 * params.speed_limit_mps * dt_s
     watch_m = max(params.safety_distance_m, reach_m)
+    reflect = protocol.walls is WallRule.REFLECT
 
     search = SwarmSearch(algorithm, params, np.array(protocol.goals_m), protocol.detection_radius_m, streams, batch_shape=(runs,))
     steps_to_goal = np.full((runs, len(protocol.goals_m)), NOT_FOUND)
@@ -143,14 +177,14 @@ def run_batch(
         start = position
         if kinematic:
             # The kinematic model flies the (already speed-limited) command: one clamp, no substeps.
-            position = np.clip(position + command * dt_s, low, high)
+            position = np.minimum(np.maximum(position + command * dt_s, low), high)
         else:
             for _ in range(substeps):
                 velocity = model(velocity, command, substep_s, model_params)
                 moved = position + velocity * substep_s
-                position = np.clip(moved, low, high)
+                position = np.minimum(np.maximum(moved, low), high)
                 velocity = np.where(position != moved, 0.0, velocity)
-        memory = wall_velocity_memory(command, position, low, high) if protocol.wall_memory else command
+        memory = command if protocol.walls is WallRule.COMMAND else wall_velocity_memory(command, position, low, high, reflect=reflect)
         half = len(pairs.first) // 2  # close_pairs lists each pair with i < k first
         near = pairs.distance_m[:half] <= reach_m
         if len(contact_keys) or near.any():
@@ -169,9 +203,41 @@ def run_batch(
             )
         if on_step is not None:
             on_step(step)
+    stranded = np.zeros(runs, dtype=bool)
     if len(active):
         steps_to_goal[active] = search.found_at_step
-    return BatchResult(algorithm, swarm_size, seed, steps_to_goal, crashes, min_separation, steps_run, reach_m, wall_crashes)
+        stranded[active] = swarm_on_one_face(position, low, high)
+    results = []
+    bounds = np.cumsum([0] + [part.runs for part in parts])
+    for part, begin, stop in zip(parts, bounds[:-1], bounds[1:], strict=True):
+        mine = slice(begin, stop)
+        results.append(
+            BatchResult(
+                part.algorithm,
+                swarm_size,
+                part.seed,
+                steps_to_goal[mine],
+                crashes[mine],
+                min_separation[mine],
+                steps_run[mine],
+                reach_m,
+                wall_crashes[mine],
+                stranded[mine],
+            )
+        )
+    return results
+
+
+def swarm_on_one_face(position_m: np.ndarray, low_m: np.ndarray, high_m: np.ndarray) -> np.ndarray:
+    """Per run ``(R,)``: every agent of ``position_m`` ``(R, N, 3)`` at the same face of the box ``[low_m, high_m]``.
+
+    Such a swarm is stranded: the goal and every best it has found lie off
+    or on that face, the wall stops each component pointing through it, and
+    nothing in equation 1 then points back into the room.
+    """
+    at_low = np.all(position_m <= low_m + WALL_TOLERANCE_M, axis=-2)
+    at_high = np.all(position_m >= high_m - WALL_TOLERANCE_M, axis=-2)
+    return np.any(at_low | at_high, axis=-1)
 
 
 def _initial_contacts(position_m: np.ndarray, contact_m: float) -> np.ndarray:
@@ -222,8 +288,11 @@ def _count_contacts(
         crashes += np.bincount(run[onset], minlength=len(crashes))
         if walls is not None:
             low, high, wall_crashes = walls
-            at_wall = np.any((end <= low + WALL_TOLERANCE_M) | (end >= high - WALL_TOLERANCE_M), axis=-1)
-            both = at_wall[first[onset]] | at_wall[second[onset]]
+            # Only the vehicles of this step's onsets are looked at (first's, then second's).
+            ends = np.take(end, np.concatenate([first[onset], second[onset]]), axis=0)
+            at_wall = np.any((ends <= low + WALL_TOLERANCE_M) | (ends >= high - WALL_TOLERANCE_M), axis=-1)
+            count = int(onset.sum())
+            both = at_wall[:count] | at_wall[count:]
             wall_crashes += np.bincount(run[onset][both], minlength=len(wall_crashes))
     if len(run):
         # Pairs come grouped by run (close_pairs orders them swarm by swarm): one minimum per group.

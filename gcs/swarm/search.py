@@ -17,6 +17,7 @@ import numpy as np
 from gcs.swarm.bests import Bests, goal_found, update_bests
 from gcs.swarm.fields import ClosePairs
 from gcs.swarm.fitness import FitnessField, NegativeDistance
+from gcs.swarm.mix import AlgorithmMix
 from gcs.swarm.params import AlgorithmName, SwarmParams
 from gcs.swarm.streams import UniformSource
 from gcs.swarm.update import next_velocity
@@ -51,12 +52,13 @@ class SwarmSearch:
 
     Each new goal resets the bests of that run: fitness values of an old goal
     mean nothing for the next. A goal counts as found when any agent (with a
-    valid pose) is within ``detection_radius_m`` of it.
+    valid pose) is within ``detection_radius_m`` of it. ``algorithm`` is one
+    algorithm for every run, or an :class:`AlgorithmMix` (one per run).
     """
 
     def __init__(
         self,
-        algorithm: AlgorithmName,
+        algorithm: AlgorithmName | AlgorithmMix,
         params: SwarmParams,
         goals_m: np.ndarray,
         detection_radius_m: float,
@@ -116,6 +118,8 @@ class SwarmSearch:
 
     def select(self, runs: np.ndarray) -> None:
         """Keep only the runs ``runs`` (an index or mask over a 1-D batch)."""
+        if isinstance(self.algorithm, AlgorithmMix):
+            self.algorithm = self.algorithm.select(runs)
         self.goal_index = self.goal_index[runs]
         self.found_at_step = self.found_at_step[runs]
         self._forget = self._forget[runs]
@@ -163,11 +167,17 @@ class SwarmSearch:
 
 
 def _reset_where(bests: Bests, runs: np.ndarray, position_m: np.ndarray) -> Bests:
-    """Forget the bests of the runs ``runs`` (a mask over the batch shape)."""
-    fresh = Bests.empty(position_m)
+    """Forget the bests of the runs ``runs`` (a mask over the batch shape), as :meth:`Bests.empty` would start them.
+
+    Only the runs that reset are recomputed (the swarm's mean position of
+    :meth:`Bests.empty` is taken over those alone).
+    """
+    position = np.asarray(position_m, dtype=float)
+    global_position = np.array(bests.global_position_m, dtype=float)
+    global_position[runs] = position[runs].mean(axis=-2)
     return Bests(
-        personal_fitness=np.where(runs[..., None], fresh.personal_fitness, bests.personal_fitness),
-        personal_position_m=np.where(runs[..., None, None], fresh.personal_position_m, bests.personal_position_m),
-        global_fitness=np.where(runs, fresh.global_fitness, bests.global_fitness),
-        global_position_m=np.where(runs[..., None], fresh.global_position_m, bests.global_position_m),
+        personal_fitness=np.where(runs[..., None], -np.inf, bests.personal_fitness),
+        personal_position_m=np.where(runs[..., None, None], position, bests.personal_position_m),
+        global_fitness=np.where(runs, -np.inf, bests.global_fitness),
+        global_position_m=global_position,
     )

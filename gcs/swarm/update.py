@@ -19,8 +19,10 @@ from gcs.swarm.fields import (
     grav_field_magnitude,
     linear_field_magnitude,
 )
+from gcs.swarm.mix import ALGORITHM_ORDER, AlgorithmMix
 from gcs.swarm.params import AlgorithmName, SwarmParams
 from gcs.swarm.streams import UniformSource
+from sim.kernel.neighbours import squared_norm
 
 
 class SwarmShapeError(ValueError):
@@ -123,7 +125,7 @@ def collision_avoidance(position_m: np.ndarray, params: SwarmParams, pairs: Clos
     size = int(np.prod(pairs.agent_shape))
     avoiding = (np.bincount(pairs.first, minlength=size) > 0).reshape(pairs.agent_shape)
     direction = pairs.sum_per_agent(np.ones_like(pairs.distance_m)).reshape(-1, 3)
-    norm = np.sqrt(np.einsum("ai,ai->a", direction, direction))[:, None]
+    norm = np.sqrt(squared_norm(direction))[:, None]
     cancelled = (norm < 1e-9) & avoiding.reshape(-1, 1)
     direction = direction / np.where(norm < 1e-9, 1.0, norm)
     if cancelled.any():
@@ -138,7 +140,13 @@ def collision_avoidance(position_m: np.ndarray, params: SwarmParams, pairs: Clos
 
 
 def wall_velocity_memory(
-    command_mps: np.ndarray, position_m: np.ndarray, low_m: np.ndarray, high_m: np.ndarray, tolerance_m: float = 1e-9
+    command_mps: np.ndarray,
+    position_m: np.ndarray,
+    low_m: np.ndarray,
+    high_m: np.ndarray,
+    tolerance_m: float = 1e-9,
+    *,
+    reflect: bool = False,
 ) -> np.ndarray:
     """The velocity to remember as ``v_i(t)`` for equation 1: the command less what a wall stopped.
 
@@ -149,6 +157,12 @@ def wall_velocity_memory(
     inertia term ``omega v`` push the agent into the wall again each step,
     so it stays pinned there.
 
+    ``reflect``: the blocked component is reversed instead (PSO's
+    reflecting boundary): the wall turns the vehicle back into the room.
+    Dropping it strands a swarm whose every agent and best lie on one face
+    of the box (all on the ceiling above the goal, say): no term of
+    equation 1 then points off that face again.
+
     ``command_mps`` and ``position_m`` are ``(..., N, 3)``; the bounds ``(3,)``.
     """
     command = np.asarray(command_mps, dtype=float)
@@ -157,18 +171,18 @@ def wall_velocity_memory(
         raise SwarmShapeError(f"command_mps {command.shape} and position_m {position.shape} must have the same shape")
     # The room left in the direction each component points (a zero component is zero either way).
     room = np.where(command < 0.0, position - np.asarray(low_m, dtype=float), np.asarray(high_m, dtype=float) - position)
-    return np.where(room <= tolerance_m, 0.0, command)
+    return np.where(room <= tolerance_m, -command if reflect else 0.0, command)
 
 
 def clip_speed(velocity_mps: np.ndarray, speed_limit_mps: float) -> np.ndarray:
     """Scale each velocity down to at most ``speed_limit_mps``, keeping its direction."""
-    speed = np.sqrt(np.einsum("...i,...i->...", velocity_mps, velocity_mps))[..., None]
+    speed = np.sqrt(squared_norm(velocity_mps))[..., None]
     scale = np.minimum(1.0, speed_limit_mps / np.maximum(speed, 1e-12))
     return velocity_mps * scale
 
 
 def next_velocity(
-    algorithm: AlgorithmName,
+    algorithm: AlgorithmName | AlgorithmMix,
     velocity_mps: np.ndarray,
     position_m: np.ndarray,
     personal_best_m: np.ndarray,
@@ -182,13 +196,46 @@ def next_velocity(
     PSO: equation 1. FFPSO-LIN / FFPSO-GRAV: equation 3 (equation 1 plus
     ``theta3 * ff_i``). PSO-CA: equation 1, replaced by the move-apart
     velocity for agents within the safety distance of another. ``pairs``
-    as for :func:`force_field`.
+    as for :func:`force_field`. An :class:`AlgorithmMix` gives each swarm
+    of a batch ``(R, N, 3)`` its own algorithm; every swarm then gets
+    exactly the velocities its algorithm alone would give it.
     """
     r1, r2 = draw_coefficients(rng, np.shape(position_m))
     velocity = pso_velocity(velocity_mps, position_m, personal_best_m, global_best_m, r1, r2, params)
+    if isinstance(algorithm, AlgorithmMix):
+        return clip_speed(_mixed_terms(algorithm, velocity, position_m, params, pairs), params.speed_limit_mps)
     if algorithm in (AlgorithmName.FFPSO_LIN, AlgorithmName.FFPSO_GRAV):
         velocity = velocity + params.theta3 * force_field(algorithm, position_m, params, pairs)
     elif algorithm is AlgorithmName.PSO_CA:
         avoiding, avoid_velocity = collision_avoidance(position_m, params, pairs)
         velocity = np.where(avoiding[..., None], avoid_velocity, velocity)
     return clip_speed(velocity, params.speed_limit_mps)
+
+
+def _mixed_terms(
+    mix: AlgorithmMix, velocity_mps: np.ndarray, position_m: np.ndarray, params: SwarmParams, pairs: ClosePairs | None
+) -> np.ndarray:
+    """Equation 1's ``velocity_mps`` plus each swarm's own term: a force field (eq. 3) or PSO-CA's move-apart."""
+    if np.ndim(position_m) != 3 or len(mix.codes) != np.shape(position_m)[0]:
+        raise SwarmShapeError(
+            f"an AlgorithmMix of {len(mix.codes)} swarms needs positions (R, N, 3) with R = {len(mix.codes)}, got {np.shape(position_m)}"
+        )
+    pairs = _pairs_within_safety_distance(position_m, params, pairs)
+    pair_code = np.take(mix.codes, pairs.first // pairs.agent_shape[-1])
+    lin, grav, ca = (ALGORITHM_ORDER.index(name) for name in (AlgorithmName.FFPSO_LIN, AlgorithmName.FFPSO_GRAV, AlgorithmName.PSO_CA))
+    field_swarms = mix.mask(AlgorithmName.FFPSO_LIN, AlgorithmName.FFPSO_GRAV)
+    if field_swarms.any():
+        field_pairs = pairs.select((pair_code == lin) | (pair_code == grav))
+        magnitude = np.where(
+            np.take(mix.codes, field_pairs.first // pairs.agent_shape[-1]) == grav,
+            grav_field_magnitude(
+                field_pairs.distance_m, params.safety_distance_m, params.p, params.contact_distance_m, params.grav_min_gap_m
+            ),
+            linear_field_magnitude(field_pairs.distance_m, params.safety_distance_m),
+        )
+        with_field = velocity_mps + params.theta3 * field_pairs.sum_per_agent(magnitude)
+        velocity_mps = np.where(field_swarms[:, None, None], with_field, velocity_mps)
+    if (mix.codes == ca).any():
+        avoiding, avoid_velocity = collision_avoidance(position_m, params, pairs.select(pair_code == ca))
+        velocity_mps = np.where(avoiding[..., None], avoid_velocity, velocity_mps)
+    return velocity_mps
