@@ -57,6 +57,11 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser, role: Role) -> None:
     group.add_argument(
         "--credentials-file", metavar="PATH", help="user:password lines a listening peer accepts (needed to listen with --user)"
     )
+    group.add_argument(
+        "--access-control-file",
+        metavar="PATH",
+        help="JSON5 file with Zenoh's access_control section: which user or certificate may publish or subscribe what",
+    )
 
 
 def zenoh_settings_from_args(args: argparse.Namespace, role: Role, *, adminspace: bool = False) -> ZenohSettings:
@@ -76,6 +81,7 @@ def zenoh_settings_from_args(args: argparse.Namespace, role: Role, *, adminspace
         user=args.user,
         password=password,
         credentials_file=args.credentials_file,
+        access_control_file=getattr(args, "access_control_file", None),
         adminspace=adminspace,
     )
 

@@ -21,7 +21,7 @@ import os
 import re
 import socket
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import TYPE_CHECKING, Any, ClassVar, Literal, Self, get_args
@@ -109,8 +109,41 @@ def role_endpoints(
 
 
 def _check_file(name: str, path: str | None) -> None:
-    if path is not None and not os.path.isfile(path):
+    """A SettingsError naming ``name`` when ``path`` is given but is no readable file."""
+    if path is None:
+        return
+    if not os.path.isfile(path):
         raise SettingsError(f"{name}: file not found: {path}")
+    if not os.access(path, os.R_OK):
+        raise SettingsError(f"{name}: file not readable (permissions): {path}")
+
+
+def check_credentials_file(path: str, name: str = "credentials_file") -> None:
+    """Every non-blank line of a credentials (Zenoh dictionary) file must be ``user:password``."""
+    try:
+        with open(path, encoding="utf-8") as handle:
+            lines = handle.read().splitlines()
+    except (OSError, UnicodeDecodeError) as error:
+        raise SettingsError(f"{name}: cannot read {path}: {error}") from error
+    entries = [(number, line.strip()) for number, line in enumerate(lines, start=1) if line.strip()]
+    if not entries:
+        raise SettingsError(f"{name}: {path} holds no user:password line (nobody could connect)")
+    for number, line in entries:
+        user, sep, password = line.partition(":")
+        if not sep or not user or not password:
+            raise SettingsError(f"{name}: {path} line {number}: expected user:password")
+
+
+def read_access_control(path: str, name: str = "access_control_file") -> str:
+    """The text of an access-control file (Zenoh's ``access_control`` section, JSON5); Zenoh checks its content."""
+    try:
+        with open(path, encoding="utf-8") as handle:
+            text = handle.read()
+    except (OSError, UnicodeDecodeError) as error:
+        raise SettingsError(f"{name}: cannot read {path}: {error}") from error
+    if not text.strip():
+        raise SettingsError(f"{name}: {path} is empty")
+    return text
 
 
 @dataclass(frozen=True)
@@ -132,6 +165,9 @@ class ZenohFields:
     - ``credentials_file``: the ``user:password`` lines (one per line) a
       listening peer accepts; Zenoh checks incoming sessions only against
       this file, so a peer that listens with ``user`` set needs it.
+    - ``access_control_file``: a JSON5 file holding Zenoh's
+      ``access_control`` section (rules, subjects by user name or
+      certificate common name, policies): who may publish or subscribe what.
 
     Plain fields only: :class:`ZenohSettings` adds the checks. Pydantic
     validates this type where a config model declares it (unknown keys are
@@ -152,6 +188,7 @@ class ZenohFields:
     user: str | None = None
     password: str | None = field(default=None, repr=False)
     credentials_file: str | None = None
+    access_control_file: str | None = None
 
 
 @dataclass(frozen=True)
@@ -160,13 +197,17 @@ class ZenohSettings(ZenohFields):
 
     - ``listen`` defaults to ``tcp/127.0.0.1:0`` (a port the system picks);
     - ``adminspace``: answer admin-space queries (read only), which lets
-      :func:`listening_endpoints` report the ports actually bound.
+      :func:`listening_endpoints` report the ports actually bound;
+    - ``access_control``: Zenoh's ``access_control`` section as a mapping,
+      for code that builds its own rules (the console does); it replaces
+      ``access_control_file``'s.
 
     Every check raises :class:`SettingsError` naming the field.
     """
 
     listen: tuple[str, ...] = DEFAULT_LISTEN
     adminspace: bool = False
+    access_control: Mapping[str, Any] | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -186,6 +227,11 @@ class ZenohSettings(ZenohFields):
         if (self.user is None) != (self.password is None):
             raise SettingsError("user/password: give both, or neither")
         _check_file("credentials_file", self.credentials_file)
+        if self.credentials_file is not None:
+            check_credentials_file(self.credentials_file)
+        _check_file("access_control_file", self.access_control_file)
+        if self.access_control_file is not None:
+            read_access_control(self.access_control_file)
         listens = self.mode == "peer" and bool(self.listen)
         if self.credentials_file is not None and not listens:
             raise SettingsError("credentials_file: only a peer that listens checks credentials; this one only connects")
@@ -230,6 +276,8 @@ class ZenohSettings(ZenohFields):
             entries["transport/auth/usrpwd/password"] = self.password
         if self.credentials_file is not None:
             entries["transport/auth/usrpwd/dictionary_file"] = self.credentials_file
+        if self.access_control is not None:
+            entries["access_control"] = dict(self.access_control)
         return entries
 
     def to_zenoh_config(self) -> zenoh.Config:
@@ -240,6 +288,13 @@ class ZenohSettings(ZenohFields):
                 config.insert_json5(key, json.dumps(value))
             except Exception as error:
                 raise TransportError(f"zenoh config {key}={value!r} rejected: {error}") from error
+        if self.access_control is None and self.access_control_file is not None:
+            try:
+                config.insert_json5("access_control", read_access_control(self.access_control_file))
+            except SettingsError:
+                raise
+            except Exception as error:
+                raise TransportError(f"access_control_file: {self.access_control_file} rejected by Zenoh: {error}") from error
         return config
 
 
