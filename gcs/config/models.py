@@ -263,6 +263,45 @@ class MocapConfig(_Strict):
     simulate: MocapSimConfig = Field(default_factory=MocapSimConfig)
 
 
+class ConsoleOperatorsConfig(_Strict):
+    """The identities whose remote consoles may command: Zenoh user names and/or TLS certificate common names."""
+
+    usernames: list[Annotated[str, Field(min_length=1)]] = Field(default_factory=list)
+    cert_common_names: list[Annotated[str, Field(min_length=1)]] = Field(default_factory=list)
+
+
+class ConsoleConfig(_Strict):
+    """The GCS's state on Zenoh for remote consoles (``flysafe ui --connect``); off by default.
+
+    ``zenoh``: the console session's own settings; with no ``listen``,
+    ``connect`` or ``router`` it listens on ``tcp/127.0.0.1:7448``. Remote
+    consoles are read-only unless ``operators`` names identities, which
+    needs authentication on this side: ``zenoh.credentials_file`` for user
+    names, ``zenoh.tls_mutual`` for certificate names. The access control
+    (only the operators may send commands) is built from ``operators``.
+    """
+
+    publish: bool = False
+    prefix: str = "flysafe/console"
+    rate_hz: Annotated[float, Field(gt=0, le=50)] = 10.0
+    event_limit: Annotated[int, Field(ge=1)] = 1000
+    zenoh: ZenohFields = Field(default_factory=ZenohFields)
+    operators: ConsoleOperatorsConfig = Field(default_factory=ConsoleOperatorsConfig)
+
+    @model_validator(mode="after")
+    def _operators_authenticated(self) -> ConsoleConfig:
+        problems = []
+        if self.operators.usernames and self.zenoh.credentials_file is None:
+            problems.append("console.operators.usernames: needs console.zenoh.credentials_file (the user:password lines this GCS accepts)")
+        if self.operators.cert_common_names and not self.zenoh.tls_mutual:
+            problems.append("console.operators.cert_common_names: needs console.zenoh.tls_mutual (with tls_root_ca, tls_cert, tls_key)")
+        if self.zenoh.access_control_file is not None:
+            problems.append("console.zenoh.access_control_file: the console builds its access control from console.operators; remove it")
+        if problems:
+            raise ValueError("\n".join(problems))
+        return self
+
+
 class LogConfig(_Strict):
     """Where the flight log goes; ``{name}`` and ``{time}`` are filled in."""
 
@@ -287,6 +326,7 @@ class MissionConfig(_Strict):
     pose_source: Literal["telemetry", "mocap"] = "telemetry"
     mocap: MocapConfig = Field(default_factory=MocapConfig)
     log: LogConfig = Field(default_factory=LogConfig)
+    console: ConsoleConfig = Field(default_factory=ConsoleConfig)
 
     @model_validator(mode="after")
     def _cross_checks(self) -> MissionConfig:
