@@ -64,6 +64,7 @@ from gcs.mission.progress import (
 from gcs.mission.schedule import TickSchedule
 from gcs.mission.summary import RunSummary
 from gcs.mission.timing import TickTimer
+from gcs.remote.server import ConsoleServer, ConsoleUnavailable
 from gcs.safety import Command, Supervisor, SwarmSnapshot, landing_waves, takeoff_waves
 from gcs.safety.supervisor import Decision
 from gcs.swarm.fitness import NegativeDistance
@@ -174,6 +175,7 @@ class Mission:
         self._step = 0
         self._notes: list[str] = []
         self._progress: Fanout[MissionProgress] = Fanout("progress")
+        self.console: ConsoleServer | None = None  # the remote consoles' session while the mission runs (console.publish)
 
     # -- set-up ---------------------------------------------------------------
 
@@ -362,7 +364,13 @@ class Mission:
         Raises :class:`LogUnwritable` (before anything starts) when the flight
         log cannot be created.
         """
-        writer = self._writer = self._open_log()
+        console = self.console = await self._open_console()
+        try:
+            writer = self._writer = self._open_log()
+        except LogUnwritable:
+            if console is not None:
+                console.close()
+            raise
         unsubscribe = self.bus.subscribe_events(writer.write_event) if writer else None
         outcome = Outcome.FAILED
         self._schedule = TickSchedule(self.clock.now_s(), self.config.period_s)
@@ -394,7 +402,18 @@ class Mission:
                 if unsubscribe:
                     unsubscribe()
                 writer.close()
+            if console is not None:
+                console.close(summary)
         return summary
+
+    async def _open_console(self) -> ConsoleServer | None:
+        """The remote consoles' session when ``console.publish`` (:mod:`gcs.remote`); a failure stops the mission before it starts."""
+        if not self.config.console.publish:
+            return None
+        try:
+            return await ConsoleServer.open(self.config, self.bus, self.subscribe_progress, self.operator)
+        except ConsoleUnavailable as error:
+            raise MissionSetupError(f"console: {error}") from error
 
     async def _fly(self) -> Outcome:
         """Every phase up to the end of the search; the landing follows in :meth:`_wind_down`."""

@@ -33,7 +33,7 @@ def console_access_control(keys: ConsoleKeys, usernames: Sequence[str] = (), cer
             "key_exprs": everything,
         },
         {"id": "watch-in", "permission": "allow", "flows": ["ingress"], "messages": ["declare_subscriber"], "key_exprs": everything},
-        {"id": "info", "permission": "allow", "flows": ["ingress"], "messages": ["query"], "key_exprs": [keys.info]},
+        {"id": "info", "permission": "allow", "flows": ["ingress"], "messages": ["query"], "key_exprs": [keys.info, keys.discovery]},
     ]
     subjects: list[dict[str, Any]] = [{"id": "anyone"}]
     policies: list[dict[str, Any]] = [{"rules": ["watch-out", "watch-in", "info"], "subjects": ["anyone"]}]

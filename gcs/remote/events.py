@@ -1,4 +1,5 @@
-"""Events of the remote console: a command that came over Zenoh, accepted or refused, and the publisher's health."""
+"""Events of the remote console: a command from a remote console refused before it reached the mission, and where
+the GCS listens for consoles. (A command the mission takes or refuses is its ``operator`` event, ``source`` naming the console.)"""
 
 from __future__ import annotations
 
@@ -9,18 +10,8 @@ from drivers.events import Event
 
 
 @dataclass(frozen=True)
-class RemoteCommandAccepted(Event):
-    """A remote console's command the mission took (the mission's own ``operator`` event follows)."""
-
-    command: str = ""  # the command, as OperatorCommand.describe() gives it
-    console: str = ""  # the name the console gave (it is the access control that vouches for the identity)
-
-    kind: ClassVar[str] = "remote_command"
-
-
-@dataclass(frozen=True)
 class RemoteCommandRefused(Event):
-    """A remote console's command that was refused: read-only console, malformed, or refused by the mission."""
+    """A remote console's command refused before it reached the mission: a read-only console, or malformed."""
 
     command: str = ""  # the command as described, or the raw text when it could not be read
     console: str = ""

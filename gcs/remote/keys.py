@@ -62,6 +62,11 @@ class ConsoleKeys:
         return f"{self.root}/info"
 
     @property
+    def discovery(self) -> str:
+        """``<prefix>/*/info``: what a console asks to find the missions under a prefix."""
+        return f"{self.root.rsplit('/', 1)[0]}/*/info"
+
+    @property
     def command(self) -> str:
         return f"{self.root}/command"
 

@@ -6,7 +6,9 @@ a dictionary assignment or a deque append under an uncontended lock, never
 I/O, never a wait. Its own thread wakes ``rate_hz`` times a second, takes what
 was filed, encodes it (:mod:`gcs.remote.wire`) and puts one sample per key.
 
-- States are coalesced: the latest of each vehicle since the last sample.
+- States are coalesced: the latest of each vehicle since the last sample;
+  every ``full_every_s`` the sample holds every vehicle's latest state, so a
+  console that joins late soon knows every vehicle (a silent one too).
 - Events wait in a bounded queue (``event_limit``); when it is full the
   oldest is dropped and counted (``events_dropped``), so a mission that
   floods events cannot grow memory.
@@ -19,7 +21,9 @@ from __future__ import annotations
 
 import collections
 import logging
+import math
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -58,12 +62,20 @@ class ConsolePublisher:
         session: an open Zenoh session (not closed here).
         keys: where to put.
         rate_hz: samples per second and key, at most.
+        full_every_s: how often a states sample holds every vehicle, changed or not.
         event_limit: events waiting beyond this drop the oldest (counted).
         now_s: the mission clock, for the time stamp of a states sample.
     """
 
     def __init__(
-        self, session: Any, keys: ConsoleKeys, *, rate_hz: float = 10.0, event_limit: int = 1000, now_s: Callable[[], float]
+        self,
+        session: Any,
+        keys: ConsoleKeys,
+        *,
+        rate_hz: float = 10.0,
+        event_limit: int = 1000,
+        full_every_s: float = 1.0,
+        now_s: Callable[[], float],
     ) -> None:
         if not rate_hz > 0:
             raise ValueError(f"console.rate_hz: must be positive, got {rate_hz}")
@@ -76,6 +88,9 @@ class ConsolePublisher:
         self._now_s = now_s
         self._lock = threading.Lock()
         self._states: dict[str, VehicleState] = {}
+        self._latest: dict[str, VehicleState] = {}
+        self._full_every_s = full_every_s
+        self._last_full_s = -math.inf
         self._events: collections.deque[Event] = collections.deque()
         self._progress: MissionProgress | None = None
         self._summary: RunSummary | None = None
@@ -93,6 +108,7 @@ class ConsolePublisher:
     def on_state(self, state: VehicleState) -> None:
         with self._lock:
             self._states[state.vehicle_id] = state
+            self._latest[state.vehicle_id] = state
 
     def on_event(self, event: Event) -> None:
         with self._lock:
@@ -124,20 +140,22 @@ class ConsolePublisher:
 
     def flush(self) -> None:
         """Put what was filed since the last flush (one sample per key with news)."""
+        full = time.monotonic() - self._last_full_s >= self._full_every_s
         with self._lock:
-            states, self._states = self._states, {}
+            states = dict(self._latest) if full else self._states
+            self._states = {}
             events = list(self._events)
             self._events.clear()
+        if full:
+            self._last_full_s = time.monotonic()
         progress, self._progress = self._progress, None
         summary, self._summary = self._summary, None
-        if states:
-            if self._put(self._keys.states, lambda: wire.encode_states(self._now_s(), states.values())):
-                self._states_sent += len(states)
+        if states and self._put(self._keys.states, lambda: wire.encode_states(self._now_s(), states.values())):
+            self._states_sent += len(states)
         if progress is not None:
             self._put(self._keys.progress, lambda: wire.encode_progress(progress))
-        if events:
-            if self._put(self._keys.events, lambda: wire.encode_events(events)):
-                self._events_sent += len(events)
+        if events and self._put(self._keys.events, lambda: wire.encode_events(events)):
+            self._events_sent += len(events)
         if summary is not None:
             self._put(self._keys.end, lambda: wire.encode_summary(summary))
 

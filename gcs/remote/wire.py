@@ -235,15 +235,18 @@ def decode_event(record: Any) -> Event:
     if not isinstance(record, dict) or not isinstance(record.get("kind"), str):
         raise WireError("event: expected a mapping with a 'kind'")
     kind = record["kind"]
-    base = {
+    vehicle_id = record.get("vehicle_id")
+    if vehicle_id is not None and not isinstance(vehicle_id, str):
+        raise WireError(f"event.vehicle_id: expected a name or null, got {vehicle_id!r}")
+    base: dict[str, Any] = {
         "time_s": _number(record.get("time_s"), "event.time_s"),
-        "vehicle_id": record.get("vehicle_id"),
+        "vehicle_id": vehicle_id,
         "reason": str(record.get("reason", "")),
     }
     cls = EVENT_CLASSES.get(kind)
     if cls is None or cls is UnknownEvent:
         extra = {key: value for key, value in record.items() if key not in ("kind", *base)}
-        return UnknownEvent(**base, remote_kind=kind, fields=extra)
+        return UnknownEvent(base["time_s"], vehicle_id, base["reason"], remote_kind=kind, fields=extra)
     hints = typing.get_type_hints(cls)
     values: dict[str, Any] = {}
     try:
@@ -299,7 +302,7 @@ def decode_summary(payload: bytes) -> RunSummary:
             min_separation_m=_number(record["min_separation_m"], "end.min_separation_m"),
             interventions_by_rule={Rule(rule): int(count) for rule, count in record["interventions_by_rule"].items()},
             events_by_kind={str(kind): int(count) for kind, count in record["events_by_kind"].items()},
-            tick=TickStats(**{name: _tick_value(name, value) for name, value in tick.items()}),
+            tick=TickStats(**{str(name): _tick_value(name, value) for name, value in tick.items()}),  # type: ignore[arg-type]
             log_path=record.get("log_path"),
             notes=[str(note) for note in record.get("notes", [])],
             mocap=record.get("mocap"),
