@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK, configure_logging
 from gcs.cli.log import add_log_command
 from gcs.cli.mission import add_mission_commands
+from gcs.cli.ui import add_ui_command
 from gcs.cli.validate import add_validate_command
 from gcs.cli_experiment import add_experiment_commands
 from gcs.cli_mocap import add_mocap_commands
@@ -29,6 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_mission_commands(commands)
     add_validate_command(commands)
     add_log_command(commands)
+    add_ui_command(commands)
     add_experiment_commands(commands)
     add_mocap_commands(commands)
     add_sim_commands(commands)

@@ -15,6 +15,7 @@ from typing import Any
 from drivers.errors import DriverError
 from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK, Commands, load_or_report
 from gcs.cli.signals import install_operator_signals
+from gcs.cli.ui import add_console_listen_argument, with_console_listen
 from gcs.mission import Mission, MissionSetupError
 from gcs.mission.mocap_poses import MocapUnavailable
 from gcs.mission.preflight import PreflightReport
@@ -28,6 +29,7 @@ def build_mission(args: argparse.Namespace, **options: Any) -> Mission | None:
     config = load_or_report(args.mission, fast=bool(options.get("fast")))
     if config is None:
         return None
+    config = with_console_listen(config, getattr(args, "console_listen", None))
     try:
         return Mission(config, **options)
     except (MissionSetupError, ValueError, LookupError) as error:
@@ -102,6 +104,7 @@ def add_mission_commands(commands: Commands) -> None:
     run.add_argument(
         "--tui", action="store_true", help="fly with the operator's terminal UI (l: land all, e e: emergency stop, q: land and quit)"
     )
+    add_console_listen_argument(run)
     run.set_defaults(func=_cmd_run)
 
     preflight = commands.add_parser("preflight", help="connect, check every vehicle (a PASS/FAIL table), fly nothing")

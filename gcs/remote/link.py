@@ -27,11 +27,13 @@ from typing import Any
 from drivers.events import Event
 from drivers.state import VehicleState
 from gcs.bus import EventListener, StateListener, Unsubscribe
+from gcs.config.models import MissionConfig
 from gcs.console.commands import CommandResult, OperatorCommand
 from gcs.console.link import EndListener, MissionDescription, MissionEnd
 from gcs.mission.progress import MissionProgress, ProgressListener
 from gcs.mission.summary import RunSummary
-from gcs.remote import wire
+from gcs.remote import decode
+from gcs.remote.encode import dumps
 from gcs.remote.keys import DEFAULT_PREFIX, ConsoleKeys
 from mocap.errors import MocapError
 from mocap.transport import ZenohSettings, import_zenoh, open_session
@@ -61,7 +63,7 @@ def find_missions(session: Any, prefix: str, timeout_s: float) -> dict[str, dict
             info = json.loads(sample.payload.to_bytes())
         except ValueError:
             continue
-        if isinstance(info, dict) and isinstance(info.get("root"), str):
+        if isinstance(info, dict) and isinstance(info.get("root"), str) and isinstance(info.get("config"), dict):
             found[info["root"]] = info
     return found
 
@@ -74,7 +76,8 @@ class RemoteLink:
         self._loop = loop
         self.console_name = console_name
         self.keys = ConsoleKeys(str(info["root"]))
-        self._description = MissionDescription.from_record(info["description"])
+        self.config = MissionConfig.model_validate(info["config"])
+        self._description = MissionDescription.of_config(self.config)
         self._commands = bool(info.get("commands", False))
         self._states: Fanout[VehicleState] = Fanout("remote state")
         self._events: Fanout[Event] = Fanout("remote event")
@@ -86,10 +89,10 @@ class RemoteLink:
         self.malformed = 0
         self.received = 0
         self._subscribers = [
-            session.declare_subscriber(self.keys.states, self._sample_handler(wire.decode_states, self._take_states)),
-            session.declare_subscriber(self.keys.progress, self._sample_handler(wire.decode_progress, self._take_progress)),
-            session.declare_subscriber(self.keys.events, self._sample_handler(wire.decode_events, self._take_events)),
-            session.declare_subscriber(self.keys.end, self._sample_handler(wire.decode_summary, self._take_end)),
+            session.declare_subscriber(self.keys.states, self._sample_handler(decode.decode_states, self._take_states)),
+            session.declare_subscriber(self.keys.progress, self._sample_handler(decode.decode_progress, self._take_progress)),
+            session.declare_subscriber(self.keys.events, self._sample_handler(decode.decode_events, self._take_events)),
+            session.declare_subscriber(self.keys.end, self._sample_handler(decode.decode_summary, self._take_end)),
         ]
 
     @classmethod
@@ -130,7 +133,7 @@ class RemoteLink:
             if wanted is None and len(found) == 1:
                 return next(iter(found.values()))
             if wanted is None and len(found) > 1:
-                names = ", ".join(sorted(info["description"]["name"] for info in found.values()))
+                names = ", ".join(sorted(str(info["config"].get("name")) for info in found.values()))
                 raise RemoteUnavailable(f"several missions answer ({names}): name one with --mission")
             time.sleep(0.1)
         where = f"mission {mission!r}" if mission else "a mission"
@@ -139,11 +142,11 @@ class RemoteLink:
 
     # -- Zenoh's threads: decode, hand over --------------------------------------
 
-    def _sample_handler(self, decode: Callable[[bytes], Any], take: Callable[[Any], None]) -> Callable[[Any], None]:
+    def _sample_handler(self, read: Callable[[bytes], Any], take: Callable[[Any], None]) -> Callable[[Any], None]:
         def handle(sample: Any) -> None:
             try:
-                value = decode(sample.payload.to_bytes())
-            except wire.WireError as error:
+                value = read(sample.payload.to_bytes())
+            except decode.WireError as error:
                 self.malformed += 1
                 log.warning("remote console: dropped a malformed sample on %s: %s", sample.key_expr, error)
                 return
@@ -224,7 +227,7 @@ class RemoteLink:
 
     def _ask(self, command: OperatorCommand) -> CommandResult:
         zenoh = import_zenoh()
-        payload = wire.dumps({"command": command.to_record(), "console": self.console_name})
+        payload = dumps({"command": command.to_record(), "console": self.console_name})
         replies = self._session.get(
             self.keys.command, payload=payload, timeout=COMMAND_TIMEOUT_S, congestion_control=zenoh.CongestionControl.DROP
         )

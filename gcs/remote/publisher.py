@@ -4,7 +4,7 @@ On the loop thread the publisher only files what the bus and the mission
 push (:meth:`ConsolePublisher.on_state`, :meth:`on_event`, :meth:`on_progress`):
 a dictionary assignment or a deque append under an uncontended lock, never
 I/O, never a wait. Its own thread wakes ``rate_hz`` times a second, takes what
-was filed, encodes it (:mod:`gcs.remote.wire`) and puts one sample per key.
+was filed, encodes it (:mod:`gcs.remote.encode`) and puts one sample per key.
 
 - States are coalesced: the latest of each vehicle since the last sample;
   every ``full_every_s`` the sample holds every vehicle's latest state, so a
@@ -26,15 +26,17 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from drivers.events import Event
 from drivers.state import VehicleState
-from gcs.mission.progress import MissionProgress
-from gcs.mission.summary import RunSummary
-from gcs.remote import wire
+from gcs.remote import encode
 from gcs.remote.keys import ConsoleKeys
 from mocap.transport import import_zenoh
+
+if TYPE_CHECKING:  # pragma: no cover - the mission imports this module
+    from gcs.mission.progress import MissionProgress
+    from gcs.mission.summary import RunSummary
 
 log = logging.getLogger(__name__)
 
@@ -150,14 +152,14 @@ class ConsolePublisher:
             self._last_full_s = time.monotonic()
         progress, self._progress = self._progress, None
         summary, self._summary = self._summary, None
-        if states and self._put(self._keys.states, lambda: wire.encode_states(self._now_s(), states.values())):
+        if states and self._put(self._keys.states, lambda: encode.encode_states(self._now_s(), states.values())):
             self._states_sent += len(states)
         if progress is not None:
-            self._put(self._keys.progress, lambda: wire.encode_progress(progress))
-        if events and self._put(self._keys.events, lambda: wire.encode_events(events)):
+            self._put(self._keys.progress, lambda: encode.encode_progress(progress))
+        if events and self._put(self._keys.events, lambda: encode.encode_events(events)):
             self._events_sent += len(events)
         if summary is not None:
-            self._put(self._keys.end, lambda: wire.encode_summary(summary))
+            self._put(self._keys.end, lambda: encode.encode_summary(summary))
 
     def _put(self, key: str, encode: Callable[[], bytes]) -> bool:
         try:

@@ -5,8 +5,9 @@ one), listening by default on ``tcp/127.0.0.1:7448``. On it:
 
 - a :class:`~gcs.remote.publisher.ConsolePublisher` puts vehicle states,
   progress, events and, at the end, the run summary;
-- the ``info`` queryable answers with the mission's description and whether
-  this GCS takes commands;
+- the ``info`` queryable answers with the mission (its configuration, every
+  password left out: :func:`public_config`) and whether this GCS takes
+  commands;
 - the ``command`` queryable takes an operator command
   (``{"command": OperatorCommand.to_record(), "console": NAME}``). Zenoh
   hands queries to a bounded queue (a flood drops the newest, answered
@@ -32,22 +33,23 @@ import logging
 import queue
 import threading
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from drivers.events import Event
 from gcs.bus import TelemetryBus, Unsubscribe
 from gcs.config.models import ConsoleConfig, MissionConfig
 from gcs.console.commands import CommandError, CommandResult, OperatorCommand
-from gcs.console.link import MissionDescription
-from gcs.mission.progress import ProgressListener
-from gcs.mission.summary import RunSummary
-from gcs.remote import wire
 from gcs.remote.access import console_access_control
+from gcs.remote.encode import dumps
 from gcs.remote.events import ConsoleListening, RemoteCommandRefused
 from gcs.remote.keys import ConsoleKeys
 from gcs.remote.publisher import ConsolePublisher, PublisherStats
 from mocap.errors import MocapError
 from mocap.transport import ZenohSettings, listening_endpoints, open_session
+
+if TYPE_CHECKING:  # pragma: no cover - the mission imports this module
+    from gcs.mission.progress import ProgressListener
+    from gcs.mission.summary import RunSummary
 
 log = logging.getLogger(__name__)
 
@@ -59,7 +61,7 @@ COMMAND_TIMEOUT_S = 2.0
 
 Operator = Callable[[OperatorCommand, str], CommandResult]
 """``Mission.operator(command, source)``."""
-SubscribeProgress = Callable[[ProgressListener], Unsubscribe]
+SubscribeProgress = Callable[["ProgressListener"], Unsubscribe]
 
 
 class ConsoleUnavailable(RuntimeError):
@@ -81,10 +83,18 @@ def commands_enabled(config: ConsoleConfig) -> bool:
     return bool(config.operators.usernames or config.operators.cert_common_names)
 
 
+def public_config(config: MissionConfig) -> dict[str, Any]:
+    """The mission file as JSON-ready values for consoles, with every Zenoh password removed."""
+    record = config.model_dump(mode="json")
+    for section in ("mocap", "console"):
+        zenoh = record.get(section, {}).get("zenoh")
+        if isinstance(zenoh, dict) and "password" in zenoh:
+            zenoh["password"] = None
+    return record
+
+
 def encode_result(result: CommandResult) -> bytes:
-    return wire.dumps(
-        {"command": result.command.to_record(), "accepted": result.accepted, "reason": result.reason, "time_s": result.time_s}
-    )
+    return dumps({"command": result.command.to_record(), "accepted": result.accepted, "reason": result.reason, "time_s": result.time_s})
 
 
 class ConsoleServer:
@@ -94,15 +104,15 @@ class ConsoleServer:
         self,
         session: Any,
         settings: ZenohSettings,
-        config: ConsoleConfig,
+        mission: MissionConfig,
         keys: ConsoleKeys,
-        description: MissionDescription,
         bus: TelemetryBus,
         operator: Operator,
         loop: asyncio.AbstractEventLoop,
     ) -> None:
         self.settings = settings
         self.keys = keys
+        config = mission.console
         self.commands = commands_enabled(config)
         self._session = session
         self._bus = bus
@@ -114,9 +124,7 @@ class ConsoleServer:
         self.commands_refused = 0
         self.commands_taken = 0
         self.publisher = ConsolePublisher(session, keys, rate_hz=config.rate_hz, event_limit=config.event_limit, now_s=bus.clock.now_s)
-        self._info = wire.dumps(
-            {"description": description.to_record(), "commands": self.commands, "root": keys.root, "rate_hz": config.rate_hz}
-        )
+        self._info = dumps({"config": public_config(mission), "commands": self.commands, "root": keys.root, "rate_hz": config.rate_hz})
         self._queryables = [
             session.declare_queryable(keys.info, self._on_info),
             session.declare_queryable(keys.command, self._on_command),
@@ -141,7 +149,7 @@ class ConsoleServer:
             raise ConsoleUnavailable(str(error)) from error
         loop = asyncio.get_running_loop()
         try:
-            server = cls(session, settings, config.console, keys, MissionDescription.of_config(config), bus, operator, loop)
+            server = cls(session, settings, config, keys, bus, operator, loop)
             server.endpoints = await asyncio.to_thread(listening_endpoints, session)
         except BaseException:
             session.close()
@@ -233,7 +241,7 @@ class ConsoleServer:
         self._publish_event(event)
         log.warning("%s", event.reason)
         record = command.to_record() if command is not None else {"kind": "unknown"}
-        return wire.dumps({"command": record, "accepted": False, "reason": reason, "time_s": now_s})
+        return dumps({"command": record, "accepted": False, "reason": reason, "time_s": now_s})
 
     def _publish_event(self, event: Event) -> None:
         try:

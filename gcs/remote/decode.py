@@ -1,13 +1,10 @@
-"""Compact JSON for what crosses to a remote console, and back to typed values.
+"""What a remote console reads back: the samples of :mod:`gcs.remote.encode` as typed values.
 
-NaN and infinities go as ``null`` (strict JSON, for any tool). Every decoder
-raises :class:`WireError` naming what is wrong; the console counts and drops
-such samples, it never crashes on them.
-
-- A vehicle state is one list in :data:`STATE_FIELDS` order.
-- An event is its ``to_record()`` (``kind`` and every field); it comes back
-  as the same event class (looked up by ``kind``), or as an
-  :class:`UnknownEvent` when the console does not know the kind.
+Every decoder raises :class:`WireError` naming what is wrong; the console
+counts and drops such samples, it never crashes on them. An event comes back
+as the same event class (looked up by ``kind``), or as an
+:class:`UnknownEvent` when this console does not know the kind. ``null``
+stands for NaN.
 """
 
 from __future__ import annotations
@@ -18,7 +15,7 @@ import json
 import math
 import types
 import typing
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -34,13 +31,8 @@ from gcs.mission.progress import MissionProgress
 from gcs.mission.summary import RunSummary
 from gcs.mission.timing import TickStats
 from gcs.outcome import Outcome
+from gcs.remote.encode import STATE_FIELDS
 from gcs.safety.rules import Rule
-
-STATE_FIELDS = (
-    "vehicle_id", "time_s", "position_m", "velocity_mps", "orientation_wxyz", "battery_v", "battery_fraction",
-    "flight_state", "link_state", "armed", "mode", "link_quality", "packet_loss", "link_counters", "firmware",
-)  # fmt: skip
-"""The order of a vehicle state's values on the wire."""
 
 
 class WireError(ValueError):
@@ -55,22 +47,6 @@ class UnknownEvent(Event):
     fields: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     kind: ClassVar[str] = "unknown"
-
-
-def finite(value: Any) -> Any:
-    """``value`` with every non-finite float replaced by ``None`` (lists and dicts walked)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, list | tuple):
-        return [finite(item) for item in value]
-    if isinstance(value, dict):
-        return {key: finite(item) for key, item in value.items()}
-    return value
-
-
-def dumps(value: Any) -> bytes:
-    """Strict, compact JSON bytes of an already-plain value."""
-    return json.dumps(finite(value), separators=(",", ":"), allow_nan=False).encode()
 
 
 def loads(payload: bytes, what: str) -> Any:
@@ -95,20 +71,6 @@ def _vector(value: Any, name: str, size: int) -> list[float]:
 
 
 # -- vehicle states -------------------------------------------------------------
-
-
-def encode_state(state: VehicleState) -> list[Any]:
-    """One state as a list in :data:`STATE_FIELDS` order (plain values)."""
-    return [
-        state.vehicle_id, state.time_s, state.position_m.tolist(), state.velocity_mps.tolist(), list(state.orientation_wxyz),
-        state.battery_v, state.battery_fraction, state.flight_state.value, state.link_state.value, state.armed, state.mode,
-        state.link_quality, state.packet_loss, {counter.value: int(count) for counter, count in state.link_counters.items()},
-        state.firmware,
-    ]  # fmt: skip
-
-
-def encode_states(time_s: float, states: Iterable[VehicleState]) -> bytes:
-    return dumps({"time_s": time_s, "states": [encode_state(state) for state in states]})
 
 
 def decode_state(values: Any) -> VehicleState:
@@ -156,12 +118,6 @@ def decode_states(payload: bytes) -> list[VehicleState]:
 # -- progress ---------------------------------------------------------------------
 
 
-def encode_progress(progress: MissionProgress) -> bytes:
-    record = dataclasses.asdict(progress)
-    record["interventions"] = {str(rule): int(count) for rule, count in progress.interventions.items()}
-    return dumps(record)
-
-
 def decode_progress(payload: bytes) -> MissionProgress:
     record = loads(payload, "progress")
     names = {item.name for item in dataclasses.fields(MissionProgress)}
@@ -187,10 +143,6 @@ def decode_progress(payload: bytes) -> MissionProgress:
 
 
 # -- events -------------------------------------------------------------------------
-
-
-def encode_events(events: Iterable[Event]) -> bytes:
-    return dumps([event.to_record() for event in events])
 
 
 def _event_classes() -> dict[str, type[Event]]:
@@ -270,10 +222,6 @@ def decode_events(payload: bytes) -> list[Event]:
 
 
 # -- the end ------------------------------------------------------------------------
-
-
-def encode_summary(summary: RunSummary) -> bytes:
-    return dumps(summary.to_record())
 
 
 _TICK_COUNTS = frozenset({"ticks", "overruns", "late_ticks", "skipped_ticks"})

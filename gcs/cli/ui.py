@@ -1,0 +1,123 @@
+"""``flysafe ui --connect ENDPOINT``: the operator's console for a mission flying in another process.
+
+The GCS publishes its state with ``console.publish`` (or ``flysafe run
+--console-listen ENDPOINT``); this attaches the same terminal UI to it over
+Zenoh (:class:`gcs.remote.link.RemoteLink`). Read-only unless the GCS names
+this console's identity among its operators. ``--send COMMAND`` sends one
+command and exits instead (0 accepted, 1 refused), for scripts. The
+operator UI (Textual) is imported only when the UI runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import dataclasses
+import json
+import logging
+import sys
+
+from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK, Commands
+from gcs.config.models import MissionConfig
+from gcs.console.commands import VEHICLE_KINDS, CommandError, CommandKind, OperatorCommand
+from gcs.remote.keys import DEFAULT_PREFIX
+from gcs.remote.link import RemoteLink, RemoteUnavailable
+from gcs.remote.server import DEFAULT_CONSOLE_ENDPOINT
+from mocap.cli_options import add_zenoh_arguments, zenoh_settings_from_args
+from mocap.errors import SettingsError
+from mocap.transport import Role, ZenohSettings
+
+log = logging.getLogger(__name__)
+
+SENDABLE = tuple(kind.value for kind in CommandKind if kind is not CommandKind.SET_GOAL)
+
+
+def console_zenoh_settings(args: argparse.Namespace) -> ZenohSettings:
+    """The console's Zenoh settings: it only connects (to ``DEFAULT_CONSOLE_ENDPOINT`` when no endpoint is given)."""
+    if not (args.connect or args.router) and args.mode == "peer":
+        args.connect = [DEFAULT_CONSOLE_ENDPOINT]
+    args.listen = []
+    return zenoh_settings_from_args(args, Role.SUBSCRIBER)
+
+
+def command_of(args: argparse.Namespace) -> OperatorCommand:
+    kind = CommandKind(args.send)
+    return OperatorCommand(kind, vehicle_id=args.vehicle if kind in VEHICLE_KINDS else None)
+
+
+async def _send(args: argparse.Namespace, settings: ZenohSettings, command: OperatorCommand) -> int:
+    link = await RemoteLink.connect(settings, mission=args.mission, prefix=args.prefix, timeout_s=args.timeout_s, console_name=args.name)
+    try:
+        result = await link.submit(command)
+    finally:
+        await link.close()
+    print(json.dumps({"command": command.to_record(), "accepted": result.accepted, "reason": result.reason}))
+    return EXIT_OK if result.accepted else EXIT_MISSION_UNSUCCESSFUL
+
+
+async def _watch(args: argparse.Namespace, settings: ZenohSettings) -> int:
+    from gcs.tui.app import OperatorApp  # Textual: loaded only for the operator UI
+
+    link = await RemoteLink.connect(settings, mission=args.mission, prefix=args.prefix, timeout_s=args.timeout_s, console_name=args.name)
+    mode = "commands allowed" if link.commands_allowed else "read-only"
+    log.info("attached to mission %s under %s (%s)", link.description.name, link.keys.root, mode)
+    app = OperatorApp(link)
+    if args.headless:  # nobody to press q: close with the mission
+        link.on_end(lambda _end: app.exit())
+    try:
+        await app.run_async(headless=args.headless)
+    finally:
+        summary = await app.finish()
+    if summary is not None:
+        print(summary.format())
+    return EXIT_OK
+
+
+def _cmd_ui(args: argparse.Namespace) -> int:
+    try:
+        settings = console_zenoh_settings(args)
+        command = command_of(args) if args.send else None
+    except (SettingsError, CommandError, ValueError) as error:
+        print(f"ui: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        return asyncio.run(_send(args, settings, command) if command is not None else _watch(args, settings))
+    except RemoteUnavailable as error:
+        print(f"ui: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+def with_console_listen(config: MissionConfig, endpoints: list[str] | None) -> MissionConfig:
+    """``flysafe run --console-listen ENDPOINT``: the mission with ``console.publish`` on, listening there."""
+    if not endpoints:
+        return config
+    zenoh = dataclasses.replace(config.console.zenoh, listen=tuple(endpoints))
+    return config.model_copy(update={"console": config.console.model_copy(update={"publish": True, "zenoh": zenoh})})
+
+
+def add_console_listen_argument(parser: argparse.ArgumentParser) -> None:
+    """``--console-listen ENDPOINT`` (repeatable) of ``flysafe run``."""
+    parser.add_argument(
+        "--console-listen",
+        action="append",
+        metavar="ENDPOINT",
+        help=f"publish the mission's state for remote consoles (flysafe ui --connect) here, e.g. {DEFAULT_CONSOLE_ENDPOINT}",
+    )
+
+
+def add_ui_command(commands: Commands) -> None:
+    """``ui``: attach the operator's console to a mission flying elsewhere."""
+    ui = commands.add_parser(
+        "ui",
+        help="the operator's console for a mission flying in another process (over Zenoh)",
+        description=__doc__.splitlines()[0] if __doc__ else None,
+    )
+    ui.add_argument("--mission", help="the mission's name (needed when several GCSs answer)")
+    ui.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"the GCS's console.prefix (default: {DEFAULT_PREFIX})")
+    ui.add_argument("--timeout-s", type=float, default=10.0, help="how long to look for the mission (default: 10)")
+    ui.add_argument("--name", default="", help="this console's name, shown in the GCS's log with its commands")
+    ui.add_argument("--send", choices=SENDABLE, help="send one command, print its result as JSON and exit (0 accepted, 1 refused)")
+    ui.add_argument("--vehicle", help="the vehicle of --send land|hold|resume")
+    ui.add_argument("--headless", action="store_true", help="run the UI without drawing to the terminal (tests, benchmarks)")
+    add_zenoh_arguments(ui, Role.SUBSCRIBER)
+    ui.set_defaults(func=_cmd_ui)
