@@ -47,6 +47,7 @@ def command_of(args: argparse.Namespace) -> OperatorCommand:
 
 async def _send(args: argparse.Namespace, settings: ZenohSettings, command: OperatorCommand) -> int:
     link = await RemoteLink.connect(settings, mission=args.mission, prefix=args.prefix, timeout_s=args.timeout_s, console_name=args.name)
+    link.command_timeout_s = args.command_timeout_s
     try:
         result = await link.submit(command)
     finally:
@@ -118,6 +119,7 @@ def add_ui_command(commands: Commands) -> None:
     ui.add_argument("--name", default="", help="this console's name, shown in the GCS's log with its commands")
     ui.add_argument("--send", choices=SENDABLE, help="send one command, print its result as JSON and exit (0 accepted, 1 refused)")
     ui.add_argument("--vehicle", help="the vehicle of --send land|hold|resume")
+    ui.add_argument("--command-timeout-s", type=float, default=3.0, help="how long a command waits for the GCS's answer (default: 3)")
     ui.add_argument("--headless", action="store_true", help="run the UI without drawing to the terminal (tests, benchmarks)")
     add_zenoh_arguments(ui, Role.SUBSCRIBER)
     ui.set_defaults(func=_cmd_ui)

@@ -88,6 +88,7 @@ class RemoteLink:
         self._clock_at = time.monotonic()
         self.malformed = 0
         self.received = 0
+        self.command_timeout_s = COMMAND_TIMEOUT_S
         self._subscribers = [
             session.declare_subscriber(self.keys.states, self._sample_handler(decode.decode_states, self._take_states)),
             session.declare_subscriber(self.keys.progress, self._sample_handler(decode.decode_progress, self._take_progress)),
@@ -229,7 +230,7 @@ class RemoteLink:
         zenoh = import_zenoh()
         payload = dumps({"command": command.to_record(), "console": self.console_name})
         replies = self._session.get(
-            self.keys.command, payload=payload, timeout=COMMAND_TIMEOUT_S, congestion_control=zenoh.CongestionControl.DROP
+            self.keys.command, payload=payload, timeout=self.command_timeout_s, congestion_control=zenoh.CongestionControl.DROP
         )
         for reply in replies:
             if reply.ok is None:

@@ -171,6 +171,11 @@ class ConsolePublisher:
         self._samples += 1
         return True
 
+    def matched(self) -> bool:
+        """Whether some console subscribes to the states now."""
+        publisher = self._publishers.get(self._keys.states)
+        return publisher is not None and bool(publisher.matching_status.matching)
+
     def stats(self) -> PublisherStats:
         return PublisherStats(self._samples, self._states_sent, self._events_sent, self._events_dropped, self._put_errors)
 
