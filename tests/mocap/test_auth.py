@@ -148,3 +148,58 @@ def _can_read(path: Path) -> bool:
     except PermissionError:
         return False
     return True
+
+
+MOCAP_ACCESS = """{
+  // the hub takes poses only from the bridge's identity; anyone who got in may see that it subscribes
+  enabled: true,
+  default_permission: "deny",
+  rules: [
+    {id: "poses-in", permission: "allow", flows: ["ingress"], messages: ["put"], key_exprs: ["flysafe/mocap/**"]},
+    {id: "subscribe-out", permission: "allow", flows: ["egress"], messages: ["declare_subscriber"], key_exprs: ["flysafe/mocap/**"]},
+  ],
+  subjects: [{id: "bridge", usernames: ["bridge"]}, {id: "anyone"}],
+  policies: [
+    {rules: ["poses-in"], subjects: ["bridge"]},
+    {rules: ["subscribe-out"], subjects: ["anyone"]},
+  ],
+}
+"""
+
+
+async def test_access_control_lets_only_the_bridge_identity_publish_poses_into_the_hub(tmp_path, stop_children):
+    users = tmp_path / "users.txt"
+    users.write_text("bridge:b1\nviewer:look\n")
+    access = tmp_path / "mocap-access.json5"
+    access.write_text(MOCAP_ACCESS)
+    hub = MocapHub(WallClock())
+    settings = ZenohSettings(listen=("tcp/127.0.0.1:0",), credentials_file=str(users), access_control_file=str(access), adminspace=True)
+    async with MocapLink(hub, settings) as link:
+        (endpoint,) = link.endpoints()
+        peers = {
+            user: spawn_script(
+                PEER,
+                "publish",
+                "flysafe/mocap/cf1",
+                "--count",
+                "10",
+                "--wait-s",
+                "20",
+                "--connect",
+                endpoint,
+                "--user",
+                user,
+                "--password",
+                password,
+            )
+            for user, password in (("viewer", "look"), ("bridge", "b1"))
+        }
+        stop_children.extend(peers.values())
+        matched = {}
+        for user, peer in peers.items():
+            returncode, stdout, stderr = await wait_process(peer)
+            assert returncode == 0, stderr
+            matched[user] = json.loads(stdout.splitlines()[-1])["matched"]
+        assert await wait_until(lambda: hub.stats().received == 10, timeout_s=10.0)
+    assert matched == {"viewer": True, "bridge": True}  # both got in and saw the hub subscribe
+    assert hub.stats().received == 10  # only the bridge's samples passed the access control
