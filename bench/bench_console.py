@@ -10,7 +10,8 @@ Flies an FFPSO-GRAV search with N simulated vehicles at 10 Hz in real time
 - ``remote``: the mission publishes on Zenoh (``console.publish``, loopback)
   and ``flysafe ui --connect ... --headless`` runs in its own process.
 
-Each mission holds its search (paused, no step spent) until its console is
+Takeoff and landing are kept short (0.6 m, no downdraft waves): the search
+is what is measured. Each mission holds its search (paused, no step spent) until its console is
 attached, so every step is flown with it. Prints, per run, the search ticks,
 the late ticks and the tick times, and for ``remote`` what the publisher sent
 and dropped. Late is counted twice: ``late`` as the mission counts it (on its
@@ -51,6 +52,8 @@ def build(vehicles: int, steps: int, console_endpoint: str | None) -> MissionCon
         "vehicles": [{"id": f"v{index}", "driver": "sim"} for index in range(vehicles)],
         "goals": {"positions_m": [[side_m / 4, side_m / 2, 3], [3 * side_m / 4, side_m / 2, 3]], "detection_radius_m": 1e-6},
         "loop": {"rate_hz": 10, "max_steps": steps},
+        "takeoff": {"height_m": 0.6, "duration_s": 1.0},
+        "safety": {"downdraft": {"enabled": False}},  # one takeoff and one landing wave: the search is what is measured
         "log": {"enabled": False},
     }
     if console_endpoint is not None:
