@@ -283,7 +283,7 @@ class ConsoleConfig(_Strict):
 
     publish: bool = False
     prefix: str = "flysafe/console"
-    rate_hz: Annotated[float, Field(gt=0, le=50)] = 10.0
+    publish_rate_hz: Annotated[float, Field(gt=0, le=50)] = 10.0
     event_limit: Annotated[int, Field(ge=1)] = 1000
     zenoh: ZenohFields = Field(default_factory=ZenohFields)
     operators: ConsoleOperatorsConfig = Field(default_factory=ConsoleOperatorsConfig)

@@ -80,7 +80,7 @@ class ConsolePublisher:
         now_s: Callable[[], float],
     ) -> None:
         if not rate_hz > 0:
-            raise ValueError(f"console.rate_hz: must be positive, got {rate_hz}")
+            raise ValueError(f"console.publish_rate_hz: must be positive, got {rate_hz}")
         if event_limit < 1:
             raise ValueError(f"console.event_limit: must be at least 1, got {event_limit}")
         zenoh = import_zenoh()

@@ -123,8 +123,12 @@ class ConsoleServer:
         self.commands_busy = 0
         self.commands_refused = 0
         self.commands_taken = 0
-        self.publisher = ConsolePublisher(session, keys, rate_hz=config.rate_hz, event_limit=config.event_limit, now_s=bus.clock.now_s)
-        self._info = dumps({"config": public_config(mission), "commands": self.commands, "root": keys.root, "rate_hz": config.rate_hz})
+        self.publisher = ConsolePublisher(
+            session, keys, rate_hz=config.publish_rate_hz, event_limit=config.event_limit, now_s=bus.clock.now_s
+        )
+        self._info = dumps(
+            {"config": public_config(mission), "commands": self.commands, "root": keys.root, "publish_rate_hz": config.publish_rate_hz}
+        )
         self._queryables = [
             session.declare_queryable(keys.info, self._on_info),
             session.declare_queryable(keys.command, self._on_command),
