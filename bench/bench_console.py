@@ -10,8 +10,9 @@ Flies an FFPSO-GRAV search with N simulated vehicles at 10 Hz in real time
 - ``remote``: the mission publishes on Zenoh (``console.publish``, loopback)
   and ``flysafe ui --connect ... --headless`` runs in its own process.
 
-Takeoff and landing are kept short (0.6 m, no downdraft waves): the search
-is what is measured. Each mission holds its search (paused, no step spent) until its console is
+Takeoff is kept short (0.6 m, no downdraft waves) and, the vehicles being
+simulated, the motors are cut when the search is over instead of landing a
+clustered swarm wave by wave: the search is what is measured. Each mission holds its search (paused, no step spent) until its console is
 attached, so every step is flown with it. Prints, per run, the search ticks,
 the late ticks and the tick times, and for ``remote`` what the publisher sent
 and dropped. Late is counted twice: ``late`` as the mission counts it (on its
@@ -100,6 +101,8 @@ def hold_search_until(mission: Mission, attached) -> None:
         if isinstance(event, PhaseChanged) and event.phase is Phase.SEARCH:
             mission.operator(OperatorCommand.pause_search(), "bench")
             asyncio.get_running_loop().create_task(release())
+        elif isinstance(event, PhaseChanged) and event.phase is Phase.LAND:  # simulated: cut the motors, skip the landing waves
+            mission.request_emergency_stop()
 
     mission.bus.subscribe_events(on_event)
 
