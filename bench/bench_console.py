@@ -7,8 +7,10 @@ Flies an FFPSO-GRAV search with N simulated vehicles at 10 Hz in real time
 
 - ``none``: no console;
 - ``local``: the operator UI in the mission's process (headless, 120 x 40);
-- ``remote``: the mission publishes on Zenoh (``console.publish``, loopback)
-  and ``flysafe ui --connect ... --headless`` runs in its own process.
+- ``publish``: the mission publishes on Zenoh (``console.publish``,
+  loopback) with nobody attached: what the publisher alone costs;
+- ``remote``: the same, and ``flysafe ui --connect ... --headless`` runs in
+  its own process on this machine (its rendering competes for the cores).
 
 Takeoff is kept short (0.6 m, no downdraft waves) and, the vehicles being
 simulated, the motors are cut when the search is over instead of landing a
@@ -119,20 +121,27 @@ async def fly_with_local_ui(mission: Mission) -> RunSummary:
     return summary
 
 
-async def fly_with_remote_ui(mission: Mission, endpoint: str) -> tuple[RunSummary, str]:
+def publisher_line(mission: Mission) -> str:
+    assert mission.console is not None
+    stats = mission.console.stats()
+    return (
+        f"  publisher: {stats.samples} samples, {stats.states_sent} states, {stats.events_sent} events sent, "
+        f"{stats.events_dropped} dropped, {stats.put_errors} put errors"
+    )
+
+
+async def fly_with_remote_ui(mission: Mission, endpoint: str, nice: int) -> tuple[RunSummary, str]:
     console = subprocess.Popen(
         [sys.executable, "-m", "gcs.cli", "ui", "--connect", endpoint, "--headless", "--timeout-s", "60"],
         cwd=REPO_ROOT,
         stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
+        stderr=subprocess.DEVNULL,
+        preexec_fn=(lambda: os.nice(nice)) if nice else None,
     )
     try:
         hold_search_until(mission, lambda: mission.console is not None and mission.console.publisher.matched())
         summary = await mission.run()
-        assert mission.console is not None
-        stats = mission.console.stats()
-        line = f"  publisher: {stats.samples} samples, {stats.states_sent} states, {stats.events_sent} events sent, {stats.events_dropped} dropped, {stats.put_errors} put errors"
+        line = publisher_line(mission)
     finally:
         if console.poll() is None:
             console.send_signal(signal.SIGTERM)
@@ -143,8 +152,8 @@ async def fly_with_remote_ui(mission: Mission, endpoint: str) -> tuple[RunSummar
     return summary, line
 
 
-def run_one(vehicles: int, steps: int, mode: str) -> None:
-    endpoint = free_endpoint() if mode == "remote" else None
+def run_one(vehicles: int, steps: int, mode: str, nice: int = 0) -> None:
+    endpoint = free_endpoint() if mode in ("publish", "remote") else None
     mission = Mission(build(vehicles, steps, endpoint), log_path=False)
     wall = WallTicks(mission)
     started = time.perf_counter()
@@ -153,10 +162,13 @@ def run_one(vehicles: int, steps: int, mode: str) -> None:
         summary = asyncio.run(fly_with_local_ui(mission))
     elif mode == "remote":
         assert endpoint is not None
-        summary, extra = asyncio.run(fly_with_remote_ui(mission, endpoint))
+        summary, extra = asyncio.run(fly_with_remote_ui(mission, endpoint, nice))
     else:
         hold_search_until(mission, lambda: True)
         summary = asyncio.run(mission.run())
+        if mode == "publish":
+            assert mission.console is not None
+            extra = publisher_line(mission)
     tick = summary.tick
     wall_s = time.perf_counter() - started
     wall_late, wall_lag_ms = wall.late()
@@ -174,13 +186,22 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--sizes", default="100,1000", help="comma-separated swarm sizes")
     parser.add_argument("--steps", type=int, default=100)
-    parser.add_argument("--modes", default="none,local,remote", help="comma-separated: none, local, remote")
+    parser.add_argument("--modes", default="none,local,publish,remote", help="comma-separated: none, local, publish, remote")
+    parser.add_argument(
+        "--console-nice",
+        type=int,
+        default=0,
+        help="run the remote console at this lower CPU priority (os.nice), as a console sharing the GCS's machine should",
+    )
     args = parser.parse_args()
     os.environ.setdefault("PYTHONPATH", str(REPO_ROOT))
-    print(f"real time, 10 Hz, {args.steps} search steps; cores: {os.cpu_count()}, load average {os.getloadavg()[0]:.1f}")
+    print(
+        f"real time, 10 Hz, {args.steps} search steps; cores: {os.cpu_count()}, load average {os.getloadavg()[0]:.1f}"
+        + (f"; remote console at nice {args.console_nice}" if args.console_nice else "")
+    )
     for vehicles in (int(size) for size in args.sizes.split(",")):
         for mode in args.modes.split(","):
-            run_one(vehicles, args.steps, mode)
+            run_one(vehicles, args.steps, mode, args.console_nice)
 
 
 if __name__ == "__main__":

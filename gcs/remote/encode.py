@@ -19,6 +19,8 @@ import math
 from collections.abc import Iterable
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from drivers.events import Event
 from drivers.state import VehicleState
 
@@ -49,18 +51,28 @@ def dumps(value: Any) -> bytes:
     return json.dumps(finite(value), separators=(",", ":"), allow_nan=False).encode()
 
 
+def _number(value: float) -> float | None:
+    return value if math.isfinite(value) else None
+
+
+def _numbers(values: np.ndarray) -> list[float | None]:
+    return values.tolist() if np.isfinite(values).all() else [_number(value) for value in values.tolist()]
+
+
 def encode_state(state: VehicleState) -> list[Any]:
-    """One state as a list in :data:`STATE_FIELDS` order (plain values)."""
+    """One state as a list in :data:`STATE_FIELDS` order (plain values, ``None`` for NaN)."""
     return [
-        state.vehicle_id, state.time_s, state.position_m.tolist(), state.velocity_mps.tolist(), list(state.orientation_wxyz),
-        state.battery_v, state.battery_fraction, state.flight_state.value, state.link_state.value, state.armed, state.mode,
-        state.link_quality, state.packet_loss, {counter.value: int(count) for counter, count in state.link_counters.items()},
-        state.firmware,
+        state.vehicle_id, _number(state.time_s), _numbers(state.position_m), _numbers(state.velocity_mps),
+        [_number(value) for value in state.orientation_wxyz], _number(state.battery_v), _number(state.battery_fraction),
+        state.flight_state.value, state.link_state.value, state.armed, state.mode, _number(state.link_quality),
+        _number(state.packet_loss), {counter.value: int(count) for counter, count in state.link_counters.items()}, state.firmware,
     ]  # fmt: skip
 
 
 def encode_states(time_s: float, states: Iterable[VehicleState]) -> bytes:
-    return dumps({"time_s": time_s, "states": [encode_state(state) for state in states]})
+    """A states sample; the values are made finite-or-None as they are taken, so no second walk is needed."""
+    record = {"time_s": _number(time_s), "states": [encode_state(state) for state in states]}
+    return json.dumps(record, separators=(",", ":"), allow_nan=False).encode()
 
 
 def encode_progress(progress: MissionProgress) -> bytes:

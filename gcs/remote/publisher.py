@@ -6,7 +6,10 @@ a dictionary assignment or a deque append under an uncontended lock, never
 I/O, never a wait. Its own thread wakes ``rate_hz`` times a second, takes what
 was filed, encodes it (:mod:`gcs.remote.encode`) and puts one sample per key.
 
-- States are coalesced: the latest of each vehicle since the last sample;
+- States are coalesced: the latest of each vehicle since the last sample,
+  and a big swarm's states go less often: at most ``states_per_s`` states a
+  second (1,000 vehicles at 2,000 a second: a states sample every 0.5 s), so
+  encoding never takes the loop's share of the interpreter;
   every ``full_every_s`` the sample holds every vehicle's latest state, so a
   console that joins late soon knows every vehicle (a silent one too).
 - Events wait in a bounded queue (``event_limit``); when it is full the
@@ -65,6 +68,7 @@ class ConsolePublisher:
         keys: where to put.
         rate_hz: samples per second and key, at most.
         full_every_s: how often a states sample holds every vehicle, changed or not.
+        states_per_s: the most vehicle states encoded per second (a big swarm's samples come less often).
         event_limit: events waiting beyond this drop the oldest (counted).
         now_s: the mission clock, for the time stamp of a states sample.
     """
@@ -77,6 +81,7 @@ class ConsolePublisher:
         rate_hz: float = 10.0,
         event_limit: int = 1000,
         full_every_s: float = 1.0,
+        states_per_s: float = 2000.0,
         now_s: Callable[[], float],
     ) -> None:
         if not rate_hz > 0:
@@ -93,6 +98,8 @@ class ConsolePublisher:
         self._latest: dict[str, VehicleState] = {}
         self._full_every_s = full_every_s
         self._last_full_s = -math.inf
+        self._states_per_s = states_per_s
+        self._next_states_s = -math.inf
         self._events: collections.deque[Event] = collections.deque()
         self._progress: MissionProgress | None = None
         self._summary: RunSummary | None = None
@@ -142,14 +149,20 @@ class ConsolePublisher:
 
     def flush(self) -> None:
         """Put what was filed since the last flush (one sample per key with news)."""
-        full = time.monotonic() - self._last_full_s >= self._full_every_s
+        now = time.monotonic()
+        states_due = now >= self._next_states_s
+        full = states_due and now - self._last_full_s >= self._full_every_s
         with self._lock:
-            states = dict(self._latest) if full else self._states
-            self._states = {}
+            states: dict[str, VehicleState] = {}
+            if states_due:
+                states = dict(self._latest) if full else self._states
+                self._states = {}
             events = list(self._events)
             self._events.clear()
         if full:
-            self._last_full_s = time.monotonic()
+            self._last_full_s = now
+        if states:
+            self._next_states_s = now + max(self._period_s, len(states) / self._states_per_s) - 0.5 * self._period_s
         progress, self._progress = self._progress, None
         summary, self._summary = self._summary, None
         if states and self._put(self._keys.states, lambda: encode.encode_states(self._now_s(), states.values())):
