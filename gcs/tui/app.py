@@ -26,11 +26,13 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
+from rich.text import Text
 from textual.app import App, ComposeResult, SystemCommand
 from textual.binding import Binding, BindingType
 from textual.containers import Horizontal
 from textual.css.query import NoMatches
 from textual.screen import Screen
+from textual.widget import Widget
 from textual.widgets import Footer, Static
 
 from gcs.console.commands import OperatorCommand
@@ -110,6 +112,17 @@ PALETTE: tuple[tuple[str, str, str], ...] = (
 """The console's commands in the command palette: title, help, action."""
 
 
+class LogPanel(Widget):
+    """The newest lines of the operator's log, as many as fit (drawn at the size it has when drawn)."""
+
+    def __init__(self, view: OperatorView, *, id: str | None = None) -> None:
+        super().__init__(id=id)
+        self.view = view
+
+    def render(self) -> Text:
+        return log_panel_text(self.view.tail(max(self.content_size.height, 1)))
+
+
 def heavy_redraw_every(vehicle_count: int) -> int:
     """Redraw the table, map and log every this many refreshes for a swarm of ``vehicle_count``."""
     return min(MAX_SLOWDOWN, max(1, math.ceil(vehicle_count / VEHICLES_PER_FULL_RATE)))
@@ -164,8 +177,7 @@ class OperatorApp(App[RunSummary | None]):
         self._end: MissionEnd | None = None
         self._stop_end_listener: Callable[[], None] = lambda: None
         self._drawn_version = -1
-        self._drawn_log: tuple[int, int] = (-1, -1)
-        self._drawn_held: frozenset[str] = frozenset()
+        self._drawn_line = -1
         self.emergency_confirm = ConfirmWindow()
         self.key_clock = time.monotonic  # when a key press is handled (tests set their own)
         self._notice_serial = 0
@@ -205,7 +217,7 @@ class OperatorApp(App[RunSummary | None]):
         with Horizontal(id="middle"):
             yield VehicleTable(id="vehicles")
             yield Static(id="map")
-        yield Static(id="log")
+        yield LogPanel(self.view, id="log")
         yield Footer()
 
     def on_mount(self) -> None:
@@ -259,17 +271,15 @@ class OperatorApp(App[RunSummary | None]):
         if not everything and self._refreshes % self.heavy_every:
             return
         self._draw_table(now_s)
-        log_widget = self.query_one("#log", Static)
-        log_key = (view.last_line_number, log_widget.content_size.height)
-        if view.version == self._drawn_version and log_key == self._drawn_log:
+        if view.version == self._drawn_version:
             return
         self._drawn_version = view.version
         self.query_one("#counters", Static).update(counters_text(view), layout=False)
         self._draw_pinned()
         self._draw_map()
-        if log_key != self._drawn_log:
-            self._drawn_log = log_key
-            log_widget.update(log_panel_text(view.tail(max(log_widget.content_size.height, 1))), layout=False)
+        if view.last_line_number != self._drawn_line:
+            self._drawn_line = view.last_line_number
+            self.query_one("#log", LogPanel).refresh()
 
     def _draw_pinned(self) -> None:
         pinned = self.query_one("#pinned", Static)

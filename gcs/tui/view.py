@@ -10,7 +10,7 @@ needs attention, and the supervisor's routine work folded. Setpoint shaping
 (``speed_limit``, ``accel_limit``) is only counted; the protective rules
 (separation guard, geofence, downdraft) make at most one line per rule and
 tick, naming the first few vehicles; any other kind writes at most
-:data:`LINES_PER_KIND` lines a tick (or a phase, before the search) and then
+:data:`LINES_PER_KIND` new lines a tick (or a phase, before the search) and then
 one line saying how many more there were. Battery and link-health alarms
 (:data:`UNFOLDED_KINDS`) are never folded: each writes its own line.
 
@@ -260,15 +260,14 @@ class OperatorView:
         elif isinstance(event, MissionEnded):
             self.outcome = event.outcome
             self._end_of_tick(event.time_s)
-        if self._lines_this_tick[event.kind] >= LINES_PER_KIND:
-            self._folded[event.kind] += 1
-            return
-        self._lines_this_tick[event.kind] += 1
+        key = condition_key(event.kind, event.vehicle_id, event.reason)
+        if key not in self._entries:  # a repeat only counts on its line; a new line counts against the tick's share
+            if self._lines_this_tick[event.kind] >= LINES_PER_KIND:
+                self._folded[event.kind] += 1
+                return
+            self._lines_this_tick[event.kind] += 1
         level = level_of(event)
-        self._write(
-            event.time_s, level, event.vehicle_id, event.reason,
-            alarm=level is Level.ERROR, key=condition_key(event.kind, event.vehicle_id, event.reason),
-        )  # fmt: skip
+        self._write(event.time_s, level, event.vehicle_id, event.reason, alarm=level is Level.ERROR, key=key)
 
     def _operator_event(self, event: OperatorEvent) -> None:
         """An operator command's line, and what it changed."""
