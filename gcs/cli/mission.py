@@ -100,7 +100,9 @@ def add_mission_commands(commands: Commands) -> None:
     run.add_argument("--no-log", action="store_true", help="write no flight log")
     run.add_argument("--json", action="store_true", help="print the summary as JSON")
     run.add_argument(
-        "--tui", action="store_true", help="fly with the operator's terminal UI (l: land all, e e: emergency stop, q: land and quit)"
+        "--tui",
+        action="store_true",
+        help="fly with the operator's terminal UI (l: land all, e e: emergency stop, L/h/r: land/hold/resume the selected vehicle, p: pause, g: goal, ?: every key, q: land and quit)",
     )
     run.set_defaults(func=_cmd_run)
 
