@@ -15,7 +15,7 @@ from typing import ClassVar
 from textual import events
 from textual.command import CommandPalette
 from textual.keys import _character_to_key
-from textual.widgets import Input, Label, Static
+from textual.widgets import Button, Input, Label, Static
 
 from drivers.events import Event
 from drivers.state import FlightState, LinkState, VehicleState
@@ -176,7 +176,7 @@ async def test_the_goal_form_refuses_a_goal_below_the_floor_and_adds_one_inside_
         assert [form.query_one(f"#goal-{axis}", Input).value for axis in "xyz"] == ["5", "5", "2.5"], "the goal searched for"
         form.query_one("#goal-number", Input).value = "2"
         form.query_one("#goal-z", Input).value = "0.1"
-        await pilot.click("#goal-submit")
+        form.query_one("#goal-submit", Button).press()
         await until(pilot, lambda: "below the floor margin" in str(form.query_one("#goal-error", Label).render()), "the error")
         assert isinstance(app.screen, GoalScreen), "a goal outside the fence is never submitted"
         assert form.error == "z 0.10 m is below the floor margin (z must be within 0.30 .. 2.80 m)"
