@@ -6,6 +6,7 @@ Zenoh session; each console is ``flysafe ui`` in a child process.
 
 from __future__ import annotations
 
+import asyncio
 import json
 import os
 import signal
@@ -18,7 +19,7 @@ from gcs.config.models import ConsoleOperatorsConfig
 from gcs.log.reader import read_flight_log
 from gcs.outcome import Outcome, Phase
 from gcs.remote.link import NO_ANSWER
-from mocap.transport import ZenohFields
+from mocap.transport import ZenohFields, ZenohSettings, connected_peers, open_session
 from tests.mocap.conftest import wait_process, wait_until
 from tests.remote.conftest import MAX_STEPS, events_of, flysafe, held_mission, resume, started
 from tests.tls_certs import LabCerts, make_lab_certs
@@ -118,3 +119,23 @@ async def test_a_console_killed_mid_flight_leaves_the_mission_to_fly_on_and_end_
     assert resumed
     assert summary.outcome is Outcome.TIMEOUT and summary.steps == MAX_STEPS
     assert mission.console is not None and mission.console.stats().put_errors == 0
+
+
+async def test_a_console_flooding_commands_is_answered_busy_or_refused_and_the_mission_flies_on():
+    mission = held_mission(ZenohFields(listen=("tcp/127.0.0.1:0",)))
+    task, (endpoint,) = await started(mission)
+    flood = open_session(ZenohSettings(listen=(), connect=(endpoint,)))
+    try:
+        assert await wait_until(lambda: connected_peers(flood) == 1, timeout_s=30.0)
+        payload = json.dumps({"command": {"kind": "emergency_stop"}, "console": "flood"}).encode()
+        replies = [flood.get(f"flysafe/console/{mission.config.name}/command", payload=payload, timeout=5.0) for _ in range(200)]
+        answers = await asyncio.to_thread(lambda: [reply for handler in replies for reply in handler])
+    finally:
+        flood.close()
+        resumed = resume(mission)
+        summary = await task
+    assert resumed and summary.outcome is Outcome.TIMEOUT and summary.steps == MAX_STEPS  # no emergency stop took
+    server = mission.console
+    assert server is not None
+    assert server.commands_busy + server.commands_refused == 200 == len(answers)
+    assert server.commands_busy > 0  # the bounded queue answered some at once, without the worker
