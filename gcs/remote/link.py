@@ -36,7 +36,7 @@ from gcs.remote import decode
 from gcs.remote.encode import dumps
 from gcs.remote.keys import DEFAULT_PREFIX, ConsoleKeys
 from mocap.errors import MocapError
-from mocap.transport import ZenohSettings, import_zenoh, open_session
+from mocap.transport import ZenohSettings, connected_peers, import_zenoh, open_session
 from sim.kernel.fanout import Fanout
 
 log = logging.getLogger(__name__)
@@ -138,6 +138,11 @@ class RemoteLink:
                 raise RemoteUnavailable(f"several missions answer ({names}): name one with --mission")
             time.sleep(0.1)
         where = f"mission {mission!r}" if mission else "a mission"
+        if connected_peers(session) == 0:
+            raise RemoteUnavailable(
+                f"no session with a GCS within {timeout_s:g} s: nothing listens at the endpoint, or it refused this console's "
+                "credentials or certificate"
+            )
         others = f" (answering: {', '.join(sorted(found))})" if found else ""
         raise RemoteUnavailable(f"no GCS publishing {where} under {prefix}/ answered within {timeout_s:g} s{others}")
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import socket
 import threading
 
 import numpy as np
@@ -19,6 +20,7 @@ from gcs.remote.keys import ConsoleKeyError, ConsoleKeys, mission_chunk
 from gcs.remote.publisher import ConsolePublisher
 from gcs.remote.server import DEFAULT_CONSOLE_ENDPOINT, console_settings, public_config
 from mocap.transport import ZenohFields, ZenohSettings, open_session
+from sim.ports import bound_port, bound_socket
 from tests.remote.conftest import EXAMPLE
 
 DEADLINE_S = 30.0
@@ -122,3 +124,10 @@ def test_ui_refuses_bad_input_before_connecting(capsys):
     assert "land: needs a vehicle id" in capsys.readouterr().err
     assert main(["ui", "--connect", "nowhere"]) == 2
     assert "is not a Zenoh endpoint" in capsys.readouterr().err
+
+
+def test_ui_says_when_no_gcs_would_have_it(capsys):
+    with bound_socket(socket.SOCK_STREAM) as closed:  # bound, never listening: every connection is refused
+        endpoint = f"tcp/127.0.0.1:{bound_port(closed)}"
+        assert main(["ui", "--connect", endpoint, "--timeout-s", "0.3", "--send", "land_all"]) == 2
+    assert "no session with a GCS within 0.3 s: nothing listens at the endpoint, or it refused" in capsys.readouterr().err
