@@ -70,6 +70,11 @@ EXIT_CODES: dict[str, tuple[str, ...]] = {
         "1  the log is truncated or damaged: what could be read was replayed",
         "2  bad input: no such file, not a FlySafe log, a bad --speed",
     ),
+    "ui": (
+        "0  the console was closed, or the --send command was accepted",
+        "1  the --send command was refused (read-only GCS, unknown vehicle, the mission's own checks)",
+        "2  bad input, or no GCS answered at the endpoint within --timeout-s",
+    ),
     "experiment paper": (_OK + ": results written", _BAD_INPUT),
     "experiment sweep": (_OK + ": results written", _BAD_INPUT),
     "mocap bridge": (

@@ -15,6 +15,7 @@ from typing import Any
 from drivers.errors import DriverError
 from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK, Commands, add_vehicle_option, load_or_report
 from gcs.cli.signals import install_operator_signals
+from gcs.cli.ui import add_console_listen_argument, with_console_listen
 from gcs.foxglove.live import DEFAULT_HOST, DEFAULT_PORT, LiveView, LiveViewError
 from gcs.mission import Mission, MissionSetupError
 from gcs.mission.mocap_poses import MocapUnavailable
@@ -29,6 +30,7 @@ def build_mission(args: argparse.Namespace, **options: Any) -> Mission | None:
     config = load_or_report(args.mission, fast=bool(options.get("fast")), vehicle_addresses=getattr(args, "vehicle", ()))
     if config is None:
         return None
+    config = with_console_listen(config, getattr(args, "console_listen", None))
     try:
         return Mission(config, **options)
     except (MissionSetupError, ValueError, LookupError) as error:
@@ -113,7 +115,9 @@ def add_mission_commands(commands: Commands) -> None:
     run.add_argument("--no-log", action="store_true", help="write no flight log")
     run.add_argument("--json", action="store_true", help="print the summary as JSON")
     run.add_argument(
-        "--tui", action="store_true", help="fly with the operator's terminal UI (l: land all, e e: emergency stop, q: land and quit)"
+        "--tui",
+        action="store_true",
+        help="fly with the operator's terminal UI (l: land all, e e: emergency stop, L/h/r: land/hold/resume the selected vehicle, p: pause, g: goal, ?: every key, q: land and quit)",
     )
     run.add_argument(
         "--foxglove", action="store_true", help="stream the mission live to Foxglove's 3D panel over WebSocket (docs/foxglove.md)"
@@ -132,6 +136,7 @@ def add_mission_commands(commands: Commands) -> None:
         help=f"TCP port of the live view (default {DEFAULT_PORT}; 0: any free port)",
     )
     add_vehicle_option(run)
+    add_console_listen_argument(run)
     run.set_defaults(func=_cmd_run)
 
     preflight = commands.add_parser("preflight", help="connect, check every vehicle (a PASS/FAIL table), fly nothing")
