@@ -25,6 +25,8 @@ from gcs.tui.app import OperatorApp
 from gcs.tui.panels import log_text
 from gcs.tui.vehicle_table import VehicleTable
 
+from .keys import press
+
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-search.yaml"
 SIZE = (120, 40)
 WAIT_S = 60.0
@@ -81,7 +83,7 @@ async def test_a_whole_mission_shows_vehicles_goals_and_the_summary() -> None:
         now_s = mission.clock.now_s()
         app.view.on_state(VehicleState("sim2", now_s - 5.0, flight_state=FlightState.LANDED))  # telemetry that stopped 5 s ago
         await until(pilot, lambda: table.row_cells(1)[-1] == ("5.0", "bold red"), "the stale age in red")
-        await pilot.press("q")
+        await press(pilot, "q")
     assert app.return_value is not None and app.return_value.outcome is Outcome.SUCCESS
     assert (await app.finish()).outcome is Outcome.SUCCESS
 
@@ -91,7 +93,7 @@ async def test_l_lands_every_vehicle_during_the_search() -> None:
     app = OperatorApp.for_mission(mission)
     async with app.run_test(size=SIZE) as pilot:
         await until(pilot, lambda: searching(app), "the search")
-        await pilot.press("l")
+        await press(pilot, "l")
         await until(pilot, app.mission_task.done, "the landing")
         await until(pilot, lambda: any("operator: land all" in line for line in log_lines(app)), "the operator's line in the log")
     summary = await app.finish()
@@ -105,12 +107,12 @@ async def test_emergency_stop_needs_a_second_press() -> None:
     app.emergency_confirm = ConfirmWindow(min_gap_s=0.0)  # the simulated mission runs faster than a hand presses
     async with app.run_test(size=SIZE) as pilot:
         await until(pilot, lambda: searching(app), "the search")
-        await pilot.press("e")
+        await press(pilot, "e")
         step = app.view.progress.step
         await until(pilot, lambda: app.view.progress.step >= step + 5, "the search going on")
         assert not app.mission_task.done(), "one press stops nothing"
         assert "e again within 3 s" in str(app.query_one("#status", Static).render())
-        await pilot.press("e")
+        await press(pilot, "e")
         await until(pilot, app.mission_task.done, "the mission's end")
     summary = await app.finish()
     assert summary.outcome is Outcome.ABORTED
@@ -122,7 +124,7 @@ async def test_q_in_flight_lands_everything_before_closing() -> None:
     app = OperatorApp.for_mission(mission)
     async with app.run_test(size=SIZE) as pilot:
         await until(pilot, lambda: searching(app), "the search")
-        await pilot.press("q")
+        await press(pilot, "q")
         await until(pilot, lambda: not app.is_running, "the app to close after the landing")
     assert app.mission_task.done()
     assert app.return_value is not None and app.return_value.outcome is Outcome.ABORTED, "closed with the summary of the landed mission"
@@ -150,7 +152,7 @@ async def test_warnings_logged_during_the_flight_show_in_the_log_not_on_the_term
         logging.getLogger("drivers.test").warning("battery sagging on sim3")
         await until(pilot, lambda: any("drivers.test: battery sagging on sim3" in line for line in log_lines(app)), "the record in the log")
         await until(pilot, app.mission_task.done, "the mission's end")
-        await pilot.press("q")
+        await press(pilot, "q")
     assert (await app.finish()).outcome is Outcome.TIMEOUT
 
 
@@ -231,7 +233,7 @@ async def test_at_80x24_every_row_shows_battery_link_and_age_and_the_status_line
         alarms = [row for row in screen if "ALARM" in row]
         assert any("sim3: battery low: 3.45 V per cell" in row for row in alarms)
         assert any("sim3: link quality 0.30 for 1.0 s" in row for row in alarms)
-        await pilot.press("q")
+        await press(pilot, "q")
     assert (await app.finish()).outcome is Outcome.TIMEOUT
 
 
@@ -242,12 +244,12 @@ async def test_a_held_e_key_repeating_never_stops_the_motors() -> None:
     app.key_clock = lambda: next(presses)
     async with app.run_test(size=SIZE) as pilot:
         await until(pilot, lambda: searching(app), "the search")
-        await pilot.press("e", "e", "e", "e", "e")
+        await press(pilot, "e", "e", "e", "e", "e")
         step = app.view.progress.step
         await until(pilot, lambda: app.view.progress.step >= step + 5, "the search going on")
         assert not app.mission_task.done()
         assert not any(driver.state.flight_state is FlightState.STOPPED for driver in mission.drivers)
-        await pilot.press("q")
+        await press(pilot, "q")
         await until(pilot, lambda: not app.is_running, "the app to close after the landing")
     assert app.return_value is not None and app.return_value.outcome is Outcome.ABORTED
 
@@ -258,7 +260,7 @@ async def test_at_80x24_the_emergency_notice_fits_on_the_status_lines_during_the
     app.emergency_confirm = ConfirmWindow(min_gap_s=0.0)
     async with app.run_test(size=SMALL) as pilot:
         await until(pilot, lambda: searching(app), "the search")
-        await pilot.press("e")
+        await press(pilot, "e")
         await until(pilot, lambda: "e again within 3 s" in " ".join(screen_lines(app)), "the notice on screen")
         screen = screen_lines(app)
         status = screen[:2]
@@ -275,6 +277,6 @@ async def test_at_80x24_the_emergency_notice_fits_on_the_status_lines_during_the
             row = next(row for row in screen if f" {cells[1][0]} " in row)
             assert "V " in cells[9][0] and cells[9][0].endswith("%"), "the simulated battery gives volts and charge"
             assert f"{cells[9][0]:>9} {cells[10][0]:>4}" in row, row
-        await pilot.press("e")
+        await press(pilot, "e")
         await until(pilot, app.mission_task.done, "the mission's end")
     assert (await app.finish()).outcome is Outcome.ABORTED

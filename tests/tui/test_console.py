@@ -12,9 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
 
-from textual import events
 from textual.command import CommandPalette
-from textual.keys import _character_to_key
 from textual.widgets import Button, Input, Label, Static
 
 from drivers.events import Event
@@ -28,6 +26,8 @@ from gcs.tui.app import KEYS, NO_SELECTION, OperatorApp
 from gcs.tui.panels import log_text
 from gcs.tui.screens import GoalScreen, HelpScreen
 from gcs.tui.vehicle_table import COLUMNS, VehicleTable
+
+from .keys import press
 
 SMALL_MISSION = Path(__file__).with_name("small-search.yaml")
 WAIT_S = 60.0
@@ -47,19 +47,6 @@ def far_goal_mission(*, goal_found: bool = False) -> Mission:
             }
         )
     return Mission(config, fast=True, log_path=False)
-
-
-async def press(pilot, *keys: str) -> None:
-    """Press keys as the terminal sends them. Textual's ``pilot.press`` waits for the process to go idle
-    after each key (up to a second); a fast mission never lets it, so this hands the keys over and
-    lets the app handle them without that wait."""
-    app = pilot.app
-    for key in keys:
-        name = _character_to_key(key) if len(key) == 1 and not key.isalnum() else key
-        event = events.Key(name, key if len(key) == 1 else None)
-        event.set_sender(app)
-        app._driver.send_message(event)
-        await pilot.pause(0.01)
 
 
 async def until(pilot, condition, what: str) -> None:
