@@ -74,7 +74,7 @@ class Terminal:
         return self.process.returncode
 
 
-def test_the_console_in_a_real_terminal_holds_a_vehicle_flies_the_mission_and_exits_0() -> None:
+def test_the_console_in_a_real_terminal_shows_its_keys_flies_and_lands_the_mission_and_exits_0() -> None:
     terminal = Terminal(
         [sys.executable, "-m", "gcs.cli", "run", str(SMALL_MISSION), "--tui", "--fast"],
         columns=80,
@@ -94,5 +94,8 @@ def test_the_console_in_a_real_terminal_holds_a_vehicle_flies_the_mission_and_ex
             terminal.process.kill()
             terminal.process.wait()
     assert code == 0, terminal.text[-2000:]
-    assert "found goal 1" in terminal.text
-    assert "console-test" in terminal.text
+    text = terminal.text
+    assert "console-test" in text and "found goal 1" in text
+    assert "ARM" in text and "flying" in text, "the table drew the flight"
+    assert text.count("landed") >= 3, "and each vehicle's landing"
+    assert "mission SUCCESS" in text and "q to close" in text
