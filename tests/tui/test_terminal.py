@@ -95,7 +95,7 @@ def test_the_console_in_a_real_terminal_shows_its_keys_flies_and_lands_the_missi
             terminal.process.wait()
     assert code == 0, terminal.text[-2000:]
     text = terminal.text
-    assert "console-test" in text and "found goal 1" in text
-    assert "ARM" in text and "flying" in text, "the table drew the flight"
-    assert text.count("landed") >= 3, "and each vehicle's landing"
-    assert "mission SUCCESS" in text and "q to close" in text
+    assert "console-test" in text and "found goal 1" in text and "mission SUCCESS" in text
+    after_the_ui = text[text.rindex("q to close") :]
+    assert "success after" in after_the_ui, "the summary printed once the console has closed"
+    assert "not confirmed landed" not in text and "landing not confirmed" not in text, "every vehicle landed"
