@@ -159,6 +159,26 @@ class CommandResult:
     reason: str = ""
     time_s: float = math.nan
 
+    def to_record(self) -> dict[str, Any]:
+        """A JSON-ready mapping (for the wire): the command's record, ``accepted``, ``reason``, ``time_s``."""
+        return {"command": self.command.to_record(), "accepted": self.accepted, "reason": self.reason, "time_s": self.time_s}
+
+    @classmethod
+    def from_record(cls, record: Mapping[str, Any]) -> CommandResult:
+        """The inverse of :meth:`to_record`; a bad record raises :class:`CommandError`."""
+        if not isinstance(record, Mapping) or not isinstance(record.get("command"), Mapping):
+            raise CommandError(f"a command result must be a mapping with a 'command' mapping, got {record!r}")
+        accepted = record.get("accepted")
+        if not isinstance(accepted, bool):
+            raise CommandError(f"accepted: expected true or false, got {accepted!r}")
+        time_s = record.get("time_s", math.nan)
+        return cls(
+            OperatorCommand.from_record(record["command"]),
+            accepted,
+            str(record.get("reason", "")),
+            math.nan if time_s is None else float(time_s),
+        )
+
     def describe(self) -> str:
         """``land sim2`` when accepted, ``set goal 3 to (...) m refused: z 0.10 m is below the floor margin ...`` when not."""
         return self.command.describe() if self.accepted else f"{self.command.describe()} refused: {self.reason}"

@@ -39,6 +39,15 @@ def test_descriptions_name_the_vehicle_and_the_goal_as_the_operator_counts_them(
     assert CommandResult(OperatorCommand.hold("sim4"), True, "", 3.0).describe() == "hold sim4"
 
 
+def test_a_command_result_survives_its_record_and_a_bad_one_is_refused():
+    result = CommandResult(OperatorCommand.set_goal(1, (2.0, 2.0, 1.0)), False, "goal 2 was already found", 12.5)
+    assert CommandResult.from_record(result.to_record()) == result
+    with pytest.raises(CommandError, match="accepted: expected true or false"):
+        CommandResult.from_record({"command": {"kind": "land_all"}, "accepted": "yes"})
+    with pytest.raises(CommandError, match="a 'command' mapping"):
+        CommandResult.from_record({"accepted": True})
+
+
 @pytest.mark.parametrize(
     ("build", "message"),
     [
