@@ -74,7 +74,7 @@ class Terminal:
         return self.process.returncode
 
 
-def test_the_console_in_a_real_terminal_holds_a_vehicle_flies_the_mission_and_exits_0() -> None:
+def test_the_console_in_a_real_terminal_shows_its_keys_flies_and_lands_the_mission_and_exits_0() -> None:
     terminal = Terminal(
         [sys.executable, "-m", "gcs.cli", "run", str(SMALL_MISSION), "--tui", "--fast"],
         columns=80,
@@ -94,5 +94,8 @@ def test_the_console_in_a_real_terminal_holds_a_vehicle_flies_the_mission_and_ex
             terminal.process.kill()
             terminal.process.wait()
     assert code == 0, terminal.text[-2000:]
-    assert "found goal 1" in terminal.text
-    assert "console-test" in terminal.text
+    text = terminal.text
+    assert "console-test" in text and "found goal 1" in text and "mission SUCCESS" in text
+    after_the_ui = text[text.rindex("q to close") :]
+    assert "success after" in after_the_ui, "the summary printed once the console has closed"
+    assert "not confirmed landed" not in text and "landing not confirmed" not in text, "every vehicle landed"
