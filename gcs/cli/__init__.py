@@ -3,46 +3,67 @@
 ``flysafe`` is :func:`main`; ``python -m gcs.cli`` runs it too. The
 ``experiment``, ``sim`` and ``mocap`` groups live in :mod:`gcs.cli_experiment`,
 :mod:`gcs.cli_sim` (with :mod:`gcs.cli_sim_crazyflie`) and :mod:`gcs.cli_mocap`.
+
+A command loads only its own group's module (:data:`COMMAND_GROUPS`): the
+mission commands need the whole GCS, ``flysafe mocap echo`` only the mocap
+package, and each starts in the time its own imports take. ``--help``
+without a command, or an unknown command, loads every group.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
 
-from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK
-from gcs.cli.log import add_log_command, with_default_log_action
-from gcs.cli.mission import add_mission_commands
-from gcs.cli.replay import add_replay_command
-from gcs.cli.ui import add_ui_command
-from gcs.cli.validate import add_validate_command
+from gcs.cli.argv import command_word, with_default_log_action
+from gcs.cli.exits import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK, Commands
 from gcs.cli_conventions import apply_conventions, configure_logging, log_deprecations, verbosity
-from gcs.cli_experiment import add_experiment_commands
-from gcs.cli_mocap import add_mocap_commands
-from gcs.cli_sim import add_sim_commands
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_MISSION_UNSUCCESSFUL", "EXIT_OK", "build_parser", "main"]
+__all__ = ["COMMAND_GROUPS", "EXIT_BAD_INPUT", "EXIT_MISSION_UNSUCCESSFUL", "EXIT_OK", "build_parser", "main"]
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Every ``flysafe`` sub-command, in the order ``--help`` lists them."""
+class CommandGroup(NamedTuple):
+    """Commands registered by one module's ``add_*`` function."""
+
+    commands: tuple[str, ...]
+    module: str
+    register: str
+
+    def add_to(self, commands: Commands) -> None:
+        register: Callable[[Commands], None] = getattr(importlib.import_module(self.module), self.register)
+        register(commands)
+
+
+COMMAND_GROUPS: tuple[CommandGroup, ...] = (
+    CommandGroup(("run", "preflight"), "gcs.cli.mission", "add_mission_commands"),
+    CommandGroup(("validate",), "gcs.cli.validate", "add_validate_command"),
+    CommandGroup(("log",), "gcs.cli.log", "add_log_command"),
+    CommandGroup(("replay",), "gcs.cli.replay", "add_replay_command"),
+    CommandGroup(("ui",), "gcs.cli.ui", "add_ui_command"),
+    CommandGroup(("experiment",), "gcs.cli_experiment", "add_experiment_commands"),
+    CommandGroup(("mocap",), "gcs.cli_mocap", "add_mocap_commands"),
+    CommandGroup(("sim",), "gcs.cli_sim", "add_sim_commands"),
+)
+"""Every ``flysafe`` command group, in the order ``--help`` lists them."""
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The ``flysafe`` parser: every command, or only the group of ``command`` when it names one."""
     parser = argparse.ArgumentParser(prog="flysafe", description="Ground-control station for aerial swarms (FFPSO).")
     commands = parser.add_subparsers(dest="command", required=True)
-    add_mission_commands(commands)
-    add_validate_command(commands)
-    add_log_command(commands)
-    add_replay_command(commands)
-    add_ui_command(commands)
-    add_experiment_commands(commands)
-    add_mocap_commands(commands)
-    add_sim_commands(commands)
+    chosen = [group for group in COMMAND_GROUPS if command in group.commands] or COMMAND_GROUPS
+    for group in chosen:
+        group.add_to(commands)
     return apply_conventions(parser)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``flysafe ...``: parse the command line, set up logging, run the command; returns its exit code."""
-    args = build_parser().parse_args(with_default_log_action(sys.argv[1:] if argv is None else argv))
+    words = with_default_log_action(sys.argv[1:] if argv is None else argv)
+    args = build_parser(command_word(words)).parse_args(words)
     configure_logging(verbosity(args))
     log_deprecations(args)
     return int(args.func(args))

@@ -7,16 +7,24 @@ import sys
 from collections.abc import Sequence
 from typing import TypeAlias
 
+from gcs.cli.exits import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK, Commands
 from gcs.config.dry_run import load_checked_mission, mission_problems
 from gcs.config.loader import MissionFileError, load_mission
 from gcs.config.models import MissionConfig
 
-EXIT_OK = 0
-EXIT_MISSION_UNSUCCESSFUL = 1
-EXIT_BAD_INPUT = 2
+__all__ = [
+    "EXIT_BAD_INPUT",
+    "EXIT_MISSION_UNSUCCESSFUL",
+    "EXIT_OK",
+    "Commands",
+    "VehicleAddress",
+    "add_vehicle_option",
+    "load_or_report",
+    "load_with_vehicle_addresses",
+    "vehicle_address_arg",
+    "with_vehicle_addresses",
+]
 
-Commands: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
-"""The sub-command registry each command module adds its commands to."""
 
 VehicleAddress: TypeAlias = tuple[str, str]
 """One ``--vehicle ID=ADDRESS``: the vehicle id and its address."""

@@ -31,22 +31,7 @@ from gcs.log.tlog import format_tlog_summary, read_tlog, tlog_condition
 EXIT_LOG_DAMAGED = EXIT_MISSION_UNSUCCESSFUL
 """``flysafe log``: the log is truncated or damaged; what could be read was used."""
 
-LOG_ACTIONS = ("show", "plot", "export")
 TLOG_SUFFIX = ".tlog"
-
-
-def with_default_log_action(argv: Sequence[str]) -> list[str]:
-    """``flysafe log LOG`` as ``flysafe log show LOG`` (the command before actions existed keeps working)."""
-    words = list(argv)
-    positionals = [index for index, word in enumerate(words) if not word.startswith("-")]
-    if not positionals or words[positionals[0]] != "log":
-        return words
-    after = positionals[1:]
-    if any(word in ("-h", "--help") for word in words) and not after:
-        return words
-    if after and words[after[0]] in LOG_ACTIONS:
-        return words
-    return [*words[: positionals[0] + 1], "show", *words[positionals[0] + 1 :]]
 
 
 def _report(condition: LogCondition) -> int:

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from gcs.cli import build_parser
-from gcs.cli.log import with_default_log_action
+from gcs.cli.argv import with_default_log_action
 
 ROOT = Path(__file__).resolve().parents[2]
 DOCUMENTS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]

@@ -10,7 +10,7 @@ import pytest
 from mcap.reader import make_reader
 
 from gcs.cli import main
-from gcs.cli.log import with_default_log_action
+from gcs.cli.argv import with_default_log_action
 from gcs.log import read_flight_log
 from gcs.log.reader import FlightLog
 
