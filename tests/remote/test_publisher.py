@@ -31,12 +31,18 @@ class Samples:
 
     def __init__(self, session, key_expr: str) -> None:
         self.by_key: dict[str, list[bytes]] = {}
-        self.arrived = threading.Event()
+        self._changed = threading.Condition()
         self._subscriber = session.declare_subscriber(key_expr, self._on)
 
     def _on(self, sample) -> None:
-        self.by_key.setdefault(str(sample.key_expr), []).append(sample.payload.to_bytes())
-        self.arrived.set()
+        with self._changed:
+            self.by_key.setdefault(str(sample.key_expr), []).append(sample.payload.to_bytes())
+            self._changed.notify_all()
+
+    def wait_for(self, *keys: str, timeout_s: float) -> bool:
+        """Wait until a sample of every one of ``keys`` has arrived (they come on separate puts)."""
+        with self._changed:
+            return self._changed.wait_for(lambda: all(key in self.by_key for key in keys), timeout_s)
 
 
 @pytest.fixture
@@ -56,7 +62,7 @@ def test_states_are_coalesced_and_events_beyond_the_limit_drop_the_oldest_counte
     for number in range(5):
         publisher.on_event(Event(float(number), None, f"event {number}"))
     publisher.flush()
-    assert samples.arrived.wait(DEADLINE_S)
+    assert samples.wait_for(keys.states, keys.events, timeout_s=DEADLINE_S)
     states = json.loads(samples.by_key[keys.states][-1])
     assert states["time_s"] == 7.0 and [row[1] for row in states["states"]] == [4.0]  # only the latest of cf1
     (events,) = (json.loads(payload) for payload in samples.by_key[keys.events])
