@@ -14,6 +14,8 @@ from gcs.cli_sim_crazyflie import main
 from sim.ports import free_port_range
 from sim.sitl.crazyflie.crtp import NULL_HEADER, Packet, Port, decode
 
+pytestmark = pytest.mark.wall_clock  # real time: tests/conftest.py starts these files first
+
 
 def parser() -> argparse.ArgumentParser:
     """The real ``flysafe`` parser: ``sim crazyflie`` is wired in where ``sim mavlink`` is."""

@@ -11,6 +11,8 @@ from sim.vehicle_model import MultirotorParams
 from tests.crazyflie.harness import crazyflie_rig
 from tests.drivers.conformance import DriverConformance, DriverHarness
 
+pytestmark = pytest.mark.wall_clock  # real time: tests/conftest.py starts these files first
+
 CRAZYFLIE_PHYSICS = MultirotorParams(landing_speed_mps=0.5)
 """A Crazyflie-class vehicle that lands at 0.5 m/s (the suite runs in real time: cflib's threads)."""
 

@@ -27,6 +27,8 @@ from tests.crazyflie.harness import crazyflie_rig, free_udp_ports
 from tests.crazyflie.test_conformance import CRAZYFLIE_PHYSICS
 from tests.drivers.conformance import Recorder, stream_velocity, wait_until
 
+pytestmark = pytest.mark.wall_clock  # real time: tests/conftest.py starts these files first
+
 
 def spec(address: str = "udp://127.0.0.1:19850", **options: object) -> VehicleSpec:
     return VehicleSpec("cf1", "crazyflie", address, options)

@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from drivers.preflight import CheckName
 from drivers.state import FlightState
@@ -25,6 +26,8 @@ from gcs.config.loader import load_mission
 from gcs.mission import Mission, Phase
 from gcs.outcome import Outcome
 from sim.ports import free_port_range
+
+pytestmark = pytest.mark.wall_clock  # real time: tests/conftest.py starts these files first
 
 ROOT = Path(__file__).resolve().parents[2]
 LAB_FILE = ROOT / "examples" / "lab-crazyflie.yaml"

@@ -16,6 +16,8 @@ from sim.sitl.crazyflie.log_blocks import DATA_CHANNEL
 from tests.crazyflie.harness import crazyflie_rig
 from tests.drivers.conformance import wait_until
 
+pytestmark = pytest.mark.wall_clock  # real time: tests/conftest.py starts these files first
+
 
 def test_gaps_in_the_timestamps_are_lost_samples() -> None:
     health = LinkHealth()

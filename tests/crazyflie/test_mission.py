@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from drivers.crazyflie.options import parse_options
 from drivers.state import FlightState
@@ -16,6 +17,8 @@ from sim.kernel.clock import SimClock
 from sim.sitl.crazyflie import CrazyflieSitlFleet, SupervisorState
 from tests.crazyflie.harness import close_while_ticking, make_world
 from tests.crazyflie.test_conformance import CRAZYFLIE_PHYSICS
+
+pytestmark = pytest.mark.wall_clock  # real time: tests/conftest.py starts these files first
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "lab-crazyflie.yaml"
 STARTS_M = np.array([[1.0, 0.9, 0.0], [1.95, 0.9, 0.0], [2.9, 0.9, 0.0]])

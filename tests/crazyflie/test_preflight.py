@@ -12,6 +12,8 @@ from sim.sitl.crazyflie import LEGACY, SupervisorState
 from tests.crazyflie.harness import crazyflie_rig
 from tests.drivers.conformance import wait_until
 
+pytestmark = pytest.mark.wall_clock  # real time: tests/conftest.py starts these files first
+
 
 def by_name(results: list[CheckResult]) -> dict[CheckName, CheckResult]:
     return {result.check: result for result in results}

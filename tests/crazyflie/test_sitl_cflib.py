@@ -7,6 +7,7 @@ import math
 import warnings
 
 import numpy as np
+import pytest
 from cflib.crtp.udpdriver import UdpDriver
 
 from sim.sitl.crazyflie import PROTOCOL_VERSION, SupervisorState
@@ -14,6 +15,8 @@ from sim.sitl.crazyflie.firmware import WDT_SHUTDOWN_S, WDT_STABILIZE_S
 from sim.vehicle_model import MultirotorParams
 from tests.crazyflie.cflib_client import CflibClient
 from tests.crazyflie.harness import crazyflie_rig, free_scan_port
+
+pytestmark = pytest.mark.wall_clock  # real time: tests/conftest.py starts these files first
 
 HOVER_Z_M = 0.8
 TICK_EPSILON_S = 1e-6

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from drivers.crazyflie.driver import CrazyflieDriver
 from drivers.mavlink.driver import MavlinkDriver
@@ -23,6 +24,8 @@ from tests.crazyflie.harness import close_while_ticking
 from tests.crazyflie.harness import make_world as make_crazyflie_world
 from tests.crazyflie.test_conformance import CRAZYFLIE_PHYSICS
 from tests.mavlink.harness import make_world as make_mavlink_world
+
+pytestmark = pytest.mark.wall_clock  # real time: tests/conftest.py starts these files first
 
 LAB = Path(__file__).resolve().parents[2] / "examples" / "lab-crazyflie.yaml"
 CF_START_M = (1.0, 0.9, 0.0)

@@ -14,6 +14,8 @@ from gcs.cli_sim import add_sim_commands, main
 from sim.battery import BatteryParams, voltage_v
 from sim.sitl.mavlink.placement import free_px4_base_port
 
+pytestmark = pytest.mark.wall_clock  # real time: tests/conftest.py starts these files first
+
 
 def parser() -> argparse.ArgumentParser:
     root = argparse.ArgumentParser(prog="flysafe")

@@ -6,6 +6,7 @@ import asyncio
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from drivers.events import LinkChanged
 from drivers.state import FlightState, LinkState
@@ -19,6 +20,8 @@ from sim.kernel.clock import SimClock, WallClock
 from sim.placement import random_floor_positions
 from sim.sitl.mavlink import Autopilot, SitlFleet
 from tests.mavlink.harness import make_world
+
+pytestmark = pytest.mark.wall_clock  # real time: tests/conftest.py starts these files first
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-mavlink.yaml"
 POSE_NOISE_M = 0.01

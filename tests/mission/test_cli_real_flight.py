@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from drivers.preflight import CheckName, CheckResult
 from drivers.sim import SimDriver
 from drivers.state import FlightState
@@ -18,6 +20,8 @@ from gcs.log import read_flight_log
 from gcs.mission import Mission
 from gcs.outcome import Outcome, Phase
 from gcs.safety.events import OperatorAction
+
+pytestmark = pytest.mark.wall_clock  # real time: tests/conftest.py starts these files first
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "sim-search.yaml"

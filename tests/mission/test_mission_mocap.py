@@ -18,6 +18,8 @@ from mocap.errors import SettingsError
 from mocap.meeting import simulated_mocap_meeting_point
 from mocap.transport import DEFAULT_ENDPOINT, ENDPOINT_ENV, ZenohFields
 
+pytestmark = pytest.mark.wall_clock  # real time: tests/conftest.py starts these files first
+
 
 def _free_port() -> int:
     # A number, not a bound socket: the endpoint is bound later by another process (the simulated mocap

@@ -22,6 +22,8 @@ from sim.kernel.clock import WallClock
 from tests.mocap.conftest import read_endpoints_line, spawn_module, spawn_script, wait_process, wait_until
 from tests.tls_certs import LabCerts, make_lab_certs
 
+pytestmark = pytest.mark.wall_clock  # real time: tests/conftest.py starts these files first
+
 PEER = Path(__file__).resolve().parents[1] / "remote" / "zenoh_peer.py"
 FRAMES = 20
 

@@ -35,6 +35,8 @@ from mocap.simulated import TRUTH_PREFIX
 from mocap.transport import DEFAULT_ENDPOINT, ENDPOINT_ENV, PosePublisher, Role, ZenohSettings, open_session
 from tests.mocap.conftest import DEADLINE_S, REPO_ROOT
 
+pytestmark = pytest.mark.wall_clock  # real time: tests/conftest.py starts these files first
+
 BOUND_S = "60"  # generous bounds: a command that works ends long before
 POSE_LINE = re.compile(r"^(\S+)\s+t=\d+\.\d{6}s seq=\d+\s+pos_m=\(")
 ENDPOINT_HOST = re.compile(r"^[a-z]+/(\[[^\]]+\]|[^:]+):\d+$")

@@ -26,6 +26,8 @@ from mocap.transport import (
 )
 from sim.ports import bound_port, bound_socket
 
+pytestmark = pytest.mark.wall_clock  # real time: tests/conftest.py starts these files first
+
 
 def test_defaults_stay_on_loopback_with_scouting_off():
     entries = ZenohSettings().json5_entries()

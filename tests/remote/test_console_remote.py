@@ -24,6 +24,8 @@ from tests.mocap.conftest import wait_process, wait_until
 from tests.remote.conftest import MAX_STEPS, events_of, flysafe, held_mission, resume, started
 from tests.tls_certs import LabCerts, make_lab_certs
 
+pytestmark = pytest.mark.wall_clock  # real time: tests/conftest.py starts these files first
+
 
 @pytest.fixture(scope="module")
 def certs(tmp_path_factory) -> LabCerts:

@@ -460,17 +460,24 @@ class FleetAutopilot:
         world = self.world
         rows = self.world_indices
         positions = world.positions_m[rows]
-        speeds = np.linalg.norm(world.velocities_mps[rows], axis=-1)
+        velocities = world.velocities_mps[rows]
+        speeds = np.sqrt(np.einsum("ai,ai->a", velocities, velocities))
         world_modes = world.modes[rows].astype(int)
         floor_z = world.floor_z_m
-        self._reconcile(now_s, world_modes)
-        world_modes = world.modes[rows].astype(int)
+        anyone_armed = bool(state.armed.any())
+        if anyone_armed:
+            self._reconcile(now_s, world_modes)
+            world_modes = world.modes[rows].astype(int)
         on_floor = positions[:, 2] <= floor_z + FLOOR_MARGIN_M
         resting = on_floor & (speeds < LANDED_SPEED_MPS) & (world_modes != _WORLD_TAKING_OFF)
         state.landed_since_s = np.where(resting, np.minimum(state.landed_since_s, now_s), np.inf)
         landed = resting & (now_s - state.landed_since_s >= LAND_DETECT_S)
-        state.taken_off |= state.armed & (positions[:, 2] > floor_z + AIRBORNE_HEIGHT_M)
         self.landed = landed
+        if not anyone_armed:
+            # Every timer below acts on armed vehicles only; a pending failsafe reaction still falls due.
+            self._failsafe_reactions(now_s)
+            return
+        state.taken_off |= state.armed & (positions[:, 2] > floor_z + AIRBORNE_HEIGHT_M)
         behaviour = state.behaviour
         takeoff_done = state.armed & (behaviour == _BEHAVIOUR_TAKEOFF) & (world_modes == _WORLD_HOLD) & state.taken_off
         for index in np.flatnonzero(takeoff_done).tolist():

@@ -1,0 +1,37 @@
+"""Suite-wide collection order: files that run on the wall clock alternate with files that compute.
+
+A file marked ``pytestmark = pytest.mark.wall_clock`` spends most of its time
+waiting on real time (cflib's threads, other processes, SITL vehicles paced
+to the wall clock) rather than computing. Under ``pytest -n`` (``make test``)
+each file goes to one worker (``--dist loadfile``) in collection order, so
+the waiting files are spread evenly through the order, starting with one:
+while some workers wait, the others compute, and neither kind trails at the
+end of the run on one worker.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "wall_clock: the file's tests run in real time (they wait more than they compute)")
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    files: dict[str, list[pytest.Item]] = {}
+    for item in items:
+        files.setdefault(item.nodeid.split("::")[0], []).append(item)
+    waiting = [tests for tests in files.values() if tests[0].get_closest_marker("wall_clock") is not None]
+    computing = [tests for tests in files.values() if tests[0].get_closest_marker("wall_clock") is None]
+    # The k-th of the waiting files goes before the (k * len(computing) // len(waiting))-th computing one.
+    slots: dict[int, list[list[pytest.Item]]] = {}
+    for number, tests in enumerate(waiting):
+        slots.setdefault(number * len(computing) // len(waiting), []).append(tests)
+    ordered: list[list[pytest.Item]] = []
+    for index, tests in enumerate(computing):
+        ordered.extend(slots.pop(index, []))
+        ordered.append(tests)
+    for remaining in slots.values():
+        ordered.extend(remaining)
+    items[:] = [item for tests in ordered for item in tests]
