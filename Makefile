@@ -2,6 +2,9 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# One test worker more than the cores: much of the suite waits on the wall clock (SITL vehicles, other
+# processes), and the extra worker computes while the others wait (tests/conftest.py spreads those files out).
+TEST_WORKERS ?= $(shell python3 -c "import os; print(len(os.sched_getaffinity(0)) + 1)")
 
 .PHONY: demo test lint bench install clean
 
@@ -17,7 +20,7 @@ demo: $(STAMP)
 	$(VENV)/bin/flysafe run examples/sim-search.yaml --fast
 
 test: $(STAMP)
-	$(PY) -m pytest -q -n auto --dist loadfile
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check gcs drivers sim mocap tests bench examples

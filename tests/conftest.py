@@ -4,9 +4,9 @@ A file marked ``pytestmark = pytest.mark.wall_clock`` spends most of its time
 waiting on real time (cflib's threads, other processes, SITL vehicles paced
 to the wall clock) rather than computing. Under ``pytest -n`` (``make test``)
 each file goes to one worker (``--dist loadfile``) in collection order, so
-the waiting files are spread evenly through the order, starting with one:
-while some workers wait, the others compute, and neither kind trails at the
-end of the run on one worker.
+the waiting files are spread evenly through the first two thirds of the
+order, starting with one: while some workers wait, the others compute, and
+no long wait trails at the end of the run on one worker.
 """
 
 from __future__ import annotations
@@ -24,10 +24,12 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
         files.setdefault(item.nodeid.split("::")[0], []).append(item)
     waiting = [tests for tests in files.values() if tests[0].get_closest_marker("wall_clock") is not None]
     computing = [tests for tests in files.values() if tests[0].get_closest_marker("wall_clock") is None]
-    # The k-th of the waiting files goes before the (k * len(computing) // len(waiting))-th computing one.
+    # The k-th of the waiting files goes before the (k * reach // len(waiting))-th computing one: spread over the
+    # first two thirds of the run, so that the last third computes on every worker and no long wait trails.
+    reach = 2 * len(computing) // 3
     slots: dict[int, list[list[pytest.Item]]] = {}
     for number, tests in enumerate(waiting):
-        slots.setdefault(number * len(computing) // len(waiting), []).append(tests)
+        slots.setdefault(number * reach // len(waiting), []).append(tests)
     ordered: list[list[pytest.Item]] = []
     for index, tests in enumerate(computing):
         ordered.extend(slots.pop(index, []))

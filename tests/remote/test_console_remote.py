@@ -33,7 +33,8 @@ def certs(tmp_path_factory) -> LabCerts:
 
 
 def send(endpoint: str, command: str, name: str, *auth: str) -> Any:
-    return flysafe("ui", "--connect", endpoint, "--send", command, "--name", name, "--command-timeout-s", "1", *auth)
+    # A generous session timeout: on a busy machine the child's imports and the TLS handshake take their time.
+    return flysafe("ui", "--connect", endpoint, "--send", command, "--name", name, "--command-timeout-s", "1", "--timeout-s", "30", *auth)
 
 
 async def test_a_read_only_gcs_refuses_a_remote_command_with_an_event_on_the_bus_and_in_the_log(tmp_path):
