@@ -249,8 +249,12 @@ def test_readme_bridge_and_echo_meet_on_the_real_default_endpoint():
     bridge = next(c for c in README if c.subcommand == "bridge" and c.option("--system") == "mock")
     echo = next(c for c in README if c.subcommand == "echo")
     with socket.socket() as probe:
+        # As the bridge's own listener (Zenoh's, in Rust) does: a connection of an earlier test still in
+        # TIME_WAIT on the port does not make it taken; only a listening process does.
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             probe.bind(("127.0.0.1", int(DEFAULT_ENDPOINT.rsplit(":", 1)[1])))
+            probe.listen()
         except OSError as error:
             pytest.fail(f"{DEFAULT_ENDPOINT} is taken on this machine, so the documented default cannot be tested: {error}")
     writer = start(bridge, ["--duration-s", BOUND_S], {}, REPO_ROOT)  # the publisher first this time
