@@ -1,4 +1,4 @@
-"""Suite-wide collection order: files that run on the wall clock alternate with files that compute.
+"""Suite-wide set-up: Ctrl-C reaches the processes the tests start, and the files that wait start early.
 
 A file marked ``pytestmark = pytest.mark.wall_clock`` spends most of its time
 waiting on real time (cflib's threads, other processes, SITL vehicles paced
@@ -11,11 +11,17 @@ no long wait trails at the end of the run on one worker.
 
 from __future__ import annotations
 
+import signal
+
 import pytest
 
 
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "wall_clock: the file's tests run in real time (they wait more than they compute)")
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        # Started in the background (`make test &`, nohup), the suite would pass SIGINT ignored on to every
+        # process it starts, and the tests that stop a child with Ctrl-C's signal would wait for nothing.
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:

@@ -33,8 +33,9 @@ def certs(tmp_path_factory) -> LabCerts:
 
 
 def send(endpoint: str, command: str, name: str, *auth: str) -> Any:
-    # A generous session timeout: on a busy machine the child's imports and the TLS handshake take their time.
-    return flysafe("ui", "--connect", endpoint, "--send", command, "--name", name, "--command-timeout-s", "1", "--timeout-s", "30", *auth)
+    # A generous session timeout (within wait_process's): on a busy machine the child's imports and the TLS
+    # handshake take their time.
+    return flysafe("ui", "--connect", endpoint, "--send", command, "--name", name, "--command-timeout-s", "1", "--timeout-s", "20", *auth)
 
 
 async def test_a_read_only_gcs_refuses_a_remote_command_with_an_event_on_the_bus_and_in_the_log(tmp_path):
@@ -42,7 +43,7 @@ async def test_a_read_only_gcs_refuses_a_remote_command_with_an_event_on_the_bus
     mission = held_mission(ZenohFields(listen=("tcp/127.0.0.1:0",)), log_path=log_path)
     task, (endpoint,) = await started(mission)
     try:
-        returncode, stdout, stderr = await wait_process(send(endpoint, "land_all", "bench"))
+        returncode, stdout, stderr = await wait_process(send(endpoint, "land_all", "bench"), 60.0)
     finally:
         resumed = resume(mission)
         summary = await task
@@ -87,7 +88,7 @@ async def test_only_the_operator_identity_commands_a_gcs_with_operators(kind, tm
             send(endpoint, "land_all", "viewer-console", *viewer_auth),
             send(endpoint, "land_all", "op-console", *operator_auth),
         )
-        viewer_result, operator_result = await wait_process(viewer), await wait_process(operator)
+        viewer_result, operator_result = await wait_process(viewer, 60.0), await wait_process(operator, 60.0)
     finally:
         if mission.phase is not Phase.LAND:  # held still: the operator's land-all did not come
             resume(mission)

@@ -84,15 +84,15 @@ async def test_select_with_keys_numbers_and_the_mouse_then_hold_resume_and_land_
         table = app.query_one("#vehicles", VehicleTable)
         await until(pilot, lambda: searching(app), "the search")
         await press(pilot, "L")
-        assert NO_SELECTION in notice(app), "nothing is selected at first: L lands nothing"
+        await until(pilot, lambda: NO_SELECTION in notice(app), "nothing is selected at first: L lands nothing")
         await press(pilot, "down")
-        assert app.selected == "sim1"
+        await until(pilot, lambda: app.selected == "sim1", "down selects the first vehicle")
         await press(pilot, "j", "j", "j")
-        assert app.selected == "sim3", "the selection stops at the last row"
+        await until(pilot, lambda: app.selected == "sim3", "the selection stops at the last row")
         await press(pilot, "k", "up")
-        assert app.selected == "sim1"
+        await until(pilot, lambda: app.selected == "sim1", "k and up go back up")
         await press(pilot, "3")
-        assert app.selected == "sim3"
+        await until(pilot, lambda: app.selected == "sim3", "3 selects the third vehicle")
         await pilot.click("#vehicles", offset=(3, 2))  # row 0 is the header: y 2 is the second vehicle
         assert app.selected == "sim2" and table.selected == 1
 
