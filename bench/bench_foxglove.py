@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import websockets
+from bench_live_loop import build as live_loop_mission  # bench/ is the script's own folder, first on sys.path
 from foxglove.messages import Color, CylinderPrimitive, Pose, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive, TextPrimitive, Vector3
 
 from gcs.config import MissionConfig
@@ -39,18 +40,7 @@ from gcs.mission import Mission
 
 
 def build(vehicles: int, steps: int) -> MissionConfig:
-    side_m = max(10.0, 1.25 * vehicles**0.5)
-    return MissionConfig.model_validate(
-        {
-            "name": f"foxglove-{vehicles}",
-            "seed": 1,
-            "arena": {"min_m": [0, 0, 0], "max_m": [side_m, side_m, 6]},
-            "vehicles": [{"id": f"v{index}", "driver": "sim"} for index in range(vehicles)],
-            "goals": {"positions_m": [[side_m / 4, side_m / 2, 3], [3 * side_m / 4, side_m / 2, 3]]},
-            "loop": {"rate_hz": 10, "max_steps": steps},
-            "log": {"enabled": False},
-        }
-    )
+    return live_loop_mission(vehicles, steps, name="foxglove")
 
 
 def random_tick(config: MissionConfig, step: int, rng: np.random.Generator) -> TickRecord:

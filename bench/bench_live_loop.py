@@ -20,11 +20,12 @@ from gcs.config import MissionConfig
 from gcs.mission import Mission, RunSummary
 
 
-def build(vehicles: int, steps: int) -> MissionConfig:
+def build(vehicles: int, steps: int, name: str = "live-loop") -> MissionConfig:
+    """A two-goal search of ``vehicles`` simulated vehicles in an arena that grows with the swarm (other benches use it too)."""
     side_m = max(10.0, 1.25 * vehicles**0.5)
     return MissionConfig.model_validate(
         {
-            "name": f"live-loop-{vehicles}",
+            "name": f"{name}-{vehicles}",
             "seed": 1,
             "arena": {"min_m": [0, 0, 0], "max_m": [side_m, side_m, 6]},
             "vehicles": [{"id": f"v{index}", "driver": "sim"} for index in range(vehicles)],

@@ -21,7 +21,7 @@ import os
 import re
 import socket
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import TYPE_CHECKING, Any, ClassVar, Literal, Self, get_args
@@ -381,6 +381,18 @@ def connected_peers(session: zenoh.Session) -> int:
     return len(list(info.peers_zid())) + len(list(info.routers_zid()))
 
 
+def json_replies(session: zenoh.Session, key_expr: str, timeout_s: float) -> Iterator[Any]:
+    """The JSON payloads of the replies to a query on ``key_expr`` (blocking); error replies and payloads that are not JSON are skipped."""
+    for reply in session.get(key_expr, timeout=timeout_s):
+        sample = reply.ok
+        if sample is None:
+            continue
+        try:
+            yield json.loads(sample.payload.to_bytes())
+        except ValueError:
+            continue
+
+
 def listening_endpoints(session: zenoh.Session, timeout_s: float = 2.0) -> list[str]:
     """The endpoints ``session`` actually listens on (needs ``adminspace``).
 
@@ -388,14 +400,7 @@ def listening_endpoints(session: zenoh.Session, timeout_s: float = 2.0) -> list[
     where to connect.
     """
     zid = str(session.zid())
-    for reply in session.get(f"@/{zid}/*", timeout=timeout_s):
-        sample = reply.ok
-        if sample is None:
-            continue
-        try:
-            info = json.loads(sample.payload.to_bytes())
-        except ValueError:
-            continue
+    for info in json_replies(session, f"@/{zid}/*", timeout_s):
         if isinstance(info, dict) and isinstance(info.get("locators"), list):
             return [str(locator) for locator in info["locators"]]
     raise TransportError("listening endpoints unknown: open the session with adminspace=True")

@@ -36,7 +36,7 @@ from gcs.remote import decode
 from gcs.remote.encode import dumps
 from gcs.remote.keys import DEFAULT_PREFIX, ConsoleKeys
 from mocap.errors import MocapError
-from mocap.transport import ZenohSettings, connected_peers, import_zenoh, open_session
+from mocap.transport import ZenohSettings, connected_peers, import_zenoh, json_replies, open_session
 from sim.kernel.fanout import Fanout
 
 log = logging.getLogger(__name__)
@@ -55,14 +55,7 @@ class RemoteUnavailable(RuntimeError):
 def find_missions(session: Any, prefix: str, timeout_s: float) -> dict[str, dict[str, Any]]:
     """Root key -> info record of every mission answering under ``prefix`` (blocking)."""
     found: dict[str, dict[str, Any]] = {}
-    for reply in session.get(f"{prefix}/*/info", timeout=timeout_s):  # ConsoleKeys.discovery
-        sample = reply.ok
-        if sample is None:
-            continue
-        try:
-            info = json.loads(sample.payload.to_bytes())
-        except ValueError:
-            continue
+    for info in json_replies(session, f"{prefix}/*/info", timeout_s):  # ConsoleKeys.discovery
         if isinstance(info, dict) and isinstance(info.get("root"), str) and isinstance(info.get("config"), dict):
             found[info["root"]] = info
     return found
