@@ -41,7 +41,7 @@ EXIT_CODES: dict[str, tuple[str, ...]] = {
     ),
     "preflight": (
         "0  every vehicle passed every check",
-        "1  a check failed, or a vehicle could not be connected or checked",
+        "1  a check failed, a vehicle could not be connected or checked, or the check was interrupted (Ctrl-C, SIGTERM)",
         "2  bad input: the mission file, an option, --vehicle; nothing was connected",
     ),
     "validate": ("0  the mission file passed the whole dry run", "2  it did not (every problem is printed), or bad --vehicle"),

@@ -17,7 +17,7 @@ from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK, C
 from gcs.cli.signals import install_operator_signals
 from gcs.cli.ui import add_console_listen_argument, with_console_listen
 from gcs.foxglove.live import DEFAULT_HOST, DEFAULT_PORT, LiveView, LiveViewError
-from gcs.mission import Mission, MissionSetupError
+from gcs.mission import CheckAborted, Mission, MissionSetupError
 from gcs.mission.mocap_poses import MocapUnavailable
 from gcs.mission.preflight import PreflightReport
 from gcs.mission.runner import PhaseFailed
@@ -98,6 +98,9 @@ def _cmd_preflight(args: argparse.Namespace) -> int:
         return EXIT_MISSION_UNSUCCESSFUL
     except (DriverError, MocapUnavailable, TimeoutError) as error:
         print(f"preflight FAILED: {error}", file=sys.stderr)
+        return EXIT_MISSION_UNSUCCESSFUL
+    except CheckAborted as aborted:
+        print(f"preflight aborted ({aborted.reason}): the vehicles were not all checked; nothing was armed", file=sys.stderr)
         return EXIT_MISSION_UNSUCCESSFUL
     if args.json:
         print(json.dumps(report.to_record(), indent=2))

@@ -93,6 +93,17 @@ class _Abort(Exception):
     """Raised inside the loop when the operator aborts."""
 
 
+class CheckAborted(Exception):
+    """:meth:`Mission.check` was interrupted (Ctrl-C, SIGTERM, :meth:`Mission.request_abort`) before it finished.
+
+    Nothing was armed; the vehicles connected so far were closed.
+    """
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
 class PhaseFailed(Exception):
     """A phase's call failed for some vehicles; ``failures`` has one line per vehicle."""
 
@@ -462,6 +473,8 @@ class Mission:
         try:
             await self._connect()
             return await self.preflight()
+        except _Abort as abort:
+            raise CheckAborted(str(abort)) from None
         finally:
             await self._close_all()
 

@@ -17,7 +17,7 @@ from gcs.config.loader import load_mission
 from gcs.config.models import LinkAction
 from gcs.events import PhaseChanged
 from gcs.log import read_flight_log
-from gcs.mission import Mission, Outcome, Phase
+from gcs.mission import CheckAborted, Mission, Outcome, Phase
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-search.yaml"
 
@@ -85,6 +85,14 @@ async def test_an_abort_before_takeoff_arms_nothing_or_disarms_it(phase):
     summary = await mission.run()
     assert summary.outcome is Outcome.ABORTED
     assert Phase.TAKEOFF.value not in phases
+    assert all(not driver.state.armed and not driver.state.flight_state.airborne for driver in mission.drivers)
+
+
+async def test_an_abort_during_flysafe_preflight_ends_the_check_with_its_reason_and_arms_nothing():
+    mission = Mission(_config(), fast=True, log_path=False)
+    _at_phase(mission, Phase.CONNECT, 0.0, lambda: mission.request_abort("test: Ctrl-C"))  # simulated checks take no time
+    with pytest.raises(CheckAborted, match="test: Ctrl-C"):
+        await mission.check()  # `flysafe preflight` prints the reason and exits 1 (gcs/cli/mission.py)
     assert all(not driver.state.armed and not driver.state.flight_state.airborne for driver in mission.drivers)
 
 
