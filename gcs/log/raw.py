@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
-from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Schema, Statistics
+from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from gcs.log.errors import FlightLogError
@@ -75,40 +75,91 @@ class McapScan:
         return max((message.log_time_ns for message in self.messages), default=0) / 1e9
 
 
-class _Scanner:
-    def __init__(self, scan: McapScan) -> None:
-        self.scan = scan
+class McapWalker:
+    """Walks the records of one MCAP file front to back, tolerant of damage; subclasses take the messages.
 
-    def take(self, record: object) -> None:
-        scan = self.scan
+    A damaged chunk (CRC, compression, structure) is counted and skipped, and
+    reading stops at a cut-off or damaged record outside a chunk, keeping what
+    was read: :attr:`stop_reason` says why it stopped before the footer. Each
+    message on a declared channel goes to :meth:`on_message`, one on a channel
+    the file never declared to :meth:`on_orphan`.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+        self.metadata: dict[str, dict[str, str]] = {}
+        self.has_summary_section = False
+        """The file reached its data end and carries a summary section (statistics, indexes)."""
+        self.has_footer = False
+        self.damaged_chunks = 0
+        self.stop_reason = ""
+        """Why reading stopped before the footer ("" when it reached it)."""
+
+    def walk(self) -> None:
+        """Read the whole file; :class:`FlightLogError` for a missing or non-MCAP file."""
+        with open_log_file(self.path) as stream:
+            if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+                raise FlightLogError(f"{self.path}: not an MCAP file (it does not begin with the MCAP magic bytes)")
+            stream.seek(0)
+            try:
+                for record in StreamReader(stream, emit_chunks=True).records:
+                    self._take(record)
+            except Exception as error:  # noqa: BLE001 - a cut-off or damaged file fails in many ways: keep what was read
+                self.stop_reason = f"{type(error).__name__}: {error}"
+                log.info("%s: stopped reading at a damaged or cut-off record (%s)", self.path, self.stop_reason)
+        if not self.has_footer and not self.stop_reason:
+            self.stop_reason = "the file ends without a footer"
+
+    def on_message(self, channel: Channel, schema: Schema | None, message: Message) -> None:
+        """A message on a declared channel (``schema`` None when the channel names none the file holds)."""
+
+    def on_orphan(self, message: Message) -> None:
+        """A message on a channel the file never declared."""
+
+    def on_damaged_chunk(self, reason: str) -> None:
+        """A chunk that could not be read was skipped (already counted in :attr:`damaged_chunks`)."""
+        log.warning("%s: %s", self.path, reason)
+
+    def _take(self, record: object) -> None:
         if isinstance(record, Chunk):
             try:
                 inner = breakup_chunk(record, validate_crc=True)
-            except Exception as error:  # noqa: BLE001 - a damaged chunk (CRC, zstd, struct...): count it, keep reading
-                scan.damaged_chunks += 1
-                log.warning("%s: a damaged chunk was skipped (%s: %s)", scan.path, type(error).__name__, error)
+            except Exception as error:  # noqa: BLE001 - a damaged chunk (CRC, zstd, struct, decode...): count it, keep reading
+                self.damaged_chunks += 1
+                self.on_damaged_chunk(f"a damaged chunk was skipped ({type(error).__name__}: {error})")
                 return
             for item in inner:
-                self.take(item)
+                self._take(item)
         elif isinstance(record, Schema):
-            scan.schemas[record.id] = record
+            self.schemas[record.id] = record
         elif isinstance(record, Channel):
-            scan.channels[record.id] = record
+            self.channels[record.id] = record
+        elif isinstance(record, Metadata):
+            self.metadata[record.name] = dict(record.metadata)
         elif isinstance(record, Message):
-            self._message(record)
-        elif isinstance(record, (DataEnd, Statistics)):
-            scan.has_summary_section = scan.has_summary_section or isinstance(record, Statistics)
+            channel = self.channels.get(record.channel_id)
+            if channel is None:
+                self.on_orphan(record)
+            else:
+                self.on_message(channel, self.schemas.get(channel.schema_id), record)
+        elif isinstance(record, Statistics):
+            self.has_summary_section = True
         elif isinstance(record, Footer):
-            scan.has_footer = True
+            self.has_footer = True
 
-    def _message(self, message: Message) -> None:
-        scan = self.scan
-        channel = scan.channels.get(message.channel_id)
-        if channel is None:
-            scan.orphan_messages += 1
-            return
-        schema = scan.schemas.get(channel.schema_id)
-        scan.messages.append(
+
+class _Scanner(McapWalker):
+    """Keeps every message as a :class:`RawMessage`."""
+
+    def __init__(self, path: Path) -> None:
+        super().__init__(path)
+        self.messages: list[RawMessage] = []
+        self.orphan_messages = 0
+
+    def on_message(self, channel: Channel, schema: Schema | None, message: Message) -> None:
+        self.messages.append(
             RawMessage(
                 topic=channel.topic,
                 message_encoding=channel.message_encoding,
@@ -119,6 +170,9 @@ class _Scanner:
                 schema_data=schema.data if schema is not None else b"",
             )
         )
+
+    def on_orphan(self, message: Message) -> None:
+        self.orphan_messages += 1
 
 
 def open_log_file(path: Path) -> IO[bytes]:
@@ -135,19 +189,16 @@ def open_log_file(path: Path) -> IO[bytes]:
 
 def scan_mcap(path: str | Path) -> McapScan:
     """Every message of the MCAP file at ``path``; :class:`FlightLogError` for a missing or non-MCAP file."""
-    log_path = Path(path)
-    scan = McapScan(log_path)
-    scanner = _Scanner(scan)
-    with open_log_file(log_path) as stream:
-        if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
-            raise FlightLogError(f"{log_path}: not an MCAP file (it does not begin with the MCAP magic bytes)")
-        stream.seek(0)
-        try:
-            for record in StreamReader(stream, emit_chunks=True).records:
-                scanner.take(record)
-        except Exception as error:  # noqa: BLE001 - a cut-off or damaged file fails in many ways: keep what was read
-            scan.stop_reason = f"{type(error).__name__}: {error}"
-            log.info("%s: stopped reading at a damaged or cut-off record (%s)", log_path, scan.stop_reason)
-    if not scan.has_footer and not scan.stop_reason:
-        scan.stop_reason = "the file ends without a footer"
-    return scan
+    scanner = _Scanner(Path(path))
+    scanner.walk()
+    return McapScan(
+        path=scanner.path,
+        messages=scanner.messages,
+        schemas=scanner.schemas,
+        channels=scanner.channels,
+        has_summary_section=scanner.has_summary_section,
+        has_footer=scanner.has_footer,
+        damaged_chunks=scanner.damaged_chunks,
+        orphan_messages=scanner.orphan_messages,
+        stop_reason=scanner.stop_reason,
+    )

@@ -15,12 +15,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema, Statistics
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.records import Channel, Message, Schema
 
 from gcs.config.models import MissionConfig
 from gcs.log.errors import FlightLogError
-from gcs.log.raw import MCAP_MAGIC, open_log_file
+from gcs.log.raw import McapWalker
 from gcs.log.records import TickRecord, TickRecordFormatError
 from gcs.log.schemas import EVENT_TOPIC, FORMAT_VERSION, METADATA_NAME, MISSION_TOPIC, SUMMARY_TOPIC, TICK_TOPIC
 
@@ -84,48 +83,29 @@ class FlightLog:
         return np.stack([getattr(tick, name) for tick in self.ticks])
 
 
-class _Collector:
-    """Sorts the records of one file into a :class:`FlightLog`."""
+class _Collector(McapWalker):
+    """Sorts the messages of one file into a :class:`FlightLog`."""
 
     def __init__(self, path: Path) -> None:
-        self.path = path
-        self.schemas: dict[int, Schema] = {}
-        self.channels: dict[int, Channel] = {}
-        self.metadata: dict[str, dict[str, str]] = {}
+        super().__init__(path)
         self.mission: dict[str, Any] | None = None
         self.ticks: list[TickRecord] = []
         self.events: list[dict[str, Any]] = []
         self.summary: dict[str, Any] | None = None
-        self.complete = False
         self.dropped = 0
         self.warnings: list[str] = []
-        self.damaged_chunks = 0
         self.message_count = 0
         self.last_time_ns = 0
-        self.has_summary_section = False
 
-    def take(self, record: object) -> None:
-        if isinstance(record, Chunk):
-            try:
-                inner = breakup_chunk(record, validate_crc=True)
-            except Exception as error:  # noqa: BLE001 - a damaged chunk (CRC, zstd, struct, decode...): skip it, keep reading
-                self.damaged_chunks += 1
-                self._warn(f"a damaged chunk was skipped ({type(error).__name__}: {error})")
-                return
-            for item in inner:
-                self.take(item)
-        elif isinstance(record, Schema):
-            self.schemas[record.id] = record
-        elif isinstance(record, Channel):
-            self.channels[record.id] = record
-        elif isinstance(record, Metadata):
-            self.metadata[record.name] = dict(record.metadata)
-        elif isinstance(record, Message):
-            self._message(record)
-        elif isinstance(record, Statistics):
-            self.has_summary_section = True
-        elif isinstance(record, Footer):
-            self.complete = True
+    @property
+    def complete(self) -> bool:
+        return self.has_footer and not self.stop_reason
+
+    def on_damaged_chunk(self, reason: str) -> None:
+        self._warn(reason)
+
+    def on_orphan(self, message: Message) -> None:
+        self._drop(f"a message on unknown channel {message.channel_id} was skipped")
 
     def _drop(self, reason: str) -> None:
         self.dropped += 1
@@ -136,11 +116,7 @@ class _Collector:
             self.warnings.append(reason)
         log.warning("%s: %s", self.path, reason)
 
-    def _message(self, message: Message) -> None:
-        channel = self.channels.get(message.channel_id)
-        if channel is None:
-            self._drop(f"a message on unknown channel {message.channel_id} was skipped")
-            return
+    def on_message(self, channel: Channel, schema: Schema | None, message: Message) -> None:
         self.message_count += 1
         self.last_time_ns = max(self.last_time_ns, message.log_time)
         if channel.topic not in (MISSION_TOPIC, TICK_TOPIC, EVENT_TOPIC, SUMMARY_TOPIC):
@@ -203,16 +179,6 @@ def read_flight_log(path: str | Path) -> FlightLog:
     Raises :class:`FlightLogError` for a missing file, a file that is not
     MCAP, or an MCAP file that is not a FlySafe flight log.
     """
-    log_path = Path(path)
-    with open_log_file(log_path) as stream:
-        if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
-            raise FlightLogError(f"{log_path}: not an MCAP file (it does not begin with the MCAP magic bytes)")
-        stream.seek(0)
-        collector = _Collector(log_path)
-        try:
-            for record in StreamReader(stream, emit_chunks=True).records:
-                collector.take(record)
-        except Exception as error:  # noqa: BLE001 - a cut-off or damaged file fails in many ways: keep what was read
-            log.info("%s: stopped reading at a damaged or cut-off record (%s: %s)", log_path, type(error).__name__, error)
-            collector.complete = False
+    collector = _Collector(Path(path))
+    collector.walk()
     return collector.result()
