@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Callable, Sequence
 from typing import NamedTuple
@@ -66,4 +67,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser(command_word(words)).parse_args(words)
     configure_logging(verbosity(args))
     log_deprecations(args)
-    return int(args.func(args))
+    try:
+        return int(args.func(args))
+    except BrokenPipeError:
+        # The reader of the output went away (`flysafe log LOG | head`): stop quietly, as other command-line
+        # tools do, with Python's own exit code for it; stdout goes to /dev/null so the exit flush cannot fail again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_MISSION_UNSUCCESSFUL

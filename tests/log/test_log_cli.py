@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import csv
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +50,15 @@ def test_show_prints_counts_events_and_the_summary(flown: Path, flight_log: Flig
     assert "mission      log-tools (3 vehicles: sim1, sim2, sim3)" in out
     assert f'"steps": {flight_log.summary["steps"]}' in out
     assert err == ""
+
+
+def test_output_piped_into_a_reader_that_stops_early_ends_quietly(flown: Path) -> None:
+    """`flysafe log LOG | head -3`: the reader goes away before the summary is printed; no traceback."""
+    show = subprocess.Popen([sys.executable, "-m", "gcs.cli", "log", str(flown)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert show.stdout is not None and show.stderr is not None
+    show.stdout.close()  # the reader is gone before the first line is written
+    stderr = show.stderr.read().decode()
+    assert show.wait(timeout=60) == 1 and "Traceback" not in stderr and "BrokenPipeError" not in stderr, stderr
 
 
 def test_a_truncated_log_is_reported_with_what_was_read(flown: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
