@@ -15,6 +15,7 @@ import asyncio
 import dataclasses
 import json
 import logging
+import math
 import sys
 
 from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK, Commands
@@ -29,7 +30,7 @@ from mocap.transport import Role, ZenohSettings
 
 log = logging.getLogger(__name__)
 
-SENDABLE = tuple(kind.value for kind in CommandKind if kind is not CommandKind.SET_GOAL)
+SENDABLE = tuple(kind.value for kind in CommandKind)
 
 
 def console_zenoh_settings(args: argparse.Namespace) -> ZenohSettings:
@@ -40,8 +41,30 @@ def console_zenoh_settings(args: argparse.Namespace) -> ZenohSettings:
     return zenoh_settings_from_args(args, Role.SUBSCRIBER)
 
 
+def goal_position(text: str) -> tuple[float, float, float]:
+    """``--position X,Y,Z`` in metres."""
+    parts = text.split(",")
+    try:
+        values = [float(part) for part in parts]
+    except ValueError:
+        values = []
+    if len(values) != 3 or not all(math.isfinite(value) for value in values):
+        raise CommandError(f"--position: three finite numbers of metres as X,Y,Z, got {text!r}")
+    return values[0], values[1], values[2]
+
+
 def command_of(args: argparse.Namespace) -> OperatorCommand:
+    """The command of ``--send`` and its arguments; a :class:`CommandError` names what is missing or wrong."""
     kind = CommandKind(args.send)
+    goal_given = args.goal is not None or args.position is not None
+    if kind is CommandKind.SET_GOAL:
+        if args.goal is None or args.position is None:
+            raise CommandError("set_goal: needs --goal N (1.. moves that goal, one more than the count adds one) and --position X,Y,Z")
+        if args.goal < 1:
+            raise CommandError(f"--goal: goals count from 1, got {args.goal}")
+        return OperatorCommand.set_goal(args.goal - 1, goal_position(args.position))
+    if goal_given:
+        raise CommandError(f"{kind.value}: takes no --goal or --position (those are for set_goal)")
     return OperatorCommand(kind, vehicle_id=args.vehicle if kind in VEHICLE_KINDS else None)
 
 
@@ -119,6 +142,12 @@ def add_ui_command(commands: Commands) -> None:
     ui.add_argument("--name", default="", help="this console's name, shown in the GCS's log with its commands")
     ui.add_argument("--send", choices=SENDABLE, help="send one command, print its result as JSON and exit (0 accepted, 1 refused)")
     ui.add_argument("--vehicle", help="the vehicle of --send land|hold|resume")
+    ui.add_argument(
+        "--goal", type=int, metavar="N", help="the goal of --send set_goal: 1.. moves that goal, one more than the count adds one"
+    )
+    ui.add_argument(
+        "--position", metavar="X,Y,Z", help="the new goal's position of --send set_goal, metres (checked against the fence by the GCS)"
+    )
     ui.add_argument("--command-timeout-s", type=float, default=3.0, help="how long a command waits for the GCS's answer (default: 3)")
     ui.add_argument("--headless", action="store_true", help="run the UI without drawing to the terminal (tests, benchmarks)")
     add_zenoh_arguments(ui, Role.SUBSCRIBER)

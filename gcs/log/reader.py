@@ -18,6 +18,7 @@ import numpy as np
 from mcap.records import Channel, Message, Schema
 
 from gcs.config.models import MissionConfig
+from gcs.config.public import config_of_public_record
 from gcs.log.errors import FlightLogError
 from gcs.log.raw import McapWalker
 from gcs.log.records import TickRecord, TickRecordFormatError
@@ -70,7 +71,7 @@ class FlightLog:
     def mission_config(self) -> MissionConfig:
         """The mission as a :class:`MissionConfig` again."""
         try:
-            return MissionConfig.model_validate(self.mission)
+            return config_of_public_record(self.mission)
         except ValueError as error:
             raise FlightLogError(f"{self.path}: the logged mission is not a valid mission config: {error}") from error
 

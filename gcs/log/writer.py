@@ -25,6 +25,7 @@ from typing import IO, Any, Protocol, Self
 from mcap.writer import CompressionType, Writer
 
 from gcs.config.models import MissionConfig
+from gcs.config.public import public_record
 from gcs.foxglove.channels import ChannelSpec, foxglove_channels
 from gcs.foxglove.ticks import TickEncoder
 from gcs.log.errors import FlightLogError
@@ -145,7 +146,7 @@ class FlightLogWriter:
                 METADATA_NAME,
                 {"format": FORMAT_NAME, "format_version": str(FORMAT_VERSION), "mission_name": mission.name},
             )
-            self._write(MISSION_TOPIC, mission.model_dump(mode="json"), start_time_s)
+            self._write(MISSION_TOPIC, public_record(mission), start_time_s)  # no password in a file that gets shared
             self.flush()
         except BaseException:
             self._stream.close()

@@ -27,7 +27,7 @@ from typing import Any
 from drivers.events import Event
 from drivers.state import VehicleState
 from gcs.bus import EventListener, StateListener, Unsubscribe
-from gcs.config.models import MissionConfig
+from gcs.config.public import config_of_public_record
 from gcs.console.commands import CommandResult, OperatorCommand
 from gcs.console.link import EndListener, MissionDescription, MissionEnd
 from gcs.mission.progress import MissionProgress, ProgressListener
@@ -69,7 +69,7 @@ class RemoteLink:
         self._loop = loop
         self.console_name = console_name
         self.keys = ConsoleKeys(str(info["root"]))
-        self.config = MissionConfig.model_validate(info["config"])
+        self.config = config_of_public_record(info["config"])
         self._description = MissionDescription.of_config(self.config)
         self._commands = bool(info.get("commands", False))
         self._states: Fanout[VehicleState] = Fanout("remote state")

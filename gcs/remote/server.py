@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING, Any
 from drivers.events import Event
 from gcs.bus import TelemetryBus, Unsubscribe
 from gcs.config.models import ConsoleConfig, MissionConfig
+from gcs.config.public import public_record
 from gcs.console.commands import CommandError, CommandResult, OperatorCommand
 from gcs.remote.access import console_access_control
 from gcs.remote.encode import dumps
@@ -85,12 +86,7 @@ def commands_enabled(config: ConsoleConfig) -> bool:
 
 def public_config(config: MissionConfig) -> dict[str, Any]:
     """The mission file as JSON-ready values for consoles, with every Zenoh password removed."""
-    record = config.model_dump(mode="json")
-    for section in ("mocap", "console"):
-        zenoh = record.get(section, {}).get("zenoh")
-        if isinstance(zenoh, dict) and "password" in zenoh:
-            zenoh["password"] = None
-    return record
+    return public_record(config)
 
 
 def encode_result(result: CommandResult) -> bytes:

@@ -84,10 +84,16 @@ async def test_only_the_operator_identity_commands_a_gcs_with_operators(kind, tm
     mission = held_mission(zenoh, operators)
     task, (endpoint,) = await started(mission)
     try:
-        viewer, operator = (
-            send(endpoint, "land_all", "viewer-console", *viewer_auth),
-            send(endpoint, "land_all", "op-console", *operator_auth),
-        )
+        viewer = send(endpoint, "land_all", "viewer-console", *viewer_auth)
+        if kind == "usrpwd":  # a goal moved from a script, then one outside the fence, refused by the GCS
+            moved, outside = [
+                await wait_process(send(endpoint, "set_goal", "op-console", *operator_auth, "--goal", "2", "--position", position), 60.0)
+                for position in ("6,4,2", "6,4,9")
+            ]
+            assert moved[0] == 0 and json.loads(moved[1].splitlines()[-1])["accepted"], moved[2]
+            assert outside[0] == 1 and "fence" in json.loads(outside[1].splitlines()[-1])["reason"], outside
+            assert mission.goals_m[1].tolist() == [6.0, 4.0, 2.0]
+        operator = send(endpoint, "land_all", "op-console", *operator_auth)
         viewer_result, operator_result = await wait_process(viewer, 60.0), await wait_process(operator, 60.0)
     finally:
         if mission.phase is not Phase.LAND:  # held still: the operator's land-all did not come
@@ -100,7 +106,9 @@ async def test_only_the_operator_identity_commands_a_gcs_with_operators(kind, tm
     assert returncode == 0, stderr
     assert json.loads(stdout.splitlines()[-1]) == {"command": {"kind": "land_all"}, "accepted": True, "reason": ""}
     remote = [event for event in events_of(mission, "operator") if event.source != "test"]
-    assert [(event.command, event.accepted, event.source) for event in remote] == [("land_all", True, "remote console op-console")]
+    goal_commands = [("set_goal", True, "remote console op-console"), ("set_goal", False, "remote console op-console")]
+    expected = (goal_commands if kind == "usrpwd" else []) + [("land_all", True, "remote console op-console")]
+    assert [(event.command, event.accepted, event.source) for event in remote] == expected
     assert summary.outcome is Outcome.ABORTED
 
 

@@ -128,6 +128,14 @@ def test_keys_and_the_public_config():
 def test_ui_refuses_bad_input_before_connecting(capsys):
     assert main(["ui", "--send", "land"]) == 2
     assert "land: needs a vehicle id" in capsys.readouterr().err
+    assert main(["ui", "--send", "set_goal", "--goal", "2"]) == 2
+    assert "set_goal: needs --goal N" in capsys.readouterr().err
+    assert main(["ui", "--send", "set_goal", "--goal", "2", "--position", "1,2"]) == 2
+    assert "--position: three finite numbers of metres as X,Y,Z, got '1,2'" in capsys.readouterr().err
+    assert main(["ui", "--send", "set_goal", "--goal", "0", "--position", "1,2,1"]) == 2
+    assert "--goal: goals count from 1, got 0" in capsys.readouterr().err
+    assert main(["ui", "--send", "land_all", "--goal", "1"]) == 2
+    assert "land_all: takes no --goal or --position" in capsys.readouterr().err
     assert main(["ui", "--connect", "nowhere"]) == 2
     assert "is not a Zenoh endpoint" in capsys.readouterr().err
 
