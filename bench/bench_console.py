@@ -36,6 +36,7 @@ import sys
 import time
 from pathlib import Path
 
+from gcs.cli.ui import DEFAULT_CONSOLE_NICE
 from gcs.config import MissionConfig
 from gcs.console.commands import OperatorCommand
 from gcs.events import PhaseChanged
@@ -132,11 +133,10 @@ def publisher_line(mission: Mission) -> str:
 
 async def fly_with_remote_ui(mission: Mission, endpoint: str, nice: int) -> tuple[RunSummary, str]:
     console = subprocess.Popen(
-        [sys.executable, "-m", "gcs.cli", "ui", "--connect", endpoint, "--headless", "--timeout-s", "60"],
+        [sys.executable, "-m", "gcs.cli", "ui", "--connect", endpoint, "--headless", "--timeout-s", "60", "--nice", str(nice)],
         cwd=REPO_ROOT,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
-        preexec_fn=(lambda: os.nice(nice)) if nice else None,
     )
     try:
         hold_search_until(mission, lambda: mission.console is not None and mission.console.publisher.matched())
@@ -152,7 +152,7 @@ async def fly_with_remote_ui(mission: Mission, endpoint: str, nice: int) -> tupl
     return summary, line
 
 
-def run_one(vehicles: int, steps: int, mode: str, nice: int = 0) -> None:
+def run_one(vehicles: int, steps: int, mode: str, nice: int) -> None:
     endpoint = free_endpoint() if mode in ("publish", "remote") else None
     mission = Mission(build(vehicles, steps, endpoint), log_path=False)
     wall = WallTicks(mission)
@@ -190,14 +190,14 @@ def main() -> None:
     parser.add_argument(
         "--console-nice",
         type=int,
-        default=0,
-        help="run the remote console at this lower CPU priority (os.nice), as a console sharing the GCS's machine should",
+        default=DEFAULT_CONSOLE_NICE,
+        help=f"the remote console's flysafe ui --nice (default {DEFAULT_CONSOLE_NICE}, as the command's; 0: the GCS's priority)",
     )
     args = parser.parse_args()
     os.environ.setdefault("PYTHONPATH", str(REPO_ROOT))
     print(
         f"real time, 10 Hz, {args.steps} search steps; cores: {os.cpu_count()}, load average {os.getloadavg()[0]:.1f}"
-        + (f"; remote console at nice {args.console_nice}" if args.console_nice else "")
+        f"; remote console at nice {args.console_nice}"
     )
     for vehicles in (int(size) for size in args.sizes.split(",")):
         for mode in args.modes.split(","):

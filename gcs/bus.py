@@ -76,7 +76,8 @@ class TelemetryBus:
     def publish_event(self, event: Event) -> None:
         self.events.append(event)
         self.event_counts[event.kind] += 1
-        log.debug("event %s", event.to_record())
+        if log.isEnabledFor(logging.DEBUG):  # to_record() costs; a big swarm publishes thousands of events a second
+            log.debug("event %s", event.to_record())
         self._events.emit(event)
 
     def publish_events(self, events: Iterable[Event]) -> None:

@@ -16,6 +16,7 @@ import dataclasses
 import json
 import logging
 import math
+import os
 import sys
 
 from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK, Commands
@@ -31,6 +32,9 @@ from mocap.transport import Role, ZenohSettings
 log = logging.getLogger(__name__)
 
 SENDABLE = tuple(kind.value for kind in CommandKind)
+
+DEFAULT_CONSOLE_NICE = 10
+"""How much the console lowers its own CPU priority: on the GCS's machine it yields to the control loop."""
 
 
 def console_zenoh_settings(args: argparse.Namespace) -> ZenohSettings:
@@ -82,6 +86,7 @@ async def _send(args: argparse.Namespace, settings: ZenohSettings, command: Oper
 async def _watch(args: argparse.Namespace, settings: ZenohSettings) -> int:
     from gcs.tui.app import OperatorApp  # Textual: loaded only for the operator UI
 
+    lower_priority(args.nice)
     link = await RemoteLink.connect(settings, mission=args.mission, prefix=args.prefix, timeout_s=args.timeout_s, console_name=args.name)
     mode = "commands allowed" if link.commands_allowed else "read-only"
     log.info("attached to mission %s under %s (%s)", link.description.name, link.keys.root, mode)
@@ -97,8 +102,24 @@ async def _watch(args: argparse.Namespace, settings: ZenohSettings) -> int:
     return EXIT_OK
 
 
+def check_nice(increment: int) -> int:
+    if increment < 0:
+        raise ValueError(f"--nice: a console only lowers its priority (0 or more), got {increment}")
+    return increment
+
+
+def lower_priority(increment: int) -> None:
+    """``os.nice(increment)``: a watching console never competes with a mission's loop for the cores (0: unchanged).
+
+    Only the UI does this; ``--send`` (a land-all from a script) keeps its priority.
+    """
+    if increment and hasattr(os, "nice"):
+        os.nice(increment)
+
+
 def _cmd_ui(args: argparse.Namespace) -> int:
     try:
+        check_nice(args.nice)
         settings = console_zenoh_settings(args)
         command = command_of(args) if args.send else None
     except (SettingsError, CommandError, ValueError) as error:
@@ -149,6 +170,12 @@ def add_ui_command(commands: Commands) -> None:
         "--position", metavar="X,Y,Z", help="the new goal's position of --send set_goal, metres (checked against the fence by the GCS)"
     )
     ui.add_argument("--command-timeout-s", type=float, default=3.0, help="how long a command waits for the GCS's answer (default: 3)")
+    ui.add_argument(
+        "--nice",
+        type=int,
+        default=DEFAULT_CONSOLE_NICE,
+        help=f"lower this console's CPU priority by N (default {DEFAULT_CONSOLE_NICE}), so a console on the GCS's machine never slows its loop; 0 keeps it; --send keeps its priority",
+    )
     ui.add_argument("--headless", action="store_true", help="run the UI without drawing to the terminal (tests, benchmarks)")
     add_zenoh_arguments(ui, Role.SUBSCRIBER)
     ui.set_defaults(func=_cmd_ui)

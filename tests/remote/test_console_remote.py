@@ -115,7 +115,9 @@ async def test_only_the_operator_identity_commands_a_gcs_with_operators(kind, tm
 async def test_a_console_killed_mid_flight_leaves_the_mission_to_fly_on_and_end_normally():
     mission = held_mission(ZenohFields(listen=("tcp/127.0.0.1:0",)))
     task, (endpoint,) = await started(mission)
-    console = flysafe("-v", "ui", "--connect", endpoint, "--headless")
+    # --nice 0: on the test machine the suite's other workers are the load, and a niced console could take
+    # longer than the wait below to start; the default priority drop is what the benchmark measures.
+    console = flysafe("-v", "ui", "--connect", endpoint, "--headless", "--nice", "0")
     try:
         assert mission.console is not None
         publisher = mission.console.publisher

@@ -138,6 +138,8 @@ def test_ui_refuses_bad_input_before_connecting(capsys):
     assert "land_all: takes no --goal or --position" in capsys.readouterr().err
     assert main(["ui", "--connect", "nowhere"]) == 2
     assert "is not a Zenoh endpoint" in capsys.readouterr().err
+    assert main(["ui", "--nice", "-5"]) == 2
+    assert "--nice: a console only lowers its priority (0 or more), got -5" in capsys.readouterr().err
 
 
 def test_ui_says_when_no_gcs_would_have_it(capsys):
