@@ -29,7 +29,7 @@ import numpy as np
 from drivers.base import Driver, DriverContext, FleetSetup, VehicleSpec
 from drivers.errors import CommandRejected, DriverError, NotReady
 from drivers.events import FailsafeTriggered
-from drivers.options import parse_options, vector3
+from drivers.options import number, parse_options, vector3
 from drivers.resources import Resource
 from drivers.state import FlightState, LinkState, VehicleState
 from sim.errors import SimCommandError, SimError
@@ -74,6 +74,7 @@ class SimOptions:
     """The options of a ``driver: sim`` vehicle (the mission sets ``initial_position_m``)."""
 
     initial_position_m: tuple[float, float, float] | None = None
+    battery_fraction: float | None = None  # the battery's charge at the start (0..1); default full
 
 
 def flight_state(mode: VehicleMode) -> FlightState:
@@ -103,7 +104,7 @@ def build_world(setup: FleetSetup) -> SimWorld:
 
 
 class SimDriver(Driver):
-    """A simulated multirotor. Options: ``initial_position_m`` (3 numbers, world ENU).
+    """A simulated multirotor. Options: ``initial_position_m`` (3 numbers, world ENU), ``battery_fraction`` (the charge at the start, 0..1).
 
     A vehicle already in the world under the same id is taken over as it is
     (a new driver after ``close``), and then no initial position is needed.
@@ -115,8 +116,9 @@ class SimDriver(Driver):
 
     @classmethod
     def check_spec(cls, spec: VehicleSpec) -> None:
-        """Only ``initial_position_m`` (3 numbers) is an option; any other key is refused."""
-        parse_options(spec.vehicle_id, spec.options, SimOptions, {"initial_position_m": vector3}, SimDriverConfigError)
+        """``initial_position_m`` (3 numbers) and ``battery_fraction`` (0..1) are the options; any other key is refused."""
+        checkers = {"initial_position_m": vector3, "battery_fraction": lambda value: number(value, 0.0, 1.0)}
+        parse_options(spec.vehicle_id, spec.options, SimOptions, checkers, SimDriverConfigError)
 
     @classmethod
     def shared_resources(cls, specs: Sequence[VehicleSpec], setup: FleetSetup) -> dict[str, Any]:
@@ -177,9 +179,13 @@ class SimDriver(Driver):
         if position is None:
             raise SimDriverConfigError(self.vehicle_id, "options.initial_position_m is required (3 numbers, world ENU metres)")
         try:
-            return world.add_vehicle(self.vehicle_id, position, self.spec.radius_m)
+            index = world.add_vehicle(self.vehicle_id, position, self.spec.radius_m)
         except SimError as error:
             raise SimDriverConfigError(self.vehicle_id, f"cannot place the vehicle: {error}") from error
+        charge = self.spec.options.get("battery_fraction")
+        if charge is not None:
+            world.set_battery_fraction(index, float(charge))
+        return index
 
     async def _before_close(self) -> None:
         """A vehicle tracking a velocity holds (and says so)."""

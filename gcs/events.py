@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -74,3 +75,59 @@ class OperatorEvent(Event):
     source: str = "local"
 
     kind: ClassVar[str] = "operator"
+
+
+class LeaveReason(str, enum.Enum):
+    """Why a vehicle left the search (most telling first, when several hold)."""
+
+    FAULT = "fault"  # a driver call failed
+    LINK_LOST = "link_lost"  # nothing heard from it (link lost, or no pose for safety.pose_loss_land_s)
+    BATTERY = "battery"  # the battery rule landed it (low or critical)
+    OPERATOR_LAND = "operator_land"  # the operator landed it
+    LANDED = "landed"  # landed for another reason (a supervisor rule, its own failsafe)
+
+
+@dataclass(frozen=True)
+class LeftSearch(Event):
+    """``vehicle_id`` left the search for ``cause``; ``spares_waiting`` spares were still on the ground
+    (none: the search goes on with the vehicles it has)."""
+
+    cause: LeaveReason = LeaveReason.LANDED
+    spares_waiting: int = 0
+
+    kind: ClassVar[str] = "left_search"
+
+
+@dataclass(frozen=True)
+class SpareLaunched(Event):
+    """The spare ``vehicle_id`` arms and takes off, supervised, to replace ``replaces``."""
+
+    replaces: str = ""
+    cause: LeaveReason = LeaveReason.LANDED
+
+    kind: ClassVar[str] = "spare_launched"
+
+
+@dataclass(frozen=True)
+class SpareFailed(Event):
+    """The spare ``vehicle_id`` did not reach the search (its launch failed or was stopped); the next spare is tried."""
+
+    replaces: str = ""
+    error: str = ""
+
+    kind: ClassVar[str] = "spare_failed"
+
+
+@dataclass(frozen=True)
+class HandOver(Event):
+    """``to_vehicle`` (the event's ``vehicle_id``) joined the search in place of ``from_vehicle``, which left for ``cause``.
+
+    The swarm's global best carries over; the newcomer's personal best starts from ``position_m``, its first pose in the search.
+    """
+
+    from_vehicle: str = ""
+    to_vehicle: str = ""
+    cause: LeaveReason = LeaveReason.LANDED
+    position_m: tuple[float, float, float] | None = None
+
+    kind: ClassVar[str] = "hand_over"

@@ -48,8 +48,15 @@ class ArenaConfig(_Strict):
         return all(low <= value <= high for low, value, high in zip(self.min_m, point, self.max_m, strict=True))
 
 
+class VehicleRole(str, enum.Enum):
+    """What a vehicle does in the mission: search from the start, or wait on the ground to replace one that leaves."""
+
+    ACTIVE = "active"
+    SPARE = "spare"
+
+
 class VehicleConfig(_Strict):
-    """One vehicle: its name, driver kind, address and driver options."""
+    """One vehicle: its name, driver kind, address, role and driver options."""
 
     id: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")]
     driver: Annotated[str, Field(min_length=1)]
@@ -58,6 +65,7 @@ class VehicleConfig(_Strict):
     initial_position_m: Vector3 | None = None
     mocap_body: str | None = None
     battery_cells: Annotated[int, Field(ge=1)] | None = None  # overrides safety.battery.cells
+    role: VehicleRole = VehicleRole.ACTIVE
     options: dict[str, Any] = Field(default_factory=dict)
 
 
@@ -331,6 +339,8 @@ class MissionConfig(_Strict):
     @model_validator(mode="after")
     def _cross_checks(self) -> MissionConfig:
         problems = rule_problems(self.arena, self.goals, list(enumerate(self.vehicles)), self.takeoff)
+        if all(vehicle.role is VehicleRole.SPARE for vehicle in self.vehicles):
+            problems.append(f"vehicles: at least one vehicle must have role active (every one of the {len(self.vehicles)} is a spare)")
         if problems:
             raise ValueError("\n".join(problems))
         return self

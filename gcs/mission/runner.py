@@ -62,10 +62,11 @@ from gcs.mission.progress import (
     interventions_by_rule,
 )
 from gcs.mission.schedule import TickSchedule
+from gcs.mission.spares import FleetSignals, SpareRoster, launch_spare, search_velocity
 from gcs.mission.summary import RunSummary
 from gcs.mission.timing import TickTimer
 from gcs.remote.server import ConsoleServer, ConsoleUnavailable
-from gcs.safety import Command, Supervisor, SwarmSnapshot, landing_waves, takeoff_waves
+from gcs.safety import Command, OperatorMode, Supervisor, SwarmSnapshot, landing_waves, takeoff_waves
 from gcs.safety.supervisor import Decision
 from gcs.swarm.fitness import NegativeDistance
 from gcs.swarm.search import FitnessFactory, SwarmSearch
@@ -179,6 +180,11 @@ class Mission:
         self._timer = TickTimer(config.period_s)
         self._schedule = TickSchedule(0.0, config.period_s)
         self._manoeuvres: dict[int, asyncio.Task] = {}
+        downdraft = config.safety.downdraft
+        self._spares = SpareRoster(
+            self.vehicle_ids, [vehicle.role for vehicle in config.vehicles], self.bus.publish_event, self._launch_spare, self._fail_safe,
+            launch_radius_m=downdraft.radius_m if downdraft.enabled else config.separation_m,
+        )  # fmt: skip
         self._writer: FlightLogWriter | None = None
         self._phase_ticks = 0
         self.preflight_report: PreflightReport | None = None
@@ -331,6 +337,7 @@ class Mission:
             return
         if kind is CommandKind.LAND:
             state, events = supervisor.land_vehicle(state, now_s, index, vehicle_id)
+            self._spares.operator_landed(index)
             manoeuvre = self._manoeuvres.get(index)
             if manoeuvre is not None and not manoeuvre.done():  # a takeoff under way gives way to the landing
                 manoeuvre.cancel()
@@ -440,7 +447,8 @@ class Mission:
                 self._notes.extend(f"preflight: {reason}" for reason in report.reasons())
                 return Outcome.PREFLIGHT_FAILED
         self._enter(Phase.ARM)
-        await self._manoeuvre(Phase.ARM, {index: driver.arm for index, driver in enumerate(self.drivers)})
+        starters = self._spares.active_at_start  # spares stay disarmed on the ground until one is needed
+        await self._manoeuvre(Phase.ARM, {index: driver.arm for index, driver in enumerate(self.drivers) if starters[index]})
         self._enter(Phase.TAKEOFF)
         await self._takeoff()
         self._enter(Phase.SEARCH)
@@ -546,7 +554,9 @@ class Mission:
             calls = {
                 int(index): functools.partial(self.drivers[int(index)].takeoff, takeoff.height_m, takeoff.duration_s)
                 for index in wave
-                if not self._faulted[int(index)] and self._supervisor_state.latched_commands[int(index)] == Command.FLY
+                if not self._faulted[int(index)]
+                and self._supervisor_state.latched_commands[int(index)] == Command.FLY
+                and self._spares.active_at_start[int(index)]
             }
             await self._manoeuvre(Phase.TAKEOFF, calls, timeout_s=takeoff.duration_s * 2.0 + TAKEOFF_GRACE_S)
 
@@ -704,7 +714,10 @@ class Mission:
             positions_m, pose_age_s = self._poses(telemetry)
             known = np.all(np.isfinite(positions_m), axis=-1)
             last_position = np.where(known[:, None], positions_m, last_position)
-            fresh = known & (pose_age_s <= self.config.safety.pose_timeout_s) & ~self._faulted & telemetry.link_ok
+            joined = self._spares_tick(now_s, telemetry, last_position)
+            search.restart_agents(joined, last_position)  # a newcomer's personal best starts from its first pose
+            in_search = self._spares.in_search
+            fresh = known & (pose_age_s <= self.config.safety.pose_timeout_s) & ~self._faulted & telemetry.link_ok & in_search
             observation = search.observe(step, last_position, fresh)
             if observation.found_goal_index is not None:
                 self._goal_found_event(observation.found_goal_index, step, last_position, now_s)
@@ -714,9 +727,9 @@ class Mission:
             if ended is not None:
                 return ended
             paused = self._supervisor_state.search_paused  # the swarm holds; the bests are kept, no step is spent
-            desired = np.zeros((count, 3)) if paused else search.desired_velocity(last_position, previous_velocity)
+            desired = np.zeros((count, 3)) if paused else search_velocity(search, last_position, previous_velocity, in_search)
             snapshot = self._snapshot(now_s, telemetry, last_position, pose_age_s)
-            decision = self.supervisor.filter(snapshot, desired, self._supervisor_state)
+            decision = self.supervisor.filter(snapshot, desired, self._supervisor_state, own_control=self._spares.launching)
             self._supervisor_state = decision.state
             self.bus.publish_events(decision.events)
             self._dispatch_in_background(decision.commands, snapshot.airborne)
@@ -755,7 +768,7 @@ class Mission:
         silent = self._silent(telemetry)
         reachable = ~silent & ~self._faulted
         searching = telemetry.airborne & reachable & (latched < Command.LAND)
-        if searching.any():
+        if searching.any() or self._spares.replacement_coming:
             return None
         if silent.any() and not (telemetry.airborne & reachable).any():
             names = ", ".join(vehicle_id for vehicle_id, quiet in zip(self.vehicle_ids, silent, strict=True) if quiet)
@@ -783,12 +796,15 @@ class Mission:
         acknowledge never holds up the loop (one command in flight per vehicle)."""
         for index in np.flatnonzero((commands != Command.FLY) & airborne & ~self._faulted).tolist():
             if commands[index] != self._applied[index] and index not in self._commands_in_flight:
+                manoeuvre = self._manoeuvres.get(index)
+                if manoeuvre is not None and not manoeuvre.done():  # a spare's climb gives way to the command
+                    manoeuvre.cancel()
                 self._start_command(index, Command(int(commands[index])))
 
     async def _send_setpoints(self, commands: np.ndarray, setpoints_mps: np.ndarray) -> None:
         """This tick's setpoints, one batch per driver class, awaited."""
         flying: dict[type[Driver], list[int]] = {}
-        for index in np.flatnonzero((commands == Command.FLY) & ~self._faulted).tolist():
+        for index in np.flatnonzero((commands == Command.FLY) & ~self._faulted & ~self._spares.launching).tolist():
             flying.setdefault(type(self.drivers[index]), []).append(index)
             self._applied[index] = int(Command.FLY)
         batches = [
@@ -801,6 +817,29 @@ class Mission:
             for index, error in zip(members, per_vehicle, strict=True):
                 if error is not None:
                     self._fail_safe(index, "set_velocity", error)
+
+    def _spares_tick(self, now_s: float, telemetry, positions_m: np.ndarray) -> np.ndarray:
+        """The spares' part of a search tick (:mod:`gcs.mission.spares`); returns the vehicles that joined the search."""
+        state = self._supervisor_state
+        signals = FleetSignals(
+            airborne=telemetry.airborne & ~self._faulted,
+            silent=self._silent(telemetry),
+            faulted=self._faulted,
+            latched_commands=state.latched_commands,
+            battery_alarm=state.battery_alarm,
+            positions_m=positions_m,
+        )
+        allowed = not state.search_paused and state.operator_mode is OperatorMode.NONE and self._abort_reason is None
+        return self._spares.update(now_s, signals, launch_allowed=allowed)
+
+    def _launch_spare(self, index: int) -> asyncio.Task:
+        """A spare's arm and takeoff in the background, as a manoeuvre (a supervisor or operator command cancels it)."""
+        driver, takeoff = self.drivers[index], self.config.takeoff
+        timeout_s = takeoff.duration_s * 2.0 + TAKEOFF_GRACE_S
+        launch = launch_spare(driver, self.clock, takeoff.height_m, takeoff.duration_s, timeout_s)
+        task = asyncio.get_running_loop().create_task(launch, name=f"{driver.vehicle_id}.launch")
+        self._manoeuvres[index] = task
+        return task
 
     def _start_command(self, index: int, command: Command) -> None:
         driver = self.drivers[index]
@@ -991,6 +1030,7 @@ class Mission:
             mocap=self.mocap.stats_record() if self.mocap is not None else None,
             link_counters=self._link_counters(),
             preflight=self.preflight_report.to_record() if self.preflight_report is not None else None,
+            hand_overs=[hand_over.to_record() for hand_over in self._spares.hand_overs],
         )
 
     def _link_counters(self) -> dict[str, dict[str, int]]:

@@ -38,6 +38,7 @@ class RunSummary:
     mocap: dict[str, Any] | None = None
     link_counters: dict[str, dict[str, int]] = field(default_factory=dict)  # vehicle -> counter -> count
     preflight: dict[str, Any] | None = None
+    hand_overs: list[dict[str, Any]] = field(default_factory=list)  # each: from_vehicle, to_vehicle, cause, time_s
 
     @property
     def goals_found(self) -> int:
@@ -85,6 +86,11 @@ class RunSummary:
         if self.mocap is not None:
             rejected = ", ".join(f"{reason} {count}" for reason, count in sorted(self.mocap["rejected"].items()) if count) or "none"
             lines.append(f"mocap        {self.mocap['accepted']} of {self.mocap['received']} poses accepted; rejected: {rejected}")
+        if self.hand_overs:
+            done = ", ".join(
+                f"{item['from_vehicle']} -> {item['to_vehicle']} ({item['cause']}, {item['time_s']:.1f} s)" for item in self.hand_overs
+            )
+            lines.append(f"hand-overs   {len(self.hand_overs)}: {done}")
         if self.log_path:
             lines.append(f"flight log   {self.log_path}")
         lines.extend(f"note         {note}" for note in self.notes)

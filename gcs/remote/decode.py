@@ -256,6 +256,7 @@ def decode_summary(payload: bytes) -> RunSummary:
             mocap=record.get("mocap"),
             link_counters=record.get("link_counters", {}),
             preflight=record.get("preflight"),
+            hand_overs=list(record.get("hand_overs", [])),
         )
     except (KeyError, TypeError, ValueError, AttributeError) as error:
         if isinstance(error, WireError):

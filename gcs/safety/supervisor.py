@@ -283,12 +283,23 @@ class Supervisor:
 
     # ------------------------------------------------------------------ tick
 
-    def filter(self, snapshot: SwarmSnapshot, desired_mps: np.ndarray, state: SupervisorState) -> Decision:
-        """One tick: the safe setpoints and commands for ``desired_mps`` ``(N, 3)``."""
+    def filter(
+        self, snapshot: SwarmSnapshot, desired_mps: np.ndarray, state: SupervisorState, *, own_control: np.ndarray | None = None
+    ) -> Decision:
+        """One tick: the safe setpoints and commands for ``desired_mps`` ``(N, 3)``.
+
+        ``own_control`` ``(N,)`` marks vehicles flown by their own controller
+        this tick (a spare climbing into a search under way): every per-vehicle
+        rule and latch applies to them, they are obstacles to the others with
+        their measured velocity, but they are not steered and not fence-checked
+        (as in :meth:`watch`, the climb starts below the floor): command FLY
+        ("let the manoeuvre go on") unless a rule says otherwise, zero setpoint.
+        """
         count = state.vehicle_count
         if snapshot.vehicle_count != count:
             raise SafetyInputError(f"snapshot has {snapshot.vehicle_count} vehicles but the state was made for {count}")
         desired = frozen_array(desired_mps, "desired_mps", (count, 3))
+        manoeuvring = np.zeros(count, dtype=bool) if own_control is None else frozen_array(own_control, "own_control", (count,), bool)
         time_s, ids = snapshot.time_s, snapshot.vehicle_ids
 
         inputs = clean_inputs(snapshot, desired, state.last_positions_m, state.last_pose_time_s, state.malformed)
@@ -302,6 +313,8 @@ class Supervisor:
         latched = verdict.latched_commands.copy()
 
         available = airborne & ~verdict.held & ~state.held_by_operator & known & (latched == Command.FLY)
+        climbing = available & manoeuvring  # its own controller flies it: command FLY, nothing streamed
+        available = available & ~manoeuvring
         braked = available & verdict.braked  # zero setpoint, command FLY
         flyable = available & ~verdict.braked
         outside = flyable & self.fence.outside(positions)
@@ -312,7 +325,7 @@ class Supervisor:
             latched = np.where(outside, np.maximum(latched, Command.LAND), latched).astype(np.int8)
         steered = flyable & ~(outside & (action is not BreachAction.RETURN))
         returning = steered & outside
-        commands = np.maximum(np.where(steered | braked, Command.FLY, Command.HOLD), latched).astype(np.int8)
+        commands = np.maximum(np.where(steered | braked | climbing, Command.FLY, Command.HOLD), latched).astype(np.int8)
 
         stages = self._setpoint_stages(inputs.desired_mps, state.setpoints_mps, positions, known, inputs.velocities_mps, steered, returning)
         setpoints = np.where(steered[:, None], stages.setpoints_mps[-1], 0.0)

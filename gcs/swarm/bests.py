@@ -59,6 +59,21 @@ def update_bests(bests: Bests, fitness: np.ndarray, position_m: np.ndarray, vali
     )
 
 
+def restart_personal_bests(bests: Bests, agents: np.ndarray, position_m: np.ndarray) -> Bests:
+    """Forget the personal bests of ``agents`` (a mask ``(..., N)``): they start again from ``position_m``.
+
+    For an agent that joins a search under way (a spare replacing a vehicle
+    that left): its old best means nothing, the swarm's global best is kept.
+    """
+    mask = np.asarray(agents, dtype=bool)
+    return Bests(
+        personal_fitness=np.where(mask, -np.inf, bests.personal_fitness),
+        personal_position_m=np.where(mask[..., None], np.asarray(position_m, dtype=float), bests.personal_position_m),
+        global_fitness=bests.global_fitness,
+        global_position_m=bests.global_position_m,
+    )
+
+
 def goal_found(position_m: np.ndarray, goal_m: np.ndarray, detection_radius_m: float, valid: np.ndarray | None = None) -> np.ndarray:
     """True (per swarm, ``(...)``) when any agent is within the detection radius of the goal."""
     offset = position_m - np.asarray(goal_m, dtype=float)[..., None, :]

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.swarm.bests import Bests, goal_found, update_bests
+from gcs.swarm.bests import Bests, goal_found, restart_personal_bests, update_bests
 from gcs.swarm.fields import ClosePairs
 from gcs.swarm.fitness import FitnessField, NegativeDistance
 from gcs.swarm.mix import AlgorithmMix
@@ -115,6 +115,11 @@ class SwarmSearch:
             self.goals_m = self.goals_m.copy()
             self.goals_m[index] = goal
         self._forget = self._forget | (self.goal_index == index)
+
+    def restart_agents(self, agents: np.ndarray, position_m: np.ndarray) -> None:
+        """Agents ``agents`` (a mask ``(..., N)``) join afresh: their personal bests start from ``position_m``; the global best is kept."""
+        if self._bests is not None:
+            self._bests = restart_personal_bests(self._bests, agents, position_m)
 
     def select(self, runs: np.ndarray) -> None:
         """Keep only the runs ``runs`` (an index or mask over a 1-D batch)."""
