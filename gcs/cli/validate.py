@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from gcs.cli.common import EXIT_BAD_INPUT, EXIT_OK, Commands, add_vehicle_option, load_or_report
+from gcs.config.models import VehicleRole
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
@@ -12,7 +13,13 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     config = load_or_report(args.mission, fast=args.fast, vehicle_addresses=args.vehicle)
     if config is None:
         return EXIT_BAD_INPUT
-    print(f"{args.mission}: ok ({len(config.vehicles)} vehicles, {len(config.goals.positions_m)} goals, {config.algorithm.name.value})")
+    spares = [vehicle.id for vehicle in config.vehicles if vehicle.role is VehicleRole.SPARE]
+    vehicles = f"{len(config.vehicles)} vehicles"
+    if spares:
+        vehicles += f": {len(config.vehicles) - len(spares)} active, spares {', '.join(spares)};"
+    else:
+        vehicles += ","
+    print(f"{args.mission}: ok ({vehicles} {len(config.goals.positions_m)} goals, {config.algorithm.name.value})")
     return EXIT_OK
 
 
