@@ -785,7 +785,8 @@ class Mission:
 
     def _goal_found_event(self, goal_index: int, step: int, positions_m: np.ndarray, now_s: float) -> None:
         goal_m = self.goals_m[goal_index].copy()
-        finder = int(np.argmin(np.linalg.norm(positions_m - goal_m, axis=-1)))
+        distance_m = np.where(self._spares.in_search, np.linalg.norm(positions_m - goal_m, axis=-1), np.inf)
+        finder = int(np.argmin(distance_m))  # found by a vehicle in the search (not a spare on the ground)
         vehicle_id = self.vehicle_ids[finder]
         self.bus.publish_event(
             GoalFound(now_s, vehicle_id, f"{vehicle_id} found goal {goal_index + 1} at step {step}", goal_index, step, goal_m)

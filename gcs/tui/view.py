@@ -95,6 +95,10 @@ UNFOLDED_KINDS = {
     "battery_critical": Level.ERROR,
     "link_degraded": Level.WARNING,
     "link_recovered": Level.GOOD,
+    "left_search": Level.WARNING,
+    "spare_launched": Level.INFO,
+    "spare_failed": Level.ERROR,
+    "hand_over": Level.GOOD,
 }
 """Event kinds (matched by ``kind``) that always write their line, at this level."""
 ALARM_KINDS = frozenset({"battery_low", "battery_critical", "link_degraded"})
