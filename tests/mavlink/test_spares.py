@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from drivers.mavlink.options import parse_options
 from drivers.state import FlightState
 from gcs.config.loader import load_mission
 from gcs.config.models import VehicleRole
@@ -17,12 +18,13 @@ from gcs.outcome import Outcome
 from gcs.safety.events import BatteryLow
 from sim.kernel.clock import SimClock
 from sim.placement import random_floor_positions
-from sim.sitl.mavlink import Autopilot, SitlFleet
+from sim.sitl.mavlink import Autopilot, SitlFleet, px4_ports
 from tests.mavlink.harness import make_world
 
 pytestmark = pytest.mark.wall_clock  # real sockets: tests/conftest.py starts these files first
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-mavlink.yaml"
+SPARES_EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-mavlink-spares.yaml"
 ROLES = (VehicleRole.ACTIVE, VehicleRole.ACTIVE, VehicleRole.SPARE, VehicleRole.SPARE)
 CHARGES = (0.53, 0.56, 1.0, 1.0)  # the two searchers start just above takeoff_fraction, the spares full
 
@@ -89,3 +91,15 @@ async def test_two_sitl_vehicles_running_low_hand_over_to_two_spares_and_the_fli
     search_ticks = [tick for tick in flight_log.ticks if tick.phase == "search"]
     after = next(tick for tick in search_ticks if tick.time_s > joined_s[-1])
     assert np.all(after.positions_m[[2, 3], 2] > 0.8), "both spares at height in the search"
+
+
+def test_the_mavlink_spares_example_meets_five_sitl_vehicles_the_last_two_spares() -> None:
+    mission = load_mission(SPARES_EXAMPLE)
+    assert [vehicle.role for vehicle in mission.vehicles] == [VehicleRole.ACTIVE] * 3 + [VehicleRole.SPARE] * 2
+    for index, (vehicle, (_, gcs_port)) in enumerate(zip(mission.vehicles, px4_ports(5), strict=True)):
+        assert vehicle.address == f"udpin:127.0.0.1:{gcs_port}"
+        assert parse_options(vehicle.id, vehicle.address, vehicle.options).system_id == index + 1
+    assert "flysafe sim mavlink --count 5 --battery 0.52,0.56,1,1,1 --battery-capacity-s 150" in SPARES_EXAMPLE.read_text()
+    battery = mission.safety.battery
+    assert battery.takeoff_fraction is not None and battery.low_fraction is not None
+    assert battery.low_fraction < 0.52 and battery.takeoff_fraction <= 0.52, "the part-used batteries arm, then run low"
