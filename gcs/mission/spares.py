@@ -180,7 +180,7 @@ class FleetSignals:
     positions_m: np.ndarray  # (N, 3), the last known positions
 
 
-LaunchStarter = Callable[[int], "asyncio.Task[object]"]
+LaunchStarter = Callable[[int], "asyncio.Future[object]"]
 """Starts vehicle ``index``'s launch (arm, then take off) in the background and returns its task."""
 FaultHandler = Callable[[int, str, BaseException], None]
 """Reports a failed call of vehicle ``index`` and starts its failsafe."""
@@ -216,7 +216,7 @@ class SpareRoster:
         self._launch_radius_m = float(launch_radius_m)
         self._operator_landed = np.zeros(len(self.vehicle_ids), dtype=bool)
         self._vacancies: deque[Vacancy] = deque()
-        self._launches: dict[int, tuple[asyncio.Task[object], Vacancy]] = {}
+        self._launches: dict[int, tuple[asyncio.Future[object], Vacancy]] = {}
         self._replacement_coming = False
         self.hand_overs: list[HandOverRecord] = []
 

@@ -101,7 +101,7 @@ UNFOLDED_KINDS = {
     "hand_over": Level.GOOD,
 }
 """Event kinds (matched by ``kind``) that always write their line, at this level."""
-ALARM_KINDS = frozenset({"battery_low", "battery_critical", "link_degraded"})
+ALARM_KINDS = frozenset({"battery_low", "battery_critical", "link_degraded", "spare_failed"})
 """Kinds whose lines are marked as alarms."""
 
 

@@ -15,7 +15,16 @@ from gcs.console.commands import OperatorCommand
 from gcs.events import HandOver, LeaveReason, LeftSearch, SpareFailed, SpareLaunched
 from gcs.log import read_flight_log
 from gcs.mission import Mission
-from gcs.mission.spares import Slot, clear_to_launch, initial_slots, leave_reasons, next_spares, search_velocity
+from gcs.mission.spares import (
+    FleetSignals,
+    Slot,
+    SpareRoster,
+    clear_to_launch,
+    initial_slots,
+    leave_reasons,
+    next_spares,
+    search_velocity,
+)
 from gcs.outcome import Outcome, Phase
 from gcs.safety import Command
 from gcs.safety.battery import BatteryAlarm
@@ -132,6 +141,65 @@ def test_a_newcomers_personal_best_starts_from_its_pose_and_the_global_best_carr
     assert restarted.personal_position_m[1].tolist() == [7.0, 7.0, 7.0]
     assert np.array_equal(restarted.personal_position_m[[0, 2]], bests.personal_position_m[[0, 2]])
     assert float(restarted.global_fitness) == -1.0 and restarted.global_position_m.tolist() == [0.0, 1.0, 2.0]
+
+
+def _signals(positions_m, airborne, latched=(Command.FLY,) * 3, alarm=(BatteryAlarm.NONE,) * 3, faulted=(False,) * 3) -> FleetSignals:
+    return FleetSignals(
+        airborne=np.array(airborne),
+        silent=np.zeros(3, dtype=bool),
+        faulted=np.array(faulted),
+        latched_commands=np.array(latched, dtype=np.int8),
+        battery_alarm=np.array(alarm, dtype=np.int8),
+        positions_m=np.array(positions_m, dtype=float),
+    )
+
+
+async def test_the_roster_launches_a_clear_spare_when_allowed_lets_it_in_and_tries_the_next_when_one_fails() -> None:
+    loop = asyncio.get_running_loop()
+    events: list = []
+    faults: list = []
+    launches: dict[int, asyncio.Future] = {}
+
+    def start(index: int):
+        launches[index] = loop.create_future()
+        return launches[index]
+
+    roles = [VehicleRole.ACTIVE, VehicleRole.SPARE, VehicleRole.SPARE]
+    roster = SpareRoster(("a1", "s1", "s2"), roles, events.append, start, lambda *fault: faults.append(fault), launch_radius_m=0.3)
+    assert roster.active_at_start.tolist() == [True, False, False] and roster.in_search.tolist() == [True, False, False]
+    low = _signals([[1.0, 1.0, 1.0], [1.1, 1.0, 0.0], [3.0, 3.0, 0.0]], [True, False, False], latched=(Command.LAND, 0, 0), alarm=(1, 0, 0))
+    assert not roster.update(1.0, low, launch_allowed=False).any()
+    assert [(type(event), event.vehicle_id, event.cause, event.spares_waiting) for event in events] == [
+        (LeftSearch, "a1", LeaveReason.BATTERY, 2)
+    ]
+    assert not launches and roster.replacement_coming, "the search is paused: the vacancy waits"
+    roster.update(1.1, low, launch_allowed=True)
+    assert list(launches) == [2], "s1 is under a1's downdraft: the next spare in order goes"
+    assert isinstance(events[-1], SpareLaunched) and events[-1].replaces == "a1" and roster.launching.tolist() == [False, False, True]
+
+    launches[2].set_result(None)
+    at_height = _signals(
+        [[1.0, 1.0, 0.5], [1.1, 1.0, 0.0], [3.0, 3.0, 1.0]], [True, False, True], latched=(Command.LAND, 0, 0), alarm=(1, 0, 0)
+    )
+    assert roster.update(1.2, at_height, launch_allowed=True).tolist() == [False, False, True]
+    hand_over = events[-1]
+    assert isinstance(hand_over, HandOver) and (hand_over.from_vehicle, hand_over.to_vehicle, hand_over.cause) == (
+        "a1",
+        "s2",
+        LeaveReason.BATTERY,
+    )
+    assert hand_over.position_m == (3.0, 3.0, 1.0) and roster.in_search.tolist() == [False, False, True]
+
+    fault = _signals([[1.0, 1.0, 0.0], [1.1, 1.0, 0.0], [3.0, 3.0, 1.0]], [False, False, True], faulted=(False, False, True))
+    roster.update(1.3, fault, launch_allowed=True)
+    assert (events[-2].vehicle_id, events[-2].cause, events[-2].spares_waiting) == ("s2", LeaveReason.FAULT, 1)
+    assert list(launches) == [2, 1], "a1 has landed: s1's climb is clear"
+    launches[1].set_exception(RuntimeError("arming refused"))
+    roster.update(1.4, fault, launch_allowed=True)
+    assert [fault[:2] for fault in faults] == [(1, "takeoff")]
+    assert isinstance(events[-1], SpareFailed) and events[-1].replaces == "s2" and "arming refused" in events[-1].error
+    assert roster.slots.tolist() == [Slot.LEFT] * 3 and not roster.replacement_coming, "no spare left: nothing more to wait for"
+    assert [(item.from_vehicle, item.to_vehicle) for item in roster.hand_overs] == [("a1", "s2")]
 
 
 # -- the mission file --------------------------------------------------------------------
