@@ -99,6 +99,13 @@ class LeftSearch(Event):
 
 
 @dataclass(frozen=True)
+class RejoinedSearch(Event):
+    """``vehicle_id``, which left the search for a lost link, is heard again and flying: it is back in the search."""
+
+    kind: ClassVar[str] = "rejoined_search"
+
+
+@dataclass(frozen=True)
 class SpareLaunched(Event):
     """The spare ``vehicle_id`` arms and takes off, supervised, to replace ``replaces``."""
 

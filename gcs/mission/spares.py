@@ -23,8 +23,10 @@ left) have no fitness update, do not count for a goal, exert and feel no
 force field and get no velocity from the algorithm (:func:`search_velocity`);
 the supervisor still sees every vehicle that is airborne.
 
-The pure decisions (:func:`leave_reasons`, :func:`next_spares`,
-:func:`clear_to_launch`) are apart from the orchestration
+A vehicle that left for a lost link and is heard again, still flying and
+not landing, rejoins the search (as one more agent if a spare already took
+its place). The pure decisions (:func:`leave_reasons`, :func:`back_in_reach`,
+:func:`next_spares`, :func:`clear_to_launch`) are apart from the orchestration
 (:class:`SpareRoster`), which the mission loop calls once per search tick.
 """
 
@@ -42,7 +44,7 @@ import numpy as np
 from drivers.base import Driver
 from drivers.events import Event
 from gcs.config.models import VehicleRole
-from gcs.events import HandOver, LeaveReason, LeftSearch, SpareFailed, SpareLaunched
+from gcs.events import HandOver, LeaveReason, LeftSearch, RejoinedSearch, SpareFailed, SpareLaunched
 from gcs.safety.battery import BatteryAlarm
 from gcs.safety.commands import Command
 from gcs.safety.events import as_vector3
@@ -101,6 +103,15 @@ def leave_reasons(
     )
     codes = np.select([np.asarray(searching, dtype=bool) & cause for cause in causes], np.arange(len(causes)), default=-1)
     return [(int(index), _REASONS[int(codes[index])]) for index in np.flatnonzero(codes >= 0)]
+
+
+def back_in_reach(
+    left_for_link: np.ndarray, *, airborne: np.ndarray, silent: np.ndarray, faulted: np.ndarray, latched_commands: np.ndarray
+) -> np.ndarray:
+    """``(N,)`` the vehicles that left the search for a lost link (``left_for_link``) and are back:
+    heard again, still airborne, not failed and not landing. They rejoin the search."""
+    flying_on = np.asarray(airborne, dtype=bool) & ~np.asarray(silent, dtype=bool) & ~np.asarray(faulted, dtype=bool)
+    return np.asarray(left_for_link, dtype=bool) & flying_on & (np.asarray(latched_commands) < Command.LAND)
 
 
 def next_spares(slots: np.ndarray, launchable: np.ndarray, count: int) -> np.ndarray:
@@ -215,6 +226,7 @@ class SpareRoster:
         self._on_fault = on_fault
         self._launch_radius_m = float(launch_radius_m)
         self._operator_landed = np.zeros(len(self.vehicle_ids), dtype=bool)
+        self._left_for_link = np.zeros(len(self.vehicle_ids), dtype=bool)
         self._vacancies: deque[Vacancy] = deque()
         self._launches: dict[int, tuple[asyncio.Future[object], Vacancy]] = {}
         self._replacement_coming = False
@@ -251,6 +263,7 @@ class SpareRoster:
         personal bests are to start from their pose now).
         """
         joined = self._finished_launches(now_s, signals)
+        joined |= self._rejoin(now_s, signals)
         for index, cause in leave_reasons(
             self.in_search,
             airborne=signals.airborne,
@@ -273,8 +286,29 @@ class SpareRoster:
         self._replacement_coming = bool(self.launching.any() or self._vacancies)
         return joined
 
+    def _rejoin(self, now_s: float, signals: FleetSignals) -> np.ndarray:
+        """Vehicles that left for a lost link and are heard again, flying: back into the search (a vacancy
+        not yet filled for one is dropped; a spare already launched for it flies on as one more agent)."""
+        back = back_in_reach(
+            self._left_for_link & (self.slots == Slot.LEFT),
+            airborne=signals.airborne,
+            silent=signals.silent,
+            faulted=signals.faulted,
+            latched_commands=signals.latched_commands,
+        )
+        for index in np.flatnonzero(back).tolist():
+            self.slots[index] = Slot.SEARCHING
+            self._left_for_link[index] = False
+            self._vacancies = deque(vacancy for vacancy in self._vacancies if vacancy.vehicle_index != index)
+            vehicle_id = self.vehicle_ids[index]
+            text = f"{vehicle_id} is heard again and flying: it rejoins the search"
+            log.info("%s", text)
+            self._publish(RejoinedSearch(now_s, vehicle_id, text))
+        return back
+
     def _leave(self, now_s: float, index: int, cause: LeaveReason) -> None:
         self.slots[index] = Slot.LEFT
+        self._left_for_link[index] = cause is LeaveReason.LINK_LOST
         waiting = int(np.sum(self.slots == Slot.WAITING))
         vehicle_id = self.vehicle_ids[index]
         if waiting:

@@ -99,6 +99,7 @@ UNFOLDED_KINDS = {
     "spare_launched": Level.INFO,
     "spare_failed": Level.ERROR,
     "hand_over": Level.GOOD,
+    "rejoined_search": Level.GOOD,
 }
 """Event kinds (matched by ``kind``) that always write their line, at this level."""
 ALARM_KINDS = frozenset({"battery_low", "battery_critical", "link_degraded", "spare_failed"})

@@ -12,13 +12,14 @@ from gcs.cli import main
 from gcs.config.loader import MissionFileError, load_mission, parse_mission
 from gcs.config.models import VehicleRole
 from gcs.console.commands import OperatorCommand
-from gcs.events import HandOver, LeaveReason, LeftSearch, SpareFailed, SpareLaunched
+from gcs.events import HandOver, LeaveReason, LeftSearch, RejoinedSearch, SpareFailed, SpareLaunched
 from gcs.log import read_flight_log
 from gcs.mission import Mission
 from gcs.mission.spares import (
     FleetSignals,
     Slot,
     SpareRoster,
+    back_in_reach,
     clear_to_launch,
     initial_slots,
     leave_reasons,
@@ -200,6 +201,32 @@ async def test_the_roster_launches_a_clear_spare_when_allowed_lets_it_in_and_tri
     assert isinstance(events[-1], SpareFailed) and events[-1].replaces == "s2" and "arming refused" in events[-1].error
     assert roster.slots.tolist() == [Slot.LEFT] * 3 and not roster.replacement_coming, "no spare left: nothing more to wait for"
     assert [(item.from_vehicle, item.to_vehicle) for item in roster.hand_overs] == [("a1", "s2")]
+
+
+def test_a_vehicle_that_left_for_a_lost_link_rejoins_when_heard_again_flying() -> None:
+    left = np.array([True, True, True, False])
+    back = back_in_reach(
+        left,
+        airborne=np.array([True, True, False, True]),
+        silent=np.array([False, False, False, False]),
+        faulted=np.zeros(4, dtype=bool),
+        latched_commands=np.array([Command.FLY, Command.LAND, Command.FLY, Command.FLY], dtype=np.int8),
+    )
+    assert back.tolist() == [True, False, False, False], "not one landing, on the ground, or that never left"
+
+    events: list = []
+    roles = [VehicleRole.ACTIVE, VehicleRole.ACTIVE, VehicleRole.SPARE]
+    roster = SpareRoster(
+        ("a1", "a2", "s1"), roles, events.append, lambda index: pytest.fail("no spare is to launch"), lambda *fault: None, 0.3
+    )
+    positions_m = [[1.0, 1.0, 1.0], [3.0, 1.0, 1.0], [1.0, 4.0, 0.0]]
+    silent = _signals(positions_m, [True, True, False])
+    silent = FleetSignals(**{**silent.__dict__, "silent": np.array([True, False, False])})
+    roster.update(1.0, silent, launch_allowed=False)
+    assert (events[-1].vehicle_id, events[-1].cause) == ("a1", LeaveReason.LINK_LOST) and roster.replacement_coming
+    joined = roster.update(1.1, _signals(positions_m, [True, True, False]), launch_allowed=True)
+    assert joined.tolist() == [True, False, False] and isinstance(events[-1], RejoinedSearch)
+    assert roster.in_search.tolist() == [True, True, False] and not roster.replacement_coming, "its vacancy is dropped: s1 waits on"
 
 
 # -- the mission file --------------------------------------------------------------------
