@@ -276,9 +276,12 @@ def test_the_spares_example_hands_over_twice_and_finds_both_goals(tmp_path, caps
     assert np.allclose(search_ticks[0].positions_m[spares, 2], 0.0), "the spares are on the ground when the search starts"
     for event in hand_overs:  # from the tick it joined, the newcomer's personal best is where it was in the search
         index = search_ticks[0].vehicle_ids.index(event["to_vehicle"])
-        tick = next(tick for tick in search_ticks if tick.time_s >= event["time_s"])
+        at = next(number for number, tick in enumerate(search_ticks) if tick.time_s >= event["time_s"])
+        before, tick = search_ticks[at - 1], search_ticks[at]
         assert tick.positions_m[index, 2] > 0.8, "it joined at height"
-        assert np.isfinite(tick.personal_best_fitness[index])
+        assert np.array_equal(tick.personal_best_positions_m[index], tick.positions_m[index]), "its first pose in the search"
+        assert np.isfinite(tick.personal_best_fitness[index]) and not np.isfinite(before.personal_best_fitness[index]), "no best before"
+        assert before.goal_index == tick.goal_index and tick.global_best_fitness >= before.global_best_fitness > -np.inf, "carried over"
     assert flight_log.summary["crashes"] == 0
 
 
