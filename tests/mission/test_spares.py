@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from drivers.errors import CommandRejected
+from drivers.sim import SimDriver
 from drivers.state import FlightState
 from gcs.cli import main
 from gcs.config.loader import MissionFileError, load_mission, parse_mission
@@ -328,3 +330,55 @@ async def test_an_operator_land_and_a_spare_that_cannot_arm_hand_over_to_the_nex
     assert summary.outcome is Outcome.TIMEOUT, "with no spare left the search went on with s2 to max_steps"
     assert summary.steps == 120 and len(summary.hand_overs) == 1
     assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)
+
+
+class GoesSilent(SimDriver):
+    """A simulated vehicle whose telemetry stops after ``after`` setpoints (it hovers on its own, unheard)."""
+
+    after = 10
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.setpoints = 0
+
+    async def set_velocity(self, v_world_mps) -> None:
+        self.setpoints += 1
+        if self.setpoints == self.after:
+            self._hold_here()
+        await super().set_velocity(v_world_mps)
+
+    def _publish_state(self, state) -> None:
+        if self.setpoints < self.after:
+            super()._publish_state(state)
+
+
+class FailsLater(SimDriver):
+    """A simulated vehicle whose driver refuses setpoints after ``after`` of them."""
+
+    after = 40
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.setpoints = 0
+
+    async def set_velocity(self, v_world_mps) -> None:
+        self.setpoints += 1
+        if self.setpoints > self.after:
+            raise CommandRejected(self.vehicle_id, "set_velocity", "failsafe", "offboard refused")
+        await super().set_velocity(v_world_mps)
+
+
+async def test_a_lost_link_and_a_driver_fault_each_hand_over_to_a_spare() -> None:
+    mission = Mission(parse_mission(SMALL), fast=True, log_path=False)
+    for index, kind in ((0, GoesSilent), (1, FailsLater)):
+        driver = mission.drivers[index]
+        mission.drivers[index] = kind(driver.spec, driver.context)
+    events: list = []
+    mission.bus.subscribe_events(events.append)
+    summary = await mission.run()
+    left = [(event.vehicle_id, event.cause) for event in events if isinstance(event, LeftSearch)]
+    assert left == [("a1", LeaveReason.LINK_LOST), ("a2", LeaveReason.FAULT)]
+    hand_overs = [(event.from_vehicle, event.to_vehicle, event.cause) for event in events if isinstance(event, HandOver)]
+    assert hand_overs == [("a1", "s1", LeaveReason.LINK_LOST), ("a2", "s2", LeaveReason.FAULT)]
+    assert summary.outcome is Outcome.TIMEOUT and summary.steps == 120 and len(summary.hand_overs) == 2, summary.format()
+    assert mission.world is not None and mission.world.collision_count == 0
