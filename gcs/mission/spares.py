@@ -28,6 +28,8 @@ not landing, rejoins the search (as one more agent if a spare already took
 its place). The pure decisions (:func:`leave_reasons`, :func:`back_in_reach`,
 :func:`next_spares`, :func:`clear_to_launch`) are apart from the orchestration
 (:class:`SpareRoster`), which the mission loop calls once per search tick.
+Each step is a typed event (flight log, operator UI) and an info log line
+(``flysafe run ... -v``).
 """
 
 from __future__ import annotations
@@ -302,7 +304,7 @@ class SpareRoster:
             self._vacancies = deque(vacancy for vacancy in self._vacancies if vacancy.vehicle_index != index)
             vehicle_id = self.vehicle_ids[index]
             text = f"{vehicle_id} is heard again and flying: it rejoins the search"
-            log.info("%s", text)
+            log.info("%.1f s: %s", now_s, text)
             self._publish(RejoinedSearch(now_s, vehicle_id, text))
         return back
 
@@ -318,14 +320,14 @@ class SpareRoster:
             text = (
                 f"{vehicle_id} left the search ({cause.value}): no spare left, the search goes on with {int(self.in_search.sum())} vehicles"
             )
-        log.info("%s", text)
+        log.info("%.1f s: %s", now_s, text)
         self._publish(LeftSearch(now_s, vehicle_id, text, cause, waiting))
 
     def _launch(self, now_s: float, spare: int, vacancy: Vacancy) -> None:
         self.slots[spare] = Slot.LAUNCHING
         replaced = self.vehicle_ids[vacancy.vehicle_index]
         text = f"spare {self.vehicle_ids[spare]} arms and takes off to replace {replaced} ({vacancy.cause.value})"
-        log.info("%s", text)
+        log.info("%.1f s: %s", now_s, text)
         self._publish(SpareLaunched(now_s, self.vehicle_ids[spare], text, replaced, vacancy.cause))
         self._launches[spare] = (self._start_launch(spare), vacancy)
 
@@ -355,7 +357,7 @@ class SpareRoster:
         self.slots[spare] = Slot.SEARCHING
         from_vehicle, to_vehicle = self.vehicle_ids[vacancy.vehicle_index], self.vehicle_ids[spare]
         text = f"hand-over: {to_vehicle} joined the search in place of {from_vehicle} ({vacancy.cause.value})"
-        log.info("%s", text)
+        log.info("%.1f s: %s", now_s, text)
         position = as_vector3(position_m) if np.all(np.isfinite(position_m)) else None
         self._publish(HandOver(now_s, to_vehicle, text, from_vehicle, to_vehicle, vacancy.cause, position))
         self.hand_overs.append(HandOverRecord(from_vehicle, to_vehicle, vacancy.cause, float(now_s)))
@@ -364,7 +366,7 @@ class SpareRoster:
         self.slots[spare] = Slot.LEFT
         replaced = self.vehicle_ids[vacancy.vehicle_index]
         text = f"spare {self.vehicle_ids[spare]} did not reach the search ({error}): the next spare, if any, replaces {replaced}"
-        log.warning("%s", text)
+        log.info("%.1f s: %s", now_s, text)
         self._publish(SpareFailed(now_s, self.vehicle_ids[spare], text, replaced, error))
         self._vacancies.appendleft(vacancy)
 
