@@ -382,3 +382,18 @@ async def test_a_lost_link_and_a_driver_fault_each_hand_over_to_a_spare() -> Non
     assert hand_overs == [("a1", "s1", LeaveReason.LINK_LOST), ("a2", "s2", LeaveReason.FAULT)]
     assert summary.outcome is Outcome.TIMEOUT and summary.steps == 120 and len(summary.hand_overs) == 2, summary.format()
     assert mission.world is not None and mission.world.collision_count == 0
+
+
+async def test_land_all_during_a_spares_climb_lands_it_with_the_others() -> None:
+    async def during(mission: Mission, events: list) -> None:
+        await _until(mission, lambda: mission.phase is Phase.SEARCH and mission._step >= 3, "the search")
+        assert mission.operator(OperatorCommand.land("a1")).accepted
+        await _until(mission, lambda: any(isinstance(event, SpareLaunched) for event in events), "the launch")
+        spare = next(driver for driver in mission.drivers if driver.vehicle_id == "s1")
+        await _until(mission, lambda: spare.state.flight_state is FlightState.TAKING_OFF, "the climb")
+        assert mission.operator(OperatorCommand.land_all()).accepted
+
+    mission, (summary, *events) = await _fly(parse_mission(SMALL), during)
+    assert summary.outcome is Outcome.ABORTED and not summary.hand_overs, summary.format()
+    assert not any(isinstance(event, HandOver) for event in events)
+    assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)
