@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from drivers.base import VehicleSpec
 from drivers.errors import CommandRejected
-from drivers.sim import SimDriver
+from drivers.sim import SimDriver, SimDriverConfigError
 from drivers.state import FlightState
 from gcs.cli import main
 from gcs.config.loader import MissionFileError, load_mission, parse_mission
@@ -246,6 +247,14 @@ def test_role_defaults_to_active_and_a_mission_of_spares_alone_is_refused() -> N
     with pytest.raises(MissionFileError) as error:
         parse_mission(SMALL.replace("role: spare}", "role: reserve}", 1))
     assert "vehicles[2].role" in error.value.report() and "'active'" in error.value.report(), error.value.report()
+
+
+def test_a_simulated_vehicles_starting_charge_is_checked_by_name() -> None:
+    SimDriver.check_spec(VehicleSpec("sim1", "sim", options={"battery_fraction": 0.55}))
+    for bad, expected in ((1.5, "must be within 0..1, got 1.5"), ("full", "expected a finite number, got 'full'")):
+        with pytest.raises(SimDriverConfigError) as error:
+            SimDriver.check_spec(VehicleSpec("sim1", "sim", options={"battery_fraction": bad}))
+        assert f"options.battery_fraction: {expected}" in str(error.value)
 
 
 def test_validate_lists_the_spares(capsys) -> None:
