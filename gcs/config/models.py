@@ -15,6 +15,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from gcs.config.obstacles import ObstacleConfig
 from gcs.swarm.params import PRESETS, AlgorithmName, SwarmParams
 from mocap.transport import ZenohFields
 
@@ -179,6 +180,7 @@ class SafetyConfig(_Strict):
     pose_loss_land_s: PositiveFloat = 2.0
     battery: BatteryConfig = Field(default_factory=BatteryConfig)
     link: LinkHealthConfig = Field(default_factory=LinkHealthConfig)
+    obstacle_margin_m: NonNegativeFloat = 0.15  # obstacles are kept out of by each vehicle's radius_m plus this
 
     @model_validator(mode="after")
     def _pose_ages_ordered(self) -> SafetyConfig:
@@ -327,6 +329,7 @@ class MissionConfig(_Strict):
     mocap: MocapConfig = Field(default_factory=MocapConfig)
     log: LogConfig = Field(default_factory=LogConfig)
     console: ConsoleConfig = Field(default_factory=ConsoleConfig)
+    obstacles: list[ObstacleConfig] = Field(default_factory=list)  # boxes and vertical cylinders no vehicle enters
 
     @model_validator(mode="after")
     def _cross_checks(self) -> MissionConfig:

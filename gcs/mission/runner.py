@@ -45,6 +45,7 @@ from drivers.sim import WORLD_RESOURCE
 from drivers.state import FlightState, LinkState
 from gcs.bus import TelemetryBus
 from gcs.config.models import MissionConfig
+from gcs.config.obstacles import field_obstacles, obstacle_set
 from gcs.console.commands import CommandKind, CommandResult, OperatorCommand
 from gcs.events import Collision, DriverFault, GoalFound, MissionEnded, OperatorEvent, PhaseChanged
 from gcs.log.errors import FlightLogError
@@ -168,7 +169,14 @@ class Mission:
         if len(self.drivers) != len(self.vehicle_ids):
             raise MissionSetupError(f"{len(self.drivers)} drivers for {len(self.vehicle_ids)} vehicles")
         self.mocap = MocapPoses(config, clock, config.seed) if config.pose_source == "mocap" else None
-        self.supervisor = Supervisor(config.safety, config.arena, config.period_s, config.separation_m)
+        self.supervisor = Supervisor(
+            config.safety,
+            config.arena,
+            config.period_s,
+            config.separation_m,
+            obstacles=obstacle_set(config.obstacles),
+            vehicle_radii_m=[vehicle.radius_m for vehicle in config.vehicles],
+        )
         self._supervisor_state = self.supervisor.initial_state(len(self.vehicle_ids))
         self._applied = np.full(len(self.vehicle_ids), int(Command.FLY))
         self._cells = np.array([vehicle.battery_cells or config.safety.battery.cells for vehicle in config.vehicles], dtype=float)
@@ -684,6 +692,9 @@ class Mission:
             self.config.goals.detection_radius_m,
             self._algorithm_rng,
             self._fitness_factory,
+            obstacles=field_obstacles(
+                self.config.obstacles, (vehicle.radius_m for vehicle in self.config.vehicles), self.config.safety.obstacle_margin_m
+            ),
         )
 
     async def _search_loop(self) -> Outcome:

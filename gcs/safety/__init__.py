@@ -23,6 +23,7 @@ from gcs.safety.events import (
     LinkRecovered,
     LinkRestored,
     MalformedInput,
+    ObstacleIntrusion,
     OperatorAction,
     PoseRecovered,
     PoseStale,
@@ -31,6 +32,7 @@ from gcs.safety.events import (
 )
 from gcs.safety.geofence import Geofence
 from gcs.safety.guard import SeparationGuard
+from gcs.safety.obstacles import ObstacleExclusion
 from gcs.safety.rules import RULES, SHAPING_RULES, Rule
 from gcs.safety.snapshot import SwarmSnapshot
 from gcs.safety.state import SupervisorState
@@ -54,6 +56,8 @@ __all__ = [
     "LinkRecovered",
     "LinkRestored",
     "MalformedInput",
+    "ObstacleExclusion",
+    "ObstacleIntrusion",
     "OperatorAction",
     "OperatorMode",
     "PoseRecovered",

@@ -47,6 +47,22 @@ class GeofenceBreach(Event):
 
 
 @dataclass(frozen=True, kw_only=True)
+class ObstacleIntrusion(Event):
+    """A vehicle was found inside an obstacle's exclusion zone (emitted when it enters): it is sent out.
+
+    ``obstacle`` names the obstacle (its ``name``, else ``obstacles[i]``);
+    ``depth_m`` is how far inside the zone (the obstacle grown by the vehicle's
+    radius and ``safety.obstacle_margin_m``) the vehicle is.
+    """
+
+    position_m: Vector3
+    obstacle: str
+    depth_m: float
+
+    kind: ClassVar[str] = "obstacle_intrusion"
+
+
+@dataclass(frozen=True, kw_only=True)
 class SeparationWarning(Event):
     """Two vehicles came closer than the separation distance (emitted on entry)."""
 

@@ -16,12 +16,14 @@ class Rule(enum.StrEnum):
     ACCEL_LIMIT = "accel_limit"
     SEPARATION_GUARD = "separation_guard"
     GEOFENCE = "geofence"
+    OBSTACLE = "obstacle"
     DOWNDRAFT = "downdraft"
 
 
 RULES: tuple[Rule, ...] = tuple(Rule)
 """The rules that can change a setpoint, in the order they run (a supervisor
-built with ``separation_guard=False`` runs all but ``separation_guard``)."""
+built with ``separation_guard=False`` runs all but ``separation_guard``, one
+without obstacles all but ``obstacle``)."""
 
 SHAPING_RULES: frozenset[Rule] = frozenset({Rule.SPEED_LIMIT, Rule.ACCEL_LIMIT})
 """The rules that only shape a command (clip speed or acceleration), as opposed to the protective ones."""

@@ -41,8 +41,9 @@ class SupervisorState:
     ``battery_low_since_s`` and ``link_low_since_s`` (when the reading went
     below ``low`` / ``degraded_quality``, NaN while it is not),
     ``battery_alarm`` (:class:`BatteryAlarm` already acted on, never lowered),
-    ``link_degraded`` and ``column_held`` (held by :meth:`Supervisor.watch`
-    above another vehicle's column). Left out, they start empty (nothing seen).
+    ``link_degraded``, ``column_held`` (held by :meth:`Supervisor.watch`
+    above another vehicle's column) and ``obstacle_inside`` (found inside an
+    obstacle's exclusion zone at the last tick). Left out, they start empty (nothing seen).
 
     The operator's holds: ``operator_held`` ``(N,)`` (the vehicles the operator
     holds in place until resumed) and ``search_paused`` (the whole swarm holds;
@@ -69,6 +70,7 @@ class SupervisorState:
     link_degraded: np.ndarray = None  # type: ignore[assignment]  # filled in __post_init__
     column_held: np.ndarray = None  # type: ignore[assignment]  # filled in __post_init__
     operator_held: np.ndarray = None  # type: ignore[assignment]  # filled in __post_init__
+    obstacle_inside: np.ndarray = None  # type: ignore[assignment]  # filled in __post_init__
     search_paused: bool = False
 
     def __post_init__(self) -> None:
@@ -81,6 +83,7 @@ class SupervisorState:
             "link_degraded": np.zeros(count, dtype=bool),
             "column_held": np.zeros(count, dtype=bool),
             "operator_held": np.zeros(count, dtype=bool),
+            "obstacle_inside": np.zeros(count, dtype=bool),
         }
         for name, default in defaults.items():
             if getattr(self, name) is None:

@@ -42,6 +42,15 @@ Order of the rules in :meth:`Supervisor.filter`, and why:
 4. Geofence: a vehicle outside flies back at ``return_speed_mps``
    (``breach_action`` RETURN); every setpoint is clipped per axis so the
    vehicle is still inside one period later.
+4b. Obstacles (:mod:`gcs.safety.obstacles`, rule ``obstacle``, only with
+   obstacles in the mission): no setpoint closes the gap to an obstacle's
+   exclusion zone (the obstacle grown by the vehicle's radius plus
+   ``safety.obstacle_margin_m``) faster than the vehicle can still brake
+   before it; a vehicle inside a zone is sent out through its nearest face
+   at ``return_speed_mps`` (event ``ObstacleIntrusion``). The rule is a
+   per-axis velocity box intersected with the geofence's, so the guard
+   before it and the downdraft filter after it, which keep their setpoints
+   inside that box, keep them out of the obstacles too.
 5. Downdraft exclusion (:mod:`gcs.safety.downdraft`), which re-enforces the
    geofence box with every change it makes. The hard constraints come last
    because nothing after them may undo them; they may break the acceleration
@@ -87,13 +96,14 @@ weakens a latched landing.
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from drivers.events import Event
 from gcs.config.models import ArenaConfig, BreachAction, SafetyConfig
+from gcs.obstacles import ObstacleSet
 from gcs.safety.columns import ColumnConflicts, column_conflicts
 from gcs.safety.commands import Command, OperatorMode
 from gcs.safety.downdraft import Column, DowndraftFilter
@@ -101,6 +111,7 @@ from gcs.safety.errors import SafetyInputError, SafetySetupError
 from gcs.safety.events import (
     ColumnConflict,
     GeofenceBreach,
+    ObstacleIntrusion,
     OperatorAction,
     PoseStale,
     SafetyIntervention,
@@ -110,6 +121,7 @@ from gcs.safety.geofence import Geofence
 from gcs.safety.guard import SeparationGuard
 from gcs.safety.inputs import clean_inputs
 from gcs.safety.limits import limit_acceleration, limit_speed
+from gcs.safety.obstacles import ObstacleBounds, ObstacleExclusion
 from gcs.safety.pairs import Pairs, pairs_within
 from gcs.safety.rules import RULES, Rule
 from gcs.safety.separation import SeparationMonitor
@@ -139,6 +151,7 @@ _RULE_REASONS = {
     Rule.ACCEL_LIMIT: "change clipped to max_accel_mps2",
     Rule.SEPARATION_GUARD: "closing speed limited to what the pair can still brake",
     Rule.GEOFENCE: "setpoint kept inside the geofence",
+    Rule.OBSTACLE: "setpoint kept out of the obstacles",
     Rule.DOWNDRAFT: "setpoint kept out of the downdraft columns",
 }
 
@@ -149,6 +162,7 @@ class SetpointStages:
 
     setpoints_mps: tuple[np.ndarray, ...]
     near_pairs: Pairs
+    obstacle_bounds: ObstacleBounds | None = None
 
 
 @dataclass(frozen=True)
@@ -194,6 +208,12 @@ class Supervisor:
     ``period_s + GUARD_VEHICLE_RESPONSE_S``), ``guard_rounds`` the effort of its
     solver before it falls back to stopping vehicles. Pairs inside ``d_min``
     open at up to ``escape_speed_mps``.
+
+    ``obstacles`` (:mod:`gcs.obstacles`, as in the mission file) are kept out
+    of by each vehicle's radius (``vehicle_radii_m``, ``(N,)``; 0 when not
+    given) plus ``safety.obstacle_margin_m``, with the guard's braking model
+    (``max_accel_mps2``, one period plus ``GUARD_VEHICLE_RESPONSE_S``). With
+    none (or an empty set) the ``obstacle`` rule does not run.
     """
 
     def __init__(
@@ -212,6 +232,8 @@ class Supervisor:
         guard_decel_mps2: float | None = None,
         guard_response_s: float | None = None,
         guard_rounds: int = 8,
+        obstacles: ObstacleSet | None = None,
+        vehicle_radii_m: Sequence[float] | np.ndarray | None = None,
     ) -> None:
         self.safety = safety
         self.arena = arena
@@ -236,7 +258,22 @@ class Supervisor:
                 settings.response_s if guard_response_s is None else guard_response_s,
                 int(guard_rounds),
             )
-        self.rules: tuple[Rule, ...] = tuple(rule for rule in RULES if rule is not Rule.SEPARATION_GUARD or self.guard is not None)
+        self.obstacles: ObstacleExclusion | None = None
+        if obstacles is not None and len(obstacles):
+            radii_m = np.zeros(1) if vehicle_radii_m is None else np.asarray(vehicle_radii_m, dtype=float)
+            self.obstacles = ObstacleExclusion(
+                obstacles,
+                radii_m + safety.obstacle_margin_m,
+                self.period_s,
+                brake_decel_mps2=safety.max_accel_mps2,
+                response_s=self.period_s + GUARD_VEHICLE_RESPONSE_S,
+                exit_speed_mps=self.return_speed_mps,
+            )
+        self.rules: tuple[Rule, ...] = tuple(
+            rule
+            for rule in RULES
+            if (rule is not Rule.SEPARATION_GUARD or self.guard is not None) and (rule is not Rule.OBSTACLE or self.obstacles is not None)
+        )
         self.vehicle_rules = VehicleRules(safety)
         if safety.pose_brake_s < self.period_s:
             log.warning(
@@ -322,6 +359,11 @@ class Supervisor:
             counts[rule] = counts.get(rule, 0) + int(changed.sum())
             events.extend(self._intervention_events(rule, changed, before, after, ids, time_s))
 
+        obstacle_inside = np.zeros(count, dtype=bool)
+        if stages.obstacle_bounds is not None:
+            obstacle_inside = steered & stages.obstacle_bounds.inside
+            events.extend(self._intrusion_events(obstacle_inside & ~state.obstacle_inside, positions, stages.obstacle_bounds, ids, time_s))
+
         separation = self.separation.update(positions, airborne, stages.near_pairs, state.close_pairs, state.min_separation_m, ids, time_s)
         events.extend(separation.events)
 
@@ -340,6 +382,7 @@ class Supervisor:
             malformed=inputs.malformed,
             dropped_inputs=state.dropped_inputs + dropped,
             column_held=np.zeros(count, dtype=bool),
+            obstacle_inside=obstacle_inside,
             **verdict.memory,
         )
         setpoints.flags.writeable = False
@@ -364,7 +407,11 @@ class Supervisor:
         accel_limited = np.where(steered[:, None], accel_limited, 0.0)
 
         filled = np.where(known[:, None], positions, self.fence.centre_m)
-        box_low, box_high = self.fence.velocity_bounds(filled, self.period_s)
+        fence_low, fence_high = box_low, box_high = self.fence.velocity_bounds(filled, self.period_s)
+        obstacle_bounds = None
+        if self.obstacles is not None:
+            obstacle_bounds = self.obstacles.bounds(positions)
+            box_low, box_high = np.maximum(box_low, obstacle_bounds.low_mps), np.minimum(box_high, obstacle_bounds.high_mps)
         returned = np.clip(self.fence.return_velocity(filled, self.return_speed_mps, self.period_s), box_low, box_high)
         adjustable = steered & ~returning  # the fence decides the setpoints of returning vehicles
         obstacle_v = np.where(returning[:, None], returned, velocities)
@@ -384,13 +431,16 @@ class Supervisor:
         if self.guard is not None:
             guard_pairs = self.guard.candidate_pairs(accel_limited, positions, obstacle_v, velocities, adjustable, near)
             stages.append(self.guard.apply(accel_limited, obstacle_v, adjustable, box_low, box_high, guard_pairs))
-        fenced = np.clip(np.where(returning[:, None], returned, stages[-1]), box_low, box_high)
+        fenced = np.clip(np.where(returning[:, None], returned, stages[-1]), fence_low, fence_high)
         stages.append(fenced)
+        if obstacle_bounds is not None:
+            fenced = np.clip(np.where(obstacle_bounds.inside[:, None], obstacle_bounds.exit_mps, fenced), box_low, box_high)
+            stages.append(fenced)
         if self.downdraft is not None:
             stages.append(self.downdraft.apply(fenced, positions, velocities, steered, box_low, box_high, self.fence.centre_m[:2], near))
         else:
             stages.append(fenced)
-        return SetpointStages(tuple(stages), near)
+        return SetpointStages(tuple(stages), near, obstacle_bounds)
 
     def _breach_events(
         self,
@@ -410,6 +460,28 @@ class Supervisor:
                 action=action,
             )
             for index in np.flatnonzero(starting).tolist()
+        ]
+
+    def _intrusion_events(
+        self, starting: np.ndarray, positions: np.ndarray, bounds: ObstacleBounds, ids: tuple[str, ...], time_s: float
+    ) -> list[Event]:
+        assert self.obstacles is not None  # only called with obstacles
+        names = self.obstacles.obstacles.names
+        return [
+            ObstacleIntrusion(
+                time_s,
+                ids[index],
+                f"{depth:.2f} m inside the exclusion zone of {names[deepest]}: flying out",
+                position_m=as_vector3(positions[index]),
+                obstacle=names[deepest],
+                depth_m=depth,
+            )
+            for index, deepest, depth in zip(
+                np.flatnonzero(starting).tolist(),
+                bounds.deepest[starting].tolist(),
+                bounds.depth_m[starting].tolist(),
+                strict=True,
+            )
         ]
 
     @staticmethod

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.obstacles import ObstacleSet
 from gcs.swarm.bests import Bests, goal_found, update_bests
 from gcs.swarm.fields import ClosePairs
 from gcs.swarm.fitness import FitnessField, NegativeDistance
@@ -54,6 +55,8 @@ class SwarmSearch:
     mean nothing for the next. A goal counts as found when any agent (with a
     valid pose) is within ``detection_radius_m`` of it. ``algorithm`` is one
     algorithm for every run, or an :class:`AlgorithmMix` (one per run).
+    ``obstacles`` (grown to the surface the vehicles keep out of) adds the
+    obstacle field of :mod:`gcs.swarm.obstacle_field` to FFPSO's update.
     """
 
     def __init__(
@@ -65,8 +68,10 @@ class SwarmSearch:
         rng: UniformSource,
         fitness_factory: FitnessFactory = NegativeDistance,
         batch_shape: tuple[int, ...] = (),
+        obstacles: ObstacleSet | None = None,
     ) -> None:
         self.algorithm = algorithm
+        self.obstacles = obstacles
         self.params = params
         self.goals_m = np.asarray(goals_m, dtype=float).reshape(-1, 3)
         self.detection_radius_m = detection_radius_m
@@ -163,6 +168,7 @@ class SwarmSearch:
             self.params,
             self.rng,
             pairs,
+            self.obstacles,
         )
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from gcs.obstacles import ObstacleSet
 from gcs.swarm.fields import (
     ClosePairs,
     close_pairs,
@@ -20,6 +21,7 @@ from gcs.swarm.fields import (
     linear_field_magnitude,
 )
 from gcs.swarm.mix import ALGORITHM_ORDER, AlgorithmMix
+from gcs.swarm.obstacle_field import obstacle_field
 from gcs.swarm.params import AlgorithmName, SwarmParams
 from gcs.swarm.streams import UniformSource
 from sim.kernel.neighbours import squared_norm
@@ -190,6 +192,7 @@ def next_velocity(
     params: SwarmParams,
     rng: UniformSource,
     pairs: ClosePairs | None = None,
+    obstacles: ObstacleSet | None = None,
 ) -> np.ndarray:
     """One velocity update of ``algorithm`` for every agent, speed-limited.
 
@@ -199,13 +202,22 @@ def next_velocity(
     as for :func:`force_field`. An :class:`AlgorithmMix` gives each swarm
     of a batch ``(R, N, 3)`` its own algorithm; every swarm then gets
     exactly the velocities its algorithm alone would give it.
+
+    ``obstacles``: FFPSO-LIN and FFPSO-GRAV add the obstacle field of
+    :mod:`gcs.swarm.obstacle_field` to their force field (``None`` or an
+    empty set: nothing is added, the update is unchanged).
     """
     r1, r2 = draw_coefficients(rng, np.shape(position_m))
     velocity = pso_velocity(velocity_mps, position_m, personal_best_m, global_best_m, r1, r2, params)
+    if obstacles is not None and not len(obstacles):
+        obstacles = None
     if isinstance(algorithm, AlgorithmMix):
-        return clip_speed(_mixed_terms(algorithm, velocity, position_m, params, pairs), params.speed_limit_mps)
+        return clip_speed(_mixed_terms(algorithm, velocity, position_m, params, pairs, obstacles), params.speed_limit_mps)
     if algorithm in (AlgorithmName.FFPSO_LIN, AlgorithmName.FFPSO_GRAV):
-        velocity = velocity + params.theta3 * force_field(algorithm, position_m, params, pairs)
+        field = force_field(algorithm, position_m, params, pairs)
+        if obstacles is not None:
+            field = field + obstacle_field(position_m, obstacles, params, algorithm is AlgorithmName.FFPSO_GRAV)
+        velocity = velocity + params.theta3 * field
     elif algorithm is AlgorithmName.PSO_CA:
         avoiding, avoid_velocity = collision_avoidance(position_m, params, pairs)
         velocity = np.where(avoiding[..., None], avoid_velocity, velocity)
@@ -213,7 +225,12 @@ def next_velocity(
 
 
 def _mixed_terms(
-    mix: AlgorithmMix, velocity_mps: np.ndarray, position_m: np.ndarray, params: SwarmParams, pairs: ClosePairs | None
+    mix: AlgorithmMix,
+    velocity_mps: np.ndarray,
+    position_m: np.ndarray,
+    params: SwarmParams,
+    pairs: ClosePairs | None,
+    obstacles: ObstacleSet | None = None,
 ) -> np.ndarray:
     """Equation 1's ``velocity_mps`` plus each swarm's own term: a force field (eq. 3) or PSO-CA's move-apart."""
     if np.ndim(position_m) != 3 or len(mix.codes) != np.shape(position_m)[0]:
@@ -233,7 +250,10 @@ def _mixed_terms(
             ),
             linear_field_magnitude(field_pairs.distance_m, params.safety_distance_m),
         )
-        with_field = velocity_mps + params.theta3 * field_pairs.sum_per_agent(magnitude)
+        field = field_pairs.sum_per_agent(magnitude)
+        if obstacles is not None:
+            field = field + obstacle_field(position_m, obstacles, params, (mix.codes == grav)[:, None])
+        with_field = velocity_mps + params.theta3 * field
         velocity_mps = np.where(field_swarms[:, None, None], with_field, velocity_mps)
     if (mix.codes == ca).any():
         avoiding, avoid_velocity = collision_avoidance(position_m, params, pairs.select(pair_code == ca))
