@@ -19,11 +19,11 @@ obstacles:                    # boxes and vertical cylinders no vehicle may ente
     box: {min_m: [4.0, 7.0, 0.0], max_m: [6.5, 8.5, 5.0]}
 
 vehicles:                     # with obstacles, every simulated vehicle is given its start
-  - {id: sim1, driver: sim, initial_position_m: [1.5, 1.0, 0.0]}
-  - {id: sim2, driver: sim, initial_position_m: [3.5, 2.0, 0.0]}
-  - {id: sim3, driver: sim, initial_position_m: [5.0, 0.8, 0.0]}
-  - {id: sim4, driver: sim, initial_position_m: [6.5, 2.2, 0.0]}
-  - {id: sim5, driver: sim, initial_position_m: [8.0, 1.2, 0.0]}
+  - {id: sim1, driver: sim, initial_position_m: [1.5, 1.5, 0.0]}
+  - {id: sim2, driver: sim, initial_position_m: [8.5, 2.0, 0.0]}
+  - {id: sim3, driver: sim, initial_position_m: [5.0, 1.2, 0.0]}
+  - {id: sim4, driver: sim, initial_position_m: [2.0, 8.5, 0.0]}
+  - {id: sim5, driver: sim, initial_position_m: [8.0, 8.0, 0.0]}
 
 goals:
   positions_m:
@@ -48,3 +48,6 @@ safety:
 
 log:
   enabled: false
+
+sim:
+  pose_noise_m: 0.01          # 1 cm of telemetry noise: the algorithm sees positions as a real vehicle reports them

@@ -172,7 +172,7 @@ class ObstacleSet:
             return np.zeros(np.shape(points_m)[:-1], dtype=bool)
         return np.any(self.signed_distance_m(points_m) < 0.0, axis=-1)
 
-    def containing(self, point_m: Sequence[float]) -> list[int]:
+    def containing(self, point_m: Sequence[float] | np.ndarray) -> list[int]:
         """The indices of the obstacles one point is strictly inside."""
         return np.flatnonzero(self.signed_distance_m(np.asarray(point_m, dtype=float)) < 0.0).tolist()
 

@@ -11,7 +11,9 @@ line each, each starting with its key path::
 
 The checks, in order: the loader's (keys, types, ranges, the model's own
 rules); the checks across sections (:mod:`gcs.config.cross_checks`: fence,
-take-off, starts, goals, battery, preflight, mocap bodies); what setting the
+take-off, starts, goals, battery, preflight, mocap bodies; and
+:mod:`gcs.config.obstacle_checks`: goals and starts inside an obstacle, the
+flight volume cut in two); what setting the
 mission up would refuse (:mod:`gcs.config.setup_checks`: ``--fast``, clocks,
 random placement, supervisor, Zenoh); and every vehicle's driver
 (``Driver.check_spec`` per vehicle, ``Driver.check_fleet`` per driver
@@ -32,6 +34,7 @@ from drivers.registry import UnknownDriverKind, load_driver_class
 from gcs.config.cross_checks import cross_check_problems
 from gcs.config.loader import MissionFileError, load_mission
 from gcs.config.models import MissionConfig, VehicleConfig
+from gcs.config.obstacle_checks import obstacle_problems
 from gcs.config.sections import MissionSections
 from gcs.config.setup_checks import setup_problems
 
@@ -74,7 +77,9 @@ def _keyed(index: int, vehicle_id: str, line: str) -> str:
 
 def section_problems(sections: MissionSections, *, fast: bool = False) -> list[str]:
     """The cross checks, the set-up checks and the drivers' checks of ``sections``."""
-    return _unique([*cross_check_problems(sections), *setup_problems(sections, fast=fast), *driver_problems(sections)])
+    return _unique(
+        [*cross_check_problems(sections), *obstacle_problems(sections), *setup_problems(sections, fast=fast), *driver_problems(sections)]
+    )
 
 
 def mission_problems(config: MissionConfig, *, fast: bool = False) -> list[str]:

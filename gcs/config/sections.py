@@ -27,6 +27,7 @@ from gcs.config.models import (
     TakeoffConfig,
     VehicleConfig,
 )
+from gcs.config.obstacles import ObstacleConfig
 
 PoseSource = Literal["telemetry", "mocap"]
 _POSE_SOURCE = TypeAdapter(PoseSource)
@@ -52,6 +53,7 @@ class MissionSections:
     mocap: MocapConfig | None
     loop: LoopConfig | None
     pose_source: PoseSource | None
+    obstacles: tuple[ObstacleConfig, ...] | None = ()  # None: some obstacle did not validate
 
     @classmethod
     def of(cls, config: MissionConfig) -> MissionSections:
@@ -69,6 +71,7 @@ class MissionSections:
             mocap=config.mocap,
             loop=config.loop,
             pose_source=config.pose_source,
+            obstacles=tuple(config.obstacles),
         )
 
     @classmethod
@@ -94,6 +97,7 @@ class MissionSections:
             mocap=_valid(MocapConfig, raw.get("mocap", {})),
             loop=_valid(LoopConfig, raw.get("loop", {})),
             pose_source=pose_source,
+            obstacles=_valid_obstacles(raw.get("obstacles", [])),
         )
 
     @property
@@ -114,6 +118,14 @@ class MissionSections:
         if self.safety is not None and self.safety.separation_m is not None:
             return "safety.separation_m"
         return "the algorithm's safety distance"
+
+
+def _valid_obstacles(value: Any) -> tuple[ObstacleConfig, ...] | None:
+    """Every obstacle of the ``obstacles`` list, or ``None`` when any does not validate (a check then skips)."""
+    items = value if isinstance(value, list) else None
+    obstacles = [_valid(ObstacleConfig, item) for item in items] if items is not None else [None]
+    valid = tuple(item for item in obstacles if item is not None)
+    return valid if len(valid) == len(obstacles) else None
 
 
 def _valid(model: type[BaseModel], value: Any) -> Any:
