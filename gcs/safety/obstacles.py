@@ -77,7 +77,7 @@ class ObstacleExclusion:
         """``c_max``: the closing speed from which a vehicle ``gap_m`` out still stops at the surface (0 at or inside it)."""
         a, t = self.brake_decel_mps2, self.response_s
         gap = np.maximum(gap_m, 0.0)
-        return 2.0 * gap / (a * t + np.sqrt((a * t) ** 2 + 2.0 * a * gap))  # -A T + sqrt((A T)^2 + 2 A gap), without cancellation
+        return 2.0 * a * gap / (a * t + np.sqrt((a * t) ** 2 + 2.0 * a * gap))  # -A T + sqrt((A T)^2 + 2 A gap), without cancellation
 
     def bounds(self, positions_m: np.ndarray) -> ObstacleBounds:
         """The velocity box of every vehicle ``(N, 3)`` (NaN positions: unbounded) and who is inside a zone."""
