@@ -176,10 +176,13 @@ class ObstacleSet:
         """The indices of the obstacles one point is strictly inside."""
         return np.flatnonzero(self.signed_distance_m(np.asarray(point_m, dtype=float)) < 0.0).tolist()
 
-    def footprints(self) -> tuple[np.ndarray, np.ndarray]:
-        """Each obstacle's x-y extent as ``(low, high)`` ``(M, 2)`` (a cylinder's bounding square), inflated."""
+    def covers_xy(self, points_xy_m: np.ndarray) -> np.ndarray:
+        """``(..., M)`` True where an x-y point lies in an (inflated) obstacle's footprint seen from above."""
+        offset = np.asarray(points_xy_m, dtype=float)[..., None, :] - self.centre_m[:, :2]
         half = self.half_extent_m[:, :2] + self.clearance_m
-        return self.centre_m[:, :2] - half, self.centre_m[:, :2] + half
+        in_box = np.all(np.abs(offset) <= half, axis=-1)
+        in_disc = offset[..., 0] ** 2 + offset[..., 1] ** 2 <= half[:, 0] ** 2
+        return np.where(self.cylinder, in_disc, in_box)
 
 
 NO_OBSTACLES = ObstacleSet.of(())

@@ -13,7 +13,7 @@ the algorithm, the supervisor and the displays use.
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from typing import Annotated
+from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -90,6 +90,21 @@ class ObstacleConfig(_StrictSection):
 def obstacle_set(obstacles: Sequence[ObstacleConfig], clearance_m: float = 0.0) -> ObstacleSet:
     """The obstacles of a mission as geometry, grown by ``clearance_m``."""
     return ObstacleSet.of((item.shape(index) for index, item in enumerate(obstacles)), clearance_m)
+
+
+def shape_record(shape: Shape) -> dict[str, Any]:
+    """A shape as a mission file's obstacle item (JSON-ready), its name included."""
+    if isinstance(shape, Box):
+        return {"name": shape.name, "box": {"min_m": list(shape.min_m), "max_m": list(shape.max_m)}}
+    return {
+        "name": shape.name,
+        "cylinder": {"center_m": list(shape.center_m), "radius_m": shape.radius_m, "z_min_m": shape.z_min_m, "z_max_m": shape.z_max_m},
+    }
+
+
+def shape_of_record(record: Any, index: int) -> Shape:
+    """The inverse of :func:`shape_record` (a record that is not an obstacle item raises ``pydantic.ValidationError``)."""
+    return ObstacleConfig.model_validate(record).shape(index)
 
 
 def label(shape: Shape, index: int) -> str:

@@ -26,9 +26,11 @@ import numpy as np
 
 from gcs.bus import EventListener, StateListener, Unsubscribe
 from gcs.config.models import BatteryConfig, MissionConfig
+from gcs.config.obstacles import obstacle_set, shape_of_record, shape_record
 from gcs.console.commands import CommandError, CommandKind, CommandResult, OperatorCommand
 from gcs.mission.progress import ProgressListener
 from gcs.mission.summary import RunSummary
+from gcs.obstacles import ObstacleSet, Shape
 from gcs.safety.geofence import Geofence
 from gcs.tui.health import HealthThresholds
 
@@ -57,7 +59,8 @@ class MissionDescription:
     goals moved in flight come as ``operator`` events).
 
     ``fence_min_m`` / ``fence_max_m`` are the geofence box (the arena less its
-    margins, floor and ceiling): a goal must lie inside it.
+    margins, floor and ceiling): a goal must lie inside it, and outside every
+    one of ``obstacles`` (the map draws them too).
     """
 
     name: str
@@ -71,6 +74,11 @@ class MissionDescription:
     max_steps: int
     separation_m: float
     thresholds: HealthThresholds = field(default_factory=HealthThresholds)
+    obstacles: tuple[Shape, ...] = ()
+
+    @property
+    def obstacle_set(self) -> ObstacleSet:
+        return ObstacleSet.of(self.obstacles)
 
     @classmethod
     def of_config(cls, config: MissionConfig) -> MissionDescription:
@@ -87,6 +95,7 @@ class MissionDescription:
             max_steps=config.loop.max_steps,
             separation_m=config.separation_m,
             thresholds=HealthThresholds.of_mission(config),
+            obstacles=obstacle_set(config.obstacles).shapes,
         )
 
     def to_record(self) -> dict[str, Any]:
@@ -109,6 +118,7 @@ class MissionDescription:
                 "link_degraded_quality": thresholds.link_degraded_quality,
                 "link_good_quality": thresholds.link_good_quality,
             },
+            "obstacles": [shape_record(shape) for shape in self.obstacles],
         }
 
     @classmethod
@@ -132,12 +142,17 @@ class MissionDescription:
                 link_degraded_quality=float(thresholds.get("link_degraded_quality", 0.5)),
                 link_good_quality=float(thresholds.get("link_good_quality", 0.8)),
             ),
+            obstacles=tuple(shape_of_record(item, index) for index, item in enumerate(record.get("obstacles", []))),
         )
 
     def goal_problem(self, position_m: Vector3) -> str | None:
         """Why a goal at ``position_m`` is refused (outside the fence, below the floor margin), or ``None``."""
         fence = Geofence(np.array(self.fence_min_m), np.array(self.fence_max_m))
-        return fence.why_outside(position_m)
+        outside = fence.why_outside(position_m)
+        if outside is not None:
+            return outside
+        inside = self.obstacle_set.containing(position_m)
+        return f"inside the obstacle {self.obstacles[inside[0]].name}" if inside else None
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,8 @@ The scene, all in the ``world`` frame (ENU metres):
   red stop), the id as a text label, and the downdraft column below it as a
   translucent cylinder (when the downdraft rule is on);
 - ``fence``: the arena as a grey box outline and the geofence inside it;
+- ``obstacles`` (with obstacles in the mission): each box as a translucent
+  red cube and each cylinder as a translucent red cylinder, its name above it;
 - ``goal-1`` ...: each goal as a sphere of its detection radius (green
   found, red searched now, grey later);
 - ``global-best``: the swarm's best position so far, a small magenta sphere.
@@ -32,6 +34,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from foxglove.messages import (
     Color,
+    CubePrimitive,
     CylinderPrimitive,
     LinePrimitive,
     LinePrimitiveLineType,
@@ -48,6 +51,7 @@ from foxglove.messages import (
 )
 
 from gcs.config.models import MissionConfig
+from gcs.config.obstacles import obstacle_set
 from gcs.foxglove.patch import PatchedRecords, placeholders
 from gcs.foxglove.topics import WORLD_FRAME
 
@@ -78,6 +82,7 @@ _LATER = Color(r=0.60, g=0.60, b=0.60, a=0.4)
 _ARENA = Color(r=0.70, g=0.70, b=0.70, a=1.0)
 _GEOFENCE = Color(r=1.00, g=0.55, b=0.00, a=0.8)
 _WHITE = Color(r=1.0, g=1.0, b=1.0, a=1.0)
+_OBSTACLE = Color(r=0.85, g=0.15, b=0.15, a=0.35)
 
 # slot columns of one vehicle's record
 _SPHERE_XYZ = slice(0, 3)
@@ -140,6 +145,7 @@ class SceneEncoder:
         self._margin_m = config.safety.geofence_margin_m
         self._goals_m = np.array(config.goals.positions_m, dtype=float)
         self._goal_radius_m = config.goals.detection_radius_m
+        self._obstacles = obstacle_set(config.obstacles)
         self._static: dict[int, bytes] = {}
         slot_count = 15 if self._column_depth_m is not None else 11
         self._slots = placeholders(slot_count)
@@ -262,9 +268,28 @@ class SceneEncoder:
             )
             for index, position_m in enumerate(self._goals_m)
         ]
-        encoded = SceneUpdate(entities=[fence, *goals]).encode()
+        obstacles = [self._obstacle_entity()] if len(self._obstacles) else []
+        encoded = SceneUpdate(entities=[fence, *obstacles, *goals]).encode()
         self._static[goal_index] = encoded
         return encoded
+
+    def _obstacle_entity(self) -> SceneEntity:
+        """Every obstacle: boxes as cubes, cylinders as cylinders, each named by a label above it."""
+        obstacles = self._obstacles
+        size_m = 2.0 * obstacles.half_extent_m
+        cubes, cylinders = [], []
+        for centre, size, is_cylinder in zip(obstacles.centre_m, size_m, obstacles.cylinder.tolist(), strict=True):
+            extent = Vector3(x=float(size[0]), y=float(size[1]), z=float(size[2]))
+            if is_cylinder:
+                cylinders.append(CylinderPrimitive(pose=_pose(centre), size=extent, bottom_scale=1.0, top_scale=1.0, color=_OBSTACLE))
+            else:
+                cubes.append(CubePrimitive(pose=_pose(centre), size=extent, color=_OBSTACLE))
+        tops = obstacles.centre_m + np.column_stack([np.zeros((len(obstacles), 2)), obstacles.half_extent_m[:, 2] + LABEL_ABOVE_M])
+        texts = [
+            TextPrimitive(pose=_pose(top), billboard=True, font_size=12.0, scale_invariant=True, color=_WHITE, text=name)
+            for top, name in zip(tops, obstacles.names, strict=True)
+        ]
+        return SceneEntity(frame_id=WORLD_FRAME, id="obstacles", cubes=cubes, cylinders=cylinders, texts=texts)
 
     # -- per tick ----------------------------------------------------------------
 

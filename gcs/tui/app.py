@@ -317,6 +317,7 @@ class OperatorApp(App[RunSummary | None]):
             render_arena(
                 positions, flight_states, np.array(self.view.goals_m).reshape(-1, 3), self.view.goals_found,
                 np.array(description.arena_min_m), np.array(description.arena_max_m), width, height,
+                description.obstacle_set,
             ),
             layout=False,  # the map fills its fixed place: its size never changes with its content
         )  # fmt: skip

@@ -3,8 +3,10 @@
 x runs right, y runs up (world ENU seen from above). Every vehicle is drawn
 with its label (its table number: 1-9, then a-z, then ``•``) in the colour of
 its flight state; two or more in one cell show ``*``. Goals are ``◎``
-(the one being searched for, bright), found goals ``✓``. The cell
-arithmetic is vectorised, so a thousand vehicles cost what ten do.
+(the one being searched for, bright), found goals ``✓``; obstacles fill
+the cells whose centre lies in their footprint with ``▒`` (vehicles and
+goals are drawn over them). The cell arithmetic is vectorised, so a
+thousand vehicles cost what ten do.
 """
 
 from __future__ import annotations
@@ -15,11 +17,14 @@ import string
 import numpy as np
 from rich.text import Text
 
+from gcs.obstacles import ObstacleSet
+
 LABELS = np.array([*string.digits[1:], *string.ascii_lowercase, "•"], dtype="<U1")
 """Labels by table row; every row past the last letter is drawn ``•``."""
 CROWDED = "*"
 GOAL = "◎"
 FOUND = "✓"
+OBSTACLE = "▒"
 STYLE_OF_STATE = {
     "flying": "bold green",
     "holding": "bold cyan",
@@ -58,6 +63,15 @@ def cells_of(
     return rows, columns, known
 
 
+def cell_centres(arena_min_m: np.ndarray, arena_max_m: np.ndarray, width: int, height: int) -> np.ndarray:
+    """The x-y centre of every map cell ``(height, width, 2)``, row 0 at the top (the arena's high y)."""
+    low = np.asarray(arena_min_m, dtype=float)[:2]
+    span = np.asarray(arena_max_m, dtype=float)[:2] - low
+    x = low[0] + (np.arange(width) + 0.5) * span[0] / width
+    y = low[1] + (height - 1 - np.arange(height) + 0.5) * span[1] / height
+    return np.stack(np.meshgrid(x, y, indexing="xy"), axis=-1)
+
+
 def render_arena(
     positions_m: np.ndarray,
     flight_states: np.ndarray,
@@ -67,11 +81,16 @@ def render_arena(
     arena_max_m: np.ndarray,
     width: int,
     height: int,
+    obstacles: ObstacleSet | None = None,
 ) -> Text:
     """The map as rich text, ``width`` x ``height`` characters including the border."""
     inner_w, inner_h = max(width - 2, 1), max(height - 2, 1)
     grid = np.full((inner_h, inner_w), " ", dtype="<U1")
     styles = np.full((inner_h, inner_w), "", dtype=object)
+    if obstacles is not None and len(obstacles):
+        covered = np.any(obstacles.covers_xy(cell_centres(arena_min_m, arena_max_m, inner_w, inner_h)), axis=-1)
+        grid[covered] = OBSTACLE
+        styles[covered] = "red"
     goal_rows, goal_columns, _ = cells_of(goals_m, arena_min_m, arena_max_m, inner_w, inner_h)
     goal_index = np.arange(len(goal_rows))
     grid[goal_rows, goal_columns] = np.where(goal_index < goals_found, FOUND, GOAL)

@@ -91,3 +91,12 @@ def test_the_description_of_a_mission_has_its_fence_goals_and_thresholds_and_sur
     assert description.goal_problem((5.0, 5.0, 2.0)) is None
     assert description.goal_problem((5.0, 5.0, 0.1)) == "z 0.10 m is below the floor margin (z must be within 0.30 .. 4.80 m)"
     assert description.goal_problem((9.9, 5.0, 2.0)) == "x 9.90 m is outside the fence (x must be within 0.20 .. 9.80 m)"
+
+
+def test_the_description_carries_the_obstacles_and_refuses_a_goal_inside_one():
+    config = load_mission(EXAMPLE.with_name("sim-obstacles.yaml"))
+    description = MissionDescription.of_config(config)
+    assert [shape.name for shape in description.obstacles] == ["pillar-west", "pillar-centre", "no-fly-box"]
+    assert MissionDescription.from_record(description.to_record()) == description
+    assert description.goal_problem((5.0, 5.2, 2.0)) == "inside the obstacle pillar-centre"
+    assert description.goal_problem((3.0, 5.0, 2.5)) is None

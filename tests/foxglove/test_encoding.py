@@ -88,3 +88,20 @@ def test_min_separation_of_small_and_large_swarms() -> None:
     distances = np.sqrt((difference**2).sum(-1))[np.triu_indices(len(large), k=1)]
     assert min_separation_m(large, 5.0) == pytest.approx(distances.min(), rel=1e-12)
     assert min_separation_m(large * 1000.0, 5.0) == math.inf  # no pair within the search radius
+
+
+def test_obstacles_are_drawn_as_cubes_and_cylinders_with_their_names(mission_config: MissionConfig) -> None:
+    obstacles = [
+        {"name": "pillar", "cylinder": {"center_m": [1.0, 1.0], "radius_m": 0.25, "z_min_m": 0.0, "z_max_m": 2.0}},
+        {"box": {"min_m": [2.0, 0.5, 0.0], "max_m": [3.0, 1.5, 1.0]}},
+    ]
+    config = MissionConfig.model_validate({**mission_config.model_dump(), "obstacles": obstacles})
+    frame = SceneEncoder(config).encode(1.0, np.zeros((3, 3)), np.zeros(3, dtype=int), 0, np.zeros(3))
+    scene = protobuf_class("foxglove.SceneUpdate", bytes(SceneUpdate.get_schema().data)).FromString(frame.scene)
+    entity = {entity.id: entity for entity in scene.entities}["obstacles"]
+    (cylinder,) = entity.cylinders
+    (cube,) = entity.cubes
+    assert (cylinder.pose.position.x, cylinder.pose.position.z, cylinder.size.x, cylinder.size.z) == (1.0, 1.0, 0.5, 2.0)
+    assert (cube.pose.position.x, cube.pose.position.y, cube.pose.position.z) == (2.5, 1.0, 0.5)
+    assert (cube.size.x, cube.size.y, cube.size.z) == (1.0, 1.0, 1.0)
+    assert [text.text for text in entity.texts] == ["pillar", "obstacles[1]"]

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcs.tui.arena_map import CROWDED, FOUND, GOAL, cells_of, labels_of, render_arena
+from gcs.obstacles import Box, Cylinder, ObstacleSet
+from gcs.tui.arena_map import CROWDED, FOUND, GOAL, OBSTACLE, cells_of, labels_of, render_arena
 
 ARENA_MIN = np.zeros(3)
 ARENA_MAX = np.array([10.0, 10.0, 5.0])
@@ -64,3 +65,20 @@ def test_a_thousand_vehicles_draw_in_one_pass():
     rows = draw(positions, states, width=60, height=30)
     assert len(rows) == 30 and all(len(row) == 60 for row in rows)
     assert sum(row.count(CROWDED) + row.count("•") for row in rows) > 100
+
+
+def test_obstacles_fill_their_footprint_under_vehicles_and_goals():
+    pillar = Cylinder("pillar", (5.0, 5.0), 1.0, 0.0, 5.0)
+    wall = Box("wall", (0.0, 9.0, 0.0), (10.0, 10.0, 5.0))
+    obstacles = ObstacleSet.of([pillar, wall])
+    text = render_arena(
+        np.array([[5.0, 5.0, 1.0]]), np.array(["flying"]), np.array([[5.0, 9.5, 1.0]]), 0, ARENA_MIN, ARENA_MAX, 22, 12, obstacles
+    )
+    rows = lines(text)
+    assert rows[1][1:-1].count(OBSTACLE) == 19, "the wall fills the top row but for the goal drawn over it"
+    pillar_cells = sum(row.count(OBSTACLE) for row in rows[2:-1])
+    assert 3 <= pillar_cells <= 8, "the pillar (2 m across in 0.5 m x 1 m cells) fills a few cells around its vehicle"
+    assert "1" in "".join(rows[2:-1]) and GOAL in rows[1]
+    assert lines(render_arena(np.zeros((0, 3)), np.array([]), np.zeros((0, 3)), 0, ARENA_MIN, ARENA_MAX, 22, 12)) == draw(
+        [], goals=np.zeros((0, 3))
+    )
