@@ -10,7 +10,8 @@ random stream (:mod:`gcs.swarm.streams`), so run ``k`` gives the same result
 alone (``first_run=k``) as in a batch of any size. The velocity remembered
 for equation 1 is the command with what a wall blocked reversed
 (:func:`gcs.swarm.update.wall_velocity_memory`, ``StudyProtocol.walls``). The protocol's choices are
-in :mod:`gcs.experiments.protocol`.
+in :mod:`gcs.experiments.protocol`; with obstacles, :mod:`gcs.experiments.obstacle_course`
+places the starts, filters the commands and counts entries.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.experiments.obstacle_course import ObstacleCourse
 from gcs.experiments.protocol import StudyProtocol, WallRule
 from gcs.swarm.fields import close_pairs
 from gcs.swarm.mix import AlgorithmMix
@@ -31,6 +33,9 @@ from sim.swept import contact_onsets
 from sim.vehicle_model import MultirotorParams, velocity_model
 
 StepCallback = Callable[[int], None]
+
+EXIT_SPEED_MPS = 0.3
+"""How fast a vehicle found inside an obstacle's zone is sent out (the supervisor's default return speed)."""
 
 WALL_TOLERANCE_M = 1e-9
 """A vehicle this close to a wall of the box is at it (positions are clamped to the box exactly)."""
@@ -56,6 +61,8 @@ class BatchResult:
     watch_radius_m: float
     wall_crashes: np.ndarray | None = None  # (R,) int: crashes with a vehicle of the pair at a wall
     stranded: np.ndarray | None = None  # (R,) bool: ended unfinished with the whole swarm on one face of the box
+    obstacle_entries: np.ndarray | None = None  # (R,) int: a body touching an obstacle, having been clear (with obstacles)
+    obstacle_would_enter: np.ndarray | None = None  # (R,) int: vehicle-steps the algorithm's command flew into a zone
 
     @property
     def runs(self) -> int:
@@ -70,12 +77,14 @@ class BatchResult:
         return np.where(self.found_all, self.steps_to_goal[:, -1], max_steps)
 
 
-def _initial_state(protocol: StudyProtocol, agents: int, streams: RunStreams) -> tuple[np.ndarray, np.ndarray]:
-    """Positions uniform in the inset arena; velocities of uniform direction and speed in [0, limit]."""
+def _initial_state(
+    protocol: StudyProtocol, agents: int, streams: RunStreams, course: ObstacleCourse | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Positions uniform in the inset arena (outside the obstacles); velocities of uniform direction and speed in [0, limit]."""
     runs = streams.runs
     low = np.asarray(protocol.arena_min_m) + protocol.collision_radius_m
     high = np.asarray(protocol.arena_max_m) - protocol.collision_radius_m
-    position = streams.uniform(low, high, (runs, agents, 3))
+    position = streams.uniform(low, high, (runs, agents, 3)) if course is None else course.starts(streams, low, high, agents)
     direction = streams.normal((runs, agents, 3))
     direction /= np.maximum(np.linalg.norm(direction, axis=-1, keepdims=True), 1e-12)
     speed = streams.uniform(0.0, protocol.params.speed_limit_mps, (runs, agents, 1))
@@ -134,7 +143,8 @@ def run_mixed_batch(
     )
     params = protocol.algorithm_params
     dt_s = protocol.dt_s
-    position, command = _initial_state(protocol, swarm_size, streams)
+    course = _course(protocol)
+    position, command = _initial_state(protocol, swarm_size, streams, course)
     velocity = command.copy()
     model = velocity_model(protocol.vehicle_model)
     model_params = MultirotorParams(model=protocol.vehicle_model, max_speed_mps=params.speed_limit_mps)
@@ -149,7 +159,15 @@ def run_mixed_batch(
     watch_m = max(params.safety_distance_m, reach_m)
     reflect = protocol.walls is WallRule.REFLECT
 
-    search = SwarmSearch(algorithm, params, np.array(protocol.goals_m), protocol.detection_radius_m, streams, batch_shape=(runs,))
+    search = SwarmSearch(
+        algorithm,
+        params,
+        np.array(protocol.goals_m),
+        protocol.detection_radius_m,
+        streams,
+        batch_shape=(runs,),
+        obstacles=course.zones if course is not None else None,
+    )
     steps_to_goal = np.full((runs, len(protocol.goals_m)), NOT_FOUND)
     steps_run = np.full(runs, protocol.max_steps)
     crashes = np.zeros(runs, dtype=np.int64)
@@ -158,6 +176,9 @@ def run_mixed_batch(
     active = np.arange(runs)
     contact_keys = _initial_contacts(position, contact_m)
     memory = command
+    obstacle_entries = np.zeros(runs, dtype=np.int64)
+    obstacle_would_enter = np.zeros(runs, dtype=np.int64)
+    touching = course.touching(position) if course is not None else None
 
     for step in range(protocol.max_steps):
         search.observe(step, position)
@@ -168,12 +189,16 @@ def run_mixed_batch(
             steps_run[done] = step
             keep = ~finished
             active, position, velocity, memory = active[keep], position[keep], velocity[keep], memory[keep]
+            touching = touching[keep] if touching is not None else None
             search.select(keep)
             streams.select(keep)
             if len(active) == 0:
                 break
         pairs = close_pairs(position, watch_m)
         command = search.desired_velocity(position, memory, pairs)
+        if course is not None:
+            obstacle_would_enter[active] += course.would_enter(position, command, dt_s)
+            command = course.filter(position, command)
         start = position
         if kinematic:
             # The kinematic model flies the (already speed-limited) command: one clamp, no substeps.
@@ -185,6 +210,10 @@ def run_mixed_batch(
                 position = np.minimum(np.maximum(moved, low), high)
                 velocity = np.where(position != moved, 0.0, velocity)
         memory = command if protocol.walls is WallRule.COMMAND else wall_velocity_memory(command, position, low, high, reflect=reflect)
+        if course is not None and touching is not None:
+            now_touching = course.touching(position)
+            obstacle_entries[active] += np.sum(now_touching & ~touching, axis=-1)
+            touching = now_touching
         half = len(pairs.first) // 2  # close_pairs lists each pair with i < k first
         near = pairs.distance_m[:half] <= reach_m
         if len(contact_keys) or near.any():
@@ -223,9 +252,25 @@ def run_mixed_batch(
                 reach_m,
                 wall_crashes[mine],
                 stranded[mine],
+                obstacle_entries[mine] if course is not None else None,
+                obstacle_would_enter[mine] if course is not None else None,
             )
         )
     return results
+
+
+def _course(protocol: StudyProtocol) -> ObstacleCourse | None:
+    """The protocol's obstacles as the engine uses them; ``None`` without obstacles (the paper's study)."""
+    if not protocol.obstacles:
+        return None
+    return ObstacleCourse.of(
+        protocol.obstacle_set,
+        protocol.collision_radius_m,
+        protocol.obstacle_margin_m,
+        protocol.dt_s,
+        protocol.obstacle_rule,
+        exit_speed_mps=min(EXIT_SPEED_MPS, protocol.params.speed_limit_mps),
+    )
 
 
 def swarm_on_one_face(position_m: np.ndarray, low_m: np.ndarray, high_m: np.ndarray) -> np.ndarray:

@@ -47,7 +47,9 @@ What it leaves open, and what we chose:
   did not find both goals counts as 1,200 steps (censored; the success rate
   is reported beside it).
 - The safety supervisor is not in the loop: the study measures the
-  algorithms themselves.
+  algorithms themselves. With ``obstacles`` (beyond the paper), its obstacle
+  rule is (``obstacle_rule``, see :mod:`gcs.experiments.obstacle_course`),
+  and the study counts what the algorithm alone would have entered.
 """
 
 from __future__ import annotations
@@ -56,6 +58,7 @@ import enum
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from gcs.obstacles import ObstacleSet, Shape
 from gcs.swarm.params import SIMULATION_PRESET, AlgorithmName, SwarmParams
 
 PAPER_ALGORITHMS = (AlgorithmName.PSO, AlgorithmName.PSO_CA, AlgorithmName.FFPSO_LIN, AlgorithmName.FFPSO_GRAV)
@@ -106,6 +109,9 @@ class StudyProtocol:
     params: SwarmParams = field(default_factory=lambda: SIMULATION_PRESET)
     units: EquationUnits = EquationUnits.PER_SECOND
     walls: WallRule = WallRule.REFLECT
+    obstacles: tuple[Shape, ...] = ()  # beyond the paper: boxes and vertical cylinders (gcs.obstacles)
+    obstacle_margin_m: float = 0.05  # the vehicles keep out of each obstacle grown by the body radius plus this
+    obstacle_rule: bool = True  # the supervisor's obstacle rule filters the commands (False: the algorithm alone)
 
     def __post_init__(self) -> None:
         low, high = self.arena_min_m, self.arena_max_m
@@ -118,8 +124,18 @@ class StudyProtocol:
                 raise ValueError(f"StudyProtocol.goals_m[{index}] = {goal}: must be x,y,z inside the arena {low}-{high}")
         if self.max_steps < 1 or self.rate_hz <= 0 or self.detection_radius_m <= 0 or self.collision_radius_m <= 0:
             raise ValueError("StudyProtocol: max_steps, rate_hz, detection_radius_m and collision_radius_m must be > 0")
+        if self.obstacle_margin_m < 0:
+            raise ValueError(f"StudyProtocol.obstacle_margin_m must be >= 0, got {self.obstacle_margin_m}")
+        zones = self.obstacle_set.inflated(self.collision_radius_m + self.obstacle_margin_m)
+        for index, goal in enumerate(self.goals_m):
+            if inside := zones.containing(goal):
+                raise ValueError(f"StudyProtocol.goals_m[{index}] = {goal}: inside the obstacle {zones.shapes[inside[0]].name}")
         object.__setattr__(self, "units", EquationUnits(self.units))
         object.__setattr__(self, "walls", WallRule(self.walls))
+
+    @property
+    def obstacle_set(self) -> ObstacleSet:
+        return ObstacleSet.of(self.obstacles)
 
     @property
     def dt_s(self) -> float:

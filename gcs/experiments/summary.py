@@ -76,6 +76,8 @@ class CellSummary:
     stranded_runs: int = 0  # runs that ended unfinished with the whole swarm on one face of the box
     stranded_crashes: int = 0  # crashes in those runs
     failed_runs: int = 0  # runs that did not find every goal
+    obstacle_entries: int | None = None  # with obstacles: bodies that touched an obstacle, over every run
+    obstacle_would_enter: int | None = None  # with obstacles: vehicle-steps the algorithm's command flew into an obstacle's zone
 
     def to_record(self) -> dict[str, Any]:
         return {key: (list(value) if isinstance(value, tuple) else value) for key, value in self.__dict__.items()}
@@ -105,6 +107,8 @@ def summarise(cell: Cell, result: BatchResult, paper: dict[tuple[AlgorithmName, 
         stranded_runs=int(result.stranded.sum()) if result.stranded is not None else 0,
         stranded_crashes=int(result.crashes[result.stranded].sum()) if result.stranded is not None else 0,
         failed_runs=int((~found).sum()),
+        obstacle_entries=int(result.obstacle_entries.sum()) if result.obstacle_entries is not None else None,
+        obstacle_would_enter=int(result.obstacle_would_enter.sum()) if result.obstacle_would_enter is not None else None,
     )
 
 
