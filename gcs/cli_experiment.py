@@ -1,4 +1,4 @@
-"""``flysafe experiment``: the paper's study and hyperparameter sweeps."""
+"""``flysafe experiment``: the paper's study, hyperparameter sweeps and the obstacle study."""
 
 from __future__ import annotations
 
@@ -120,6 +120,29 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_obstacles(args: argparse.Namespace) -> int:
+    from gcs.experiments.layouts import LayoutSpecError, layout_table, parse_layouts, run_layouts, write_layouts
+
+    try:
+        layouts = parse_layouts(args.layouts)
+    except LayoutSpecError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    protocol = _protocol(args).with_changes(obstacle_rule=not args.no_obstacle_rule)
+    total = len(layouts) * len(args.algorithms) * len(args.sizes) * args.runs
+    started = time.perf_counter()
+    with _progress(total, f"obstacle study ({len(layouts)} layouts)") as on_done, _executor(args.cluster) as executor:
+        rows = run_layouts(protocol, layouts, args.algorithms, args.sizes, args.runs, args.seed, args.workers, executor, on_done)
+    write_layouts(Path(args.out), rows)
+    rule = "without the obstacle rule" if args.no_obstacle_rule else "with the supervisor's obstacle rule"
+    print(f"Obstacle layouts, {rule}: success rate, mean steps to both goals, crashes per run, obstacle entries, would-be entries")
+    print(layout_table(rows))
+    print(
+        f"{len(rows)} cells, {total} runs in {time.perf_counter() - started:.1f} s; results in {args.out}/ (obstacles.csv, obstacles.json, obstacles.md)"
+    )
+    return 0
+
+
 def _common(parser: argparse.ArgumentParser, runs: int, sizes: str, out: str) -> None:
     parser.add_argument("--runs", type=int, default=runs, help=f"runs per algorithm and size (default {runs})")
     parser.add_argument("--sizes", type=parse_sizes, default=parse_sizes(sizes), help=f"swarm sizes, e.g. 2-10 or 2,4,8 (default {sizes})")
@@ -162,3 +185,14 @@ def add_experiment_commands(commands) -> None:
     sweep.add_argument("--param", action="append", required=True, help="name=start:stop:step or name=v1,v2 (repeatable)")
     _common(sweep, runs=100, sizes="3,5,10", out="results/sweep")
     sweep.set_defaults(func=_cmd_sweep)
+    obstacles = kinds.add_parser("obstacles", help="the batched study over obstacle layouts (beyond the paper)")
+    from gcs.experiments.layouts import OBSTACLE_LAYOUTS
+
+    obstacles.add_argument("--layouts", default="all", help=f"comma-separated layouts: {', '.join(OBSTACLE_LAYOUTS)}, or all (default all)")
+    obstacles.add_argument(
+        "--no-obstacle-rule",
+        action="store_true",
+        help="leave the supervisor's obstacle rule out: the algorithm alone (entries are then counted)",
+    )
+    _common(obstacles, runs=100, sizes="5", out="results/obstacles")
+    obstacles.set_defaults(func=_cmd_obstacles)

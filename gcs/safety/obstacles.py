@@ -11,11 +11,16 @@ model with a fixed surface). Since ``T`` is at least one period,
 ``c_max * period <= gap``: one period ahead the vehicle is still outside
 (the zone is convex, so its signed distance grows at least along ``n``).
 
-Each half-space is written as a per-axis velocity box that lies inside it
-(``n_i v_i >= -c_max n_i^2`` on every axis; summed, ``n . v >= -c_max``), so
-it intersects with the geofence's box and every rule after the geofence,
-which keeps its setpoints inside that box, keeps them out of the obstacles
-too. Zero velocity is always inside the box. A vehicle already inside a
+Each half-space is written as a per-axis velocity box that lies inside it:
+on every axis ``i`` with ``n_i != 0`` the velocity into the obstacle is at
+most ``a = c_max / |n|_1`` (``v_i >= -a`` where ``n_i > 0``, ``v_i <= a``
+where ``n_i < 0``); summed, ``n . v >= -a |n|_1 = -c_max``. Every axis gets
+the same share, so an axis nearly along the surface (small ``n_i``) is not
+pinned. The box intersects with the geofence's box, and every rule after
+the geofence, which keeps its setpoints inside that box, keeps them out of
+the obstacles too. (Right at a zone's surface a box inside the half-space
+cannot allow sliding along a face slanted to the axes; the obstacle field
+keeps the vehicles off the surface.) Zero velocity is always inside the box. A vehicle already inside a
 zone may not go deeper into it and is sent out through its nearest face at
 ``exit_speed_mps`` (the geofence's return speed).
 """
@@ -86,10 +91,11 @@ class ObstacleExclusion:
         gap_m, normal = self.gaps(np.where(known[..., None], positions, 0.0))
         normal = np.where(known[..., None, None], normal, 0.0)  # an unknown position is not bounded
         gap_m = np.where(known[..., None], gap_m, 0.0)
-        reach = self.approach_speed_mps(gap_m)[..., None] * normal  # (N, M, 3): -c n is the fastest way in allowed
-        # n_i v_i >= -c n_i^2: v_i >= -c n_i where n_i > 0, v_i <= -c n_i where n_i < 0.
-        low = np.max(np.where(normal > 0.0, -reach, -np.inf), axis=-2, initial=-np.inf)
-        high = np.min(np.where(normal < 0.0, -reach, np.inf), axis=-2, initial=np.inf)
+        # a = c / |n|_1 per obstacle: v_i >= -a where n_i > 0, v_i <= a where n_i < 0
+        l1 = np.sum(np.abs(normal), axis=-1)
+        share = self.approach_speed_mps(gap_m) / np.where(l1 > 0.0, l1, 1.0)  # (N, M)
+        low = np.max(np.where(normal > 0.0, -share[..., None], -np.inf), axis=-2, initial=-np.inf)
+        high = np.min(np.where(normal < 0.0, share[..., None], np.inf), axis=-2, initial=np.inf)
         inside = np.any(gap_m < 0.0, axis=-1) & known
         deepest = np.argmin(gap_m, axis=-1) if gap_m.shape[-1] else np.zeros(gap_m.shape[:-1], dtype=int)
         out = np.take_along_axis(normal, deepest[..., None, None], axis=-2)[..., 0, :] if gap_m.shape[-1] else np.zeros(positions.shape)
