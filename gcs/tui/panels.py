@@ -13,7 +13,7 @@ from gcs.tui.view import Level, LogLine, OperatorView
 LEVEL_STYLES = {Level.INFO: "", Level.GOOD: "bold green", Level.WARNING: "yellow", Level.ERROR: "bold red"}
 WATCHED_KINDS = (
     "collision", "battery_critical", "battery_low", "link_lost", "link_degraded", "failsafe", "driver_fault",
-    "pose_stale", "geofence_breach", "separation_warning",
+    "pose_stale", "geofence_breach", "obstacle_intrusion", "separation_warning",
 )  # fmt: skip
 """Event kinds counted in red on the safety lines once there is one, most urgent first."""
 PINNED_ROWS = 3

@@ -56,6 +56,7 @@ from gcs.safety.events import (
     GeofenceBreach,
     LinkLostEvent,
     MalformedInput,
+    ObstacleIntrusion,
     OperatorAction,
     PoseStale,
     SafetyIntervention,
@@ -127,7 +128,7 @@ def condition_key(kind: str, vehicle_id: str | None, text: str) -> str:
 
 
 _ERRORS = (Collision, DriverFault, LinkLostEvent)
-_WARNINGS = (FailsafeTriggered, GeofenceBreach, SeparationWarning, PoseStale, MalformedInput, OperatorAction)
+_WARNINGS = (FailsafeTriggered, GeofenceBreach, ObstacleIntrusion, SeparationWarning, PoseStale, MalformedInput, OperatorAction)
 
 
 def level_of(event: Event) -> Level:
