@@ -20,8 +20,8 @@ from pathlib import Path
 
 from gcs.experiments.batch import BatchResult
 from gcs.experiments.protocol import StudyProtocol
-from gcs.experiments.study import Cell, make_cells, run_cells
-from gcs.experiments.summary import summarise
+from gcs.experiments.study import Cell
+from gcs.experiments.sweep import run_protocols
 from gcs.obstacles import Box, Cylinder, Shape
 from gcs.swarm.params import AlgorithmName
 
@@ -90,12 +90,10 @@ def run_layouts(
     executor: Executor | None = None,
     on_done: Callable[[Cell, BatchResult], None] | None = None,
 ) -> list[LayoutRow]:
-    """Every (layout, algorithm, size) cell; a cell's seed depends on the layout's place in ``layouts``."""
-    cells: list[Cell] = []
-    for index, name in enumerate(layouts):
-        cells += make_cells(protocol.with_changes(obstacles=OBSTACLE_LAYOUTS[name]), algorithms, sizes, runs, seed, point=index)
-    results = run_cells(cells, workers=workers, executor=executor, on_done=on_done)
-    return [LayoutRow(layouts[cell.point], summarise(cell, result).to_record()) for cell, result in results]
+    """Every (layout, algorithm, size) cell (:func:`gcs.experiments.sweep.run_protocols`); seeds follow the layout's place."""
+    protocols = [protocol.with_changes(obstacles=OBSTACLE_LAYOUTS[name]) for name in layouts]
+    rows = run_protocols(protocols, algorithms, sizes, runs, seed, workers, executor, on_done)
+    return [LayoutRow(layouts[index], summary) for index, summary in rows]
 
 
 def layout_table(rows: Sequence[LayoutRow]) -> str:

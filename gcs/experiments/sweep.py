@@ -95,6 +95,27 @@ class SweepRow:
     summary: dict
 
 
+def run_protocols(
+    protocols: Sequence[StudyProtocol],
+    algorithms: Sequence[AlgorithmName],
+    sizes: Sequence[int],
+    runs: int,
+    seed: int,
+    workers: int | None = None,
+    executor: Executor | None = None,
+    on_done: Callable[[Cell, BatchResult], None] | None = None,
+) -> list[tuple[int, dict]]:
+    """Every (protocol, algorithm, size) cell: ``(index of the protocol, summary record)`` per cell.
+
+    A cell's seed depends on the sweep seed, the cell and its protocol's index.
+    """
+    cells: list[Cell] = []
+    for index, protocol in enumerate(protocols):
+        cells += make_cells(protocol, algorithms, sizes, runs, seed, point=index)
+    results = run_cells(cells, workers=workers, executor=executor, on_done=on_done)
+    return [(cell.point, summarise(cell, result).to_record()) for cell, result in results]
+
+
 def run_sweep(
     protocol: StudyProtocol,
     points: Sequence[dict[str, float]],
@@ -106,11 +127,9 @@ def run_sweep(
     executor: Executor | None = None,
     on_done: Callable[[Cell, BatchResult], None] | None = None,
 ) -> list[SweepRow]:
-    cells: list[Cell] = []
-    for index, point in enumerate(points):
-        cells += make_cells(apply_point(protocol, point), algorithms, sizes, runs, seed, point=index)
-    results = run_cells(cells, workers=workers, executor=executor, on_done=on_done)
-    return [SweepRow(points[cell.point], summarise(cell, result).to_record()) for cell, result in results]
+    protocols = [apply_point(protocol, point) for point in points]
+    rows = run_protocols(protocols, algorithms, sizes, runs, seed, workers, executor, on_done)
+    return [SweepRow(points[index], summary) for index, summary in rows]
 
 
 def write_sweep(out_dir: Path, rows: Sequence[SweepRow]) -> None:
