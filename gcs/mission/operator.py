@@ -14,6 +14,7 @@ import numpy as np
 
 from gcs.console.commands import VEHICLE_KINDS, CommandKind, OperatorCommand
 from gcs.mission.outcome import Phase
+from gcs.obstacles import ObstacleSet
 from gcs.safety.commands import Command, OperatorMode
 from gcs.safety.geofence import Geofence
 
@@ -40,6 +41,7 @@ class CommandContext:
     goal_count: int
     goal_index: int
     fence: Geofence
+    obstacles: ObstacleSet | None = None  # the obstacles grown as the vehicles keep out of them: no goal inside
 
 
 def refusal(command: OperatorCommand, context: CommandContext) -> str:
@@ -98,4 +100,6 @@ def _goal_refusal(command: OperatorCommand, context: CommandContext) -> str:
         return f"goal {index + 1} was already found"
     assert command.position_m is not None  # a SET_GOAL command always has one
     problem = context.fence.why_outside(command.position_m)
+    if problem is None and context.obstacles is not None and (inside := context.obstacles.containing(command.position_m)):
+        problem = f"inside the obstacle {context.obstacles.names[inside[0]]} (grown by the vehicles' radius and safety.obstacle_margin_m)"
     return problem or ""

@@ -321,6 +321,7 @@ class Mission:
             goal_count=len(self.goals_m),
             goal_index=int(self._search.goal_index) if self._search is not None else 0,
             fence=self.supervisor.fence,
+            obstacles=self._search.obstacles if self._search is not None else None,
         )
 
     def _apply(self, command: OperatorCommand, now_s: float) -> None:

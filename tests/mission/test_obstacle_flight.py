@@ -5,9 +5,14 @@ from pathlib import Path
 import numpy as np
 
 from gcs.config.dry_run import load_checked_mission
-from gcs.config.obstacles import obstacle_set
+from gcs.config.loader import load_mission
+from gcs.config.obstacles import field_obstacles, obstacle_set
+from gcs.console.commands import OperatorCommand
 from gcs.mission import Mission, Outcome
-from gcs.safety import Rule
+from gcs.mission.operator import CommandContext, refusal
+from gcs.mission.outcome import Phase
+from gcs.safety import OperatorMode, Rule
+from gcs.safety.geofence import Geofence
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-obstacles.yaml"
 
@@ -33,3 +38,25 @@ async def test_the_obstacle_example_finds_both_goals_and_never_enters_an_obstacl
     assert len(truth) > summary.steps and body_gap_m.min() > 0.0, "no vehicle's body ever touched an obstacle"
     zone_gap_m = body_gap_m - config.safety.obstacle_margin_m
     assert zone_gap_m.min() > -0.02, "and none flew more than 2 cm into the margin"
+
+
+def test_an_operator_goal_inside_an_obstacle_is_refused():
+    config = load_mission(EXAMPLE)  # pillar-centre: radius 0.5 m at (5, 5), grown by 0.05 + 0.15 m
+    zones = field_obstacles(config.obstacles, [vehicle.radius_m for vehicle in config.vehicles], config.safety.obstacle_margin_m)
+    context = CommandContext(
+        phase=Phase.SEARCH,
+        vehicle_ids=tuple(vehicle.id for vehicle in config.vehicles),
+        airborne=np.ones(5, dtype=bool),
+        latched_commands=np.zeros(5, dtype=np.int8),
+        operator_held=np.zeros(5, dtype=bool),
+        search_paused=False,
+        operator_mode=OperatorMode.NONE,
+        goal_count=2,
+        goal_index=0,
+        fence=Geofence.from_config(config.arena, config.safety),
+        obstacles=zones,
+    )
+    assert refusal(OperatorCommand.set_goal(1, (5.0, 5.6, 2.0)), context) == (
+        "inside the obstacle pillar-centre (grown by the vehicles' radius and safety.obstacle_margin_m)"
+    )
+    assert refusal(OperatorCommand.set_goal(1, (5.0, 5.8, 2.0)), context) == ""
