@@ -22,6 +22,7 @@ from gcs.mission import Mission
 from gcs.mission.confirm import ConfirmWindow
 from gcs.outcome import Outcome
 from gcs.tui.app import OperatorApp
+from gcs.tui.arena_map import OBSTACLE
 from gcs.tui.panels import log_text
 from gcs.tui.vehicle_table import VehicleTable
 
@@ -280,3 +281,15 @@ async def test_at_80x24_the_emergency_notice_fits_on_the_status_lines_during_the
         await press(pilot, "e")
         await until(pilot, app.mission_task.done, "the mission's end")
     assert (await app.finish()).outcome is Outcome.ABORTED
+
+
+async def test_the_map_draws_the_obstacles_of_the_mission() -> None:
+    mission = Mission(load_mission(EXAMPLE.with_name("sim-obstacles.yaml")), fast=True, log_path=False)
+    app = OperatorApp.for_mission(mission)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: searching(app), "the search")
+        drawn = str(app.query_one("#map", Static).render())
+        assert drawn.count(OBSTACLE) >= 10, drawn
+        await press(pilot, "l")
+        await until(pilot, app.mission_task.done, "the landing")
+    await app.finish()
