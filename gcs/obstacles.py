@@ -24,6 +24,7 @@ from __future__ import annotations
 import enum
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -48,7 +49,7 @@ class Box:
     min_m: Vector3
     max_m: Vector3
 
-    kind = ObstacleKind.BOX
+    kind: ClassVar[ObstacleKind] = ObstacleKind.BOX
 
     def __post_init__(self) -> None:
         if not all(low < high for low, high in zip(self.min_m, self.max_m, strict=True)):
@@ -65,7 +66,7 @@ class Cylinder:
     z_min_m: float
     z_max_m: float
 
-    kind = ObstacleKind.CYLINDER
+    kind: ClassVar[ObstacleKind] = ObstacleKind.CYLINDER
 
     def __post_init__(self) -> None:
         if not self.radius_m > 0 or not self.z_max_m > self.z_min_m:
@@ -183,7 +184,3 @@ class ObstacleSet:
         in_box = np.all(np.abs(offset) <= half, axis=-1)
         in_disc = offset[..., 0] ** 2 + offset[..., 1] ** 2 <= half[:, 0] ** 2
         return np.where(self.cylinder, in_disc, in_box)
-
-
-NO_OBSTACLES = ObstacleSet.of(())
-"""The empty set: every distance query returns ``(..., 0)``."""

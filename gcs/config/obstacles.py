@@ -95,11 +95,9 @@ def obstacle_set(obstacles: Sequence[ObstacleConfig], clearance_m: float = 0.0) 
 def shape_record(shape: Shape) -> dict[str, Any]:
     """A shape as a mission file's obstacle item (JSON-ready), its name included."""
     if isinstance(shape, Box):
-        return {"name": shape.name, "box": {"min_m": list(shape.min_m), "max_m": list(shape.max_m)}}
-    return {
-        "name": shape.name,
-        "cylinder": {"center_m": list(shape.center_m), "radius_m": shape.radius_m, "z_min_m": shape.z_min_m, "z_max_m": shape.z_max_m},
-    }
+        return {"name": shape.name, shape.kind.value: {"min_m": list(shape.min_m), "max_m": list(shape.max_m)}}
+    dimensions = {"center_m": list(shape.center_m), "radius_m": shape.radius_m, "z_min_m": shape.z_min_m, "z_max_m": shape.z_max_m}
+    return {"name": shape.name, shape.kind.value: dimensions}
 
 
 def shape_of_record(record: Any, index: int) -> Shape:

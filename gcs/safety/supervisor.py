@@ -463,7 +463,13 @@ class Supervisor:
         ]
 
     def _intrusion_events(
-        self, starting: np.ndarray, positions: np.ndarray, bounds: ObstacleBounds, ids: tuple[str, ...], time_s: float
+        self,
+        starting: np.ndarray,
+        positions: np.ndarray,
+        bounds: ObstacleBounds,
+        ids: tuple[str, ...],
+        time_s: float,
+        reason: str = "{depth:.2f} m inside the exclusion zone of {obstacle}: flying out",
     ) -> list[Event]:
         assert self.obstacles is not None  # only called with obstacles
         names = self.obstacles.obstacles.names
@@ -471,7 +477,7 @@ class Supervisor:
             ObstacleIntrusion(
                 time_s,
                 ids[index],
-                f"{depth:.2f} m inside the exclusion zone of {names[deepest]}: flying out",
+                reason.format(depth=depth, obstacle=names[deepest]),
                 position_m=as_vector3(positions[index]),
                 obstacle=names[deepest],
                 depth_m=depth,
@@ -524,8 +530,11 @@ class Supervisor:
         LAND, RETURN becoming HOLD since no return setpoint can be sent);
         downdraft columns
         (:mod:`gcs.safety.columns`: the vehicle *above* another one's column
-        is held, event ``ColumnConflict`` when the hold starts); the
-        separation monitor (events only). A latched command is never
+        is held, event ``ColumnConflict`` when the hold starts); obstacles
+        (a vehicle that would be inside an obstacle's exclusion zone one
+        period on, at its measured velocity, is held: event
+        ``ObstacleIntrusion`` when the hold starts); the separation monitor
+        (events only). A latched command is never
         weakened. Setpoint interventions are not counted; the returned
         setpoints are zero, and so are the state's (the next
         :meth:`filter` starts from hovering).
@@ -561,7 +570,15 @@ class Supervisor:
             conflicts = column_conflicts(positions, near, self.column, watched & ~outside, airborne & known)
             column_held = conflicts.held(count)
             events.extend(self._column_events(conflicts, column_held & ~state.column_held, ids, time_s))
-        go_on = watched & ~outside & ~column_held
+        obstacle_held = np.zeros(count, dtype=bool)
+        if self.obstacles is not None:
+            # a climb or descent that would be inside an obstacle's zone one period on stops: the vehicle holds
+            ahead = np.where(known[:, None], positions + inputs.velocities_mps * self.period_s, self.fence.centre_m)
+            bounds = self.obstacles.bounds(ahead)
+            obstacle_held = watched & known & bounds.inside
+            reason = "would be {depth:.2f} m inside the exclusion zone of {obstacle} one period on: holding"
+            events.extend(self._intrusion_events(obstacle_held & ~state.obstacle_inside, positions, bounds, ids, time_s, reason))
+        go_on = watched & ~outside & ~column_held & ~obstacle_held
         commands = np.maximum(np.where(go_on, Command.FLY, Command.HOLD), latched).astype(np.int8)
 
         separation = self.separation.update(positions, airborne, near, state.close_pairs, state.min_separation_m, ids, time_s)
@@ -578,6 +595,7 @@ class Supervisor:
             malformed=inputs.malformed,
             dropped_inputs=state.dropped_inputs + dropped,
             column_held=column_held,
+            obstacle_inside=obstacle_held,
             **{**verdict.memory, "pose_braked": np.zeros(count, dtype=bool)},
         )
         zeros.flags.writeable = False

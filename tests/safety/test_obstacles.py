@@ -161,3 +161,16 @@ def test_unknown_positions_are_not_bounded_and_give_finite_setpoints():
     positions = np.array([[np.nan, np.nan, np.nan], [1.5, 1.2, 1.0]])
     decision = supervisor.filter(snapshot(positions), np.ones((2, 3)), supervisor.initial_state(2))
     assert np.all(np.isfinite(decision.setpoints_mps))
+
+
+def test_a_take_off_climbing_into_an_obstacle_is_held_before_it_enters():
+    supervisor = make_supervisor(radii_m=[0.05, 0.05])
+    under_lamp = [0.8, 3.2, 1.15]  # the lamp's zone starts 0.2 m below its bottom (1.4 m): 0.05 m above
+    clear = [3.5, 3.5, 1.0]
+    climbing = np.array([[0.0, 0.0, 0.8], [0.0, 0.0, 0.8]])
+    decision = supervisor.watch(snapshot([under_lamp, clear], velocities_mps=climbing), supervisor.initial_state(2))
+    assert [decision.command_of(0), decision.command_of(1)] == [Command.HOLD, Command.FLY]
+    (event,) = [event for event in decision.events if isinstance(event, ObstacleIntrusion)]
+    assert event.vehicle_id == "v0" and event.obstacle == "lamp" and "one period on: holding" in event.reason
+    again = supervisor.watch(snapshot([under_lamp, clear], time_s=0.1, velocities_mps=climbing), decision.state)
+    assert not [event for event in again.events if isinstance(event, ObstacleIntrusion)]
