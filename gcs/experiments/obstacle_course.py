@@ -8,8 +8,10 @@ in a mission). Each step:
 - ``would_enter``: the vehicles outside every zone whose command, flown for
   one step, would end inside one: what the algorithm alone would do;
 - with ``StudyProtocol.obstacle_rule`` (the default) the command goes
-  through the supervisor's obstacle rule (:class:`gcs.safety.obstacles.ObstacleExclusion`,
-  braking at ``OBSTACLE_BRAKE_MPS2`` with a response time of one step);
+  through the supervisor's obstacle rule (:class:`gcs.safety.obstacles.ObstacleExclusion`)
+  as a mission's supervisor applies it: braking at ``OBSTACLE_BRAKE_MPS2``
+  with a response time of one step plus the vehicle's
+  (:data:`gcs.safety.supervisor.GUARD_VEHICLE_RESPONSE_S`);
 - ``entries``: the vehicles whose body touches an obstacle at the end of
   the step having been clear at its start (a contact onset, like a crash).
 
@@ -26,6 +28,7 @@ import numpy as np
 
 from gcs.obstacles import ObstacleSet
 from gcs.safety.obstacles import ObstacleExclusion
+from gcs.safety.supervisor import GUARD_VEHICLE_RESPONSE_S
 from gcs.swarm.streams import RunStreams
 
 START_CANDIDATES = 8
@@ -46,7 +49,9 @@ class ObstacleCourse:
         cls, obstacles: ObstacleSet, body_radius_m: float, margin_m: float, dt_s: float, rule: bool, exit_speed_mps: float
     ) -> ObstacleCourse:
         exclusion = (
-            ObstacleExclusion(obstacles, np.array(body_radius_m + margin_m), dt_s, OBSTACLE_BRAKE_MPS2, dt_s, exit_speed_mps)
+            ObstacleExclusion(
+                obstacles, np.array(body_radius_m + margin_m), dt_s, OBSTACLE_BRAKE_MPS2, dt_s + GUARD_VEHICLE_RESPONSE_S, exit_speed_mps
+            )
             if rule
             else None
         )

@@ -110,7 +110,7 @@ class StudyProtocol:
     units: EquationUnits = EquationUnits.PER_SECOND
     walls: WallRule = WallRule.REFLECT
     obstacles: tuple[Shape, ...] = ()  # beyond the paper: boxes and vertical cylinders (gcs.obstacles)
-    obstacle_margin_m: float = 0.05  # the vehicles keep out of each obstacle grown by the body radius plus this
+    obstacle_margin_m: float = 0.15  # the vehicles keep out of each obstacle grown by the body radius plus this (the mission's default)
     obstacle_rule: bool = True  # the supervisor's obstacle rule filters the commands (False: the algorithm alone)
 
     def __post_init__(self) -> None:
