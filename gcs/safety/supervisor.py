@@ -316,6 +316,8 @@ class Supervisor:
 
     def initial_state(self, vehicle_count: int) -> SupervisorState:
         """The state before the first tick of a swarm of ``vehicle_count`` vehicles (counts for :attr:`rules`)."""
+        if self.obstacles is not None and self.obstacles.clearance_m.size not in (1, vehicle_count):
+            raise SafetySetupError(f"vehicle_radii_m has {self.obstacles.clearance_m.size} radii for {vehicle_count} vehicles")
         return SupervisorState.initial(vehicle_count, self.rules)
 
     # ------------------------------------------------------------------ tick

@@ -1,13 +1,14 @@
 """The supervisor's obstacle rule: no filtered setpoint enters an obstacle's exclusion zone, for any input in range."""
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from gcs.config.models import BreachAction
 from gcs.obstacles import Box, Cylinder, ObstacleSet
-from gcs.safety import Command, ObstacleIntrusion, Rule, SafetyIntervention, Supervisor
+from gcs.safety import Command, ObstacleIntrusion, Rule, SafetyIntervention, SafetySetupError, Supervisor
 from gcs.safety.limits import clip_norm
 
 from .builders import ARENA, PERIOD_S, SEPARATION_M, make_safety, snapshot
@@ -174,3 +175,9 @@ def test_a_take_off_climbing_into_an_obstacle_is_held_before_it_enters():
     assert event.vehicle_id == "v0" and event.obstacle == "lamp" and "one period on: holding" in event.reason
     again = supervisor.watch(snapshot([under_lamp, clear], time_s=0.1, velocities_mps=climbing), decision.state)
     assert not [event for event in again.events if isinstance(event, ObstacleIntrusion)]
+
+
+def test_one_radius_per_vehicle_or_none():
+    with pytest.raises(SafetySetupError, match="vehicle_radii_m has 2 radii for 3 vehicles"):
+        make_supervisor(radii_m=[0.05, 0.05]).initial_state(3)
+    assert make_supervisor().initial_state(3).vehicle_count == 3
