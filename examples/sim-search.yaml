@@ -57,6 +57,7 @@ safety:                       # the safety supervisor; these are the defaults, w
     response_s: null          # null: one loop period + 0.2 s; how long a setpoint takes to act
   pose_timeout_s: 0.5         # a pose older than this is stale: the vehicle holds
   pose_loss_land_s: 2.0       # no fresh pose for this long: the vehicle lands
+  obstacle_margin_m: 0.15     # with obstacles (none here): each is kept out of by radius_m plus this
 
 log:                          # the flight log
   enabled: true               # write an MCAP flight log (see docs/flight-log.md)
