@@ -34,6 +34,8 @@ CELL_M = 0.1
 """The connectivity grid's cell size for arenas small enough."""
 MAX_CELLS = 400_000
 """The grid never has more cells than this (its cells grow instead)."""
+CHUNK_DISTANCES = 500_000
+"""The rasterisation computes at most this many point-obstacle distances at once (a few tens of MB)."""
 COLUMN_STEP_M = 0.05
 """The take-off column is checked at points this far apart."""
 
@@ -135,10 +137,16 @@ def free_space(low_m: np.ndarray, high_m: np.ndarray, zones: ObstacleSet) -> Fre
     counts = np.maximum(np.ceil(extent / cell_m).astype(int), 1)
     axes = [low_m[axis] + (np.arange(counts[axis]) + 0.5) * extent[axis] / counts[axis] for axis in range(3)]
     centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
-    free = ~zones.inside(centres)
+    free = ~_inside_in_chunks(zones, centres.reshape(-1, 3)).reshape(centres.shape[:-1])
     labels, _ = ndimage.label(free)
     _, nearest = ndimage.distance_transform_edt(~free, return_indices=True)
     return FreeSpace(centres, labels, nearest)
+
+
+def _inside_in_chunks(zones: ObstacleSet, points_m: np.ndarray) -> np.ndarray:
+    """:meth:`ObstacleSet.inside` of many points, a slice at a time (at most :data:`CHUNK_DISTANCES` distances at once)."""
+    step = max(1, CHUNK_DISTANCES // max(len(zones), 1))
+    return np.concatenate([zones.inside(points_m[start : start + step]) for start in range(0, len(points_m), step)])
 
 
 def connectivity_problems(sections: MissionSections) -> list[str]:
