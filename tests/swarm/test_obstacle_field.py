@@ -2,6 +2,9 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 
 from gcs.obstacles import Box, Cylinder, ObstacleSet
 from gcs.swarm.mix import AlgorithmMix
@@ -109,3 +112,17 @@ def test_a_mixed_batch_gives_each_swarm_its_own_algorithms_obstacle_field():
     for index, algorithm in enumerate(algorithms):
         alone = _update(algorithm, position[index : index + 1], OBSTACLES, params, velocity[index : index + 1])
         np.testing.assert_allclose(mixed[index], alone[0], atol=1e-12)
+
+
+points = hnp.arrays(float, (3,), elements=st.floats(-2.0, 7.0, allow_nan=False))
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(points, points, st.floats(0.0, 0.5))
+def test_the_signed_distance_is_convex_along_its_normal_and_1_lipschitz(x, y, clearance_m):
+    """What the supervisor's rule rests on: d(y) >= d(x) + n(x) . (y - x), and |d(x) - d(y)| <= |x - y|."""
+    obstacles = OBSTACLES.inflated(clearance_m)
+    distance_x, normal_x = obstacles.distance_and_normal(x)
+    distance_y = obstacles.signed_distance_m(y)
+    assert np.all(distance_y >= distance_x + normal_x @ (y - x) - 1e-9)
+    assert np.all(np.abs(distance_y - distance_x) <= np.linalg.norm(y - x) + 1e-9)
