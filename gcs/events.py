@@ -74,3 +74,13 @@ class OperatorEvent(Event):
     source: str = "local"
 
     kind: ClassVar[str] = "operator"
+
+
+@dataclass(frozen=True)
+class AgentLost(Event):
+    """A vehicle's agent process (decentralised mode) stopped answering: the vehicle lands, the others go on."""
+
+    missed_ticks: int = 0
+    exit_code: int | None = None
+
+    kind: ClassVar[str] = "agent_lost"

@@ -68,10 +68,34 @@ class GoalsConfig(_Strict):
     detection_radius_m: PositiveFloat = 0.25
 
 
+class AlgorithmMode(str, enum.Enum):
+    """Where the velocities are computed: in the GCS for the whole swarm, or by one agent process per vehicle."""
+
+    CENTRALISED = "centralised"
+    DECENTRALISED = "decentralised"
+
+
+class DecentralisedConfig(_Strict):
+    """``algorithm.decentralised``: the agents' network and how the GCS watches them (docs/decentralised.md)."""
+
+    comm_radius_m: PositiveFloat | None = None  # null: every agent hears every other
+    loss: Annotated[float, Field(ge=0, le=1)] = 0.0  # probability that one message on one link is lost
+    latency_ms: NonNegativeFloat = 0.0  # a message is usable this long after it was sent (mission clock)
+    partitions: list[Annotated[list[str], Field(min_length=1)]] = Field(default_factory=list)  # vehicle ids that cannot hear the rest
+    staleness_s: PositiveFloat = 1.0  # a neighbour's data older than this is not used
+    reply_timeout_s: PositiveFloat = 2.0  # how long (wall clock) the GCS waits each tick for the agents' setpoints
+    lost_after_ticks: Annotated[int, Field(ge=1)] = 3  # ticks without a setpoint before the agent counts as lost
+    gcs_timeout_s: PositiveFloat = 5.0  # an agent that hears no tick for this long (wall clock) lands its vehicle
+    start_timeout_s: PositiveFloat = 30.0  # how long the agent processes may take to start and answer
+    router: str | None = None  # a Zenoh router endpoint (several hosts); none: peers on 127.0.0.1
+
+
 class AlgorithmConfig(_Strict):
     """Which algorithm, from which preset, with which overrides."""
 
     name: AlgorithmName = AlgorithmName.FFPSO_GRAV
+    mode: AlgorithmMode = AlgorithmMode.CENTRALISED
+    decentralised: DecentralisedConfig = Field(default_factory=DecentralisedConfig)
     preset: Literal["simulation", "lab"] = "simulation"
     omega: float | None = None
     theta1: NonNegativeFloat | None = None
@@ -85,7 +109,9 @@ class AlgorithmConfig(_Strict):
     avoidance_speed_mps: PositiveFloat | None = None
 
     def to_params(self) -> SwarmParams:
-        overrides = {key: value for key, value in self.model_dump(exclude={"name", "preset"}).items() if value is not None}
+        overrides = {
+            key: value for key, value in self.model_dump(exclude={"name", "preset", "mode", "decentralised"}).items() if value is not None
+        }
         return PRESETS[self.preset].with_changes(**overrides)
 
 
@@ -331,6 +357,7 @@ class MissionConfig(_Strict):
     @model_validator(mode="after")
     def _cross_checks(self) -> MissionConfig:
         problems = rule_problems(self.arena, self.goals, list(enumerate(self.vehicles)), self.takeoff)
+        problems += partition_problems(self.algorithm.decentralised, [vehicle.id for vehicle in self.vehicles])
         if problems:
             raise ValueError("\n".join(problems))
         return self
@@ -385,4 +412,19 @@ def rule_problems(
         problems.append(
             f"takeoff.height_m: must be at most the arena height ({_number(arena_height_m)} m), got {_number(takeoff.height_m)}"
         )
+    return problems
+
+
+def partition_problems(decentralised: DecentralisedConfig, vehicle_ids: Sequence[str]) -> list[str]:
+    """``algorithm.decentralised.partitions``: every id a vehicle's, none in two groups."""
+    problems = []
+    seen: dict[str, int] = {}
+    for number, group in enumerate(decentralised.partitions):
+        for vehicle_id in group:
+            key = f"algorithm.decentralised.partitions[{number}]"
+            if vehicle_id not in vehicle_ids:
+                problems.append(f"{key}: {vehicle_id!r} is not a vehicle id ({', '.join(vehicle_ids)})")
+            elif vehicle_id in seen:
+                problems.append(f"{key}: {vehicle_id!r} is already in partitions[{seen[vehicle_id]}]")
+            seen.setdefault(vehicle_id, number)
     return problems

@@ -43,10 +43,11 @@ from drivers.registry import create_fleet, runs_on_simulated_time
 from drivers.resources import Resource
 from drivers.sim import WORLD_RESOURCE
 from drivers.state import FlightState, LinkState
+from gcs.agent.fleet import AgentFleet, AgentStartError, Replies
 from gcs.bus import TelemetryBus
-from gcs.config.models import MissionConfig
+from gcs.config.models import AlgorithmMode, MissionConfig
 from gcs.console.commands import CommandKind, CommandResult, OperatorCommand
-from gcs.events import Collision, DriverFault, GoalFound, MissionEnded, OperatorEvent, PhaseChanged
+from gcs.events import AgentLost, Collision, DriverFault, GoalFound, MissionEnded, OperatorEvent, PhaseChanged
 from gcs.log.errors import FlightLogError
 from gcs.log.path import expand_log_path
 from gcs.log.records import TickRecord
@@ -188,6 +189,7 @@ class Mission:
         self._progress: Fanout[MissionProgress] = Fanout("progress")
         self._ticks: Fanout[TickRecord] = Fanout("tick")
         self.console: ConsoleServer | None = None  # the remote consoles' session while the mission runs (console.publish)
+        self.agents: AgentFleet | None = None  # decentralised mode: the vehicles' agent processes while the search runs
 
     # -- set-up ---------------------------------------------------------------
 
@@ -433,6 +435,7 @@ class Mission:
 
     async def _fly(self) -> Outcome:
         """Every phase up to the end of the search; the landing follows in :meth:`_wind_down`."""
+        await self._start_agents()
         await self._connect()
         if self.config.preflight.enabled:
             report = await self.preflight()
@@ -444,7 +447,10 @@ class Mission:
         self._enter(Phase.TAKEOFF)
         await self._takeoff()
         self._enter(Phase.SEARCH)
-        return await self._search_loop()
+        try:
+            return await self._search_loop()
+        finally:
+            await self._stop_agents()
 
     async def _connect(self) -> None:
         """The connect phase: every driver's link, then the mocap link's first poses."""
@@ -714,7 +720,11 @@ class Mission:
             if ended is not None:
                 return ended
             paused = self._supervisor_state.search_paused  # the swarm holds; the bests are kept, no step is spent
-            desired = np.zeros((count, 3)) if paused else search.desired_velocity(last_position, previous_velocity)
+            if self.agents is not None:
+                desired = await self._agent_velocities(step, now_s, last_position, previous_velocity, observation, fresh)
+                desired = np.zeros((count, 3)) if paused else desired
+            else:
+                desired = np.zeros((count, 3)) if paused else search.desired_velocity(last_position, previous_velocity)
             snapshot = self._snapshot(now_s, telemetry, last_position, pose_age_s)
             decision = self.supervisor.filter(snapshot, desired, self._supervisor_state)
             self._supervisor_state = decision.state
@@ -743,6 +753,43 @@ class Mission:
             await self._next_tick()
         self._step = self.config.loop.max_steps
         return Outcome.TIMEOUT
+
+    # -- decentralised mode: the agents' setpoints instead of the central algorithm's --
+
+    async def _start_agents(self) -> None:
+        """Decentralised mode: start one agent process per vehicle before anything connects (gcs.agent.fleet)."""
+        if self.config.algorithm.mode is not AlgorithmMode.DECENTRALISED:
+            return
+        try:
+            self.agents = await AgentFleet.start(self.config)
+        except (AgentStartError, OSError, ValueError) as error:
+            raise PhaseFailed(Phase.CONNECT, [f"agents: {error}"]) from error
+
+    async def _stop_agents(self) -> None:
+        agents, self.agents = self.agents, None
+        if agents is not None:
+            await agents.close()
+            self._notes.append(agents.stats.describe())
+
+    async def _agent_velocities(
+        self, step: int, now_s: float, positions_m: np.ndarray, velocities_mps: np.ndarray, observation, fresh
+    ) -> np.ndarray:
+        """The agents' setpoints for this tick; a lost agent's vehicle, or one whose agent asks, lands (latched)."""
+        assert self.agents is not None
+        fitness = np.where(fresh, observation.fitness, -np.inf)
+        replies: Replies = await self.agents.exchange(step, now_s, int(observation.goal_index), positions_m, velocities_mps, fitness)
+        latched = self._supervisor_state.latched_commands.copy()
+        for lost in replies.lost:
+            vehicle_id = self.vehicle_ids[lost.index]
+            how = f"exit code {lost.exit_code}" if lost.exit_code is not None else f"{lost.missed_ticks} ticks without a setpoint"
+            self.bus.publish_event(
+                AgentLost(now_s, vehicle_id, f"agent of {vehicle_id} lost ({how}): landing", lost.missed_ticks, lost.exit_code)
+            )
+            latched[lost.index] = max(int(latched[lost.index]), int(Command.LAND))
+        landing = replies.land_requested | self.agents.lost
+        latched = np.where(landing, np.maximum(latched, int(Command.LAND)), latched).astype(latched.dtype)
+        self._supervisor_state = self._supervisor_state.with_changes(latched_commands=latched)
+        return np.where(replies.replied[:, None], replies.setpoints_mps, 0.0)
 
     def _search_over(self, telemetry, step: int) -> Outcome | None:
         """The search cannot go on: no vehicle left that can be reached and steered.
@@ -854,6 +901,7 @@ class Mission:
 
     async def _wind_down(self) -> None:
         """After the last phase, however it ended: land (or disarm) what was armed, then close."""
+        await self._stop_agents()
         for task in self._manoeuvres.values():
             task.cancel()
         if self._stop_task is not None:

@@ -1,0 +1,97 @@
+"""The agents' Zenoh link: key expressions, one session, publishers and a subscriber that hands payloads over.
+
+Used by both sides: the agent processes (:mod:`gcs.agent.process`) and the
+GCS's fleet of agents (:mod:`gcs.agent.fleet`). The session comes from
+:func:`mocap.transport.open_session` (the project's Zenoh settings and
+errors); Zenoh calls the subscriber on its own thread, and the payload goes
+straight to ``on_payload`` (which must only hand it over: a queue).
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+from collections.abc import Callable, Iterable
+from typing import Any
+
+from mocap.transport import ZenohSettings, connected_peers, open_session
+
+log = logging.getLogger(__name__)
+
+PREFIX = "flysafe/agents"
+_KEY_SAFE = re.compile(r"[A-Za-z0-9_.-]+")
+
+Handler = Callable[[str, bytes], None]
+"""Called on a Zenoh thread with (key expression, payload)."""
+
+
+class AgentKeyError(ValueError):
+    """A vehicle id that cannot be part of a key expression."""
+
+
+def check_vehicle_id(vehicle_id: str) -> str:
+    if _KEY_SAFE.fullmatch(vehicle_id) is None:
+        raise AgentKeyError(f"vehicle id {vehicle_id!r}: an agent's key needs letters, digits, '_', '.' or '-' only")
+    return vehicle_id
+
+
+def state_key(vehicle_id: str) -> str:
+    return f"{PREFIX}/{check_vehicle_id(vehicle_id)}/state"
+
+
+def tick_key(vehicle_id: str) -> str:
+    return f"{PREFIX}/{check_vehicle_id(vehicle_id)}/tick"
+
+
+def setpoint_key(vehicle_id: str) -> str:
+    return f"{PREFIX}/{check_vehicle_id(vehicle_id)}/setpoint"
+
+
+ALL_STATES = f"{PREFIX}/*/state"
+ALL_SETPOINTS = f"{PREFIX}/*/setpoint"
+
+
+def peer_settings(listen: str | None, connect: Iterable[str], router: str | None) -> ZenohSettings:
+    """A peer on the loopback endpoints given (or through ``router``), multicast scouting off."""
+    return ZenohSettings(mode="peer", listen=(listen,) if listen else (), connect=tuple(connect), router=router)
+
+
+class AgentLink:
+    """One Zenoh session with the publishers of ``publish_keys`` and subscribers on ``subscribe_keys``."""
+
+    def __init__(self, settings: ZenohSettings, publish_keys: Iterable[str], subscribe_keys: Iterable[str], on_payload: Handler) -> None:
+        self.settings = settings
+        self._session: Any = open_session(settings)
+        self._on_payload = on_payload
+        self.callback_errors = 0
+        self._publishers: dict[str, Any] = {key: self._session.declare_publisher(key) for key in publish_keys}
+        self._subscribers: list[Any] = [self._session.declare_subscriber(key, self._on_sample) for key in subscribe_keys]
+        self.bytes_sent = 0
+        self.messages_sent = 0
+
+    def _on_sample(self, sample: Any) -> None:
+        try:
+            self._on_payload(str(sample.key_expr), sample.payload.to_bytes())
+        except Exception:
+            self.callback_errors += 1
+            log.exception("agent link callback failed")
+
+    def put(self, key: str, payload: bytes) -> None:
+        self._publishers[key].put(payload)
+        self.bytes_sent += len(payload)
+        self.messages_sent += 1
+
+    def peers(self) -> int:
+        return connected_peers(self._session)
+
+    def close(self) -> None:
+        for entity in [*self._subscribers, *self._publishers.values()]:
+            try:
+                entity.undeclare()
+            except Exception as error:  # noqa: BLE001 - the session may be closing: zenoh raises ZError or RuntimeError
+                log.debug("undeclare: %s", error)
+        self._subscribers, self._publishers = [], {}
+        try:
+            self._session.close()
+        except Exception as error:  # noqa: BLE001 - closing twice, or after the peer went
+            log.debug("session close: %s", error)

@@ -1,0 +1,120 @@
+"""One agent process: a vehicle's companion computer, as ``python -m gcs.agent``.
+
+It joins the Zenoh network as a peer, subscribes to every agent's state and
+to its own ticks, and for each tick (:class:`gcs.agent.node.AgentNode`)
+publishes its state and its setpoint. Zenoh's threads only put payloads on a
+queue; this process's main thread does all the work, in arrival order (the
+state messages that came before a tick are taken in before it).
+
+Until its first tick it announces itself (a setpoint of step
+:data:`~gcs.agent.messages.READY_STEP`) once it is connected to every other
+process of the swarm. A tick flagged ``STOP`` ends it. When no tick has come
+for ``algorithm.decentralised.gcs_timeout_s`` (the GCS is gone), it sends a
+land request for its vehicle and ends; before its first tick, it ends when
+the process that started it is gone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import queue
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from gcs.agent.link import ALL_STATES, AgentLink, peer_settings, setpoint_key, state_key, tick_key
+from gcs.agent.messages import READY_STEP, AgentCommand, MessageError, SetpointMessage, TickFlags, TickMessage, decode
+from gcs.agent.node import AgentNode
+from gcs.config.models import MissionConfig
+
+log = logging.getLogger(__name__)
+
+ANNOUNCE_PERIOD_S = 0.1
+"""How often an agent waiting for its first tick says it is ready."""
+EXIT_GCS_LOST = 3
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="python -m gcs.agent", description="One vehicle's decentralised FFPSO agent.")
+    parser.add_argument("--config", required=True, help="the mission as JSON (MissionConfig), written by the GCS")
+    parser.add_argument("--vehicle", required=True, help="the vehicle id this agent steers")
+    parser.add_argument("--listen", default=None, help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7461")
+    parser.add_argument("--connect", action="append", default=[], help="Zenoh endpoint to connect to (repeatable)")
+    parser.add_argument("--router", default=None, help="a Zenoh router endpoint (several hosts)")
+    parser.add_argument("--peers", type=int, default=0, help="how many peers to be connected to before announcing itself")
+    return parser.parse_args(argv)
+
+
+def run_agent(config: MissionConfig, vehicle_id: str, link_args: argparse.Namespace) -> int:
+    """Serve ticks until told to stop (exit 0) or the GCS is gone (:data:`EXIT_GCS_LOST`)."""
+    node = AgentNode(config, vehicle_id)
+    settings = config.algorithm.decentralised
+    inbox: queue.SimpleQueue[tuple[str, bytes]] = queue.SimpleQueue()
+    mine = tick_key(vehicle_id)
+    link = AgentLink(
+        peer_settings(link_args.listen, link_args.connect, link_args.router),
+        publish_keys=(state_key(vehicle_id), setpoint_key(vehicle_id)),
+        subscribe_keys=(ALL_STATES, mine),
+        on_payload=lambda key, payload: inbox.put((key, payload)),
+    )
+    ready = SetpointMessage(node.index, READY_STEP, AgentCommand.FLY, np.zeros(3)).encode()
+    started = False
+    parent = os.getppid()
+    last_tick = time.monotonic()
+    next_announce = 0.0
+    try:
+        while True:
+            now = time.monotonic()
+            if not started and now >= next_announce and link.peers() >= link_args.peers:
+                link.put(setpoint_key(vehicle_id), ready)
+                next_announce = now + ANNOUNCE_PERIOD_S
+            if not started and os.getppid() != parent:  # the GCS that started us is gone before the search began
+                return EXIT_GCS_LOST
+            if started and now - last_tick > settings.gcs_timeout_s:
+                log.warning("%s: no tick for %.1f s: the GCS is gone, requesting a landing", vehicle_id, settings.gcs_timeout_s)
+                land = SetpointMessage(node.index, 0, AgentCommand.LAND, np.zeros(3)).encode()
+                link.put(setpoint_key(vehicle_id), land)
+                return EXIT_GCS_LOST
+            try:
+                key, payload = inbox.get(timeout=ANNOUNCE_PERIOD_S)
+            except queue.Empty:
+                continue
+            if key != mine:
+                node.receive(payload)
+                continue
+            try:
+                tick = decode(payload)
+            except MessageError as error:
+                node.counters.malformed += 1
+                log.debug("%s: malformed tick dropped: %s", vehicle_id, error)
+                continue
+            if not isinstance(tick, TickMessage):
+                node.counters.malformed += 1
+                continue
+            if tick.flags & TickFlags.STOP:
+                return 0
+            started, last_tick = True, time.monotonic()
+            state, setpoint = node.tick(tick.step, tick.time_s, tick.goal_index, tick.position_m, tick.velocity_mps, tick.fitness)
+            link.put(state_key(vehicle_id), state.encode())
+            link.put(setpoint_key(vehicle_id), setpoint.encode())
+    finally:
+        link.close()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format=f"agent {args.vehicle}: %(levelname)s %(message)s")
+    try:
+        config = MissionConfig.model_validate_json(Path(args.config).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as error:
+        print(f"error: --config {args.config}: {error}", file=sys.stderr)
+        return 2
+    try:
+        return run_agent(config, args.vehicle, args)
+    except KeyboardInterrupt:
+        return 130
