@@ -32,7 +32,17 @@ from pathlib import Path
 import numpy as np
 
 from gcs.agent.link import ALL_SETPOINTS, AgentLink, check_vehicle_id, peer_settings, tick_key
-from gcs.agent.messages import READY_STEP, AgentCommand, MessageError, SetpointMessage, TickFlags, TickMessage, decode
+from gcs.agent.messages import (
+    NO_STEP,
+    READY_STEP,
+    AgentCommand,
+    MessageError,
+    SetpointMessage,
+    TickFlags,
+    TickMessage,
+    answered_mask,
+    decode,
+)
 from gcs.config.models import MissionConfig
 from sim.ports import free_port_range
 
@@ -102,6 +112,8 @@ class AgentFleet:
         self._ready: set[int] = set()
         self._ready_event = asyncio.Event()
         self._step = -1
+        self._previous_step = NO_STEP
+        self._answered = answered_mask(np.zeros(count, dtype=bool))
         self._awaited = np.zeros(count, dtype=bool)
         self._replies: dict[int, SetpointMessage] = {}
         self._all_replied = asyncio.Event()
@@ -215,7 +227,8 @@ class AgentFleet:
         self._all_replied.clear()
         self.stats.ticks += 1
         for index in np.flatnonzero(self._awaited).tolist():
-            tick = TickMessage(step, time_s, goal_index, positions_m[index], velocities_mps[index], float(fitness[index]))
+            tick = TickMessage(step, time_s, goal_index, positions_m[index], velocities_mps[index], float(fitness[index]),
+                               previous_step=self._previous_step, answered=self._answered)  # fmt: skip
             self.link.put(tick_key(self.vehicle_ids[index]), tick.encode())
         if self._awaited.any():
             with contextlib.suppress(TimeoutError):
@@ -226,6 +239,7 @@ class AgentFleet:
             replied[index] = True
             setpoints[index] = message.velocity_mps
         self._missed = np.where(replied, 0, self._missed + self._awaited)
+        self._previous_step, self._answered = step, answered_mask(replied)
         for index in np.flatnonzero(self._awaited & (self._missed >= self.settings.lost_after_ticks)).tolist():
             self.lost[index] = True
             lost_now.append(LostAgent(index, int(self._missed[index]), self.processes[index].poll()))

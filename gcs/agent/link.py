@@ -64,7 +64,7 @@ class AgentLink:
         self._session: Any = open_session(settings)
         self._on_payload = on_payload
         self.callback_errors = 0
-        self._publishers: dict[str, Any] = {key: self._session.declare_publisher(key) for key in publish_keys}
+        self._publishers: dict[str, Any] = {key: self._session.declare_publisher(key, express=True) for key in publish_keys}
         self._subscribers: list[Any] = [self._session.declare_subscriber(key, self._on_sample) for key in subscribe_keys]
         self.bytes_sent = 0
         self.messages_sent = 0

@@ -4,8 +4,11 @@ Three messages, each starting with ``(version, kind)`` bytes:
 
 - :class:`TickMessage`, GCS -> one agent (``flysafe/agents/<id>/tick``): the
   step, the mission time, the goal searched for, the vehicle's pose estimate,
-  the velocity it was last sent, the fitness measured at its position, and
-  flags (``STOP``: the mission is over, end the agent).
+  the velocity it was last sent, the fitness measured at its position, flags
+  (``STOP``: the mission is over, end the agent), and the previous tick's
+  step with a bit mask of the agents that answered it (whose state messages
+  of that step are on their way: the agent waits for them, bounded, so that
+  every agent steps on the same data whatever the arrival order).
 - :class:`StateMessage`, agent -> every agent (``flysafe/agents/<id>/state``):
   position, velocity, personal best and its fitness, view of the global best
   and its fitness, at one step.
@@ -54,9 +57,13 @@ class TickFlags(enum.IntFlag):
 
 READY_STEP = 0xFFFFFFFF
 """The step of a setpoint message that only says the agent is up and connected."""
+NO_STEP = 0xFFFFFFFF
+"""A tick's ``previous_step`` when there was no tick before."""
+MAX_MASK_BYTES = 32
+"""A tick's answered-mask is at most this long (256 agents)."""
 
 _HEADER = struct.Struct("<BB")
-_TICK = struct.Struct("<BBIdHB3d3dd")
+_TICK = struct.Struct("<BBIdHB3d3ddI")
 _STATE = struct.Struct("<BBHIdH3d3d3dd3dd")
 _SETPOINT = struct.Struct("<BBHIB3dHHfIII")
 
@@ -79,10 +86,22 @@ class TickMessage:
     velocity_mps: np.ndarray
     fitness: float  # -inf: no measurement this tick
     flags: TickFlags = TickFlags.NONE
+    previous_step: int = NO_STEP  # the step of the tick before (NO_STEP: none)
+    answered: bytes = b""  # bit k (byte k // 8, bit k % 8): agent k answered the tick before
 
     def encode(self) -> bytes:
         return _TICK.pack(VERSION, MessageKind.TICK, self.step, self.time_s, self.goal_index, int(self.flags),
-                          *self.position_m, *self.velocity_mps, self.fitness)  # fmt: skip
+                          *self.position_m, *self.velocity_mps, self.fitness, self.previous_step) + self.answered  # fmt: skip
+
+    def answered_indices(self) -> list[int]:
+        """The agents that answered the tick before."""
+        bits = np.unpackbits(np.frombuffer(self.answered, dtype=np.uint8), bitorder="little")
+        return np.flatnonzero(bits).tolist()
+
+
+def answered_mask(answered: np.ndarray) -> bytes:
+    """A bool array ``(N,)`` as the tick's bit mask."""
+    return np.packbits(np.asarray(answered, dtype=bool), bitorder="little").tobytes()
 
 
 @dataclass(frozen=True)
@@ -137,7 +156,7 @@ class SetpointMessage:
 Message = TickMessage | StateMessage | SetpointMessage
 
 SIZES_BYTES = {MessageKind.TICK: _TICK.size, MessageKind.STATE: _STATE.size, MessageKind.SETPOINT: _SETPOINT.size}
-"""The encoded size of each message (what one message puts on the wire, before Zenoh's framing)."""
+"""The encoded size of each message (what one message puts on the wire, before Zenoh's framing); a tick adds its mask."""
 
 
 def decode(payload: bytes) -> Message:
@@ -152,22 +171,23 @@ def decode(payload: bytes) -> Message:
     except ValueError:
         raise MessageError(f"unknown message kind {kind}") from None
     size = SIZES_BYTES[message_kind]
+    if message_kind is MessageKind.TICK and size <= len(payload) <= size + MAX_MASK_BYTES:
+        return _decode_tick(payload)
     if len(payload) != size:
         raise MessageError(f"{message_kind.name.lower()} message of {len(payload)} bytes, expected {size}")
-    if message_kind is MessageKind.TICK:
-        return _decode_tick(payload)
     if message_kind is MessageKind.STATE:
         return _decode_state(payload)
     return _decode_setpoint(payload)
 
 
 def _decode_tick(payload: bytes) -> TickMessage:
-    _, _, step, time_s, goal, flags, *rest = _TICK.unpack(payload)
-    position, velocity, fitness = rest[0:3], rest[3:6], rest[6]
+    _, _, step, time_s, goal, flags, *rest = _TICK.unpack_from(payload)
+    position, velocity, fitness, previous = rest[0:3], rest[3:6], rest[6], rest[7]
     _finite("tick", time_s, *position, *velocity)
     if math.isnan(fitness):
         raise MessageError("tick: fitness is NaN")
-    return TickMessage(step, time_s, goal, _vector(position), _vector(velocity), fitness, TickFlags(flags & int(TickFlags.STOP)))
+    flag = TickFlags(flags & int(TickFlags.STOP))
+    return TickMessage(step, time_s, goal, _vector(position), _vector(velocity), fitness, flag, previous, bytes(payload[_TICK.size :]))
 
 
 def _decode_state(payload: bytes) -> StateMessage:

@@ -22,11 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.agent.messages import AgentCommand, MessageError, SetpointMessage, StateMessage, decode
+from gcs.agent.messages import NO_STEP, AgentCommand, MessageError, SetpointMessage, StateMessage, decode
 from gcs.config.models import MissionConfig
 from gcs.safety import Command, Supervisor, SwarmSnapshot
 from gcs.swarm.decentral import BestView, agent_velocities, gossip, heard_pairs
-from gcs.swarm.network import NetworkModel, Staleness, partitions_of
+from gcs.swarm.network import NetworkModel, Staleness, message_draw, partitions_of
 
 log = logging.getLogger(__name__)
 
@@ -64,8 +64,8 @@ class AgentNode:
         self.vehicle_id = vehicle_id
         count = len(self.vehicle_ids)
         self.network = network_of(config)
-        base_seed = config.seed if seed is None else seed
-        self._network_rng, self.rng = np.random.default_rng([base_seed, self.index]).spawn(2)
+        self.seed = config.seed if seed is None else seed
+        self.rng = np.random.default_rng([self.seed, self.index])
         self.supervisor = Supervisor(config.safety, config.arena, config.period_s, config.separation_m)
         self._supervisor_state = self.supervisor.initial_state(count)
         self.counters = ReceiveCounters()
@@ -73,6 +73,7 @@ class AgentNode:
         self._known_position = np.full((count, 3), np.nan)
         self._known_velocity = np.zeros((count, 3))
         self._heard_time = np.full(count, -np.inf)
+        self.latest_step = np.full(count, -1, dtype=np.int64)  # the newest step received from each agent (kept or not)
         self._goal_index = -1
         self._position = np.zeros(3)
         self.personal_fitness = -np.inf
@@ -96,17 +97,32 @@ class AgentNode:
         if message.vehicle_index == self.index:
             return
         self.counters.received += 1
+        sender = message.vehicle_index
+        self.latest_step[sender] = max(int(self.latest_step[sender]), message.step)
         distance_m = float(np.linalg.norm(message.position_m - self._position))
-        if not self.network.keep(self._network_rng, message.vehicle_index, self.index, distance_m):
+        draw = message_draw(self.seed, self.index, sender, message.step)
+        if not self.network.keep(draw, sender, self.index, distance_m):
             self.counters.injected_drops += 1
             return
         self._pending.append(message)
 
-    def _deliver(self, now_s: float) -> list[StateMessage]:
-        """The pending messages whose latency has passed at ``now_s`` (the rest wait)."""
+    def has_states_of(self, step: int, senders: list[int]) -> bool:
+        """Whether the state messages of ``step`` from every agent of ``senders`` (but this one) have arrived."""
+        if step == NO_STEP:
+            return True
+        others = [sender for sender in senders if sender != self.index and 0 <= sender < len(self.vehicle_ids)]
+        return bool(np.all(self.latest_step[others] >= step))
+
+    def _deliver(self, step: int, now_s: float) -> list[StateMessage]:
+        """The pending messages of steps before ``step`` whose latency has passed at ``now_s`` (the rest wait).
+
+        A neighbour's message of this same step waits for the next: whether it
+        is here yet depends on who stepped first, and the agents must not.
+        """
         due_s = now_s + LATENCY_TOLERANCE_S - self.network.latency_s
-        due = [message for message in self._pending if message.time_s <= due_s]
-        self._pending = [message for message in self._pending if message.time_s > due_s]
+        is_due = [message.time_s <= due_s and message.step < step for message in self._pending]
+        due = [message for message, ok in zip(self._pending, is_due, strict=True) if ok]
+        self._pending = [message for message, ok in zip(self._pending, is_due, strict=True) if not ok]
         return due
 
     # -- one tick ------------------------------------------------------------------
@@ -123,7 +139,7 @@ class AgentNode:
             self.view = BestView(np.array([-np.inf]), position[None].copy())
         if math.isfinite(fitness) and fitness > self.personal_fitness:
             self.personal_fitness, self.personal_best_m = float(fitness), position.copy()
-        due = self._deliver(time_s)
+        due = self._deliver(step, time_s)
         for message in due:  # the few messages of one tick; the arithmetic below is vectorised
             k = message.vehicle_index
             if message.time_s >= self._heard_time[k]:

@@ -4,7 +4,10 @@ It joins the Zenoh network as a peer, subscribes to every agent's state and
 to its own ticks, and for each tick (:class:`gcs.agent.node.AgentNode`)
 publishes its state and its setpoint. Zenoh's threads only put payloads on a
 queue; this process's main thread does all the work, in arrival order (the
-state messages that came before a tick are taken in before it).
+state messages that came before a tick are taken in before it). A tick is
+held until the state messages of the tick before, from every agent that
+answered it, have arrived (at most half of ``reply_timeout_s``), so each
+agent steps on the same data whatever order Zenoh delivers in.
 
 Until its first tick it announces itself (a setpoint of step
 :data:`~gcs.agent.messages.READY_STEP`) once it is connected to every other
@@ -36,6 +39,8 @@ log = logging.getLogger(__name__)
 
 ANNOUNCE_PERIOD_S = 0.1
 """How often an agent waiting for its first tick says it is ready."""
+STATE_POLL_S = 0.005
+"""How often a held tick checks its deadline while no message comes."""
 EXIT_GCS_LOST = 3
 
 
@@ -67,6 +72,8 @@ def run_agent(config: MissionConfig, vehicle_id: str, link_args: argparse.Namesp
     parent = os.getppid()
     last_tick = time.monotonic()
     next_announce = 0.0
+    waiting: TickMessage | None = None  # a tick held until the states it says are on their way have come
+    wait_until = 0.0
     try:
         while True:
             now = time.monotonic()
@@ -75,35 +82,55 @@ def run_agent(config: MissionConfig, vehicle_id: str, link_args: argparse.Namesp
                 next_announce = now + ANNOUNCE_PERIOD_S
             if not started and os.getppid() != parent:  # the GCS that started us is gone before the search began
                 return EXIT_GCS_LOST
-            if started and now - last_tick > settings.gcs_timeout_s:
+            if started and waiting is None and now - last_tick > settings.gcs_timeout_s:
                 log.warning("%s: no tick for %.1f s: the GCS is gone, requesting a landing", vehicle_id, settings.gcs_timeout_s)
                 land = SetpointMessage(node.index, 0, AgentCommand.LAND, np.zeros(3)).encode()
                 link.put(setpoint_key(vehicle_id), land)
                 return EXIT_GCS_LOST
+            if waiting is not None and (now >= wait_until or node.has_states_of(waiting.previous_step, waiting.answered_indices())):
+                if now >= wait_until:
+                    log.debug("%s: step %d without every neighbour's state of step %d", vehicle_id, waiting.step, waiting.previous_step)
+                _step(node, link, vehicle_id, waiting)
+                waiting, last_tick = None, time.monotonic()
+                continue
             try:
-                key, payload = inbox.get(timeout=ANNOUNCE_PERIOD_S)
+                key, payload = inbox.get(timeout=STATE_POLL_S if waiting is not None else ANNOUNCE_PERIOD_S)
             except queue.Empty:
                 continue
             if key != mine:
                 node.receive(payload)
                 continue
-            try:
-                tick = decode(payload)
-            except MessageError as error:
-                node.counters.malformed += 1
-                log.debug("%s: malformed tick dropped: %s", vehicle_id, error)
-                continue
-            if not isinstance(tick, TickMessage):
-                node.counters.malformed += 1
+            tick = _tick_of(node, payload)
+            if tick is None:
                 continue
             if tick.flags & TickFlags.STOP:
                 return 0
-            started, last_tick = True, time.monotonic()
-            state, setpoint = node.tick(tick.step, tick.time_s, tick.goal_index, tick.position_m, tick.velocity_mps, tick.fitness)
-            link.put(state_key(vehicle_id), state.encode())
-            link.put(setpoint_key(vehicle_id), setpoint.encode())
+            if waiting is not None:  # a newer tick came before the states of the held one: step the held one now
+                _step(node, link, vehicle_id, waiting)
+            started, waiting, wait_until = True, tick, time.monotonic() + settings.reply_timeout_s / 2.0
     finally:
         link.close()
+
+
+def _tick_of(node: AgentNode, payload: bytes) -> TickMessage | None:
+    """The tick in ``payload``, or None (counted as malformed)."""
+    try:
+        tick = decode(payload)
+    except MessageError as error:
+        node.counters.malformed += 1
+        log.debug("%s: malformed tick dropped: %s", node.vehicle_id, error)
+        return None
+    if not isinstance(tick, TickMessage):
+        node.counters.malformed += 1
+        return None
+    return tick
+
+
+def _step(node: AgentNode, link: AgentLink, vehicle_id: str, tick: TickMessage) -> None:
+    """One tick: the agent's state to every agent, its setpoint to the GCS."""
+    state, setpoint = node.tick(tick.step, tick.time_s, tick.goal_index, tick.position_m, tick.velocity_mps, tick.fitness)
+    link.put(state_key(vehicle_id), state.encode())
+    link.put(setpoint_key(vehicle_id), setpoint.encode())
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -43,7 +43,7 @@ from drivers.registry import create_fleet, runs_on_simulated_time
 from drivers.resources import Resource
 from drivers.sim import WORLD_RESOURCE
 from drivers.state import FlightState, LinkState
-from gcs.agent.fleet import AgentFleet, AgentStartError, Replies
+from gcs.agent.fleet import AgentFleet, AgentStartError, FleetStats, Replies
 from gcs.bus import TelemetryBus
 from gcs.config.models import AlgorithmMode, MissionConfig
 from gcs.console.commands import CommandKind, CommandResult, OperatorCommand
@@ -190,6 +190,7 @@ class Mission:
         self._ticks: Fanout[TickRecord] = Fanout("tick")
         self.console: ConsoleServer | None = None  # the remote consoles' session while the mission runs (console.publish)
         self.agents: AgentFleet | None = None  # decentralised mode: the vehicles' agent processes while the search runs
+        self.agent_stats: FleetStats | None = None  # decentralised mode: what the agents reported, once they are stopped
 
     # -- set-up ---------------------------------------------------------------
 
@@ -769,6 +770,7 @@ class Mission:
         agents, self.agents = self.agents, None
         if agents is not None:
             await agents.close()
+            self.agent_stats = agents.stats
             self._notes.append(agents.stats.describe())
 
     async def _agent_velocities(

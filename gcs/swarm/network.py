@@ -3,7 +3,9 @@
 Pure and vectorised, with an explicit ``numpy.random.Generator``: the same
 rules decide, for the whole batch of simulated runs at once, who hears whom
 at each step (:meth:`NetworkModel.reception`), and, in one agent's process,
-whether one received message is kept (:meth:`NetworkModel.keep`).
+whether one received message is kept (:meth:`NetworkModel.keep`, with a draw
+of its own per message, :func:`message_draw`, so that the arrival order of
+messages changes nothing).
 
 - ``comm_radius_m``: a message reaches only receivers within this distance of
   its sender (at the time it was sent); ``inf`` reaches every agent.
@@ -96,14 +98,19 @@ class NetworkModel:
             heard &= rng.random(heard.shape) >= self.loss
         return heard
 
-    def keep(self, rng: np.random.Generator, sender: int, receiver: int, distance_m: float) -> bool:
-        """One received message: within range, same partition and not lost (the agent process's filter)."""
+    def keep(self, draw: float, sender: int, receiver: int, distance_m: float) -> bool:
+        """One received message: within range, same partition and not lost (``draw`` uniform on [0, 1): lost below ``loss``)."""
         if distance_m > self.comm_radius_m:
             return False
         group = self.groups(max(sender, receiver) + 1)
         if group[sender] != group[receiver]:
             return False
-        return not (self.loss > 0.0 and rng.random() < self.loss)
+        return not (self.loss > 0.0 and draw < self.loss)
+
+
+def message_draw(seed: int, receiver: int, sender: int, step: int) -> float:
+    """The loss draw of one message, from its own seeded stream: the same whatever order messages arrive in."""
+    return float(np.random.default_rng([seed, receiver, sender, step]).random())
 
 
 @dataclass(frozen=True)

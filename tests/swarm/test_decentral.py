@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from gcs.swarm.decentral import BestView, DecentralSwarm, gossip, heard_pairs
-from gcs.swarm.network import NetworkModel, NetworkSetupError, Staleness, partitions_of
+from gcs.swarm.network import NetworkModel, NetworkSetupError, Staleness, message_draw, partitions_of
 from gcs.swarm.params import SIMULATION_PRESET, AlgorithmName
 from gcs.swarm.search import SwarmSearch
 from gcs.swarm.update import force_field
@@ -148,9 +148,9 @@ def test_network_settings_are_checked() -> None:
 
 
 def test_one_kept_message_follows_range_partition_and_loss() -> None:
-    rng = np.random.default_rng(0)
-    network = NetworkModel(comm_radius_m=2.0, partitions=((0,),))
-    assert network.keep(rng, 1, 2, 1.0)
-    assert not network.keep(rng, 1, 2, 3.0)
-    assert not network.keep(rng, 0, 2, 1.0)
-    assert not NetworkModel(loss=1.0).keep(rng, 1, 2, 0.0)
+    network = NetworkModel(comm_radius_m=2.0, partitions=((0,),), loss=0.5)
+    assert network.keep(0.7, 1, 2, 1.0)
+    assert not network.keep(0.2, 1, 2, 1.0)
+    assert not network.keep(0.7, 1, 2, 3.0)
+    assert not network.keep(0.7, 0, 2, 1.0)
+    assert message_draw(1, 2, 3, 4) == message_draw(1, 2, 3, 4) != message_draw(1, 2, 3, 5)
