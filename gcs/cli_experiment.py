@@ -1,8 +1,9 @@
-"""``flysafe experiment``: the paper's study and hyperparameter sweeps."""
+"""``flysafe experiment``: the paper's study, hyperparameter sweeps, and centralised against decentralised."""
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
@@ -120,6 +121,41 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def parse_floats(text: str, name: str, *, low: float = 0.0, high: float = math.inf) -> list[float]:
+    """``0,0.05,0.2`` -> values, each in [low, high]."""
+    try:
+        values = [float(part) for part in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{name} {text!r}: expected comma-separated numbers, e.g. 0,0.05,0.2") from None
+    if not values or not all(low <= value <= high for value in values):
+        raise argparse.ArgumentTypeError(f"{name} {text!r}: every value must be in [{low:g}, {high:g}]")
+    return values
+
+
+def _cmd_decentralised(args: argparse.Namespace) -> int:
+    from gcs.experiments.decentralised import StudySettings, conditions_of, run_study, table_lines, write_report
+
+    if args.runs < 1 or args.size < 1:
+        print("error: --runs and --size must be >= 1", file=sys.stderr)
+        return 2
+    settings = StudySettings(args.algorithm, args.size, args.runs, args.seed, args.comm_radius_m, args.staleness_s)
+    conditions = conditions_of(args.loss, args.latency_ms)
+    started = time.perf_counter()
+    rows = run_study(_protocol(args), settings, conditions)
+    command = (
+        "flysafe experiment decentralised"
+        f" --loss {','.join(f'{value:g}' for value in args.loss)} --latency-ms {','.join(f'{value:g}' for value in args.latency_ms)}"
+        f" --runs {args.runs} --size {args.size} --algorithm {args.algorithm.value} --seed {args.seed}"
+        + ("" if math.isinf(args.comm_radius_m) else f" --comm-radius-m {args.comm_radius_m:g}")
+    )
+    report = write_report(Path(args.out), rows, _protocol(args), settings, command)
+    print("\n".join(table_lines(rows)))
+    print(
+        f"{len(rows)} rows of {args.runs} runs in {time.perf_counter() - started:.1f} s; results in {report.parent}/ (REPORT.md, rows.json)"
+    )
+    return 0
+
+
 def _common(parser: argparse.ArgumentParser, runs: int, sizes: str, out: str) -> None:
     parser.add_argument("--runs", type=int, default=runs, help=f"runs per algorithm and size (default {runs})")
     parser.add_argument("--sizes", type=parse_sizes, default=parse_sizes(sizes), help=f"swarm sizes, e.g. 2-10 or 2,4,8 (default {sizes})")
@@ -162,3 +198,21 @@ def add_experiment_commands(commands) -> None:
     sweep.add_argument("--param", action="append", required=True, help="name=start:stop:step or name=v1,v2 (repeatable)")
     _common(sweep, runs=100, sizes="3,5,10", out="results/sweep")
     sweep.set_defaults(func=_cmd_sweep)
+    decentralised = kinds.add_parser("decentralised", help="the same runs centralised and decentralised, under message loss and latency")
+    decentralised.add_argument("--loss", type=lambda text: parse_floats(text, "--loss", high=1.0), default=[0.0, 0.05, 0.2],
+                               help="message loss probabilities, comma-separated (default 0,0.05,0.2)")  # fmt: skip
+    decentralised.add_argument("--latency-ms", type=lambda text: parse_floats(text, "--latency-ms"), default=[0.0, 50.0, 200.0],
+                               help="latencies in ms, comma-separated (default 0,50,200)")  # fmt: skip
+    decentralised.add_argument("--runs", type=int, default=100, help="runs per row (default 100)")
+    decentralised.add_argument("--size", type=int, default=5, help="vehicles per run (default 5)")
+    decentralised.add_argument("--algorithm", type=AlgorithmName, default=AlgorithmName.FFPSO_GRAV,
+                               choices=list(AlgorithmName), help="default ffpso-grav")  # fmt: skip
+    decentralised.add_argument("--comm-radius-m", type=float, default=math.inf, help="the agents' range (default unlimited)")
+    decentralised.add_argument("--staleness-s", type=float, default=1.0, help="neighbour data older than this is dropped (default 1)")
+    decentralised.add_argument("--seed", type=int, default=1, help="study seed (default 1)")
+    decentralised.add_argument("--out", default="results/decentralised", help="output folder (default results/decentralised)")
+    decentralised.add_argument("--model", default="kinematic", help="vehicle model of sim/vehicle_model.py: kinematic or first_order")
+    decentralised.add_argument("--walls", default=WallRule.REFLECT.value, choices=[rule.value for rule in WallRule],
+                               help="what equation 1 remembers for a vehicle a wall stopped (default reflect)")  # fmt: skip
+    decentralised.add_argument("--max-steps", type=int, default=StudyProtocol.max_steps, help="step limit of a run (default 1200)")
+    decentralised.set_defaults(func=_cmd_decentralised)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -31,6 +32,19 @@ from sim.swept import contact_onsets
 from sim.vehicle_model import MultirotorParams, velocity_model
 
 StepCallback = Callable[[int], None]
+
+
+class Steering(Protocol):
+    """Where a batch's velocities come from instead of :meth:`SwarmSearch.desired_velocity` (the decentralised model)."""
+
+    def steer(self, step: int, search: SwarmSearch, position_m: np.ndarray, memory_mps: np.ndarray) -> np.ndarray:
+        """The commanded velocities ``(R, N, 3)`` of the active runs (after ``search.observe``)."""
+        ...
+
+    def select(self, runs: np.ndarray) -> None:
+        """Keep only the runs ``runs`` (a mask over the active runs), as finished runs leave the batch."""
+        ...
+
 
 WALL_TOLERANCE_M = 1e-9
 """A vehicle this close to a wall of the box is at it (positions are clamped to the box exactly)."""
@@ -100,24 +114,30 @@ def run_batch(
     seed: int,
     on_step: StepCallback | None = None,
     first_run: int = 0,
+    steering: Steering | None = None,
 ) -> BatchResult:
     """Simulate runs ``first_run .. first_run + runs - 1`` of ``algorithm`` with ``swarm_size`` vehicles.
 
     Each run draws from its own random stream (:mod:`gcs.swarm.streams`), so
     run ``k`` of a cell gives the same result however many runs share its batch.
     """
-    return run_mixed_batch(protocol, swarm_size, [BatchPart(algorithm, runs, seed, first_run)], on_step)[0]
+    return run_mixed_batch(protocol, swarm_size, [BatchPart(algorithm, runs, seed, first_run)], on_step, steering)[0]
 
 
 def run_mixed_batch(
-    protocol: StudyProtocol, swarm_size: int, parts: Sequence[BatchPart], on_step: StepCallback | None = None
+    protocol: StudyProtocol,
+    swarm_size: int,
+    parts: Sequence[BatchPart],
+    on_step: StepCallback | None = None,
+    steering: Steering | None = None,
 ) -> list[BatchResult]:
     """Simulate the runs of every part (any algorithms, one swarm size) as one batch; one result per part.
 
     Runs of different algorithms step together (:class:`gcs.swarm.mix.AlgorithmMix`),
     so numpy's per-call cost is paid once per step for all of them. Each run
     keeps its own random stream and its own algorithm, so every part's result
-    equals what :func:`run_batch` gives for it alone.
+    equals what :func:`run_batch` gives for it alone. ``steering`` replaces
+    the centralised velocity update (:class:`Steering`).
     """
     if swarm_size < 1:
         raise ValueError(f"run_batch: swarm_size must be >= 1, got {swarm_size}")
@@ -170,10 +190,12 @@ def run_mixed_batch(
             active, position, velocity, memory = active[keep], position[keep], velocity[keep], memory[keep]
             search.select(keep)
             streams.select(keep)
+            if steering is not None:
+                steering.select(keep)
             if len(active) == 0:
                 break
         pairs = close_pairs(position, watch_m)
-        command = search.desired_velocity(position, memory, pairs)
+        command = search.desired_velocity(position, memory, pairs) if steering is None else steering.steer(step, search, position, memory)
         start = position
         if kinematic:
             # The kinematic model flies the (already speed-limited) command: one clamp, no substeps.
