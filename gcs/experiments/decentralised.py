@@ -175,7 +175,8 @@ def verdicts(rows: Sequence[Row]) -> list[str]:
     for row in rows:
         if row.condition is None:
             continue
-        better, worse = [], []
+        better: list[str] = []
+        worse: list[str] = []
         for name, mine, theirs, higher_is_better in (
             ("success", row.success_rate, central.success_rate, True),
             ("search time", row.search_time_s, central.search_time_s, False),
