@@ -5,7 +5,9 @@ peer session on 127.0.0.1 (or through the configured router), starts one
 ``python -m gcs.agent`` per vehicle with the current interpreter, each
 listening on its own free loopback port and connecting to the GCS and to
 the agents before it (a full mesh), and waits until every agent says it is
-connected.
+connected. With ``spawn: false`` it starts none: the agents run on the
+vehicles' companion computers (``python -m gcs.agent --mission FILE
+--vehicle ID --router ENDPOINT``) and meet the GCS through the router.
 
 Each search tick, :meth:`AgentFleet.exchange` sends every live agent its
 vehicle's pose estimate, last velocity and fitness reading, and waits (at
@@ -150,6 +152,8 @@ class AgentFleet:
             [ALL_SETPOINTS],
             self._on_payload,
         )
+        if not self.settings.spawn:  # the agents run on the companion computers and meet the GCS at the router
+            return
         for index, vehicle_id in enumerate(self.vehicle_ids):
             command = [sys.executable, "-m", "gcs.agent", "--config", str(config_path), "--vehicle", vehicle_id,
                        "--listen", agent_endpoints[index], "--connect", gcs_endpoint, "--peers", str(0 if router else count)]  # fmt: skip

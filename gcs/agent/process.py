@@ -33,6 +33,7 @@ import numpy as np
 from gcs.agent.link import ALL_STATES, AgentLink, peer_settings, setpoint_key, state_key, tick_key
 from gcs.agent.messages import READY_STEP, AgentCommand, MessageError, SetpointMessage, TickFlags, TickMessage, decode
 from gcs.agent.node import AgentNode
+from gcs.config.loader import MissionFileError, load_mission
 from gcs.config.models import MissionConfig
 
 log = logging.getLogger(__name__)
@@ -46,7 +47,9 @@ EXIT_GCS_LOST = 3
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m gcs.agent", description="One vehicle's decentralised FFPSO agent.")
-    parser.add_argument("--config", required=True, help="the mission as JSON (MissionConfig), written by the GCS")
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--config", help="the mission as JSON (MissionConfig), as the GCS writes it for the agents it starts")
+    source.add_argument("--mission", help="the mission file (YAML), on a companion computer")
     parser.add_argument("--vehicle", required=True, help="the vehicle id this agent steers")
     parser.add_argument("--listen", default=None, help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7461")
     parser.add_argument("--connect", action="append", default=[], help="Zenoh endpoint to connect to (repeatable)")
@@ -137,9 +140,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format=f"agent {args.vehicle}: %(levelname)s %(message)s")
     try:
-        config = MissionConfig.model_validate_json(Path(args.config).read_text(encoding="utf-8"))
+        if args.mission is not None:
+            config = load_mission(args.mission)
+        else:
+            config = MissionConfig.model_validate_json(Path(args.config).read_text(encoding="utf-8"))
+    except MissionFileError as error:
+        print(f"error: {error.report()}", file=sys.stderr)
+        return 2
     except (OSError, ValueError) as error:
         print(f"error: --config {args.config}: {error}", file=sys.stderr)
+        return 2
+    if args.vehicle not in [vehicle.id for vehicle in config.vehicles]:
+        print(
+            f"error: --vehicle {args.vehicle!r} is not in the mission ({', '.join(vehicle.id for vehicle in config.vehicles)})",
+            file=sys.stderr,
+        )
         return 2
     try:
         return run_agent(config, args.vehicle, args)

@@ -88,6 +88,7 @@ class DecentralisedConfig(_Strict):
     gcs_timeout_s: PositiveFloat = 5.0  # an agent that hears no tick for this long (wall clock) lands its vehicle
     start_timeout_s: PositiveFloat = 30.0  # how long the agent processes may take to start and answer
     router: str | None = None  # a Zenoh router endpoint (several hosts); none: peers on 127.0.0.1
+    spawn: bool = True  # start the agent processes here; false: they run on the companion computers and join through the router
 
 
 class AlgorithmConfig(_Strict):
@@ -416,8 +417,10 @@ def rule_problems(
 
 
 def partition_problems(decentralised: DecentralisedConfig, vehicle_ids: Sequence[str]) -> list[str]:
-    """``algorithm.decentralised.partitions``: every id a vehicle's, none in two groups."""
+    """``algorithm.decentralised``: every partition id a vehicle's, none in two groups; agents elsewhere need a router."""
     problems = []
+    if not decentralised.spawn and decentralised.router is None:
+        problems.append("algorithm.decentralised.spawn: false needs algorithm.decentralised.router (where the agents meet the GCS)")
     seen: dict[str, int] = {}
     for number, group in enumerate(decentralised.partitions):
         for vehicle_id in group:
