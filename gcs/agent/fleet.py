@@ -174,6 +174,11 @@ class AgentFleet:
                 f"agents not connected within {timeout_s:g} s: {', '.join(missing)}{detail} (algorithm.decentralised.start_timeout_s)"
             ) from None
 
+    @property
+    def land_requests(self) -> np.ndarray:
+        """Per vehicle: its agent asked for a landing (its own rules, or it lost the GCS)."""
+        return self._land_requests.copy()
+
     # -- payloads, on the loop -------------------------------------------------------
 
     def _on_payload(self, _key: str, payload: bytes) -> None:

@@ -43,6 +43,7 @@ ANNOUNCE_PERIOD_S = 0.1
 STATE_POLL_S = 0.005
 """How often a held tick checks its deadline while no message comes."""
 EXIT_GCS_LOST = 3
+EXIT_AGENT_FAULT = 4
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -59,7 +60,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 
 
 def run_agent(config: MissionConfig, vehicle_id: str, link_args: argparse.Namespace) -> int:
-    """Serve ticks until told to stop (exit 0) or the GCS is gone (:data:`EXIT_GCS_LOST`)."""
+    """Serve ticks until told to stop (exit 0), the GCS is gone (:data:`EXIT_GCS_LOST`) or the agent fails
+    (:data:`EXIT_AGENT_FAULT`, after a land request)."""
     node = AgentNode(config, vehicle_id)
     settings = config.algorithm.decentralised
     inbox: queue.SimpleQueue[tuple[str, bytes]] = queue.SimpleQueue()
@@ -111,6 +113,10 @@ def run_agent(config: MissionConfig, vehicle_id: str, link_args: argparse.Namesp
             if waiting is not None:  # a newer tick came before the states of the held one: step the held one now
                 _step(node, link, vehicle_id, waiting)
             started, waiting, wait_until = True, tick, time.monotonic() + settings.reply_timeout_s / 2.0
+    except Exception:
+        log.exception("%s: the agent failed: requesting a landing", vehicle_id)
+        link.put(setpoint_key(vehicle_id), SetpointMessage(node.index, 0, AgentCommand.LAND, np.zeros(3)).encode())
+        return EXIT_AGENT_FAULT
     finally:
         link.close()
 

@@ -121,7 +121,7 @@ def heard_pairs(
     offset = position[..., :, None, :] - neighbours
     squared = squared_norm(offset)
     chosen = np.asarray(usable, dtype=bool) & (squared <= radius_m * radius_m)
-    row, column = np.nonzero(chosen.reshape(-1, k_count))
+    row, column = np.nonzero(chosen.reshape(-1, k_count)) if k_count else (np.empty(0, dtype=np.intp), np.empty(0, dtype=np.intp))
     if not len(row):
         empty = np.empty(0, dtype=np.intp)
         return ClosePairs(agent_shape, empty, empty, np.empty(0), np.empty((0, 3)))

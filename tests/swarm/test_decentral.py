@@ -99,6 +99,11 @@ def test_heard_pairs_give_the_centralised_field_when_everyone_is_heard() -> None
         np.testing.assert_allclose(mine, central, atol=1e-12)
 
 
+def test_an_agent_with_no_neighbours_has_no_pairs() -> None:
+    pairs = heard_pairs(np.zeros((1, 3)), np.zeros((1, 0, 3)), np.zeros((1, 0), dtype=bool), np.array([0]), np.zeros(0, dtype=int), 0.4)
+    assert len(pairs.first) == 0 and pairs.agent_shape == (1, 1)
+
+
 def test_coincident_heard_neighbours_are_pushed_apart() -> None:
     position = np.zeros((2, 3))
     pairs = heard_pairs(position, np.zeros((2, 1, 3)), np.ones((2, 1), dtype=bool), np.array([0, 1]), np.array([[1], [0]]), 0.4)

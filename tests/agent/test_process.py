@@ -1,0 +1,47 @@
+"""A real agent process over real Zenoh on 127.0.0.1: it answers ticks, and lands its vehicle when the GCS goes quiet."""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcs.agent.fleet import AgentFleet
+from gcs.agent.process import EXIT_GCS_LOST
+from gcs.config.loader import load_mission
+from gcs.config.models import MissionConfig
+
+pytestmark = pytest.mark.wall_clock
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-decentralised.yaml"
+
+
+def _one_vehicle(gcs_timeout_s: float) -> MissionConfig:
+    config = load_mission(EXAMPLE)
+    settings = config.algorithm.decentralised.model_copy(update={"gcs_timeout_s": gcs_timeout_s, "reply_timeout_s": 5.0})
+    return config.model_copy(
+        update={"vehicles": config.vehicles[:1], "algorithm": config.algorithm.model_copy(update={"decentralised": settings})}
+    )
+
+
+def test_an_agent_answers_its_ticks_then_requests_a_landing_when_the_gcs_goes_quiet() -> None:
+    async def scenario() -> tuple[list[bool], bool, int | None]:
+        fleet = await AgentFleet.start(_one_vehicle(gcs_timeout_s=0.5))
+        try:
+            answered = []
+            for step in range(3):
+                position = np.array([[1.0, 1.0, 1.0 + 0.1 * step]])
+                replies = await fleet.exchange(step, 0.1 * step, 0, position, np.zeros((1, 3)), np.array([-2.0]))
+                answered.append(bool(replies.replied[0]) and not replies.land_requested[0])
+            process = fleet.processes[0]
+            code = await asyncio.to_thread(process.wait, 10.0)  # no more ticks: the agent's GCS timeout runs out
+            await asyncio.sleep(0.2)  # its land request is on its way to the loop
+            return answered, bool(fleet.land_requests[0]), code
+        finally:
+            await fleet.close()
+
+    answered, land_requested, code = asyncio.run(scenario())
+    assert answered == [True, True, True]
+    assert code == EXIT_GCS_LOST and land_requested
