@@ -5,6 +5,10 @@ One tick (at ``loop.rate_hz``)::
     poses (telemetry) -> fitness and bests -> algorithm -> supervisor
         -> drivers (one call per vehicle, concurrently) -> flight log
 
+In decentralised mode (``algorithm.mode``) the velocities come from one
+agent process per vehicle instead (:mod:`gcs.agent.fleet`, started before
+the connect phase, stopped when the search ends); everything else is the same.
+
 Phases: connect -> preflight -> arm -> takeoff -> search (each goal in turn)
 -> land. The loop ticks at the loop rate in every phase: each tick reads the
 poses, runs the safety supervisor (:meth:`Supervisor.watch` while the
@@ -776,8 +780,12 @@ class Mission:
     async def _agent_velocities(
         self, step: int, now_s: float, positions_m: np.ndarray, velocities_mps: np.ndarray, observation, fresh
     ) -> np.ndarray:
-        """The agents' setpoints for this tick; a lost agent's vehicle, or one whose agent asks, lands (latched)."""
-        assert self.agents is not None
+        """The agents' setpoints for this tick; a lost agent's vehicle, or one whose agent asks, lands (latched).
+
+        A vehicle whose agent has not answered this tick (but is not lost yet) is asked for zero velocity.
+        """
+        if self.agents is None:
+            raise RuntimeError("the agents are not running")
         fitness = np.where(fresh, observation.fitness, -np.inf)
         replies: Replies = await self.agents.exchange(step, now_s, int(observation.goal_index), positions_m, velocities_mps, fitness)
         latched = self._supervisor_state.latched_commands.copy()
