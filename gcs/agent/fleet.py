@@ -218,7 +218,7 @@ class AgentFleet:
     # -- one tick --------------------------------------------------------------------
 
     async def exchange(
-        self, step: int, time_s: float, goal_index: int, positions_m: np.ndarray, velocities_mps: np.ndarray, fitness: np.ndarray
+        self, step: int, time_s: float, goal_epoch: int, positions_m: np.ndarray, velocities_mps: np.ndarray, fitness: np.ndarray
     ) -> Replies:
         """Tick every live agent and wait (bounded) for their setpoints of ``step``."""
         if self.link is None:
@@ -236,7 +236,7 @@ class AgentFleet:
         self._all_replied.clear()
         self.stats.ticks += 1
         for index in np.flatnonzero(self._awaited).tolist():
-            tick = TickMessage(step, time_s, goal_index, positions_m[index], velocities_mps[index], float(fitness[index]),
+            tick = TickMessage(step, time_s, goal_epoch, positions_m[index], velocities_mps[index], float(fitness[index]),
                                previous_step=self._previous_step, answered=self._answered)  # fmt: skip
             self.link.put(tick_key(self.vehicle_ids[index]), tick.encode())
         if self._awaited.any():

@@ -3,7 +3,9 @@
 Three messages, each starting with ``(version, kind)`` bytes:
 
 - :class:`TickMessage`, GCS -> one agent (``flysafe/agents/<id>/tick``): the
-  step, the mission time, the goal searched for, the vehicle's pose estimate,
+  step, the mission time, the goal epoch (which goal is searched for: it
+  changes when a goal is found or the operator moves the current one), the
+  vehicle's pose estimate,
   the velocity it was last sent, the fitness measured at its position, flags
   (``STOP``: the mission is over, end the agent), and the previous tick's
   step with a bit mask of the agents that answered it (whose state messages
@@ -11,7 +13,7 @@ Three messages, each starting with ``(version, kind)`` bytes:
   every agent steps on the same data whatever the arrival order).
 - :class:`StateMessage`, agent -> every agent (``flysafe/agents/<id>/state``):
   position, velocity, personal best and its fitness, view of the global best
-  and its fitness, at one step.
+  and its fitness, at one step, for one goal epoch.
 - :class:`SetpointMessage`, agent -> GCS (``flysafe/agents/<id>/setpoint``):
   the velocity for one step, or a land request, with the agent's counters.
 
@@ -81,7 +83,7 @@ def _finite(name: str, *values: float) -> None:
 class TickMessage:
     step: int
     time_s: float
-    goal_index: int
+    goal_epoch: int
     position_m: np.ndarray
     velocity_mps: np.ndarray
     fitness: float  # -inf: no measurement this tick
@@ -90,7 +92,7 @@ class TickMessage:
     answered: bytes = b""  # bit k (byte k // 8, bit k % 8): agent k answered the tick before
 
     def encode(self) -> bytes:
-        return _TICK.pack(VERSION, MessageKind.TICK, self.step, self.time_s, self.goal_index, int(self.flags),
+        return _TICK.pack(VERSION, MessageKind.TICK, self.step, self.time_s, self.goal_epoch, int(self.flags),
                           *self.position_m, *self.velocity_mps, self.fitness, self.previous_step) + self.answered  # fmt: skip
 
     def answered_indices(self) -> list[int]:
@@ -109,7 +111,7 @@ class StateMessage:
     vehicle_index: int
     step: int
     time_s: float
-    goal_index: int
+    goal_epoch: int
     position_m: np.ndarray
     velocity_mps: np.ndarray
     personal_best_m: np.ndarray
@@ -119,7 +121,7 @@ class StateMessage:
 
     def encode(self) -> bytes:
         return _STATE.pack(
-            VERSION, MessageKind.STATE, self.vehicle_index, self.step, self.time_s, self.goal_index,
+            VERSION, MessageKind.STATE, self.vehicle_index, self.step, self.time_s, self.goal_epoch,
             *self.position_m, *self.velocity_mps, *self.personal_best_m, self.personal_fitness, *self.view_best_m, self.view_fitness,
         )  # fmt: skip
 

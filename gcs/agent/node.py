@@ -74,7 +74,7 @@ class AgentNode:
         self._known_velocity = np.zeros((count, 3))
         self._heard_time = np.full(count, -np.inf)
         self.latest_step = np.full(count, -1, dtype=np.int64)  # the newest step received from each agent (kept or not)
-        self._goal_index = -1
+        self._goal_epoch = -1
         self._position = np.zeros(3)
         self.personal_fitness = -np.inf
         self.personal_best_m = np.zeros(3)
@@ -128,13 +128,13 @@ class AgentNode:
     # -- one tick ------------------------------------------------------------------
 
     def tick(
-        self, step: int, time_s: float, goal_index: int, position_m: np.ndarray, velocity_mps: np.ndarray, fitness: float
+        self, step: int, time_s: float, goal_epoch: int, position_m: np.ndarray, velocity_mps: np.ndarray, fitness: float
     ) -> tuple[StateMessage, SetpointMessage]:
         """Step ``step``: update the bests, take in what is due, gossip, steer, apply the local rules."""
         position = np.asarray(position_m, dtype=float)
         self._position = position
-        if goal_index != self._goal_index:  # a new goal: the old bests mean nothing
-            self._goal_index = goal_index
+        if goal_epoch != self._goal_epoch:  # a new goal, or the current one moved: the old bests mean nothing
+            self._goal_epoch = goal_epoch
             self.personal_fitness, self.personal_best_m = -np.inf, position.copy()
             self.view = BestView(np.array([-np.inf]), position[None].copy())
         if math.isfinite(fitness) and fitness > self.personal_fitness:
@@ -148,7 +148,7 @@ class AgentNode:
                     message.velocity_mps,
                     message.time_s,
                 )
-        same_goal = [message for message in due if message.goal_index == goal_index]
+        same_goal = [message for message in due if message.goal_epoch == goal_epoch]
         self.view = gossip(
             self.view,
             np.array([self.personal_fitness]),
@@ -172,7 +172,7 @@ class AgentNode:
         )[0]  # fmt: skip
         setpoint, command = self._local_rules(time_s, position, np.asarray(velocity_mps, dtype=float), desired, usable, others)
         state = StateMessage(
-            self.index, step, time_s, goal_index, position, setpoint, self.personal_best_m, self.personal_fitness,
+            self.index, step, time_s, goal_epoch, position, setpoint, self.personal_best_m, self.personal_fitness,
             self.view.position_m[0], float(self.view.fitness[0]),
         )  # fmt: skip
         reply = SetpointMessage(

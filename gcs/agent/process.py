@@ -137,7 +137,7 @@ def _tick_of(node: AgentNode, payload: bytes) -> TickMessage | None:
 
 def _step(node: AgentNode, link: AgentLink, vehicle_id: str, tick: TickMessage) -> None:
     """One tick: the agent's state to every agent, its setpoint to the GCS."""
-    state, setpoint = node.tick(tick.step, tick.time_s, tick.goal_index, tick.position_m, tick.velocity_mps, tick.fitness)
+    state, setpoint = node.tick(tick.step, tick.time_s, tick.goal_epoch, tick.position_m, tick.velocity_mps, tick.fitness)
     link.put(state_key(vehicle_id), state.encode())
     link.put(setpoint_key(vehicle_id), setpoint.encode())
 

@@ -195,6 +195,7 @@ class Mission:
         self.console: ConsoleServer | None = None  # the remote consoles' session while the mission runs (console.publish)
         self.agents: AgentFleet | None = None  # decentralised mode: the vehicles' agent processes while the search runs
         self.agent_stats: FleetStats | None = None  # decentralised mode: what the agents reported, once they are stopped
+        self._goal_moves = 0  # times the operator moved the goal being searched for (with the goal index: the agents' goal epoch)
 
     # -- set-up ---------------------------------------------------------------
 
@@ -349,6 +350,8 @@ class Mission:
         self.bus.publish_events(events)
 
     def _set_goal(self, index: int, goal_m: np.ndarray) -> None:
+        if self._search is not None and index == int(self._search.goal_index):
+            self._goal_moves += 1  # the agents forget their bests of the moved goal (decentralised mode)
         if index == len(self.goals_m):
             self.goals_m = np.concatenate([self.goals_m, goal_m[None]])
         else:
@@ -787,7 +790,8 @@ class Mission:
         if self.agents is None:
             raise RuntimeError("the agents are not running")
         fitness = np.where(fresh, observation.fitness, -np.inf)
-        replies: Replies = await self.agents.exchange(step, now_s, int(observation.goal_index), positions_m, velocities_mps, fitness)
+        epoch = int(observation.goal_index) + self._goal_moves
+        replies: Replies = await self.agents.exchange(step, now_s, epoch, positions_m, velocities_mps, fitness)
         latched = self._supervisor_state.latched_commands.copy()
         for lost in replies.lost:
             vehicle_id = self.vehicle_ids[lost.index]

@@ -30,7 +30,7 @@ def _state() -> StateMessage:
 def test_a_state_message_round_trips_and_passes_on_its_better_best() -> None:
     message = decode(_state().encode())
     assert isinstance(message, StateMessage)
-    assert (message.vehicle_index, message.step, message.goal_index) == (2, 17, 1)
+    assert (message.vehicle_index, message.step, message.goal_epoch) == (2, 17, 1)
     np.testing.assert_array_equal(message.personal_best_m, [1.5, 2, 3])
     assert message.best_fitness == -0.25 and list(message.best_position_m) == [2.0, 2, 2]
     assert len(_state().encode()) == SIZES_BYTES[MessageKind.STATE]
