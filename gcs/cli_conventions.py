@@ -77,6 +77,7 @@ EXIT_CODES: dict[str, tuple[str, ...]] = {
     ),
     "experiment paper": (_OK + ": results written", _BAD_INPUT),
     "experiment sweep": (_OK + ": results written", _BAD_INPUT),
+    "experiment decentralised": (_OK + ": results written", _BAD_INPUT),
     "mocap bridge": (
         "0  stopped cleanly (--frames, --duration-s, Ctrl-C or SIGTERM)",
         "1  the motion-capture system or Zenoh failed",
