@@ -23,6 +23,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import os
 import shutil
 import socket
 import subprocess
@@ -161,7 +162,7 @@ class AgentFleet:
                 command += ["--connect", other]
             if router:
                 command += ["--router", router]
-            self.processes.append(subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL))
+            self.processes.append(subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, env=_agent_environment()))
 
     async def wait_ready(self, timeout_s: float) -> None:
         try:
@@ -270,6 +271,13 @@ class AgentFleet:
         if self.link is not None:
             await asyncio.to_thread(self.link.close)
         shutil.rmtree(self._workdir, ignore_errors=True)
+
+
+def _agent_environment() -> dict[str, str]:
+    """This environment, with the folder this ``gcs`` package was imported from first on the path: the agents run the same code."""
+    source = str(Path(__file__).resolve().parents[2])
+    path = os.environ.get("PYTHONPATH", "")
+    return {**os.environ, "PYTHONPATH": source + (os.pathsep + path if path else "")}
 
 
 def _end(process: subprocess.Popen[bytes]) -> None:
