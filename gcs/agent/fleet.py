@@ -267,6 +267,9 @@ class AgentFleet:
             stop = TickMessage(0, 0.0, 0, np.zeros(3), np.zeros(3), -np.inf, TickFlags.STOP).encode()
             for vehicle_id in self.vehicle_ids:
                 self.link.put(tick_key(vehicle_id), stop)
+        for index, process in enumerate(self.processes):
+            if index not in self._ready and process.poll() is None:  # not listening yet: it cannot hear the stop tick
+                process.terminate()
         await asyncio.gather(*(asyncio.to_thread(_end, process) for process in self.processes))
         if self.link is not None:
             await asyncio.to_thread(self.link.close)

@@ -12,6 +12,7 @@ from gcs.agent.fleet import AgentFleet
 from gcs.agent.process import EXIT_GCS_LOST
 from gcs.config.loader import load_mission
 from gcs.config.models import MissionConfig
+from gcs.mission import Mission, Outcome
 
 pytestmark = pytest.mark.wall_clock
 
@@ -45,3 +46,23 @@ def test_an_agent_answers_its_ticks_then_requests_a_landing_when_the_gcs_goes_qu
     answered, land_requested, code = asyncio.run(scenario())
     assert answered == [True, True, True]
     assert code == EXIT_GCS_LOST and land_requested
+
+
+def test_agents_that_do_not_connect_in_time_fail_the_mission_and_are_ended() -> None:
+    config = _one_vehicle(gcs_timeout_s=5.0)
+    settings = config.algorithm.decentralised.model_copy(update={"start_timeout_s": 0.01})
+    config = config.model_copy(update={"algorithm": config.algorithm.model_copy(update={"decentralised": settings})})
+    started: list[AgentFleet] = []
+    original = AgentFleet.wait_ready
+
+    async def recording_wait(fleet: AgentFleet, timeout_s: float) -> None:
+        started.append(fleet)
+        await original(fleet, timeout_s)
+
+    mission = Mission(config, fast=True, log_path=False)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(AgentFleet, "wait_ready", recording_wait)
+        summary = asyncio.run(mission.run())
+    assert summary.outcome is Outcome.FAILED
+    assert any("agents: agents not connected within 0.01 s: sim1" in note for note in summary.notes), summary.notes
+    assert [process.poll() is not None for process in started[0].processes] == [True]
