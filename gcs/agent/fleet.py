@@ -47,6 +47,7 @@ from gcs.agent.messages import (
     decode,
 )
 from gcs.config.models import MissionConfig
+from mocap.errors import MocapError
 from sim.ports import free_port_range
 
 log = logging.getLogger(__name__)
@@ -133,6 +134,9 @@ class AgentFleet:
         try:
             await fleet._start()
             await fleet.wait_ready(fleet.settings.start_timeout_s)
+        except MocapError as error:  # the GCS's Zenoh session could not be opened
+            await fleet.close()
+            raise AgentStartError(f"Zenoh: {error}") from error
         except BaseException:
             await fleet.close()
             raise

@@ -13,10 +13,10 @@ import enum
 from collections.abc import Sequence
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from gcs.swarm.params import PRESETS, AlgorithmName, SwarmParams
-from mocap.transport import ZenohFields
+from mocap.transport import ZenohFields, ZenohSettings
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegativeFloat = Annotated[float, Field(ge=0)]
@@ -89,6 +89,16 @@ class DecentralisedConfig(_Strict):
     start_timeout_s: PositiveFloat = 30.0  # how long the agent processes may take to start and answer
     router: str | None = None  # a Zenoh router endpoint (several hosts); none: peers on 127.0.0.1
     spawn: bool = True  # start the agent processes here; false: they run on the companion computers and join through the router
+
+    @field_validator("router")
+    @classmethod
+    def _router_endpoint(cls, router: str | None) -> str | None:
+        if router is not None:
+            try:
+                ZenohSettings(listen=(), router=router)
+            except ValueError as error:  # mocap's SettingsError, which names the field itself
+                raise ValueError(str(error).removeprefix("router: ")) from None
+        return router
 
 
 class AlgorithmConfig(_Strict):

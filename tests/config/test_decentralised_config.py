@@ -41,6 +41,7 @@ def test_missions_are_centralised_unless_they_say_otherwise() -> None:
         ),
         ("router: null", "router: null\n    spawn: false", "algorithm.decentralised.spawn: false needs algorithm.decentralised.router"),
         ("latency_ms: 0.0", "latency_mss: 0.0", "algorithm.decentralised.latency_mss: unknown key"),
+        ("router: null", "router: 192.0.2.10", "algorithm.decentralised.router: "),
     ],
 )
 def test_bad_settings_name_their_key(tmp_path: Path, old: str, new: str, problem: str) -> None:
