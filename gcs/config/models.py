@@ -13,7 +13,7 @@ import enum
 from collections.abc import Sequence
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from gcs.swarm.params import PRESETS, AlgorithmName, SwarmParams
 from mocap.transport import ZenohFields, ZenohSettings
@@ -90,15 +90,11 @@ class DecentralisedConfig(_Strict):
     router: str | None = None  # a Zenoh router endpoint (several hosts); none: peers on 127.0.0.1
     spawn: bool = True  # start the agent processes here; false: they run on the companion computers and join through the router
 
-    @field_validator("router")
-    @classmethod
-    def _router_endpoint(cls, router: str | None) -> str | None:
-        if router is not None:
-            try:
-                ZenohSettings(listen=(), router=router)
-            except ValueError as error:  # mocap's SettingsError, which names the field itself
-                raise ValueError(str(error).removeprefix("router: ")) from None
-        return router
+    @model_validator(mode="after")
+    def _router_endpoint(self) -> DecentralisedConfig:
+        if self.router is not None:
+            ZenohSettings(listen=(), router=self.router)  # mocap's SettingsError (a ValueError) names the field: "router: ..."
+        return self
 
 
 class AlgorithmConfig(_Strict):
