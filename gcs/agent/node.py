@@ -64,6 +64,7 @@ class AgentNode:
         self.vehicle_id = vehicle_id
         count = len(self.vehicle_ids)
         self.network = network_of(config)
+        self.params = config.params
         self.seed = config.seed if seed is None else seed
         self.rng = np.random.default_rng([self.seed, self.index])
         self.supervisor = Supervisor(config.safety, config.arena, config.period_s, config.separation_m)
@@ -164,11 +165,11 @@ class AgentNode:
         usable = known & (age_s <= self.network.staleness_bound_s)
         pairs = heard_pairs(
             position[None], self._known_position[others][None], usable[None], np.array([self.index]), others,
-            max(self.config.params.safety_distance_m, 0.0),
+            self.params.safety_distance_m,
         )  # fmt: skip
         desired = agent_velocities(
             self.config.algorithm.name, np.asarray(velocity_mps, dtype=float)[None], position[None], self.personal_best_m[None],
-            self.view, pairs, self.config.params, self.rng,
+            self.view, pairs, self.params, self.rng,
         )[0]  # fmt: skip
         setpoint, command = self._local_rules(time_s, position, np.asarray(velocity_mps, dtype=float), desired, usable, others)
         state = StateMessage(
