@@ -132,13 +132,25 @@ def parse_floats(text: str, name: str, *, low: float = 0.0, high: float = math.i
     return values
 
 
+def parse_partitions(text: str) -> tuple[tuple[int, ...], ...]:
+    """``0,1;2,3`` -> groups of agent indices."""
+    try:
+        groups = tuple(tuple(int(index) for index in group.split(",")) for group in text.split(";") if group.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--partitions {text!r}: expected agent indices like 0,1;2,3") from None
+    members = [index for group in groups for index in group]
+    if any(index < 0 for index in members) or len(set(members)) != len(members):
+        raise argparse.ArgumentTypeError(f"--partitions {text!r}: indices must be >= 0 and in one group each")
+    return groups
+
+
 def _cmd_decentralised(args: argparse.Namespace) -> int:
     from gcs.experiments.decentralised import StudySettings, conditions_of, run_study, table_lines, write_report
 
     if args.runs < 1 or args.size < 1:
         print("error: --runs and --size must be >= 1", file=sys.stderr)
         return 2
-    settings = StudySettings(args.algorithm, args.size, args.runs, args.seed, args.comm_radius_m, args.staleness_s)
+    settings = StudySettings(args.algorithm, args.size, args.runs, args.seed, args.comm_radius_m, args.staleness_s, args.partitions)
     conditions = conditions_of(args.loss, args.latency_ms)
     started = time.perf_counter()
     rows = run_study(_protocol(args), settings, conditions)
@@ -147,6 +159,7 @@ def _cmd_decentralised(args: argparse.Namespace) -> int:
         f" --loss {','.join(f'{value:g}' for value in args.loss)} --latency-ms {','.join(f'{value:g}' for value in args.latency_ms)}"
         f" --runs {args.runs} --size {args.size} --algorithm {args.algorithm.value} --seed {args.seed}"
         + ("" if math.isinf(args.comm_radius_m) else f" --comm-radius-m {args.comm_radius_m:g}")
+        + (f' --partitions "{";".join(",".join(map(str, group)) for group in args.partitions)}"' if args.partitions else "")
     )
     report = write_report(Path(args.out), rows, _protocol(args), settings, command)
     print("\n".join(table_lines(rows)))
@@ -208,6 +221,8 @@ def add_experiment_commands(commands) -> None:
     decentralised.add_argument("--algorithm", type=AlgorithmName, default=AlgorithmName.FFPSO_GRAV,
                                choices=list(AlgorithmName), help="default ffpso-grav")  # fmt: skip
     decentralised.add_argument("--comm-radius-m", type=float, default=math.inf, help="the agents' range (default unlimited)")
+    decentralised.add_argument("--partitions", type=parse_partitions, default=(),
+                               help="groups of agent indices that cannot hear the others, e.g. '0,1;2,3,4' (default none)")  # fmt: skip
     decentralised.add_argument("--staleness-s", type=float, default=1.0, help="neighbour data older than this is dropped (default 1)")
     decentralised.add_argument("--seed", type=int, default=1, help="study seed (default 1)")
     decentralised.add_argument("--out", default="results/decentralised", help="output folder (default results/decentralised)")

@@ -101,6 +101,7 @@ class StudySettings:
     seed: int = 1
     comm_radius_m: float = math.inf
     staleness_s: float = 1.0
+    partitions: tuple[tuple[int, ...], ...] = ()  # groups of agent indices that cannot hear the others
 
 
 def gcs_hop_bytes_per_step() -> int:
@@ -138,6 +139,7 @@ def run_study(protocol: StudyProtocol, settings: StudySettings, conditions: Sequ
             loss=condition.loss,
             latency_s=condition.latency_ms / 1000.0,
             staleness_bound_s=settings.staleness_s,
+            partitions=settings.partitions,
         )
         swarm = DecentralSwarm(
             settings.algorithm, protocol.algorithm_params, network, protocol.dt_s, np.random.default_rng([settings.seed, number])
@@ -203,6 +205,8 @@ def write_report(out_dir: Path, rows: Sequence[Row], protocol: StudyProtocol, se
     decentral = [row for row in rows if row.mode == DECENTRALISED]
     most_traffic = max((row.wire_bytes_per_vehicle_s for row in decentral), default=central.wire_bytes_per_vehicle_s)
     radius = "unlimited" if math.isinf(settings.comm_radius_m) else f"{settings.comm_radius_m:g} m"
+    if settings.partitions:
+        radius += ", partitions " + "; ".join(",".join(str(index) for index in group) for group in settings.partitions)
     lines = [
         "# Centralised and decentralised FFPSO under message loss and latency",
         "",

@@ -36,6 +36,15 @@ def test_a_short_range_splits_the_swarm_and_costs_success() -> None:
     assert rows[1].search_time_s > rows[0].search_time_s
 
 
+def test_a_partition_halves_what_the_agents_hear(tmp_path, capsys) -> None:
+    out = tmp_path / "split"
+    assert main(["experiment", "decentralised", "--loss", "0", "--latency-ms", "0", "--runs", "2", "--size", "4",
+                 "--partitions", "0,1;2,3", "--max-steps", "100", "--out", str(out)]) == 0  # fmt: skip
+    rows = json.loads((out / "rows.json").read_text(encoding="utf-8"))
+    assert rows[1]["received_per_vehicle_s"] == pytest.approx(10.0)  # one neighbour heard of three
+    assert '--partitions "0,1;2,3"' in (out / "REPORT.md").read_text(encoding="utf-8")
+
+
 def test_the_command_writes_the_report(tmp_path, capsys) -> None:
     out = tmp_path / "study"
     args = ["experiment", "decentralised", "--loss", "0,0.2", "--latency-ms", "0,200", "--runs", "3", "--size", "3",
@@ -49,7 +58,9 @@ def test_the_command_writes_the_report(tmp_path, capsys) -> None:
     assert len(json.loads((out / "rows.json").read_text(encoding="utf-8"))) == 5
 
 
-@pytest.mark.parametrize(("flag", "value"), [("--loss", "0,1.5"), ("--latency-ms", "fast"), ("--latency-ms", "-5")])
+@pytest.mark.parametrize(
+    ("flag", "value"), [("--loss", "0,1.5"), ("--latency-ms", "fast"), ("--latency-ms", "-5"), ("--partitions", "0,1;1,2")]
+)
 def test_bad_values_are_refused_with_the_flag_named(flag: str, value: str, capsys) -> None:
     with pytest.raises(SystemExit):
         main(["experiment", "decentralised", flag, value])
