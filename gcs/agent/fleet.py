@@ -166,7 +166,11 @@ class AgentFleet:
                 command += ["--connect", other]
             if router:
                 command += ["--router", router]
-            self.processes.append(subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, env=_agent_environment()))
+            # a session of its own: the terminal's Ctrl-C goes to the GCS, which lands the swarm and then stops the agents
+            agent = subprocess.Popen(
+                command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, env=_agent_environment(), start_new_session=True
+            )
+            self.processes.append(agent)
 
     async def wait_ready(self, timeout_s: float) -> None:
         try:
