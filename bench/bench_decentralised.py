@@ -6,8 +6,8 @@ Flies the mission with ``--fast`` twice, centralised and decentralised (one
 agent process per vehicle over Zenoh on 127.0.0.1), and prints the wall time,
 the GCS's tick-time distribution (in decentralised mode a tick waits for
 every agent's setpoint) and the CPU of the GCS and of the agent processes.
-Then times ``flysafe experiment decentralised`` 's study (all nine network
-conditions and the centralised row) in the batched engine.
+Then times ``flysafe experiment decentralised`` 's study (nine network
+conditions, each centralised and decentralised) in the batched engine.
 """
 
 from __future__ import annotations
