@@ -171,7 +171,7 @@ class AgentNode:
             self.config.algorithm.name, np.asarray(velocity_mps, dtype=float)[None], position[None], self.personal_best_m[None],
             self.view, pairs, self.params, self.rng,
         )[0]  # fmt: skip
-        setpoint, command = self._local_rules(time_s, position, np.asarray(velocity_mps, dtype=float), desired, usable, others)
+        setpoint, command = self._local_rules(time_s, position, np.asarray(velocity_mps, dtype=float), desired)
         state = StateMessage(
             self.index, step, time_s, goal_epoch, position, setpoint, self.personal_best_m, self.personal_fitness,
             self.view.position_m[0], float(self.view.fitness[0]),
@@ -183,16 +183,21 @@ class AgentNode:
         return state, reply
 
     def _local_rules(
-        self, time_s: float, position: np.ndarray, velocity: np.ndarray, desired: np.ndarray, usable: np.ndarray, others: np.ndarray
+        self, time_s: float, position: np.ndarray, velocity: np.ndarray, desired: np.ndarray
     ) -> tuple[np.ndarray, AgentCommand]:
-        """The supervisor's fence, downdraft and separation rules over what this agent knows; its own row."""
+        """The supervisor's fence, downdraft and separation rules over what this agent knows; its own row.
+
+        Every neighbour ever heard is in the snapshot at its last heard position, with the age of that message:
+        the supervisor's own pose rules then hold an old one in place, and it stays an obstacle.
+        """
         count = len(self.vehicle_ids)
-        positions = self._known_position.copy()
-        positions[others[~usable]] = np.nan  # too old to trust: not an obstacle
+        positions = self._known_position.copy()  # NaN for a neighbour never heard: no obstacle
         positions[self.index] = position
         velocities = self._known_velocity.copy()
         velocities[self.index] = velocity
-        age = np.where(np.isfinite(positions).all(axis=1), np.maximum(time_s - self._heard_time, 0.0), np.inf)
+        heard = np.isfinite(self._heard_time)
+        heard[self.index] = True
+        age = np.where(heard, np.maximum(time_s - self._heard_time, 0.0), np.inf)
         age[self.index] = 0.0
         desired_all = velocities.copy()
         desired_all[self.index] = desired
@@ -203,7 +208,7 @@ class AgentNode:
             velocities_mps=velocities,
             pose_age_s=age,
             link_ok=np.ones(count, dtype=bool),
-            airborne=np.isfinite(positions).all(axis=1),
+            airborne=heard,
         )
         decision = self.supervisor.filter(snapshot, desired_all, self._supervisor_state)
         self._supervisor_state = decision.state
