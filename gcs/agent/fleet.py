@@ -34,7 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.agent.link import ALL_SETPOINTS, AgentLink, check_vehicle_id, peer_settings, tick_key
+from gcs.agent.keys import ALL_SETPOINTS, check_vehicle_id, setpoint_key, tick_key
+from gcs.agent.link import AgentLink, peer_settings
 from gcs.agent.messages import (
     NO_STEP,
     READY_STEP,
@@ -190,19 +191,24 @@ class AgentFleet:
 
     # -- payloads, on the loop -------------------------------------------------------
 
-    def _on_payload(self, _key: str, payload: bytes) -> None:
+    def _on_payload(self, key: str, payload: bytes) -> None:
         """On a Zenoh thread: hand the payload to the loop."""
         with contextlib.suppress(RuntimeError):  # the loop has closed: the mission is over
-            self._loop.call_soon_threadsafe(self._received, payload)
+            self._loop.call_soon_threadsafe(self._received, key, payload)
 
-    def _received(self, payload: bytes) -> None:
+    def _received(self, key: str, payload: bytes) -> None:
+        """One setpoint message; malformed ones, and ones on another vehicle's key, are counted and dropped."""
         try:
             message = decode(payload)
         except MessageError as error:
             self.stats.malformed += 1
             log.debug("malformed agent message dropped: %s", error)
             return
-        if not isinstance(message, SetpointMessage) or not 0 <= message.vehicle_index < len(self.vehicle_ids):
+        if (
+            not isinstance(message, SetpointMessage)
+            or not 0 <= message.vehicle_index < len(self.vehicle_ids)
+            or key != setpoint_key(self.vehicle_ids[message.vehicle_index])
+        ):
             self.stats.malformed += 1
             return
         index = message.vehicle_index

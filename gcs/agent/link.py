@@ -1,4 +1,4 @@
-"""The agents' Zenoh link: key expressions, one session, publishers and a subscriber that hands payloads over.
+"""The agents' Zenoh link: one session, publishers and a subscriber that hands payloads over (keys: :mod:`gcs.agent.keys`).
 
 Used by both sides: the agent processes (:mod:`gcs.agent.process`) and the
 GCS's fleet of agents (:mod:`gcs.agent.fleet`). The session comes from
@@ -10,7 +10,6 @@ straight to ``on_payload`` (which must only hand it over: a queue).
 from __future__ import annotations
 
 import logging
-import re
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -18,37 +17,8 @@ from mocap.transport import ZenohSettings, connected_peers, open_session
 
 log = logging.getLogger(__name__)
 
-PREFIX = "flysafe/agents"
-_KEY_SAFE = re.compile(r"[A-Za-z0-9_.-]+")
-
 Handler = Callable[[str, bytes], None]
 """Called on a Zenoh thread with (key expression, payload)."""
-
-
-class AgentKeyError(ValueError):
-    """A vehicle id that cannot be part of a key expression."""
-
-
-def check_vehicle_id(vehicle_id: str) -> str:
-    if _KEY_SAFE.fullmatch(vehicle_id) is None:
-        raise AgentKeyError(f"vehicle id {vehicle_id!r}: an agent's key needs letters, digits, '_', '.' or '-' only")
-    return vehicle_id
-
-
-def state_key(vehicle_id: str) -> str:
-    return f"{PREFIX}/{check_vehicle_id(vehicle_id)}/state"
-
-
-def tick_key(vehicle_id: str) -> str:
-    return f"{PREFIX}/{check_vehicle_id(vehicle_id)}/tick"
-
-
-def setpoint_key(vehicle_id: str) -> str:
-    return f"{PREFIX}/{check_vehicle_id(vehicle_id)}/setpoint"
-
-
-ALL_STATES = f"{PREFIX}/*/state"
-ALL_SETPOINTS = f"{PREFIX}/*/setpoint"
 
 
 def peer_settings(listen: str | None, connect: Iterable[str], router: str | None) -> ZenohSettings:

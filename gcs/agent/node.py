@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.agent.keys import state_key
 from gcs.agent.messages import NO_STEP, AgentCommand, MessageError, SetpointMessage, StateMessage, decode
 from gcs.config.models import MissionConfig
 from gcs.safety import Command, Supervisor, SwarmSnapshot
@@ -84,8 +85,11 @@ class AgentNode:
 
     # -- receiving ---------------------------------------------------------------
 
-    def receive(self, payload: bytes) -> None:
-        """One payload from a neighbour's state key: kept for its delivery time, or counted and dropped."""
+    def receive(self, payload: bytes, key: str | None = None) -> None:
+        """One payload from a neighbour's state key: kept for its delivery time, or counted and dropped.
+
+        ``key``: the key it came on; a state that claims another vehicle's index than its key's is malformed.
+        """
         try:
             message = decode(payload)
         except MessageError as error:
@@ -93,6 +97,9 @@ class AgentNode:
             log.debug("%s: malformed state message dropped: %s", self.vehicle_id, error)
             return
         if not isinstance(message, StateMessage) or not 0 <= message.vehicle_index < len(self.vehicle_ids):
+            self.counters.malformed += 1
+            return
+        if key is not None and key != state_key(self.vehicle_ids[message.vehicle_index]):
             self.counters.malformed += 1
             return
         if message.vehicle_index == self.index:

@@ -30,7 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.agent.link import ALL_STATES, AgentLink, peer_settings, setpoint_key, state_key, tick_key
+from gcs.agent.keys import ALL_STATES, setpoint_key, state_key, tick_key
+from gcs.agent.link import AgentLink, peer_settings
 from gcs.agent.messages import READY_STEP, AgentCommand, MessageError, SetpointMessage, TickFlags, TickMessage, decode
 from gcs.agent.node import AgentNode
 from gcs.config.loader import MissionFileError, load_mission
@@ -103,7 +104,7 @@ def run_agent(config: MissionConfig, vehicle_id: str, link_args: argparse.Namesp
             except queue.Empty:
                 continue
             if key != mine:
-                node.receive(payload)
+                node.receive(payload, key)
                 continue
             tick = _tick_of(node, payload)
             if tick is None:

@@ -67,7 +67,10 @@ def test_malformed_payloads_are_counted_and_dropped() -> None:
     node = AgentNode(_config(), "sim1")
     node.receive(b"\x01\x02garbage")
     node.receive(_state(9, 0, (1.0, 1.0, 1.0), 0.0))  # no such vehicle
-    assert node.counters.malformed == 2 and node.counters.received == 0
+    node.receive(_state(2, 0, (1.0, 1.0, 1.0), 0.0), "flysafe/agents/sim2/state")  # sim3's index on sim2's key
+    assert node.counters.malformed == 3 and node.counters.received == 0
+    node.receive(_state(1, 0, (1.0, 1.0, 1.0), 0.0), "flysafe/agents/sim2/state")
+    assert node.counters.received == 1
 
 
 def test_stale_neighbours_are_dropped_from_the_field() -> None:
