@@ -5,7 +5,8 @@ peer session on 127.0.0.1 (or through the configured router), starts one
 ``python -m gcs.agent`` per vehicle with the current interpreter, each
 listening on its own free loopback port and connecting to the GCS and to
 the agents before it (a full mesh), and waits until every agent says it is
-connected. With ``spawn: false`` it starts none: the agents run on the
+connected. With a router, nobody listens: the GCS and every agent connect to
+the router alone, as on several hosts. With ``spawn: false`` it starts none: the agents run on the
 vehicles' companion computers (``python -m gcs.agent --mission FILE
 --vehicle ID --router ENDPOINT``) and meet the GCS through the router.
 
@@ -146,11 +147,14 @@ class AgentFleet:
     async def _start(self) -> None:
         count = len(self.vehicle_ids)
         router = self.settings.router
-        base = free_port_range(count + 1, socket.SOCK_STREAM)
-        endpoints = [f"tcp/127.0.0.1:{base + offset}" for offset in range(count + 1)]
-        gcs_endpoint, agent_endpoints = endpoints[0], endpoints[1:]
         config_path = self._workdir / "mission.json"
         config_path.write_text(self.config.model_dump_json(), encoding="utf-8")
+        if router is None:  # peers on 127.0.0.1: the GCS and every agent listen on a free port, each agent connects to those before it
+            base = free_port_range(count + 1, socket.SOCK_STREAM)
+            endpoints: list[str | None] = [f"tcp/127.0.0.1:{base + offset}" for offset in range(count + 1)]
+        else:  # everyone meets at the router only, as on several hosts
+            endpoints = [None] * (count + 1)
+        gcs_endpoint, agent_endpoints = endpoints[0], endpoints[1:]
         self.link = await asyncio.to_thread(
             AgentLink,
             peer_settings(gcs_endpoint, (), router),
@@ -161,11 +165,11 @@ class AgentFleet:
         if not self.settings.spawn:  # the agents run on the companion computers and meet the GCS at the router
             return
         for index, vehicle_id in enumerate(self.vehicle_ids):
-            command = [sys.executable, "-m", "gcs.agent", "--config", str(config_path), "--vehicle", vehicle_id,
-                       "--listen", agent_endpoints[index], "--connect", gcs_endpoint, "--peers", str(0 if router else count)]  # fmt: skip
-            for other in agent_endpoints[:index]:
-                command += ["--connect", other]
-            if router:
+            command = [sys.executable, "-m", "gcs.agent", "--config", str(config_path), "--vehicle", vehicle_id]
+            if router is None:
+                command += ["--listen", str(agent_endpoints[index]), "--connect", str(gcs_endpoint), "--peers", str(count)]
+                command += [argument for other in agent_endpoints[:index] for argument in ("--connect", str(other))]
+            else:
                 command += ["--router", router]
             # a session of its own: the terminal's Ctrl-C goes to the GCS, which lands the swarm and then stops the agents
             agent = subprocess.Popen(

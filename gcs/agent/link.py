@@ -22,8 +22,14 @@ Handler = Callable[[str, bytes], None]
 
 
 def peer_settings(listen: str | None, connect: Iterable[str], router: str | None) -> ZenohSettings:
-    """A peer on the loopback endpoints given (or through ``router``), multicast scouting off."""
-    return ZenohSettings(mode="peer", listen=(listen,) if listen else (), connect=tuple(connect), router=router)
+    """A peer on the loopback endpoints given, multicast scouting off; with ``router``, a client of that router alone.
+
+    A Zenoh router routes for its clients; peers it expects to reach each other directly, which peers on
+    several hosts without listening endpoints cannot.
+    """
+    if router is not None:
+        return ZenohSettings(mode="client", listen=(), router=router)
+    return ZenohSettings(mode="peer", listen=(listen,) if listen else (), connect=tuple(connect))
 
 
 class AgentLink:
