@@ -55,7 +55,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("--vehicle", required=True, help="the vehicle id this agent steers")
     parser.add_argument("--listen", default=None, help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7461")
     parser.add_argument("--connect", action="append", default=[], help="Zenoh endpoint to connect to (repeatable)")
-    parser.add_argument("--router", default=None, help="a Zenoh router endpoint (several hosts)")
+    parser.add_argument(
+        "--router", default=None, help="a Zenoh router endpoint (several hosts): the agent is its client, --listen and --connect unused"
+    )
     parser.add_argument("--peers", type=int, default=0, help="how many peers to be connected to before announcing itself")
     return parser.parse_args(argv)
 
