@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from gcs.agent.messages import SIZES_BYTES, MessageKind
+from gcs.config.models import AlgorithmMode
 from gcs.experiments.batch import BatchResult, run_batch
 from gcs.experiments.protocol import StudyProtocol
 from gcs.swarm.decentral import DecentralSwarm, NetworkCounters
@@ -40,8 +41,8 @@ from gcs.swarm.params import AlgorithmName
 from gcs.swarm.search import SwarmSearch
 from gcs.swarm.update import next_velocity
 
-CENTRALISED = "centralised"
-DECENTRALISED = "decentralised"
+CENTRALISED = AlgorithmMode.CENTRALISED
+DECENTRALISED = AlgorithmMode.DECENTRALISED
 
 
 class DecentralSteering:
@@ -78,7 +79,7 @@ class Condition:
 class Row:
     """One line of the tables: a mode under a network condition."""
 
-    mode: str
+    mode: AlgorithmMode
     condition: Condition
     runs: int
     success_rate: float
@@ -93,6 +94,7 @@ class Row:
 
     def to_record(self) -> dict[str, Any]:
         record = dict(self.__dict__)
+        record["mode"] = self.mode.value
         record["condition"] = {"loss": self.condition.loss, "latency_ms": self.condition.latency_ms}
         return record
 
@@ -182,7 +184,7 @@ class CentralOverNetwork:
         self._commands = deque((command[runs] for command in self._commands), maxlen=self._commands.maxlen)
 
 
-def _row(mode: str, condition: Condition, result: BatchResult, protocol: StudyProtocol, counters: NetworkCounters) -> Row:
+def _row(mode: AlgorithmMode, condition: Condition, result: BatchResult, protocol: StudyProtocol, counters: NetworkCounters) -> Row:
     time_s = float(np.mean(result.steps_to_all(protocol.max_steps))) / protocol.rate_hz
     gcs_bytes_s = gcs_hop_bytes_per_step() * protocol.rate_hz
     per_step = protocol.rate_hz / max(counters.agent_steps, 1)
@@ -233,7 +235,7 @@ def table_lines(rows: Sequence[Row]) -> list[str]:
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     lines.extend(
-        f"| {row.mode} | {row.condition.loss:.0%} | {row.condition.latency_ms:g} | {row.success_rate:.0%} | {row.search_time_s:.1f} | "
+        f"| {row.mode.value} | {row.condition.loss:.0%} | {row.condition.latency_ms:g} | {row.success_rate:.0%} | {row.search_time_s:.1f} | "
         f"{row.crashes_per_run:.2f} | {row.min_separation_m:.3f} | {row.sent_per_vehicle_s:.1f} | {row.received_per_vehicle_s:.1f} | "
         f"{row.wire_bytes_per_vehicle_s:,.0f} | {row.max_staleness_s:.2f} / {row.mean_staleness_s:.2f} |"
         for row in rows
