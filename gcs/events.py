@@ -138,3 +138,13 @@ class HandOver(Event):
     position_m: tuple[float, float, float] | None = None
 
     kind: ClassVar[str] = "hand_over"
+
+
+@dataclass(frozen=True)
+class AgentLost(Event):
+    """A vehicle's agent process (decentralised mode) stopped answering: the vehicle lands, the others go on."""
+
+    missed_ticks: int = 0
+    exit_code: int | None = None
+
+    kind: ClassVar[str] = "agent_lost"
