@@ -145,12 +145,34 @@ def linear_field_magnitude(distance_m: np.ndarray, safety_distance_m: float) -> 
     return np.where(distance_m <= safety_distance_m, safety_distance_m - distance_m, 0.0)
 
 
+def inverse_power(base: np.ndarray, p: float) -> np.ndarray:
+    """``base ** -p`` for positive ``base``, the same bits on every machine when ``2 p`` is a whole number.
+
+    numpy computes a general ``power`` with whatever its CPU dispatch picks (on
+    AVX-512 a vectorised approximation, elsewhere the C library's ``pow``), so
+    the last bit of ``x ** -1.5`` depends on the machine, and a chaotic swarm
+    turns that bit into another flight within a few hundred steps. For whole
+    and half-whole ``p`` (the paper's 1.5) this uses only multiplications, one
+    square root and one division, each correctly rounded by IEEE 754 on every
+    machine; any other ``p`` falls back to ``power``.
+    """
+    twice = 2.0 * p
+    if twice != round(twice) or not 0.0 <= p <= 16.0:
+        return np.asarray(base, dtype=float) ** (-p)
+    whole, half = divmod(round(twice), 2)
+    base = np.asarray(base, dtype=float)
+    product = np.sqrt(base) if half else np.ones_like(base)
+    for _ in range(whole):  # at most 16 multiplications, over whole arrays
+        product = product * base
+    return 1.0 / product
+
+
 def grav_field_magnitude(
     distance_m: np.ndarray, safety_distance_m: float, p: float, contact_distance_m: float, min_gap_m: float
 ) -> np.ndarray:
     """Equation 7's strength: ``1 / (|r| - D)^p`` within S, with the gap at least ``min_gap_m``."""
     gap = np.maximum(np.asarray(distance_m, dtype=float) - contact_distance_m, min_gap_m)
-    return np.where(distance_m <= safety_distance_m, gap ** (-p), 0.0)
+    return np.where(distance_m <= safety_distance_m, inverse_power(gap, p), 0.0)
 
 
 def linear_field(positions_m: np.ndarray, safety_distance_m: float, *, neighbour_search: bool | None = None) -> np.ndarray:
