@@ -19,9 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import queue
-import signal
 import sys
-import threading
 import time
 from collections.abc import Callable
 from typing import Any
@@ -43,6 +41,7 @@ from mocap.schema import (
     split_frame,
     validate_prefix,
 )
+from mocap.shutdown import TEARDOWN_TIMEOUT_S, StopRequest, close_within, exit_now, stop_on_signals
 from mocap.transport import Role
 
 EXIT_OK = 0
@@ -135,10 +134,9 @@ def cmd_sim(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     print(f"simulated mocap: {describe_endpoints(settings)} (Ctrl-C stops)", file=sys.stderr, flush=True)
-    stop = threading.Event()
-    previous = signal.signal(signal.SIGTERM, lambda *_: stop.set()) if threading.current_thread() is threading.main_thread() else None
     try:
-        system = run(settings, imperfections, mission.seed, mocap_prefix=mission.mocap.prefix, duration_s=args.duration_s, stop=stop)
+        with stop_on_signals(StopRequest()) as stop:
+            system = run(settings, imperfections, mission.seed, mocap_prefix=mission.mocap.prefix, duration_s=args.duration_s, stop=stop)
     except ListenError as error:
         print(f"mocap sim: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -147,9 +145,9 @@ def cmd_sim(args: argparse.Namespace) -> int:
         return EXIT_FAILED
     except KeyboardInterrupt:
         return EXIT_OK
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+    if not system.closed_cleanly:
+        print(f"mocap sim: Zenoh did not close within {TEARDOWN_TIMEOUT_S:g} s; exiting without it", file=sys.stderr)
+        exit_now(EXIT_OK)
     print(f"simulated mocap: {system.truth_received} true poses in, {system.published} published, {system.dropped} dropped")
     return EXIT_OK
 
@@ -198,6 +196,7 @@ def cmd_echo(args: argparse.Namespace) -> int:
 
     session = None
     subscriber = None
+    code = EXIT_FAILED
     try:
         session = open_session(settings)
         if args.print_endpoints:
@@ -212,20 +211,20 @@ def cmd_echo(args: argparse.Namespace) -> int:
                 return f"mocap echo: no pose after {waited_s:.0f} s: no peer reached yet ({where}); is a bridge running?"
             return f"mocap echo: no pose after {waited_s:.0f} s: connected, but nothing published under {prefix}/**"
 
-        return _echo_loop(arrivals, prefix, args.count, args.timeout_s, waiting_notice, where=where)
+        code = _echo_loop(arrivals, prefix, args.count, args.timeout_s, waiting_notice, where=where)
     except KeyboardInterrupt:
-        return EXIT_OK
+        code = EXIT_OK
     except ListenError as error:
         print(f"mocap echo: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        code = EXIT_BAD_INPUT
     except MocapError as error:
         print(f"mocap echo: {error}", file=sys.stderr)
-        return EXIT_FAILED
     finally:
-        if subscriber is not None:
-            subscriber.close()
-        if session is not None:
-            session.close()
+        steps = [step.close for step in (subscriber, session) if step is not None]
+        if not close_within(steps, name="mocap echo teardown"):
+            print(f"mocap echo: Zenoh did not close within {TEARDOWN_TIMEOUT_S:g} s; exiting without it", file=sys.stderr)
+            exit_now(code)
+    return code
 
 
 def _echo_loop(

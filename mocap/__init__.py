@@ -7,6 +7,7 @@
 - :mod:`mocap.service`: a hub fed by a Zenoh subscriber.
 - :mod:`mocap.simulated`: a simulated motion-capture system (true poses in, camera-like poses out).
 - :mod:`mocap.meeting`: where that system meets the GCS of a simulated mission.
+- :mod:`mocap.shutdown`: a stop a signal handler can request, a teardown bounded in time.
 
 Imports nothing else of the project; ``zenoh`` and ``motioncapture`` only
 where they are spoken, lazily.

@@ -15,20 +15,21 @@ the truth's (the instant the simulated cameras saw the body).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import heapq
 import itertools
 import logging
-import signal
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from mocap.errors import ListenError, MocapError, PoseDecodeError
 from mocap.schema import DEFAULT_PREFIX, MocapPose, decode_pose, encode_pose, is_frame_key, split_frame
+from mocap.shutdown import TEARDOWN_TIMEOUT_S, StopRequest, close_within, exit_now, stop_on_signals
 from mocap.transport import (
     DEFAULT_ENDPOINT,
     ENDPOINT_ENV,
@@ -86,6 +87,7 @@ class SimulatedMocap:
         self.truth_rejected = 0
         self.dropped = 0
         self.published = 0
+        self.closed_cleanly = True
 
     def start(self) -> None:
         self._worker.start()
@@ -153,27 +155,36 @@ def run(
     truth_prefix: str = TRUTH_PREFIX,
     mocap_prefix: str = DEFAULT_PREFIX,
     duration_s: float | None = None,
-    stop: threading.Event | None = None,
+    stop: StopRequest | None = None,
+    teardown_timeout_s: float = TEARDOWN_TIMEOUT_S,
 ) -> SimulatedMocap:
-    """Run until ``duration_s`` passes, ``stop`` is set, or SIGTERM / Ctrl-C; returns the system (for its counts)."""
-    stop = stop or threading.Event()
+    """Run until ``duration_s`` passes, ``stop`` is set, or Ctrl-C; returns the system (for its counts).
+
+    The teardown undeclares the subscriber first (no more truth comes in),
+    then stops the publishing thread, undeclares the publishers and closes
+    the session, on a worker thread: after ``teardown_timeout_s`` it is left
+    behind and :attr:`SimulatedMocap.closed_cleanly` is False.
+    """
+    stop = stop or StopRequest()
     session = open_session(settings)
     log.info("simulated mocap %s", describe_endpoints(settings))
+    steps: list[Callable[[], object]] = [session.close]
+    system: SimulatedMocap | None = None
     try:
         publisher = PosePublisher(session, mocap_prefix, source="simulated")
+        steps.insert(0, publisher.close)
         system = SimulatedMocap(publisher, imperfections, np.random.default_rng(seed), truth_prefix)
         system.start()
+        steps.insert(0, system.stop)
         subscriber = PoseSubscriber(session, system.on_truth, truth_prefix)
-        try:
+        steps.insert(0, subscriber.close)
+        with contextlib.suppress(KeyboardInterrupt):
             stop.wait(duration_s)
-        except KeyboardInterrupt:
-            pass
-        finally:
-            subscriber.close()
-            system.stop()
-            publisher.close()
     finally:
-        session.close()
+        closed = close_within(steps, teardown_timeout_s, name="simulated mocap teardown")
+        if system is not None:
+            system.closed_cleanly = closed
+    assert system is not None  # reached only when everything above was set up
     return system
 
 
@@ -205,10 +216,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
     try:
-        system = run(settings, imperfections, args.seed, args.truth_prefix, args.prefix, args.duration_s, stop)
+        with stop_on_signals(StopRequest()) as stop:
+            system = run(settings, imperfections, args.seed, args.truth_prefix, args.prefix, args.duration_s, stop)
     except ListenError as error:
         print(f"simulated mocap: {error}", file=sys.stderr)
         return 2
@@ -217,6 +227,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     except KeyboardInterrupt:
         return 0
+    if not system.closed_cleanly:
+        log.warning("simulated mocap: Zenoh did not close within %g s; exiting without it", TEARDOWN_TIMEOUT_S)
+        exit_now(0)
     log.info(
         "simulated mocap: %d true poses in (%d refused), %d published, %d dropped",
         system.truth_received,

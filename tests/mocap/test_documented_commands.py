@@ -230,9 +230,11 @@ def test_documented_publisher_and_echo_find_each_other_with_no_extra_flags(publi
     try:
         code, out, err = finish(reader)
     finally:
-        if truth is not None:
-            truth.close()
-        writer_code, _, writer_err = stop(writer)
+        try:  # SIGTERM while true poses still arrive: the riskier order, with subscriber callbacks in flight
+            writer_code, _, writer_err = stop(writer)
+        finally:
+            if truth is not None:
+                truth.close()
     wanted = int(echo.option("--count") or 20)
     lines = out.splitlines()
     assert code == 0, f"{echo} -> exit {code}\n{err}\npublisher stderr:\n{writer_err}"
