@@ -19,8 +19,12 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/flysafe run examples/sim-search.yaml --fast
 
+# Each module is compiled once, not in every test worker and every process a test starts: bytecode goes to
+# $(PYCACHE) (outside the source tree), also where the environment sets PYTHONDONTWRITEBYTECODE.
+PYCACHE ?= $(VENV)/pycache
+
 test: $(STAMP)
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
+	env -u PYTHONDONTWRITEBYTECODE PYTHONPYCACHEPREFIX=$(abspath $(PYCACHE)) $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check gcs drivers sim mocap tests bench examples
