@@ -30,16 +30,22 @@ from .keys import press
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-search.yaml"
 SIZE = (120, 40)
 WAIT_S = 60.0
+SMALL_ARENA_M = ((0.0, 0.0, 0.0), (5.0, 5.0, 3.0))
+SMALL_ARENA_GOALS_M = [(1.5, 2.5, 1.5), (3.5, 2.5, 1.5)]
 
 
-def fast_mission(*, endless: bool = False, **loop) -> Mission:
-    """The example mission, fast; ``endless``: goals too small to find, so the search lasts all 1,200 steps."""
+def fast_mission(*, endless: bool = False, small: bool = False, **loop) -> Mission:
+    """The example mission, fast; ``endless``: goals too small to find, so the search lasts all 1,200 steps;
+    ``small``: in a 5 m x 5 m x 3 m arena with its two goals 2 m apart (a whole search in about 150 steps, not 450)."""
     config = load_mission(EXAMPLE)
     changes = {}
+    if small:
+        changes["arena"] = config.arena.model_copy(update={"min_m": SMALL_ARENA_M[0], "max_m": SMALL_ARENA_M[1]})
+        changes["goals"] = config.goals.model_copy(update={"positions_m": SMALL_ARENA_GOALS_M})
     if loop:
         changes["loop"] = config.loop.model_copy(update=loop)
     if endless:
-        changes["goals"] = config.goals.model_copy(update={"detection_radius_m": 1e-6})
+        changes["goals"] = changes.get("goals", config.goals).model_copy(update={"detection_radius_m": 1e-6})
     return Mission(config.model_copy(update=changes), fast=True, log_path=False)
 
 
@@ -62,7 +68,7 @@ def log_lines(app: OperatorApp) -> list[str]:
 
 
 async def test_a_whole_mission_shows_vehicles_goals_and_the_summary() -> None:
-    mission = fast_mission()
+    mission = fast_mission(small=True)
     app = OperatorApp.for_mission(mission)
     async with app.run_test(size=SIZE) as pilot:
         await until(pilot, app.mission_task.done, "the mission's end")
