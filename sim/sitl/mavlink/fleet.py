@@ -79,6 +79,10 @@ RADIO_SYSTEM_ID = 51
 """System id a SiK telemetry radio sends RADIO_STATUS from ('3')."""
 RADIO_COMPONENT = mavlink.MAV_COMP_ID_TELEMETRY_RADIO
 RADIO_PERIOD_S = 1.0
+AUTOPILOT_TICK_HZ = 50.0
+"""How often the autopilot's timers run and its streams fall due: the rate a flight controller sends
+its fastest default stream at (PX4's 30 Hz LOCAL_POSITION_NED) and checks its failsafes, not every
+physics step; a stream requested faster than this is sent at this rate."""
 RADIO_RSSI = 200
 RADIO_NOISE = 40
 PerVehicle = float | Sequence[float]
@@ -125,7 +129,8 @@ class SitlFleet(SitlFleetLifecycle[Endpoint]):
         params: parameter overrides, by name, for every vehicle.
         shared_port: one endpoint (the first of ``ports``) for every vehicle.
         id_prefix: world ids are ``f"{id_prefix}{system_id}"``.
-        tick_rate_hz: rate of timers and streams (default: the physics rate).
+        tick_rate_hz: rate of timers and streams (default: :data:`AUTOPILOT_TICK_HZ`, or the
+            physics rate when that is lower). Streams keep their own rates up to this one.
         transport: ``"udp"`` (default), ``"tcp"`` (a TCP server per endpoint,
             one client at a time) or ``"serial"`` (a pseudo-terminal per endpoint).
         drop_probability: chance each frame is lost, both ways (0: none).
@@ -229,7 +234,7 @@ class SitlFleet(SitlFleetLifecycle[Endpoint]):
             VehicleStats(vehicle_id, int(system_id), 0) for vehicle_id, system_id in zip(self.vehicle_ids, self.system_ids, strict=False)
         ]
         self._statustext_id = 0
-        self._tick_rate_hz = tick_rate_hz or world.physics_rate_hz
+        self._tick_rate_hz = tick_rate_hz or min(AUTOPILOT_TICK_HZ, world.physics_rate_hz)
         self._next_radio_s = self._boot_s
 
     # ----------------------------------------------------------- lifecycle
