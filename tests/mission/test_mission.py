@@ -17,6 +17,7 @@ from gcs.mission import Mission, MissionSetupError, Outcome
 from gcs.mission.timing import TickTimer
 from gcs.outcome import Phase
 from sim.placement import PlacementError, random_floor_positions
+from tests.small_search import in_small_arena
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-search.yaml"
 
@@ -110,7 +111,7 @@ class RadioSilentAfter(SimDriver):
 
 
 async def test_a_failing_driver_is_landed_and_the_rest_fly_on():
-    mission = Mission(_config(), fast=True, log_path=False)
+    mission = Mission(in_small_arena(_config()), fast=True, log_path=False)
     healthy = mission.drivers[0]
     mission.drivers[0] = faulty = RadioSilentAfter(healthy.spec, healthy.context)
     faults = []

@@ -24,28 +24,24 @@ from gcs.outcome import Outcome
 from gcs.tui.app import OperatorApp
 from gcs.tui.panels import log_text
 from gcs.tui.vehicle_table import VehicleTable
+from tests.small_search import in_small_arena
 
 from .keys import press
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-search.yaml"
 SIZE = (120, 40)
 WAIT_S = 60.0
-SMALL_ARENA_M = ((0.0, 0.0, 0.0), (5.0, 5.0, 3.0))
-SMALL_ARENA_GOALS_M = [(1.5, 2.5, 1.5), (3.5, 2.5, 1.5)]
 
 
 def fast_mission(*, endless: bool = False, small: bool = False, **loop) -> Mission:
     """The example mission, fast; ``endless``: goals too small to find, so the search lasts all 1,200 steps;
-    ``small``: in a 5 m x 5 m x 3 m arena with its two goals 2 m apart (a whole search in about 150 steps, not 450)."""
-    config = load_mission(EXAMPLE)
+    ``small``: in :func:`tests.small_search.in_small_arena` (a whole search in about 150 steps, not 450)."""
+    config = in_small_arena(load_mission(EXAMPLE)) if small else load_mission(EXAMPLE)
     changes = {}
-    if small:
-        changes["arena"] = config.arena.model_copy(update={"min_m": SMALL_ARENA_M[0], "max_m": SMALL_ARENA_M[1]})
-        changes["goals"] = config.goals.model_copy(update={"positions_m": SMALL_ARENA_GOALS_M})
     if loop:
         changes["loop"] = config.loop.model_copy(update=loop)
     if endless:
-        changes["goals"] = changes.get("goals", config.goals).model_copy(update={"detection_radius_m": 1e-6})
+        changes["goals"] = config.goals.model_copy(update={"detection_radius_m": 1e-6})
     return Mission(config.model_copy(update=changes), fast=True, log_path=False)
 
 
