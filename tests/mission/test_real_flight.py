@@ -18,6 +18,7 @@ from gcs.config.models import LinkAction
 from gcs.events import PhaseChanged
 from gcs.log import read_flight_log
 from gcs.mission import CheckAborted, Mission, Outcome, Phase
+from tests.small_search import in_small_arena
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-search.yaml"
 
@@ -184,7 +185,7 @@ async def test_preflight_refuses_a_low_battery_and_a_vehicle_outside_the_fence()
 
 
 async def test_a_low_battery_lands_that_vehicle_while_the_others_find_both_goals():
-    mission = Mission(_config(), fast=True, log_path=False)
+    mission = Mission(in_small_arena(_config()), fast=True, log_path=False)
     _at_phase(mission, Phase.SEARCH, 1.0, lambda: mission.world.set_battery_fraction(0, 0.12))
     events = []
     mission.bus.subscribe_events(lambda event: events.append(event) if event.kind.startswith("battery") else None)
