@@ -19,12 +19,10 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/flysafe run examples/sim-search.yaml --fast
 
-# Each module is compiled once, not in every test worker and every process a test starts: bytecode goes to
-# $(PYCACHE) (outside the source tree), also where the environment sets PYTHONDONTWRITEBYTECODE.
-PYCACHE ?= $(VENV)/pycache
-
+# Each module is compiled once, not again in every test worker and every process a test starts: Python's
+# bytecode cache (__pycache__/, ignored by git) is on for the tests even where PYTHONDONTWRITEBYTECODE is set.
 test: $(STAMP)
-	env -u PYTHONDONTWRITEBYTECODE PYTHONPYCACHEPREFIX=$(abspath $(PYCACHE)) $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
+	env -u PYTHONDONTWRITEBYTECODE $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check gcs drivers sim mocap tests bench examples
