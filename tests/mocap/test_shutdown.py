@@ -36,6 +36,7 @@ def test_a_stop_from_another_thread_ends_the_wait_and_a_timeout_ends_it_unset():
 
 
 def test_sigterm_and_sighup_reach_the_stop_while_installed_and_the_old_handlers_come_back():
+    assert threading.current_thread() is threading.main_thread(), "handlers are installed on the main thread only"
     before = {number: signal.getsignal(number) for number in (signal.SIGTERM, signal.SIGHUP)}
     with stop_on_signals(StopRequest()) as request:
         signal.raise_signal(signal.SIGHUP)
