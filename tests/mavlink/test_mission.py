@@ -25,9 +25,6 @@ pytestmark = pytest.mark.wall_clock  # real time: tests/conftest.py starts these
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-mavlink.yaml"
 POSE_NOISE_M = 0.01
-# Two goals a short search from where fleet_of_three's vehicles stand: the whole search in about 180 steps,
-# not the example's 390 (goal 2 still appears only once goal 1 is found).
-NEAR_GOALS_M = [(4.0, 4.0, 1.5), (5.5, 4.5, 1.5)]
 
 
 def mission_for(fleet: SitlFleet, **changes):
@@ -51,7 +48,7 @@ async def test_the_two_goal_search_over_mavlink_finds_both_goals_without_a_crash
     fleet = fleet_of_three(clock)
     try:
         log_path = tmp_path / "flight.mcap"
-        mission = Mission(mission_for(fleet, goals={"positions_m": NEAR_GOALS_M}), clock=clock, log_path=log_path)
+        mission = Mission(mission_for(fleet), clock=clock, log_path=log_path)
         found = []
         mission.bus.subscribe_events(lambda event: found.append(event) if isinstance(event, GoalFound) else None)
         summary = await mission.run()
