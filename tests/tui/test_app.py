@@ -25,6 +25,7 @@ from gcs.tui.app import OperatorApp
 from gcs.tui.arena_map import OBSTACLE
 from gcs.tui.panels import log_text
 from gcs.tui.vehicle_table import VehicleTable
+from tests.small_search import in_small_arena
 
 from .keys import press
 
@@ -33,9 +34,10 @@ SIZE = (120, 40)
 WAIT_S = 60.0
 
 
-def fast_mission(*, endless: bool = False, **loop) -> Mission:
-    """The example mission, fast; ``endless``: goals too small to find, so the search lasts all 1,200 steps."""
-    config = load_mission(EXAMPLE)
+def fast_mission(*, endless: bool = False, small: bool = False, **loop) -> Mission:
+    """The example mission, fast; ``endless``: goals too small to find, so the search lasts all 1,200 steps;
+    ``small``: in :func:`tests.small_search.in_small_arena` (a whole search in about 150 steps, not 450)."""
+    config = in_small_arena(load_mission(EXAMPLE)) if small else load_mission(EXAMPLE)
     changes = {}
     if loop:
         changes["loop"] = config.loop.model_copy(update=loop)
@@ -63,7 +65,7 @@ def log_lines(app: OperatorApp) -> list[str]:
 
 
 async def test_a_whole_mission_shows_vehicles_goals_and_the_summary() -> None:
-    mission = fast_mission()
+    mission = fast_mission(small=True)
     app = OperatorApp.for_mission(mission)
     async with app.run_test(size=SIZE) as pilot:
         await until(pilot, app.mission_task.done, "the mission's end")
