@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import logging
 import os
 import shutil
@@ -36,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from gcs.agent.keys import ALL_SETPOINTS, check_vehicle_id, setpoint_key, tick_key
-from gcs.agent.link import AgentLink, peer_settings
+from gcs.agent.link import AgentLink, agent_password, link_scheme, peer_settings
 from gcs.agent.messages import (
     NO_STEP,
     READY_STEP,
@@ -49,6 +50,8 @@ from gcs.agent.messages import (
     decode,
 )
 from gcs.config.models import MissionConfig
+from gcs.config.public import public_record
+from mocap.cli_options import PASSWORD_ENV
 from mocap.errors import MocapError
 from sim.ports import free_port_range
 
@@ -148,16 +151,19 @@ class AgentFleet:
         count = len(self.vehicle_ids)
         router = self.settings.router
         config_path = self._workdir / "mission.json"
-        config_path.write_text(self.config.model_dump_json(), encoding="utf-8")
+        # no password in the file: the agents take it from their environment
+        config_path.write_text(json.dumps(public_record(self.config)), encoding="utf-8")
+        auth = self.settings.zenoh
+        password = agent_password(auth)
         if router is None:  # peers on 127.0.0.1: the GCS and every agent listen on a free port, each agent connects to those before it
             base = free_port_range(count + 1, socket.SOCK_STREAM)
-            endpoints: list[str | None] = [f"tcp/127.0.0.1:{base + offset}" for offset in range(count + 1)]
+            endpoints: list[str | None] = [f"{link_scheme(auth)}/127.0.0.1:{base + offset}" for offset in range(count + 1)]
         else:  # everyone meets at the router only, as on several hosts
             endpoints = [None] * (count + 1)
         gcs_endpoint, agent_endpoints = endpoints[0], endpoints[1:]
         self.link = await asyncio.to_thread(
             AgentLink,
-            peer_settings(gcs_endpoint, (), router),
+            peer_settings(gcs_endpoint, (), router, auth),
             [tick_key(vehicle_id) for vehicle_id in self.vehicle_ids],
             [ALL_SETPOINTS],
             self._on_payload,
@@ -173,7 +179,7 @@ class AgentFleet:
                 command += ["--router", router]
             # a session of its own: the terminal's Ctrl-C goes to the GCS, which lands the swarm and then stops the agents
             agent = subprocess.Popen(
-                command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, env=_agent_environment(), start_new_session=True
+                command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, env=_agent_environment(password), start_new_session=True
             )
             self.processes.append(agent)
 
@@ -182,7 +188,10 @@ class AgentFleet:
             await asyncio.wait_for(self._ready_event.wait(), timeout_s)
         except TimeoutError:
             missing = [vehicle_id for index, vehicle_id in enumerate(self.vehicle_ids) if index not in self._ready]
-            ended = [vehicle_id for vehicle_id, process in zip(self.vehicle_ids, self.processes, strict=True) if process.poll() is not None]
+            # with spawn: false the agents are not ours: no processes to look at
+            ended = [
+                vehicle_id for vehicle_id, process in zip(self.vehicle_ids, self.processes, strict=False) if process.poll() is not None
+            ]
             detail = f"; ended: {', '.join(ended)}" if ended else ""
             raise AgentStartError(
                 f"agents not connected within {timeout_s:g} s: {', '.join(missing)}{detail} (algorithm.decentralised.start_timeout_s)"
@@ -294,11 +303,15 @@ class AgentFleet:
         shutil.rmtree(self._workdir, ignore_errors=True)
 
 
-def _agent_environment() -> dict[str, str]:
-    """This environment, with the folder this ``gcs`` package was imported from first on the path: the agents run the same code."""
+def _agent_environment(password: str | None) -> dict[str, str]:
+    """This environment, with the folder this ``gcs`` package was imported from first on the path (the agents run the
+    same code) and the agents' Zenoh password, if any, in ``$FLYSAFE_ZENOH_PASSWORD`` (never on a command line)."""
     source = str(Path(__file__).resolve().parents[2])
     path = os.environ.get("PYTHONPATH", "")
-    return {**os.environ, "PYTHONPATH": source + (os.pathsep + path if path else "")}
+    environment = {**os.environ, "PYTHONPATH": source + (os.pathsep + path if path else "")}
+    if password is not None:
+        environment[PASSWORD_ENV] = password
+    return environment
 
 
 def _end(process: subprocess.Popen[bytes]) -> None:

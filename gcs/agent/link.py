@@ -10,9 +10,13 @@ straight to ``on_payload`` (which must only hand it over: a queue).
 from __future__ import annotations
 
 import logging
+import os
 from collections.abc import Callable, Iterable
 from typing import Any
 
+from gcs.config.models import AgentZenohConfig
+from mocap.cli_options import PASSWORD_ENV
+from mocap.errors import SettingsError
 from mocap.transport import ZenohSettings, connected_peers, open_session
 
 log = logging.getLogger(__name__)
@@ -20,16 +24,54 @@ log = logging.getLogger(__name__)
 Handler = Callable[[str, bytes], None]
 """Called on a Zenoh thread with (key expression, payload)."""
 
+NO_AUTH = AgentZenohConfig()
 
-def peer_settings(listen: str | None, connect: Iterable[str], router: str | None) -> ZenohSettings:
+
+def link_scheme(auth: AgentZenohConfig) -> str:
+    """The link of the loopback endpoints: ``tls`` when the agents' network uses TLS, else ``tcp``."""
+    return "tls" if auth.tls else "tcp"
+
+
+def agent_password(auth: AgentZenohConfig) -> str | None:
+    """The password this session presents: the mission's, else ``$FLYSAFE_ZENOH_PASSWORD`` (None without a user).
+
+    Raises :class:`SettingsError` naming the key when a user has no password anywhere.
+    """
+    if auth.user is None:
+        return None
+    password = auth.password if auth.password is not None else os.environ.get(PASSWORD_ENV) or None
+    if password is None:
+        raise SettingsError(
+            f"algorithm.decentralised.zenoh.password: user {auth.user!r} has no password: set it there or in ${PASSWORD_ENV}"
+        )
+    return password
+
+
+def peer_settings(listen: str | None, connect: Iterable[str], router: str | None, auth: AgentZenohConfig = NO_AUTH) -> ZenohSettings:
     """A peer on the loopback endpoints given, multicast scouting off; with ``router``, a client of that router alone.
 
     A Zenoh router routes for its clients; peers it expects to reach each other directly, which peers on
-    several hosts without listening endpoints cannot.
+    several hosts without listening endpoints cannot. ``auth`` adds TLS and user/password
+    (:func:`agent_password`); a client leaves the credentials file to the router. Raises
+    :class:`SettingsError` naming the field (files are checked here, before anything opens).
     """
-    if router is not None:
-        return ZenohSettings(mode="client", listen=(), router=router)
-    return ZenohSettings(mode="peer", listen=(listen,) if listen else (), connect=tuple(connect))
+    fields: dict[str, Any] = {
+        "tls_root_ca": auth.tls_root_ca,
+        "tls_cert": auth.tls_cert,
+        "tls_key": auth.tls_key,
+        "tls_mutual": auth.tls_mutual,
+        "user": auth.user,
+        "password": agent_password(auth),
+        "access_control_file": auth.access_control_file,
+    }
+    try:
+        if router is not None:
+            return ZenohSettings(mode="client", listen=(), router=router, **fields)
+        return ZenohSettings(
+            mode="peer", listen=(listen,) if listen else (), connect=tuple(connect), credentials_file=auth.credentials_file, **fields
+        )
+    except SettingsError as error:
+        raise SettingsError(f"algorithm.decentralised.zenoh.{error}") from error
 
 
 class AgentLink:

@@ -35,7 +35,9 @@ from gcs.agent.link import AgentLink, peer_settings
 from gcs.agent.messages import READY_STEP, AgentCommand, MessageError, SetpointMessage, TickFlags, TickMessage, decode
 from gcs.agent.node import AgentNode
 from gcs.config.loader import MissionFileError, load_mission
-from gcs.config.models import MissionConfig
+from gcs.config.models import AgentZenohConfig, MissionConfig
+from mocap.cli_options import PASSWORD_ENV
+from mocap.errors import MocapError
 
 log = logging.getLogger(__name__)
 
@@ -45,6 +47,8 @@ STATE_POLL_S = 0.005
 """How often a held tick checks its deadline while no message comes."""
 EXIT_GCS_LOST = 3
 EXIT_AGENT_FAULT = 4
+EXIT_NO_NETWORK = 5
+"""The agent's Zenoh session could not be opened (bad settings, or the router refused it)."""
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -59,7 +63,25 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         "--router", default=None, help="a Zenoh router endpoint (several hosts): the agent is its client, --listen and --connect unused"
     )
     parser.add_argument("--peers", type=int, default=0, help="how many peers to be connected to before announcing itself")
+    identity = parser.add_argument_group(
+        "identity",
+        "This agent's own identity on the agents' network, in place of algorithm.decentralised.zenoh's "
+        f"(the password: the mission file's, or ${PASSWORD_ENV}; never on the command line).",
+    )
+    identity.add_argument("--tls-root-ca", metavar="PEM", help="the lab CA (TLS)")
+    identity.add_argument("--tls-cert", metavar="PEM", help="this agent's certificate (TLS)")
+    identity.add_argument("--tls-key", metavar="PEM", help="its private key (TLS)")
+    identity.add_argument("--user", help="the Zenoh user name this agent presents")
     return parser.parse_args(argv)
+
+
+def agent_auth(config: MissionConfig, args: argparse.Namespace) -> AgentZenohConfig:
+    """The mission's ``algorithm.decentralised.zenoh`` with this agent's identity options in place of its keys."""
+    auth = config.algorithm.decentralised.zenoh
+    overrides = {name: getattr(args, name) for name in ("tls_root_ca", "tls_cert", "tls_key", "user") if getattr(args, name) is not None}
+    if "user" in overrides and overrides["user"] != auth.user:
+        overrides["password"] = None  # the mission's password is another user's: take $FLYSAFE_ZENOH_PASSWORD
+    return auth.model_copy(update=overrides)
 
 
 def run_agent(config: MissionConfig, vehicle_id: str, link_args: argparse.Namespace) -> int:
@@ -70,7 +92,7 @@ def run_agent(config: MissionConfig, vehicle_id: str, link_args: argparse.Namesp
     inbox: queue.SimpleQueue[tuple[str, bytes]] = queue.SimpleQueue()
     mine = tick_key(vehicle_id)
     link = AgentLink(
-        peer_settings(link_args.listen, link_args.connect, link_args.router),
+        peer_settings(link_args.listen, link_args.connect, link_args.router, agent_auth(config, link_args)),
         publish_keys=(state_key(vehicle_id), setpoint_key(vehicle_id)),
         subscribe_keys=(ALL_STATES, mine),
         on_payload=lambda key, payload: inbox.put((key, payload)),
@@ -167,5 +189,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return run_agent(config, args.vehicle, args)
+    except MocapError as error:  # the settings, or the network refused this agent (a router checks who connects)
+        print(f"error: agent {args.vehicle}: Zenoh: {error}", file=sys.stderr)
+        return EXIT_NO_NETWORK
     except KeyboardInterrupt:
         return 130

@@ -84,6 +84,36 @@ class AlgorithmMode(str, enum.Enum):
     DECENTRALISED = "decentralised"
 
 
+class AgentZenohConfig(_Strict):
+    """``algorithm.decentralised.zenoh``: how the GCS's and the agents' Zenoh sessions prove who they are (docs/security.md).
+
+    The same keys as ``mocap.zenoh``'s authentication (the endpoints are the
+    mission's: peers on 127.0.0.1, or ``algorithm.decentralised.router``):
+
+    - ``tls_root_ca``: TLS on the agents' links (``tls/`` endpoints); every
+      side that listens (each peer on 127.0.0.1) needs ``tls_cert`` and
+      ``tls_key``; ``tls_mutual`` makes every side present its certificate.
+    - ``user`` / ``password``: what each session presents when it connects;
+      ``password: null`` takes ``$FLYSAFE_ZENOH_PASSWORD``.
+    - ``credentials_file``: the ``user:password`` lines each listening peer
+      accepts (peers on 127.0.0.1; with a router, the router checks).
+    - ``access_control_file``: Zenoh's ``access_control`` section (JSON5) for every one of these sessions.
+    """
+
+    tls_root_ca: str | None = None
+    tls_cert: str | None = None
+    tls_key: str | None = None
+    tls_mutual: bool = False
+    user: Annotated[str, Field(min_length=1)] | None = None
+    password: str | None = Field(default=None, min_length=1, repr=False)
+    credentials_file: str | None = None
+    access_control_file: str | None = None
+
+    @property
+    def tls(self) -> bool:
+        return self.tls_root_ca is not None
+
+
 class DecentralisedConfig(_Strict):
     """``algorithm.decentralised``: the agents' network and how the GCS watches them (docs/decentralised.md)."""
 
@@ -98,11 +128,15 @@ class DecentralisedConfig(_Strict):
     start_timeout_s: PositiveFloat = 30.0  # how long the agent processes may take to start and answer
     router: str | None = None  # a Zenoh router endpoint (several hosts); none: peers on 127.0.0.1
     spawn: bool = True  # start the agent processes here; false: they run on the companion computers and join through the router
+    zenoh: AgentZenohConfig = Field(default_factory=AgentZenohConfig)  # TLS and user/password of the agents' network
 
     @model_validator(mode="after")
     def _router_endpoint(self) -> DecentralisedConfig:
         if self.router is not None:
             ZenohSettings(listen=(), router=self.router)  # mocap's SettingsError (a ValueError) names the field: "router: ..."
+        problems = agent_auth_problems(self.zenoh, self.router)
+        if problems:
+            raise ValueError("\n".join(problems))
         return self
 
 
@@ -449,4 +483,44 @@ def partition_problems(decentralised: DecentralisedConfig, vehicle_ids: Sequence
             elif vehicle_id in seen:
                 problems.append(f"{key}: {vehicle_id!r} is already in partitions[{seen[vehicle_id]}]")
             seen.setdefault(vehicle_id, number)
+    return problems
+
+
+def agent_auth_problems(auth: AgentZenohConfig, router: str | None) -> list[str]:
+    """The authentication settings of the agents' network that cannot work with its layout (files are checked at start).
+
+    Without a router every session (the GCS and each agent) listens and
+    connects to the others; with one, each only connects to the router,
+    which checks who connects.
+    """
+    key = "zenoh"
+    problems = []
+    if (auth.tls_cert is None) != (auth.tls_key is None):
+        problems.append(f"{key}.tls_cert/tls_key: give both the certificate and its private key, or neither")
+    if auth.tls_cert is not None and auth.tls_root_ca is None:
+        problems.append(f"{key}.tls_root_ca: needed with tls_cert (the CA that signed the other sides' certificates)")
+    if auth.tls_mutual and (auth.tls_cert is None or auth.tls_root_ca is None):
+        problems.append(f"{key}.tls_mutual: needs tls_root_ca, tls_cert and tls_key")
+    if auth.password is not None and auth.user is None:
+        problems.append(f"{key}.password: given without user")
+    if router is None:
+        if auth.tls and auth.tls_cert is None:
+            problems.append(f"{key}.tls_cert: with TLS and no router every agent and the GCS listen, so each needs tls_cert and tls_key")
+        if auth.user is not None and auth.credentials_file is None:
+            problems.append(
+                f"{key}.credentials_file: with user and no router every agent and the GCS listen, "
+                "so each needs the user:password lines it accepts"
+            )
+        if auth.credentials_file is not None and auth.user is None:
+            problems.append(f"{key}.user: with credentials_file and no router the agents connect to each other: give the user they present")
+    else:
+        if auth.credentials_file is not None:
+            problems.append(
+                f"{key}.credentials_file: with a router only the router checks who connects; remove it (put it in the router's configuration)"
+            )
+        if auth.tls != router.startswith("tls/"):
+            problems.append(
+                f"router: {router!r}: "
+                + ("TLS (zenoh.tls_root_ca) needs a tls/ router endpoint" if auth.tls else "a tls/ router endpoint needs zenoh.tls_root_ca")
+            )
     return problems
