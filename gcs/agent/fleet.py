@@ -9,6 +9,9 @@ connected. With a router, nobody listens: the GCS and every agent connect to
 the router alone, as on several hosts. With ``spawn: false`` it starts none: the agents run on the
 vehicles' companion computers (``python -m gcs.agent --mission FILE
 --vehicle ID --router ENDPOINT``) and meet the GCS through the router.
+``algorithm.decentralised.zenoh`` puts every one of these sessions behind
+TLS (``tls/`` endpoints) or user/password; the agents it starts read the
+mission without its secrets and the password from ``$FLYSAFE_ZENOH_PASSWORD``.
 
 Each search tick, :meth:`AgentFleet.exchange` sends every live agent its
 vehicle's pose estimate, last velocity and fitness reading, and waits (at

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import asyncio
 import json
+import re
+import shlex
 import subprocess
 from pathlib import Path
 from typing import Any
@@ -20,7 +22,7 @@ import yaml
 
 from gcs.agent.fleet import AgentFleet
 from gcs.agent.link import peer_settings
-from gcs.agent.process import EXIT_NO_NETWORK
+from gcs.agent.process import EXIT_NO_NETWORK, parse_args
 from gcs.config.loader import MissionFileError, load_mission
 from gcs.config.models import AgentZenohConfig, MissionConfig
 from gcs.mission import Mission, Outcome
@@ -207,3 +209,12 @@ def test_the_password_comes_from_the_environment_and_its_absence_is_named(tmp_pa
     assert client["mode"] == "client" and "transport/auth/usrpwd/dictionary_file" not in client
     with pytest.raises(SettingsError, match=r"algorithm\.decentralised\.zenoh\.tls_root_ca: file not found"):
         peer_settings(None, (), "tls/127.0.0.1:7447", AgentZenohConfig(tls_root_ca=str(tmp_path / "missing.pem")))
+
+
+def test_the_documented_companion_commands_parse() -> None:
+    lines = [line for name in ("decentralised.md", "security.md") for line in (REPO_ROOT / "docs" / name).read_text().splitlines()]
+    commands = [found.group(1) for line in lines if (found := re.match(r"(?:[A-Z_]+=\S+ )?python -m gcs\.agent (.+)$", line))]
+    assert len(commands) >= 4
+    for command in commands:
+        args = parse_args(shlex.split(command))
+        assert args.mission == "mission.yaml" and args.router and (args.tls_cert or args.user), command
