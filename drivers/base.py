@@ -41,6 +41,7 @@ from drivers.preflight import CheckName, CheckResult
 from drivers.state import FlightState, LinkState, Pose, VehicleState
 from sim.kernel.clock import Clock
 from sim.kernel.validation import positive
+from sim.placement import NO_FOOTPRINTS, FloorFootprints
 
 log = logging.getLogger(__name__)
 
@@ -85,7 +86,8 @@ class FleetSetup:
     and ``rng`` are the mission's seeded generators for start positions and for
     whatever else the kind draws (noise); ``floor_spacing_m`` / ``floor_margin_m`` are how far apart, and
     from the arena's walls, vehicles placed on the floor must stand;
-    ``start_positions_m`` are the start positions the mission names, by vehicle id.
+    ``start_positions_m`` are the start positions the mission names, by vehicle id;
+    ``floor_keep_out`` are the floor footprints (obstacles, grown) no random start may fall in.
     """
 
     clock: Clock
@@ -97,6 +99,7 @@ class FleetSetup:
     floor_spacing_m: float = 0.5
     floor_margin_m: float = 0.2
     start_positions_m: Mapping[str, Sequence[float]] = field(default_factory=dict)
+    floor_keep_out: FloorFootprints = NO_FOOTPRINTS
     specs: dict[str, VehicleSpec] = field(default_factory=dict)
 
 

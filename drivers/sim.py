@@ -124,7 +124,7 @@ class SimDriver(Driver):
     def shared_resources(cls, specs: Sequence[VehicleSpec], setup: FleetSetup) -> dict[str, Any]:
         """The shared :class:`SimWorld` (key :data:`WORLD_RESOURCE`), and every vehicle's start
         (``initial_position_m``): the one its spec or the mission names, else a spot on the floor
-        drawn from ``setup.placement_rng``."""
+        drawn from ``setup.placement_rng`` outside ``setup.floor_keep_out``."""
         for spec in specs:
             named = setup.start_positions_m.get(spec.vehicle_id)
             if named is not None and spec.options.get("initial_position_m") is None:
@@ -138,6 +138,7 @@ class SimDriver(Driver):
             setup.floor_spacing_m,
             setup.floor_margin_m,
             setup.placement_rng,
+            setup.floor_keep_out,
         )
         for spec, position_m in zip(unplaced, placed, strict=True):
             options = {**spec.options, "initial_position_m": tuple(float(value) for value in position_m)}

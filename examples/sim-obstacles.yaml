@@ -18,7 +18,7 @@ obstacles:                    # volumes no vehicle may enter: boxes and vertical
   - name: no-fly-box          # a no-fly volume from the floor to the ceiling
     box: {min_m: [4.0, 7.0, 0.0], max_m: [6.5, 8.5, 5.0]}   # lowest and highest corner
 
-vehicles:                     # with obstacles, every simulated vehicle is given its start
+vehicles:                     # without initial_position_m a simulated vehicle starts at random, outside the obstacles
   - {id: sim1, driver: sim, initial_position_m: [1.5, 1.5, 0.0]}   # id, driver (sim = the in-process simulator), start on the floor
   - {id: sim2, driver: sim, initial_position_m: [8.5, 2.0, 0.0]}
   - {id: sim3, driver: sim, initial_position_m: [5.0, 1.2, 0.0]}

@@ -7,8 +7,9 @@ so these checks use the same zones:
 - a goal inside a zone (of the largest vehicle) could never be reached;
 - a start inside its vehicle's zone, or one whose take-off column (straight
   up to ``takeoff.height_m``) passes through it, would take off into it;
-- a simulated vehicle with no ``initial_position_m``: the random placement
-  of the simulator does not know the obstacles;
+- (a simulated vehicle with no ``initial_position_m`` is placed at random
+  outside every zone that reaches its take-off column:
+  :mod:`gcs.config.start_keep_out`, checked by :mod:`gcs.config.setup_checks`);
 - connectivity: the geofence is rasterised into cells of about
   :data:`CELL_M` (coarser for big volumes, at most :data:`MAX_CELLS`), a
   cell is free when its centre is outside every zone, the free cells are
@@ -29,7 +30,6 @@ from gcs.config.obstacles import label, obstacle_set
 from gcs.config.sections import MissionSections
 from gcs.obstacles import ObstacleSet
 
-SIM_DRIVER = "sim"
 CELL_M = 0.1
 """The connectivity grid's cell size for arenas small enough."""
 MAX_CELLS = 400_000
@@ -76,7 +76,7 @@ def goal_problems(sections: MissionSections) -> list[str]:
 
 
 def start_problems(sections: MissionSections) -> list[str]:
-    """Starts inside a zone or under one (the take-off column), and simulated vehicles with no start."""
+    """Starts inside a zone or under one (the take-off column)."""
     if not sections.obstacles or sections.safety is None:
         return []
     problems = []
@@ -84,12 +84,7 @@ def start_problems(sections: MissionSections) -> list[str]:
     takeoff_m = sections.takeoff.height_m if sections.takeoff is not None else None
     floor_m = sections.arena.min_m[2] if sections.arena is not None else 0.0
     for index, vehicle in sections.vehicles:
-        if vehicle.initial_position_m is None:
-            if vehicle.driver == SIM_DRIVER:
-                problems.append(
-                    f"vehicles[{index}].initial_position_m: missing: with obstacles, give every simulated vehicle its start "
-                    "(the random placement does not avoid obstacles)"
-                )
+        if vehicle.initial_position_m is None:  # a simulated one is placed outside the obstacles (gcs.config.start_keep_out)
             continue
         zones = obstacle_set(sections.obstacles, vehicle.radius_m + margin_m)
         start = np.array(vehicle.initial_position_m, dtype=float)

@@ -15,7 +15,9 @@ import dataclasses
 import numpy as np
 
 from gcs.config.cross_checks import fence_of, sim_battery_problems
+from gcs.config.models import TakeoffConfig
 from gcs.config.sections import MissionSections
+from gcs.config.start_keep_out import start_keep_out
 from gcs.safety.errors import SafetySetupError
 from gcs.safety.supervisor import Supervisor
 from mocap.errors import PoseEncodeError, SettingsError
@@ -23,7 +25,7 @@ from mocap.meeting import check_spawnable, simulated_mocap_meeting_point
 from mocap.schema import validate_body_name, validate_prefix
 from mocap.transport import Role, settings_for
 from sim.battery import BatteryParams, voltage_v
-from sim.placement import PlacementError, random_floor_positions
+from sim.placement import NO_FOOTPRINTS, FloorFootprints, PlacementError, random_floor_positions
 
 SIM_DRIVER_KIND = "sim"
 """The driver kind of the in-process simulator."""
@@ -68,10 +70,20 @@ def placement_problems(sections: MissionSections) -> list[str]:
             spacing_m,
             safety.geofence_margin_m + PLACEMENT_EDGE_M,
             np.random.default_rng(0),
+            _keep_out(sections),
         )
     except PlacementError as error:
         return [f"vehicles: {len(unplaced)} simulated vehicles without initial_position_m must be placed at random: {error}"]
     return []
+
+
+def _keep_out(sections: MissionSections) -> FloorFootprints:
+    """The floor footprints the mission's random placement keeps out of (none while a section they need did not validate)."""
+    if not sections.obstacles or sections.safety is None or sections.arena is None:
+        return NO_FOOTPRINTS
+    takeoff_height_m = sections.takeoff.height_m if sections.takeoff is not None else TakeoffConfig().height_m
+    radii_m = (vehicle.radius_m for _, vehicle in sections.vehicles)
+    return start_keep_out(sections.obstacles, radii_m, sections.safety.obstacle_margin_m, sections.arena.min_m[2], takeoff_height_m)
 
 
 def supervisor_problems(sections: MissionSections) -> list[str]:

@@ -51,6 +51,7 @@ from gcs.agent.fleet import AgentFleet, AgentStartError, FleetStats, Replies
 from gcs.bus import TelemetryBus
 from gcs.config.models import AlgorithmMode, MissionConfig
 from gcs.config.obstacles import field_obstacles, obstacle_set
+from gcs.config.start_keep_out import mission_keep_out
 from gcs.console.commands import CommandKind, CommandResult, OperatorCommand
 from gcs.events import AgentLost, Collision, DriverFault, GoalFound, MissionEnded, OperatorEvent, PhaseChanged
 from gcs.log.errors import FlightLogError
@@ -236,6 +237,7 @@ class Mission:
             start_positions_m={
                 vehicle.id: tuple(vehicle.initial_position_m) for vehicle in self.config.vehicles if vehicle.initial_position_m is not None
             },
+            floor_keep_out=mission_keep_out(self.config),
         )
         specs = [
             VehicleSpec(vehicle.id, vehicle.driver, vehicle.address, dict(vehicle.options), vehicle.radius_m)

@@ -97,15 +97,11 @@ def test_validate_refuses_goals_starts_and_take_offs_inside_obstacles(tmp_path):
     ]
 
 
-def test_validate_asks_for_the_start_of_every_simulated_vehicle(tmp_path):
+def test_validate_takes_a_simulated_vehicle_without_a_start_beside_obstacles(tmp_path):
     text = BASE.replace("  - {id: b, driver: sim, initial_position_m: [1, 3, 0]}", "  - {id: b, driver: sim}")
-    problems = problems_of(tmp_path, mission_text("- {box: {min_m: [6, 6, 0], max_m: [7, 7, 5]}}", text))
-    assert problems == [
-        (
-            "vehicles[1].initial_position_m: missing: with obstacles, give every simulated vehicle its start "
-            "(the random placement does not avoid obstacles)"
-        )
-    ]
+    path = tmp_path / "mission.yaml"
+    path.write_text(mission_text("- {box: {min_m: [6, 6, 0], max_m: [7, 7, 5]}}", text))
+    assert [vehicle.id for vehicle in load_checked_mission(path).vehicles] == ["a", "b"]
 
 
 def test_validate_refuses_a_wall_that_cuts_a_goal_off_and_names_it(tmp_path):
