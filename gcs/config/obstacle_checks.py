@@ -9,7 +9,9 @@ so these checks use the same zones:
   up to ``takeoff.height_m``) passes through it, would take off into it;
 - (a simulated vehicle with no ``initial_position_m`` is placed at random
   outside every zone that reaches its take-off column:
-  :mod:`gcs.config.start_keep_out`, checked by :mod:`gcs.config.setup_checks`);
+  :mod:`gcs.config.start_keep_out`, checked by :mod:`gcs.config.setup_checks`;
+  but when the obstacles cut the take-off height into parts it must be given
+  its start, since a random one could be cut off);
 - connectivity: the geofence is rasterised into cells of about
   :data:`CELL_M` (coarser for big volumes, at most :data:`MAX_CELLS`), a
   cell is free when its centre is outside every zone, the free cells are
@@ -30,6 +32,7 @@ from gcs.config.obstacles import label, obstacle_set
 from gcs.config.sections import MissionSections
 from gcs.obstacles import ObstacleSet
 
+SIM_DRIVER = "sim"
 CELL_M = 0.1
 """The connectivity grid's cell size for arenas small enough."""
 MAX_CELLS = 400_000
@@ -166,7 +169,7 @@ def connectivity_problems(sections: MissionSections) -> list[str]:
     if not components or components[0] == 0:
         return []
     reference_name, reference_point = places[0]
-    problems = []
+    problems = _random_start_problems(sections, space, zones, takeoff_z, (components[0], reference_name), clearance_m)
     for (name, point), component in zip(places[1:], components[1:], strict=True):
         if component != components[0]:
             walls = _walls_between(space, zones, components[0], component)
@@ -176,6 +179,29 @@ def connectivity_problems(sections: MissionSections) -> list[str]:
                 f"{_names(zones, walls) or 'the obstacles'} {_clearance_words(sections, clearance_m)} cut the flight volume into parts"
             )
     return problems
+
+
+def _random_start_problems(
+    sections: MissionSections, space: FreeSpace, zones: ObstacleSet, takeoff_z: float, reference: tuple[int, str], clearance_m: float
+) -> list[str]:
+    """Simulated vehicles without a start when the take-off height holds a part of the flight volume other than the
+    reference's (the first take-off point, or goal): a random start could land there, cut off."""
+    component, reference_name = reference
+    unplaced = [
+        (index, vehicle) for index, vehicle in sections.vehicles if vehicle.driver == SIM_DRIVER and vehicle.initial_position_m is None
+    ]
+    if not unplaced:
+        return []
+    layer = int(np.argmin(np.abs(space.centres_m[0, 0, :, 2] - takeoff_z)))
+    others = sorted(set(np.unique(space.labels[:, :, layer]).tolist()) - {0, component})
+    if not others:
+        return []
+    walls = _walls_between(space, zones, component, others[0])
+    return [
+        f"vehicles[{index}].initial_position_m: missing: {_names(zones, walls) or 'the obstacles'} {_clearance_words(sections, clearance_m)} "
+        f"cut the flight volume into parts, and a random start could fall in one {reference_name} cannot reach: give this vehicle its start"
+        for index, _ in unplaced
+    ]
 
 
 def _walls_between(space: FreeSpace, zones: ObstacleSet, first: int, second: int) -> list[int]:

@@ -2,7 +2,8 @@
 
 The mission (:class:`gcs.mission.Mission`) picks a clock, builds the
 simulated world, places the vehicles the file does not place, builds the
-supervisor and, with ``pose_source: mocap``, the Zenoh settings. Each of
+supervisor and, with ``pose_source: mocap``, the Zenoh settings (in
+decentralised mode also the agents'). Each of
 these refuses some files; the checks here find the same refusals from the
 configuration alone, opening nothing, one line per problem starting with
 its key path.
@@ -14,8 +15,9 @@ import dataclasses
 
 import numpy as np
 
+from gcs.agent.link import link_scheme, peer_settings
 from gcs.config.cross_checks import fence_of, sim_battery_problems
-from gcs.config.models import TakeoffConfig
+from gcs.config.models import AlgorithmMode, TakeoffConfig
 from gcs.config.sections import MissionSections
 from gcs.config.start_keep_out import start_keep_out
 from gcs.safety.errors import SafetySetupError
@@ -135,6 +137,21 @@ def mocap_problems(sections: MissionSections) -> list[str]:
     return problems
 
 
+def agent_network_problems(sections: MissionSections) -> list[str]:
+    """In decentralised mode: the agents' Zenoh settings as the GCS's session takes them (files readable, credentials
+    lines well formed, a password for the user here or in ``$FLYSAFE_ZENOH_PASSWORD``)."""
+    algorithm = sections.algorithm
+    if algorithm is None or algorithm.mode is not AlgorithmMode.DECENTRALISED:
+        return []
+    decentralised = algorithm.decentralised
+    auth = decentralised.zenoh
+    try:
+        peer_settings(f"{link_scheme(auth)}/127.0.0.1:0", (), decentralised.router, auth)
+    except SettingsError as error:
+        return [str(error)]
+    return []
+
+
 def battery_setup_problems(sections: MissionSections) -> list[str]:
     """Simulated vehicles counted with the simulator's cells."""
     params = BatteryParams()
@@ -149,5 +166,6 @@ def setup_problems(sections: MissionSections, *, fast: bool = False) -> list[str
         *placement_problems(sections),
         *supervisor_problems(sections),
         *mocap_problems(sections),
+        *agent_network_problems(sections),
         *battery_setup_problems(sections),
     ]

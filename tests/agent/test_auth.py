@@ -23,6 +23,7 @@ import yaml
 from gcs.agent.fleet import AgentFleet
 from gcs.agent.link import peer_settings
 from gcs.agent.process import EXIT_NO_NETWORK, parse_args
+from gcs.config.dry_run import load_checked_mission
 from gcs.config.loader import MissionFileError, load_mission
 from gcs.config.models import AgentZenohConfig, MissionConfig
 from gcs.mission import Mission, Outcome
@@ -218,3 +219,22 @@ def test_the_documented_companion_commands_parse() -> None:
     for command in commands:
         args = parse_args(shlex.split(command))
         assert args.mission == "mission.yaml" and args.router and (args.tls_cert or args.user), command
+
+
+def test_validate_checks_the_agents_files_and_password_before_anything_starts(tmp_path: Path, monkeypatch) -> None:
+    raw = yaml.safe_load(EXAMPLE.read_text())
+    raw["algorithm"]["decentralised"]["zenoh"] = {"user": "agents", "credentials_file": str(tmp_path / "users.txt")}
+    path = tmp_path / "mission.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    monkeypatch.setenv(PASSWORD_ENV, "pw")
+    with pytest.raises(MissionFileError) as refused:
+        load_checked_mission(path)
+    assert refused.value.problems == [f"algorithm.decentralised.zenoh.credentials_file: file not found: {tmp_path / 'users.txt'}"]
+    (tmp_path / "users.txt").write_text("agents:pw\n")
+    assert load_checked_mission(path).algorithm.decentralised.zenoh.user == "agents"
+    monkeypatch.delenv(PASSWORD_ENV)
+    with pytest.raises(MissionFileError) as refused:
+        load_checked_mission(path)
+    assert refused.value.problems == [
+        f"algorithm.decentralised.zenoh.password: user 'agents' has no password: set it there or in ${PASSWORD_ENV}"
+    ]

@@ -26,6 +26,12 @@ def mission_text(obstacles: str, base: str = BASE) -> str:
     return base + "obstacles:\n" + textwrap.indent(textwrap.dedent(obstacles).strip("\n"), "  ") + "\n"
 
 
+def _written(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "accepted.yaml"
+    path.write_text(text)
+    return path
+
+
 def problems_of(tmp_path: Path, text: str) -> list[str]:
     path = tmp_path / "mission.yaml"
     path.write_text(text)
@@ -116,6 +122,21 @@ def test_validate_refuses_a_wall_that_cuts_a_goal_off_and_names_it(tmp_path):
         (
             "goals.positions_m[1]: [8, 5, 2.5] cannot be reached from vehicles[0] (a)'s take-off point [1, 1, 1]: obstacles[1] (wall) "
             "grown by 0.2 m (the largest vehicle radius_m plus safety.obstacle_margin_m 0.15 m) cut the flight volume into parts"
+        )
+    ]
+
+
+def test_validate_asks_for_the_start_of_a_simulated_vehicle_when_a_wall_cuts_the_flight_volume_in_two(tmp_path):
+    text = BASE.replace("  - {id: b, driver: sim, initial_position_m: [1, 3, 0]}", "  - {id: b, driver: sim}")
+    text = text.replace("[[3, 5, 2.5], [8, 5, 2.5]]", "[[3, 5, 2.5], [2, 8, 2.5]]")  # both goals on the first vehicle's side
+    low_wall = "- {name: wall, box: {min_m: [5, -1, -1], max_m: [5.5, 11, 1.5]}}"  # over it, the two halves of the floor meet
+    assert [vehicle.id for vehicle in load_checked_mission(_written(tmp_path, mission_text(low_wall, text))).vehicles] == ["a", "b"]
+    wall = "- {name: wall, box: {min_m: [5, -1, -1], max_m: [5.5, 11, 6]}}"
+    assert problems_of(tmp_path, mission_text(wall, text)) == [
+        (
+            "vehicles[1].initial_position_m: missing: obstacles[0] (wall) grown by 0.2 m (the largest vehicle radius_m plus "
+            "safety.obstacle_margin_m 0.15 m) cut the flight volume into parts, and a random start could fall in one "
+            "vehicles[0] (a)'s take-off point cannot reach: give this vehicle its start"
         )
     ]
 
