@@ -26,6 +26,7 @@ from gcs.agent.process import EXIT_NO_NETWORK, parse_args
 from gcs.config.dry_run import load_checked_mission
 from gcs.config.loader import MissionFileError, load_mission
 from gcs.config.models import AgentZenohConfig, MissionConfig
+from gcs.config.public import public_record
 from gcs.mission import Mission, Outcome
 from mocap.cli_options import PASSWORD_ENV
 from mocap.errors import SettingsError
@@ -89,13 +90,13 @@ def test_with_user_and_password_the_agents_fly_and_a_peer_without_them_hears_not
             logins = {"good": ["--user", "viewer", "--password", "look"], "wrong": ["--user", "agents", "--password", "guess"], "none": []}
             peers = {
                 who: spawn_script(
-                    PEER, "subscribe", "flysafe/agents/**", "--count", "6", "--timeout-s", "3", "--connect", gcs_endpoint, *options
+                    PEER, "subscribe", "flysafe/agents/**", "--count", "6", "--timeout-s", "2", "--connect", gcs_endpoint, *options
                 )
                 for who, options in logins.items()
             }
             answered = []
             step = 0
-            while peers["good"].poll() is None and step < 200:  # tick until the authenticated peer has heard enough
+            while any(peer.poll() is None for peer in peers.values()) and step < 500:  # tick while any peer listens
                 positions = np.array([[1.0, 1.0, 1.0], [2.0, 1.0, 1.0]])
                 replies = await fleet.exchange(step, 0.1 * step, 0, positions, np.zeros((2, 3)), np.array([-2.0, -1.0]))
                 answered.append(bool(replies.replied.all()))
@@ -208,6 +209,8 @@ def test_the_password_comes_from_the_environment_and_its_absence_is_named(tmp_pa
     assert entries["transport/auth/usrpwd/password"] == "pw" and entries["transport/auth/usrpwd/dictionary_file"] == str(users)
     client = peer_settings(None, (), "tcp/127.0.0.1:7447", auth.model_copy(update={"credentials_file": None})).json5_entries()
     assert client["mode"] == "client" and "transport/auth/usrpwd/dictionary_file" not in client
+    config = with_agents(load_mission(EXAMPLE), 1, zenoh=auth.model_copy(update={"password": "in-the-file"}))
+    assert public_record(config)["algorithm"]["decentralised"]["zenoh"]["password"] is None  # what the agents and the log get
     with pytest.raises(SettingsError, match=r"algorithm\.decentralised\.zenoh\.tls_root_ca: file not found"):
         peer_settings(None, (), "tls/127.0.0.1:7447", AgentZenohConfig(tls_root_ca=str(tmp_path / "missing.pem")))
 
