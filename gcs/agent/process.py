@@ -15,6 +15,12 @@ process of the swarm. A tick flagged ``STOP`` ends it. When no tick has come
 for ``algorithm.decentralised.gcs_timeout_s`` (the GCS is gone), it sends a
 land request for its vehicle and ends; before its first tick, it ends when
 the process that started it is gone.
+
+Its Zenoh session takes ``algorithm.decentralised.zenoh`` (TLS,
+user/password); on a companion computer ``--tls-cert``/``--tls-key``/``--user``
+give this agent's own identity, the password comes from the mission file or
+``$FLYSAFE_ZENOH_PASSWORD`` (never the command line). A session that cannot
+open (a router that refuses it) ends the agent with :data:`EXIT_NO_NETWORK`.
 """
 
 from __future__ import annotations
