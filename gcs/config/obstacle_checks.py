@@ -7,8 +7,11 @@ so these checks use the same zones:
 - a goal inside a zone (of the largest vehicle) could never be reached;
 - a start inside its vehicle's zone, or one whose take-off column (straight
   up to ``takeoff.height_m``) passes through it, would take off into it;
-- a simulated vehicle with no ``initial_position_m``: the random placement
-  of the simulator does not know the obstacles;
+- (a simulated vehicle with no ``initial_position_m`` is placed at random
+  outside every zone that reaches its take-off column:
+  :mod:`gcs.config.start_keep_out`, checked by :mod:`gcs.config.setup_checks`;
+  but when the obstacles cut the take-off height into parts it must be given
+  its start, since a random one could be cut off);
 - connectivity: the geofence is rasterised into cells of about
   :data:`CELL_M` (coarser for big volumes, at most :data:`MAX_CELLS`), a
   cell is free when its centre is outside every zone, the free cells are
@@ -76,7 +79,7 @@ def goal_problems(sections: MissionSections) -> list[str]:
 
 
 def start_problems(sections: MissionSections) -> list[str]:
-    """Starts inside a zone or under one (the take-off column), and simulated vehicles with no start."""
+    """Starts inside a zone or under one (the take-off column)."""
     if not sections.obstacles or sections.safety is None:
         return []
     problems = []
@@ -84,12 +87,7 @@ def start_problems(sections: MissionSections) -> list[str]:
     takeoff_m = sections.takeoff.height_m if sections.takeoff is not None else None
     floor_m = sections.arena.min_m[2] if sections.arena is not None else 0.0
     for index, vehicle in sections.vehicles:
-        if vehicle.initial_position_m is None:
-            if vehicle.driver == SIM_DRIVER:
-                problems.append(
-                    f"vehicles[{index}].initial_position_m: missing: with obstacles, give every simulated vehicle its start "
-                    "(the random placement does not avoid obstacles)"
-                )
+        if vehicle.initial_position_m is None:  # a simulated one is placed outside the obstacles (gcs.config.start_keep_out)
             continue
         zones = obstacle_set(sections.obstacles, vehicle.radius_m + margin_m)
         start = np.array(vehicle.initial_position_m, dtype=float)
@@ -171,7 +169,7 @@ def connectivity_problems(sections: MissionSections) -> list[str]:
     if not components or components[0] == 0:
         return []
     reference_name, reference_point = places[0]
-    problems = []
+    problems = _random_start_problems(sections, space, zones, takeoff_z, (components[0], reference_name), clearance_m)
     for (name, point), component in zip(places[1:], components[1:], strict=True):
         if component != components[0]:
             walls = _walls_between(space, zones, components[0], component)
@@ -181,6 +179,29 @@ def connectivity_problems(sections: MissionSections) -> list[str]:
                 f"{_names(zones, walls) or 'the obstacles'} {_clearance_words(sections, clearance_m)} cut the flight volume into parts"
             )
     return problems
+
+
+def _random_start_problems(
+    sections: MissionSections, space: FreeSpace, zones: ObstacleSet, takeoff_z: float, reference: tuple[int, str], clearance_m: float
+) -> list[str]:
+    """Simulated vehicles without a start when the take-off height holds a part of the flight volume other than the
+    reference's (the first take-off point, or goal): a random start could land there, cut off."""
+    component, reference_name = reference
+    unplaced = [
+        (index, vehicle) for index, vehicle in sections.vehicles if vehicle.driver == SIM_DRIVER and vehicle.initial_position_m is None
+    ]
+    if not unplaced:
+        return []
+    layer = int(np.argmin(np.abs(space.centres_m[0, 0, :, 2] - takeoff_z)))
+    others = sorted(set(np.unique(space.labels[:, :, layer]).tolist()) - {0, component})
+    if not others:
+        return []
+    walls = _walls_between(space, zones, component, others[0])
+    return [
+        f"vehicles[{index}].initial_position_m: missing: {_names(zones, walls) or 'the obstacles'} {_clearance_words(sections, clearance_m)} "
+        f"cut the flight volume into parts, and a random start could fall in one {reference_name} cannot reach: give this vehicle its start"
+        for index, _ in unplaced
+    ]
 
 
 def _walls_between(space: FreeSpace, zones: ObstacleSet, first: int, second: int) -> list[int]:

@@ -2,7 +2,8 @@
 
 The mission (:class:`gcs.mission.Mission`) picks a clock, builds the
 simulated world, places the vehicles the file does not place, builds the
-supervisor and, with ``pose_source: mocap``, the Zenoh settings. Each of
+supervisor and, with ``pose_source: mocap``, the Zenoh settings (in
+decentralised mode also the agents'). Each of
 these refuses some files; the checks here find the same refusals from the
 configuration alone, opening nothing, one line per problem starting with
 its key path.
@@ -14,8 +15,11 @@ import dataclasses
 
 import numpy as np
 
+from gcs.agent.link import link_scheme, peer_settings
 from gcs.config.cross_checks import fence_of, sim_battery_problems
+from gcs.config.models import AlgorithmMode, TakeoffConfig
 from gcs.config.sections import MissionSections
+from gcs.config.start_keep_out import start_keep_out
 from gcs.safety.errors import SafetySetupError
 from gcs.safety.supervisor import Supervisor
 from mocap.errors import PoseEncodeError, SettingsError
@@ -23,7 +27,7 @@ from mocap.meeting import check_spawnable, simulated_mocap_meeting_point
 from mocap.schema import validate_body_name, validate_prefix
 from mocap.transport import Role, settings_for
 from sim.battery import BatteryParams, voltage_v
-from sim.placement import PlacementError, random_floor_positions
+from sim.placement import NO_FOOTPRINTS, FloorFootprints, PlacementError, random_floor_positions
 
 SIM_DRIVER_KIND = "sim"
 """The driver kind of the in-process simulator."""
@@ -68,10 +72,20 @@ def placement_problems(sections: MissionSections) -> list[str]:
             spacing_m,
             safety.geofence_margin_m + PLACEMENT_EDGE_M,
             np.random.default_rng(0),
+            _keep_out(sections),
         )
     except PlacementError as error:
         return [f"vehicles: {len(unplaced)} simulated vehicles without initial_position_m must be placed at random: {error}"]
     return []
+
+
+def _keep_out(sections: MissionSections) -> FloorFootprints:
+    """The floor footprints the mission's random placement keeps out of (none while a section they need did not validate)."""
+    if not sections.obstacles or sections.safety is None or sections.arena is None:
+        return NO_FOOTPRINTS
+    takeoff_height_m = sections.takeoff.height_m if sections.takeoff is not None else TakeoffConfig().height_m
+    radii_m = (vehicle.radius_m for _, vehicle in sections.vehicles)
+    return start_keep_out(sections.obstacles, radii_m, sections.safety.obstacle_margin_m, sections.arena.min_m[2], takeoff_height_m)
 
 
 def supervisor_problems(sections: MissionSections) -> list[str]:
@@ -123,6 +137,21 @@ def mocap_problems(sections: MissionSections) -> list[str]:
     return problems
 
 
+def agent_network_problems(sections: MissionSections) -> list[str]:
+    """In decentralised mode: the agents' Zenoh settings as the GCS's session takes them (files readable, credentials
+    lines well formed, a password for the user here or in ``$FLYSAFE_ZENOH_PASSWORD``)."""
+    algorithm = sections.algorithm
+    if algorithm is None or algorithm.mode is not AlgorithmMode.DECENTRALISED:
+        return []
+    decentralised = algorithm.decentralised
+    auth = decentralised.zenoh
+    try:
+        peer_settings(f"{link_scheme(auth)}/127.0.0.1:0", (), decentralised.router, auth)
+    except SettingsError as error:
+        return [str(error)]
+    return []
+
+
 def battery_setup_problems(sections: MissionSections) -> list[str]:
     """Simulated vehicles counted with the simulator's cells."""
     params = BatteryParams()
@@ -137,5 +166,6 @@ def setup_problems(sections: MissionSections, *, fast: bool = False) -> list[str
         *placement_problems(sections),
         *supervisor_problems(sections),
         *mocap_problems(sections),
+        *agent_network_problems(sections),
         *battery_setup_problems(sections),
     ]
