@@ -1,7 +1,8 @@
 """A mission file as JSON-ready values with its secrets taken out: what leaves the GCS (flight log, remote consoles).
 
 Every value under a key in :data:`SECRET_KEYS`, at any depth (today the
-Zenoh ``password`` of ``mocap.zenoh`` and ``console.zenoh``), becomes
+Zenoh ``password`` of ``mocap.zenoh``, ``console.zenoh`` and
+``algorithm.decentralised.zenoh``), becomes
 ``None``: its presence stays visible (authentication was configured), its
 value does not. Credentials files and TLS keys are paths, kept as paths.
 """
