@@ -32,8 +32,17 @@ def public_record(config: MissionConfig) -> dict[str, Any]:
     return record
 
 
-TRANSPORT_SECTIONS = (("mocap", "zenoh"), ("console", "zenoh"), ("console", "operators"))
-"""The parts of a mission that open Zenoh sessions: a reader of a public record never opens them."""
+TRANSPORT_SECTIONS = (("mocap", "zenoh"), ("console", "zenoh"), ("console", "operators"), ("algorithm", "decentralised", "zenoh"))
+"""The parts of a mission that open Zenoh sessions (key paths): a reader of a public record never opens them."""
+
+
+def without_path(record: dict[str, Any], path: tuple[str, ...]) -> dict[str, Any]:
+    """``record`` with the key at ``path`` left out (copies along the path only; absent paths change nothing)."""
+    head, *rest = path
+    if not rest:
+        return {name: value for name, value in record.items() if name != head}
+    part = record.get(head)
+    return {**record, head: without_path(part, tuple(rest))} if isinstance(part, dict) else record
 
 
 def config_of_public_record(record: dict[str, Any]) -> MissionConfig:
@@ -45,9 +54,7 @@ def config_of_public_record(record: dict[str, Any]) -> MissionConfig:
     remote console) never opens those sessions. Raises ``ValueError`` (pydantic's
     ``ValidationError``) when the rest is not a valid mission.
     """
-    readable = dict(record)
-    for section, key in TRANSPORT_SECTIONS:
-        part = readable.get(section)
-        if isinstance(part, dict) and key in part:
-            readable[section] = {name: value for name, value in part.items() if name != key}
+    readable = record
+    for path in TRANSPORT_SECTIONS:
+        readable = without_path(readable, path)
     return MissionConfig.model_validate(readable)

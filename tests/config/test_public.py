@@ -7,7 +7,7 @@ from pathlib import Path
 from mcap.reader import make_reader
 
 from gcs.config.loader import parse_mission
-from gcs.config.public import config_of_public_record, public_record, without_secrets
+from gcs.config.public import TRANSPORT_SECTIONS, config_of_public_record, public_record, without_path, without_secrets
 from gcs.log import FlightLogWriter, read_flight_log
 
 PASSWORD = "s3cret-Zenoh-pw"
@@ -55,3 +55,16 @@ def test_a_public_record_keeps_the_mission_itself(tmp_path: Path):
     again = config_of_public_record(public_record(mission))
     assert (again.arena, again.vehicles, again.goals, again.safety) == (mission.arena, mission.vehicles, mission.goals, mission.safety)
     assert again.console.publish and again.mocap.zenoh.user is None
+
+
+def test_a_reader_drops_every_transport_section_and_nothing_else():
+    record = {
+        "mocap": {"zenoh": {"user": "u"}, "bodies": 1},
+        "console": {"zenoh": {}, "operators": {}, "publish": True},
+        "algorithm": {"name": "pso", "decentralised": {"zenoh": {"tls_cert": "gcs.pem"}, "loss": 0.1}},
+    }
+    readable = record
+    for path in TRANSPORT_SECTIONS:
+        readable = without_path(readable, path)
+    assert readable == {"mocap": {"bodies": 1}, "console": {"publish": True}, "algorithm": {"name": "pso", "decentralised": {"loss": 0.1}}}
+    assert record["algorithm"]["decentralised"]["zenoh"] == {"tls_cert": "gcs.pem"}  # the record itself is left as it was
