@@ -10,6 +10,7 @@ import numpy as np
 
 from drivers.events import Event
 from gcs.outcome import Outcome, Phase
+from gcs.safety.landing_spots import SpotReason
 
 
 @dataclass(frozen=True)
@@ -148,3 +149,15 @@ class AgentLost(Event):
     exit_code: int | None = None
 
     kind: ClassVar[str] = "agent_lost"
+
+
+@dataclass(frozen=True)
+class LandingSpotMoved(Event):
+    """``vehicle_id`` does not land below it at ``from_m`` (x, y) but at ``to_m``, because of ``cause``:
+    it first flies there sideways at its height, supervised (:mod:`gcs.safety.landing_spots`)."""
+
+    from_m: tuple[float, float] | None = None
+    to_m: tuple[float, float] | None = None
+    cause: SpotReason = SpotReason.OTHER_SPOT
+
+    kind: ClassVar[str] = "landing_spot_moved"

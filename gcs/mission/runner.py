@@ -52,7 +52,7 @@ from gcs.bus import TelemetryBus
 from gcs.config.models import AlgorithmMode, MissionConfig
 from gcs.config.obstacles import field_obstacles, obstacle_set
 from gcs.console.commands import CommandKind, CommandResult, OperatorCommand
-from gcs.events import AgentLost, Collision, DriverFault, GoalFound, MissionEnded, OperatorEvent, PhaseChanged
+from gcs.events import AgentLost, Collision, DriverFault, GoalFound, LandingSpotMoved, MissionEnded, OperatorEvent, PhaseChanged
 from gcs.log.errors import FlightLogError
 from gcs.log.path import expand_log_path
 from gcs.log.records import TickRecord
@@ -72,7 +72,9 @@ from gcs.mission.spares import FleetSignals, SpareRoster, launch_spare, search_v
 from gcs.mission.summary import RunSummary
 from gcs.mission.timing import TickTimer
 from gcs.remote.server import ConsoleServer, ConsoleUnavailable
-from gcs.safety import Command, OperatorMode, Supervisor, SwarmSnapshot, landing_waves, takeoff_waves
+from gcs.safety import Command, OperatorMode, Supervisor, SwarmSnapshot, conflict_distance_m, landing_waves, takeoff_waves
+from gcs.safety.landing_moves import filter_moves
+from gcs.safety.landing_spots import LandingSpots, NoClearSpot, plan_landing_spots
 from gcs.safety.supervisor import Decision
 from gcs.swarm.fitness import NegativeDistance
 from gcs.swarm.search import FitnessFactory, SwarmSearch
@@ -90,6 +92,12 @@ TAKEOFF_GRACE_S = 10.0
 """Added to ``takeoff.duration_s`` before a takeoff wave counts as failed."""
 COMMAND_TIMEOUT_S = 5.0
 """How long the landing waits for a land or disarm command to be acknowledged."""
+LANDING_SPOT_TOLERANCE_M = 0.05
+"""A vehicle this close (horizontally) to its landing spot is there; moved spots keep this much more than the clearance."""
+LANDING_MOVE_GAIN_PER_S = 1.5
+"""Speed toward a landing spot per metre still to go (capped at ``safety.return_speed_mps``)."""
+LANDING_MOVE_GRACE_S = 5.0
+"""Added to the longest move's time at ``return_speed_mps`` before the vehicles land where they are."""
 
 
 class MissionSetupError(ValueError):
@@ -588,15 +596,19 @@ class Mission:
 
         A vehicle whose position is unknown goes alone, after the others.
         """
-        downdraft = self.config.safety.downdraft
         separation_m = self.config.separation_m
-        radius_m = downdraft.radius_m if downdraft.enabled else separation_m
+        radius_m = self._column_radius_m()
         members = np.arange(len(self.vehicle_ids)) if among is None else np.flatnonzero(among)
         known = members[np.all(np.isfinite(positions_m[members]), axis=-1)]
         unknown = np.setdiff1d(members, known)
         planner = landing_waves if descending else takeoff_waves
         waves = [known[wave] for wave in planner(positions_m[known], radius_m, separation_m)] if known.size else []
         return waves + [np.array([index]) for index in unknown.tolist()]
+
+    def _column_radius_m(self) -> float:
+        """The radius the waves keep vehicles apart by: the downdraft column's, or the separation when the rule is off."""
+        downdraft = self.config.safety.downdraft
+        return downdraft.radius_m if downdraft.enabled else self.config.separation_m
 
     # -- one tick --------------------------------------------------------------
 
@@ -1017,8 +1029,9 @@ class Mission:
         later = [int(index) for wave in waves[1:] for index in wave if self._applied[int(index)] == Command.FLY]
         if later:  # they wait their turn hovering, not on their last velocity until the driver's watchdog
             await self._commands(later, Command.HOLD)
-        for wave in waves:
+        for number, wave in enumerate(waves):
             members = [int(index) for index in wave]
+            await self._clear_landing_spots(members, [int(index) for later_wave in waves[number + 1 :] for index in later_wave])
             await self._commands(members, Command.LAND)
             deadline_s = self.clock.now_s() + arena_height_m / LANDING_SPEED_ESTIMATE_MPS + LANDING_GRACE_S
             while True:
@@ -1036,6 +1049,129 @@ class Mission:
             self._notes.append(f"not confirmed landed: {', '.join(unconfirmed)}")
         if lost:
             self._notes.append(f"landing not confirmed (link lost): {', '.join(lost)}")
+
+    async def _clear_landing_spots(self, members: Sequence[int], later: Sequence[int]) -> None:
+        """Before a wave lands: each member whose spot below it is taken (a vehicle on the ground, an
+        obstacle, a lower member's spot) flies sideways to a clear one first (:mod:`gcs.safety.landing_spots`).
+
+        The vehicles landed so far (earlier waves, spares never launched,
+        vehicles down on their own) count as on the ground; the later waves'
+        vehicles, still hovering, are kept clear of too. No move: nothing is
+        sent (the wave lands as planned).
+        """
+        positions_m, _ = self._poses(self.bus.arrays(self.vehicle_ids))
+        landing = [index for index in members if np.all(np.isfinite(positions_m[index])) and not self._faulted[index]]
+        if not landing:
+            return
+        on_the_way = np.zeros(len(self.vehicle_ids), dtype=bool)
+        on_the_way[list(members)] = True
+        on_the_way[list(later)] = True
+        exclusion = self.supervisor.obstacles
+        try:
+            plan = plan_landing_spots(
+                positions_m[landing],
+                [self.vehicle_ids[index] for index in landing],
+                fence=self.supervisor.fence,
+                clearance_m=conflict_distance_m(self._column_radius_m(), self.config.separation_m),
+                grounded_m=positions_m[~on_the_way],
+                hovering_m=positions_m[list(later)],
+                obstacles=None if exclusion is None else exclusion.obstacles,
+                obstacle_clearance_m=0.0 if exclusion is None else np.broadcast_to(exclusion.clearance_m, len(self.vehicle_ids))[landing],
+                move_margin_m=LANDING_SPOT_TOLERANCE_M,
+            )
+        except NoClearSpot as error:
+            self._notes.append(f"{error} (the wave lands where it is)")
+            log.warning("%s: the wave lands where it is", error)
+            return
+        if plan.moved.any():
+            await self._fly_to_spots(landing, plan, positions_m)
+
+    async def _fly_to_spots(self, landing: Sequence[int], plan: LandingSpots, positions_m: np.ndarray) -> None:
+        """Fly the vehicles of ``plan.moved`` sideways at their height to their spots, each tick through the
+        supervisor (:func:`gcs.safety.landing_moves.filter_moves`), until all are there or the time is up.
+
+        A mover a rule stops (stale pose, battery, link) or whose driver
+        fails is landed where it is; on the time-out the ones not there land
+        where they are (noted). An emergency stop ends it at the next tick.
+        """
+        count = len(self.vehicle_ids)
+        indices = np.asarray(landing, dtype=np.int64)
+        moving = np.zeros(count, dtype=bool)
+        moving[indices[plan.moved]] = True
+        targets_xy = np.full((count, 2), np.nan)
+        targets_xy[indices] = plan.spots_xy_m
+        heights_m = positions_m[:, 2].copy()
+        now_s = self.clock.now_s()
+        for index, spot, cause in zip(indices.tolist(), plan.spots_xy_m.tolist(), plan.reasons, strict=True):
+            if not moving[index]:
+                continue
+            here = (float(positions_m[index, 0]), float(positions_m[index, 1]))
+            to = (float(spot[0]), float(spot[1]))
+            distance_m = float(np.hypot(to[0] - here[0], to[1] - here[1]))
+            reason = f"landing spot not clear ({cause.value}): flying {distance_m:.2f} m to ({to[0]:.2f}, {to[1]:.2f}) m first"
+            self.bus.publish_event(LandingSpotMoved(now_s, self.vehicle_ids[index], reason, here, to, cause))
+        speed_mps = self.supervisor.return_speed_mps
+        farthest_m = float(np.max(np.linalg.norm(targets_xy[moving] - positions_m[moving, :2], axis=-1)))
+        deadline_s = now_s + farthest_m / speed_mps + LANDING_MOVE_GRACE_S
+        while True:
+            self._emergency_check_during_landing()
+            tick_start = time.perf_counter()
+            now_s = self.clock.now_s()
+            self._timer.record_lag(self._schedule.lag_s(now_s))
+            telemetry = self.bus.arrays(self.vehicle_ids)
+            positions_m, pose_age_s = self._poses(telemetry)
+            moving &= ~self._faulted
+            offset_m = np.where(moving[:, None], targets_xy - positions_m[:, :2], 0.0)
+            distance_m = np.linalg.norm(offset_m, axis=-1)
+            there = moving & (distance_m <= LANDING_SPOT_TOLERANCE_M)
+            if not (moving & ~there).any():
+                break
+            if now_s >= deadline_s:
+                late = [self.vehicle_ids[index] for index in np.flatnonzero(moving & ~there).tolist()]
+                self._notes.append(f"landing spot not reached in time, landed where they were: {', '.join(late)}")
+                break
+            desired_mps = self._spot_velocities(offset_m, distance_m, heights_m - positions_m[:, 2], moving, speed_mps)
+            snapshot = self._snapshot(now_s, telemetry, positions_m, pose_age_s)
+            decision = filter_moves(self.supervisor, snapshot, desired_mps, self._supervisor_state, moving)
+            self._supervisor_state = decision.state
+            self.bus.publish_events(decision.events)
+            self._act_on_commands(decision, snapshot.airborne)  # an emergency stop; the waves decide the landing
+            self._stop_moving(moving & (decision.commands != Command.FLY), decision.commands)
+            moving &= decision.commands == Command.FLY
+            self._emergency_check_during_landing()
+            await self._send_setpoints(np.where(moving, Command.FLY, Command.LAND).astype(np.int8), decision.setpoints_mps)
+            self._write_tick(
+                now_s,
+                self._phase_ticks,
+                positions_m,
+                telemetry.velocities_mps,
+                desired_mps,
+                decision,
+                None,
+                time.perf_counter() - tick_start,
+            )
+            self._phase_ticks += 1
+            await self._next_tick()
+
+    @staticmethod
+    def _spot_velocities(
+        offset_m: np.ndarray, distance_m: np.ndarray, height_error_m: np.ndarray, moving: np.ndarray, speed_mps: float
+    ) -> np.ndarray:
+        """Toward each spot at ``LANDING_MOVE_GAIN_PER_S`` per metre to go, at most ``speed_mps``; the height held."""
+        speed = np.minimum(LANDING_MOVE_GAIN_PER_S * distance_m, speed_mps)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            horizontal = np.where(distance_m[:, None] > 0.0, offset_m / distance_m[:, None], 0.0) * speed[:, None]
+        vertical = np.clip(LANDING_MOVE_GAIN_PER_S * height_error_m, -speed_mps, speed_mps)
+        desired = np.concatenate([horizontal, vertical[:, None]], axis=1)
+        return np.where(moving[:, None] & np.isfinite(desired), desired, 0.0)
+
+    def _stop_moving(self, stopped: np.ndarray, commands: np.ndarray) -> None:
+        """Movers a rule stopped: held (a stale pose, a degraded link) or landed (a battery alarm) where they are."""
+        for index in np.flatnonzero(stopped).tolist():
+            command = Command(int(commands[index]))
+            self._notes.append(f"{self.vehicle_ids[index]}: move to its landing spot stopped ({command.name.lower()}), landed where it was")
+            if command in (Command.HOLD, Command.LAND) and index not in self._commands_in_flight and not self._faulted[index]:
+                self._start_command(index, command)
 
     def _awaiting_touchdown(self, index: int) -> bool:
         state = self.drivers[index].state

@@ -70,8 +70,13 @@ def _checked_positions(positions_m: np.ndarray) -> np.ndarray:
     return positions
 
 
-def _maximal_independent(candidates: np.ndarray, first: np.ndarray, second: np.ndarray) -> np.ndarray:
-    """A maximal set of ``candidates`` with no pair ``(first, second)`` inside, lowest index first."""
+def maximal_independent(candidates: np.ndarray, first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """A maximal set of ``candidates`` with no pair ``(first, second)`` inside, lowest index first.
+
+    The same set as taking the candidates one by one in index order and keeping
+    each that has no kept neighbour (so a candidate with no candidate
+    neighbour of a lower index is always kept).
+    """
     chosen = np.zeros_like(candidates)
     open_ = candidates.copy()
     while open_.any():
@@ -106,7 +111,7 @@ def plan_waves(positions_m: np.ndarray, column_radius_m: float, separation_m: fl
         if lower_first:
             candidates[second[heights_m[first] < heights_m[second]]] = False
             candidates[first[heights_m[second] < heights_m[first]]] = False
-        chosen = _maximal_independent(candidates, first, second)
+        chosen = maximal_independent(candidates, first, second)
         waves.append(np.flatnonzero(chosen).astype(np.int64))
         remaining &= ~chosen
     return waves

@@ -1,0 +1,106 @@
+"""Closed loop, simulated clock: the final landing puts every vehicle down on a clear spot.
+
+Each mission pauses the search (the swarm holds), lets the simulator carry one
+vehicle to where the landing has to deal with it (a pilot's hand: the
+world's own position hold, which the GCS sees only in the poses), then lands
+everything (the operator's land-all).
+"""
+
+import asyncio
+from pathlib import Path
+
+import numpy as np
+
+from drivers.state import FlightState
+from gcs.config.loader import load_mission
+from gcs.config.obstacles import ObstacleConfig, obstacle_set
+from gcs.console.commands import OperatorCommand
+from gcs.events import LandingSpotMoved, PhaseChanged
+from gcs.mission import Mission, Outcome, Phase
+from gcs.safety import conflict_distance_m
+from gcs.safety.landing_spots import SpotReason
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sim-search.yaml"
+PLACED_S = 6.0
+"""Mission time from the search's start to the land-all (the carried vehicle is there by then)."""
+
+
+def _config(starts, obstacles=()):
+    """Two or three vehicles in a 4 m x 4 m x 3 m arena, far from the goal (the search does not end by itself)."""
+    config = load_mission(EXAMPLE)
+    vehicles = [
+        config.vehicles[0].model_copy(update={"id": f"sim{index + 1}", "initial_position_m": tuple(position)})
+        for index, position in enumerate(starts)
+    ]
+    return config.model_copy(
+        update={
+            "arena": config.arena.model_copy(update={"min_m": (0.0, 0.0, 0.0), "max_m": (4.0, 4.0, 3.0)}),
+            "goals": config.goals.model_copy(update={"positions_m": [(3.5, 3.5, 2.5)]}),
+            "vehicles": vehicles,
+            "obstacles": [ObstacleConfig.model_validate(item) for item in obstacles],
+            "loop": config.loop.model_copy(update={"max_steps": 400}),
+        }
+    )
+
+
+def _carry_then_land_all(mission: Mission, index: int, target_m) -> None:
+    """At the search's start: pause it and carry vehicle ``index`` to ``target_m``; ``PLACED_S`` later, land all."""
+
+    async def script():
+        mission.operator(OperatorCommand.pause_search())
+        await mission.clock.sleep(0.3)  # the pause's hold reached the vehicles
+        mission.world.hold(index, target_m)
+        await mission.clock.sleep(PLACED_S)
+        mission.operator(OperatorCommand.land_all())
+
+    def on_event(event):
+        if isinstance(event, PhaseChanged) and event.phase == Phase.SEARCH.value:
+            asyncio.get_running_loop().create_task(script())
+
+    mission.bus.subscribe_events(on_event)
+
+
+def _true_positions(mission: Mission) -> list[np.ndarray]:
+    truth: list[np.ndarray] = []
+    mission.subscribe_ticks(lambda record: truth.append(np.array(mission.world.positions_m)) if record.phase == "land" else None)
+    return truth
+
+
+async def test_a_vehicle_stacked_above_another_lands_beside_it_not_on_it():
+    config = _config([(1.0, 1.0, 0.0), (2.6, 1.0, 0.0)])
+    mission = Mission(config, fast=True, log_path=False)
+    _carry_then_land_all(mission, 1, (1.0, 1.05, 2.3))  # 1.3 m above sim1, in its column: the downdraft rule allows it
+    moved: list[LandingSpotMoved] = []
+    mission.bus.subscribe_events(lambda event: moved.append(event) if isinstance(event, LandingSpotMoved) else None)
+    summary = await mission.run()
+
+    assert summary.outcome is Outcome.ABORTED
+    assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)
+    assert summary.crashes == 0
+    ground_m = np.array(mission.world.positions_m)
+    clearance_m = conflict_distance_m(config.safety.downdraft.radius_m, config.separation_m)
+    assert np.linalg.norm(ground_m[0, :2] - ground_m[1, :2]) >= clearance_m
+    assert np.allclose(ground_m[0, :2], (1.0, 1.0), atol=0.05), "the lower one lands where it was"
+    assert [(event.vehicle_id, event.cause) for event in moved] == [("sim2", SpotReason.GROUNDED_VEHICLE)]
+
+
+async def test_a_vehicle_above_a_low_box_lands_beside_it_and_never_inside_it():
+    crate = {"name": "crate", "box": {"min_m": [1.6, 1.6, 0.0], "max_m": [2.4, 2.4, 0.5]}}
+    config = _config([(1.0, 3.0, 0.0), (3.0, 3.0, 0.0)], obstacles=[crate])
+    mission = Mission(config, fast=True, log_path=False)
+    _carry_then_land_all(mission, 0, (2.0, 2.0, 1.2))  # above the crate, over its zone (the crate grown by 0.05 + 0.15 m)
+    truth = _true_positions(mission)
+    moved: list[LandingSpotMoved] = []
+    mission.bus.subscribe_events(lambda event: moved.append(event) if isinstance(event, LandingSpotMoved) else None)
+    summary = await mission.run()
+
+    assert summary.outcome is Outcome.ABORTED
+    assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)
+    assert [(event.vehicle_id, event.cause) for event in moved] == [("sim1", SpotReason.OBSTACLE)]
+    positions_m = np.stack(truth)  # (ticks, N, 3), every tick of the landing
+    radii_m = np.array([vehicle.radius_m for vehicle in config.vehicles])
+    body_gap_m = obstacle_set(config.obstacles).signed_distance_m(positions_m)[..., 0] - radii_m
+    assert body_gap_m.min() > 0.0, "no body ever touched the crate"
+    ground_xy = np.array(mission.world.positions_m)[0, :2]
+    zone_m = 0.5 * 0.8 + radii_m[0] + config.safety.obstacle_margin_m
+    assert np.max(np.abs(ground_xy - 2.0)) > zone_m - 0.01, "down outside the crate's grown footprint"
