@@ -140,14 +140,18 @@ class _Footprints:
         return np.any(grown.covers_xy(points_xy_m), axis=-1)
 
     def blocks_way(self, start_m: np.ndarray, ends_xy_m: np.ndarray, clearance_m: float) -> np.ndarray:
-        """``(C,)`` True where the straight way from ``start_m`` to an end (at the start's height) enters a grown obstacle."""
+        """``(C,)`` True where the straight way from ``start_m`` to an end (at the start's height) enters a grown obstacle.
+
+        An obstacle the vehicle is already inside does not block (the supervisor's obstacle rule sends it out).
+        """
         grown = self._grown_by(clearance_m)
         if grown is None:
             return np.zeros(ends_xy_m.shape[0], dtype=bool)
         fractions = np.linspace(0.0, 1.0, PATH_SAMPLES)
         ways_xy = start_m[:2] + fractions[None, :, None] * (ends_xy_m[:, None, :] - start_m[:2])
         ways = np.concatenate([ways_xy, np.full((*ways_xy.shape[:2], 1), start_m[2])], axis=-1)
-        return np.any(grown.inside(ways), axis=-1)
+        entering = (grown.signed_distance_m(ways) < 0.0) & (grown.signed_distance_m(start_m) >= 0.0)
+        return np.any(entering, axis=(-2, -1))
 
 
 def plan_landing_spots(

@@ -101,6 +101,7 @@ UNFOLDED_KINDS = {
     "spare_failed": Level.ERROR,
     "hand_over": Level.GOOD,
     "rejoined_search": Level.GOOD,
+    "landing_spot_moved": Level.WARNING,
 }
 """Event kinds (matched by ``kind``) that always write their line, at this level."""
 ALARM_KINDS = frozenset({"battery_low", "battery_critical", "link_degraded", "spare_failed"})
