@@ -1084,6 +1084,10 @@ class Mission:
             log.warning("%s: the wave lands where it is", error)
             return
         if plan.moved.any():
+            staying = [index for index, moved in zip(landing, plan.moved.tolist(), strict=True) if not moved]
+            flying_on = [index for index in staying if self._applied[index] == Command.FLY]
+            if flying_on:  # they wait for the moves hovering, not on their last velocity until the driver's watchdog
+                await self._commands(flying_on, Command.HOLD)
             await self._fly_to_spots(landing, plan, positions_m)
 
     async def _fly_to_spots(self, landing: Sequence[int], plan: LandingSpots, positions_m: np.ndarray) -> None:
@@ -1136,7 +1140,7 @@ class Mission:
             self._supervisor_state = decision.state
             self.bus.publish_events(decision.events)
             self._act_on_commands(decision, snapshot.airborne)  # an emergency stop; the waves decide the landing
-            self._stop_moving(moving & (decision.commands != Command.FLY), decision.commands)
+            self._stop_moving(moving & (decision.commands != Command.FLY), decision.commands, snapshot.airborne)
             moving &= decision.commands == Command.FLY
             self._emergency_check_during_landing()
             await self._send_setpoints(np.where(moving, Command.FLY, Command.LAND).astype(np.int8), decision.setpoints_mps)
@@ -1165,12 +1169,13 @@ class Mission:
         desired = np.concatenate([horizontal, vertical[:, None]], axis=1)
         return np.where(moving[:, None] & np.isfinite(desired), desired, 0.0)
 
-    def _stop_moving(self, stopped: np.ndarray, commands: np.ndarray) -> None:
+    def _stop_moving(self, stopped: np.ndarray, commands: np.ndarray, airborne: np.ndarray) -> None:
         """Movers a rule stopped: held (a stale pose, a degraded link) or landed (a battery alarm) where they are."""
         for index in np.flatnonzero(stopped).tolist():
             command = Command(int(commands[index]))
             self._notes.append(f"{self.vehicle_ids[index]}: move to its landing spot stopped ({command.name.lower()}), landed where it was")
-            if command in (Command.HOLD, Command.LAND) and index not in self._commands_in_flight and not self._faulted[index]:
+            sendable = airborne[index] and not self._faulted[index] and index not in self._commands_in_flight
+            if command in (Command.HOLD, Command.LAND) and sendable:
                 self._start_command(index, command)
 
     def _awaiting_touchdown(self, index: int) -> bool:

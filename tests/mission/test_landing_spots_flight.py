@@ -104,3 +104,34 @@ async def test_a_vehicle_above_a_low_box_lands_beside_it_and_never_inside_it():
     ground_xy = np.array(mission.world.positions_m)[0, :2]
     zone_m = 0.5 * 0.8 + radii_m[0] + config.safety.obstacle_margin_m
     assert np.max(np.abs(ground_xy - 2.0)) > zone_m - 0.01, "down outside the crate's grown footprint"
+
+
+async def test_an_emergency_stop_during_the_move_cuts_every_motor_at_once():
+    mission = Mission(_config([(1.0, 1.0, 0.0), (2.6, 1.0, 0.0)]), fast=True, log_path=False)
+    _carry_then_land_all(mission, 1, (1.0, 1.05, 2.3))
+    stopped_at: dict[str, float] = {}
+
+    async def stop_soon():
+        await mission.clock.sleep(0.5)
+        stopped_at["time_s"] = mission.clock.now_s()
+        mission.operator(OperatorCommand.emergency_stop())
+
+    def on_event(event):
+        if isinstance(event, LandingSpotMoved):
+            asyncio.get_running_loop().create_task(stop_soon())
+
+    mission.bus.subscribe_events(on_event)
+    setpoints_after_stop: list[float] = []
+    mission.subscribe_ticks(
+        lambda record: (
+            setpoints_after_stop.append(float(np.abs(record.setpoints_filtered_mps).max()))
+            if "time_s" in stopped_at and record.time_s > stopped_at["time_s"]
+            else None
+        )
+    )
+    summary = await mission.run()
+
+    assert summary.outcome is Outcome.ABORTED and "time_s" in stopped_at
+    assert all(driver.state.flight_state is FlightState.STOPPED for driver in mission.drivers)
+    assert not any(setpoints_after_stop), "no setpoint after the stop"
+    assert abs(mission.world.positions_m[1][0] - 1.0) < 0.4, "stopped on its way, not at its spot"
