@@ -46,6 +46,8 @@ RING_STEP_FRACTION = 0.25
 """Spacing of the candidate rings (and of the points on each ring), as a fraction of ``clearance_m``."""
 PATH_SAMPLES = 24
 """Points checked along the way from a vehicle to a candidate spot (obstacles on the way)."""
+WAY_CHECK_CHUNK = 16
+"""Candidates whose way is checked at once (nearest first; the first chunk with a clear way ends the search)."""
 _BATCH_RADII_M = (1.0, 2.0, 4.0, 8.0)
 """Candidate rings are tested out to these radii in turn, then all the rest."""
 
@@ -142,11 +144,19 @@ class _Footprints:
     def blocks_way(self, start_m: np.ndarray, ends_xy_m: np.ndarray, clearance_m: float) -> np.ndarray:
         """``(C,)`` True where the straight way from ``start_m`` to an end (at the start's height) enters a grown obstacle.
 
-        An obstacle the vehicle is already inside does not block (the supervisor's obstacle rule sends it out).
+        An obstacle the vehicle is already inside does not block (the supervisor's obstacle rule sends it out);
+        only the obstacles within reach of the ways are measured.
         """
         grown = self._grown_by(clearance_m)
-        if grown is None:
+        if grown is None or not ends_xy_m.shape[0]:
             return np.zeros(ends_xy_m.shape[0], dtype=bool)
+        reach_m = float(np.max(np.linalg.norm(ends_xy_m - start_m[:2], axis=-1)))
+        half_diagonal_m = np.linalg.norm(grown.half_extent_m[:, :2], axis=-1) + grown.clearance_m
+        near = np.linalg.norm(grown.centre_m[:, :2] - start_m[:2], axis=-1) <= reach_m + half_diagonal_m
+        if not near.any():
+            return np.zeros(ends_xy_m.shape[0], dtype=bool)
+        shapes = tuple(shape for shape, kept in zip(grown.shapes, near.tolist(), strict=True) if kept)
+        grown = ObstacleSet(shapes, grown.centre_m[near], grown.half_extent_m[near], grown.cylinder[near], grown.clearance_m)
         fractions = np.linspace(0.0, 1.0, PATH_SAMPLES)
         ways_xy = start_m[:2] + fractions[None, :, None] * (ends_xy_m[:, None, :] - start_m[:2])
         ways = np.concatenate([ways_xy, np.full((*ways_xy.shape[:2], 1), start_m[2])], axis=-1)
@@ -289,8 +299,11 @@ def _nearest_clear(
         clear = ~outside(candidates)
         clear[clear] = ~footprints.covered(candidates[clear], obstacle_clearance_m)
         clear[clear] = ~_near(candidates[clear], taken_xy_m, clearance_m)
-        clear[clear] = ~footprints.blocks_way(position_m, candidates[clear], obstacle_clearance_m)
-        if clear.any():
-            return candidates[int(np.argmax(clear))].copy()
+        open_spots = candidates[clear]
+        for first in range(0, open_spots.shape[0], WAY_CHECK_CHUNK):  # the dearer way check, nearest first, a chunk at a time
+            chunk = open_spots[first : first + WAY_CHECK_CHUNK]
+            way_clear = ~footprints.blocks_way(position_m, chunk, obstacle_clearance_m)
+            if way_clear.any():
+                return chunk[int(np.argmax(way_clear))].copy()
         start = stop
     return None
