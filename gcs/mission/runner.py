@@ -16,7 +16,10 @@ vehicles' own controllers take off and land, :meth:`Supervisor.filter` while
 the search steers them), sends what it decides and logs the tick, so an
 abort, a low battery or a lost link is acted on within one period in any
 phase. Takeoff and landing go in waves that keep every vehicle out of
-another's downdraft column (:func:`gcs.safety.plan_waves`). The mission ends
+another's downdraft column (:func:`gcs.safety.plan_waves`); before each
+landing wave, a vehicle whose spot below it is not clear (a vehicle on the
+ground, an obstacle) flies sideways to one that is, its setpoints filtered
+(:mod:`gcs.safety.landing_spots`, :mod:`gcs.safety.landing_moves`). The mission ends
 with an :class:`~gcs.mission.outcome.Outcome` and always lands (or disarms)
 what it armed.
 

@@ -4,6 +4,8 @@ See :mod:`gcs.safety.supervisor` for the rules and their order (and
 :meth:`Supervisor.watch` for takeoff and landing), :mod:`gcs.safety.battery`,
 :mod:`gcs.safety.link` and :mod:`gcs.safety.health` for the per-vehicle
 rules, :mod:`gcs.safety.waves` for the staggered takeoff and landing plan,
+:mod:`gcs.safety.landing_spots` and :mod:`gcs.safety.landing_moves` for the
+clear landing spots and the supervised moves to them,
 :mod:`gcs.safety.guard` for the separation guard's braking envelope,
 :mod:`gcs.safety.obstacles` for the obstacle rule (no vehicle enters an obstacle), and
 :mod:`gcs.safety.pairs` for how the pairwise rules find the pairs they look at
