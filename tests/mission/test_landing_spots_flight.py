@@ -11,12 +11,14 @@ from pathlib import Path
 
 import numpy as np
 
+from drivers.sim import SimDriver
 from drivers.state import FlightState
 from gcs.config.loader import load_mission
 from gcs.config.obstacles import ObstacleConfig, obstacle_set
 from gcs.console.commands import OperatorCommand
 from gcs.events import LandingSpotMoved, PhaseChanged
 from gcs.mission import Mission, Outcome, Phase
+from gcs.mission.runner import LANDING_GRACE_S, LANDING_MOVE_GRACE_S, LANDING_SPEED_ESTIMATE_MPS
 from gcs.safety import conflict_distance_m
 from gcs.safety.landing_spots import SpotReason
 
@@ -135,3 +137,42 @@ async def test_an_emergency_stop_during_the_move_cuts_every_motor_at_once():
     assert all(driver.state.flight_state is FlightState.STOPPED for driver in mission.drivers)
     assert not any(setpoints_after_stop), "no setpoint after the stop"
     assert abs(mission.world.positions_m[1][0] - 1.0) < 0.4, "stopped on its way, not at its spot"
+
+
+async def test_with_no_vehicle_over_another_or_an_obstacle_the_landing_sends_nothing_but_the_landings():
+    mission = Mission(_config([(1.0, 1.0, 0.0), (3.0, 1.0, 0.0), (1.0, 3.0, 0.0)]), fast=True, log_path=False)
+    _carry_then_land_all(mission, 2, (2.0, 3.0, 1.5))
+    land_setpoints: list[float] = []
+    mission.subscribe_ticks(
+        lambda record: land_setpoints.append(float(np.abs(record.setpoints_filtered_mps).max())) if record.phase == "land" else None
+    )
+    summary = await mission.run()
+    assert summary.outcome is Outcome.ABORTED and summary.crashes == 0
+    assert summary.events_by_kind.get("landing_spot_moved", 0) == 0
+    assert land_setpoints and not any(land_setpoints), "no velocity setpoint in the landing: one wave, straight down"
+
+
+class _Pinned(SimDriver):
+    """A simulated vehicle that accepts velocity setpoints and does not follow them (held by the wind, say)."""
+
+    async def set_velocity(self, v_world_mps: np.ndarray) -> None:
+        return None
+
+
+async def test_a_move_that_cannot_finish_lands_the_vehicle_where_it_is_in_bounded_time():
+    mission = Mission(_config([(1.0, 1.0, 0.0), (2.6, 1.0, 0.0)]), fast=True, log_path=False)
+    mission.drivers[1] = _Pinned(mission.drivers[1].spec, mission.drivers[1].context)
+    _carry_then_land_all(mission, 1, (1.35, 1.0, 2.3))  # within the clearance of sim1, outside its column
+    landing_began: dict[str, float] = {}
+    mission.bus.subscribe_events(
+        lambda event: (
+            landing_began.setdefault("time_s", event.time_s) if isinstance(event, PhaseChanged) and event.phase == "land" else None
+        )
+    )
+    summary = await mission.run()
+    assert summary.outcome is Outcome.ABORTED and summary.crashes == 0
+    assert all(driver.state.flight_state is FlightState.LANDED for driver in mission.drivers)
+    assert "landing spot not reached in time, landed where they were: sim2" in summary.notes
+    wave_s = 3.0 / LANDING_SPEED_ESTIMATE_MPS + LANDING_GRACE_S  # the longest a wave's landing is waited for (3 m arena)
+    move_s = 0.45 / mission.supervisor.return_speed_mps + LANDING_MOVE_GRACE_S  # its way at the return speed, plus the grace
+    assert summary.mission_time_s - landing_began["time_s"] < 2 * wave_s + move_s + 1.0, "two waves and the move's time-out, no more"
