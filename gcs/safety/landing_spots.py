@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,8 +48,8 @@ PATH_SAMPLES = 24
 """Points checked along the way from a vehicle to a candidate spot (obstacles on the way)."""
 WAY_CHECK_CHUNK = 16
 """Candidates whose way is checked at once (nearest first; the first chunk with a clear way ends the search)."""
-_BATCH_RADII_M = (1.0, 2.0, 4.0, 8.0)
-"""Candidate rings are tested out to these radii in turn, then all the rest."""
+FIRST_BAND_M = 1.0
+"""Candidates are tested band by band: out to this radius first, then each band twice as far out."""
 
 
 class SpotReason(enum.StrEnum):
@@ -108,16 +108,44 @@ def _near(points_xy_m: np.ndarray, taken_xy_m: np.ndarray, clearance_m: float) -
     return near
 
 
-def _ring_offsets_m(step_m: float, max_radius_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """Offsets ``(C, 2)`` on rings ``step_m`` apart out to ``max_radius_m``, nearest first, and their radii ``(C,)``."""
-    rings = max(1, math.ceil(max_radius_m / step_m))
-    radii_m = step_m * np.arange(1, rings + 1)
-    counts = np.maximum(8, np.ceil(2.0 * np.pi * radii_m / step_m).astype(np.int64))
-    ring = np.repeat(np.arange(rings), counts)
-    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    angle = 2.0 * np.pi * (np.arange(ring.size) - first[ring]) / counts[ring]
-    radius = radii_m[ring]
-    return np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1), radius
+class _Rings:
+    """Candidate offsets on rings ``step_m`` apart (points about ``step_m`` apart on each), nearest first,
+    out to ``reach_m``, in bands of growing radius (``FIRST_BAND_M``, then doubling), each built once when first asked for."""
+
+    def __init__(self, step_m: float, reach_m: float) -> None:
+        self.step_m = step_m
+        self.rings = max(1, math.ceil(reach_m / step_m))
+        self._bands: list[np.ndarray] = []
+
+    def _ring_limits(self) -> list[int]:
+        """The last ring (exclusive) of every band."""
+        limits: list[int] = []
+        radius_m = FIRST_BAND_M
+        while True:
+            last = min(self.rings, max(1, math.floor(radius_m / self.step_m)))
+            if not limits or last > limits[-1]:
+                limits.append(last)
+            if last >= self.rings:
+                return limits
+            radius_m *= 2.0
+
+    def bands(self) -> Iterator[np.ndarray]:
+        """The bands' offsets ``(C, 2)``, nearest band first; within a band by radius, then angle from east."""
+        limits = self._ring_limits()
+        for number, last in enumerate(limits):
+            if number == len(self._bands):
+                first = limits[number - 1] if number else 0
+                self._bands.append(self._offsets(first, last))
+            yield self._bands[number]
+
+    def _offsets(self, first: int, last: int) -> np.ndarray:
+        radii_m = self.step_m * np.arange(first + 1, last + 1)
+        counts = np.maximum(8, np.ceil(2.0 * np.pi * radii_m / self.step_m).astype(np.int64))
+        ring = np.repeat(np.arange(radii_m.size), counts)
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        angle = 2.0 * np.pi * (np.arange(ring.size) - starts[ring]) / counts[ring]
+        radius = radii_m[ring]
+        return np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1)
 
 
 class _Footprints:
@@ -232,38 +260,25 @@ def plan_landing_spots(
 
     # of the vehicles clear on their own, keep the lower of each conflicting pair (then the lower index)
     order = np.lexsort((np.arange(count), positions[:, 2]))
-    rank = np.empty(count, dtype=np.int64)
-    rank[order] = np.arange(count)
     pairs = pairs_within(_flat(own_xy[order]), clearance_m)
     kept = np.zeros(count, dtype=bool)
     kept[order] = maximal_independent(alone[order], pairs.first, pairs.second)
     spots = own_xy.copy()
-    reasons = [
-        SpotReason.CLEAR
-        if kept[index]
-        else SpotReason.OBSTACLE
-        if on_obstacle[index]
-        else SpotReason.GROUNDED_VEHICLE
-        if on_grounded[index]
-        else SpotReason.OUTSIDE_FENCE
-        if fence_out[index]
-        else SpotReason.OTHER_SPOT
-        for index in range(count)
-    ]
+    causes = (SpotReason.CLEAR, SpotReason.OBSTACLE, SpotReason.GROUNDED_VEHICLE, SpotReason.OUTSIDE_FENCE, SpotReason.OTHER_SPOT)
+    cause = np.select([kept, on_obstacle, on_grounded, fence_out], [0, 1, 2, 3], default=4)  # the first that holds
+    reasons = tuple(causes[code] for code in cause.tolist())
 
     movers = order[~kept[order]]  # lowest first, as they land
     if movers.size:
         corners_xy = np.array([[low_xy[0], low_xy[1]], [low_xy[0], high_xy[1]], [high_xy[0], low_xy[1]], [high_xy[0], high_xy[1]]])
         reach_m = float(np.max(np.linalg.norm(own_xy[movers, None, :] - corners_xy, axis=-1)))  # every spot of the fence is this near
-        offsets, radii = _ring_offsets_m(step, reach_m)
-        bounds = np.searchsorted(radii, [*_BATCH_RADII_M, np.inf], side="right")
+        rings = _Rings(step, reach_m)
         taken = [own_xy[kept], grounded, hovering]
         for index in movers.tolist():
             taken_xy = np.concatenate(taken)
             spot = _nearest_clear(
                 positions[index],
-                offsets,
-                bounds,
+                rings,
                 taken_xy,
                 clearance_m + move_margin_m,
                 float(clearances[index]) + move_margin_m,
@@ -277,25 +292,21 @@ def plan_landing_spots(
     moved = ~kept
     spots.flags.writeable = False
     moved.flags.writeable = False
-    return LandingSpots(spots, moved, tuple(reasons))
+    return LandingSpots(spots, moved, reasons)
 
 
 def _nearest_clear(
     position_m: np.ndarray,
-    offsets_m: np.ndarray,
-    bounds: np.ndarray,
+    rings: _Rings,
     taken_xy_m: np.ndarray,
     clearance_m: float,
     obstacle_clearance_m: float,
     footprints: _Footprints,
     outside: Callable[[np.ndarray], np.ndarray],
 ) -> np.ndarray | None:
-    """The first clear candidate around ``position_m`` (batch by batch of rings, nearest first), or ``None``."""
-    start = 0
-    for stop in dict.fromkeys(bounds.tolist()):
-        if stop <= start:
-            continue
-        candidates = position_m[:2] + offsets_m[start:stop]
+    """The first clear candidate around ``position_m`` (band by band, nearest first), or ``None``."""
+    for offsets_m in rings.bands():
+        candidates = position_m[:2] + offsets_m
         clear = ~outside(candidates)
         clear[clear] = ~footprints.covered(candidates[clear], obstacle_clearance_m)
         clear[clear] = ~_near(candidates[clear], taken_xy_m, clearance_m)
@@ -305,5 +316,4 @@ def _nearest_clear(
             way_clear = ~footprints.blocks_way(position_m, chunk, obstacle_clearance_m)
             if way_clear.any():
                 return chunk[int(np.argmax(way_clear))].copy()
-        start = stop
     return None
