@@ -21,10 +21,12 @@ not descend in the column of one still up or past one below it, and the way
 there at its current height is clear of every obstacle. No clear spot
 within the fence: :class:`NoClearSpot`, naming the vehicle.
 
-Vectorised: the candidates of one vehicle are tested as arrays, ring by ring
-in growing batches (stopping at the first batch with a clear one); the loop
-is over the vehicles that have to move (few), never over candidates or
-pairs. Pure: arrays in, arrays out.
+Candidates lie on rings ``RING_STEP_FRACTION * clearance_m`` apart, so the
+spot chosen is the nearest clear one to within that step. Vectorised: the
+candidates of one vehicle are tested as arrays, band by band of growing
+radius (stopping at the first band with a clear one); the loop is over the
+vehicles that have to move (few), never over candidates or pairs. Pure:
+arrays in, arrays out.
 """
 
 from __future__ import annotations
