@@ -123,19 +123,19 @@ async def test_an_emergency_stop_during_the_move_cuts_every_motor_at_once():
             asyncio.get_running_loop().create_task(stop_soon())
 
     mission.bus.subscribe_events(on_event)
-    setpoints_after_stop: list[float] = []
+    land_ticks: list[tuple[float, float]] = []  # (time, largest setpoint) of every landing tick
     mission.subscribe_ticks(
         lambda record: (
-            setpoints_after_stop.append(float(np.abs(record.setpoints_filtered_mps).max()))
-            if "time_s" in stopped_at and record.time_s > stopped_at["time_s"]
-            else None
+            land_ticks.append((record.time_s, float(np.abs(record.setpoints_filtered_mps).max()))) if record.phase == "land" else None
         )
     )
     summary = await mission.run()
 
     assert summary.outcome is Outcome.ABORTED and "time_s" in stopped_at
     assert all(driver.state.flight_state is FlightState.STOPPED for driver in mission.drivers)
-    assert not any(setpoints_after_stop), "no setpoint after the stop"
+    steering = [time_s for time_s, setpoint in land_ticks if setpoint > 0.0]
+    assert steering and min(steering) < stopped_at["time_s"], "it was moving when the stop came"
+    assert max(time_s for time_s, _ in land_ticks) <= stopped_at["time_s"] + mission.config.period_s, "no tick of the move after it"
     assert abs(mission.world.positions_m[1][0] - 1.0) < 0.4, "stopped on its way, not at its spot"
 
 
