@@ -27,12 +27,24 @@ def _config(**changes):
     return config.model_copy(update=changes) if changes else config
 
 
+MACHINE_LINES = ("tick time", "flight log")
+"""The demo's lines that differ by machine (tick times) or run (the log's time stamp)."""
+
+
+def readme_demo_lines() -> list[str]:
+    """The summary lines the README says ``make demo`` prints, less :data:`MACHINE_LINES`."""
+    readme = (EXAMPLE.parents[1] / "README.md").read_text(encoding="utf-8")
+    block = readme.split("`make demo` prints", 1)[1].split("```", 2)[1]
+    return [line for line in block.strip().splitlines() if not line.startswith(MACHINE_LINES)]
+
+
 def test_the_readme_demo_command_finds_both_goals_with_no_crash_and_logs_the_flight(tmp_path, capsys):
     """`flysafe run examples/sim-search.yaml --fast`, as the README has it (with the log put in tmp_path)."""
     log_path = tmp_path / "flight.mcap"
     assert main(["run", str(EXAMPLE), "--fast", "--log", str(log_path)]) == 0
     out = capsys.readouterr().out
     assert "goals found  2/2" in out and "crashes      0" in out, out
+    assert readme_demo_lines() == [line for line in out.splitlines() if not line.startswith(MACHINE_LINES)], "README's make demo block"
     flight_log = read_flight_log(log_path)
     assert flight_log.complete
     summary = flight_log.summary
