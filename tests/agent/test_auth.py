@@ -112,7 +112,8 @@ def test_with_user_and_password_the_agents_fly_and_a_peer_without_them_hears_not
             await fleet.close()
 
     received, answered, commands, mission_file = asyncio.run(scenario())
-    assert received == {"good": 6, "wrong": 0, "none": 0}
+    # --count 6 stops the good peer after six samples; a burst can bring more before it stops
+    assert received["good"] >= 6 and received["wrong"] == received["none"] == 0, received
     assert answered and all(answered)
     assert all(SECRET not in " ".join(command) for command in commands) and SECRET not in mission_file
 
