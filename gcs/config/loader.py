@@ -377,7 +377,8 @@ def _unknown_key(loc: Loc) -> str:
     match = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
     if match:
         return f"unknown key (did you mean {match[0]!r}?)"
-    homes = sorted(home for home in _HOMES.get(key, []) if home != _format_path(loc[:-1]))
+    in_list_entry = any(isinstance(part, int) for part in loc[:-1])  # an entry's own keys (a vehicle's, an obstacle's): no section is meant
+    homes = [] if in_list_entry and allowed else sorted(home for home in _HOMES.get(key, []) if home != _format_path(loc[:-1]))
     if homes:
         places = " or ".join(repr(home) if home else "the top level" for home in homes)
         return f"unknown key here (it belongs under {places})" if homes[0] else f"unknown key here (it belongs at {places})"

@@ -63,6 +63,11 @@ def test_key_in_the_wrong_section_names_its_section() -> None:
     assert problems_of(with_lines("detection_radius_m: 1")) == ["detection_radius_m: unknown key here (it belongs under 'goals')"]
 
 
+def test_an_entry_of_a_list_lists_its_own_keys_not_a_section_elsewhere() -> None:
+    text = VALID + "obstacles:\n  - box: {min_m: [4, 4, 0], max_m: [5, 5, 5], radius_m: 1}\n"
+    assert problems_of(text) == ["obstacles[0].box.radius_m: unknown key (allowed: min_m, max_m)"]
+
+
 def test_unknown_key_in_a_list_entry() -> None:
     text = VALID.replace("{id: b, driver: sim}", "{id: b, driver: sim, adress: x}")
     assert problems_of(text) == ["vehicles[1].adress: unknown key (did you mean 'address'?)"]
