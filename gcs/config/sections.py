@@ -54,6 +54,7 @@ class MissionSections:
     loop: LoopConfig | None
     pose_source: PoseSource | None
     obstacles: tuple[ObstacleConfig, ...] | None = ()  # None: some obstacle did not validate
+    seed: int | None = 0  # None: the seed did not validate
 
     @classmethod
     def of(cls, config: MissionConfig) -> MissionSections:
@@ -72,6 +73,7 @@ class MissionSections:
             loop=config.loop,
             pose_source=config.pose_source,
             obstacles=tuple(config.obstacles),
+            seed=config.seed,
         )
 
     @classmethod
@@ -98,6 +100,7 @@ class MissionSections:
             loop=_valid(LoopConfig, raw.get("loop", {})),
             pose_source=pose_source,
             obstacles=_valid_obstacles(raw.get("obstacles", [])),
+            seed=_valid_seed(raw.get("seed", 0)),
         )
 
     @property
@@ -118,6 +121,11 @@ class MissionSections:
         if self.safety is not None and self.safety.separation_m is not None:
             return "safety.separation_m"
         return "the algorithm's safety distance"
+
+
+def _valid_seed(value: Any) -> int | None:
+    """The mission's seed, or ``None`` when it is not a whole number >= 0 (the loader names that problem)."""
+    return value if isinstance(value, int) and not isinstance(value, bool) and value >= 0 else None
 
 
 def _valid_obstacles(value: Any) -> tuple[ObstacleConfig, ...] | None:

@@ -19,6 +19,7 @@ from gcs.agent.link import link_scheme, peer_settings
 from gcs.config.cross_checks import fence_of, sim_battery_problems
 from gcs.config.models import AlgorithmMode, TakeoffConfig
 from gcs.config.sections import MissionSections
+from gcs.config.seeds import mission_generators
 from gcs.config.start_keep_out import start_keep_out
 from gcs.safety.errors import SafetySetupError
 from gcs.safety.supervisor import Supervisor
@@ -58,7 +59,7 @@ def clock_problems(sections: MissionSections, fast: bool) -> list[str]:
 def placement_problems(sections: MissionSections) -> list[str]:
     """Simulated vehicles without ``initial_position_m`` fit on the floor, spaced as the mission spaces them."""
     arena, safety, separation_m = sections.arena, sections.safety, sections.separation_m
-    if arena is None or safety is None or separation_m is None:
+    if arena is None or safety is None or separation_m is None or sections.seed is None:
         return []
     unplaced = [index for index, vehicle in sections.vehicles if vehicle.driver == SIM_DRIVER_KIND and vehicle.initial_position_m is None]
     if not unplaced:
@@ -71,7 +72,7 @@ def placement_problems(sections: MissionSections) -> list[str]:
             np.array(arena.max_m),
             spacing_m,
             safety.geofence_margin_m + PLACEMENT_EDGE_M,
-            np.random.default_rng(0),
+            mission_generators(sections.seed)[0],  # the mission's own placement stream, as the flight draws it
             _keep_out(sections),
         )
     except PlacementError as error:

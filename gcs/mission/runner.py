@@ -54,6 +54,8 @@ from gcs.agent.fleet import AgentFleet, AgentStartError, FleetStats, Replies
 from gcs.bus import TelemetryBus
 from gcs.config.models import AlgorithmMode, MissionConfig
 from gcs.config.obstacles import field_obstacles, obstacle_set
+from gcs.config.seeds import mission_generators
+from gcs.config.setup_checks import PLACEMENT_EDGE_M, PLACEMENT_SPACING
 from gcs.config.start_keep_out import mission_keep_out
 from gcs.console.commands import CommandKind, CommandResult, OperatorCommand
 from gcs.events import AgentLost, Collision, DriverFault, GoalFound, LandingSpotMoved, MissionEnded, OperatorEvent, PhaseChanged
@@ -172,7 +174,7 @@ class Mission:
             raise MissionSetupError("poses over Zenoh arrive in real time: fly pose_source mocap without --fast")
         self.clock = clock
         self.bus = TelemetryBus(clock)
-        placement_rng, self._algorithm_rng, self._world_rng = np.random.default_rng(config.seed).spawn(3)
+        placement_rng, self._algorithm_rng, self._world_rng = mission_generators(config.seed)
         self.vehicle_ids = tuple(vehicle.id for vehicle in config.vehicles)
         self.goals_m = np.array(config.goals.positions_m, dtype=float).reshape(-1, 3)
         """The goals, in the order searched; the operator can move or add one in flight."""
@@ -243,8 +245,8 @@ class Mission:
             placement_rng=placement_rng,
             rng=self._world_rng,
             settings={"sim": self.config.sim.model_dump()},
-            floor_spacing_m=max(self.config.separation_m, self.config.safety.downdraft.radius_m) * 1.5,
-            floor_margin_m=self.config.safety.geofence_margin_m + 0.2,
+            floor_spacing_m=max(self.config.separation_m, self.config.safety.downdraft.radius_m) * PLACEMENT_SPACING,
+            floor_margin_m=self.config.safety.geofence_margin_m + PLACEMENT_EDGE_M,
             start_positions_m={
                 vehicle.id: tuple(vehicle.initial_position_m) for vehicle in self.config.vehicles if vehicle.initial_position_m is not None
             },
