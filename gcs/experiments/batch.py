@@ -22,6 +22,7 @@ from typing import Protocol
 
 import numpy as np
 
+from gcs.experiments.allocator import keep_freed_memory
 from gcs.experiments.obstacle_course import ObstacleCourse
 from gcs.experiments.protocol import StudyProtocol, WallRule
 from gcs.swarm.fields import close_pairs
@@ -155,6 +156,7 @@ def run_mixed_batch(
     for part in parts:
         if part.runs < 1:
             raise ValueError(f"run_batch: runs must be >= 1, got {part.runs} ({part.algorithm.value})")
+    keep_freed_memory()  # the step's temporaries reuse the heap instead of faulting in fresh pages
     streams = RunStreams(np.concatenate([run_keys(part.seed, part.first_run, part.runs) for part in parts]))
     runs = streams.runs
     algorithms = {part.algorithm for part in parts}
@@ -173,6 +175,10 @@ def run_mixed_batch(
     substep_s = dt_s / substeps
     low = np.asarray(protocol.arena_min_m) + protocol.collision_radius_m
     high = np.asarray(protocol.arena_max_m) - protocol.collision_radius_m
+    # The bounds repeated for every agent: numpy is several times slower broadcasting a (3,) operand over (R, N, 3).
+    # The active runs are always a prefix of these rows.
+    low_per_agent = np.ascontiguousarray(np.broadcast_to(low, position.shape))
+    high_per_agent = np.ascontiguousarray(np.broadcast_to(high, position.shape))
     contact_m = 2.0 * protocol.collision_radius_m
     # A pair can touch within one step only if it starts within reach: contact plus both vehicles' travel.
     reach_m = contact_m + 2.0 * params.speed_limit_mps * dt_s
@@ -222,16 +228,19 @@ def run_mixed_batch(
             obstacle_would_enter[active] += course.would_enter(position, command, dt_s)
             command = course.filter(position, command)
         start = position
+        low_now, high_now = low_per_agent[: len(active)], high_per_agent[: len(active)]
         if kinematic:
             # The kinematic model flies the (already speed-limited) command: one clamp, no substeps.
-            position = np.minimum(np.maximum(position + command * dt_s, low), high)
+            position = np.minimum(np.maximum(position + command * dt_s, low_now), high_now)
         else:
             for _ in range(substeps):
                 velocity = model(velocity, command, substep_s, model_params)
                 moved = position + velocity * substep_s
-                position = np.minimum(np.maximum(moved, low), high)
+                position = np.minimum(np.maximum(moved, low_now), high_now)
                 velocity = np.where(position != moved, 0.0, velocity)
-        memory = command if protocol.walls is WallRule.COMMAND else wall_velocity_memory(command, position, low, high, reflect=reflect)
+        memory = (
+            command if protocol.walls is WallRule.COMMAND else wall_velocity_memory(command, position, low_now, high_now, reflect=reflect)
+        )
         if course is not None and touching is not None:
             now_touching = course.touching(position)
             obstacle_entries[active] += np.sum(now_touching & ~touching, axis=-1)

@@ -165,7 +165,8 @@ def wall_velocity_memory(
     of the box (all on the ceiling above the goal, say): no term of
     equation 1 then points off that face again.
 
-    ``command_mps`` and ``position_m`` are ``(..., N, 3)``; the bounds ``(3,)``.
+    ``command_mps`` and ``position_m`` are ``(..., N, 3)``; the bounds ``(3,)``, or repeated per agent
+    ``(..., N, 3)`` (the same result, several times faster for a large batch).
     """
     command = np.asarray(command_mps, dtype=float)
     position = np.asarray(position_m, dtype=float)
