@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.swarm.arrays import per_agent, per_component
 from sim.kernel.neighbours import squared_norm
 
 
@@ -44,7 +45,7 @@ def update_bests(bests: Bests, fitness: np.ndarray, position_m: np.ndarray, vali
     if valid is not None:
         improved &= valid
     personal_fitness = np.where(improved, fitness, bests.personal_fitness)
-    personal_position = np.where(improved[..., None], position_m, bests.personal_position_m)
+    personal_position = np.where(per_component(improved), position_m, bests.personal_position_m)
     best_agent = np.argmax(personal_fitness, axis=-1)
     agents = personal_position.shape[-2]
     rows = np.arange(best_agent.size) * agents + best_agent.ravel()
@@ -55,7 +56,7 @@ def update_bests(bests: Bests, fitness: np.ndarray, position_m: np.ndarray, vali
         personal_fitness=personal_fitness,
         personal_position_m=personal_position,
         global_fitness=np.where(better, candidate_fitness, bests.global_fitness),
-        global_position_m=np.where(better[..., None], candidate_position, bests.global_position_m),
+        global_position_m=np.where(per_component(better), candidate_position, bests.global_position_m),
     )
 
 
@@ -76,7 +77,7 @@ def restart_personal_bests(bests: Bests, agents: np.ndarray, position_m: np.ndar
 
 def goal_found(position_m: np.ndarray, goal_m: np.ndarray, detection_radius_m: float, valid: np.ndarray | None = None) -> np.ndarray:
     """True (per swarm, ``(...)``) when any agent is within the detection radius of the goal."""
-    offset = position_m - np.asarray(goal_m, dtype=float)[..., None, :]
+    offset = position_m - per_agent(np.asarray(goal_m, dtype=float), np.shape(position_m)[-2])
     within = squared_norm(offset) <= detection_radius_m**2
     if valid is not None:
         within &= valid

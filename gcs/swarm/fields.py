@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.swarm.arrays import per_component
 from sim.kernel.neighbours import NEIGHBOUR_SEARCH_MIN_POINTS, neighbour_pairs, squared_norm
 
 _AXES = np.arange(3)
@@ -69,7 +70,7 @@ class ClosePairs:
         if not len(self.first):
             return np.zeros((*self.agent_shape, 3))
         slots = (self.first[:, None] * 3 + _AXES).ravel()
-        weights = (np.asarray(magnitude, dtype=float)[:, None] * self.unit).ravel()
+        weights = (per_component(np.asarray(magnitude, dtype=float)) * self.unit).ravel()
         return np.bincount(slots, weights=weights, minlength=3 * size).reshape((*self.agent_shape, 3))
 
 
@@ -129,7 +130,7 @@ def close_pairs(positions_m: np.ndarray, radius_m: float, *, neighbour_search: b
     # Distances and unit vectors of the i < k pairs; the reversed pairs have the same distance and -unit.
     upper_distance = np.sqrt(squared_norm(upper_offset))
     coincident = upper_distance < COINCIDENT_DISTANCE_M
-    upper_unit = upper_offset / np.where(coincident, 1.0, upper_distance)[:, None]
+    upper_unit = upper_offset / per_component(np.where(coincident, 1.0, upper_distance))
     if coincident.any():
         # sign(k - i) e_x for (i, k) with i < k: +e_x, and -e_x for the reversed pair (antisymmetric).
         upper_unit[coincident] = (1.0, 0.0, 0.0)

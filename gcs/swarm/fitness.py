@@ -12,6 +12,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from gcs.swarm.arrays import per_agent
 from sim.kernel.neighbours import squared_norm
 
 
@@ -32,5 +33,5 @@ class NegativeDistance:
         self.goal_m = np.asarray(goal_m, dtype=float)
 
     def evaluate(self, positions_m: np.ndarray) -> np.ndarray:
-        offset = self.goal_m[..., None, :] - positions_m
+        offset = per_agent(self.goal_m, np.shape(positions_m)[-2]) - positions_m
         return -np.sqrt(squared_norm(offset))

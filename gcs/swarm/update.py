@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from gcs.obstacles import ObstacleSet
+from gcs.swarm.arrays import per_agent, per_component
 from gcs.swarm.fields import (
     ClosePairs,
     close_pairs,
@@ -73,7 +74,7 @@ def pso_velocity(
     agents; shapes are checked (:func:`check_agent_shapes`).
     """
     check_agent_shapes(position_m, velocity_mps, personal_best_m, global_best_m)
-    global_best = np.asarray(global_best_m, dtype=float)[..., None, :]
+    global_best = per_agent(np.asarray(global_best_m, dtype=float), np.shape(position_m)[-2])
     return (
         params.omega * velocity_mps + params.theta1 * r1 * (personal_best_m - position_m) + params.theta2 * r2 * (global_best - position_m)
     )
@@ -127,18 +128,19 @@ def collision_avoidance(position_m: np.ndarray, params: SwarmParams, pairs: Clos
     size = int(np.prod(pairs.agent_shape))
     avoiding = (np.bincount(pairs.first, minlength=size) > 0).reshape(pairs.agent_shape)
     direction = pairs.sum_per_agent(np.ones_like(pairs.distance_m)).reshape(-1, 3)
-    norm = np.sqrt(squared_norm(direction))[:, None]
-    cancelled = (norm < 1e-9) & avoiding.reshape(-1, 1)
-    direction = direction / np.where(norm < 1e-9, 1.0, norm)
+    norm = np.sqrt(squared_norm(direction))
+    tiny = norm < 1e-9
+    cancelled = tiny & avoiding.reshape(-1)
+    direction = direction / per_component(np.where(tiny, 1.0, norm))
     if cancelled.any():
         # The unit vectors cancel (e.g. an agent midway between two): move away from the nearest alone.
         order = np.lexsort((pairs.distance_m, pairs.first))
         agents, first_of_agent = np.unique(pairs.first[order], return_index=True)
         nearest_unit = np.zeros((size, 3))
         nearest_unit[agents] = pairs.unit[order][first_of_agent]
-        direction = np.where(cancelled, nearest_unit, direction)
+        direction = np.where(per_component(cancelled), nearest_unit, direction)
     velocity = params.avoidance_speed_mps * direction.reshape((*pairs.agent_shape, 3))
-    return avoiding, np.where(avoiding[..., None], velocity, 0.0)
+    return avoiding, np.where(per_component(avoiding), velocity, 0.0)
 
 
 def wall_velocity_memory(
@@ -179,9 +181,9 @@ def wall_velocity_memory(
 
 def clip_speed(velocity_mps: np.ndarray, speed_limit_mps: float) -> np.ndarray:
     """Scale each velocity down to at most ``speed_limit_mps``, keeping its direction."""
-    speed = np.sqrt(squared_norm(velocity_mps))[..., None]
+    speed = np.sqrt(squared_norm(velocity_mps))
     scale = np.minimum(1.0, speed_limit_mps / np.maximum(speed, 1e-12))
-    return velocity_mps * scale
+    return velocity_mps * per_component(scale)
 
 
 def next_velocity(
@@ -221,7 +223,7 @@ def next_velocity(
         velocity = velocity + params.theta3 * field
     elif algorithm is AlgorithmName.PSO_CA:
         avoiding, avoid_velocity = collision_avoidance(position_m, params, pairs)
-        velocity = np.where(avoiding[..., None], avoid_velocity, velocity)
+        velocity = np.where(per_component(avoiding), avoid_velocity, velocity)
     return clip_speed(velocity, params.speed_limit_mps)
 
 
@@ -255,8 +257,9 @@ def _mixed_terms(
         if obstacles is not None:
             field = field + obstacle_field(position_m, obstacles, params, (mix.codes == grav)[:, None])
         with_field = velocity_mps + params.theta3 * field
-        velocity_mps = np.where(field_swarms[:, None, None], with_field, velocity_mps)
+        in_field_swarm = np.repeat(field_swarms, with_field[0].size).reshape(with_field.shape)
+        velocity_mps = np.where(in_field_swarm, with_field, velocity_mps)
     if (mix.codes == ca).any():
         avoiding, avoid_velocity = collision_avoidance(position_m, params, pairs.select(pair_code == ca))
-        velocity_mps = np.where(avoiding[..., None], avoid_velocity, velocity_mps)
+        velocity_mps = np.where(per_component(avoiding), avoid_velocity, velocity_mps)
     return velocity_mps
