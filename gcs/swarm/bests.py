@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.swarm.arrays import per_agent, per_component
+from sim.kernel.arrays import per_agent, per_component
 from sim.kernel.neighbours import squared_norm
 
 

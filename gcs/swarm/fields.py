@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.swarm.arrays import per_component
+from sim.kernel.arrays import per_component
 from sim.kernel.neighbours import NEIGHBOUR_SEARCH_MIN_POINTS, neighbour_pairs, squared_norm
 
 _AXES = np.arange(3)

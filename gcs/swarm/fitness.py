@@ -12,7 +12,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from gcs.swarm.arrays import per_agent
+from sim.kernel.arrays import per_agent
 from sim.kernel.neighbours import squared_norm
 
 

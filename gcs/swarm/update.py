@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 
 from gcs.obstacles import ObstacleSet
-from gcs.swarm.arrays import per_agent, per_component
 from gcs.swarm.fields import (
     ClosePairs,
     close_pairs,
@@ -25,6 +24,7 @@ from gcs.swarm.mix import ALGORITHM_ORDER, AlgorithmMix
 from gcs.swarm.obstacle_field import obstacle_field
 from gcs.swarm.params import AlgorithmName, SwarmParams
 from gcs.swarm.streams import UniformSource
+from sim.kernel.arrays import per_agent, per_component
 from sim.kernel.neighbours import squared_norm
 
 
