@@ -62,6 +62,9 @@ class ClosePairs:
     unit: np.ndarray
 
     def select(self, mask: np.ndarray) -> ClosePairs:
+        """The pairs where ``mask`` ``(P,)`` is True (these same pairs when it is True throughout)."""
+        if mask.all():
+            return self
         return ClosePairs(self.agent_shape, self.first[mask], self.second[mask], self.distance_m[mask], self.unit[mask])
 
     def sum_per_agent(self, magnitude: np.ndarray) -> np.ndarray:

@@ -37,11 +37,13 @@ class UniformSource(Protocol):
     def random(self, size: tuple[int, ...]) -> np.ndarray: ...
 
 
-def mix64(z: np.ndarray) -> np.ndarray:
-    """SplitMix64's finaliser over a ``uint64`` array (wrapping arithmetic); ``z`` is left unchanged."""
-    z = z ^ (z >> _SHIFT_1)
+def mix64(z: np.ndarray, *, in_place: bool = False) -> np.ndarray:
+    """SplitMix64's finaliser over a ``uint64`` array (wrapping arithmetic); ``z`` is left unchanged unless ``in_place``."""
+    if not in_place:
+        z = z.copy()
     shifted = np.empty_like(z)
-    # In place from here on: the same arithmetic without a new array per operation.
+    # In place: the same arithmetic without a new array per operation.
+    z ^= np.right_shift(z, _SHIFT_1, out=shifted)
     z *= _MIX_1
     z ^= np.right_shift(z, _SHIFT_2, out=shifted)
     z *= _MIX_2
@@ -88,7 +90,7 @@ class RunStreams:
         offsets = np.arange(self.position + 1, self.position + 1 + per_run, dtype=np.uint64) * GAMMA
         self.position += per_run
         # Array arithmetic on uint64 wraps modulo 2**64 without a warning, as SplitMix64 needs.
-        return mix64(self.keys[:, None] + offsets[None, :])
+        return mix64(self.keys[:, None] + offsets[None, :], in_place=True)
 
     def random(self, size: tuple[int, ...]) -> np.ndarray:
         """Uniform on [0, 1), ``size[0]`` must be the number of runs."""

@@ -14,9 +14,9 @@ import numpy as np
 
 def per_agent(vectors: np.ndarray, agents: int) -> np.ndarray:
     """One vector per swarm ``(..., 3)`` repeated for each of ``agents`` agents -> ``(..., agents, 3)``."""
-    return np.repeat(np.asarray(vectors)[..., None, :], agents, axis=-2)
+    return np.asarray(vectors)[..., None, :].repeat(agents, axis=-2)
 
 
 def per_component(values: np.ndarray) -> np.ndarray:
     """One value per agent ``(...)`` repeated for each of the three components -> ``(..., 3)``."""
-    return np.repeat(np.asarray(values)[..., None], 3, axis=-1)
+    return np.asarray(values)[..., None].repeat(3, axis=-1)
