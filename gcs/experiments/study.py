@@ -8,7 +8,9 @@ Cells of one protocol and swarm size run as one batch, every algorithm
 together (:func:`gcs.experiments.batch.run_mixed_batch`): a step's numpy calls
 are then paid once per size, not once per cell, and since every run keeps
 its own random stream and algorithm the numbers are those of each cell run
-alone. The groups go to the workers biggest first.
+alone. The groups go to the workers smallest swarms first (their runs search
+longest), and the last group is shared out between the workers, so they end
+together.
 """
 
 from __future__ import annotations
@@ -67,27 +69,33 @@ def run_group(cells: Sequence[Cell]) -> list[tuple[Cell, BatchResult]]:
     return list(zip(cells, run_mixed_batch(protocol, size, parts), strict=True))
 
 
-GROUP_STEP_COST = 500.0
-"""A batch step's fixed cost (its numpy calls), in units of one agent's work in a step: a rough weight for ordering
-groups (measured on the paper's protocol: about 0.3 ms a step against about 0.6 us per agent)."""
+def group_cells(cells: Sequence[Cell], workers: int = 1) -> list[list[int]]:
+    """Indices of ``cells`` grouped by (protocol, swarm size), in the order to hand them to ``workers`` workers.
 
-
-def group_cells(cells: Sequence[Cell]) -> list[list[int]]:
-    """Indices of ``cells`` grouped by (protocol, swarm size), the costliest group first.
-
-    A group's cost is estimated as its steps' fixed cost plus its runs' work:
-    ``max_steps * (GROUP_STEP_COST + runs * size)``.
+    Smallest swarms first: their runs search longest (on the paper's
+    protocol most runs of PSO-CA and FFPSO-GRAV with two drones reach the
+    step limit; at five or more drones nearly every run ends within 400
+    steps), so their groups cost most, and with the costliest first the
+    workers run out of work at about the same time. The last group is
+    split by cells into up to ``workers`` groups, which run side by side at
+    the end instead of one worker running it alone while the others wait.
+    Each run keeps its own random stream, so grouping never changes a result.
     """
     groups: dict[tuple[StudyProtocol, int], list[int]] = {}
     for index, cell in enumerate(cells):
         groups.setdefault((cell.protocol, cell.swarm_size), []).append(index)
 
-    def cost(indices: list[int]) -> float:
+    def key(indices: list[int]) -> tuple[int, int, int]:
         first = cells[indices[0]]
         runs = sum(cells[index].runs for index in indices)
-        return first.protocol.max_steps * (GROUP_STEP_COST + runs * first.swarm_size)
+        return first.swarm_size, -first.protocol.max_steps * runs, indices[0]
 
-    return sorted(groups.values(), key=cost, reverse=True)
+    ordered = sorted(groups.values(), key=key)
+    if workers > 1 and ordered and len(ordered[-1]) > 1:
+        last = ordered.pop()
+        parts = min(workers, len(last))
+        ordered.extend(chunk.tolist() for chunk in np.array_split(np.asarray(last), parts))
+    return ordered
 
 
 def default_workers() -> int:
@@ -105,7 +113,7 @@ def run_cells(
     Cells of one protocol and swarm size run as one batch (:func:`run_group`).
     """
     workers = default_workers() if workers is None else workers
-    groups = group_cells(cells)
+    groups = group_cells(cells, 1 if executor is None and workers <= 1 else workers)
     results: dict[int, tuple[Cell, BatchResult]] = {}
 
     def collect(indices: list[int], done: list[tuple[Cell, BatchResult]]) -> None:

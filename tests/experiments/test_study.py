@@ -7,7 +7,7 @@ import pytest
 
 from gcs.cli import main
 from gcs.experiments.protocol import StudyProtocol
-from gcs.experiments.study import cell_seed, make_cells, run_cells
+from gcs.experiments.study import cell_seed, group_cells, make_cells, run_cells
 from gcs.experiments.sweep import (
     SweepSpecError,
     apply_point,
@@ -33,6 +33,15 @@ def test_results_do_not_depend_on_workers_or_order():
         assert cell_a == cell_b
         np.testing.assert_array_equal(a.steps_to_goal, b.steps_to_goal)
         np.testing.assert_array_equal(a.crashes, b.crashes)
+
+
+def test_groups_go_smallest_swarms_first_and_the_last_is_shared_out():
+    cells = make_cells(SMALL, list(AlgorithmName), [5, 2, 3], 10, seed=1)
+    groups = group_cells(cells, workers=2)
+    sizes = [{cells[index].swarm_size for index in group} for group in groups]
+    assert sizes == [{2}, {3}, {5}, {5}]
+    assert sorted(index for group in groups for index in group) == list(range(len(cells)))
+    assert [len(group) for group in group_cells(cells)] == [4, 4, 4]  # one worker: nothing to share out
 
 
 def test_paper_command_writes_every_output(tmp_path):
