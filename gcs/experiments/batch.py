@@ -48,7 +48,7 @@ class Steering(Protocol):
         ...
 
     def select(self, runs: np.ndarray) -> None:
-        """Keep only the runs ``runs`` (a mask over the active runs), as finished runs leave the batch."""
+        """Keep only the runs ``runs`` (indices into the active runs, in order), as finished runs leave the batch."""
         ...
 
 
@@ -213,7 +213,7 @@ def run_mixed_batch(
             done = active[finished]
             steps_to_goal[done] = search.found_at_step[finished]
             steps_run[done] = step
-            keep = ~finished
+            keep = np.flatnonzero(~finished)  # indices: a dozen arrays are cut with it
             active, position, velocity, memory = active[keep], position[keep], velocity[keep], memory[keep]
             touching = touching[keep] if touching is not None else None
             search.select(keep)

@@ -184,11 +184,18 @@ def _reset_where(bests: Bests, runs: np.ndarray, position_m: np.ndarray) -> Best
     :meth:`Bests.empty` is taken over those alone).
     """
     position = np.asarray(position_m, dtype=float)
+    # Copies with the resetting runs overwritten (the old arrays may be held by an earlier Observation).
     global_position = np.array(bests.global_position_m, dtype=float)
     global_position[runs] = position[runs].mean(axis=-2)
+    personal_fitness = np.array(bests.personal_fitness, dtype=float)
+    personal_fitness[runs] = -np.inf
+    personal_position = np.array(bests.personal_position_m, dtype=float)
+    personal_position[runs] = position[runs]
+    global_fitness = np.array(bests.global_fitness, dtype=float)
+    global_fitness[runs] = -np.inf
     return Bests(
-        personal_fitness=np.where(runs[..., None], -np.inf, bests.personal_fitness),
-        personal_position_m=np.where(runs[..., None, None], position, bests.personal_position_m),
-        global_fitness=np.where(runs, -np.inf, bests.global_fitness),
+        personal_fitness=personal_fitness,
+        personal_position_m=personal_position,
+        global_fitness=global_fitness,
         global_position_m=global_position,
     )

@@ -11,6 +11,8 @@ Velocities are metres per second and the update runs once per control period
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from gcs.obstacles import ObstacleSet
@@ -125,22 +127,23 @@ def collision_avoidance(position_m: np.ndarray, params: SwarmParams, pairs: Clos
     """
     pairs = _pairs_within_safety_distance(position_m, params, pairs)
     pairs = pairs.select(pairs.distance_m < params.safety_distance_m)
-    size = int(np.prod(pairs.agent_shape))
+    size = math.prod(pairs.agent_shape)
     avoiding = (np.bincount(pairs.first, minlength=size) > 0).reshape(pairs.agent_shape)
-    direction = pairs.sum_per_agent(np.ones_like(pairs.distance_m)).reshape(-1, 3)
+    movers = np.flatnonzero(avoiding)  # only these agents' directions are worked out
+    direction = pairs.sum_per_agent(np.ones_like(pairs.distance_m)).reshape(-1, 3)[movers]
     norm = np.sqrt(squared_norm(direction))
-    tiny = norm < 1e-9
-    cancelled = tiny & avoiding.reshape(-1)
-    direction = direction / per_component(np.where(tiny, 1.0, norm))
+    cancelled = norm < 1e-9
+    direction = direction / per_component(np.where(cancelled, 1.0, norm))
     if cancelled.any():
         # The unit vectors cancel (e.g. an agent midway between two): move away from the nearest alone.
         order = np.lexsort((pairs.distance_m, pairs.first))
         agents, first_of_agent = np.unique(pairs.first[order], return_index=True)
         nearest_unit = np.zeros((size, 3))
         nearest_unit[agents] = pairs.unit[order][first_of_agent]
-        direction = np.where(per_component(cancelled), nearest_unit, direction)
-    velocity = params.avoidance_speed_mps * direction.reshape((*pairs.agent_shape, 3))
-    return avoiding, np.where(per_component(avoiding), velocity, 0.0)
+        direction = np.where(per_component(cancelled), nearest_unit[movers], direction)
+    velocity = np.zeros((size, 3))
+    velocity[movers] = params.avoidance_speed_mps * direction
+    return avoiding, velocity.reshape((*pairs.agent_shape, 3))
 
 
 def wall_velocity_memory(
@@ -245,9 +248,11 @@ def _mixed_terms(
     lin, grav, ca = (ALGORITHM_ORDER.index(name) for name in (AlgorithmName.FFPSO_LIN, AlgorithmName.FFPSO_GRAV, AlgorithmName.PSO_CA))
     field_swarms = mix.mask(AlgorithmName.FFPSO_LIN, AlgorithmName.FFPSO_GRAV)
     if field_swarms.any():
-        field_pairs = pairs.select((pair_code == lin) | (pair_code == grav))
+        in_field = (pair_code == lin) | (pair_code == grav)
+        field_pairs = pairs.select(in_field)
+        field_pairs_code = pair_code if field_pairs is pairs else pair_code[in_field]
         magnitude = np.where(
-            np.take(mix.codes, field_pairs.first // pairs.agent_shape[-1]) == grav,
+            field_pairs_code == grav,
             grav_field_magnitude(
                 field_pairs.distance_m, params.safety_distance_m, params.p, params.contact_distance_m, params.grav_min_gap_m
             ),
