@@ -49,8 +49,8 @@ def update_bests(bests: Bests, fitness: np.ndarray, position_m: np.ndarray, vali
     best_agent = np.argmax(personal_fitness, axis=-1)
     agents = personal_position.shape[-2]
     rows = np.arange(best_agent.size) * agents + best_agent.ravel()
-    candidate_fitness = np.take(personal_fitness.reshape(-1), rows).reshape(best_agent.shape)
-    candidate_position = np.take(personal_position.reshape(-1, 3), rows, axis=0).reshape((*personal_position.shape[:-2], 3))
+    candidate_fitness = personal_fitness.reshape(-1).take(rows).reshape(best_agent.shape)
+    candidate_position = personal_position.reshape(-1, 3).take(rows, axis=0).reshape((*personal_position.shape[:-2], 3))
     better = candidate_fitness > bests.global_fitness
     return Bests(
         personal_fitness=personal_fitness,

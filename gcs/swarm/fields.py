@@ -95,11 +95,11 @@ def _close_pairs_dense(x: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.n
     upper_i, upper_k = _upper_indices(n)
     flat = x.reshape(-1, n, 3)
     # np.take is several times faster than fancy indexing for these gathers.
-    offset = np.take(flat, upper_i, axis=1) - np.take(flat, upper_k, axis=1)
+    offset = flat.take(upper_i, axis=1) - flat.take(upper_k, axis=1)
     squared = squared_norm(offset)
     swarm, pair = np.nonzero(squared <= radius_m * radius_m)
-    chosen = np.take(offset.reshape(-1, 3), swarm * len(upper_i) + pair, axis=0)
-    return swarm * n + np.take(upper_i, pair), swarm * n + np.take(upper_k, pair), chosen
+    chosen = offset.reshape(-1, 3).take(swarm * len(upper_i) + pair, axis=0)
+    return swarm * n + upper_i.take(pair), swarm * n + upper_k.take(pair), chosen
 
 
 def _upper_pairs_neighbour_search(x: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:

@@ -101,7 +101,7 @@ class SwarmSearch:
 
     def current_goal_m(self) -> np.ndarray:
         """Per run, the goal searched for (the last goal once all are found)."""
-        return self.goals_m[np.minimum(self.goal_index, self.goal_count - 1)]
+        return self.goals_m.take(np.minimum(self.goal_index, self.goal_count - 1), axis=0)
 
     def set_goal(self, index: int, goal_m: np.ndarray) -> None:
         """Move goal ``index`` to ``goal_m`` ``(3,)``, or add one (``index == goal_count``).
@@ -150,9 +150,11 @@ class SwarmSearch:
         goal_m = self.current_goal_m()
         found = searching & goal_found(position_m, goal_m, self.detection_radius_m, valid)
         if np.any(found):
-            slot = np.minimum(self.goal_index, self.goal_count - 1)[..., None]
-            recorded = np.take_along_axis(self.found_at_step, slot, axis=-1)[..., 0]
-            np.put_along_axis(self.found_at_step, slot, np.where(found, step, recorded)[..., None], axis=-1)
+            # found_at_step[run, goal searched for] = step, for the runs that found theirs.
+            table = self.found_at_step.reshape(-1, self.goal_count)
+            rows = np.flatnonzero(found)
+            table[rows, np.ravel(np.minimum(self.goal_index, self.goal_count - 1))[rows]] = step
+            self.found_at_step = table.reshape(self.found_at_step.shape)
             self.goal_index = self.goal_index + found
             self._bests = _reset_where(self._bests, found, position_m)
             goal_m = self.current_goal_m()

@@ -36,12 +36,15 @@ def expand_ranges(owners: np.ndarray, starts: np.ndarray, stops: np.ndarray) -> 
 def squared_norm(vectors: np.ndarray) -> np.ndarray:
     """``|v|^2`` of every 3-vector of ``vectors`` ``(..., 3)`` -> ``(...)``.
 
-    Summed component by component (x, then y, then z) with elementwise ufuncs,
-    which is several times faster than ``einsum`` for short rows and gives
-    each row the same bits whatever the array's length.
+    Squared in one pass, then summed component by component (x, then y,
+    then z) with elementwise ufuncs, which is several times faster than
+    ``einsum`` for short rows and gives each row the same bits whatever the
+    array's length.
     """
-    x, y, z = vectors[..., 0], vectors[..., 1], vectors[..., 2]
-    return x * x + y * y + z * z
+    squares = vectors * vectors
+    total = squares[..., 0] + squares[..., 1]
+    total += squares[..., 2]
+    return total
 
 
 NEIGHBOUR_SEARCH_MIN_POINTS = 256
