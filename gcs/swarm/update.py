@@ -76,10 +76,16 @@ def pso_velocity(
     agents; shapes are checked (:func:`check_agent_shapes`).
     """
     check_agent_shapes(position_m, velocity_mps, personal_best_m, global_best_m)
-    global_best = per_agent(np.asarray(global_best_m, dtype=float), np.shape(position_m)[-2])
-    return (
-        params.omega * velocity_mps + params.theta1 * r1 * (personal_best_m - position_m) + params.theta2 * r2 * (global_best - position_m)
-    )
+    # Summed in place, in the equation's order: (w v + theta1 r1 (p - x)) + theta2 r2 (g - x).
+    cognitive = np.subtract(personal_best_m, position_m, dtype=float)
+    cognitive *= params.theta1 * r1
+    social = per_agent(np.asarray(global_best_m, dtype=float), np.shape(position_m)[-2])
+    social -= position_m
+    social *= params.theta2 * r2
+    velocity = params.omega * np.asarray(velocity_mps, dtype=float)
+    velocity += cognitive
+    velocity += social
+    return velocity
 
 
 def integrate_position(position_m: np.ndarray, velocity_mps: np.ndarray, dt_s: float) -> np.ndarray:
