@@ -11,17 +11,22 @@ runs every ``--sample-every``-th of those runs alone and scales its time by
 the sampling factor (``--sample-every 1`` runs them all). Both in this one process, so CPU times compare directly.
 
 Then the whole protocol (4 algorithms x sizes 2-10 x 500 runs) on every core,
-with the wall time, the CPU time of all processes, and the machine's load
-average before it started: the machine is shared, so a busy one stretches
-the wall time.
+with the wall time, the CPU time of all processes, each worker's CPU time
+(the wall time is the busiest worker's), and the machine's load average
+before it started: the machine is shared, so a busy one stretches the wall
+time.
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import os
 import resource
 import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing.queues import SimpleQueue
+from multiprocessing.util import Finalize
 
 import numpy as np
 
@@ -40,6 +45,16 @@ def _cpu_s() -> float:
     own = resource.getrusage(resource.RUSAGE_SELF)
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def _report_cpu_at_exit(queue: SimpleQueue) -> None:
+    """Worker initialiser: put this process's CPU time on ``queue`` when it exits."""
+
+    def report() -> None:
+        usage = resource.getrusage(resource.RUSAGE_SELF)
+        queue.put(usage.ru_utime + usage.ru_stime)
+
+    Finalize(None, report, exitpriority=10)
 
 
 def batched_vs_single(protocol: StudyProtocol, sizes: list[int], runs: int, sample_every: int) -> None:
@@ -74,16 +89,22 @@ def batched_vs_single(protocol: StudyProtocol, sizes: list[int], runs: int, samp
 
 def full_protocol(protocol: StudyProtocol) -> None:
     cells = make_cells(protocol, PAPER_ALGORITHMS, PAPER_SIZES, PAPER_RUNS, seed=1)
+    workers = default_workers()
     load = os.getloadavg()[0]
+    queue: SimpleQueue = multiprocessing.SimpleQueue()
     cpu = _cpu_s()
     started = time.perf_counter()
-    run_cells(cells)
+    # The pool run_cells would make, with each worker reporting its CPU time as it exits.
+    with ProcessPoolExecutor(max_workers=workers, initializer=_report_cpu_at_exit, initargs=(queue,)) as pool:
+        run_cells(cells, workers=workers, executor=pool)
     wall_s = time.perf_counter() - started
     cpu_s = _cpu_s() - cpu
+    per_worker = sorted((queue.get() for _ in range(workers)), reverse=True)
     runs = sum(cell.runs for cell in cells)
     print(
-        f"full protocol ({runs} runs: 4 algorithms x sizes 2-10 x {PAPER_RUNS}, <= {protocol.max_steps} steps) on {default_workers()} workers: "
-        f"{wall_s:.1f} s wall, {cpu_s:.1f} s CPU in all processes; 1-minute load average {load:.2f} before it started on {os.cpu_count()} cores"
+        f"full protocol ({runs} runs: 4 algorithms x sizes 2-10 x {PAPER_RUNS}, <= {protocol.max_steps} steps) on {workers} workers: "
+        f"{wall_s:.1f} s wall, {cpu_s:.1f} s CPU in all processes (workers: {', '.join(f'{s:.1f}' for s in per_worker)} s); "
+        f"1-minute load average {load:.2f} before it started on {os.cpu_count()} cores"
     )
 
 
