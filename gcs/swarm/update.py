@@ -272,5 +272,7 @@ def _mixed_terms(
         velocity_mps = np.where(in_field_swarm, with_field, velocity_mps)
     if (mix.codes == ca).any():
         avoiding, avoid_velocity = collision_avoidance(position_m, params, pairs.select(pair_code == ca))
-        velocity_mps = np.where(per_component(avoiding), avoid_velocity, velocity_mps)
+        movers = np.flatnonzero(avoiding)  # a copy with the moving agents' velocities replaced
+        velocity_mps = np.array(velocity_mps, dtype=float, order="C")
+        velocity_mps.reshape(-1, 3)[movers] = avoid_velocity.reshape(-1, 3)[movers]
     return velocity_mps
