@@ -41,7 +41,7 @@ def keep_freed_memory() -> bool:
 def _set_thresholds() -> bool:
     try:
         mallopt = ctypes.CDLL(None).mallopt
-    except (AttributeError, OSError):
+    except (AttributeError, OSError, TypeError):  # no mallopt (not glibc), or no C library to open by None (Windows)
         _log.debug("no mallopt in this C library: freed memory is managed as the allocator chooses")
         return False
     mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
