@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.kernel.arrays import per_component
 from sim.kernel.neighbours import NEIGHBOUR_SEARCH_MIN_POINTS, neighbour_pairs, squared_norm
 
 _AXES = np.arange(3)
@@ -61,6 +62,9 @@ class ClosePairs:
     unit: np.ndarray
 
     def select(self, mask: np.ndarray) -> ClosePairs:
+        """The pairs where ``mask`` ``(P,)`` is True (these same pairs when it is True throughout)."""
+        if mask.all():
+            return self
         return ClosePairs(self.agent_shape, self.first[mask], self.second[mask], self.distance_m[mask], self.unit[mask])
 
     def sum_per_agent(self, magnitude: np.ndarray) -> np.ndarray:
@@ -69,7 +73,7 @@ class ClosePairs:
         if not len(self.first):
             return np.zeros((*self.agent_shape, 3))
         slots = (self.first[:, None] * 3 + _AXES).ravel()
-        weights = (np.asarray(magnitude, dtype=float)[:, None] * self.unit).ravel()
+        weights = (per_component(np.asarray(magnitude, dtype=float)) * self.unit).ravel()
         return np.bincount(slots, weights=weights, minlength=3 * size).reshape((*self.agent_shape, 3))
 
 
@@ -91,11 +95,11 @@ def _close_pairs_dense(x: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.n
     upper_i, upper_k = _upper_indices(n)
     flat = x.reshape(-1, n, 3)
     # np.take is several times faster than fancy indexing for these gathers.
-    offset = np.take(flat, upper_i, axis=1) - np.take(flat, upper_k, axis=1)
+    offset = flat.take(upper_i, axis=1) - flat.take(upper_k, axis=1)
     squared = squared_norm(offset)
     swarm, pair = np.nonzero(squared <= radius_m * radius_m)
-    chosen = np.take(offset.reshape(-1, 3), swarm * len(upper_i) + pair, axis=0)
-    return swarm * n + np.take(upper_i, pair), swarm * n + np.take(upper_k, pair), chosen
+    chosen = offset.reshape(-1, 3).take(swarm * len(upper_i) + pair, axis=0)
+    return swarm * n + upper_i.take(pair), swarm * n + upper_k.take(pair), chosen
 
 
 def _upper_pairs_neighbour_search(x: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
@@ -129,7 +133,7 @@ def close_pairs(positions_m: np.ndarray, radius_m: float, *, neighbour_search: b
     # Distances and unit vectors of the i < k pairs; the reversed pairs have the same distance and -unit.
     upper_distance = np.sqrt(squared_norm(upper_offset))
     coincident = upper_distance < COINCIDENT_DISTANCE_M
-    upper_unit = upper_offset / np.where(coincident, 1.0, upper_distance)[:, None]
+    upper_unit = upper_offset / per_component(np.where(coincident, 1.0, upper_distance))
     if coincident.any():
         # sign(k - i) e_x for (i, k) with i < k: +e_x, and -e_x for the reversed pair (antisymmetric).
         upper_unit[coincident] = (1.0, 0.0, 0.0)

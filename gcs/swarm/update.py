@@ -11,6 +11,8 @@ Velocities are metres per second and the update runs once per control period
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from gcs.obstacles import ObstacleSet
@@ -24,6 +26,7 @@ from gcs.swarm.mix import ALGORITHM_ORDER, AlgorithmMix
 from gcs.swarm.obstacle_field import obstacle_field
 from gcs.swarm.params import AlgorithmName, SwarmParams
 from gcs.swarm.streams import UniformSource
+from sim.kernel.arrays import per_agent, per_component
 from sim.kernel.neighbours import squared_norm
 
 
@@ -73,10 +76,16 @@ def pso_velocity(
     agents; shapes are checked (:func:`check_agent_shapes`).
     """
     check_agent_shapes(position_m, velocity_mps, personal_best_m, global_best_m)
-    global_best = np.asarray(global_best_m, dtype=float)[..., None, :]
-    return (
-        params.omega * velocity_mps + params.theta1 * r1 * (personal_best_m - position_m) + params.theta2 * r2 * (global_best - position_m)
-    )
+    # Summed in place, in the equation's order: (w v + theta1 r1 (p - x)) + theta2 r2 (g - x).
+    cognitive = np.subtract(personal_best_m, position_m, dtype=float)
+    cognitive *= params.theta1 * r1
+    social = per_agent(np.asarray(global_best_m, dtype=float), np.shape(position_m)[-2])
+    social -= position_m
+    social *= params.theta2 * r2
+    velocity = params.omega * np.asarray(velocity_mps, dtype=float)
+    velocity += cognitive
+    velocity += social
+    return velocity
 
 
 def integrate_position(position_m: np.ndarray, velocity_mps: np.ndarray, dt_s: float) -> np.ndarray:
@@ -124,21 +133,23 @@ def collision_avoidance(position_m: np.ndarray, params: SwarmParams, pairs: Clos
     """
     pairs = _pairs_within_safety_distance(position_m, params, pairs)
     pairs = pairs.select(pairs.distance_m < params.safety_distance_m)
-    size = int(np.prod(pairs.agent_shape))
+    size = math.prod(pairs.agent_shape)
     avoiding = (np.bincount(pairs.first, minlength=size) > 0).reshape(pairs.agent_shape)
-    direction = pairs.sum_per_agent(np.ones_like(pairs.distance_m)).reshape(-1, 3)
-    norm = np.sqrt(squared_norm(direction))[:, None]
-    cancelled = (norm < 1e-9) & avoiding.reshape(-1, 1)
-    direction = direction / np.where(norm < 1e-9, 1.0, norm)
+    movers = np.flatnonzero(avoiding)  # only these agents' directions are worked out
+    direction = pairs.sum_per_agent(np.ones_like(pairs.distance_m)).reshape(-1, 3)[movers]
+    norm = np.sqrt(squared_norm(direction))
+    cancelled = norm < 1e-9
+    direction = direction / per_component(np.where(cancelled, 1.0, norm))
     if cancelled.any():
         # The unit vectors cancel (e.g. an agent midway between two): move away from the nearest alone.
         order = np.lexsort((pairs.distance_m, pairs.first))
         agents, first_of_agent = np.unique(pairs.first[order], return_index=True)
         nearest_unit = np.zeros((size, 3))
         nearest_unit[agents] = pairs.unit[order][first_of_agent]
-        direction = np.where(cancelled, nearest_unit, direction)
-    velocity = params.avoidance_speed_mps * direction.reshape((*pairs.agent_shape, 3))
-    return avoiding, np.where(avoiding[..., None], velocity, 0.0)
+        direction = np.where(per_component(cancelled), nearest_unit[movers], direction)
+    velocity = np.zeros((size, 3))
+    velocity[movers] = params.avoidance_speed_mps * direction
+    return avoiding, velocity.reshape((*pairs.agent_shape, 3))
 
 
 def wall_velocity_memory(
@@ -165,7 +176,8 @@ def wall_velocity_memory(
     of the box (all on the ceiling above the goal, say): no term of
     equation 1 then points off that face again.
 
-    ``command_mps`` and ``position_m`` are ``(..., N, 3)``; the bounds ``(3,)``.
+    ``command_mps`` and ``position_m`` are ``(..., N, 3)``; the bounds ``(3,)``, or repeated per agent
+    ``(..., N, 3)`` (the same result, several times faster for a large batch).
     """
     command = np.asarray(command_mps, dtype=float)
     position = np.asarray(position_m, dtype=float)
@@ -178,9 +190,9 @@ def wall_velocity_memory(
 
 def clip_speed(velocity_mps: np.ndarray, speed_limit_mps: float) -> np.ndarray:
     """Scale each velocity down to at most ``speed_limit_mps``, keeping its direction."""
-    speed = np.sqrt(squared_norm(velocity_mps))[..., None]
+    speed = np.sqrt(squared_norm(velocity_mps))
     scale = np.minimum(1.0, speed_limit_mps / np.maximum(speed, 1e-12))
-    return velocity_mps * scale
+    return velocity_mps * per_component(scale)
 
 
 def next_velocity(
@@ -220,7 +232,7 @@ def next_velocity(
         velocity = velocity + params.theta3 * field
     elif algorithm is AlgorithmName.PSO_CA:
         avoiding, avoid_velocity = collision_avoidance(position_m, params, pairs)
-        velocity = np.where(avoiding[..., None], avoid_velocity, velocity)
+        velocity = np.where(per_component(avoiding), avoid_velocity, velocity)
     return clip_speed(velocity, params.speed_limit_mps)
 
 
@@ -242,9 +254,11 @@ def _mixed_terms(
     lin, grav, ca = (ALGORITHM_ORDER.index(name) for name in (AlgorithmName.FFPSO_LIN, AlgorithmName.FFPSO_GRAV, AlgorithmName.PSO_CA))
     field_swarms = mix.mask(AlgorithmName.FFPSO_LIN, AlgorithmName.FFPSO_GRAV)
     if field_swarms.any():
-        field_pairs = pairs.select((pair_code == lin) | (pair_code == grav))
+        in_field = (pair_code == lin) | (pair_code == grav)
+        field_pairs = pairs.select(in_field)
+        field_pairs_code = pair_code if field_pairs is pairs else pair_code[in_field]
         magnitude = np.where(
-            np.take(mix.codes, field_pairs.first // pairs.agent_shape[-1]) == grav,
+            field_pairs_code == grav,
             grav_field_magnitude(
                 field_pairs.distance_m, params.safety_distance_m, params.p, params.contact_distance_m, params.grav_min_gap_m
             ),
@@ -254,8 +268,11 @@ def _mixed_terms(
         if obstacles is not None:
             field = field + obstacle_field(position_m, obstacles, params, (mix.codes == grav)[:, None])
         with_field = velocity_mps + params.theta3 * field
-        velocity_mps = np.where(field_swarms[:, None, None], with_field, velocity_mps)
+        in_field_swarm = np.repeat(field_swarms, with_field[0].size).reshape(with_field.shape)
+        velocity_mps = np.where(in_field_swarm, with_field, velocity_mps)
     if (mix.codes == ca).any():
         avoiding, avoid_velocity = collision_avoidance(position_m, params, pairs.select(pair_code == ca))
-        velocity_mps = np.where(avoiding[..., None], avoid_velocity, velocity_mps)
+        movers = np.flatnonzero(avoiding)  # a copy with the moving agents' velocities replaced
+        velocity_mps = np.array(velocity_mps, dtype=float, order="C")
+        velocity_mps.reshape(-1, 3)[movers] = avoid_velocity.reshape(-1, 3)[movers]
     return velocity_mps
