@@ -24,6 +24,9 @@ from tests.mocap.conftest import wait_process, wait_until
 from tests.remote.conftest import MAX_STEPS, events_of, flysafe, held_mission, resume, started
 from tests.tls_certs import LabCerts, make_lab_certs
 
+CHILD_S = 90.0
+"""The most a console child may take (its session timeout, 45 s, and its command's)."""
+
 pytestmark = pytest.mark.wall_clock  # real time: tests/conftest.py starts these files first
 
 
@@ -33,9 +36,10 @@ def certs(tmp_path_factory) -> LabCerts:
 
 
 def send(endpoint: str, command: str, name: str, *auth: str) -> Any:
-    # A generous session timeout (within wait_process's): on a busy machine the child's imports and the TLS
-    # handshake take their time.
-    return flysafe("ui", "--connect", endpoint, "--send", command, "--name", name, "--command-timeout-s", "1", "--timeout-s", "20", *auth)
+    # A generous session timeout (within CHILD_S): on a busy machine the child's imports and the TLS handshake
+    # take their time, and Zenoh retries a connection that timed out with a growing back-off (a run with the
+    # machine at load 5.5 saw a console find no session within 20 s).
+    return flysafe("ui", "--connect", endpoint, "--send", command, "--name", name, "--command-timeout-s", "1", "--timeout-s", "45", *auth)
 
 
 async def test_a_read_only_gcs_refuses_a_remote_command_with_an_event_on_the_bus_and_in_the_log(tmp_path):
@@ -43,7 +47,7 @@ async def test_a_read_only_gcs_refuses_a_remote_command_with_an_event_on_the_bus
     mission = held_mission(ZenohFields(listen=("tcp/127.0.0.1:0",)), log_path=log_path)
     task, (endpoint,) = await started(mission)
     try:
-        returncode, stdout, stderr = await wait_process(send(endpoint, "land_all", "bench"), 60.0)
+        returncode, stdout, stderr = await wait_process(send(endpoint, "land_all", "bench"), CHILD_S)
     finally:
         resumed = resume(mission)
         summary = await task
@@ -87,14 +91,14 @@ async def test_only_the_operator_identity_commands_a_gcs_with_operators(kind, tm
         viewer = send(endpoint, "land_all", "viewer-console", *viewer_auth)
         if kind == "usrpwd":  # a goal moved from a script, then one outside the fence, refused by the GCS
             moved, outside = [
-                await wait_process(send(endpoint, "set_goal", "op-console", *operator_auth, "--goal", "2", "--position", position), 60.0)
+                await wait_process(send(endpoint, "set_goal", "op-console", *operator_auth, "--goal", "2", "--position", position), CHILD_S)
                 for position in ("6,4,2", "6,4,9")
             ]
             assert moved[0] == 0 and json.loads(moved[1].splitlines()[-1])["accepted"], moved[2]
             assert outside[0] == 1 and "fence" in json.loads(outside[1].splitlines()[-1])["reason"], outside
             assert mission.goals_m[1].tolist() == [6.0, 4.0, 2.0]
         operator = send(endpoint, "land_all", "op-console", *operator_auth)
-        viewer_result, operator_result = await wait_process(viewer, 60.0), await wait_process(operator, 60.0)
+        viewer_result, operator_result = await wait_process(viewer, CHILD_S), await wait_process(operator, CHILD_S)
     finally:
         if mission.phase is not Phase.LAND:  # held still: the operator's land-all did not come
             resume(mission)

@@ -59,7 +59,7 @@ async def test_the_documented_router_lets_only_the_operator_command_the_gcs(tmp_
         mission = held_mission(zenoh, ConsoleOperatorsConfig(cert_common_names=["router"]))
         task, _ = await started(mission)
         try:
-            via_router = ["--mode", "client", "--router", endpoint, "--command-timeout-s", "2", "--timeout-s", "20"]
+            via_router = ["--mode", "client", "--router", endpoint, "--command-timeout-s", "2", "--timeout-s", "45"]
             viewer = await wait_process(
                 flysafe("ui", "--send", "land_all", "--name", "viewer", *via_router, *tls_options(certs, "viewer")), 60
             )
