@@ -37,8 +37,7 @@ def certs(tmp_path_factory) -> LabCerts:
 
 def send(endpoint: str, command: str, name: str, *auth: str) -> Any:
     # A generous session timeout (within CHILD_S): on a busy machine the child's imports and the TLS handshake
-    # take their time, and Zenoh retries a connection that timed out with a growing back-off (a run with the
-    # machine at load 5.5 saw a console find no session within 20 s).
+    # take their time.
     return flysafe("ui", "--connect", endpoint, "--send", command, "--name", name, "--command-timeout-s", "1", "--timeout-s", "45", *auth)
 
 
@@ -88,7 +87,9 @@ async def test_only_the_operator_identity_commands_a_gcs_with_operators(kind, tm
     mission = held_mission(zenoh, operators)
     task, (endpoint,) = await started(mission)
     try:
-        viewer = send(endpoint, "land_all", "viewer-console", *viewer_auth)
+        # The viewer's answer first: the operator's land-all ends the (fast) mission and closes its session, and a
+        # viewer still starting then would find no GCS at all.
+        viewer_result = await wait_process(send(endpoint, "land_all", "viewer-console", *viewer_auth), CHILD_S)
         if kind == "usrpwd":  # a goal moved from a script, then one outside the fence, refused by the GCS
             moved, outside = [
                 await wait_process(send(endpoint, "set_goal", "op-console", *operator_auth, "--goal", "2", "--position", position), CHILD_S)
@@ -97,8 +98,7 @@ async def test_only_the_operator_identity_commands_a_gcs_with_operators(kind, tm
             assert moved[0] == 0 and json.loads(moved[1].splitlines()[-1])["accepted"], moved[2]
             assert outside[0] == 1 and "fence" in json.loads(outside[1].splitlines()[-1])["reason"], outside
             assert mission.goals_m[1].tolist() == [6.0, 4.0, 2.0]
-        operator = send(endpoint, "land_all", "op-console", *operator_auth)
-        viewer_result, operator_result = await wait_process(viewer, CHILD_S), await wait_process(operator, CHILD_S)
+        operator_result = await wait_process(send(endpoint, "land_all", "op-console", *operator_auth), CHILD_S)
     finally:
         if mission.phase is not Phase.LAND:  # held still: the operator's land-all did not come
             resume(mission)
