@@ -2,9 +2,10 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-# One test worker more than the cores: much of the suite waits on the wall clock (SITL vehicles, other
-# processes), and the extra worker computes while the others wait (tests/conftest.py spreads those files out).
-TEST_WORKERS ?= $(shell python3 -c "import os; print(len(os.sched_getaffinity(0)) + 1)")
+# Two test workers more than the cores: much of the suite waits on the wall clock (SITL vehicles, agent and
+# console processes), and the extra workers compute while the others wait (tests/conftest.py spreads those files
+# out). On two cores: 3 workers 172 s, 4 workers 150 s, 5 workers 153 s.
+TEST_WORKERS ?= $(shell python3 -c "import os; print(len(os.sched_getaffinity(0)) + 2)")
 
 .PHONY: demo test lint bench install clean
 
