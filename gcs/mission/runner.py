@@ -803,6 +803,10 @@ class Mission:
             self._write_tick(now_s, step, last_position, telemetry.velocities_mps, desired, decision, observation, tick_duration_s)
             step += 0 if paused else 1
             await self._next_tick()
+            if paused and isinstance(self.clock, SimClock) and not self.clock.realtime:
+                # Paused, a fast mission ticks in real time: nothing is searched, so nothing is gained by
+                # hurrying, and simulated batteries should not drain at many times real speed while it waits.
+                await asyncio.sleep(self.config.period_s)
         self._step = self.config.loop.max_steps
         return Outcome.TIMEOUT
 
