@@ -2,11 +2,12 @@
 
 A file marked ``pytestmark = pytest.mark.wall_clock`` spends most of its time
 waiting on real time (cflib's threads, other processes, SITL vehicles paced
-to the wall clock) rather than computing. Under ``pytest -n`` (``make test``)
-each file goes to one worker (``--dist loadfile``) in collection order, so
-the waiting files are spread evenly through the first two thirds of the
-order, starting with one: while some workers wait, the others compute, and
-no long wait trails at the end of the run on one worker.
+to the wall clock) rather than computing. Under ``pytest -n`` (``make test``,
+``--dist worksteal``) each worker starts on its share of the collection
+order and an idle worker takes tests from a busy one's queue, so the waiting
+files are spread evenly through the first two thirds of the order, starting
+with one: while some workers wait, the others compute, and no long wait
+trails at the end of the run.
 """
 
 from __future__ import annotations
