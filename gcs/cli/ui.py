@@ -19,7 +19,7 @@ import math
 import os
 import sys
 
-from gcs.cli.common import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK, Commands
+from gcs.cli.exits import EXIT_BAD_INPUT, EXIT_MISSION_UNSUCCESSFUL, EXIT_OK, Commands
 from gcs.config.models import MissionConfig
 from gcs.console.commands import VEHICLE_KINDS, CommandError, CommandKind, OperatorCommand
 from gcs.remote.keys import DEFAULT_PREFIX
