@@ -918,12 +918,15 @@ class Mission:
     def _spares_tick(self, now_s: float, telemetry, positions_m: np.ndarray) -> np.ndarray:
         """The spares' part of a search tick (:mod:`gcs.mission.spares`); returns the vehicles that joined the search."""
         state = self._supervisor_state
+        airborne = telemetry.airborne & ~self._faulted
+        # The rule watches airborne batteries; a spare on the ground is judged by what its battery would raise up there.
+        on_ground = self.supervisor.vehicle_rules.battery.ground_alarm(telemetry.battery_v / self._cells, telemetry.battery_fraction)
         signals = FleetSignals(
-            airborne=telemetry.airborne & ~self._faulted,
+            airborne=airborne,
             silent=self._silent(telemetry),
             faulted=self._faulted,
             latched_commands=state.latched_commands,
-            battery_alarm=state.battery_alarm,
+            battery_alarm=np.where(airborne, state.battery_alarm, np.maximum(state.battery_alarm, on_ground)),
             positions_m=positions_m,
         )
         allowed = not state.search_paused and state.operator_mode is OperatorMode.NONE and self._abort_reason is None

@@ -278,6 +278,7 @@ class SpareRoster:
             self._leave(now_s, index, cause)
         launchable = ~signals.silent & ~signals.faulted & (np.asarray(signals.latched_commands) < Command.LAND)
         launchable &= np.all(np.isfinite(signals.positions_m), axis=1)
+        launchable &= np.asarray(signals.battery_alarm) == BatteryAlarm.NONE  # a spare whose battery ran low waiting does not go up
         if launch_allowed and self._vacancies:
             waiting = (self.slots == Slot.WAITING) & launchable
             clear = clear_to_launch(signals.positions_m, signals.airborne, waiting, self._launch_radius_m)

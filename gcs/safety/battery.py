@@ -66,6 +66,20 @@ class BatteryMonitor:
 
     settings: BatteryConfig
 
+    def ground_alarm(self, v_per_cell: np.ndarray, fraction: np.ndarray) -> np.ndarray:
+        """``(N,)`` the alarm each vehicle's battery would raise in the air now (low or critical; no hold time).
+
+        For a vehicle on the ground that is to take off (a spare): the rule itself checks only airborne
+        vehicles, and a battery already under the low threshold must not go up. An unknown reading (NaN)
+        raises nothing, as in the air.
+        """
+        settings = self.settings
+        if not settings.enabled:
+            return np.full(np.shape(v_per_cell), BatteryAlarm.NONE, dtype=np.int8)
+        critical = _below(v_per_cell, settings.critical_v_per_cell) | _below(fraction, settings.critical_fraction)
+        low = _below(v_per_cell, settings.low_v_per_cell) | _below(fraction, settings.low_fraction)
+        return np.where(critical, BatteryAlarm.CRITICAL, np.where(low, BatteryAlarm.LOW, BatteryAlarm.NONE)).astype(np.int8)
+
     def update(
         self,
         v_per_cell: np.ndarray,

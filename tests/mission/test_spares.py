@@ -206,6 +206,27 @@ async def test_the_roster_launches_a_clear_spare_when_allowed_lets_it_in_and_tri
     assert [(item.from_vehicle, item.to_vehicle) for item in roster.hand_overs] == [("a1", "s2")]
 
 
+async def test_a_spare_whose_battery_ran_low_while_it_waited_is_passed_over() -> None:
+    loop = asyncio.get_running_loop()
+    launches: dict[int, asyncio.Future] = {}
+
+    def start(index: int):
+        launches[index] = loop.create_future()
+        return launches[index]
+
+    roles = [VehicleRole.ACTIVE, VehicleRole.SPARE, VehicleRole.SPARE]
+    roster = SpareRoster(("a1", "s1", "s2"), roles, lambda _event: None, start, lambda *_fault: None, launch_radius_m=0.3)
+    positions_m = [[1.0, 1.0, 0.0], [5.0, 5.0, 0.0], [8.0, 8.0, 0.0]]
+    landed_low = _signals(positions_m, [False, False, False], latched=(Command.LAND, 0, 0), alarm=(BatteryAlarm.LOW, BatteryAlarm.LOW, 0))
+    roster.update(1.0, landed_low, launch_allowed=True)
+    assert list(launches) == [2], "s1 is first in the file, but its battery is low: s2 goes"
+    both_low = _signals(positions_m, [False, False, False], latched=(Command.LAND, 0, 0), alarm=(BatteryAlarm.LOW,) * 3)
+    roster = SpareRoster(("a1", "s1", "s2"), roles, lambda _event: None, start, lambda *_fault: None, launch_radius_m=0.3)
+    launches.clear()
+    roster.update(1.0, both_low, launch_allowed=True)
+    assert not launches and not roster.replacement_coming, "no spare fit to fly: the search goes on without one"
+
+
 def test_a_vehicle_that_left_for_a_lost_link_rejoins_when_heard_again_flying() -> None:
     left = np.array([True, True, True, False])
     back = back_in_reach(
@@ -313,10 +334,10 @@ async def _until(mission: Mission, condition, what: str, limit_s: float = 60.0) 
         await asyncio.sleep(0)
 
 
-async def test_an_operator_land_and_a_spare_that_cannot_arm_hand_over_to_the_next_spare_then_the_search_degrades() -> None:
+async def test_an_operator_land_and_a_flat_spare_passed_over_hand_over_to_the_next_spare_then_the_search_degrades() -> None:
     config = parse_mission(SMALL)
     vehicles = list(config.vehicles)
-    vehicles[2] = vehicles[2].model_copy(update={"options": {"battery_fraction": 0.01}})  # too flat for the simulator to arm
+    vehicles[2] = vehicles[2].model_copy(update={"options": {"battery_fraction": 0.01}})  # s1: under the critical charge
     config = config.model_copy(update={"vehicles": vehicles, "preflight": config.preflight.model_copy(update={"enabled": False})})
     sim = {}
 
@@ -330,10 +351,11 @@ async def test_an_operator_land_and_a_spare_that_cannot_arm_hand_over_to_the_nex
 
     mission, (summary, *events) = await _fly(config, during)
     left = [(event.vehicle_id, event.cause, event.spares_waiting) for event in events if isinstance(event, LeftSearch)]
-    assert left == [("a1", LeaveReason.OPERATOR_LAND, 2), ("a2", LeaveReason.OPERATOR_LAND, 0)]
-    assert [event.vehicle_id for event in events if isinstance(event, SpareLaunched)] == ["s1", "s2"]
-    failed = [event for event in events if isinstance(event, SpareFailed)]
-    assert [(event.vehicle_id, event.replaces) for event in failed] == [("s1", "a1")] and "CommandRejected" in failed[0].error
+    assert left == [("a1", LeaveReason.OPERATOR_LAND, 2), ("a2", LeaveReason.OPERATOR_LAND, 1)]
+    launched = [event.vehicle_id for event in events if isinstance(event, SpareLaunched)]
+    assert launched == ["s2"], "s1 comes first in the file, but its battery would raise an alarm in the air: it never arms"
+    assert not [event for event in events if isinstance(event, SpareFailed)]
+    assert sim["s1"].state.flight_state is FlightState.LANDED and not sim["s1"].state.armed
     hand_overs = [(event.from_vehicle, event.to_vehicle, event.cause) for event in events if isinstance(event, HandOver)]
     assert hand_overs == [("a1", "s2", LeaveReason.OPERATOR_LAND)]
     assert summary.outcome is Outcome.TIMEOUT, "with no spare left the search went on with s2 to max_steps"
