@@ -102,10 +102,10 @@ async def _watch(args: argparse.Namespace, settings: ZenohSettings) -> int:
     return EXIT_OK
 
 
-def check_nice(increment: int) -> int:
+def check_nice(increment: int) -> None:
+    """``--nice`` is 0 or more (the ``ValueError`` names the option)."""
     if increment < 0:
         raise ValueError(f"--nice: a console only lowers its priority (0 or more), got {increment}")
-    return increment
 
 
 def lower_priority(increment: int) -> None:

@@ -207,10 +207,9 @@ class Mission:
         self._timer = TickTimer(config.period_s)
         self._schedule = TickSchedule(0.0, config.period_s)
         self._manoeuvres: dict[int, asyncio.Task] = {}
-        downdraft = config.safety.downdraft
         self._spares = SpareRoster(
             self.vehicle_ids, [vehicle.role for vehicle in config.vehicles], self.bus.publish_event, self._launch_spare, self._fail_safe,
-            launch_radius_m=downdraft.radius_m if downdraft.enabled else config.separation_m,
+            launch_radius_m=self._column_radius_m(),
         )  # fmt: skip
         self._writer: FlightLogWriter | None = None
         self._phase_ticks = 0
@@ -840,15 +839,14 @@ class Mission:
         fitness = np.where(fresh, observation.fitness, -np.inf)
         epoch = int(observation.goal_index) + self._goal_moves
         replies: Replies = await self.agents.exchange(step, now_s, epoch, positions_m, velocities_mps, fitness)
-        latched = self._supervisor_state.latched_commands.copy()
         for lost in replies.lost:
             vehicle_id = self.vehicle_ids[lost.index]
             how = f"exit code {lost.exit_code}" if lost.exit_code is not None else f"{lost.missed_ticks} ticks without a setpoint"
             self.bus.publish_event(
                 AgentLost(now_s, vehicle_id, f"agent of {vehicle_id} lost ({how}): landing", lost.missed_ticks, lost.exit_code)
             )
-            latched[lost.index] = max(int(latched[lost.index]), int(Command.LAND))
-        landing = replies.land_requested | self.agents.lost
+        landing = replies.land_requested | self.agents.lost  # every agent lost so far, this tick's included
+        latched = self._supervisor_state.latched_commands
         latched = np.where(landing, np.maximum(latched, int(Command.LAND)), latched).astype(latched.dtype)
         self._supervisor_state = self._supervisor_state.with_changes(latched_commands=latched)
         return np.where(replies.replied[:, None], replies.setpoints_mps, 0.0)

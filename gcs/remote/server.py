@@ -6,7 +6,7 @@ one), listening by default on ``tcp/127.0.0.1:7448``. On it:
 - a :class:`~gcs.remote.publisher.ConsolePublisher` puts vehicle states,
   progress, events and, at the end, the run summary;
 - the ``info`` queryable answers with the mission (its configuration, every
-  password left out: :func:`public_config`) and whether this GCS takes
+  password left out: :func:`gcs.config.public.public_record`) and whether this GCS takes
   commands;
 - the ``command`` queryable takes an operator command
   (``{"command": OperatorCommand.to_record(), "console": NAME}``). Zenoh
@@ -84,11 +84,6 @@ def commands_enabled(config: ConsoleConfig) -> bool:
     return bool(config.operators.usernames or config.operators.cert_common_names)
 
 
-def public_config(config: MissionConfig) -> dict[str, Any]:
-    """The mission file as JSON-ready values for consoles, with every Zenoh password removed."""
-    return public_record(config)
-
-
 def encode_result(result: CommandResult) -> bytes:
     return dumps({"command": result.command.to_record(), "accepted": result.accepted, "reason": result.reason, "time_s": result.time_s})
 
@@ -123,7 +118,7 @@ class ConsoleServer:
             session, keys, rate_hz=config.publish_rate_hz, event_limit=config.event_limit, now_s=bus.clock.now_s
         )
         self._info = dumps(
-            {"config": public_config(mission), "commands": self.commands, "root": keys.root, "publish_rate_hz": config.publish_rate_hz}
+            {"config": public_record(mission), "commands": self.commands, "root": keys.root, "publish_rate_hz": config.publish_rate_hz}
         )
         self._queryables = [
             session.declare_queryable(keys.info, self._on_info),

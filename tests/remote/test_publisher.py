@@ -15,10 +15,11 @@ from drivers.state import VehicleState
 from gcs.cli import main
 from gcs.config.loader import load_mission
 from gcs.config.models import ConsoleConfig, ConsoleOperatorsConfig
+from gcs.config.public import public_record
 from gcs.remote.access import console_access_control
 from gcs.remote.keys import ConsoleKeyError, ConsoleKeys, mission_chunk
 from gcs.remote.publisher import ConsolePublisher
-from gcs.remote.server import DEFAULT_CONSOLE_ENDPOINT, console_settings, public_config
+from gcs.remote.server import DEFAULT_CONSOLE_ENDPOINT, console_settings
 from mocap.transport import ZenohFields, ZenohSettings, open_session
 from sim.ports import bound_port, bound_socket
 from tests.remote.conftest import EXAMPLE
@@ -120,7 +121,7 @@ def test_keys_and_the_public_config():
         ConsoleKeys.of("m", "lab/**")
     config = load_mission(EXAMPLE)
     secret = config.model_copy(update={"mocap": config.mocap.model_copy(update={"zenoh": ZenohFields(user="gcs", password="s3cret")})})
-    record = public_config(secret)
+    record = public_record(secret)
     assert record["mocap"]["zenoh"]["user"] == "gcs" and record["mocap"]["zenoh"]["password"] is None
     assert "s3cret" not in json.dumps(record)
 
